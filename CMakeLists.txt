@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.16)
+# C is enabled as well as CXX: PCL's CMake config pulls in VTK, which looks for MPI::MPI_C.
+project(barymap VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+# Shared libraries keep the private dependencies (CHOLMOD) out of a consumer's link line.
+option(BUILD_SHARED_LIBS "Build shared libraries" ON)
+option(BARYMAP_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(BARYMAP_BUILD_BENCHMARKS "Build the benchmark programs (needs Ceres for the nonlinear baseline)" ON)
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+include(BarymapLibrary)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(CHOLMOD REQUIRED)
+
+# Warnings are PRIVATE to each of our targets, never pushed onto consumers.
+add_library(barymap_warnings INTERFACE)
+target_compile_options(barymap_warnings INTERFACE -Wall -Wextra -Wpedantic)
+
+add_subdirectory(lib)
+add_subdirectory(app)
+
+if(BARYMAP_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+# ---- install and the exported CMake package `barymap::` ----
+install(EXPORT barymapTargets
+  NAMESPACE barymap::
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barymap)
+configure_package_config_file(cmake/barymapConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/barymapConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barymap)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/barymapConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES
+  ${CMAKE_CURRENT_BINARY_DIR}/barymapConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/barymapConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barymap)

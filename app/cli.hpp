@@ -1,0 +1,115 @@
+// App: a small command-line parser shared by the subcommands (no algorithm lives in app/).
+#pragma once
+
+#include <cmath>
+#include <iostream>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace barymap::app {
+
+// A usage error: printed with the subcommand's help, exit code 2.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Splits argv into positionals and --options. `valued` lists the options that take a value
+// (given as "--name value" or "--name=value"); `flags` those that do not. Anything else is a
+// UsageError naming it.
+struct Args {
+  std::vector<std::string> positionals;
+  std::map<std::string, std::string> values;
+  std::map<std::string, bool> flags;
+
+  Args(int argc, char** argv, int first, const std::vector<std::string>& valued,
+       const std::vector<std::string>& flag_names) {
+    for (int k = first; k < argc; ++k) {
+      std::string a = argv[k];
+      if (a.size() > 1 && a[0] == '-' && !(a.size() > 1 && (isdigit(a[1]) || a[1] == '.'))) {
+        std::string name = a, value;
+        const auto eq = a.find('=');
+        if (eq != std::string::npos) name = a.substr(0, eq), value = a.substr(eq + 1);
+        bool is_valued = false, is_flag = false;
+        for (const auto& v : valued) is_valued |= (v == name);
+        for (const auto& f : flag_names) is_flag |= (f == name);
+        if (is_flag && eq == std::string::npos) {
+          flags[name] = true;
+        } else if (is_valued) {
+          if (eq == std::string::npos) {
+            if (k + 1 >= argc) throw UsageError("option " + name + " needs a value");
+            value = argv[++k];
+          }
+          values[name] = value;
+        } else {
+          throw UsageError("unknown option '" + a + "'");
+        }
+      } else {
+        positionals.push_back(a);
+      }
+    }
+  }
+  bool has(const std::string& name) const { return values.count(name) || flags.count(name); }
+  std::string get(const std::string& name, const std::string& fallback = "") const {
+    const auto it = values.find(name);
+    return it == values.end() ? fallback : it->second;
+  }
+  long long getInt(const std::string& name, long long fallback) const {
+    const auto it = values.find(name);
+    if (it == values.end()) return fallback;
+    size_t used = 0;
+    long long v = 0;
+    try {
+      v = std::stoll(it->second, &used);
+    } catch (...) {
+      used = 0;
+    }
+    if (used != it->second.size() || it->second.empty())
+      throw UsageError("option " + name + " expects an integer, got '" + it->second + "'");
+    return v;
+  }
+  double getDouble(const std::string& name, double fallback) const {
+    const auto it = values.find(name);
+    if (it == values.end()) return fallback;
+    size_t used = 0;
+    double v = 0;
+    try {
+      v = std::stod(it->second, &used);
+    } catch (...) {
+      used = 0;
+    }
+    if (used != it->second.size() || it->second.empty() || !std::isfinite(v))
+      throw UsageError("option " + name + " expects a number, got '" + it->second + "'");
+    return v;
+  }
+};
+
+// Runs a subcommand body with the shared error policy: --help prints `help` (exit 0), a
+// UsageError prints the message and `help` (exit 2), any other error prints the message (exit 1).
+template <class Body>
+int runCommand(const char* name, const char* help, int argc, char** argv, Body body) {
+  for (int k = 2; k < argc; ++k) {
+    const std::string a = argv[k];
+    if (a == "--help" || a == "-h") {
+      std::cout << help;
+      return 0;
+    }
+  }
+  try {
+    return body();
+  } catch (const UsageError& e) {
+    std::cerr << "barymap " << name << ": " << e.what() << "\n\n" << help;
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "barymap " << name << ": " << e.what() << "\n";
+    return 1;
+  }
+}
+
+int runOptimize(int argc, char** argv);
+int runEval(int argc, char** argv);
+int runSimulateGraph(int argc, char** argv);
+
+}  // namespace barymap::app

@@ -1,0 +1,32 @@
+// App: `barymap`, the command-line entry point. Dispatches to the subcommands.
+#include "cli.hpp"
+
+#include <cstring>
+#include <iostream>
+
+namespace {
+const char* kUsage =
+    "barymap: LiDAR mapping with a linear (barycentric) pose-graph back end\n"
+    "\n"
+    "usage: barymap <command> [options]\n"
+    "\n"
+    "commands:\n"
+    "  optimize IN.g2o -o OUT.g2o   optimise a 3D pose graph (g2o or TORO)\n"
+    "  eval EST GT                  ATE and RPE between two pose files (g2o, TUM, KITTI)\n"
+    "  simulate-graph OUT.g2o       a synthetic pose graph with its ground truth\n"
+    "\n"
+    "`barymap <command> --help` describes a command's options.\n";
+}
+
+int main(int argc, char** argv) {
+  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+    std::cout << kUsage;
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string command = argv[1];
+  if (command == "optimize") return barymap::app::runOptimize(argc, argv);
+  if (command == "eval") return barymap::app::runEval(argc, argv);
+  if (command == "simulate-graph") return barymap::app::runSimulateGraph(argc, argv);
+  std::cerr << "barymap: unknown command '" << command << "'\n\n" << kUsage;
+  return 2;
+}

@@ -1,0 +1,121 @@
+// App: `barymap optimize`: read a graph, solve it, write it and a report.
+#include "cli.hpp"
+
+#include <barymap/backend/solve.hpp>
+#include <barymap/io/atomic_file.hpp>
+#include <barymap/io/graph_io.hpp>
+#include <barymap/io/report.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+
+namespace barymap::app {
+
+namespace {
+const char* kHelp =
+    "usage: barymap optimize IN -o OUT [options]\n"
+    "\n"
+    "Optimises a 3D pose graph (g2o VERTEX_SE3:QUAT/EDGE_SE3:QUAT or TORO VERTEX3/EDGE3).\n"
+    "OUT is written in g2o, or TORO when it ends in .graph or .toro, with the input's ids;\n"
+    "the anchor keeps its input pose.\n"
+    "\n"
+    "options:\n"
+    "  -o, --output FILE    output graph (required)\n"
+    "  --mode MODE          linear (default: accurate, three linear solves) or paper (the\n"
+    "                       paper's one-shot solve, rho and SVD frames, as published)\n"
+    "  --refine N           up to N Gauss-Newton iterations on SE(3) after the linear solve\n"
+    "  --anchor ID          vertex held fixed (default: the first vertex in the file)\n"
+    "  --report FILE        write a JSON report (times, objectives, rho, counts)\n"
+    "  --quiet              print errors only\n";
+
+double secondsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+int runOptimize(int argc, char** argv) {
+  return runCommand("optimize", kHelp, argc, argv, [&]() -> int {
+    Args args(argc, argv, 2, {"-o", "--output", "--mode", "--refine", "--anchor", "--report"},
+              {"--quiet", "--help", "-h"});
+    if (args.positionals.size() != 1) throw UsageError("expected exactly one input graph");
+    const std::string output = args.has("-o") ? args.get("-o") : args.get("--output");
+    if (output.empty()) throw UsageError("an output file is required (-o OUT.g2o)");
+    const bool quiet = args.has("--quiet");
+    SolveOptions options;
+    try {
+      options.mode = parseMode(args.get("--mode", "linear"));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+    const long long refine = args.getInt("--refine", 0);
+    if (refine < 0) throw UsageError("--refine must be 0 or more");
+    options.refine_iterations = static_cast<int>(refine);
+
+    const auto t_parse = std::chrono::steady_clock::now();
+    io::LoadedGraph loaded = io::readGraph(args.positionals[0]);
+    const double parse_seconds = secondsSince(t_parse);
+    PoseGraph& graph = loaded.graph;
+    if (args.has("--anchor")) {
+      const long long id = args.getInt("--anchor", 0);
+      if (!graph.hasId(id)) {
+        std::cerr << "barymap optimize: --anchor " << id << " is not a vertex of "
+                  << args.positionals[0] << "\n";
+        return 2;
+      }
+      options.anchor_index = graph.indexOf(id);
+    }
+    if (!quiet) {
+      std::printf("read %s: %d vertices, %d edges (%.3f s)\n", args.positionals[0].c_str(),
+                  graph.numNodes(), graph.numEdges(), parse_seconds);
+      const size_t shown = std::min<size_t>(loaded.warnings.size(), 10);
+      for (size_t k = 0; k < shown; ++k) std::printf("warning: %s\n", loaded.warnings[k].c_str());
+      if (loaded.warnings.size() > shown)
+        std::printf("warning: ... and %zu more (%d information matrices repaired, %d quaternions "
+                    "normalised)\n",
+                    loaded.warnings.size() - shown, loaded.repaired_information,
+                    loaded.normalised_quaternions);
+    }
+
+    const auto t_solve = std::chrono::steady_clock::now();
+    const SolveResult result = solve(graph, options);
+    const double solve_seconds = secondsSince(t_solve);
+    if (result.status == SolveStatus::Failed) {
+      std::cerr << "barymap optimize: " << args.positionals[0] << ": " << result.message << "\n";
+      return 1;
+    }
+    if (!quiet) {
+      std::printf("mode %s, anchor id %lld\n", toString(options.mode),
+                  static_cast<long long>(graph.nodes()[options.anchor_index].id));
+      for (const StageTime& s : result.stages)
+        std::printf("  %-40s %9.4f s\n", s.name.c_str(), s.seconds);
+      std::printf("solve: %.4f s\n", solve_seconds);
+      std::printf("objective 0.5*chi2 (Logmap): before %.10g, after %.10g\n",
+                  result.objective_initial, result.objective_final);
+      if (options.refine_iterations > 0)
+        std::printf("refine: %d iterations, %s (linear stage gave %.10g)\n",
+                    result.refine_iterations_done,
+                    result.refine_converged ? "converged" : "not converged",
+                    result.objective_linear);
+      std::printf("rho %.10g\n", result.rho);
+      if (!result.message.empty()) std::printf("note: %s\n", result.message.c_str());
+    }
+
+    graph.setPoses(result.T_world_node);
+    io::writeGraph(output, graph, io::formatForPath(output));
+    if (args.has("--report")) {
+      io::Json report = io::solveReport(graph, options, result);
+      report["input"] = args.positionals[0];
+      report["output"] = output;
+      report["parse_seconds"] = parse_seconds;
+      report["solve_seconds"] = solve_seconds;
+      report["warnings"] = static_cast<int>(loaded.warnings.size());
+      const std::string text = report.dump();
+      io::writeFileAtomically(args.get("--report"), [&](std::ostream& os) { os << text; });
+    }
+    if (!quiet) std::printf("wrote %s\n", output.c_str());
+    return 0;
+  });
+}
+
+}  // namespace barymap::app

@@ -1,0 +1,60 @@
+// App: `barymap simulate-graph`: a synthetic pose graph with its ground truth.
+#include "cli.hpp"
+
+#include <barymap/io/graph_io.hpp>
+#include <barymap/sim/pose_graph_sim.hpp>
+
+#include <cstdio>
+#include <iostream>
+
+namespace barymap::app {
+
+namespace {
+const char* kHelp =
+    "usage: barymap simulate-graph OUT.g2o [options]\n"
+    "\n"
+    "Writes a synthetic 3D pose graph: poses along a multi-lap path, odometry edges and loop\n"
+    "edges between nearby poses of different laps, each measurement the true relative pose with\n"
+    "Gaussian noise. Vertices are at dead reckoning. Deterministic for a seed.\n"
+    "\n"
+    "options:\n"
+    "  --truth FILE          also write the ground-truth poses (g2o vertices and the same edges)\n"
+    "  --poses N             number of poses (default 2000)\n"
+    "  --laps N              laps of the path (default 3)\n"
+    "  --radius M            lap radius in metres (default: grows with the poses, ~1 m steps)\n"
+    "  --sigma-t M           translation noise per axis, metres (default 0.05)\n"
+    "  --sigma-r RAD         rotation noise per axis, radians (default 0.01)\n"
+    "  --seed S              random seed (default 42)\n";
+}
+
+int runSimulateGraph(int argc, char** argv) {
+  return runCommand("simulate-graph", kHelp, argc, argv, [&]() -> int {
+    Args args(argc, argv, 2,
+              {"--truth", "--poses", "--laps", "--radius", "--sigma-t", "--sigma-r", "--seed"},
+              {"--help", "-h"});
+    if (args.positionals.size() != 1) throw UsageError("expected one output file");
+    sim::PoseGraphSimOptions o;
+    o.num_poses = static_cast<int>(args.getInt("--poses", 2000));
+    o.laps = static_cast<int>(args.getInt("--laps", 3));
+    if (o.num_poses < 2 || o.laps < 1) throw UsageError("--poses must be at least 2 and --laps at least 1");
+    o.lap_radius = args.has("--radius") ? args.getDouble("--radius", 0.0)
+                                        : o.num_poses / (2.0 * M_PI * o.laps);
+    o.loop_radius = std::max(2.0, 0.05 * o.lap_radius);
+    o.sigma_translation = args.getDouble("--sigma-t", 0.05);
+    o.sigma_rotation = args.getDouble("--sigma-r", 0.01);
+    if (o.sigma_translation < 0 || o.sigma_rotation < 0) throw UsageError("sigmas must not be negative");
+    o.seed = static_cast<std::uint32_t>(args.getInt("--seed", 42));
+    sim::SimulatedPoseGraph simulated = sim::simulatePoseGraph(o);
+    io::writeGraph(args.positionals[0], simulated.graph, io::GraphFormat::G2o);
+    if (args.has("--truth")) {
+      PoseGraph truth = simulated.graph;
+      truth.setPoses(simulated.truth);
+      io::writeGraph(args.get("--truth"), truth, io::GraphFormat::G2o);
+    }
+    std::printf("wrote %s: %d poses, %d odometry and %d loop edges\n", args.positionals[0].c_str(),
+                o.num_poses, simulated.odometry_edges, simulated.loop_edges);
+    return 0;
+  });
+}
+
+}  // namespace barymap::app

@@ -1,0 +1,52 @@
+// Back end (internal): anchored unknown layout and edge assembly.
+#include "anchored_layout.hpp"
+
+#include <stdexcept>
+
+namespace barymap::detail {
+
+AnchoredLayout::AnchoredLayout(const PoseGraph& graph, int anchor_index) : anchor(anchor_index) {
+  free_of_node.assign(graph.numNodes(), -1);
+  for (int i = 0; i < graph.numNodes(); ++i)
+    if (i != anchor) free_of_node[i] = num_free++;
+  pair_of_edge.assign(graph.numEdges(), -1);
+  for (int e = 0; e < graph.numEdges(); ++e) {
+    const Edge& edge = graph.edges()[e];
+    const int a = free_of_node[edge.from], b = free_of_node[edge.to];
+    if (a >= 0 && b >= 0) {
+      pair_of_edge[e] = static_cast<int>(pairs.size());
+      pairs.emplace_back(a, b);
+    }
+  }
+}
+
+void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_index, int from,
+                   int to, const Eigen::MatrixXd& G, const Eigen::MatrixXd& g,
+                   const Eigen::MatrixXd& x_anchor) {
+  const int B = system.blockSize();
+  const int fi = layout.free_of_node[from], fj = layout.free_of_node[to];
+  if (fi >= 0 && fj >= 0) {
+    system.addDiagonal(fi, G.topLeftCorner(B, B));
+    system.addDiagonal(fj, G.bottomRightCorner(B, B));
+    system.addPair(layout.pair_of_edge[edge_index], G.topRightCorner(B, B));
+    system.rhs(fi) += g.topRows(B);
+    system.rhs(fj) += g.bottomRows(B);
+  } else if (fi >= 0) {  // `to` is the anchor
+    system.addDiagonal(fi, G.topLeftCorner(B, B));
+    system.rhs(fi) += g.topRows(B) - G.topRightCorner(B, B) * x_anchor;
+  } else if (fj >= 0) {  // `from` is the anchor
+    system.addDiagonal(fj, G.bottomRightCorner(B, B));
+    system.rhs(fj) += g.bottomRows(B) - G.bottomLeftCorner(B, B) * x_anchor;
+  }
+}
+
+Eigen::MatrixXd factorAndSolve(SparseCholesky& cholesky, const BlockSystem& system,
+                               const std::string& what) {
+  if (!cholesky.factorize(system)) {
+    throw std::runtime_error(what + ": " + cholesky.error() +
+                             "; the graph does not constrain every node");
+  }
+  return cholesky.solve(system.rhs());
+}
+
+}  // namespace barymap::detail

@@ -1,0 +1,51 @@
+// Back end (internal): the unknowns of a solve with one anchored node, and the helper that adds
+// an edge's normal-equation block with the anchor's known values moved to the right-hand side.
+#pragma once
+
+#include <barymap/backend/pose_graph.hpp>
+
+#include "block_system.hpp"
+
+#include <chrono>
+#include <string>
+#include <vector>
+
+namespace barymap::detail {
+
+struct AnchoredLayout {
+  int anchor = 0;
+  int num_free = 0;
+  std::vector<int> free_of_node;              // -1 for the anchor
+  std::vector<std::pair<int, int>> pairs;     // one per edge between two free nodes
+  std::vector<int> pair_of_edge;              // -1 when the edge touches the anchor
+
+  AnchoredLayout(const PoseGraph& graph, int anchor_index);
+};
+
+// Adds the normal-equation contribution of one edge: G (2B x 2B) over [block of `from`; block of
+// `to`] and g (2B x cols), the linear term. Known anchor values x_anchor (B x cols) move to the
+// right-hand side.
+void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_index, int from,
+                   int to, const Eigen::MatrixXd& G, const Eigen::MatrixXd& g,
+                   const Eigen::MatrixXd& x_anchor);
+
+// Factors and solves, throwing std::runtime_error with `what` in the message on failure.
+Eigen::MatrixXd factorAndSolve(SparseCholesky& cholesky, const BlockSystem& system,
+                               const std::string& what);
+
+// Wall-clock stopwatch for stage timings.
+class Stopwatch {
+ public:
+  Stopwatch() : start_(std::chrono::steady_clock::now()) {}
+  double lap() {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - start_).count();
+    start_ = now;
+    return s;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+}  // namespace barymap::detail

@@ -1,0 +1,80 @@
+// Back end (internal): symmetric block-sparse normal equations N x = b, stored as the upper
+// triangle in compressed columns, ready for CHOLMOD. Every stage of every mode, and the
+// Gauss-Newton refinement, assembles into this one structure.
+//
+// The pattern is fixed at construction from the list of block pairs that couple two unknown
+// blocks (one per edge between free nodes); values are then accumulated block by block, in O(1)
+// per block, without triplets or sorting.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace barymap::detail {
+
+class BlockSystem {
+ public:
+  // `block_size` unknowns per block, `num_blocks` blocks, `rhs_cols` right-hand sides, and the
+  // block pairs (I, J), I != J, that will receive off-diagonal blocks (duplicates allowed).
+  BlockSystem(int block_size, int num_blocks, const std::vector<std::pair<int, int>>& pairs,
+              int rhs_cols);
+
+  int blockSize() const { return B_; }
+  int numBlocks() const { return n_; }
+  int dimension() const { return B_ * n_; }
+
+  // Adds block(I, I) += M (M symmetric B x B; the upper part is used).
+  void addDiagonal(int I, const Eigen::Ref<const Eigen::MatrixXd>& M);
+  // Adds the block coupling the two blocks of pair `pair_index`: N(I, J) += M, with (I, J) the
+  // pair as given at construction (the transpose lands in the stored upper triangle if I > J).
+  void addPair(int pair_index, const Eigen::Ref<const Eigen::MatrixXd>& M);
+  // Right-hand side rows of block I (B x rhs_cols).
+  Eigen::Block<Eigen::MatrixXd> rhs(int I) { return rhs_.middleRows(I * B_, B_); }
+  const Eigen::MatrixXd& rhs() const { return rhs_; }
+  void setZero();
+
+  // Compressed-column upper triangle.
+  const std::vector<int>& colPtr() const { return colptr_; }
+  const std::vector<int>& rowIdx() const { return rowidx_; }
+  const std::vector<double>& values() const { return values_; }
+  std::vector<double>& values() { return values_; }
+
+ private:
+  int B_;
+  int n_;
+  std::vector<int> colptr_;
+  std::vector<int> rowidx_;
+  std::vector<double> values_;
+  std::vector<int> low_count_;               // per column block: number of row blocks above
+  std::vector<std::pair<int, int>> pairs_;   // as given
+  std::vector<int> pair_slot_;               // per pair: index of the row block in its column
+  Eigen::MatrixXd rhs_;
+};
+
+// Sparse Cholesky of a BlockSystem by CHOLMOD (the one place SuiteSparse is included).
+class SparseCholesky {
+ public:
+  SparseCholesky();
+  ~SparseCholesky();
+  SparseCholesky(const SparseCholesky&) = delete;
+  SparseCholesky& operator=(const SparseCholesky&) = delete;
+
+  // Symbolic analysis (ordering, supernodes); needed once per pattern.
+  void analyze(const BlockSystem& system);
+  // Numeric factorisation; returns false (and sets error()) when the matrix is not positive
+  // definite. Analyzes first if that has not been done.
+  bool factorize(const BlockSystem& system);
+  // Solves N X = B for the factored N.
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const;
+  const std::string& error() const { return error_; }
+
+ private:
+  struct Impl;
+  Impl* impl_;
+  std::string error_;
+};
+
+}  // namespace barymap::detail

@@ -1,0 +1,194 @@
+// Back end: the accurate linear default (--mode linear).
+//
+// The paper's one-shot joint solve lets the free frames M_i = [p_ix - p_i, p_iy - p_i, p_iz - p_i]
+// shrink away from the anchor, so the map's scale drifts locally and no single rho undoes it
+// (design/backend-notes.md). This solver keeps the paper's unknowns and equations but splits the
+// work into three linear least-squares solves, each information weighted:
+//
+//  Stage 1, frames. The rotational part of the barycentric equations: subtracting (1) from (2)-(4)
+//    gives M_j v = M_i R_ij v for the virtual nodes along any unit direction v. Taking v along the
+//    eigenvectors v_k of the edge's rotation information Omega_R = sum_k w'_k v_k v_k^T, with row
+//    weights w_k = (sum_m w'_m) / 2 - w'_k, reproduces 0.5 theta^T Omega_R theta to first order
+//    (|(M_j - M_i R_ij) v|^2 = |theta x v|^2 when M are rotations), so the anisotropy of real
+//    information matrices is kept. A negative w_k (a strongly flat Omega_R) is clamped at a small
+//    floor. Anchor: M_1 = I. The 3n scalar system is factored once for the x, y, z columns. Each
+//    M_i is projected onto SO(3) by SVD: R1_i.
+//  Stage 2, joint. The paper's joint system over (p_i, M_i): translation rows p_j - p_i - M_i t_ij
+//    (equation (1), weight tau = mean translation information), the rotation rows of stage 1, and
+//    a prior M_i = R1_i. The prior stops the shrinking; the translation rows pull the frames
+//    towards what the positions say. Its weight is frame_prior_weight * sum over the node's edges
+//    of tau |t_ij|^2, the pull the translation rows themselves exert on M_i, so it is unitless
+//    and the same on graphs of any scale or information level. Measured (0.5 chi2 / optimum):
+//    0.01 -> sphere2500 1.086, garage 1.077; 0.015 -> 1.089, 1.069; 0.05 -> 1.100, 1.055;
+//    0.1 -> 1.110, 1.055; weaker priors favour sphere2500, stronger ones parking-garage.
+//    4n scalar system, x, y, z columns. Frames projected by SVD: R_i.
+//  Stage 3, positions. With the frames fixed the translation residuals are linear in p:
+//    p_j - p_i = R_i t_ij, weighted by the full 3x3 translation information rotated into the world,
+//    R_i Omega_t R_i^T (a 3n system; n scalar with 3 right-hand sides when it is isotropic).
+//
+// No step iterates: three factorisations, each solved once.
+#include "anchored_layout.hpp"
+#include "solvers.hpp"
+
+#include <barymap/backend/frames.hpp>
+
+#include <Eigen/Eigenvalues>
+
+namespace barymap::detail {
+
+namespace {
+
+struct RotationRows {
+  Eigen::Matrix3d directions;  // columns v_k, in the frame of node j
+  Eigen::Vector3d weights;     // w_k
+};
+
+RotationRows rotationRows(const Matrix6d& information) {
+  const Eigen::Matrix3d omega_R = information.bottomRightCorner<3, 3>();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+  eig.computeDirect(0.5 * (omega_R + omega_R.transpose()));
+  const Eigen::Vector3d lambda = eig.eigenvalues().cwiseMax(0.0);
+  const double half_sum = 0.5 * lambda.sum();
+  const double floor = 1e-6 * lambda.maxCoeff();
+  RotationRows rows;
+  rows.directions = eig.eigenvectors();
+  for (int k = 0; k < 3; ++k) rows.weights[k] = std::max(half_sum - lambda[k], floor);
+  return rows;
+}
+
+}  // namespace
+
+StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior_weight,
+                          std::vector<StageTime>& stages) {
+  Stopwatch watch;
+  const AnchoredLayout layout(graph, anchor);
+  const int n = graph.numNodes();
+  std::vector<RotationRows> rot(graph.numEdges());
+  std::vector<double> frame_pull(n, 0.0);
+  for (int e = 0; e < graph.numEdges(); ++e) {
+    const Edge& edge = graph.edges()[e];
+    rot[e] = rotationRows(edge.information);
+    const double pull = edge.information.topLeftCorner<3, 3>().trace() / 3.0 *
+                        edge.T_from_to.translation().squaredNorm();
+    frame_pull[edge.from] += pull;
+    frame_pull[edge.to] += pull;
+  }
+  auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
+    // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
+    return X.block(row, 0, 3, 3).transpose();
+  };
+
+  // ---- Stage 1: frames from the rotational barycentric equations.
+  std::vector<Eigen::Matrix3d> R1(n, Eigen::Matrix3d::Identity());
+  {
+    BlockSystem system(3, layout.num_free, layout.pairs, 3);
+    const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Identity(3, 3);
+    const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(6, 3);
+    Eigen::Matrix<double, 6, 6> G;
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      const Eigen::Matrix3d& R = edge.T_from_to.linear();
+      G.setZero();
+      for (int k = 0; k < 3; ++k) {
+        Eigen::Matrix<double, 6, 1> a;
+        a << -(R * rot[e].directions.col(k)), rot[e].directions.col(k);
+        G.noalias() += rot[e].weights[k] * a * a.transpose();
+      }
+      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+    }
+    SparseCholesky cholesky;
+    const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 1 (frames)");
+    for (int i = 0; i < n; ++i) {
+      const int f = layout.free_of_node[i];
+      if (f >= 0) R1[i] = projectToRotation(freeFrame(X, 3 * f));
+    }
+  }
+  stages.push_back({"linear: stage 1 frames (3n scalar)", watch.lap()});
+
+  // ---- Stage 2: the joint virtual-node system with a prior on the frames.
+  std::vector<Eigen::Matrix3d> R2(n, Eigen::Matrix3d::Identity());
+  {
+    BlockSystem system(4, layout.num_free, layout.pairs, 3);
+    Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(4, 3);  // p_1 = 0, M_1 = I
+    x_anchor.bottomRows(3).setIdentity();
+    const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, 3);
+    Eigen::Matrix<double, 8, 8> G;
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      const Eigen::Matrix3d& R = edge.T_from_to.linear();
+      const Eigen::Vector3d& t = edge.T_from_to.translation();
+      const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
+      Eigen::Matrix<double, 8, 1> a;
+      a << -1.0, -t, 1.0, 0.0, 0.0, 0.0;
+      G.noalias() = tau * a * a.transpose();
+      for (int k = 0; k < 3; ++k) {
+        a << 0.0, -(R * rot[e].directions.col(k)), 0.0, rot[e].directions.col(k);
+        G.noalias() += rot[e].weights[k] * a * a.transpose();
+      }
+      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+    }
+    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+    for (int i = 0; i < n; ++i) {
+      const int f = layout.free_of_node[i];
+      if (f < 0) continue;
+      const double mu = frame_prior_weight * frame_pull[i];
+      P.bottomRightCorner<3, 3>() = mu * Eigen::Matrix3d::Identity();
+      system.addDiagonal(f, P);
+      system.rhs(f).bottomRows(3) += mu * R1[i].transpose();
+    }
+    SparseCholesky cholesky;
+    const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 2 (joint)");
+    for (int i = 0; i < n; ++i) {
+      const int f = layout.free_of_node[i];
+      if (f >= 0) R2[i] = projectToRotation(freeFrame(X, 4 * f + 1));
+    }
+  }
+  stages.push_back({"linear: stage 2 joint (4n scalar)", watch.lap()});
+
+  // ---- Stage 3: positions with the frames fixed. When every translation information is
+  // isotropic (tau I) the weights R_i tau I R_i^T stay tau I and the system is one scalar
+  // Laplacian with x, y, z right-hand sides; otherwise the full 3x3 blocks are used.
+  StageSolution out;
+  out.T_anchor_node.assign(n, Eigen::Isometry3d::Identity());
+  bool isotropic = true;
+  for (const Edge& edge : graph.edges()) {
+    const Eigen::Matrix3d W = edge.information.topLeftCorner<3, 3>();
+    isotropic = isotropic && (W - W.trace() / 3.0 * Eigen::Matrix3d::Identity()).norm() <=
+                                 1e-12 * W.norm();
+  }
+  {
+    const int B = isotropic ? 1 : 3;
+    const int cols = isotropic ? 3 : 1;
+    BlockSystem system(B, layout.num_free, layout.pairs, cols);
+    const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(B, cols);
+    Eigen::MatrixXd G(2 * B, 2 * B), g(2 * B, cols);
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      const Eigen::Matrix3d& Ri = R2[edge.from];
+      const Eigen::Vector3d d = Ri * edge.T_from_to.translation();
+      if (isotropic) {
+        const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
+        G << tau, -tau, -tau, tau;
+        g << -tau * d.transpose(), tau * d.transpose();
+      } else {
+        const Eigen::Matrix3d W = Ri * edge.information.topLeftCorner<3, 3>() * Ri.transpose();
+        G << W, -W, -W, W;
+        g << -W * d, W * d;
+      }
+      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+    }
+    SparseCholesky cholesky;
+    const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 3 (positions)");
+    for (int i = 0; i < n; ++i) {
+      const int f = layout.free_of_node[i];
+      out.T_anchor_node[i].linear() = R2[i];
+      if (f < 0) continue;
+      out.T_anchor_node[i].translation() =
+          isotropic ? Eigen::Vector3d(X.row(f).transpose()) : Eigen::Vector3d(X.block<3, 1>(3 * f, 0));
+    }
+  }
+  stages.push_back({"linear: stage 3 positions", watch.lap()});
+  return out;
+}
+
+}  // namespace barymap::detail

@@ -1,0 +1,70 @@
+// Back end: ATE and RPE.
+#include <barymap/backend/metrics.hpp>
+#include <barymap/backend/frames.hpp>
+#include <barymap/backend/se3.hpp>
+
+#include <cmath>
+#include <stdexcept>
+
+namespace barymap {
+
+Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from,
+                             const std::vector<Eigen::Vector3d>& to) {
+  if (from.size() != to.size() || from.empty())
+    throw std::invalid_argument("alignRigid: point sets must be non-empty and of equal size");
+  Eigen::Vector3d mf = Eigen::Vector3d::Zero(), mt = Eigen::Vector3d::Zero();
+  for (size_t k = 0; k < from.size(); ++k) mf += from[k], mt += to[k];
+  mf /= static_cast<double>(from.size());
+  mt /= static_cast<double>(to.size());
+  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+  for (size_t k = 0; k < from.size(); ++k) H += (from[k] - mf) * (to[k] - mt).transpose();
+  // registerRotation's convention: R with R * from ~ to from H = sum from to^T.
+  const Eigen::Matrix3d R = rotationFromCrossCovariance(H);
+  return makeIsometry(R, mt - R * mf);
+}
+
+AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& estimate,
+                                      const std::vector<Eigen::Isometry3d>& truth, bool align) {
+  if (estimate.size() != truth.size() || estimate.empty())
+    throw std::invalid_argument("ATE: trajectories must be non-empty and of equal length (" +
+                                std::to_string(estimate.size()) + " vs " +
+                                std::to_string(truth.size()) + ")");
+  std::vector<Eigen::Vector3d> pe, pt;
+  for (size_t k = 0; k < estimate.size(); ++k)
+    pe.push_back(estimate[k].translation()), pt.push_back(truth[k].translation());
+  AbsoluteError err;
+  if (align) err.T_truth_estimate = alignRigid(pe, pt);
+  double sum = 0.0;
+  for (size_t k = 0; k < pe.size(); ++k) {
+    const double d = (err.T_truth_estimate * pe[k] - pt[k]).norm();
+    sum += d * d;
+    err.max = std::max(err.max, d);
+  }
+  err.count = static_cast<int>(pe.size());
+  err.rmse = std::sqrt(sum / pe.size());
+  return err;
+}
+
+RelativeError relativePoseError(const std::vector<Eigen::Isometry3d>& estimate,
+                                const std::vector<Eigen::Isometry3d>& truth, int delta) {
+  if (estimate.size() != truth.size())
+    throw std::invalid_argument("RPE: trajectories must be of equal length");
+  RelativeError err;
+  double st = 0.0, sr = 0.0;
+  for (size_t k = 0; k + delta < estimate.size(); ++k) {
+    const Eigen::Isometry3d de = estimate[k].inverse() * estimate[k + delta];
+    const Eigen::Isometry3d dt = truth[k].inverse() * truth[k + delta];
+    const Eigen::Isometry3d e = dt.inverse() * de;
+    st += e.translation().squaredNorm();
+    const double angle = logSO3(e.linear()).norm();
+    sr += angle * angle;
+    ++err.count;
+  }
+  if (err.count > 0) {
+    err.translation_rmse = std::sqrt(st / err.count);
+    err.rotation_rmse_deg = std::sqrt(sr / err.count) * 180.0 / M_PI;
+  }
+  return err;
+}
+
+}  // namespace barymap

@@ -1,0 +1,78 @@
+// Back end: optional nonlinear polish, Gauss-Newton on SE(3) (--refine N).
+//
+// Residual r = Log(T_ij^-1 T_i^-1 T_j) with right perturbations T <- T Exp(xi):
+//   dr/dxi_j = Jr^-1(r),  dr/dxi_i = -Jr^-1(r) Ad(T_j^-1 T_i),  Jr^-1(r) ~ I + ad(r) / 2.
+// The 6n normal equations reuse the block assembly and CHOLMOD, with the symbolic analysis done
+// once. A step that does not lower the objective is halved (up to 8 times); the loop stops when the
+// relative decrease falls below the tolerance.
+#include "anchored_layout.hpp"
+#include "solvers.hpp"
+
+#include <barymap/backend/se3.hpp>
+
+namespace barymap::detail {
+
+namespace {
+Matrix6d inverseRightJacobianApprox(const Vector6d& r) {
+  Matrix6d ad = Matrix6d::Zero();
+  ad.topLeftCorner<3, 3>() = skew(r.tail<3>());
+  ad.topRightCorner<3, 3>() = skew(r.head<3>());
+  ad.bottomRightCorner<3, 3>() = skew(r.tail<3>());
+  return Matrix6d::Identity() + 0.5 * ad;
+}
+}  // namespace
+
+RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
+                                std::vector<Eigen::Isometry3d>& T, int max_iterations,
+                                double relative_tolerance) {
+  RefineOutcome outcome;
+  if (max_iterations <= 0) return outcome;
+  const AnchoredLayout layout(graph, anchor);
+  BlockSystem system(6, layout.num_free, layout.pairs, 1);
+  SparseCholesky cholesky;
+  const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(6, 1);
+  Eigen::MatrixXd G(12, 12), g(12, 1);
+  Eigen::Matrix<double, 6, 12> J;
+  double cost = objective(graph, T);
+  for (int it = 0; it < max_iterations; ++it) {
+    system.setZero();
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      const Vector6d r = edgeResidual(edge, T[edge.from], T[edge.to]);
+      const Matrix6d Jinv = inverseRightJacobianApprox(r);
+      J.leftCols<6>() = -Jinv * adjoint(T[edge.to].inverse() * T[edge.from]);
+      J.rightCols<6>() = Jinv;
+      const Eigen::Matrix<double, 12, 6> JtW = J.transpose() * edge.information;
+      G.noalias() = JtW * J;
+      g.noalias() = -JtW * r;
+      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+    }
+    const Eigen::MatrixXd delta = factorAndSolve(cholesky, system, "refinement");
+    double step = 1.0;
+    std::vector<Eigen::Isometry3d> trial(T.size());
+    double trial_cost = cost;
+    for (int halving = 0; halving < 8; ++halving, step *= 0.5) {
+      for (int i = 0; i < graph.numNodes(); ++i) {
+        const int f = layout.free_of_node[i];
+        trial[i] = f < 0 ? T[i] : T[i] * expSE3(step * delta.block<6, 1>(6 * f, 0));
+      }
+      trial_cost = objective(graph, trial);
+      if (trial_cost <= cost) break;
+    }
+    ++outcome.iterations;
+    if (!(trial_cost <= cost)) {  // no step lowers the objective: at the optimum numerically
+      outcome.converged = true;
+      break;
+    }
+    const double decrease = cost - trial_cost;
+    T.swap(trial);
+    cost = trial_cost;
+    if (decrease <= relative_tolerance * std::max(cost, 1e-300)) {
+      outcome.converged = true;
+      break;
+    }
+  }
+  return outcome;
+}
+
+}  // namespace barymap::detail

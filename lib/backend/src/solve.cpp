@@ -1,0 +1,94 @@
+// Back end: solve(), the dispatch over modes, refinement, timings and frames.
+#include <barymap/backend/se3.hpp>
+#include <barymap/backend/solve.hpp>
+
+#include "anchored_layout.hpp"
+#include "solvers.hpp"
+
+#include <stdexcept>
+
+namespace barymap {
+
+const char* toString(Mode mode) { return mode == Mode::Paper ? "paper" : "linear"; }
+
+Mode parseMode(const std::string& text) {
+  if (text == "linear") return Mode::Linear;
+  if (text == "paper") return Mode::Paper;
+  throw std::invalid_argument("unknown mode '" + text + "' (expected linear or paper)");
+}
+
+const char* toString(SolveStatus status) {
+  switch (status) {
+    case SolveStatus::Ok: return "ok";
+    case SolveStatus::NotConverged: return "not_converged";
+    case SolveStatus::Failed: return "failed";
+  }
+  return "failed";
+}
+
+double SolveResult::totalSeconds() const {
+  double s = 0.0;
+  for (const StageTime& st : stages) s += st.seconds;
+  return s;
+}
+
+SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
+  SolveResult result;
+  detail::Stopwatch watch;
+  if (options.anchor_index < 0 || options.anchor_index >= graph.numNodes()) {
+    result.message = graph.numNodes() == 0 ? "the graph is empty"
+                                           : "anchor index " + std::to_string(options.anchor_index) +
+                                                 " is out of range";
+    return result;
+  }
+  const GraphCheck check = checkGraph(graph, options.anchor_index);
+  if (!check.ok) {
+    result.message = check.message;
+    return result;
+  }
+  result.objective_initial = objective(graph, graph.poses());
+  result.stages.push_back({"check graph + initial objective", watch.lap()});
+
+  try {
+    detail::StageSolution solution =
+        options.mode == Mode::Paper
+            ? detail::solvePaper(graph, options.anchor_index, result.stages)
+            : detail::solveLinear(graph, options.anchor_index, options.frame_prior_weight,
+                                  result.stages);
+    watch.lap();
+    result.rho = solution.rho;
+    std::vector<Eigen::Isometry3d>& T = solution.T_anchor_node;
+    // The objective is invariant to a common change of world frame: evaluate in the anchor's.
+    result.objective_linear = objective(graph, T);
+    result.objective_final = result.objective_linear;
+    result.status = SolveStatus::Ok;
+    result.message = solution.warning;
+    result.stages.push_back({"objective", watch.lap()});
+
+    if (options.refine_iterations > 0) {
+      const detail::RefineOutcome refined =
+          detail::refineGaussNewton(graph, options.anchor_index, T, options.refine_iterations,
+                                    options.refine_relative_tolerance);
+      result.refine_iterations_done = refined.iterations;
+      result.refine_converged = refined.converged;
+      result.objective_final = objective(graph, T);
+      if (!refined.converged) {
+        result.status = SolveStatus::NotConverged;
+        result.message = "refinement stopped after " + std::to_string(refined.iterations) +
+                         " iterations before converging";
+      }
+      result.stages.push_back({"refine: Gauss-Newton on SE(3)", watch.lap()});
+    }
+    // Back into the input frame: the anchor keeps its input pose.
+    const Eigen::Isometry3d& T_world_anchor = graph.nodes()[options.anchor_index].T_world_node;
+    result.T_world_node.resize(T.size());
+    for (size_t i = 0; i < T.size(); ++i) result.T_world_node[i] = T_world_anchor * T[i];
+  } catch (const std::exception& e) {
+    result.status = SolveStatus::Failed;
+    result.message = e.what();
+    result.T_world_node.clear();
+  }
+  return result;
+}
+
+}  // namespace barymap

@@ -1,0 +1,34 @@
+// Back end (internal): the solver stages behind solve(). Poses are T_anchor_node: the anchor's
+// frame is the solve's world frame (solve() maps them into the input frame).
+#pragma once
+
+#include <barymap/backend/solve.hpp>
+
+#include <vector>
+
+namespace barymap::detail {
+
+struct StageSolution {
+  std::vector<Eigen::Isometry3d> T_anchor_node;
+  double rho = 1.0;
+  std::string warning;  // non-empty when the result is usable but suspect
+};
+
+// The paper's method as written (Process 2 + Process 4).
+StageSolution solvePaper(const PoseGraph& graph, int anchor, std::vector<StageTime>& stages);
+
+// The accurate linear default (three sparse solves, see linear_solver.cpp).
+StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior_weight,
+                          std::vector<StageTime>& stages);
+
+struct RefineOutcome {
+  int iterations = 0;
+  bool converged = false;
+};
+
+// Gauss-Newton on SE(3) from the given poses (in the anchor's frame, anchor fixed).
+RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
+                                std::vector<Eigen::Isometry3d>& T_anchor_node, int max_iterations,
+                                double relative_tolerance);
+
+}  // namespace barymap::detail

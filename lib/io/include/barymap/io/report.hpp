@@ -1,0 +1,13 @@
+// I/O: the JSON form of a back-end solve, shared by `barymap optimize` and `barymap map`.
+#pragma once
+
+#include <barymap/backend/solve.hpp>
+#include <barymap/io/json.hpp>
+
+namespace barymap::io {
+
+// mode, status, message, rho, nodes, edges, objective_before/after (and after the linear stage),
+// refine iterations, and the per-stage times in `stages` (name -> seconds).
+Json solveReport(const PoseGraph& graph, const SolveOptions& options, const SolveResult& result);
+
+}  // namespace barymap::io

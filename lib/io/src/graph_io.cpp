@@ -1,0 +1,206 @@
+// I/O: g2o and TORO 3D pose graphs.
+#include <barymap/io/atomic_file.hpp>
+#include <barymap/io/graph_io.hpp>
+
+#include <barymap/backend/se3.hpp>
+
+#include "text_parse.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+namespace barymap::io {
+
+using detail::Location;
+
+Eigen::Matrix3d rotationFromRollPitchYaw(double roll, double pitch, double yaw) {
+  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+Eigen::Vector3d rollPitchYawFromRotation(const Eigen::Matrix3d& R) {
+  const double pitch = std::atan2(-R(2, 0), std::hypot(R(0, 0), R(1, 0)));
+  const double yaw = std::atan2(R(1, 0), R(0, 0));
+  const double roll = std::atan2(R(2, 1), R(2, 2));
+  return Eigen::Vector3d(roll, pitch, yaw);
+}
+
+GraphFormat formatForPath(const std::string& path) {
+  auto ends = [&](const char* s) {
+    const std::string suffix(s);
+    return path.size() >= suffix.size() &&
+           path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  return ends(".graph") || ends(".toro") ? GraphFormat::Toro : GraphFormat::G2o;
+}
+
+namespace {
+
+struct PendingEdge {
+  Location where;
+  std::int64_t from = 0, to = 0;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  Matrix6d info = Matrix6d::Identity();
+};
+
+Matrix6d readInformation(const std::vector<std::string>& tok, size_t first, const Location& where) {
+  Matrix6d info;
+  size_t k = first;
+  for (int r = 0; r < 6; ++r)
+    for (int c = r; c < 6; ++c) {
+      info(r, c) = info(c, r) = detail::toDouble(tok[k++], where, "an information entry");
+    }
+  return info;
+}
+
+}  // namespace
+
+LoadedGraph readGraph(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot open graph file '" + path + "'");
+  LoadedGraph out;
+  std::vector<PendingEdge> edges;
+  std::vector<std::pair<std::int64_t, Eigen::Isometry3d>> vertices;
+  std::vector<Location> vertex_lines;
+  bool saw_g2o = false, saw_toro = false;
+  std::string line;
+  Location where{path, 0};
+  while (std::getline(in, line)) {
+    ++where.line;
+    const auto tok = detail::tokenize(line);
+    if (tok.empty() || tok[0][0] == '#') continue;
+    const std::string& tag = tok[0];
+    if (tag == "VERTEX_SE3:QUAT") {
+      detail::expectFields(tok, 8, where);
+      saw_g2o = true;
+      const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
+      double v[7];
+      for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
+      const Eigen::Matrix3d R = detail::rotationFromQuaternion(
+          v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions);
+      vertices.emplace_back(id, makeIsometry(R, Eigen::Vector3d(v[0], v[1], v[2])));
+      vertex_lines.push_back(where);
+    } else if (tag == "VERTEX3") {
+      detail::expectFields(tok, 7, where);
+      saw_toro = true;
+      const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
+      double v[6];
+      for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
+      vertices.emplace_back(id, makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]),
+                                             Eigen::Vector3d(v[0], v[1], v[2])));
+      vertex_lines.push_back(where);
+    } else if (tag == "EDGE_SE3:QUAT") {
+      detail::expectFields(tok, 2 + 7 + 21, where);
+      saw_g2o = true;
+      PendingEdge e;
+      e.where = where;
+      e.from = detail::toInt(tok[1], where, "the first vertex id");
+      e.to = detail::toInt(tok[2], where, "the second vertex id");
+      double v[7];
+      for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
+      e.T = makeIsometry(detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where,
+                                                        out.warnings, &out.normalised_quaternions),
+                         Eigen::Vector3d(v[0], v[1], v[2]));
+      e.info = readInformation(tok, 10, where);
+      edges.push_back(e);
+    } else if (tag == "EDGE3") {
+      if (tok.size() - 1 != 8 && tok.size() - 1 != 8 + 21) {
+        throw ParseError(where.prefix() + "EDGE3 needs 8 fields (or 29 with information), found " +
+                         std::to_string(tok.size() - 1));
+      }
+      saw_toro = true;
+      PendingEdge e;
+      e.where = where;
+      e.from = detail::toInt(tok[1], where, "the first vertex id");
+      e.to = detail::toInt(tok[2], where, "the second vertex id");
+      double v[6];
+      for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
+      e.T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]),
+                         Eigen::Vector3d(v[0], v[1], v[2]));
+      if (tok.size() - 1 == 29) e.info = readInformation(tok, 9, where);
+      edges.push_back(e);
+    } else if (tag == "FIX") {
+      detail::expectFields(tok, 1, where, false);
+      out.fixed_id = detail::toInt(tok[1], where, "the fixed vertex id");
+    } else {
+      throw ParseError(where.prefix() + "unsupported record '" + tag +
+                       "' (barymap reads 3D graphs: VERTEX_SE3:QUAT, EDGE_SE3:QUAT, VERTEX3, "
+                       "EDGE3, FIX)");
+    }
+  }
+  if (in.bad()) throw std::runtime_error("error reading '" + path + "'");
+  if (vertices.empty())
+    throw ParseError(path + ": no vertices found (an empty graph cannot be optimised)");
+  out.format = saw_toro && !saw_g2o ? GraphFormat::Toro : GraphFormat::G2o;
+
+  for (size_t k = 0; k < vertices.size(); ++k) {
+    if (out.graph.hasId(vertices[k].first))
+      throw ParseError(vertex_lines[k].prefix() + "duplicate vertex id " +
+                       std::to_string(vertices[k].first));
+    out.graph.addNode(vertices[k].first, vertices[k].second);
+  }
+  for (PendingEdge& e : edges) {
+    for (std::int64_t id : {e.from, e.to})
+      if (!out.graph.hasId(id))
+        throw ParseError(e.where.prefix() + "edge refers to unknown vertex id " +
+                         std::to_string(id));
+    if (e.from == e.to)
+      throw ParseError(e.where.prefix() + "self-loop on vertex " + std::to_string(e.from));
+    try {
+      if (repairInformation(e.info)) {
+        ++out.repaired_information;
+        out.warnings.push_back(e.where.prefix() +
+                               "information matrix not symmetric positive definite; replaced by "
+                               "the nearest positive-definite matrix");
+      }
+    } catch (const std::invalid_argument& err) {
+      throw ParseError(e.where.prefix() + "unusable information matrix: " + err.what());
+    }
+    out.graph.addEdge(e.from, e.to, e.T, e.info, EdgeKind::Other);
+  }
+  return out;
+}
+
+void writeGraph(const std::string& path, const PoseGraph& graph, GraphFormat format) {
+  writeFileAtomically(path, [&](std::ostream& os) {
+    char buf[64];
+    auto num = [&](double v) {
+      std::snprintf(buf, sizeof buf, " %.17g", v);
+      os << buf;
+    };
+    for (const Node& n : graph.nodes()) {
+      const Eigen::Vector3d t = n.T_world_node.translation();
+      if (format == GraphFormat::G2o) {
+        const Eigen::Quaterniond q(n.T_world_node.linear());
+        os << "VERTEX_SE3:QUAT " << n.id;
+        for (double v : {t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w()}) num(v);
+      } else {
+        const Eigen::Vector3d rpy = rollPitchYawFromRotation(n.T_world_node.linear());
+        os << "VERTEX3 " << n.id;
+        for (double v : {t.x(), t.y(), t.z(), rpy.x(), rpy.y(), rpy.z()}) num(v);
+      }
+      os << '\n';
+    }
+    for (const Edge& e : graph.edges()) {
+      const Eigen::Vector3d t = e.T_from_to.translation();
+      os << (format == GraphFormat::G2o ? "EDGE_SE3:QUAT " : "EDGE3 ")
+         << graph.nodes()[e.from].id << ' ' << graph.nodes()[e.to].id;
+      if (format == GraphFormat::G2o) {
+        const Eigen::Quaterniond q(e.T_from_to.linear());
+        for (double v : {t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w()}) num(v);
+      } else {
+        const Eigen::Vector3d rpy = rollPitchYawFromRotation(e.T_from_to.linear());
+        for (double v : {t.x(), t.y(), t.z(), rpy.x(), rpy.y(), rpy.z()}) num(v);
+      }
+      for (int r = 0; r < 6; ++r)
+        for (int c = r; c < 6; ++c) num(e.information(r, c));
+      os << '\n';
+    }
+  });
+}
+
+}  // namespace barymap::io

@@ -1,0 +1,116 @@
+// I/O: JSON serialisation for reports.
+#include <barymap/io/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+namespace barymap::io {
+
+Json Json::array() {
+  Json j;
+  j.type_ = Type::Array;
+  return j;
+}
+Json Json::object() {
+  Json j;
+  j.type_ = Type::Object;
+  return j;
+}
+
+Json& Json::operator[](const std::string& key) {
+  if (type_ == Type::Null) type_ = Type::Object;
+  if (type_ != Type::Object) throw std::logic_error("Json: not an object");
+  for (auto& [k, v] : members_)
+    if (k == key) return v;
+  members_.emplace_back(key, Json());
+  return members_.back().second;
+}
+
+Json& Json::push(Json value) {
+  if (type_ == Type::Null) type_ = Type::Array;
+  if (type_ != Type::Array) throw std::logic_error("Json: not an array");
+  items_.push_back(std::move(value));
+  return items_.back();
+}
+
+namespace {
+void escape(std::string& out, const std::string& s) {
+  out += '"';
+  for (unsigned char c : s) {
+    switch (c) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\t': out += "\\t"; break;
+      case '\r': out += "\\r"; break;
+      default:
+        if (c < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          out += buf;
+        } else {
+          out += static_cast<char>(c);
+        }
+    }
+  }
+  out += '"';
+}
+}  // namespace
+
+void Json::dumpTo(std::string& out, int indent, int depth) const {
+  const std::string pad(static_cast<size_t>(indent * (depth + 1)), ' ');
+  const std::string pad_close(static_cast<size_t>(indent * depth), ' ');
+  const char* nl = indent > 0 ? "\n" : "";
+  switch (type_) {
+    case Type::Null: out += "null"; break;
+    case Type::Bool: out += bool_ ? "true" : "false"; break;
+    case Type::Integer: out += std::to_string(integer_); break;
+    case Type::Number: {
+      if (!std::isfinite(number_)) {
+        out += "null";
+        break;
+      }
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.10g", number_);
+      out += buf;
+      break;
+    }
+    case Type::String: escape(out, string_); break;
+    case Type::Array:
+      if (items_.empty()) { out += "[]"; break; }
+      out += "[";
+      out += nl;
+      for (size_t k = 0; k < items_.size(); ++k) {
+        out += pad;
+        items_[k].dumpTo(out, indent, depth + 1);
+        if (k + 1 < items_.size()) out += ",";
+        out += nl;
+      }
+      out += pad_close + "]";
+      break;
+    case Type::Object:
+      if (members_.empty()) { out += "{}"; break; }
+      out += "{";
+      out += nl;
+      for (size_t k = 0; k < members_.size(); ++k) {
+        out += pad;
+        escape(out, members_[k].first);
+        out += indent > 0 ? ": " : ":";
+        members_[k].second.dumpTo(out, indent, depth + 1);
+        if (k + 1 < members_.size()) out += ",";
+        out += nl;
+      }
+      out += pad_close + "}";
+      break;
+  }
+}
+
+std::string Json::dump(int indent) const {
+  std::string out;
+  dumpTo(out, indent, 0);
+  out += '\n';
+  return out;
+}
+
+}  // namespace barymap::io

@@ -1,0 +1,43 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One GoogleTest executable per area, registered with CTest.
+function(barymap_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE GTest::gtest_main barymap_warnings)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+barymap_test(test_backend
+  backend/test_barycentric.cpp
+  backend/test_scale.cpp
+  backend/test_solve.cpp
+  backend/test_metrics.cpp)
+target_link_libraries(test_backend PRIVATE barymap_backend barymap_sim)
+
+barymap_test(test_io
+  io/test_graph_io.cpp
+  io/test_trajectory_io.cpp)
+target_link_libraries(test_io PRIVATE barymap_io barymap_sim)
+
+barymap_test(test_app app/test_cli.cpp)
+target_link_libraries(test_app PRIVATE barymap_io barymap_sim)
+target_compile_definitions(test_app PRIVATE
+  BARYMAP_EXE="$<TARGET_FILE:barymap>"
+  BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+add_dependencies(test_app barymap)
+
+# A separate CMake project links the installed package: install to a scratch prefix, configure,
+# build and run the consumer.
+add_test(NAME find_package_consumer
+  COMMAND ${CMAKE_COMMAND}
+    -DBUILD_DIR=${PROJECT_BINARY_DIR}
+    -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+    -DGENERATOR=${CMAKE_GENERATOR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+set_tests_properties(find_package_consumer PROPERTIES TIMEOUT 600)
+
+if(BARYMAP_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

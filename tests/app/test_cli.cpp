@@ -1,0 +1,128 @@
+// App: `barymap optimize` and `barymap eval` end to end, as a user runs them.
+#include <barymap/io/graph_io.hpp>
+#include <barymap/sim/pose_graph_sim.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CommandResult {
+  int code;
+  std::string output;  // stdout + stderr
+};
+
+std::string testName() {
+  return ::testing::UnitTest::GetInstance()->current_test_info()->name();
+}
+
+CommandResult run(const std::string& args) {
+  const fs::path out = fs::temp_directory_path() / ("barymap_cli_out_" + testName() + ".txt");
+  const std::string cmd = std::string(BARYMAP_EXE) + " " + args + " > " + out.string() + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  std::ifstream in(out);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return {WEXITSTATUS(status), ss.str()};
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("barymap_cli_" + testName());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  fs::path dir_;
+};
+
+TEST_F(Cli, OptimizeWritesGraphAndReportAndEvalMeasuresTheGain) {
+  barymap::sim::PoseGraphSimOptions o;
+  o.num_poses = 300;
+  o.sigma_rotation = 0.01;
+  o.sigma_translation = 0.05;
+  auto sim = barymap::sim::simulatePoseGraph(o);
+  barymap::io::writeGraph(path("in.g2o"), sim.graph, barymap::io::GraphFormat::G2o);
+  barymap::PoseGraph truth = sim.graph;
+  truth.setPoses(sim.truth);
+  barymap::io::writeGraph(path("truth.g2o"), truth, barymap::io::GraphFormat::G2o);
+
+  const CommandResult opt = run("optimize " + path("in.g2o") + " -o " + path("out.g2o") + " --report " + path("r.json"));
+  ASSERT_EQ(opt.code, 0) << opt.output;
+  EXPECT_NE(opt.output.find("objective 0.5*chi2"), std::string::npos);
+  EXPECT_NE(opt.output.find("stage 1"), std::string::npos);
+  std::ifstream report(path("r.json"));
+  std::stringstream ss;
+  ss << report.rdbuf();
+  for (const char* key : {"\"solve_seconds\"", "\"objective_before\"", "\"objective_after\"", "\"rho\"",
+                          "\"mode\": \"linear\"", "\"nodes\": 300", "\"edges\"", "\"stages\""})
+    EXPECT_NE(ss.str().find(key), std::string::npos) << key << "\n" << ss.str();
+
+  const barymap::io::LoadedGraph out = barymap::io::readGraph(path("out.g2o"));
+  EXPECT_EQ(out.graph.numNodes(), 300);
+  EXPECT_EQ(out.graph.numEdges(), sim.graph.numEdges());
+
+  const CommandResult before = run("eval " + path("in.g2o") + " " + path("truth.g2o"));
+  const CommandResult after = run("eval " + path("out.g2o") + " " + path("truth.g2o"));
+  ASSERT_EQ(after.code, 0) << after.output;
+  auto ate = [](const std::string& text) {
+    const auto at = text.find("ATE rmse: ");
+    return at == std::string::npos ? -1.0 : std::atof(text.c_str() + at + 10);
+  };
+  EXPECT_GT(ate(before.output), 0.0);
+  EXPECT_LT(ate(after.output), 0.2 * ate(before.output)) << before.output << after.output;
+}
+
+TEST_F(Cli, BadInputGivesAClearErrorAndNonZeroExit) {
+  std::ofstream(path("bad.g2o")) << "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 0 0\n";
+  CommandResult r = run("optimize " + path("bad.g2o") + " -o " + path("o.g2o"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("bad.g2o:2:"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(path("o.g2o")));
+
+  r = run("optimize " + path("missing.g2o") + " -o " + path("o.g2o"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("missing.g2o"), std::string::npos) << r.output;
+
+  std::ofstream(path("split.g2o")) << "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 0 0 0 0 0 0 1\n";
+  r = run("optimize " + path("split.g2o") + " -o " + path("o.g2o"));
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("no edges"), std::string::npos) << r.output;
+
+  r = run("optimize " + path("split.g2o") + " -o " + path("o.g2o") + " --mode fancy");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("unknown mode 'fancy'"), std::string::npos) << r.output;
+  r = run("optimize " + path("split.g2o"));
+  EXPECT_EQ(r.code, 2);
+  r = run("optimize " + path("split.g2o") + " -o " + path("o.g2o") + " --anchor 77");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("77"), std::string::npos);
+}
+
+TEST_F(Cli, SharedBenchmarkDefaultModeMeetsTheAccuracyBars) {
+  const std::string dir = std::string(BARYMAP_SHARED_DIR) + "/data/posegraph";
+  if (!fs::exists(dir + "/sphere2500.g2o")) GTEST_SKIP() << "shared pose graphs not found at " << dir;
+  CommandResult r = run("optimize " + dir + "/sphere2500.g2o -o " + path("s.g2o") + " --report " + path("s.json"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  const auto at = r.output.find(", after ");
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_LE(std::atof(r.output.c_str() + at + 8), 1.10 * 675.70) << r.output;
+  r = run("eval " + path("s.g2o") + " " + dir + "/sphere2500_groundtruth_poses.g2o");
+  const auto ate = r.output.find("ATE rmse: ");
+  ASSERT_NE(ate, std::string::npos);
+  EXPECT_LE(std::atof(r.output.c_str() + ate + 10), 0.30) << r.output;
+  r = run("optimize " + dir + "/parking-garage.g2o -o " + path("g.g2o"));
+  const auto after = r.output.find(", after ");
+  ASSERT_NE(after, std::string::npos);
+  EXPECT_LE(std::atof(r.output.c_str() + after + 8), 1.10 * 0.634192) << r.output;
+}
+
+}  // namespace

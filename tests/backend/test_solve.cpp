@@ -1,0 +1,194 @@
+// Back end: every mode against independent truth (noise-free graphs are solved exactly; noisy
+// ones far better than dead reckoning), frames, anchors and bad graphs.
+#include <barymap/backend/metrics.hpp>
+#include <barymap/backend/se3.hpp>
+#include <barymap/backend/solve.hpp>
+#include <barymap/sim/pose_graph_sim.hpp>
+
+#include <Eigen/Cholesky>
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace barymap {
+namespace {
+
+struct Errors {
+  double position = 0.0;
+  double rotation = 0.0;
+};
+
+Errors maxErrors(const std::vector<Eigen::Isometry3d>& a, const std::vector<Eigen::Isometry3d>& b) {
+  Errors e;
+  for (size_t k = 0; k < a.size(); ++k) {
+    e.position = std::max(e.position, (a[k].translation() - b[k].translation()).norm());
+    e.rotation = std::max(e.rotation, (a[k].linear() - b[k].linear()).norm());
+  }
+  return e;
+}
+
+struct ModeCase {
+  Mode mode;
+  int refine;
+};
+
+class NoiseFree : public ::testing::TestWithParam<ModeCase> {};
+
+TEST_P(NoiseFree, ChainWithLoopsIsSolvedExactly) {
+  for (bool random_orientations : {false, true}) {
+    sim::PoseGraphSimOptions o;
+    o.num_poses = 400;
+    o.random_orientations = random_orientations;
+    o.seed = random_orientations ? 17 : 42;
+    auto sim = sim::simulatePoseGraph(o);
+    ASSERT_GT(sim.loop_edges, 50);
+    // Start from a garbled initial guess: the linear modes must not depend on it.
+    std::vector<Eigen::Isometry3d> garbled(sim.truth.size(), Eigen::Isometry3d::Identity());
+    garbled[0] = sim.truth[0];
+    sim.graph.setPoses(garbled);
+    SolveOptions options;
+    options.mode = GetParam().mode;
+    options.refine_iterations = GetParam().refine;
+    const SolveResult r = solve(sim.graph, options);
+    ASSERT_NE(r.status, SolveStatus::Failed) << r.message;
+    const Errors e = maxErrors(r.T_world_node, sim.truth);
+    EXPECT_LT(e.position, 1e-8) << "random orientations: " << random_orientations;
+    EXPECT_LT(e.rotation, 1e-8) << "random orientations: " << random_orientations;
+    EXPECT_LT(r.objective_final, 1e-12);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryMode, NoiseFree,
+                         ::testing::Values(ModeCase{Mode::Linear, 0}, ModeCase{Mode::Paper, 0},
+                                           ModeCase{Mode::Linear, 3}, ModeCase{Mode::Paper, 3}));
+
+TEST(Solve, NoisyGraphLinearModeBeatsDeadReckoningByAWideMargin) {
+  for (std::uint32_t seed : {1u, 2u, 3u}) {
+    sim::PoseGraphSimOptions o;
+    o.num_poses = 500;
+    o.sigma_rotation = 0.01;
+    o.sigma_translation = 0.05;
+    o.seed = seed;
+    const auto sim = sim::simulatePoseGraph(o);
+    const double dead_reckoning = absoluteTrajectoryError(sim.graph.poses(), sim.truth).rmse;
+    const SolveResult r = solve(sim.graph);
+    ASSERT_EQ(r.status, SolveStatus::Ok) << r.message;
+    const double ate = absoluteTrajectoryError(r.T_world_node, sim.truth).rmse;
+    EXPECT_LT(ate, 0.2 * dead_reckoning) << "seed " << seed << ": " << ate << " vs " << dead_reckoning;
+    EXPECT_LT(r.objective_final, 0.01 * r.objective_initial);
+  }
+}
+
+TEST(Solve, RefinementReachesALowerObjectiveThanTheLinearStage) {
+  sim::PoseGraphSimOptions o;
+  o.num_poses = 300;
+  o.sigma_rotation = 0.02;
+  o.sigma_translation = 0.05;
+  const auto sim = sim::simulatePoseGraph(o);
+  SolveOptions options;
+  options.refine_iterations = 10;
+  const SolveResult r = solve(sim.graph, options);
+  ASSERT_EQ(r.status, SolveStatus::Ok) << r.message;
+  EXPECT_TRUE(r.refine_converged);
+  EXPECT_LT(r.objective_final, r.objective_linear);
+  // Refining again from the refined poses changes nothing: a stationary point.
+  PoseGraph again = sim.graph;
+  again.setPoses(r.T_world_node);
+  options.refine_iterations = 0;
+  const double at_refined = objective(again, again.poses());
+  EXPECT_NEAR(at_refined, r.objective_final, 1e-9 * r.objective_final);
+}
+
+TEST(Solve, AnchorKeepsItsInputPoseAndIdsNeedNotBeContiguous) {
+  sim::PoseGraphSimOptions o;
+  o.num_poses = 120;
+  const auto sim = sim::simulatePoseGraph(o);
+  // Same graph with ids 1000, 1003, 1006, ... and an arbitrary input frame.
+  PoseGraph g;
+  const Eigen::Isometry3d T_frame = makeIsometry(expSO3(Eigen::Vector3d(0.3, -1.2, 2.0)),
+                                                 Eigen::Vector3d(100, -50, 7));
+  for (const Node& n : sim.graph.nodes()) g.addNode(1000 + 3 * n.id, T_frame * sim.truth[n.id]);
+  for (const Edge& e : sim.graph.edges())
+    g.addEdge(1000 + 3 * e.from, 1000 + 3 * e.to, e.T_from_to, e.information, e.kind);
+  for (int anchor : {0, 57}) {
+    SolveOptions options;
+    options.anchor_index = anchor;
+    const SolveResult r = solve(g, options);
+    ASSERT_EQ(r.status, SolveStatus::Ok);
+    EXPECT_LT((r.T_world_node[anchor].matrix() - g.nodes()[anchor].T_world_node.matrix()).norm(), 1e-12);
+    for (int k = 0; k < g.numNodes(); ++k)
+      EXPECT_LT((r.T_world_node[k].translation() - (T_frame * sim.truth[k]).translation()).norm(), 1e-8);
+  }
+}
+
+TEST(Solve, DisconnectedGraphNamesTheUnreachableVertices) {
+  PoseGraph g;
+  for (int k = 0; k < 5; ++k) g.addNode(10 + k, Eigen::Isometry3d::Identity());
+  g.addEdge(10, 11, Eigen::Isometry3d::Identity(), Matrix6d::Identity());
+  g.addEdge(11, 12, Eigen::Isometry3d::Identity(), Matrix6d::Identity());
+  g.addEdge(13, 14, Eigen::Isometry3d::Identity(), Matrix6d::Identity());
+  const SolveResult r = solve(g);
+  EXPECT_EQ(r.status, SolveStatus::Failed);
+  EXPECT_NE(r.message.find("not connected"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("13 14"), std::string::npos) << r.message;
+  const GraphCheck check = checkGraph(g, 0);
+  EXPECT_EQ(check.unreachable_ids, (std::vector<std::int64_t>{13, 14}));
+}
+
+TEST(Solve, EmptyGraphAndBadAnchorAreErrors) {
+  PoseGraph empty;
+  EXPECT_EQ(solve(empty).status, SolveStatus::Failed);
+  PoseGraph one;
+  one.addNode(0, Eigen::Isometry3d::Identity());
+  SolveOptions options;
+  options.anchor_index = 3;
+  EXPECT_EQ(solve(one, options).status, SolveStatus::Failed);
+}
+
+TEST(PoseGraph, RejectsDuplicatesSelfLoopsUnknownIdsAndBadInformation) {
+  PoseGraph g;
+  g.addNode(1, Eigen::Isometry3d::Identity());
+  g.addNode(2, Eigen::Isometry3d::Identity());
+  EXPECT_THROW(g.addNode(1, Eigen::Isometry3d::Identity()), std::invalid_argument);
+  EXPECT_THROW(g.addEdge(1, 1, Eigen::Isometry3d::Identity(), Matrix6d::Identity()), std::invalid_argument);
+  EXPECT_THROW(g.addEdge(1, 9, Eigen::Isometry3d::Identity(), Matrix6d::Identity()), std::invalid_argument);
+  Matrix6d indefinite = Matrix6d::Identity();
+  indefinite(2, 2) = -1.0;
+  EXPECT_THROW(g.addEdge(1, 2, Eigen::Isometry3d::Identity(), indefinite), std::invalid_argument);
+  Eigen::Isometry3d nan_pose = Eigen::Isometry3d::Identity();
+  nan_pose.translation().x() = std::nan("");
+  EXPECT_THROW(g.addNode(3, nan_pose), std::invalid_argument);
+}
+
+TEST(PoseGraph, RepairInformationMakesItPositiveDefiniteAndLeavesGoodOnesAlone) {
+  Matrix6d good = Matrix6d::Identity() * 4.0;
+  EXPECT_FALSE(repairInformation(good));
+  EXPECT_EQ(good, Matrix6d::Identity() * 4.0);
+  Matrix6d bad = Matrix6d::Identity();
+  bad(0, 1) = bad(1, 0) = 2.0;  // eigenvalues 3 and -1
+  EXPECT_TRUE(repairInformation(bad));
+  EXPECT_EQ(bad.llt().info(), Eigen::Success);
+  Matrix6d zero = Matrix6d::Zero();
+  EXPECT_THROW(repairInformation(zero), std::invalid_argument);
+}
+
+TEST(SE3, LogExpRoundTripAndGtsamResidualConvention) {
+  std::mt19937 rng(4);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int k = 0; k < 100; ++k) {
+    Vector6d xi;
+    for (int a = 0; a < 6; ++a) xi[a] = n(rng);
+    xi.tail<3>() *= 0.5;
+    EXPECT_LT((logSE3(expSE3(xi)) - xi).norm(), 1e-9);
+  }
+  // A pure rotation of 0.3 rad about z about a point off the origin: the SE(3) log's translation
+  // part differs from the plain translation (GTSAM's Pose3::Logmap, not the translation vector).
+  const Eigen::Isometry3d T = makeIsometry(expSO3(Eigen::Vector3d(0, 0, 0.3)), Eigen::Vector3d(1, 0, 0));
+  const Vector6d xi = logSE3(T);
+  EXPECT_NEAR(xi[5], 0.3, 1e-12);
+  EXPECT_NEAR(xi[0], 0.3 / 2 / std::tan(0.15), 1e-12);  // V^-1 t for a rotation about z
+  EXPECT_NEAR(xi[1], -0.15, 1e-12);
+}
+
+}  // namespace
+}  // namespace barymap

@@ -1,0 +1,32 @@
+// A downstream program: builds a square loop, solves it with the installed library, and checks
+// the answer against the truth. Exit code 0 only when the poses are recovered.
+#include <barymap/backend/solve.hpp>
+#include <barymap/io/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+
+int main() {
+  barymap::PoseGraph graph;
+  std::vector<Eigen::Isometry3d> truth;
+  for (int k = 0; k < 8; ++k) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = Eigen::AngleAxisd(M_PI / 4 * k, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T.translation() = Eigen::Vector3d(std::cos(M_PI / 4 * k), std::sin(M_PI / 4 * k), 0.1 * k);
+    truth.push_back(T);
+    graph.addNode(100 + k, Eigen::Isometry3d::Identity());
+  }
+  for (int k = 0; k < 8; ++k) {
+    const int j = (k + 1) % 8;
+    graph.addEdge(100 + k, 100 + j, truth[k].inverse() * truth[j], barymap::Matrix6d::Identity());
+  }
+  graph.mutableNodes()[0].T_world_node = truth[0];
+  const barymap::SolveResult result = barymap::solve(graph);
+  double worst = 0.0;
+  for (int k = 0; k < 8; ++k)
+    worst = std::max(worst, (result.T_world_node[k].translation() - truth[k].translation()).norm());
+  barymap::io::Json report;
+  report["worst_position_error"] = worst;
+  std::printf("%s", report.dump().c_str());
+  return result.status == barymap::SolveStatus::Ok && worst < 1e-8 ? 0 : 1;
+}
