@@ -1,1 +1,15 @@
-
+# Benchmark programs print figures; they are not timed tests. Ceres (libceres-dev) is optional and
+# benchmark-only: without it the nonlinear baseline column is left out.
+find_package(Ceres QUIET)
+add_executable(backend_benchmark backend_benchmark.cpp)
+target_link_libraries(backend_benchmark PRIVATE barymap_backend barymap_io barymap_sim barymap_warnings)
+target_compile_definitions(backend_benchmark PRIVATE
+  BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+if(Ceres_FOUND)
+  target_sources(backend_benchmark PRIVATE ceres_baseline.cpp)
+  target_link_libraries(backend_benchmark PRIVATE Ceres::ceres)
+  target_compile_definitions(backend_benchmark PRIVATE BARYMAP_HAVE_CERES)
+  message(STATUS "backend_benchmark: Ceres ${Ceres_VERSION} baseline enabled")
+else()
+  message(STATUS "backend_benchmark: Ceres not found, no nonlinear baseline")
+endif()

@@ -32,7 +32,9 @@ SimulatedPoseGraph simulatePoseGraph(const PoseGraphSimOptions& o) {
   // slowly varying roll/pitch so that rotations are fully 3D.
   for (int k = 0; k < n; ++k) {
     const double s = 2.0 * M_PI * o.laps * k / std::max(1, n - 1);
-    const double r = o.lap_radius * (1.0 + 0.15 * std::sin(0.37 * s));
+    // Lap-periodic shape, each lap 0.4 m further out: laps pass close to each other everywhere.
+    const double lap = std::floor(s / (2.0 * M_PI));
+    const double r = o.lap_radius * (1.0 + 0.15 * std::sin(2.0 * s)) + 0.4 * lap;
     const Eigen::Vector3d p(r * std::cos(s), r * std::sin(s), o.height_wobble * std::sin(3.0 * s));
     Eigen::Matrix3d R = (Eigen::AngleAxisd(s + M_PI / 2, Eigen::Vector3d::UnitZ()) *
                          Eigen::AngleAxisd(0.1 * std::sin(2.0 * s), Eigen::Vector3d::UnitY()) *
