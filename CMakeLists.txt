@@ -20,6 +20,12 @@ include(BarymapLibrary)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(CHOLMOD REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(GeographicLib REQUIRED)
+find_package(yaml-cpp REQUIRED)
+# PCL is the front end's alone (lib/frontend); its CMake config is slow and noisy, so only the
+# components used are requested.
+find_package(PCL 1.10 REQUIRED COMPONENTS common io filters kdtree search registration)
 
 # Warnings are PRIVATE to each of our targets, never pushed onto consumers.
 add_library(barymap_warnings INTERFACE)

@@ -3,6 +3,8 @@ add_executable(barymap
   optimize_command.cpp
   eval_command.cpp
   simulate_graph_command.cpp
+  map_command.cpp
+  simulate_command.cpp
 )
-target_link_libraries(barymap PRIVATE barymap_backend barymap_io barymap_sim barymap_warnings)
+target_link_libraries(barymap PRIVATE barymap_backend barymap_io barymap_sim barymap_frontend barymap_warnings)
 install(TARGETS barymap EXPORT barymapTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -21,7 +21,8 @@ class UsageError : public std::runtime_error {
 // UsageError naming it.
 struct Args {
   std::vector<std::string> positionals;
-  std::map<std::string, std::string> values;
+  std::map<std::string, std::string> values;             // the last value of each option
+  std::map<std::string, std::vector<std::string>> all;   // every value, in order (repeatable)
   std::map<std::string, bool> flags;
 
   Args(int argc, char** argv, int first, const std::vector<std::string>& valued,
@@ -43,6 +44,7 @@ struct Args {
             value = argv[++k];
           }
           values[name] = value;
+          all[name].push_back(value);
         } else {
           throw UsageError("unknown option '" + a + "'");
         }
@@ -111,5 +113,7 @@ int runCommand(const char* name, const char* help, int argc, char** argv, Body b
 int runOptimize(int argc, char** argv);
 int runEval(int argc, char** argv);
 int runSimulateGraph(int argc, char** argv);
+int runMap(int argc, char** argv);
+int runSimulate(int argc, char** argv);
 
 }  // namespace barymap::app

@@ -11,6 +11,8 @@ const char* kUsage =
     "usage: barymap <command> [options]\n"
     "\n"
     "commands:\n"
+    "  map SCANS_DIR -o OUT_DIR     build an optimised map from a folder of scans\n"
+    "  simulate OUT_DIR             simulate a LiDAR sequence with ground truth and GNSS\n"
     "  optimize IN.g2o -o OUT.g2o   optimise a 3D pose graph (g2o or TORO)\n"
     "  eval EST GT                  ATE and RPE between two pose files (g2o, TUM, KITTI)\n"
     "  simulate-graph OUT.g2o       a synthetic pose graph with its ground truth\n"
@@ -24,6 +26,8 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   const std::string command = argv[1];
+  if (command == "map") return barymap::app::runMap(argc, argv);
+  if (command == "simulate") return barymap::app::runSimulate(argc, argv);
   if (command == "optimize") return barymap::app::runOptimize(argc, argv);
   if (command == "eval") return barymap::app::runEval(argc, argv);
   if (command == "simulate-graph") return barymap::app::runSimulateGraph(argc, argv);

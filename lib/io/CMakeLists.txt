@@ -6,4 +6,6 @@ barymap_library(io
     src/trajectory_io.cpp
     src/json.cpp
     src/report.cpp
-  PUBLIC_DEPS barymap_backend)
+    src/point_cloud_io.cpp
+  PUBLIC_DEPS barymap_backend
+  PRIVATE_DEPS ZLIB::ZLIB)

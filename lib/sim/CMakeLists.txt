@@ -1,3 +1,6 @@
 barymap_library(sim
-  SOURCES src/pose_graph_sim.cpp
-  PUBLIC_DEPS barymap_backend)
+  SOURCES
+    src/pose_graph_sim.cpp
+    src/lidar_sim.cpp
+  PUBLIC_DEPS barymap_backend barymap_io
+  PRIVATE_DEPS GeographicLib::GeographicLib)

@@ -1,0 +1,107 @@
+// App: `barymap map`: a folder of scans to an optimised map.
+#include "cli.hpp"
+
+#include <barymap/frontend/mapping.hpp>
+#include <barymap/io/atomic_file.hpp>
+#include <barymap/io/report.hpp>
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+namespace barymap::app {
+
+namespace {
+const char* kHelp =
+    "usage: barymap map SCANS_DIR -o OUT_DIR [options]\n"
+    "\n"
+    "Registers the scans of SCANS_DIR (*.pcd, *.ply, KITTI *.bin, natural order) against a\n"
+    "keyframe submap with PCL GICP, closes loops by proximity verified by registration, optimises\n"
+    "the keyframe graph with the linear back end and writes to OUT_DIR:\n"
+    "  map.pcd             merged map, binary PCD with intensity, world = the first scan's frame\n"
+    "  poses_kitti.txt     one 3x4 scan->world pose per input scan, in input order\n"
+    "  trajectory_tum.txt  the same as TUM (time x y z qx qy qz qw)\n"
+    "  graph.g2o           the optimised keyframe graph (vertex id = scan index)\n"
+    "  report.json         counts, loop attempts, per-stage times, peak memory\n"
+    "  preview.png         top-down view: map, trajectory (red), accepted loops (green)\n"
+    "  config_used.yaml    the configuration of this run\n"
+    "\n"
+    "options:\n"
+    "  -o, --output DIR    output folder (created; files are replaced atomically)\n"
+    "  --config FILE       YAML configuration (see config/default.yaml for every key)\n"
+    "  --set KEY=VALUE     override one key, e.g. --set registration.method=icp (repeatable)\n"
+    "  --quiet             no progress on stderr\n";
+
+double peakMemoryMb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;
+}
+}  // namespace
+
+int runMap(int argc, char** argv) {
+  return runCommand("map", kHelp, argc, argv, [&]() -> int {
+    const auto t0 = std::chrono::steady_clock::now();
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set"}, {"--quiet", "--help", "-h"});
+    if (args.positionals.size() != 1) throw UsageError("expected one scan folder");
+    const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
+    if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
+    frontend::MappingConfig config;
+    if (args.has("--config")) config = frontend::loadMappingConfig(args.get("--config"));
+    for (const std::string& s : args.all["--set"]) frontend::applyOverride(config, s);
+    const bool quiet = args.has("--quiet");
+
+    auto last_print = std::chrono::steady_clock::now() - std::chrono::seconds(10);
+    const frontend::Progress progress = [&](int done, int total) {
+      if (quiet) return;
+      const auto now = std::chrono::steady_clock::now();
+      if (done != total && now - last_print < std::chrono::seconds(2)) return;
+      last_print = now;
+      const double elapsed = std::chrono::duration<double>(now - t0).count();
+      const double rate = done / std::max(elapsed, 1e-9);
+      std::fprintf(stderr, "[map] %d/%d scans (%.0f%%), %.1f scans/s, ETA %.0f s\n", done, total,
+                   100.0 * done / total, rate, (total - done) / std::max(rate, 1e-9));
+    };
+    frontend::MappingResult result = frontend::runMapping(args.positionals[0], config, progress);
+    const auto t_map = std::chrono::steady_clock::now();
+    frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
+    result.stage_seconds["map assembly"] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_map).count();
+    const auto t_write = std::chrono::steady_clock::now();
+    frontend::writeMappingOutputs(out_dir, result, *map, config);
+    io::writeFileAtomically((std::filesystem::path(out_dir) / "config_used.yaml").string(),
+                            [&](std::ostream& os) { os << frontend::toYaml(config); });
+    result.stage_seconds["write outputs"] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count();
+    const double total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+    io::Json report = frontend::mappingReport(result);
+    report["input"] = args.positionals[0];
+    report["map_points"] = static_cast<std::int64_t>(map->size());
+    report["total_seconds"] = total_seconds;
+    report["scans_per_second"] = result.scans.size() / total_seconds;
+    report["peak_memory_mb"] = peakMemoryMb();
+    const std::string text = report.dump();
+    io::writeFileAtomically((std::filesystem::path(out_dir) / "report.json").string(), [&](std::ostream& os) { os << text; });
+
+    int skipped = 0, accepted = 0, tried = static_cast<int>(result.loops.size());
+    for (bool s : result.skipped) skipped += s;
+    for (const auto& l : result.loops) accepted += l.accepted;
+    for (const std::string& w : result.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+    for (size_t k = 0; k < result.scans.size(); ++k)
+      if (result.skipped[k])
+        std::fprintf(stderr, "warning: skipped %s: %s\n", result.scans[k].name.c_str(), result.skip_reasons[k].c_str());
+    if (!quiet) {
+      std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(),
+                  skipped, result.keyframe_scans.size(), tried, accepted);
+      std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", map->size(), total_seconds,
+                  result.scans.size() / total_seconds, peakMemoryMb());
+      std::printf("wrote %s/{map.pcd, poses_kitti.txt, trajectory_tum.txt, graph.g2o, report.json, preview.png}\n",
+                  out_dir.c_str());
+    }
+    return 0;
+  });
+}
+
+}  // namespace barymap::app

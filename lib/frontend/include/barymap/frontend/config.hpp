@@ -1,0 +1,93 @@
+// Front end: every parameter of `barymap map`, with its default. config/default.yaml mirrors this
+// struct and is parsed in one place (config.cpp).
+#pragma once
+
+#include <string>
+
+namespace barymap::frontend {
+
+struct InputConfig {
+  double min_range = 1.0;      // points closer than this (metres) are dropped (the vehicle)
+  double max_range = 100.0;    // and farther than this
+};
+
+struct PreprocessConfig {
+  double voxel_size = 0.2;             // voxel grid for registration, metres
+  bool outlier_removal = false;        // statistical outlier removal after the voxel grid
+  int outlier_neighbors = 20;
+  double outlier_stddev = 2.0;
+};
+
+struct RegistrationConfig {
+  std::string method = "gicp";         // gicp | icp | plane (point-to-plane ICP) | ndt
+  double max_correspondence_coarse = 1.5;  // metres, first stage
+  double max_correspondence_fine = 0.5;    // metres, second stage
+  int max_iterations = 50;             // per stage
+  double transformation_epsilon = 1e-6;
+  int max_source_points = 700;         // the source is subsampled to at most this many points
+  int submap_keyframes = 10;           // odometry registers against the last N keyframes
+  double step_gate = 0.7;              // metres: a correction to the motion guess beyond this is
+                                       // retried from the previous pose
+  int covariance_neighbors = 20;       // GICP
+  double ndt_resolution = 1.0;         // NDT
+};
+
+struct KeyframeConfig {
+  double min_distance = 0.25;          // metres travelled since the last keyframe
+  double min_rotation_deg = 5.0;       // or degrees turned
+};
+
+struct LoopClosureConfig {
+  bool enabled = true;
+  double search_radius = 5.0;          // metres, around the current estimate
+  double min_travel_gap = 20.0;        // metres travelled between the two keyframes
+  int max_candidates = 1;              // per keyframe, nearest first
+  int submap_half_window = 3;          // target: the candidate and this many keyframes each side
+  double max_fitness = 0.05;           // mean squared correspondence distance (m^2) to accept
+  double max_offset = 1.2;             // metres: a registered loop longer than this is rejected
+  int every_keyframes = 3;             // search from every Nth keyframe only
+  bool recheck_after_optimise = true;  // search again with the optimised poses
+};
+
+struct VarianceConfig {
+  // Edge information from registration: translation variance = fitness * translation_scale
+  // (floored at min_translation_variance), rotation variance = translation variance *
+  // rotation_per_translation (rad^2 per m^2).
+  double translation_scale = 1.0;
+  double min_translation_variance = 1e-4;
+  double rotation_per_translation = 0.04;
+  double loop_variance_factor = 2.0;   // loops count this much less than odometry
+};
+
+struct BackendConfig {
+  std::string mode = "linear";         // linear | paper
+  int refine_iterations = 0;           // Gauss-Newton polish after the linear solve
+};
+
+struct MapConfig {
+  double voxel_size = 0.1;             // voxel grid of the merged map, metres
+  int preview_size = 1024;             // preview.png width and height, pixels
+};
+
+struct MappingConfig {
+  InputConfig input;
+  PreprocessConfig preprocess;
+  RegistrationConfig registration;
+  KeyframeConfig keyframes;
+  LoopClosureConfig loop_closure;
+  VarianceConfig variance;
+  BackendConfig backend;
+  MapConfig map;
+};
+
+// Reads a YAML file over the defaults. Unknown keys and values of the wrong type are errors that
+// name the key (std::invalid_argument); a file that cannot be read names the file.
+MappingConfig loadMappingConfig(const std::string& path, MappingConfig base = {});
+// Applies one "section.key=value" override (the --set option), with the same checks.
+void applyOverride(MappingConfig& config, const std::string& assignment);
+// Checks ranges (positive sizes, known method names); throws std::invalid_argument naming the key.
+void validate(const MappingConfig& config);
+// The configuration as YAML (written next to the outputs, and the source of config/default.yaml).
+std::string toYaml(const MappingConfig& config);
+
+}  // namespace barymap::frontend

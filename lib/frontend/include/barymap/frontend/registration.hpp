@@ -1,0 +1,65 @@
+// Front end: preprocessing filters and scan registration (PCL ICP family behind one component).
+#pragma once
+
+#include <barymap/frontend/config.hpp>
+#include <barymap/frontend/scan_source.hpp>
+
+#include <Eigen/Geometry>
+
+#include <memory>
+
+namespace barymap::frontend {
+
+// Keeps points with min_range <= |p| <= max_range.
+Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range);
+// PCL voxel grid (centroid of each voxel, intensity averaged).
+Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf);
+// PCL statistical outlier removal.
+Cloud::Ptr removeOutliers(const Cloud& cloud, int neighbors, double stddev);
+// At most max_points points, by an even stride (deterministic).
+Cloud::Ptr subsample(const Cloud& cloud, int max_points);
+// Applies T to every point.
+Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T);
+
+// A cloud ready for registration: its points and, for GICP, the regularised covariance of each
+// point's neighbourhood (eigenvalues replaced by 1, 1, 0.001 as PCL's GICP does). Computed once per
+// keyframe, then moved and merged into submaps without recomputing.
+using Covariances = std::vector<Eigen::Matrix3d, Eigen::aligned_allocator<Eigen::Matrix3d>>;
+struct RegistrationCloud {
+  Cloud::Ptr points{new Cloud};
+  std::shared_ptr<Covariances> covariances{new Covariances};
+};
+
+// Computes the covariances from the `neighbors` nearest neighbours of each point.
+RegistrationCloud prepareCloud(const Cloud::Ptr& points, int neighbors);
+RegistrationCloud transformedCloud(const RegistrationCloud& cloud, const Eigen::Isometry3d& T);
+RegistrationCloud subsampleCloud(const RegistrationCloud& cloud, int max_points);
+void appendCloud(RegistrationCloud& into, const RegistrationCloud& more);
+
+struct RegistrationResult {
+  Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();
+  bool converged = false;
+  double fitness = 0.0;        // mean squared distance of source points with a target point
+                               // within the fine correspondence distance (m^2)
+  double inlier_ratio = 0.0;   // fraction of source points with such a neighbour
+};
+
+// One registration component for odometry and loop closure, parameterised by the method
+// (gicp, icp, plane, ndt). Two stages: coarse then fine maximum correspondence distance.
+// The target (and its search structure, covariances or normals) is set once and reused.
+class Registration {
+ public:
+  explicit Registration(const RegistrationConfig& config);
+  ~Registration();
+  Registration(const Registration&) = delete;
+  Registration& operator=(const Registration&) = delete;
+
+  void setTarget(const RegistrationCloud& target);
+  RegistrationResult align(const RegistrationCloud& source, const Eigen::Isometry3d& guess_T_target_source);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace barymap::frontend

@@ -1,0 +1,40 @@
+// Front end: the scans of a folder (PCD, PLY, KITTI .bin), in natural order, with timestamps.
+#pragma once
+
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+#include <string>
+#include <vector>
+
+namespace barymap::frontend {
+
+using PointT = pcl::PointXYZI;
+using Cloud = pcl::PointCloud<PointT>;
+
+struct ScanFile {
+  std::string path;
+  std::string name;    // file name
+  double time = 0.0;   // seconds
+};
+
+struct ScanList {
+  std::vector<ScanFile> files;       // natural (numeric-aware) order
+  std::string time_source;           // "times.txt at ...", "file names" or "none (index * 0.1 s)"
+  std::vector<std::string> warnings;
+};
+
+// Lists *.pcd, *.ply and *.bin in `dir` (not recursive), sorted naturally (scan2 before scan10).
+// Timestamps: a times.txt in the folder or beside it (one per scan), else numeric file names
+// (seconds, or nanoseconds when larger than 1e12), else index * 0.1 s. Throws std::runtime_error
+// when the folder is missing or holds no scan file.
+ScanList listScans(const std::string& dir);
+
+// Natural order of two names: digit runs compare as numbers.
+bool naturalLess(const std::string& a, const std::string& b);
+
+// Reads one scan (x y z, and intensity when present; 0 otherwise). Non-finite points are dropped.
+// Returns false and sets `error` for an unreadable or corrupt file, or one with no points.
+bool readScan(const std::string& path, Cloud& cloud, std::string& error);
+
+}  // namespace barymap::frontend

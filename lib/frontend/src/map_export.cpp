@@ -1,0 +1,156 @@
+// Front end: map assembly and the outputs of `barymap map`.
+#include <barymap/frontend/mapping.hpp>
+#include <barymap/frontend/registration.hpp>
+
+#include <barymap/io/graph_io.hpp>
+#include <barymap/io/point_cloud_io.hpp>
+#include <barymap/io/trajectory_io.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+namespace barymap::frontend {
+
+Cloud::Ptr assembleMap(const MappingResult& result, double voxel_size) {
+  Cloud merged;
+  for (size_t k = 0; k < result.keyframe_scans.size(); ++k) {
+    const Eigen::Isometry3d& T = result.T_world_scan[static_cast<size_t>(result.keyframe_scans[k])];
+    merged += *transformed(*result.keyframe_map_clouds[k], T);
+  }
+  return voxelDownsample(merged, voxel_size);
+}
+
+namespace {
+
+void drawLine(io::RgbImage& img, double x0, double y0, double x1, double y1, std::uint8_t r, std::uint8_t g,
+              std::uint8_t b, int thickness) {
+  const int steps = static_cast<int>(std::max(std::abs(x1 - x0), std::abs(y1 - y0))) + 1;
+  for (int s = 0; s <= steps; ++s) {
+    const double t = static_cast<double>(s) / steps;
+    const int x = static_cast<int>(std::lround(x0 + t * (x1 - x0))), y = static_cast<int>(std::lround(y0 + t * (y1 - y0)));
+    for (int dx = -thickness / 2; dx <= thickness / 2; ++dx)
+      for (int dy = -thickness / 2; dy <= thickness / 2; ++dy) img.set(x + dx, y + dy, r, g, b);
+  }
+}
+
+void writePreview(const std::string& path, const MappingResult& result, const Cloud& map, int size) {
+  double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
+  for (const auto& T : result.T_world_scan) {
+    xmin = std::min(xmin, T.translation().x()), xmax = std::max(xmax, T.translation().x());
+    ymin = std::min(ymin, T.translation().y()), ymax = std::max(ymax, T.translation().y());
+  }
+  // Frame the trajectory with a margin of map around it (at most 30 % more each side).
+  const double span = std::max({xmax - xmin, ymax - ymin, 1.0});
+  xmin -= 0.3 * span, xmax += 0.3 * span, ymin -= 0.3 * span, ymax += 0.3 * span;
+  const double scale = (size - 1) / std::max(xmax - xmin, ymax - ymin);
+  auto px = [&](double x) { return (x - xmin) * scale; };
+  auto py = [&](double y) { return (size - 1) - (y - ymin) * scale; };
+  io::RgbImage img(size, size);
+  std::vector<int> density(static_cast<size_t>(size) * size, 0);
+  for (const PointT& p : map) {
+    const int x = static_cast<int>(px(p.x)), y = static_cast<int>(py(p.y));
+    if (x >= 0 && y >= 0 && x < size && y < size) ++density[static_cast<size_t>(y) * size + x];
+  }
+  for (int y = 0; y < size; ++y)
+    for (int x = 0; x < size; ++x) {
+      const int d = density[static_cast<size_t>(y) * size + x];
+      const auto v = static_cast<std::uint8_t>(d ? std::min(255.0, 60.0 + 40.0 * std::log1p(d)) : 0);
+      img.set(x, y, v, v, v);
+    }
+  for (size_t k = 1; k < result.T_world_scan.size(); ++k) {
+    const auto& a = result.T_world_scan[k - 1].translation();
+    const auto& b = result.T_world_scan[k].translation();
+    drawLine(img, px(a.x()), py(a.y()), px(b.x()), py(b.y()), 230, 40, 40, 2);
+  }
+  for (const LoopAttempt& l : result.loops) {
+    if (!l.accepted) continue;
+    const auto& a = result.T_world_scan[static_cast<size_t>(l.query_scan)].translation();
+    const auto& b = result.T_world_scan[static_cast<size_t>(l.candidate_scan)].translation();
+    drawLine(img, px(a.x()), py(a.y()), px(b.x()), py(b.y()), 40, 230, 40, 3);
+  }
+  const auto& s = result.T_world_scan.front().translation();
+  for (int r = -5; r <= 5; ++r)
+    for (int t = -5; t <= 5; ++t)
+      if (r * r + t * t <= 25) img.set(static_cast<int>(px(s.x())) + r, static_cast<int>(py(s.y())) + t, 60, 120, 255);
+  io::writePng(path, img);
+}
+
+}  // namespace
+
+void writeMappingOutputs(const std::string& out_dir, const MappingResult& result, const Cloud& map,
+                         const MappingConfig& config) {
+  namespace fs = std::filesystem;
+  fs::create_directories(out_dir);
+  const fs::path dir(out_dir);
+  std::vector<io::PointXYZI> points;
+  points.reserve(map.size());
+  for (const PointT& p : map) points.push_back({p.x, p.y, p.z, p.intensity});
+  io::writePcdBinary((dir / "map.pcd").string(), points);
+  io::writeTrajectoryKitti((dir / "poses_kitti.txt").string(), result.T_world_scan);
+  std::vector<double> stamps;
+  for (const ScanFile& s : result.scans) stamps.push_back(s.time);
+  io::writeTrajectoryTum((dir / "trajectory_tum.txt").string(), stamps, result.T_world_scan);
+  io::writeGraph((dir / "graph.g2o").string(), result.graph, io::GraphFormat::G2o);
+  writePreview((dir / "preview.png").string(), result, map, config.map.preview_size);
+}
+
+}  // namespace barymap::frontend
+
+#include <barymap/io/report.hpp>
+
+namespace barymap::frontend {
+
+io::Json mappingReport(const MappingResult& r) {
+  io::Json j = io::Json::object();
+  int skipped = 0, degraded = 0, accepted = 0;
+  for (bool s : r.skipped) skipped += s;
+  for (bool d : r.degraded) degraded += d;
+  for (const LoopAttempt& l : r.loops) accepted += l.accepted;
+  j["scans"] = static_cast<std::int64_t>(r.scans.size());
+  j["skipped"] = skipped;
+  io::Json& files = j["skipped_files"];
+  files = io::Json::array();
+  for (size_t k = 0; k < r.scans.size(); ++k) {
+    if (!r.skipped[k]) continue;
+    io::Json f;
+    f["file"] = r.scans[k].name;
+    f["reason"] = r.skip_reasons[k];
+    f["pose"] = "interpolated";
+    files.push(f);
+  }
+  j["keyframes"] = static_cast<std::int64_t>(r.keyframe_scans.size());
+  j["degraded_registrations"] = degraded;
+  io::Json& loops = j["loops"];
+  loops["tried"] = static_cast<std::int64_t>(r.loops.size());
+  loops["accepted"] = accepted;
+  loops["rejected"] = static_cast<std::int64_t>(r.loops.size()) - accepted;
+  io::Json& attempts = loops["attempts"];
+  attempts = io::Json::array();
+  for (const LoopAttempt& l : r.loops) {
+    io::Json a;
+    a["query_scan"] = l.query_scan;
+    a["candidate_scan"] = l.candidate_scan;
+    a["distance"] = l.distance;
+    a["fitness"] = l.fitness;
+    a["inlier_ratio"] = l.inlier_ratio;
+    a["offset"] = l.offset;
+    a["accepted"] = l.accepted;
+    if (!l.accepted) a["reason"] = l.reason;
+    attempts.push(a);
+  }
+  j["backend_solves"] = r.solves;
+  if (r.solves > 0) {
+    SolveOptions options;
+    j["last_solve"] = io::solveReport(r.graph, options, r.last_solve);
+  }
+  io::Json& stages = j["stage_seconds"];
+  stages = io::Json::object();
+  for (const auto& [name, seconds] : r.stage_seconds) stages[name] = seconds;
+  io::Json& warnings = j["warnings"];
+  warnings = io::Json::array();
+  for (const std::string& w : r.warnings) warnings.push(w);
+  return j;
+}
+
+}  // namespace barymap::frontend

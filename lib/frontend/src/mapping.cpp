@@ -1,0 +1,343 @@
+// Front end: the mapping pipeline.
+#include <barymap/frontend/mapping.hpp>
+#include <barymap/frontend/registration.hpp>
+
+#include <barymap/backend/se3.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <stdexcept>
+
+namespace barymap::frontend {
+
+namespace {
+
+class StageClock {
+ public:
+  explicit StageClock(std::map<std::string, double>& sink, const char* name)
+      : sink_(sink), name_(name), t0_(std::chrono::steady_clock::now()) {}
+  ~StageClock() { sink_[name_] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count(); }
+
+ private:
+  std::map<std::string, double>& sink_;
+  const char* name_;
+  std::chrono::steady_clock::time_point t0_;
+};
+
+Matrix6d edgeInformation(const VarianceConfig& v, double fitness, double factor) {
+  const double st2 = factor * std::max(v.min_translation_variance, v.translation_scale * fitness);
+  const double sr2 = st2 * v.rotation_per_translation;
+  Matrix6d info = Matrix6d::Zero();
+  info.diagonal() << 1 / st2, 1 / st2, 1 / st2, 1 / sr2, 1 / sr2, 1 / sr2;
+  return info;
+}
+
+Eigen::Isometry3d interpolate(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, double s) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::Quaterniond(a.linear()).slerp(s, Eigen::Quaterniond(b.linear())).toRotationMatrix();
+  T.translation() = (1 - s) * a.translation() + s * b.translation();
+  return T;
+}
+
+struct Keyframe {
+  int scan = 0;
+  Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
+  RegistrationCloud registration_cloud;  // voxelised with covariances, keyframe frame
+  double travelled = 0.0;         // path length at this keyframe
+};
+
+struct LoopEdge {
+  int kf_a, kf_b;
+  Eigen::Isometry3d T_a_b;
+  Matrix6d information;
+};
+
+// The incremental mapper: owns the state of one run.
+class Mapper {
+ public:
+  Mapper(const MappingConfig& config, MappingResult& out) : c_(config), out_(out), odometry_(config.registration) {}
+
+  void addScan(int index, const Cloud& raw) {
+    Cloud::Ptr cropped, reg_cloud;
+    {
+      StageClock clock(out_.stage_seconds, "preprocess");
+      cropped = cropRange(raw, c_.input.min_range, c_.input.max_range);
+      reg_cloud = voxelDownsample(*cropped, c_.preprocess.voxel_size);
+      if (c_.preprocess.outlier_removal)
+        reg_cloud = removeOutliers(*reg_cloud, c_.preprocess.outlier_neighbors, c_.preprocess.outlier_stddev);
+    }
+    if (reg_cloud->size() < 20) {
+      markSkipped(index, "fewer than 20 points after preprocessing");
+      return;
+    }
+    RegistrationCloud prepared;
+    {
+      StageClock clock(out_.stage_seconds, "covariances");
+      prepared = prepareCloud(reg_cloud, c_.registration.covariance_neighbors);
+    }
+    Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
+    double fitness = c_.variance.min_translation_variance;
+    if (!keyframes_.empty()) {
+      const Eigen::Isometry3d guess = last_pose_ * velocity_;
+      ensureSubmap();
+      StageClock clock(out_.stage_seconds, "odometry registration");
+      const RegistrationCloud source = subsampleCloud(prepared, c_.registration.max_source_points);
+      RegistrationResult r = odometry_.align(source, guess);
+      const auto distance = [](const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+        return (a.inverse() * b).translation().norm();
+      };
+      const double gate = c_.registration.step_gate;
+      if (has_velocity_ && (!r.converged || distance(guess, r.T_target_source) > gate)) {
+        // The result disagrees with the motion model: retry from the previous pose. Two starts that
+        // converge to the same pose are trusted (the motion changed); otherwise the scan is degraded.
+        const RegistrationResult retry = odometry_.align(source, last_pose_);
+        if (retry.converged && distance(guess, retry.T_target_source) <= gate) r = retry;
+        else if (retry.converged && r.converged && distance(r.T_target_source, retry.T_target_source) <= 0.5 * gate)
+          r = retry.fitness < r.fitness ? retry : r;
+        else r.converged = false;
+      }
+      if (r.converged) {
+        T_world = r.T_target_source;
+        fitness = r.fitness;
+      } else {
+        T_world = guess;
+        fitness = 10 * c_.loop_closure.max_fitness;  // a weak edge
+        out_.degraded[index] = true;
+      }
+      velocity_ = last_pose_.inverse() * T_world;
+      has_velocity_ = true;
+    }
+    travelled_ += (T_world.translation() - last_pose_.translation()).norm() * (keyframes_.empty() ? 0 : 1);
+    last_pose_ = T_world;
+    const bool first = keyframes_.empty();
+    const Eigen::Isometry3d from_kf = first ? Eigen::Isometry3d::Identity() : keyframes_.back().T_world.inverse() * T_world;
+    const double angle = logSO3(from_kf.linear()).norm() * 180.0 / M_PI;
+    if (first || from_kf.translation().norm() >= c_.keyframes.min_distance || angle >= c_.keyframes.min_rotation_deg) {
+      addKeyframe(index, T_world, prepared, cropped, fitness);
+    } else {
+      reference_kf_[index] = static_cast<int>(keyframes_.size()) - 1;
+      T_kf_scan_[index] = from_kf;
+    }
+  }
+
+  void markSkipped(int index, const std::string& why) {
+    out_.skipped[index] = true;
+    out_.skip_reasons[index] = why;
+  }
+
+  void finish() {
+    if (keyframes_.empty()) throw std::runtime_error("no scan could be read and registered");
+    if (c_.loop_closure.enabled && c_.loop_closure.recheck_after_optimise) {
+      // With the drift closed, earlier keyframes may now lie within the search radius.
+      for (int pass = 0; pass < 2; ++pass) {
+        const size_t before = loops_.size();
+        for (size_t k = 0; k < keyframes_.size(); ++k) searchLoops(static_cast<int>(k), false);
+        if (loops_.size() == before) break;
+        optimise();
+      }
+    }
+    optimise();
+    // Per-scan poses.
+    const int n = static_cast<int>(out_.scans.size());
+    out_.T_world_scan.assign(n, Eigen::Isometry3d::Identity());
+    std::vector<bool> known(n, false);
+    for (const Keyframe& kf : keyframes_) out_.T_world_scan[kf.scan] = kf.T_world, known[kf.scan] = true;
+    for (const auto& [scan, kf] : reference_kf_) {
+      out_.T_world_scan[scan] = keyframes_[kf].T_world * T_kf_scan_[scan];
+      known[scan] = true;
+    }
+    for (int i = 0; i < n; ++i) {
+      if (known[i]) continue;
+      int a = i - 1, b = i + 1;
+      while (a >= 0 && !known[a]) --a;
+      while (b < n && !known[b]) ++b;
+      if (a < 0 && b >= n) continue;
+      if (a < 0) out_.T_world_scan[i] = out_.T_world_scan[b];
+      else if (b >= n) out_.T_world_scan[i] = out_.T_world_scan[a];
+      else {
+        const double ta = out_.scans[a].time, tb = out_.scans[b].time, t = out_.scans[i].time;
+        const double s = tb > ta ? std::clamp((t - ta) / (tb - ta), 0.0, 1.0) : double(i - a) / (b - a);
+        out_.T_world_scan[i] = interpolate(out_.T_world_scan[a], out_.T_world_scan[b], s);
+      }
+    }
+    // World = the first scan's frame (the first readable scan anchors the graph already).
+    const Eigen::Isometry3d T_first_inv = out_.T_world_scan[0].inverse();
+    if (!T_first_inv.matrix().isIdentity(1e-12)) {
+      for (auto& T : out_.T_world_scan) T = T_first_inv * T;
+      for (Keyframe& kf : keyframes_) kf.T_world = T_first_inv * kf.T_world;
+    }
+    out_.graph = buildGraph();
+    for (const Keyframe& kf : keyframes_) out_.keyframe_scans.push_back(kf.scan);
+  }
+
+  void setScanCount(int n) {
+    out_.skipped.assign(n, false);
+    out_.skip_reasons.assign(n, "");
+    out_.degraded.assign(n, false);
+  }
+
+ private:
+  void addKeyframe(int scan, const Eigen::Isometry3d& T_world, const RegistrationCloud& reg_cloud,
+                   const Cloud::Ptr& cropped, double fitness) {
+    if (!keyframes_.empty()) {
+      odometry_edges_.push_back({static_cast<int>(keyframes_.size()) - 1, static_cast<int>(keyframes_.size()),
+                                 keyframes_.back().T_world.inverse() * T_world,
+                                 edgeInformation(c_.variance, fitness, 1.0)});
+    }
+    keyframes_.push_back({scan, T_world, reg_cloud, travelled_});
+    {
+      StageClock clock(out_.stage_seconds, "preprocess");
+      out_.keyframe_map_clouds.push_back(voxelDownsample(*cropped, c_.map.voxel_size));
+    }
+    submap_dirty_ = true;
+    if (c_.loop_closure.enabled && searchLoops(static_cast<int>(keyframes_.size()) - 1, true)) optimise();
+  }
+
+  void ensureSubmap() {
+    if (!submap_dirty_) return;
+    StageClock clock(out_.stage_seconds, "submap");
+    RegistrationCloud submap;
+    const int n = static_cast<int>(keyframes_.size());
+    for (int k = std::max(0, n - c_.registration.submap_keyframes); k < n; ++k)
+      appendCloud(submap, transformedCloud(keyframes_[k].registration_cloud, keyframes_[k].T_world));
+    odometry_.setTarget(submap);
+    submap_dirty_ = false;
+  }
+
+  // Tries loop candidates for keyframe q; returns true when one was accepted.
+  bool searchLoops(int q, bool online) {
+    StageClock clock(out_.stage_seconds, "loop closure");
+    const LoopClosureConfig& lc = c_.loop_closure;
+    if (q % lc.every_keyframes != 0) return false;
+    const Keyframe& query = keyframes_[q];
+    // Online, the estimate may have drifted by metres: the full radius. Once optimised, a
+    // candidate farther than the loop offset allows cannot pass, so it is not tried.
+    const double radius = online ? lc.search_radius : std::min(lc.search_radius, lc.max_offset + 0.5);
+    std::vector<std::pair<double, int>> candidates;
+    for (int k = 0; k < q; ++k) {
+      if (query.travelled - keyframes_[k].travelled < lc.min_travel_gap) continue;
+      const double d = (keyframes_[k].T_world.translation() - query.T_world.translation()).norm();
+      if (d <= radius && !tried_.count({k, q})) candidates.emplace_back(d, k);
+    }
+    std::sort(candidates.begin(), candidates.end());
+    if (static_cast<int>(candidates.size()) > lc.max_candidates) candidates.resize(static_cast<size_t>(lc.max_candidates));
+    bool accepted_any = false;
+    for (const auto& [distance, k] : candidates) {
+      tried_.insert({k, q});
+      RegistrationCloud target;
+      for (int m = std::max(0, k - lc.submap_half_window); m <= std::min(q - 1, k + lc.submap_half_window); ++m)
+        if (query.travelled - keyframes_[m].travelled >= lc.min_travel_gap)
+          appendCloud(target, transformedCloud(keyframes_[m].registration_cloud, keyframes_[m].T_world));
+      LoopAttempt attempt;
+      attempt.query_scan = query.scan;
+      attempt.candidate_scan = keyframes_[k].scan;
+      attempt.distance = distance;
+      if (target.points->size() < 50) {
+        attempt.reason = "target submap too small";
+        out_.loops.push_back(attempt);
+        continue;
+      }
+      Registration reg(c_.registration);
+      reg.setTarget(target);
+      const RegistrationResult r =
+          reg.align(subsampleCloud(query.registration_cloud, 2 * c_.registration.max_source_points), query.T_world);
+      const Eigen::Isometry3d T_k_q = keyframes_[k].T_world.inverse() * r.T_target_source;
+      attempt.fitness = r.fitness;
+      attempt.inlier_ratio = r.inlier_ratio;
+      attempt.offset = T_k_q.translation().norm();
+      if (!r.converged) attempt.reason = "registration did not converge";
+      else if (r.fitness > lc.max_fitness) attempt.reason = "fitness above loop_closure.max_fitness";
+      else if (r.inlier_ratio < 0.3) attempt.reason = "fewer than 30% of points matched";
+      else if (attempt.offset > lc.max_offset) attempt.reason = "offset above loop_closure.max_offset";
+      else {
+        attempt.accepted = true;
+        loops_.push_back({k, q, T_k_q, edgeInformation(c_.variance, r.fitness, c_.variance.loop_variance_factor)});
+        accepted_any = true;
+      }
+      out_.loops.push_back(attempt);
+    }
+    return accepted_any;
+  }
+
+  PoseGraph buildGraph() const {
+    PoseGraph g;
+    for (const Keyframe& kf : keyframes_) g.addNode(kf.scan, kf.T_world);
+    for (const LoopEdge& e : odometry_edges_)
+      g.addEdge(keyframes_[e.kf_a].scan, keyframes_[e.kf_b].scan, e.T_a_b, e.information, EdgeKind::Odometry);
+    for (const LoopEdge& e : loops_)
+      g.addEdge(keyframes_[e.kf_a].scan, keyframes_[e.kf_b].scan, e.T_a_b, e.information, EdgeKind::Loop);
+    return g;
+  }
+
+  void optimise() {
+    if (keyframes_.size() < 2) return;
+    StageClock clock(out_.stage_seconds, "back end");
+    const PoseGraph g = buildGraph();
+    SolveOptions options;
+    options.mode = parseMode(c_.backend.mode);
+    options.refine_iterations = c_.backend.refine_iterations;
+    SolveResult r = solve(g, options);
+    ++out_.solves;
+    if (r.status == SolveStatus::Failed) {
+      out_.warnings.push_back("back-end solve failed: " + r.message);
+      return;
+    }
+    // Carry the tracking state along with the last keyframe's correction.
+    const Eigen::Isometry3d correction = r.T_world_node.back() * keyframes_.back().T_world.inverse();
+    for (size_t k = 0; k < keyframes_.size(); ++k) keyframes_[k].T_world = r.T_world_node[k];
+    last_pose_ = correction * last_pose_;
+    submap_dirty_ = true;
+    out_.last_solve = std::move(r);
+  }
+
+  const MappingConfig& c_;
+  MappingResult& out_;
+  Registration odometry_;
+  std::vector<Keyframe> keyframes_;
+  std::vector<LoopEdge> odometry_edges_, loops_;
+  std::map<int, int> reference_kf_;
+  std::map<int, Eigen::Isometry3d> T_kf_scan_;
+  std::set<std::pair<int, int>> tried_;
+  Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();
+  double travelled_ = 0.0;
+  bool submap_dirty_ = true;
+  bool has_velocity_ = false;
+};
+
+}  // namespace
+
+MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress) {
+  validate(config);
+  MappingResult out;
+  ScanList list = listScans(scans_dir);
+  out.scans = list.files;
+  out.warnings = list.warnings;
+  Mapper mapper(config, out);
+  const int n = static_cast<int>(out.scans.size());
+  mapper.setScanCount(n);
+  Cloud raw;
+  int readable = 0;
+  for (int i = 0; i < n; ++i) {
+    std::string error;
+    bool ok;
+    {
+      StageClock clock(out.stage_seconds, "read scans");
+      ok = readScan(out.scans[i].path, raw, error);
+    }
+    if (!ok) {
+      mapper.markSkipped(i, error);
+    } else {
+      ++readable;
+      mapper.addScan(i, raw);
+    }
+    if (progress) progress(i + 1, n);
+  }
+  if (readable == 0) throw std::runtime_error("none of the " + std::to_string(n) + " scans in '" + scans_dir + "' could be read");
+  mapper.finish();
+  return out;
+}
+
+}  // namespace barymap::frontend

@@ -1,0 +1,190 @@
+// Front end: registration with PCL (GICP by default; ICP, point-to-plane ICP and NDT selectable).
+// GICP is a subclass of pcl::IterativeClosestPoint, so the default is still PCL ICP.
+#include <barymap/frontend/registration.hpp>
+
+#include <pcl/features/normal_3d.h>
+#include <pcl/kdtree/kdtree_flann.h>
+#include <pcl/registration/gicp.h>
+#include <pcl/registration/icp.h>
+#include <pcl/registration/icp_nl.h>
+#include <pcl/registration/ndt.h>
+
+#include <Eigen/Eigenvalues>
+
+#include <stdexcept>
+#include <type_traits>
+
+namespace barymap::frontend {
+
+namespace {
+using NormalPoint = pcl::PointXYZINormal;
+using NormalCloud = pcl::PointCloud<NormalPoint>;
+
+NormalCloud::Ptr withNormals(const Cloud& cloud, int neighbors) {
+  pcl::NormalEstimation<PointT, pcl::Normal> ne;
+  pcl::PointCloud<pcl::Normal> normals;
+  ne.setInputCloud(cloud.makeShared());
+  ne.setSearchMethod(pcl::search::KdTree<PointT>::Ptr(new pcl::search::KdTree<PointT>));
+  ne.setKSearch(neighbors);
+  ne.compute(normals);
+  NormalCloud::Ptr out(new NormalCloud);
+  pcl::concatenateFields(cloud, normals, *out);
+  NormalCloud::Ptr finite(new NormalCloud);
+  for (const auto& p : *out)
+    if (std::isfinite(p.normal_x)) finite->push_back(p);
+  return finite;
+}
+}  // namespace
+
+RegistrationCloud prepareCloud(const Cloud::Ptr& points, int neighbors) {
+  RegistrationCloud out;
+  out.points = points;
+  out.covariances->resize(points->size());
+  if (points->empty()) return out;
+  pcl::KdTreeFLANN<PointT> tree;
+  tree.setInputCloud(points);
+  const int k = std::min<int>(neighbors, static_cast<int>(points->size()));
+  std::vector<int> index(static_cast<size_t>(k));
+  std::vector<float> dist2(static_cast<size_t>(k));
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+  for (size_t i = 0; i < points->size(); ++i) {
+    tree.nearestKSearch((*points)[i], k, index, dist2);
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
+    for (int j : index) {
+      const Eigen::Vector3d p = (*points)[static_cast<size_t>(j)].getVector3fMap().cast<double>();
+      mean += p;
+      second.noalias() += p * p.transpose();
+    }
+    mean /= k;
+    const Eigen::Matrix3d cov = second / k - mean * mean.transpose();
+    eig.computeDirect(cov);
+    const Eigen::Matrix3d U = eig.eigenvectors();  // ascending eigenvalues: column 0 is the normal
+    (*out.covariances)[i] = U * Eigen::Vector3d(0.001, 1.0, 1.0).asDiagonal() * U.transpose();
+  }
+  return out;
+}
+
+RegistrationCloud transformedCloud(const RegistrationCloud& cloud, const Eigen::Isometry3d& T) {
+  RegistrationCloud out;
+  out.points = transformed(*cloud.points, T);
+  const Eigen::Matrix3d R = T.linear();
+  out.covariances->reserve(cloud.covariances->size());
+  for (const Eigen::Matrix3d& C : *cloud.covariances) out.covariances->push_back(R * C * R.transpose());
+  return out;
+}
+
+RegistrationCloud subsampleCloud(const RegistrationCloud& cloud, int max_points) {
+  const size_t n = cloud.points->size();
+  if (static_cast<int>(n) <= max_points) return cloud;
+  RegistrationCloud out;
+  out.points->reserve(static_cast<size_t>(max_points));
+  out.covariances->reserve(static_cast<size_t>(max_points));
+  const double stride = static_cast<double>(n) / max_points;
+  for (int k = 0; k < max_points; ++k) {
+    const size_t i = static_cast<size_t>(k * stride);
+    out.points->push_back((*cloud.points)[i]);
+    out.covariances->push_back((*cloud.covariances)[i]);
+  }
+  return out;
+}
+
+void appendCloud(RegistrationCloud& into, const RegistrationCloud& more) {
+  *into.points += *more.points;
+  into.covariances->insert(into.covariances->end(), more.covariances->begin(), more.covariances->end());
+}
+
+struct Registration::Impl {
+  RegistrationConfig config;
+  Cloud::ConstPtr target;
+  pcl::KdTreeFLANN<PointT> target_tree;
+  pcl::GeneralizedIterativeClosestPoint<PointT, PointT> gicp;
+  pcl::IterativeClosestPoint<PointT, PointT> icp;
+  pcl::IterativeClosestPointWithNormals<NormalPoint, NormalPoint> plane;
+  pcl::NormalDistributionsTransform<PointT, PointT> ndt;
+  NormalCloud::Ptr target_normals;
+
+  template <class Reg, class SourcePtr>
+  Eigen::Matrix4f twoStage(Reg& reg, const SourcePtr& source, const Eigen::Matrix4f& guess, bool& converged,
+                           const std::shared_ptr<Covariances>& source_covariances = {}) {
+    std::remove_const_t<typename SourcePtr::element_type> aligned;
+    reg.setInputSource(source);
+    if constexpr (std::is_same_v<Reg, pcl::GeneralizedIterativeClosestPoint<PointT, PointT>>) {
+      if (source_covariances && source_covariances->size() == source->size()) reg.setSourceCovariances(source_covariances);
+    }
+    reg.setMaximumIterations(config.max_iterations);
+    reg.setTransformationEpsilon(config.transformation_epsilon);
+    Eigen::Matrix4f T = guess;
+    for (double d : {config.max_correspondence_coarse, config.max_correspondence_fine}) {
+      reg.setMaxCorrespondenceDistance(d);
+      reg.align(aligned, T);
+      T = reg.getFinalTransformation();
+    }
+    converged = reg.hasConverged();
+    return T;
+  }
+};
+
+Registration::Registration(const RegistrationConfig& config) : impl_(new Impl) {
+  impl_->config = config;
+  impl_->gicp.setCorrespondenceRandomness(config.covariance_neighbors);
+  impl_->ndt.setResolution(static_cast<float>(config.ndt_resolution));
+  impl_->ndt.setStepSize(0.1);
+}
+
+Registration::~Registration() = default;
+
+void Registration::setTarget(const RegistrationCloud& target_cloud) {
+  const Cloud::ConstPtr target = target_cloud.points;
+  if (!target || target->size() < 10) throw std::invalid_argument("registration target has too few points");
+  impl_->target = target;
+  impl_->target_tree.setInputCloud(target);
+  const std::string& m = impl_->config.method;
+  if (m == "gicp") {
+    impl_->gicp.setInputTarget(target);
+    if (target_cloud.covariances && target_cloud.covariances->size() == target->size())
+      impl_->gicp.setTargetCovariances(target_cloud.covariances);
+  }
+  else if (m == "icp") impl_->icp.setInputTarget(target);
+  else if (m == "ndt") impl_->ndt.setInputTarget(target);
+  else {
+    impl_->target_normals = withNormals(*target, impl_->config.covariance_neighbors);
+    impl_->plane.setInputTarget(impl_->target_normals);
+  }
+}
+
+RegistrationResult Registration::align(const RegistrationCloud& source_cloud, const Eigen::Isometry3d& guess) {
+  if (!impl_->target) throw std::logic_error("Registration::align before setTarget");
+  const Cloud::ConstPtr source = source_cloud.points;
+  const Eigen::Matrix4f g = guess.matrix().cast<float>();
+  RegistrationResult result;
+  Eigen::Matrix4f T;
+  const std::string& m = impl_->config.method;
+  if (m == "gicp") T = impl_->twoStage(impl_->gicp, source, g, result.converged, source_cloud.covariances);
+  else if (m == "icp") T = impl_->twoStage(impl_->icp, source, g, result.converged);
+  else if (m == "ndt") T = impl_->twoStage(impl_->ndt, source, g, result.converged);
+  else T = impl_->twoStage(impl_->plane, withNormals(*source, impl_->config.covariance_neighbors), g, result.converged);
+  result.T_target_source.matrix() = T.cast<double>();
+  // Re-orthonormalise (float accumulation).
+  const Eigen::Quaterniond q(result.T_target_source.linear());
+  result.T_target_source.linear() = q.normalized().toRotationMatrix();
+  // Fitness over the fine correspondence distance, with the reused target tree.
+  const double max_d2 = impl_->config.max_correspondence_fine * impl_->config.max_correspondence_fine;
+  std::vector<int> index(1);
+  std::vector<float> dist2(1);
+  double sum = 0.0;
+  int inliers = 0;
+  for (const PointT& p : *source) {
+    PointT q = p;
+    q.getVector3fMap() = (result.T_target_source.cast<float>() * p.getVector3fMap());
+    if (impl_->target_tree.nearestKSearch(q, 1, index, dist2) == 1 && dist2[0] <= max_d2) {
+      sum += dist2[0];
+      ++inliers;
+    }
+  }
+  result.inlier_ratio = source->empty() ? 0.0 : static_cast<double>(inliers) / source->size();
+  result.fitness = inliers ? sum / inliers : std::numeric_limits<double>::infinity();
+  return result;
+}
+
+}  // namespace barymap::frontend

@@ -1,0 +1,86 @@
+// Simulation: a rotating multi-beam LiDAR ray-cast in a procedural world along a trajectory with
+// loops, with ground truth, timestamps and GNSS fixes. Deterministic for a seed.
+#pragma once
+
+#include <barymap/io/point_cloud_io.hpp>
+
+#include <Eigen/Geometry>
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace barymap::sim {
+
+struct LidarSimOptions {
+  int scans = 150;
+  std::uint32_t seed = 42;
+  // Sensor.
+  int beams = 32;
+  double vertical_fov_min_deg = -25.0;
+  double vertical_fov_max_deg = 3.0;
+  double azimuth_resolution_deg = 0.4;
+  double max_range = 80.0;
+  double range_noise = 0.02;        // metres, Gaussian
+  double sensor_height = 1.8;
+  // Trajectory: a rounded rectangle around the central block, driven `laps` times.
+  double block_length = 34.0;
+  double block_width = 22.0;
+  int laps = 2;
+  double scan_rate_hz = 10.0;       // times.txt spacing
+  // World.
+  int poles = 40;
+  int boxes = 30;
+  int clutter = 60;
+  // GNSS (gnss.csv): WGS-84 origin of the world frame, noise.
+  double origin_lat = 22.3364, origin_lon = 114.2655, origin_alt = 20.0;
+  double gnss_sigma_h = 0.5, gnss_sigma_v = 1.0;
+  int gnss_every = 5;               // one fix per this many scans
+};
+
+struct LidarSimSequence {
+  std::vector<Eigen::Isometry3d> T_world_scan;  // ground truth, world = the first scan's frame
+  std::vector<double> times;
+  double path_length = 0.0;
+};
+
+// Writes OUT_DIR/scans/NNNNNN.pcd, ground_truth_kitti.txt, times.txt and gnss.csv
+// (time,lat,lon,alt,sigma_h,sigma_v). `progress(done, total)` is called after each scan.
+LidarSimSequence simulateLidarSequence(const std::string& out_dir, const LidarSimOptions& options,
+                                       const std::function<void(int, int)>& progress = {});
+
+// The pieces, for tests: the world, the trajectory and one scan in the sensor frame.
+class ProceduralWorld {
+ public:
+  explicit ProceduralWorld(const LidarSimOptions& options);
+  // Nearest hit of the ray origin + s * dir (dir unit), s in (0, max_range]; false when none.
+  // `intensity` gets a value depending on the surface and the incidence angle.
+  bool cast(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double max_range, double& s,
+            float& intensity) const;
+  // Distance from p to the nearest surface of the world (for tests of the map).
+  double distanceToSurface(const Eigen::Vector3d& p) const;
+
+  struct Box {
+    Eigen::Vector3d lo, hi;
+    float reflectivity;
+  };
+  struct Pole {
+    Eigen::Vector2d center;
+    double radius, height;
+    float reflectivity;
+  };
+  const std::vector<Box>& boxes() const { return boxes_; }
+  const std::vector<Pole>& poles() const { return poles_; }
+
+ private:
+  std::vector<Box> boxes_;
+  std::vector<Pole> poles_;
+};
+
+std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& options);
+
+std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& world, const Eigen::Isometry3d& T_world_sensor,
+                                        const LidarSimOptions& options, std::uint32_t seed);
+
+}  // namespace barymap::sim

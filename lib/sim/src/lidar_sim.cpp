@@ -1,0 +1,274 @@
+// Simulation: procedural world, trajectory with loops, ray casting, GNSS synthesis.
+#include <barymap/sim/lidar_sim.hpp>
+
+#include <barymap/io/atomic_file.hpp>
+#include <barymap/io/trajectory_io.hpp>
+
+#include <GeographicLib/LocalCartesian.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+#include <stdexcept>
+
+namespace barymap::sim {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+// A point along a rounded rectangle of the given size (corner radius r), arc length s.
+Eigen::Vector3d roundedRectangle(double L, double W, double r, double s, double& heading) {
+  const double a = L - 2 * r, b = W - 2 * r;
+  const double quarter = 0.5 * kPi * r;
+  const double perimeter = 2 * a + 2 * b + 4 * quarter;
+  s = std::fmod(s, perimeter);
+  if (s < 0) s += perimeter;
+  const double seg[8] = {a, quarter, b, quarter, a, quarter, b, quarter};
+  // Start at the middle-left of the bottom straight, driving +x.
+  Eigen::Vector2d p(-a / 2, -W / 2);
+  heading = 0.0;
+  for (int k = 0; k < 8; ++k) {
+    const double d = std::min(s, seg[k]);
+    if (k % 2 == 0) {
+      p += d * Eigen::Vector2d(std::cos(heading), std::sin(heading));
+    } else {
+      const Eigen::Vector2d c = p + r * Eigen::Vector2d(-std::sin(heading), std::cos(heading));
+      const double phi = d / r;
+      const Eigen::Vector2d rel = p - c;
+      p = c + Eigen::Rotation2Dd(phi) * rel;
+      heading += phi;
+    }
+    s -= d;
+    if (s <= 0) break;
+  }
+  return Eigen::Vector3d(p.x(), p.y(), 0.0);
+}
+}  // namespace
+
+ProceduralWorld::ProceduralWorld(const LidarSimOptions& o) {
+  std::mt19937 rng(o.seed * 7919u + 1u);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double L = o.block_length, W = o.block_width;
+  // Ground: a thin, very large box (so one primitive type does it all).
+  boxes_.push_back({Eigen::Vector3d(-1e4, -1e4, -1.0), Eigen::Vector3d(1e4, 1e4, 0.0), 0.25f});
+  // The central block: buildings inside the loop, 8 m from the road.
+  const double inner = 8.0;
+  for (double x = -L / 2 + inner; x < L / 2 - inner - 4; x += 12.0 + 4 * u(rng)) {
+    const double w = 6 + 4 * u(rng);
+    boxes_.push_back({Eigen::Vector3d(x, -W / 2 + inner, 0), Eigen::Vector3d(x + w, -W / 2 + inner + 6, 6 + 10 * u(rng)), 0.6f});
+    boxes_.push_back({Eigen::Vector3d(x, W / 2 - inner - 6, 0), Eigen::Vector3d(x + w, W / 2 - inner, 6 + 10 * u(rng)), 0.6f});
+  }
+  // Outer buildings along all four sides, 9-12 m outside the road.
+  for (double x = -L / 2 - 10; x < L / 2 + 10; x += 10.0 + 6 * u(rng)) {
+    const double w = 5 + 5 * u(rng), off = 9 + 3 * u(rng);
+    boxes_.push_back({Eigen::Vector3d(x, -W / 2 - off - 8, 0), Eigen::Vector3d(x + w, -W / 2 - off, 5 + 15 * u(rng)), 0.55f});
+    boxes_.push_back({Eigen::Vector3d(x, W / 2 + off, 0), Eigen::Vector3d(x + w, W / 2 + off + 8, 5 + 15 * u(rng)), 0.55f});
+  }
+  for (double y = -W / 2; y < W / 2; y += 10.0 + 6 * u(rng)) {
+    const double w = 5 + 5 * u(rng), off = 9 + 3 * u(rng);
+    boxes_.push_back({Eigen::Vector3d(-L / 2 - off - 8, y, 0), Eigen::Vector3d(-L / 2 - off, y + w, 5 + 15 * u(rng)), 0.55f});
+    boxes_.push_back({Eigen::Vector3d(L / 2 + off, y, 0), Eigen::Vector3d(L / 2 + off + 8, y + w, 5 + 15 * u(rng)), 0.55f});
+  }
+  // Parked cars and boxes beside the road, poles along it, small clutter.
+  auto besideRoad = [&](double min_off, double max_off) {
+    const double s = u(rng) * 2 * (L + W);
+    double heading = 0;
+    const Eigen::Vector3d p = roundedRectangle(L, W, 6.0, s, heading);
+    const double side = u(rng) < 0.5 ? -1.0 : 1.0, off = min_off + (max_off - min_off) * u(rng);
+    return Eigen::Vector2d(p.x() - side * off * std::sin(heading), p.y() + side * off * std::cos(heading));
+  };
+  for (int k = 0; k < o.boxes; ++k) {
+    const Eigen::Vector2d c = besideRoad(3.5, 6.0);
+    const double a = 1 + 1.5 * u(rng), b = 1 + 1.5 * u(rng), h = 1 + 1.5 * u(rng);
+    boxes_.push_back({Eigen::Vector3d(c.x() - a / 2, c.y() - b / 2, 0), Eigen::Vector3d(c.x() + a / 2, c.y() + b / 2, h), 0.8f});
+  }
+  for (int k = 0; k < o.poles; ++k)
+    poles_.push_back({besideRoad(3.0, 7.0), 0.1 + 0.15 * u(rng), 3 + 5 * u(rng), 0.9f});
+  for (int k = 0; k < o.clutter; ++k) {
+    const Eigen::Vector2d c = besideRoad(2.5, 8.0);
+    const double a = 0.2 + 0.5 * u(rng), h = 0.2 + 0.8 * u(rng);
+    boxes_.push_back({Eigen::Vector3d(c.x() - a, c.y() - a, 0), Eigen::Vector3d(c.x() + a, c.y() + a, h), 0.4f});
+  }
+}
+
+bool ProceduralWorld::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double max_range, double& best,
+                           float& intensity) const {
+  best = max_range;
+  bool hit = false;
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  float refl = 0;
+  for (const Box& b : boxes_) {
+    double t0 = 1e-6, t1 = best;
+    int axis = -1;
+    double sign = 0;
+    bool miss = false;
+    for (int a = 0; a < 3 && !miss; ++a) {
+      if (std::abs(d[a]) < 1e-12) {
+        if (o[a] < b.lo[a] || o[a] > b.hi[a]) miss = true;
+        continue;
+      }
+      double ta = (b.lo[a] - o[a]) / d[a], tb = (b.hi[a] - o[a]) / d[a];
+      double s = -1.0;
+      if (ta > tb) std::swap(ta, tb), s = 1.0;
+      if (ta > t0) t0 = ta, axis = a, sign = s;
+      if (tb < t1) t1 = tb;
+      if (t0 > t1) miss = true;
+    }
+    if (miss || axis < 0 || t0 >= best) continue;
+    best = t0;
+    hit = true;
+    normal = Eigen::Vector3d::Zero();
+    normal[axis] = sign;
+    refl = b.reflectivity;
+  }
+  for (const Pole& p : poles_) {
+    const Eigen::Vector2d oc(o.x() - p.center.x(), o.y() - p.center.y());
+    const Eigen::Vector2d dd(d.x(), d.y());
+    const double A = dd.squaredNorm();
+    if (A < 1e-12) continue;
+    const double B = 2 * oc.dot(dd), C = oc.squaredNorm() - p.radius * p.radius;
+    const double disc = B * B - 4 * A * C;
+    if (disc < 0) continue;
+    const double t = (-B - std::sqrt(disc)) / (2 * A);
+    if (t <= 1e-6 || t >= best) continue;
+    const double z = o.z() + t * d.z();
+    if (z < 0 || z > p.height) continue;
+    best = t;
+    hit = true;
+    const Eigen::Vector2d n2 = (oc + t * dd).normalized();
+    normal = Eigen::Vector3d(n2.x(), n2.y(), 0);
+    refl = p.reflectivity;
+  }
+  if (hit) intensity = static_cast<float>(100.0 * refl * std::abs(normal.dot(d)));
+  return hit;
+}
+
+double ProceduralWorld::distanceToSurface(const Eigen::Vector3d& p) const {
+  double best = std::numeric_limits<double>::infinity();
+  for (const Box& b : boxes_) {
+    // Distance to the box's surface (inside: to the nearest face).
+    const Eigen::Vector3d q = p.cwiseMax(b.lo).cwiseMin(b.hi);
+    double d = (p - q).norm();
+    if (d == 0.0) {
+      d = std::numeric_limits<double>::infinity();
+      for (int a = 0; a < 3; ++a) d = std::min({d, p[a] - b.lo[a], b.hi[a] - p[a]});
+    }
+    best = std::min(best, d);
+  }
+  for (const Pole& pl : poles_) {
+    const double radial = std::abs((p.head<2>() - pl.center).norm() - pl.radius);
+    const double above = std::max(0.0, p.z() - pl.height);
+    best = std::min(best, std::hypot(radial, above));
+  }
+  return best;
+}
+
+std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& o) {
+  const double r = 6.0;
+  const double a = o.block_length - 2 * r, b = o.block_width - 2 * r;
+  const double perimeter = 2 * a + 2 * b + 2 * kPi * r;
+  const double total = perimeter * o.laps;
+  std::vector<Eigen::Isometry3d> poses(o.scans);
+  Eigen::Isometry3d first = Eigen::Isometry3d::Identity();
+  for (int k = 0; k < o.scans; ++k) {
+    const double s = total * k / std::max(1, o.scans);
+    double heading = 0.0;
+    Eigen::Vector3d p = roundedRectangle(o.block_length, o.block_width, r, s, heading);
+    // A lateral weave, different on each lap, and gentle roll/pitch from the road.
+    const double lap = std::floor(s / perimeter);
+    const double lateral = 0.6 * std::sin(2 * kPi * s / 23.0 + lap);
+    p.x() -= lateral * std::sin(heading);
+    p.y() += lateral * std::cos(heading);
+    p.z() = o.sensor_height + 0.3 * std::sin(2 * kPi * s / perimeter);
+    const double yaw = heading + 0.05 * std::cos(2 * kPi * s / 23.0 + lap);
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+                  Eigen::AngleAxisd(0.02 * std::sin(s / 7.0), Eigen::Vector3d::UnitY()) *
+                  Eigen::AngleAxisd(0.015 * std::cos(s / 5.0), Eigen::Vector3d::UnitX()))
+                     .toRotationMatrix();
+    T.translation() = p;
+    poses[k] = T;
+  }
+  return poses;
+}
+
+std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& world, const Eigen::Isometry3d& T_world_sensor,
+                                        const LidarSimOptions& o, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, o.range_noise);
+  const int azimuths = static_cast<int>(std::round(360.0 / o.azimuth_resolution_deg));
+  std::vector<io::PointXYZI> points;
+  points.reserve(static_cast<size_t>(azimuths) * o.beams);
+  const Eigen::Vector3d origin = T_world_sensor.translation();
+  const Eigen::Matrix3d R = T_world_sensor.linear();
+  for (int b = 0; b < o.beams; ++b) {
+    const double elev = (o.vertical_fov_min_deg +
+                         (o.vertical_fov_max_deg - o.vertical_fov_min_deg) * b / std::max(1, o.beams - 1)) *
+                        kPi / 180.0;
+    for (int k = 0; k < azimuths; ++k) {
+      const double az = 2 * kPi * k / azimuths;
+      const Eigen::Vector3d d_sensor(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az), std::sin(elev));
+      double s;
+      float intensity;
+      if (!world.cast(origin, R * d_sensor, o.max_range, s, intensity)) continue;
+      const double range = s + noise(rng);
+      if (range < 0.5) continue;
+      const Eigen::Vector3f p = (range * d_sensor).cast<float>();
+      points.push_back({p.x(), p.y(), p.z(), intensity});
+    }
+  }
+  return points;
+}
+
+LidarSimSequence simulateLidarSequence(const std::string& out_dir, const LidarSimOptions& o,
+                                       const std::function<void(int, int)>& progress) {
+  if (o.scans < 2) throw std::invalid_argument("simulate: at least 2 scans are needed");
+  if (o.beams < 1 || o.azimuth_resolution_deg <= 0 || o.max_range <= 0)
+    throw std::invalid_argument("simulate: beams, azimuth resolution and max range must be positive");
+  namespace fs = std::filesystem;
+  fs::create_directories(fs::path(out_dir) / "scans");
+  const ProceduralWorld world(o);
+  const std::vector<Eigen::Isometry3d> T_world = simulatedTrajectory(o);
+  LidarSimSequence seq;
+  // World = the first scan's frame (as barymap map reports its poses).
+  const Eigen::Isometry3d T_first_inv = T_world.front().inverse();
+  for (int k = 0; k < o.scans; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%06d.pcd", k);
+    io::writePcdBinary((fs::path(out_dir) / "scans" / name).string(),
+                       simulateScan(world, T_world[k], o, o.seed * 100003u + static_cast<std::uint32_t>(k)));
+    seq.T_world_scan.push_back(T_first_inv * T_world[k]);
+    seq.times.push_back(1700000000.0 + k / o.scan_rate_hz);
+    if (k > 0) seq.path_length += (T_world[k].translation() - T_world[k - 1].translation()).norm();
+    if (progress) progress(k + 1, o.scans);
+  }
+  io::writeTrajectoryKitti((fs::path(out_dir) / "ground_truth_kitti.txt").string(), seq.T_world_scan);
+  io::writeFileAtomically((fs::path(out_dir) / "times.txt").string(), [&](std::ostream& os) {
+    char buf[32];
+    for (double t : seq.times) {
+      std::snprintf(buf, sizeof buf, "%.6f\n", t);
+      os << buf;
+    }
+  });
+  // GNSS: the simulator's own world frame (not the first scan's) is ENU at the origin.
+  GeographicLib::LocalCartesian enu(o.origin_lat, o.origin_lon, o.origin_alt);
+  std::mt19937 rng(o.seed + 99u);
+  std::normal_distribution<double> n(0.0, 1.0);
+  io::writeFileAtomically((fs::path(out_dir) / "gnss.csv").string(), [&](std::ostream& os) {
+    os << "time,lat,lon,alt,sigma_h,sigma_v\n";
+    char buf[160];
+    for (int k = 0; k < o.scans; k += std::max(1, o.gnss_every)) {
+      const Eigen::Vector3d p = T_world[k].translation();
+      double lat, lon, alt;
+      enu.Reverse(p.x() + o.gnss_sigma_h * n(rng), p.y() + o.gnss_sigma_h * n(rng), p.z() + o.gnss_sigma_v * n(rng),
+                  lat, lon, alt);
+      std::snprintf(buf, sizeof buf, "%.6f,%.9f,%.9f,%.3f,%.3f,%.3f\n", seq.times[k], lat, lon, alt, o.gnss_sigma_h,
+                    o.gnss_sigma_v);
+      os << buf;
+    }
+  });
+  return seq;
+}
+
+}  // namespace barymap::sim
