@@ -41,3 +41,16 @@ set_tests_properties(find_package_consumer PROPERTIES TIMEOUT 600)
 if(BARYMAP_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()
+
+barymap_test(test_frontend_units frontend/test_frontend_units.cpp)
+target_link_libraries(test_frontend_units PRIVATE barymap_frontend barymap_sim)
+target_compile_definitions(test_frontend_units PRIVATE
+  BARYMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+
+barymap_test(test_mapping_e2e frontend/test_mapping_e2e.cpp)
+target_link_libraries(test_mapping_e2e PRIVATE barymap_frontend barymap_sim yaml-cpp)
+target_compile_definitions(test_mapping_e2e PRIVATE
+  BARYMAP_EXE="$<TARGET_FILE:barymap>"
+  BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+add_dependencies(test_mapping_e2e barymap)

@@ -3,6 +3,7 @@
 barymap_library(frontend
   SOURCES
     src/config.cpp
+    src/loop_candidates.cpp
     src/scan_source.cpp
     src/preprocess.cpp
     src/registration.cpp

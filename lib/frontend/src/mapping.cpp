@@ -1,5 +1,6 @@
 // Front end: the mapping pipeline.
 #include <barymap/frontend/mapping.hpp>
+#include <barymap/frontend/loop_candidates.hpp>
 #include <barymap/frontend/registration.hpp>
 
 #include <barymap/backend/se3.hpp>
@@ -80,11 +81,13 @@ class Mapper {
     Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
     double fitness = c_.variance.min_translation_variance;
     if (!keyframes_.empty()) {
-      const Eigen::Isometry3d guess = last_pose_ * velocity_;
+      // Constant velocity as a twist per second, so a skipped scan (a longer gap) is predicted too.
+      const double dt = out_.scans[index].time - last_time_;
+      const Eigen::Isometry3d guess = last_pose_ * expSE3(velocity_ * (dt > 0 ? dt : 0.0));
       ensureSubmap();
       StageClock clock(out_.stage_seconds, "odometry registration");
       const RegistrationCloud source = subsampleCloud(prepared, c_.registration.max_source_points);
-      RegistrationResult r = odometry_.align(source, guess);
+      RegistrationResult r = odometry_.align(source, guess, !has_velocity_);
       const auto distance = [](const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
         return (a.inverse() * b).translation().norm();
       };
@@ -106,15 +109,17 @@ class Mapper {
         fitness = 10 * c_.loop_closure.max_fitness;  // a weak edge
         out_.degraded[index] = true;
       }
-      velocity_ = last_pose_.inverse() * T_world;
-      has_velocity_ = true;
+      if (dt > 0) {
+        velocity_ = logSE3(last_pose_.inverse() * T_world) / dt;
+        has_velocity_ = true;
+      }
     }
     travelled_ += (T_world.translation() - last_pose_.translation()).norm() * (keyframes_.empty() ? 0 : 1);
     last_pose_ = T_world;
+    last_time_ = out_.scans[index].time;
     const bool first = keyframes_.empty();
     const Eigen::Isometry3d from_kf = first ? Eigen::Isometry3d::Identity() : keyframes_.back().T_world.inverse() * T_world;
-    const double angle = logSO3(from_kf.linear()).norm() * 180.0 / M_PI;
-    if (first || from_kf.translation().norm() >= c_.keyframes.min_distance || angle >= c_.keyframes.min_rotation_deg) {
+    if (first || isNewKeyframe(from_kf, c_.keyframes)) {
       addKeyframe(index, T_world, prepared, cropped, fitness);
     } else {
       reference_kf_[index] = static_cast<int>(keyframes_.size()) - 1;
@@ -187,6 +192,7 @@ class Mapper {
                                  edgeInformation(c_.variance, fitness, 1.0)});
     }
     keyframes_.push_back({scan, T_world, reg_cloud, travelled_});
+    if (!index_stale_) index_.insert(static_cast<int>(keyframes_.size()) - 1, T_world.translation(), travelled_);
     {
       StageClock clock(out_.stage_seconds, "preprocess");
       out_.keyframe_map_clouds.push_back(voxelDownsample(*cropped, c_.map.voxel_size));
@@ -215,14 +221,14 @@ class Mapper {
     // Online, the estimate may have drifted by metres: the full radius. Once optimised, a
     // candidate farther than the loop offset allows cannot pass, so it is not tried.
     const double radius = online ? lc.search_radius : std::min(lc.search_radius, lc.max_offset + 0.5);
-    std::vector<std::pair<double, int>> candidates;
-    for (int k = 0; k < q; ++k) {
-      if (query.travelled - keyframes_[k].travelled < lc.min_travel_gap) continue;
-      const double d = (keyframes_[k].T_world.translation() - query.T_world.translation()).norm();
-      if (d <= radius && !tried_.count({k, q})) candidates.emplace_back(d, k);
+    if (index_stale_) {
+      index_.clear();
+      for (size_t k = 0; k < keyframes_.size(); ++k)
+        index_.insert(static_cast<int>(k), keyframes_[k].T_world.translation(), keyframes_[k].travelled);
+      index_stale_ = false;
     }
-    std::sort(candidates.begin(), candidates.end());
-    if (static_cast<int>(candidates.size()) > lc.max_candidates) candidates.resize(static_cast<size_t>(lc.max_candidates));
+    const auto candidates = index_.query(query.T_world.translation(), query.travelled, radius, lc.min_travel_gap,
+                                         lc.max_candidates, [&](int k) { return k >= q || tried_.count({k, q}) > 0; });
     bool accepted_any = false;
     for (const auto& [distance, k] : candidates) {
       tried_.insert({k, q});
@@ -289,6 +295,7 @@ class Mapper {
     for (size_t k = 0; k < keyframes_.size(); ++k) keyframes_[k].T_world = r.T_world_node[k];
     last_pose_ = correction * last_pose_;
     submap_dirty_ = true;
+    index_stale_ = true;
     out_.last_solve = std::move(r);
   }
 
@@ -301,10 +308,13 @@ class Mapper {
   std::map<int, Eigen::Isometry3d> T_kf_scan_;
   std::set<std::pair<int, int>> tried_;
   Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
-  Eigen::Isometry3d velocity_ = Eigen::Isometry3d::Identity();
+  Vector6d velocity_ = Vector6d::Zero();  // twist per second, [translation; rotation]
+  double last_time_ = 0.0;
   double travelled_ = 0.0;
   bool submap_dirty_ = true;
   bool has_velocity_ = false;
+  LoopCandidateIndex index_{c_.loop_closure.search_radius};
+  bool index_stale_ = false;
 };
 
 }  // namespace

@@ -96,6 +96,7 @@ void appendCloud(RegistrationCloud& into, const RegistrationCloud& more) {
 
 struct Registration::Impl {
   RegistrationConfig config;
+  bool wide_first_stage = false;
   Cloud::ConstPtr target;
   pcl::KdTreeFLANN<PointT> target_tree;
   pcl::GeneralizedIterativeClosestPoint<PointT, PointT> gicp;
@@ -115,7 +116,9 @@ struct Registration::Impl {
     reg.setMaximumIterations(config.max_iterations);
     reg.setTransformationEpsilon(config.transformation_epsilon);
     Eigen::Matrix4f T = guess;
-    for (double d : {config.max_correspondence_coarse, config.max_correspondence_fine}) {
+    std::vector<double> stages = {config.max_correspondence_coarse, config.max_correspondence_fine};
+    if (wide_first_stage) stages.insert(stages.begin(), 3.0 * config.max_correspondence_coarse);
+    for (double d : stages) {
       reg.setMaxCorrespondenceDistance(d);
       reg.align(aligned, T);
       T = reg.getFinalTransformation();
@@ -153,8 +156,10 @@ void Registration::setTarget(const RegistrationCloud& target_cloud) {
   }
 }
 
-RegistrationResult Registration::align(const RegistrationCloud& source_cloud, const Eigen::Isometry3d& guess) {
+RegistrationResult Registration::align(const RegistrationCloud& source_cloud, const Eigen::Isometry3d& guess,
+                                       bool uncertain_guess) {
   if (!impl_->target) throw std::logic_error("Registration::align before setTarget");
+  impl_->wide_first_stage = uncertain_guess;
   const Cloud::ConstPtr source = source_cloud.points;
   const Eigen::Matrix4f g = guess.matrix().cast<float>();
   RegistrationResult result;

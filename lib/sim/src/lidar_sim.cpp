@@ -6,6 +6,7 @@
 
 #include <GeographicLib/LocalCartesian.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -52,12 +53,10 @@ ProceduralWorld::ProceduralWorld(const LidarSimOptions& o) {
   const double L = o.block_length, W = o.block_width;
   // Ground: a thin, very large box (so one primitive type does it all).
   boxes_.push_back({Eigen::Vector3d(-1e4, -1e4, -1.0), Eigen::Vector3d(1e4, 1e4, 0.0), 0.25f});
-  // The central block: buildings inside the loop, 8 m from the road.
-  const double inner = 8.0;
-  for (double x = -L / 2 + inner; x < L / 2 - inner - 4; x += 12.0 + 4 * u(rng)) {
-    const double w = 6 + 4 * u(rng);
-    boxes_.push_back({Eigen::Vector3d(x, -W / 2 + inner, 0), Eigen::Vector3d(x + w, -W / 2 + inner + 6, 6 + 10 * u(rng)), 0.6f});
-    boxes_.push_back({Eigen::Vector3d(x, W / 2 - inner - 6, 0), Eigen::Vector3d(x + w, W / 2 - inner, 6 + 10 * u(rng)), 0.6f});
+  // The central block: a row of buildings inside the loop, at least 4 m from the road.
+  for (double x = -L / 2 + 4; x < L / 2 - 6; x += 5.0 + 3 * u(rng)) {
+    const double w = std::min(3.0 + 2 * u(rng), L / 2 - 4 - x);
+    boxes_.push_back({Eigen::Vector3d(x, -W / 2 + 4, 0), Eigen::Vector3d(x + w, W / 2 - 4, 5 + 12 * u(rng)), 0.6f});
   }
   // Outer buildings along all four sides, 9-12 m outside the road.
   for (double x = -L / 2 - 10; x < L / 2 + 10; x += 10.0 + 6 * u(rng)) {
@@ -74,19 +73,19 @@ ProceduralWorld::ProceduralWorld(const LidarSimOptions& o) {
   auto besideRoad = [&](double min_off, double max_off) {
     const double s = u(rng) * 2 * (L + W);
     double heading = 0;
-    const Eigen::Vector3d p = roundedRectangle(L, W, 6.0, s, heading);
+    const Eigen::Vector3d p = roundedRectangle(L, W, 5.0, s, heading);
     const double side = u(rng) < 0.5 ? -1.0 : 1.0, off = min_off + (max_off - min_off) * u(rng);
     return Eigen::Vector2d(p.x() - side * off * std::sin(heading), p.y() + side * off * std::cos(heading));
   };
   for (int k = 0; k < o.boxes; ++k) {
-    const Eigen::Vector2d c = besideRoad(3.5, 6.0);
+    const Eigen::Vector2d c = besideRoad(3.0, 3.8);
     const double a = 1 + 1.5 * u(rng), b = 1 + 1.5 * u(rng), h = 1 + 1.5 * u(rng);
     boxes_.push_back({Eigen::Vector3d(c.x() - a / 2, c.y() - b / 2, 0), Eigen::Vector3d(c.x() + a / 2, c.y() + b / 2, h), 0.8f});
   }
   for (int k = 0; k < o.poles; ++k)
-    poles_.push_back({besideRoad(3.0, 7.0), 0.1 + 0.15 * u(rng), 3 + 5 * u(rng), 0.9f});
+    poles_.push_back({besideRoad(2.5, 3.8), 0.1 + 0.15 * u(rng), 3 + 5 * u(rng), 0.9f});
   for (int k = 0; k < o.clutter; ++k) {
-    const Eigen::Vector2d c = besideRoad(2.5, 8.0);
+    const Eigen::Vector2d c = besideRoad(2.5, 3.8);
     const double a = 0.2 + 0.5 * u(rng), h = 0.2 + 0.8 * u(rng);
     boxes_.push_back({Eigen::Vector3d(c.x() - a, c.y() - a, 0), Eigen::Vector3d(c.x() + a, c.y() + a, h), 0.4f});
   }
@@ -165,14 +164,40 @@ double ProceduralWorld::distanceToSurface(const Eigen::Vector3d& p) const {
 }
 
 std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& o) {
-  const double r = 6.0;
+  const double r = 5.0;
   const double a = o.block_length - 2 * r, b = o.block_width - 2 * r;
-  const double perimeter = 2 * a + 2 * b + 2 * kPi * r;
+  const double quarter = 0.5 * kPi * r;
+  const double perimeter = 2 * a + 2 * b + 4 * quarter;
   const double total = perimeter * o.laps;
+  // Scans are evenly spaced in time; the vehicle slows down smoothly for the corners, as a real one
+  // would.
+  // Speed factor: 0.6 in the corners, ramping linearly to 1 over 5 m before and after them.
+  auto speed = [&](double s) {
+    s = std::fmod(s, perimeter);
+    const double seg[8] = {a, quarter, b, quarter, a, quarter, b, quarter};
+    double start = 0.0, nearest = 1e9;
+    for (int k = 0; k < 8; ++k) {
+      if (k % 2 == 1) {
+        const double lo = start, hi = start + seg[k];
+        const double d = s < lo ? lo - s : (s > hi ? s - hi : 0.0);
+        nearest = std::min({nearest, d, std::abs(s - perimeter - lo), std::abs(s + perimeter - hi)});
+      }
+      start += seg[k];
+    }
+    return 0.6 + 0.4 * std::clamp(nearest / 5.0, 0.0, 1.0);
+  };
+  const int table = 20000;
+  std::vector<double> time_at(table + 1, 0.0);  // time (arbitrary unit) to reach s = total * i / table
+  for (int i = 0; i < table; ++i) {
+    const double s = total * (i + 0.5) / table;
+    time_at[i + 1] = time_at[i] + (total / table) / speed(s);
+  }
   std::vector<Eigen::Isometry3d> poses(o.scans);
-  Eigen::Isometry3d first = Eigen::Isometry3d::Identity();
   for (int k = 0; k < o.scans; ++k) {
-    const double s = total * k / std::max(1, o.scans);
+    const double t = time_at[table] * k / std::max(1, o.scans);
+    const size_t i = static_cast<size_t>(std::upper_bound(time_at.begin(), time_at.end(), t) - time_at.begin()) - 1;
+    const double frac = i < static_cast<size_t>(table) ? (t - time_at[i]) / (time_at[i + 1] - time_at[i]) : 0.0;
+    const double s = total * (static_cast<double>(i) + frac) / table;
     double heading = 0.0;
     Eigen::Vector3d p = roundedRectangle(o.block_length, o.block_width, r, s, heading);
     // A lateral weave, different on each lap, and gentle roll/pitch from the road.

@@ -55,7 +55,10 @@ class Registration {
   Registration& operator=(const Registration&) = delete;
 
   void setTarget(const RegistrationCloud& target);
-  RegistrationResult align(const RegistrationCloud& source, const Eigen::Isometry3d& guess_T_target_source);
+  // `uncertain_guess` (no motion prior yet) adds a first stage at three times the
+  // coarse correspondence distance.
+  RegistrationResult align(const RegistrationCloud& source, const Eigen::Isometry3d& guess_T_target_source,
+                           bool uncertain_guess = false);
 
  private:
   struct Impl;

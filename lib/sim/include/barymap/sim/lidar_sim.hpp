@@ -25,8 +25,8 @@ struct LidarSimOptions {
   double range_noise = 0.02;        // metres, Gaussian
   double sensor_height = 1.8;
   // Trajectory: a rounded rectangle around the central block, driven `laps` times.
-  double block_length = 34.0;
-  double block_width = 22.0;
+  double block_length = 24.0;
+  double block_width = 16.0;
   int laps = 2;
   double scan_rate_hz = 10.0;       // times.txt spacing
   // World.

@@ -1,0 +1,28 @@
+// Front end: keyframe selection and the loop-candidate grid.
+#include <barymap/frontend/loop_candidates.hpp>
+
+#include <barymap/backend/se3.hpp>
+
+namespace barymap::frontend {
+
+bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfig& config) {
+  const double angle_deg = logSO3(T_keyframe_scan.linear()).norm() * 180.0 / M_PI;
+  return T_keyframe_scan.translation().norm() >= config.min_distance || angle_deg >= config.min_rotation_deg;
+}
+
+LoopCandidateIndex::LoopCandidateIndex(double cell_size) : cell_(cell_size) {}
+
+void LoopCandidateIndex::clear() { cells_.clear(); }
+
+std::int64_t LoopCandidateIndex::key(const Eigen::Vector3d& p, int dx, int dy, int dz) const {
+  const auto c = [&](double v, int d) {
+    return (static_cast<std::int64_t>(std::floor(v / cell_)) + d) & 0x1FFFFF;
+  };
+  return (c(p.x(), dx) << 42) | (c(p.y(), dy) << 21) | c(p.z(), dz);
+}
+
+void LoopCandidateIndex::insert(int keyframe, const Eigen::Vector3d& position, double travelled) {
+  cells_[key(position, 0, 0, 0)].push_back({keyframe, position, travelled});
+}
+
+}  // namespace barymap::frontend

@@ -1,0 +1,249 @@
+// Front end: configuration, scan readers, keyframes, loop candidates, registration.
+#include <barymap/frontend/config.hpp>
+#include <barymap/frontend/loop_candidates.hpp>
+#include <barymap/frontend/registration.hpp>
+#include <barymap/frontend/scan_source.hpp>
+
+#include <barymap/backend/se3.hpp>
+#include <barymap/io/point_cloud_io.hpp>
+#include <barymap/sim/lidar_sim.hpp>
+
+#include <pcl/io/ply_io.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+namespace barymap::frontend {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("barymap_frontend_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+TEST(Config, DefaultYamlEqualsTheBuiltInDefaults) {
+  const MappingConfig loaded = loadMappingConfig(std::string(BARYMAP_SOURCE_DIR) + "/config/default.yaml");
+  EXPECT_EQ(toYaml(loaded), toYaml(MappingConfig{}));
+}
+
+TEST(Config, UnknownKeysWrongTypesAndBadValuesNameTheKey) {
+  const fs::path dir = scratch("config");
+  std::ofstream(dir / "a.yaml") << "registration:\n  max_iteration: 3\n";
+  try {
+    loadMappingConfig((dir / "a.yaml").string());
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("registration.max_iteration"), std::string::npos) << e.what();
+  }
+  std::ofstream(dir / "b.yaml") << "map:\n  voxel_size: fine\n";
+  try {
+    loadMappingConfig((dir / "b.yaml").string());
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("map.voxel_size"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("wrong type"), std::string::npos) << e.what();
+  }
+  MappingConfig c;
+  applyOverride(c, "registration.method=icp");
+  EXPECT_EQ(c.registration.method, "icp");
+  applyOverride(c, "loop_closure.enabled=false");
+  EXPECT_FALSE(c.loop_closure.enabled);
+  EXPECT_THROW(applyOverride(c, "registration.method=magic"), std::invalid_argument);
+  EXPECT_THROW(applyOverride(c, "preprocess.voxel_size=-1"), std::invalid_argument);
+  EXPECT_THROW(applyOverride(c, "nonsense"), std::invalid_argument);
+  EXPECT_THROW(loadMappingConfig((dir / "missing.yaml").string()), std::invalid_argument);
+}
+
+TEST(ScanSource, NaturalOrderTimesAndEveryFormat) {
+  EXPECT_TRUE(naturalLess("scan2.pcd", "scan10.pcd"));
+  EXPECT_FALSE(naturalLess("scan10.pcd", "scan2.pcd"));
+  EXPECT_TRUE(naturalLess("a_001.bin", "a_1000.bin"));
+  const fs::path dir = scratch("formats");
+  std::vector<io::PointXYZI> pts;
+  for (int k = 0; k < 100; ++k) pts.push_back({0.1f * k, -0.2f * k, 1.5f, static_cast<float>(k)});
+  io::writePcdBinary((dir / "scan10.pcd").string(), pts);
+  {
+    std::ofstream bin(dir / "scan2.bin", std::ios::binary);
+    bin.write(reinterpret_cast<const char*>(pts.data()), static_cast<std::streamsize>(pts.size() * 16));
+  }
+  Cloud ply_cloud;
+  for (const auto& p : pts) {
+    PointT q;
+    q.x = p.x, q.y = p.y, q.z = p.z, q.intensity = p.intensity;
+    ply_cloud.push_back(q);
+  }
+  pcl::io::savePLYFileBinary((dir / "scan3.ply").string(), ply_cloud);
+  std::ofstream(dir / "scan11.pcd") << "this is not a point cloud";
+  std::ofstream(dir / "scan12.bin") << "12345";  // not a multiple of 16 bytes
+  std::ofstream(dir / "notes.txt") << "ignored";
+  {
+    // A PCD whose header promises more points than the file holds.
+    std::ifstream good(dir / "scan10.pcd", std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(good)), std::istreambuf_iterator<char>());
+    std::ofstream(dir / "cut.pcd", std::ios::binary) << bytes.substr(0, bytes.size() - 400);
+    Cloud c;
+    std::string why;
+    EXPECT_FALSE(readScan((dir / "cut.pcd").string(), c, why));
+    EXPECT_NE(why.find("truncated"), std::string::npos) << why;
+    fs::remove(dir / "cut.pcd");
+  }
+  const ScanList list = listScans(dir.string());
+  ASSERT_EQ(list.files.size(), 5u);
+  EXPECT_EQ(list.files[0].name, "scan2.bin");
+  EXPECT_EQ(list.files[1].name, "scan3.ply");
+  EXPECT_EQ(list.files[2].name, "scan10.pcd");
+  EXPECT_EQ(list.time_source, "none (index * 0.1 s)");
+  for (int k = 0; k < 3; ++k) {
+    Cloud cloud;
+    std::string error;
+    ASSERT_TRUE(readScan(list.files[k].path, cloud, error)) << list.files[k].name << ": " << error;
+    ASSERT_EQ(cloud.size(), 100u) << list.files[k].name;
+    EXPECT_FLOAT_EQ(cloud[37].x, 3.7f);
+    EXPECT_FLOAT_EQ(cloud[37].intensity, 37.0f);
+  }
+  Cloud cloud;
+  std::string error;
+  EXPECT_FALSE(readScan(list.files[3].path, cloud, error));
+  EXPECT_FALSE(error.empty());
+  EXPECT_FALSE(readScan(list.files[4].path, cloud, error));
+  EXPECT_NE(error.find("multiple of 16"), std::string::npos);
+  // times.txt beside the folder is used when it has one line per scan.
+  std::ofstream(dir / "times.txt") << "10.0\n10.1\n10.2\n10.3\n10.4\n";
+  EXPECT_DOUBLE_EQ(listScans(dir.string()).files[2].time, 10.2);
+  EXPECT_THROW(listScans((dir / "nothing").string()), std::runtime_error);
+  EXPECT_THROW(listScans(scratch("empty").string()), std::runtime_error);
+}
+
+TEST(Keyframes, DistanceOrRotationMakesAKeyframe) {
+  KeyframeConfig c;
+  c.min_distance = 0.5;
+  c.min_rotation_deg = 10;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation().x() = 0.49;
+  EXPECT_FALSE(isNewKeyframe(T, c));
+  T.translation().x() = 0.51;
+  EXPECT_TRUE(isNewKeyframe(T, c));
+  T.translation().x() = 0.0;
+  T.linear() = expSO3(Eigen::Vector3d(0, 0, 9.9 * M_PI / 180));
+  EXPECT_FALSE(isNewKeyframe(T, c));
+  T.linear() = expSO3(Eigen::Vector3d(0.1 * M_PI / 180, 0, 10.1 * M_PI / 180));
+  EXPECT_TRUE(isNewKeyframe(T, c));
+}
+
+TEST(LoopCandidates, GridIndexMatchesBruteForce) {
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> u(-30, 30);
+  std::vector<Eigen::Vector3d> pos;
+  std::vector<double> travelled;
+  LoopCandidateIndex index(5.0);
+  for (int k = 0; k < 2000; ++k) {
+    pos.emplace_back(u(rng), u(rng), 0.1 * u(rng));
+    travelled.push_back(k * 0.5);
+    index.insert(k, pos.back(), travelled.back());
+  }
+  for (int q = 0; q < 2000; q += 37) {
+    for (double radius : {2.0, 5.0, 9.0}) {
+      const auto got = index.query(pos[q], travelled[q], radius, 20.0, 1000);
+      std::vector<std::pair<double, int>> want;
+      for (int k = 0; k < 2000; ++k) {
+        const double d = (pos[k] - pos[q]).norm();
+        if (travelled[q] - travelled[k] >= 20.0 && d <= radius) want.emplace_back(d, k);
+      }
+      std::sort(want.begin(), want.end());
+      ASSERT_EQ(got, want) << "query " << q << " radius " << radius;
+    }
+  }
+  EXPECT_EQ(index.query(pos[1999], travelled[1999], 9.0, 20.0, 3).size(), 3u);
+}
+
+// Two simulated scans 1.2 m and 6 degrees apart, registered from starts disturbed by up to 0.5 m
+// and 5 degrees, target->source and source->target.
+TEST(Registration, SimulatedPairFromDisturbedStartsInBothDirections) {
+  sim::LidarSimOptions o;
+  o.beams = 32;
+  const sim::ProceduralWorld world(o);
+  const auto trajectory = sim::simulatedTrajectory(o);
+  const Eigen::Isometry3d T_world_a = trajectory[20];
+  Eigen::Isometry3d T_world_b = T_world_a * makeIsometry(expSO3(Eigen::Vector3d(0, 0, 6 * M_PI / 180)),
+                                                         Eigen::Vector3d(1.2, 0.1, 0.0));
+  auto prepare = [&](const Eigen::Isometry3d& T, std::uint32_t seed) {
+    Cloud::Ptr cloud(new Cloud);
+    for (const auto& p : sim::simulateScan(world, T, o, seed)) {
+      PointT q;
+      q.x = p.x, q.y = p.y, q.z = p.z, q.intensity = p.intensity;
+      cloud->push_back(q);
+    }
+    return prepareCloud(voxelDownsample(*cropRange(*cloud, 1.0, 100.0), 0.2), 20);
+  };
+  const RegistrationCloud a = prepare(T_world_a, 1), b = prepare(T_world_b, 2);
+  const Eigen::Isometry3d T_a_b = T_world_a.inverse() * T_world_b;
+  RegistrationConfig config;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (const std::string method : {"gicp", "icp"}) {
+    config.method = method;
+    for (int direction = 0; direction < 2; ++direction) {
+      Registration reg(config);
+      reg.setTarget(direction == 0 ? a : b);
+      const Eigen::Isometry3d truth = direction == 0 ? T_a_b : T_a_b.inverse();
+      for (int trial = 0; trial < 4; ++trial) {
+        const Eigen::Isometry3d disturbance =
+            makeIsometry(expSO3(Eigen::Vector3d(0.02 * u(rng), 0.02 * u(rng), 5 * M_PI / 180 * u(rng))),
+                         Eigen::Vector3d(0.5 * u(rng), 0.5 * u(rng), 0.1 * u(rng)));
+        const RegistrationResult r =
+            reg.align(subsampleCloud(direction == 0 ? b : a, config.max_source_points), truth * disturbance);
+        const Eigen::Isometry3d error = truth.inverse() * r.T_target_source;
+        EXPECT_TRUE(r.converged);
+        EXPECT_LT(error.translation().norm(), method == "gicp" ? 0.05 : 0.15) << method << " direction " << direction;
+        EXPECT_LT(logSO3(error.linear()).norm() * 180 / M_PI, method == "gicp" ? 0.3 : 1.0) << method;
+        EXPECT_LT(r.fitness, 0.05);
+        EXPECT_GT(r.inlier_ratio, 0.8);
+      }
+    }
+  }
+}
+
+// Real pairs with reference transforms (read from ../shared, never committed).
+TEST(Registration, RealPairsAgreeWithTheirReferenceTransforms) {
+  const std::string dir = std::string(BARYMAP_SHARED_DIR) + "/data/lidar/pairs/";
+  if (!fs::exists(dir + "small_gicp_source.ply")) GTEST_SKIP() << "shared real scan pairs not found in " << dir;
+  auto readMatrix = [](const std::string& path) {
+    std::ifstream in(path);
+    Eigen::Matrix4d M;
+    for (int k = 0; k < 16; ++k) in >> M(k / 4, k % 4);
+    Eigen::Isometry3d T;
+    T.matrix() = M;
+    return T;
+  };
+  struct Pair {
+    std::string source, target, reference;
+  };
+  for (const Pair& p : {Pair{"small_gicp_source.ply", "small_gicp_target.ply", "small_gicp_T_target_source.txt"},
+                        Pair{"fast_gicp_251371071.pcd", "fast_gicp_251370668.pcd", "fast_gicp_relative.txt"}}) {
+    Cloud source, target;
+    std::string error;
+    ASSERT_TRUE(readScan(dir + p.source, source, error)) << error;
+    ASSERT_TRUE(readScan(dir + p.target, target, error)) << error;
+    RegistrationConfig config;
+    Registration reg(config);
+    reg.setTarget(prepareCloud(voxelDownsample(target, 0.25), 20));
+    const Eigen::Isometry3d reference = readMatrix(dir + p.reference);
+    for (const Eigen::Isometry3d& start : {Eigen::Isometry3d(Eigen::Isometry3d::Identity()), reference}) {
+      const RegistrationResult r =
+          reg.align(subsampleCloud(prepareCloud(voxelDownsample(source, 0.25), 20), 3000), start);
+      const Eigen::Isometry3d error = reference.inverse() * r.T_target_source;
+      EXPECT_LT(error.translation().norm(), 0.1) << p.source;
+      EXPECT_LT(logSO3(error.linear()).norm() * 180 / M_PI, 0.5) << p.source;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace barymap::frontend

@@ -1,0 +1,126 @@
+// Front end, end to end: `barymap simulate` then `barymap map`, checked against the simulator's
+// ground truth and world; and the shared real sequence against its reference poses when present.
+#include <barymap/backend/metrics.hpp>
+#include <barymap/frontend/scan_source.hpp>
+#include <barymap/io/trajectory_io.hpp>
+#include <barymap/sim/lidar_sim.hpp>
+
+#include <yaml-cpp/yaml.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+int run(const std::string& args, const fs::path& log) {
+  const std::string cmd = std::string(BARYMAP_EXE) + " " + args + " > " + log.string() + " 2>&1";
+  return WEXITSTATUS(std::system(cmd.c_str()));
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_sim";
+  fs::remove_all(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 7 --quiet", dir.string() + ".sim.log"), 0)
+      << slurp(dir.string() + ".sim.log");
+  std::ofstream(dir / "seq" / "scans" / "000040.pcd") << "corrupted by the test";
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string(), dir.string() + ".map.log"), 0)
+      << slurp(dir.string() + ".map.log");
+  const std::string log = slurp(dir.string() + ".map.log");
+  EXPECT_NE(log.find("skipped 000040.pcd"), std::string::npos) << log;
+  EXPECT_NE(log.find("scans/s"), std::string::npos) << "progress expected on stderr";
+
+  // Poses: one per input scan, against the ground truth.
+  const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string());
+  const auto gt = barymap::io::readTrajectory((dir / "seq" / "ground_truth_kitti.txt").string());
+  ASSERT_EQ(est.T_world_pose.size(), 150u);
+  const double ate = barymap::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose).rmse;
+  const double unaligned = barymap::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose, false).rmse;
+  EXPECT_LT(ate, 0.10);        // the path is ~200 m: 0.05 %
+  EXPECT_LT(unaligned, 0.20);  // world = the first scan's frame, as the ground truth
+  // The interpolated pose of the corrupt scan lies between its neighbours' true poses.
+  EXPECT_LT((est.T_world_pose[40].translation() - gt.T_world_pose[40].translation()).norm(), 0.5);
+
+  // The report: loops found, the skipped file listed.
+  const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
+  EXPECT_EQ(report["scans"].as<int>(), 150);
+  EXPECT_EQ(report["skipped"].as<int>(), 1);
+  EXPECT_EQ(report["skipped_files"][0]["file"].as<std::string>(), "000040.pcd");
+  EXPECT_GE(report["loops"]["accepted"].as<int>(), 5);
+  EXPECT_GT(report["peak_memory_mb"].as<double>(), 0.0);
+  EXPECT_TRUE(report["stage_seconds"]["odometry registration"]);
+
+  // The map loads and its points lie on the world's surfaces.
+  barymap::frontend::Cloud map;
+  std::string error;
+  ASSERT_TRUE(barymap::frontend::readScan((dir / "out" / "map.pcd").string(), map, error)) << error;
+  ASSERT_GT(map.size(), 100000u);
+  barymap::sim::LidarSimOptions o;
+  o.seed = 7;
+  const barymap::sim::ProceduralWorld world(o);
+  const auto truth = barymap::sim::simulatedTrajectory(o);
+  std::vector<double> distances;
+  for (size_t k = 0; k < map.size(); k += map.size() / 3000) {
+    // The map is in the first scan's frame; the world is the simulator's.
+    const Eigen::Vector3d p = truth[0] * map[k].getVector3fMap().cast<double>();
+    distances.push_back(world.distanceToSurface(p));
+  }
+  std::sort(distances.begin(), distances.end());
+  EXPECT_LT(distances[distances.size() / 2], 0.05);
+  EXPECT_LT(distances[distances.size() * 95 / 100], 0.20);
+
+  EXPECT_EQ(slurp(dir / "out" / "preview.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+  for (const char* f : {"trajectory_tum.txt", "graph.g2o", "config_used.yaml"}) EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  fs::remove_all(dir);
+}
+
+TEST(MappingEndToEnd, BadInputIsAClearError) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_bad";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "empty");
+  EXPECT_NE(run("map " + (dir / "missing").string() + " -o " + (dir / "out").string(), dir / "a.log"), 0);
+  EXPECT_NE(slurp(dir / "a.log").find("does not exist"), std::string::npos) << slurp(dir / "a.log");
+  EXPECT_NE(run("map " + (dir / "empty").string() + " -o " + (dir / "out").string(), dir / "b.log"), 0);
+  EXPECT_NE(slurp(dir / "b.log").find("no scans"), std::string::npos) << slurp(dir / "b.log");
+  std::ofstream(dir / "empty" / "0.pcd") << "garbage";
+  EXPECT_NE(run("map " + (dir / "empty").string() + " -o " + (dir / "out").string(), dir / "c.log"), 0);
+  EXPECT_NE(slurp(dir / "c.log").find("could be read"), std::string::npos) << slurp(dir / "c.log");
+  EXPECT_EQ(run("map " + (dir / "empty").string() + " -o x --set registration.methd=icp", dir / "d.log"), 1);
+  EXPECT_NE(slurp(dir / "d.log").find("registration.methd"), std::string::npos) << slurp(dir / "d.log");
+  EXPECT_FALSE(fs::exists(dir / "out" / "map.pcd"));
+  fs::remove_all(dir);
+}
+
+TEST(MappingEndToEnd, SharedLivoxSequenceMatchesItsReference) {
+  const std::string data = std::string(BARYMAP_SHARED_DIR) + "/data/lidar/fastlivo_hku1_avia";
+  if (!fs::exists(data + "/Scans")) GTEST_SKIP() << "shared Livox sequence not found at " << data;
+  const fs::path out = fs::temp_directory_path() / "barymap_e2e_livox";
+  fs::remove_all(out);
+  ASSERT_EQ(run("map " + data + "/Scans -o " + out.string() + " --quiet", out.string() + ".log"), 0)
+      << slurp(out.string() + ".log");
+  const auto est = barymap::io::readTrajectory((out / "poses_kitti.txt").string());
+  const auto ref = barymap::io::readTrajectory(data + "/optimized_poses.txt");
+  ASSERT_EQ(est.T_world_pose.size(), 314u);
+  EXPECT_LE(barymap::absoluteTrajectoryError(est.T_world_pose, ref.T_world_pose).rmse, 0.30);
+  const YAML::Node report = YAML::LoadFile((out / "report.json").string());
+  EXPECT_GE(report["loops"]["accepted"].as<int>(), 1);
+  for (const auto& attempt : report["loops"]["attempts"]) {
+    if (!attempt["accepted"].as<bool>()) continue;
+    const auto a = attempt["query_scan"].as<size_t>(), b = attempt["candidate_scan"].as<size_t>();
+    EXPECT_LE((ref.T_world_pose[a].translation() - ref.T_world_pose[b].translation()).norm(), 2.0)
+        << "false loop " << a << "-" << b;
+  }
+  fs::remove_all(out);
+}
+
+}  // namespace
