@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <future>
 #include <cmath>
 #include <set>
 #include <stdexcept>
@@ -42,6 +43,45 @@ Eigen::Isometry3d interpolate(const Eigen::Isometry3d& a, const Eigen::Isometry3
   return T;
 }
 
+// Everything about one scan that does not depend on the others: read, cropped, voxelised (for
+// registration, with covariances, and for the map). Done on a second thread, one scan ahead.
+struct PreparedScan {
+  bool ok = false;
+  std::string error;
+  RegistrationCloud registration;
+  Cloud::Ptr map_cloud;
+  double read_seconds = 0, preprocess_seconds = 0, covariance_seconds = 0;
+};
+
+PreparedScan prepareScan(const std::string& path, const MappingConfig& c) {
+  PreparedScan p;
+  auto t0 = std::chrono::steady_clock::now();
+  auto lap = [&t0]() {
+    const auto now = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(now - t0).count();
+    t0 = now;
+    return s;
+  };
+  Cloud raw;
+  p.ok = readScan(path, raw, p.error);
+  p.read_seconds = lap();
+  if (!p.ok) return p;
+  const Cloud::Ptr cropped = cropRange(raw, c.input.min_range, c.input.max_range);
+  Cloud::Ptr reg_cloud = voxelDownsample(*cropped, c.preprocess.voxel_size);
+  if (c.preprocess.outlier_removal)
+    reg_cloud = removeOutliers(*reg_cloud, c.preprocess.outlier_neighbors, c.preprocess.outlier_stddev);
+  p.map_cloud = voxelDownsample(*cropped, c.map.voxel_size);
+  p.preprocess_seconds = lap();
+  if (reg_cloud->size() < 20) {
+    p.ok = false;
+    p.error = "fewer than 20 points after preprocessing";
+    return p;
+  }
+  p.registration = prepareCloud(reg_cloud, c.registration.covariance_neighbors);
+  p.covariance_seconds = lap();
+  return p;
+}
+
 struct Keyframe {
   int scan = 0;
   Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
@@ -60,24 +100,8 @@ class Mapper {
  public:
   Mapper(const MappingConfig& config, MappingResult& out) : c_(config), out_(out), odometry_(config.registration) {}
 
-  void addScan(int index, const Cloud& raw) {
-    Cloud::Ptr cropped, reg_cloud;
-    {
-      StageClock clock(out_.stage_seconds, "preprocess");
-      cropped = cropRange(raw, c_.input.min_range, c_.input.max_range);
-      reg_cloud = voxelDownsample(*cropped, c_.preprocess.voxel_size);
-      if (c_.preprocess.outlier_removal)
-        reg_cloud = removeOutliers(*reg_cloud, c_.preprocess.outlier_neighbors, c_.preprocess.outlier_stddev);
-    }
-    if (reg_cloud->size() < 20) {
-      markSkipped(index, "fewer than 20 points after preprocessing");
-      return;
-    }
-    RegistrationCloud prepared;
-    {
-      StageClock clock(out_.stage_seconds, "covariances");
-      prepared = prepareCloud(reg_cloud, c_.registration.covariance_neighbors);
-    }
+  void addScan(int index, const PreparedScan& scan) {
+    const RegistrationCloud& prepared = scan.registration;
     Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
     double fitness = c_.variance.min_translation_variance;
     if (!keyframes_.empty()) {
@@ -120,7 +144,7 @@ class Mapper {
     const bool first = keyframes_.empty();
     const Eigen::Isometry3d from_kf = first ? Eigen::Isometry3d::Identity() : keyframes_.back().T_world.inverse() * T_world;
     if (first || isNewKeyframe(from_kf, c_.keyframes)) {
-      addKeyframe(index, T_world, prepared, cropped, fitness);
+      addKeyframe(index, T_world, prepared, scan.map_cloud, fitness);
     } else {
       reference_kf_[index] = static_cast<int>(keyframes_.size()) - 1;
       T_kf_scan_[index] = from_kf;
@@ -185,7 +209,7 @@ class Mapper {
 
  private:
   void addKeyframe(int scan, const Eigen::Isometry3d& T_world, const RegistrationCloud& reg_cloud,
-                   const Cloud::Ptr& cropped, double fitness) {
+                   const Cloud::Ptr& map_cloud, double fitness) {
     if (!keyframes_.empty()) {
       odometry_edges_.push_back({static_cast<int>(keyframes_.size()) - 1, static_cast<int>(keyframes_.size()),
                                  keyframes_.back().T_world.inverse() * T_world,
@@ -193,10 +217,7 @@ class Mapper {
     }
     keyframes_.push_back({scan, T_world, reg_cloud, travelled_});
     if (!index_stale_) index_.insert(static_cast<int>(keyframes_.size()) - 1, T_world.translation(), travelled_);
-    {
-      StageClock clock(out_.stage_seconds, "preprocess");
-      out_.keyframe_map_clouds.push_back(voxelDownsample(*cropped, c_.map.voxel_size));
-    }
+    out_.keyframe_map_clouds.push_back(map_cloud);
     submap_dirty_ = true;
     if (c_.loop_closure.enabled && searchLoops(static_cast<int>(keyframes_.size()) - 1, true)) optimise();
   }
@@ -328,20 +349,23 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
   Mapper mapper(config, out);
   const int n = static_cast<int>(out.scans.size());
   mapper.setScanCount(n);
-  Cloud raw;
   int readable = 0;
+  // One scan ahead on a second thread: reading and preprocessing overlap registration.
+  auto launch = [&](int i) {
+    return std::async(std::launch::async, [&, i]() { return prepareScan(out.scans[i].path, config); });
+  };
+  std::future<PreparedScan> next = launch(0);
   for (int i = 0; i < n; ++i) {
-    std::string error;
-    bool ok;
-    {
-      StageClock clock(out.stage_seconds, "read scans");
-      ok = readScan(out.scans[i].path, raw, error);
-    }
-    if (!ok) {
-      mapper.markSkipped(i, error);
+    PreparedScan scan = next.get();
+    if (i + 1 < n) next = launch(i + 1);
+    out.stage_seconds["read scans (prefetch thread)"] += scan.read_seconds;
+    out.stage_seconds["preprocess (prefetch thread)"] += scan.preprocess_seconds;
+    out.stage_seconds["covariances (prefetch thread)"] += scan.covariance_seconds;
+    if (!scan.ok) {
+      mapper.markSkipped(i, scan.error);
     } else {
       ++readable;
-      mapper.addScan(i, raw);
+      mapper.addScan(i, scan);
     }
     if (progress) progress(i + 1, n);
   }
