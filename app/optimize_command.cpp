@@ -1,6 +1,7 @@
 // App: `barymap optimize`: read a graph, solve it, write it and a report.
 #include "cli.hpp"
 
+#include <barymap/backend/outliers.hpp>
 #include <barymap/backend/solve.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/graph_io.hpp>
@@ -27,6 +28,9 @@ const char* kHelp =
     "  --refine N           up to N Gauss-Newton iterations on SE(3) after the linear solve\n"
     "  --anchor ID          vertex held fixed (default: the first vertex in the file)\n"
     "  --report FILE        write a JSON report (times, objectives, rho, counts)\n"
+    "  --reject-outliers    drop edges that disagree with other paths between their nodes\n"
+    "                       (parallel edges, 2- and 3-edge paths; IQR / chi-square); OUT keeps the\n"
+    "                       accepted edges only, the report lists the rejected ones\n"
     "  --quiet              print errors only\n";
 
 double secondsSince(std::chrono::steady_clock::time_point t0) {
@@ -37,7 +41,7 @@ double secondsSince(std::chrono::steady_clock::time_point t0) {
 int runOptimize(int argc, char** argv) {
   return runCommand("optimize", kHelp, argc, argv, [&]() -> int {
     Args args(argc, argv, 2, {"-o", "--output", "--mode", "--refine", "--anchor", "--report"},
-              {"--quiet", "--help", "-h"});
+              {"--quiet", "--reject-outliers", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected exactly one input graph");
     const std::string output = args.has("-o") ? args.get("-o") : args.get("--output");
     if (output.empty()) throw UsageError("an output file is required (-o OUT.g2o)");
@@ -78,6 +82,15 @@ int runOptimize(int argc, char** argv) {
     }
 
     const auto t_solve = std::chrono::steady_clock::now();
+    OutlierReport outliers;
+    const bool reject = args.has("--reject-outliers");
+    if (reject) {
+      outliers = findOutlierEdges(graph);
+      if (!quiet) std::printf("outlier rejection: %d of %d edges rejected (%.4f s)\n", outliers.rejected,
+                              graph.numEdges(), outliers.seconds);
+    }
+    const PoseGraph all_edges = reject ? graph : PoseGraph{};
+    if (reject) graph = withoutRejectedEdges(all_edges, outliers);
     const SolveResult result = solve(graph, options);
     const double solve_seconds = secondsSince(t_solve);
     if (result.status == SolveStatus::Failed) {
@@ -110,6 +123,21 @@ int runOptimize(int argc, char** argv) {
       report["parse_seconds"] = parse_seconds;
       report["solve_seconds"] = solve_seconds;
       report["warnings"] = static_cast<int>(loaded.warnings.size());
+      if (reject) {
+        io::Json& r = report["outlier_rejection"];
+        r["seconds"] = outliers.seconds;
+        r["rejected"] = outliers.rejected;
+        io::Json& list = r["rejected_edges"];
+        list = io::Json::array();
+        for (int e = 0; e < all_edges.numEdges(); ++e) {
+          if (!outliers.verdicts[e].rejected) continue;
+          io::Json item;
+          item["from"] = all_edges.nodes()[all_edges.edges()[e].from].id;
+          item["to"] = all_edges.nodes()[all_edges.edges()[e].to].id;
+          item["reason"] = outliers.verdicts[e].reason;
+          list.push(item);
+        }
+      }
       const std::string text = report.dump();
       io::writeFileAtomically(args.get("--report"), [&](std::ostream& os) { os << text; });
     }

@@ -39,6 +39,7 @@ loop_closure:
   max_offset: 1.2       # metres: a registered loop longer than this is rejected (scans that far
                         # apart were found registered correctly but are not the same place)
   every_keyframes: 3    # search from every Nth keyframe
+  reject_outliers: true # drop loop edges that disagree with other paths (back-end outlier rejection)
   recheck_after_optimise: true    # search again with the optimised poses
 
 variance:

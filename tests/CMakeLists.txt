@@ -12,7 +12,8 @@ barymap_test(test_backend
   backend/test_barycentric.cpp
   backend/test_scale.cpp
   backend/test_solve.cpp
-  backend/test_metrics.cpp)
+  backend/test_metrics.cpp
+  backend/test_outliers.cpp)
 target_link_libraries(test_backend PRIVATE barymap_backend barymap_sim)
 
 barymap_test(test_io

@@ -13,5 +13,6 @@ barymap_library(backend
     src/refine.cpp
     src/solve.cpp
     src/metrics.cpp
+    src/outliers.cpp
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS CHOLMOD::CHOLMOD)

@@ -13,3 +13,7 @@ if(Ceres_FOUND)
 else()
   message(STATUS "backend_benchmark: Ceres not found, no nonlinear baseline")
 endif()
+
+add_executable(outlier_benchmark outlier_benchmark.cpp)
+target_link_libraries(outlier_benchmark PRIVATE barymap_backend barymap_io barymap_sim barymap_warnings)
+target_compile_definitions(outlier_benchmark PRIVATE BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")

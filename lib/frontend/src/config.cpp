@@ -60,6 +60,7 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"loop_closure.max_fitness", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_fitness)},
       {"loop_closure.max_offset", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_offset)},
       {"loop_closure.every_keyframes", field(&MappingConfig::loop_closure, &LoopClosureConfig::every_keyframes)},
+      {"loop_closure.reject_outliers", field(&MappingConfig::loop_closure, &LoopClosureConfig::reject_outliers)},
       {"loop_closure.recheck_after_optimise", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_after_optimise)},
       {"variance.translation_scale", field(&MappingConfig::variance, &VarianceConfig::translation_scale)},
       {"variance.min_translation_variance", field(&MappingConfig::variance, &VarianceConfig::min_translation_variance)},

@@ -140,6 +140,7 @@ io::Json mappingReport(const MappingResult& r) {
     attempts.push(a);
   }
   j["backend_solves"] = r.solves;
+  j["loops_rejected_as_outliers"] = r.outlier_loops;
   if (r.solves > 0) {
     SolveOptions options;
     j["last_solve"] = io::solveReport(r.graph, options, r.last_solve);

@@ -3,6 +3,7 @@
 #include <barymap/frontend/loop_candidates.hpp>
 #include <barymap/frontend/registration.hpp>
 
+#include <barymap/backend/outliers.hpp>
 #include <barymap/backend/se3.hpp>
 
 #include <algorithm>
@@ -301,7 +302,13 @@ class Mapper {
   void optimise() {
     if (keyframes_.size() < 2) return;
     StageClock clock(out_.stage_seconds, "back end");
-    const PoseGraph g = buildGraph();
+    PoseGraph g = buildGraph();
+    if (c_.loop_closure.reject_outliers) {
+      // Only loop edges are judged (chain edges are kept by the back end's rule).
+      const OutlierReport outliers = findOutlierEdges(g);
+      rejected_loops_ = outliers.rejected;
+      if (outliers.rejected > 0) g = withoutRejectedEdges(g, outliers);
+    }
     SolveOptions options;
     options.mode = parseMode(c_.backend.mode);
     options.refine_iterations = c_.backend.refine_iterations;
@@ -318,6 +325,7 @@ class Mapper {
     submap_dirty_ = true;
     index_stale_ = true;
     out_.last_solve = std::move(r);
+    out_.outlier_loops = rejected_loops_;
   }
 
   const MappingConfig& c_;
@@ -336,6 +344,7 @@ class Mapper {
   bool has_velocity_ = false;
   LoopCandidateIndex index_{c_.loop_closure.search_radius};
   bool index_stale_ = false;
+  int rejected_loops_ = 0;
 };
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <random>
+#include <algorithm>
 #include <unordered_map>
 
 namespace barymap::sim {
@@ -92,6 +93,40 @@ SimulatedPoseGraph simulatePoseGraph(const PoseGraphSimOptions& o) {
   for (size_t e = 0; e < pairs.size(); ++e)
     out.graph.addEdge(pairs[e].first, pairs[e].second, measured[e], info,
                       e < static_cast<size_t>(out.odometry_edges) ? EdgeKind::Odometry : EdgeKind::Loop);
+  return out;
+}
+
+}  // namespace barymap::sim
+
+namespace barymap::sim {
+
+PoseGraph injectFalseLoops(const PoseGraph& graph, double fraction, std::uint32_t seed,
+                           std::vector<int>& false_edges, int min_gap) {
+  std::mt19937 rng(seed);
+  std::vector<int> loops;
+  for (int e = 0; e < graph.numEdges(); ++e)
+    if (std::abs(graph.edges()[e].from - graph.edges()[e].to) != 1) loops.push_back(e);
+  std::shuffle(loops.begin(), loops.end(), rng);
+  const size_t count = static_cast<size_t>(std::round(fraction * loops.size()));
+  std::vector<char> replace(graph.numEdges(), 0);
+  for (size_t k = 0; k < count; ++k) replace[loops[k]] = 1;
+  std::uniform_int_distribution<int> node(0, graph.numNodes() - 1);
+  PoseGraph out;
+  for (const Node& n : graph.nodes()) out.addNode(n.id, n.T_world_node);
+  false_edges.clear();
+  for (int e = 0; e < graph.numEdges(); ++e) {
+    const Edge& edge = graph.edges()[e];
+    int a = edge.from, b = edge.to;
+    if (replace[e]) {
+      do {
+        a = node(rng);
+        b = node(rng);
+      } while (std::abs(a - b) < min_gap);
+      false_edges.push_back(out.numEdges());
+    }
+    out.addEdge(graph.nodes()[a].id, graph.nodes()[b].id, edge.T_from_to, edge.information,
+                replace[e] ? EdgeKind::Loop : edge.kind);
+  }
   return out;
 }
 

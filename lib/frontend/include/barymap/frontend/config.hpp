@@ -47,6 +47,7 @@ struct LoopClosureConfig {
   double max_offset = 1.2;             // metres: a registered loop longer than this is rejected
   int every_keyframes = 3;             // search from every Nth keyframe only
   bool recheck_after_optimise = true;  // search again with the optimised poses
+  bool reject_outliers = true;         // back-end path-consistency check of the loop edges
 };
 
 struct VarianceConfig {

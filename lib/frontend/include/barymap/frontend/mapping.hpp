@@ -37,6 +37,7 @@ struct MappingResult {
   std::vector<Cloud::Ptr> keyframe_map_clouds;   // map-resolution clouds, keyframe frame
   SolveResult last_solve;
   int solves = 0;
+  int outlier_loops = 0;                          // loop edges the last solve left out
   std::map<std::string, double> stage_seconds;
   std::vector<std::string> warnings;
 };

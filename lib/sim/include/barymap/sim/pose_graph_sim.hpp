@@ -37,3 +37,13 @@ struct SimulatedPoseGraph {
 SimulatedPoseGraph simulatePoseGraph(const PoseGraphSimOptions& options);
 
 }  // namespace barymap::sim
+
+namespace barymap::sim {
+
+// Replaces `fraction` of the loop edges (edges between non-consecutive nodes) by false loops:
+// random node pairs at least `min_gap` apart carrying the transform and information of a real loop
+// edge, so they look plausible. Returns the graph; `false_edges` gets their edge indices.
+PoseGraph injectFalseLoops(const PoseGraph& graph, double fraction, std::uint32_t seed,
+                           std::vector<int>& false_edges, int min_gap = 50);
+
+}  // namespace barymap::sim
