@@ -1,14 +1,17 @@
 // App: `barymap optimize`: read a graph, solve it, write it and a report.
 #include "cli.hpp"
 
+#include <barymap/backend/gnss.hpp>
 #include <barymap/backend/outliers.hpp>
 #include <barymap/backend/solve.hpp>
 #include <barymap/io/atomic_file.hpp>
+#include <barymap/io/gnss_io.hpp>
 #include <barymap/io/graph_io.hpp>
 #include <barymap/io/report.hpp>
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 
 namespace barymap::app {
@@ -28,10 +31,25 @@ const char* kHelp =
     "  --refine N           up to N Gauss-Newton iterations on SE(3) after the linear solve\n"
     "  --anchor ID          vertex held fixed (default: the first vertex in the file)\n"
     "  --report FILE        write a JSON report (times, objectives, rho, counts)\n"
+    "  --gnss FILE          fuse GNSS fixes: CSV with header vertex,lat,lon,alt,sigma_h,sigma_v\n"
+    "                       (alt may be empty); OUT is then in the local ENU frame at the origin,\n"
+    "                       recorded in georef.yaml next to OUT\n"
+    "  --gnss-origin LAT,LON,ALT  ENU origin (default: the first usable fix)\n"
+    "  --lever-arm X,Y,Z    antenna position in the vertex frame, metres (default 0,0,0)\n"
+    "  --utm                with --gnss, also write OUT.utm.csv (vertex,zone,hemisphere,easting,\n"
+    "                       northing,alt)\n"
     "  --reject-outliers    drop edges that disagree with other paths between their nodes\n"
     "                       (parallel edges, 2- and 3-edge paths; IQR / chi-square); OUT keeps the\n"
     "                       accepted edges only, the report lists the rejected ones\n"
     "  --quiet              print errors only\n";
+
+Eigen::Vector3d parseVector3(const std::string& text, const char* option) {
+  Eigen::Vector3d v;
+  char extra;
+  if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &v.x(), &v.y(), &v.z(), &extra) != 3 || !v.allFinite())
+    throw UsageError(std::string(option) + " expects three numbers a,b,c, got '" + text + "'");
+  return v;
+}
 
 double secondsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -40,8 +58,8 @@ double secondsSince(std::chrono::steady_clock::time_point t0) {
 
 int runOptimize(int argc, char** argv) {
   return runCommand("optimize", kHelp, argc, argv, [&]() -> int {
-    Args args(argc, argv, 2, {"-o", "--output", "--mode", "--refine", "--anchor", "--report"},
-              {"--quiet", "--reject-outliers", "--help", "-h"});
+    Args args(argc, argv, 2, {"-o", "--output", "--mode", "--refine", "--anchor", "--report", "--gnss", "--gnss-origin", "--lever-arm"},
+              {"--quiet", "--reject-outliers", "--utm", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected exactly one input graph");
     const std::string output = args.has("-o") ? args.get("-o") : args.get("--output");
     if (output.empty()) throw UsageError("an output file is required (-o OUT.g2o)");
@@ -91,7 +109,48 @@ int runOptimize(int argc, char** argv) {
     }
     const PoseGraph all_edges = reject ? graph : PoseGraph{};
     if (reject) graph = withoutRejectedEdges(all_edges, outliers);
-    const SolveResult result = solve(graph, options);
+    // GNSS: fixes to ENU at the origin, by vertex id; bad lines and unknown ids are skipped.
+    std::vector<GnssFix> fixes;
+    std::vector<std::string> gnss_skipped;
+    io::Georeference georef;
+    GnssOptions gnss_options;
+    if (args.has("--lever-arm")) gnss_options.lever_arm = parseVector3(args.get("--lever-arm"), "--lever-arm");
+    if (args.has("--gnss")) {
+      const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "vertex");
+      gnss_skipped = file.skipped;
+      std::vector<io::GeodeticFix> usable;
+      for (const io::GeodeticFix& f : file.fixes) {
+        if (!graph.hasId(f.vertex))
+          gnss_skipped.push_back(args.get("--gnss") + ":" + std::to_string(f.line) + ": unknown vertex id " + std::to_string(f.vertex));
+        else
+          usable.push_back(f);
+      }
+      if (!usable.empty()) {
+        if (args.has("--gnss-origin")) {
+          const Eigen::Vector3d o = parseVector3(args.get("--gnss-origin"), "--gnss-origin");
+          georef.lat0 = o.x(), georef.lon0 = o.y(), georef.alt0 = o.z();
+        } else {
+          georef.lat0 = usable[0].lat, georef.lon0 = usable[0].lon, georef.alt0 = usable[0].has_altitude ? usable[0].alt : 0.0;
+        }
+      }
+      for (const io::GeodeticFix& f : usable) {
+        GnssFix fix;
+        fix.node = graph.indexOf(f.vertex);
+        fix.enu = georef.toEnu(f.lat, f.lon, f.has_altitude ? f.alt : georef.alt0);
+        fix.has_altitude = f.has_altitude;
+        fix.sigma_h = f.sigma_h;
+        fix.sigma_v = f.sigma_v;
+        fixes.push_back(fix);
+      }
+      for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
+      if (static_cast<int>(fixes.size()) < gnss_options.min_fixes) {
+        std::fprintf(stderr, "warning: only %zu usable GNSS fixes (at least %d needed): solving without GNSS\n",
+                     fixes.size(), gnss_options.min_fixes);
+        fixes.clear();
+      }
+    }
+    const bool with_gnss = !fixes.empty();
+    const SolveResult result = with_gnss ? solveWithGnss(graph, fixes, options, gnss_options) : solve(graph, options);
     const double solve_seconds = secondsSince(t_solve);
     if (result.status == SolveStatus::Failed) {
       std::cerr << "barymap optimize: " << args.positionals[0] << ": " << result.message << "\n";
@@ -116,6 +175,28 @@ int runOptimize(int argc, char** argv) {
 
     graph.setPoses(result.T_world_node);
     io::writeGraph(output, graph, io::formatForPath(output));
+    if (with_gnss) {
+      const std::filesystem::path out_dir = std::filesystem::path(output).parent_path();
+      io::writeGeoreference((out_dir / "georef.yaml").string(), georef);
+      if (args.has("--utm")) {
+        io::writeFileAtomically(output + ".utm.csv", [&](std::ostream& os) {
+          os << "vertex,zone,hemisphere,easting,northing,alt\n";
+          char buf[160];
+          for (const Node& node : graph.nodes()) {
+            int zone;
+            bool north;
+            double e, n, lat, lon, alt;
+            georef.toUtm(node.T_world_node.translation(), zone, north, e, n);
+            georef.toGeodetic(node.T_world_node.translation(), lat, lon, alt);
+            std::snprintf(buf, sizeof buf, "%lld,%d,%s,%.4f,%.4f,%.4f\n", static_cast<long long>(node.id), zone,
+                          north ? "N" : "S", e, n, alt);
+            os << buf;
+          }
+        });
+      }
+      if (!quiet) std::printf("GNSS: %zu fixes used, %zu skipped; world frame: ENU at %.8f, %.8f, %.3f\n", fixes.size(),
+                              gnss_skipped.size(), georef.lat0, georef.lon0, georef.alt0);
+    }
     if (args.has("--report")) {
       io::Json report = io::solveReport(graph, options, result);
       report["input"] = args.positionals[0];
@@ -123,6 +204,20 @@ int runOptimize(int argc, char** argv) {
       report["parse_seconds"] = parse_seconds;
       report["solve_seconds"] = solve_seconds;
       report["warnings"] = static_cast<int>(loaded.warnings.size());
+      if (args.has("--gnss")) {
+        io::Json& g = report["gnss"];
+        g["used"] = static_cast<std::int64_t>(fixes.size());
+        g["skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
+        io::Json& lines = g["skipped_lines"];
+        lines = io::Json::array();
+        for (const std::string& w : gnss_skipped) lines.push(w);
+        if (with_gnss) {
+          g["origin"]["lat"] = georef.lat0;
+          g["origin"]["lon"] = georef.lon0;
+          g["origin"]["alt"] = georef.alt0;
+          g["frame"] = "ENU";
+        }
+      }
       if (reject) {
         io::Json& r = report["outlier_rejection"];
         r["seconds"] = outliers.seconds;

@@ -1,7 +1,10 @@
 // App: `barymap simulate-graph`: a synthetic pose graph with its ground truth.
 #include "cli.hpp"
 
+#include <barymap/io/atomic_file.hpp>
+#include <barymap/io/gnss_io.hpp>
 #include <barymap/io/graph_io.hpp>
+#include <barymap/sim/gnss_drive_sim.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
 
 #include <cstdio>
@@ -24,15 +27,44 @@ const char* kHelp =
     "  --radius M            lap radius in metres (default: grows with the poses, ~1 m steps)\n"
     "  --sigma-t M           translation noise per axis, metres (default 0.05)\n"
     "  --sigma-r RAD         rotation noise per axis, radians (default 0.01)\n"
-    "  --seed S              random seed (default 42)\n";
+    "  --seed S              random seed (default 42)\n"
+    "  --drive FIXES.csv     instead: a 2 km drive with ~2 % odometry drift (no loops) and GNSS\n"
+    "                        fixes every 10 m (sigma 1.5 m / 3 m) written to FIXES.csv\n"
+    "                        (vertex,lat,lon,alt,sigma_h,sigma_v); --truth is then in ENU\n";
 }
 
 int runSimulateGraph(int argc, char** argv) {
   return runCommand("simulate-graph", kHelp, argc, argv, [&]() -> int {
     Args args(argc, argv, 2,
-              {"--truth", "--poses", "--laps", "--radius", "--sigma-t", "--sigma-r", "--seed"},
+              {"--truth", "--poses", "--laps", "--radius", "--sigma-t", "--sigma-r", "--seed", "--drive"},
               {"--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one output file");
+    if (args.has("--drive")) {
+      sim::GnssDriveOptions d;
+      d.seed = static_cast<std::uint32_t>(args.getInt("--seed", 42));
+      const sim::GnssDrive drive = sim::simulateGnssDrive(d);
+      io::writeGraph(args.positionals[0], drive.graph, io::GraphFormat::G2o);
+      if (args.has("--truth")) {
+        PoseGraph truth = drive.graph;
+        truth.setPoses(drive.truth_enu);
+        io::writeGraph(args.get("--truth"), truth, io::GraphFormat::G2o);
+      }
+      const io::Georeference georef{22.3364, 114.2655, 20.0};
+      io::writeFileAtomically(args.get("--drive"), [&](std::ostream& os) {
+        os << "vertex,lat,lon,alt,sigma_h,sigma_v\n";
+        char buf[160];
+        for (const GnssFix& f : drive.fixes) {
+          double lat, lon, alt;
+          georef.toGeodetic(f.enu, lat, lon, alt);
+          std::snprintf(buf, sizeof buf, "%d,%.9f,%.9f,%.3f,%.2f,%.2f\n", f.node, lat, lon, alt, f.sigma_h, f.sigma_v);
+          os << buf;
+        }
+      });
+      std::printf("wrote %s: a %d-pose drive; %zu fixes in %s (ENU origin %.4f, %.4f, %.1f)\n",
+                  args.positionals[0].c_str(), drive.graph.numNodes(), drive.fixes.size(), args.get("--drive").c_str(),
+                  georef.lat0, georef.lon0, georef.alt0);
+      return 0;
+    }
     sim::PoseGraphSimOptions o;
     o.num_poses = static_cast<int>(args.getInt("--poses", 2000));
     o.laps = static_cast<int>(args.getInt("--laps", 3));

@@ -13,12 +13,14 @@ barymap_test(test_backend
   backend/test_scale.cpp
   backend/test_solve.cpp
   backend/test_metrics.cpp
-  backend/test_outliers.cpp)
+  backend/test_outliers.cpp
+  backend/test_gnss.cpp)
 target_link_libraries(test_backend PRIVATE barymap_backend barymap_sim)
 
 barymap_test(test_io
   io/test_graph_io.cpp
-  io/test_trajectory_io.cpp)
+  io/test_trajectory_io.cpp
+  io/test_gnss_io.cpp)
 target_link_libraries(test_io PRIVATE barymap_io barymap_sim)
 
 barymap_test(test_app app/test_cli.cpp)

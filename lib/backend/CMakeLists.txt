@@ -14,5 +14,6 @@ barymap_library(backend
     src/solve.cpp
     src/metrics.cpp
     src/outliers.cpp
+    src/gnss_solver.cpp
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS CHOLMOD::CHOLMOD)

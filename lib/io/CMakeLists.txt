@@ -7,5 +7,6 @@ barymap_library(io
     src/json.cpp
     src/report.cpp
     src/point_cloud_io.cpp
+    src/gnss_io.cpp
   PUBLIC_DEPS barymap_backend
-  PRIVATE_DEPS ZLIB::ZLIB)
+  PRIVATE_DEPS ZLIB::ZLIB GeographicLib::GeographicLib)

@@ -107,6 +107,35 @@ TEST_F(Cli, BadInputGivesAClearErrorAndNonZeroExit) {
   EXPECT_NE(r.output.find("77"), std::string::npos);
 }
 
+TEST_F(Cli, GnssFusionPutsTheGraphInEnuAndWritesTheGeoreference) {
+  CommandResult r = run("simulate-graph " + path("drive.g2o") + " --drive " + path("fixes.csv") + " --truth " +
+                        path("truth.g2o") + " --seed 9");
+  ASSERT_EQ(r.code, 0) << r.output;
+  // One bad line (a non-positive sigma) and one unknown vertex: reported, skipped.
+  { std::ofstream(path("fixes.csv"), std::ios::app) << "5,22.3,114.2,20,0,3\n999999,22.3,114.2,20,1.5,3\n"; }
+  r = run("optimize " + path("drive.g2o") + " -o " + path("fused.g2o") + " --gnss " + path("fixes.csv") +
+          " --gnss-origin 22.3364,114.2655,20 --utm --report " + path("g.json"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("unknown vertex id 999999"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("sigmas must be positive"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(path("georef.yaml")));
+  EXPECT_TRUE(fs::exists(path("fused.g2o.utm.csv")));
+  // ENU with no alignment: the output is in the ENU frame at the simulator's origin.
+  const CommandResult fused = run("eval " + path("fused.g2o") + " " + path("truth.g2o") + " --no-align");
+  const CommandResult unfused = run("eval " + path("drive.g2o") + " " + path("truth.g2o") + " --no-align");
+  auto ate = [](const std::string& text) {
+    const auto at = text.find("ATE rmse: ");
+    return at == std::string::npos ? -1.0 : std::atof(text.c_str() + at + 10);
+  };
+  EXPECT_LT(ate(fused.output), 1.5) << fused.output;
+  EXPECT_GT(ate(unfused.output), 20.0) << unfused.output;
+  // Too few fixes: a warning and no GNSS.
+  { std::ofstream(path("two.csv")) << "vertex,lat,lon,alt,sigma_h,sigma_v\n0,22.3,114.2,20,1.5,3\n"; }
+  r = run("optimize " + path("drive.g2o") + " -o " + path("plain.g2o") + " --gnss " + path("two.csv"));
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("solving without GNSS"), std::string::npos) << r.output;
+}
+
 TEST_F(Cli, SharedBenchmarkDefaultModeMeetsTheAccuracyBars) {
   const std::string dir = std::string(BARYMAP_SHARED_DIR) + "/data/posegraph";
   if (!fs::exists(dir + "/sphere2500.g2o")) GTEST_SKIP() << "shared pose graphs not found at " << dir;

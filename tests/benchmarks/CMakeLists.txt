@@ -17,3 +17,6 @@ endif()
 add_executable(outlier_benchmark outlier_benchmark.cpp)
 target_link_libraries(outlier_benchmark PRIVATE barymap_backend barymap_io barymap_sim barymap_warnings)
 target_compile_definitions(outlier_benchmark PRIVATE BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+
+add_executable(gnss_benchmark gnss_benchmark.cpp)
+target_link_libraries(gnss_benchmark PRIVATE barymap_backend barymap_sim barymap_warnings)

@@ -24,7 +24,20 @@ Matrix6d inverseRightJacobianApprox(const Vector6d& r) {
 
 RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
                                 std::vector<Eigen::Isometry3d>& T, int max_iterations,
-                                double relative_tolerance) {
+                                double relative_tolerance, const std::vector<GnssFix>* fixes,
+                                const Eigen::Vector3d& lever) {
+  // GNSS fix residual r = p_i + R_i l - g_i, weighed by diag(1/sh^2, 1/sh^2, 1/sv^2) (no z row
+  // without altitude); with T <- T Exp([dt; dtheta]): dr = R dt - R [l]x dtheta.
+  auto fixCost = [&](const std::vector<Eigen::Isometry3d>& poses) {
+    double c = 0.0;
+    if (!fixes) return c;
+    for (const GnssFix& f : *fixes) {
+      const Eigen::Vector3d r = poses[f.node] * lever - f.enu;
+      c += 0.5 * (r.head<2>().squaredNorm() / (f.sigma_h * f.sigma_h) +
+                  (f.has_altitude ? r.z() * r.z() / (f.sigma_v * f.sigma_v) : 0.0));
+    }
+    return c;
+  };
   RefineOutcome outcome;
   if (max_iterations <= 0) return outcome;
   const AnchoredLayout layout(graph, anchor);
@@ -33,7 +46,7 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
   const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(6, 1);
   Eigen::MatrixXd G(12, 12), g(12, 1);
   Eigen::Matrix<double, 6, 12> J;
-  double cost = objective(graph, T);
+  double cost = objective(graph, T) + fixCost(T);
   for (int it = 0; it < max_iterations; ++it) {
     system.setZero();
     for (int e = 0; e < graph.numEdges(); ++e) {
@@ -47,6 +60,21 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
       g.noalias() = -JtW * r;
       addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
     }
+    if (fixes) {
+      for (const GnssFix& f : *fixes) {
+        const int fi = layout.free_of_node[f.node];
+        if (fi < 0) continue;
+        const Eigen::Matrix3d R = T[f.node].linear();
+        Eigen::Matrix<double, 3, 6> Jf;
+        Jf << R, -R * skew(lever);
+        const Eigen::Vector3d r = T[f.node] * lever - f.enu;
+        const Eigen::Vector3d w(1.0 / (f.sigma_h * f.sigma_h), 1.0 / (f.sigma_h * f.sigma_h),
+                                f.has_altitude ? 1.0 / (f.sigma_v * f.sigma_v) : 0.0);
+        const Eigen::Matrix<double, 6, 3> JtW = Jf.transpose() * w.asDiagonal();
+        system.addDiagonal(fi, JtW * Jf);
+        system.rhs(fi) -= JtW * r;
+      }
+    }
     const Eigen::MatrixXd delta = factorAndSolve(cholesky, system, "refinement");
     double step = 1.0;
     std::vector<Eigen::Isometry3d> trial(T.size());
@@ -56,7 +84,7 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
         const int f = layout.free_of_node[i];
         trial[i] = f < 0 ? T[i] : T[i] * expSE3(step * delta.block<6, 1>(6 * f, 0));
       }
-      trial_cost = objective(graph, trial);
+      trial_cost = objective(graph, trial) + fixCost(trial);
       if (trial_cost <= cost) break;
     }
     ++outcome.iterations;

@@ -2,6 +2,7 @@
 // frame is the solve's world frame (solve() maps them into the input frame).
 #pragma once
 
+#include <barymap/backend/gnss.hpp>
 #include <barymap/backend/solve.hpp>
 
 #include <vector>
@@ -27,8 +28,10 @@ struct RefineOutcome {
 };
 
 // Gauss-Newton on SE(3) from the given poses (in the anchor's frame, anchor fixed).
+// anchor < 0: no node is held (GNSS fixes, as unary factors, fix the gauge).
 RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
                                 std::vector<Eigen::Isometry3d>& T_anchor_node, int max_iterations,
-                                double relative_tolerance);
+                                double relative_tolerance, const std::vector<GnssFix>* fixes = nullptr,
+                                const Eigen::Vector3d& lever_arm = Eigen::Vector3d::Zero());
 
 }  // namespace barymap::detail

@@ -1,0 +1,53 @@
+// Back end: GNSS fusion (paper, sections 3.2, 3.3 and 5.2) in a local ENU frame.
+//
+// The ENU frame is treated as one more node whose point and virtual axes are known: p_G = 0,
+// M_G = I (rho = 1, the axes are metres). A fix g_i of node i (its antenna, at the lever arm l in
+// the node's frame) is then the barycentric equation of the antenna point in the world node's
+// tetrahedron, p_i + M_i l = p_G + M_G g_i, an affine combination like equations (1)-(8). Stacked
+// with the edge equations (A p_acc = 0) it forms E p_acc = F, and no node is anchored: the fixes
+// fix position, orientation and scale (Process 3, whose rho is 1 because M_G is metric).
+// Horizontal and vertical fixes weigh 1 / sigma_h^2 and 1 / sigma_v^2, so the x, y system and the
+// z system are factored separately. A lat/lon-only fix has no z row.
+//
+// The paper's alternative, similar triangles between fixes, constrains only the shape of the fix
+// constellation and leaves orientation and scale to rho; the absolute barycentric form above is
+// linear too, better conditioned (every fix is a direct row) and was measured better in the design
+// notes' prototype, so it is the one implemented.
+//
+// Solve: (1) the linear mode in the graph's own frame (anchored at node 0) for its shape and
+// relative frames; (2) a rigid alignment of the antenna positions onto the fixes (yaw only when no
+// fix has an altitude); (3) rounds of the joint system over (p_i, M_i) in ENU with the fixes and a
+// weak prior tying each frame to the last projected rotation: the prior gives every axis a scale
+// (with no anchored node the rotation rows are homogeneous and axes that no translation excites
+// would shrink to nothing), each round re-centres it, the fixes correct the drift. Positions come
+// from the last joint solve, rotations from its frames by SVD. Re-solving positions with the frames
+// fixed would let the strong odometry rows override the weak fixes (measured worse in the notes).
+#pragma once
+
+#include <barymap/backend/solve.hpp>
+
+#include <vector>
+
+namespace barymap {
+
+struct GnssFix {
+  int node = 0;                 // node index
+  Eigen::Vector3d enu = Eigen::Vector3d::Zero();  // metres in the local ENU frame
+  double sigma_h = 1.0, sigma_v = 1.0;            // metres
+  bool has_altitude = true;
+};
+
+struct GnssOptions {
+  Eigen::Vector3d lever_arm = Eigen::Vector3d::Zero();  // antenna in the node (scanner) frame
+  double frame_prior_weight = 0.00045;                  // times the pull of each node's translation rows
+  int rounds = 3;                                       // joint solves in ENU
+  int min_fixes = 3;                                    // fewer usable fixes: no GNSS
+};
+
+// Solves the graph in the ENU frame of the fixes (poses T_enu_node by index). Refinement
+// (options.refine_iterations) adds the fixes as unary factors. Fails (status Failed) when fewer
+// than min_fixes fixes are given.
+SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes,
+                          const SolveOptions& options = {}, const GnssOptions& gnss = {});
+
+}  // namespace barymap

@@ -1,0 +1,193 @@
+// Back end: GNSS fusion by the barycentric equations of fixes in the ENU node (see gnss.hpp).
+#include <barymap/backend/frames.hpp>
+#include <barymap/backend/metrics.hpp>
+#include <barymap/backend/gnss.hpp>
+#include <barymap/backend/se3.hpp>
+
+#include "anchored_layout.hpp"
+#include "solvers.hpp"
+
+#include <Eigen/Eigenvalues>
+
+namespace barymap {
+
+namespace {
+
+using detail::AnchoredLayout;
+using detail::BlockSystem;
+using detail::SparseCholesky;
+
+struct RotationRows {
+  Eigen::Matrix3d directions;
+  Eigen::Vector3d weights;
+};
+
+RotationRows rotationRows(const Matrix6d& information) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+  const Eigen::Matrix3d omega = information.bottomRightCorner<3, 3>();
+  eig.computeDirect(0.5 * (omega + omega.transpose()));
+  const Eigen::Vector3d lambda = eig.eigenvalues().cwiseMax(0.0);
+  RotationRows r;
+  r.directions = eig.eigenvectors();
+  for (int k = 0; k < 3; ++k) r.weights[k] = std::max(0.5 * lambda.sum() - lambda[k], 1e-6 * lambda.maxCoeff());
+  return r;
+}
+
+// One joint solve over (p_i, M_i) in ENU. `priors` (optional) ties each M_i to a rotation with
+// weight mu_i. Returns rows per node: p (3) then m_x, m_y, m_z (3 each), as a 4 x 3 block.
+std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, const std::vector<GnssFix>& fixes,
+                                                   const GnssOptions& gnss, const std::vector<Eigen::Matrix3d>* priors,
+                                                   const std::vector<double>& mu, bool any_altitude,
+                                                   double vertical_prior_factor) {
+  const AnchoredLayout layout(graph, -1);
+  const int n = graph.numNodes();
+  // Group 0: the x and y coordinates (horizontal fix weights), group 1: z.
+  std::vector<Eigen::Matrix<double, 4, 3>> out(n, Eigen::Matrix<double, 4, 3>::Zero());
+  for (int group = 0; group < 2; ++group) {
+    const int cols = group == 0 ? 2 : 1;
+    BlockSystem system(4, layout.num_free, layout.pairs, cols);
+    const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, cols), none = Eigen::MatrixXd::Zero(4, cols);
+    Eigen::Matrix<double, 8, 8> G;
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      const RotationRows rot = rotationRows(edge.information);
+      const Eigen::Matrix3d& R = edge.T_from_to.linear();
+      const Eigen::Vector3d& t = edge.T_from_to.translation();
+      Eigen::Matrix<double, 8, 1> a;
+      a << -1.0, -t, 1.0, 0.0, 0.0, 0.0;
+      G.noalias() = edge.information.topLeftCorner<3, 3>().trace() / 3.0 * a * a.transpose();
+      for (int k = 0; k < 3; ++k) {
+        a << 0.0, -(R * rot.directions.col(k)), 0.0, rot.directions.col(k);
+        G.noalias() += rot.weights[k] * a * a.transpose();
+      }
+      detail::addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
+    }
+    Eigen::Vector4d a(1.0, gnss.lever_arm.x(), gnss.lever_arm.y(), gnss.lever_arm.z());
+    for (const GnssFix& f : fixes) {
+      if (group == 1 && !f.has_altitude) continue;
+      const double w = group == 0 ? 1.0 / (f.sigma_h * f.sigma_h) : 1.0 / (f.sigma_v * f.sigma_v);
+      system.addDiagonal(f.node, w * a * a.transpose());
+      if (group == 0) system.rhs(f.node).col(0) += w * f.enu.x() * a, system.rhs(f.node).col(1) += w * f.enu.y() * a;
+      else system.rhs(f.node).col(0) += w * f.enu.z() * a;
+    }
+    if (group == 1 && !any_altitude) {
+      // Lat/lon only: the first node's altitude and vertical axis come from its input pose
+      // (odometry graphs are gravity aligned in practice): p_0z = 0, M_0's z row = R_0^T e_z.
+      const Eigen::Vector3d up_in_node = graph.nodes()[0].T_world_node.linear().transpose() * Eigen::Vector3d::UnitZ();
+      const double w = 1e6;
+      system.addDiagonal(0, w * Eigen::Matrix4d::Identity());
+      system.rhs(0).col(0).tail<3>() += w * up_in_node;
+    }
+    if (priors) {
+      Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+      for (int i = 0; i < n; ++i) {
+        const double w = group == 0 ? mu[i] : vertical_prior_factor * mu[i];
+        P.bottomRightCorner<3, 3>() = w * Eigen::Matrix3d::Identity();
+        system.addDiagonal(i, P);
+        const Eigen::Matrix3d RT = (*priors)[i].transpose();  // row l, column c: R(c, l)
+        if (group == 0) system.rhs(i).bottomRows(3) += w * RT.leftCols(2);
+        else system.rhs(i).bottomRows(3) += w * RT.col(2);
+      }
+    }
+    SparseCholesky cholesky;
+    const Eigen::MatrixXd X = detail::factorAndSolve(cholesky, system, "GNSS fusion");
+    for (int i = 0; i < n; ++i) {
+      if (group == 0) out[i].leftCols(2) = X.block(4 * i, 0, 4, 2);
+      else out[i].col(2) = X.block(4 * i, 0, 4, 1);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const SolveOptions& options,
+                          const GnssOptions& gnss) {
+  SolveResult result;
+  detail::Stopwatch watch;
+  if (static_cast<int>(fixes.size()) < gnss.min_fixes) {
+    result.message = "only " + std::to_string(fixes.size()) + " usable GNSS fixes (at least " +
+                     std::to_string(gnss.min_fixes) + " needed)";
+    return result;
+  }
+  const GraphCheck check = checkGraph(graph, 0);
+  if (!check.ok) {
+    result.message = check.message;
+    return result;
+  }
+  bool any_altitude = false;
+  for (const GnssFix& f : fixes) any_altitude = any_altitude || f.has_altitude;
+  const int n = graph.numNodes();
+  try {
+    auto frames = [&](const std::vector<Eigen::Matrix<double, 4, 3>>& X) {
+      std::vector<Eigen::Matrix3d> R(n);
+      for (int i = 0; i < n; ++i) R[i] = projectToRotation(X[i].bottomRows(3).transpose());
+      return R;
+    };
+    // (1) The graph's own shape: the linear mode, anchored at node 0, in the input frame.
+    std::vector<StageTime> inner;
+    const detail::StageSolution local = detail::solveLinear(graph, 0, options.frame_prior_weight, inner);
+    result.stages.push_back({"gnss: linear solve in the graph's frame", watch.lap()});
+    // (2) Rigid alignment of the antenna positions onto the fixes (yaw and horizontal offset only
+    // when no fix has an altitude: the graph's vertical is then taken as up).
+    std::vector<Eigen::Vector3d> from, to;
+    for (const GnssFix& f : fixes) {
+      from.push_back(local.T_anchor_node[f.node] * gnss.lever_arm);
+      to.push_back(f.enu);
+    }
+    Eigen::Isometry3d T_enu_local = Eigen::Isometry3d::Identity();
+    if (any_altitude) {
+      T_enu_local = alignRigid(from, to);
+    } else {
+      std::vector<Eigen::Vector3d> from2 = from, to2 = to;
+      for (auto& v : from2) v.z() = 0;
+      for (auto& v : to2) v.z() = 0;
+      T_enu_local = alignRigid(from2, to2);  // planar points: the best rotation is about z
+    }
+    std::vector<Eigen::Matrix3d> R1(n);
+    for (int i = 0; i < n; ++i) R1[i] = T_enu_local.linear() * local.T_anchor_node[i].linear();
+    result.stages.push_back({"gnss: alignment to the fixes", watch.lap()});
+    // (3) The joint system in ENU with the fixes and a prior tying each frame to its aligned
+    // rotation: the prior gives every axis a scale (the rotation rows alone are homogeneous), the
+    // fixes and the translation rows correct the drift.
+    std::vector<double> mu(n, 0.0);
+    for (const Edge& e : graph.edges()) {
+      const double pull = e.information.topLeftCorner<3, 3>().trace() / 3.0 * e.T_from_to.translation().squaredNorm();
+      mu[e.from] += gnss.frame_prior_weight * pull;
+      mu[e.to] += gnss.frame_prior_weight * pull;
+    }
+    // Each round re-centres the prior on the last projection, so its pull towards the drifted
+    // aligned rotations fades. Measured on 20 simulated 2 km drives (refined optimum 0.743 m):
+    // prior 0.015 x pull, 2 rounds: 1.13 m; 0.0015, 4 rounds: 0.82 m; 0.00045, 3 rounds: 0.813 m
+    // mean, 0.991 m worst.
+    std::vector<Eigen::Matrix3d> R2 = R1;
+    std::vector<Eigen::Matrix<double, 4, 3>> X2;
+    for (int round = 0; round < gnss.rounds; ++round) {
+      X2 = jointSolve(graph, fixes, gnss, &R2, mu, any_altitude, 1.0);
+      R2 = frames(X2);
+    }
+    result.stages.push_back({"gnss: two joint solves in ENU with the fixes", watch.lap()});
+    std::vector<Eigen::Isometry3d> T(n);
+    for (int i = 0; i < n; ++i) T[i] = makeIsometry(R2[i], X2[i].row(0).transpose());
+    result.objective_initial = objective(graph, graph.poses());
+    result.objective_linear = objective(graph, T);
+    result.objective_final = result.objective_linear;
+    result.status = SolveStatus::Ok;
+    if (options.refine_iterations > 0) {
+      const detail::RefineOutcome refined = detail::refineGaussNewton(
+          graph, -1, T, options.refine_iterations, options.refine_relative_tolerance, &fixes, gnss.lever_arm);
+      result.refine_iterations_done = refined.iterations;
+      result.refine_converged = refined.converged;
+      result.objective_final = objective(graph, T);
+      if (!refined.converged) result.status = SolveStatus::NotConverged;
+      result.stages.push_back({"refine: Gauss-Newton on SE(3) with fixes", watch.lap()});
+    }
+    result.T_world_node = T;
+  } catch (const std::exception& e) {
+    result.status = SolveStatus::Failed;
+    result.message = e.what();
+  }
+  return result;
+}
+
+}  // namespace barymap

@@ -1,0 +1,44 @@
+// I/O: GNSS fixes (CSV) and the georeference (WGS-84 origin of the local ENU frame, UTM).
+#pragma once
+
+#include <barymap/backend/gnss.hpp>
+#include <barymap/backend/pose_graph.hpp>
+
+#include <string>
+#include <vector>
+
+namespace barymap::io {
+
+struct GeodeticFix {
+  std::int64_t vertex = -1;     // `optimize` files
+  double time = 0.0;            // `map` files
+  double lat = 0, lon = 0, alt = 0;
+  bool has_altitude = true;
+  double sigma_h = 1, sigma_v = 1;
+  int line = 0;
+};
+
+struct GnssFile {
+  std::vector<GeodeticFix> fixes;
+  std::vector<std::string> skipped;  // "file:line: why" for every unusable line
+};
+
+// Reads `vertex,lat,lon,alt,sigma_h,sigma_v` (key_column "vertex") or `time,...` ("time"), with
+// a header line; alt may be empty. Bad lines (impossible coordinates, non-positive sigmas, NaN,
+// missing fields) are skipped and listed. Throws std::runtime_error when the file cannot be read or
+// the header is wrong.
+GnssFile readGnssCsv(const std::string& path, const std::string& key_column);
+
+// The local ENU frame at a WGS-84 origin (GeographicLib::LocalCartesian), and UTM.
+struct Georeference {
+  double lat0 = 0, lon0 = 0, alt0 = 0;
+  Eigen::Vector3d toEnu(double lat, double lon, double alt) const;
+  void toGeodetic(const Eigen::Vector3d& enu, double& lat, double& lon, double& alt) const;
+  // UTM zone, hemisphere, easting, northing of an ENU point.
+  void toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, double& easting, double& northing) const;
+};
+
+// Writes georef.yaml: the origin, the frame ("ENU at origin, metres"), and its UTM position.
+void writeGeoreference(const std::string& path, const Georeference& georef);
+
+}  // namespace barymap::io

@@ -1,0 +1,116 @@
+// I/O: GNSS CSV and georeference (GeographicLib).
+#include <barymap/io/atomic_file.hpp>
+#include <barymap/io/gnss_io.hpp>
+
+#include <GeographicLib/LocalCartesian.hpp>
+#include <GeographicLib/UTMUPS.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace barymap::io {
+
+namespace {
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cell;
+  std::istringstream in(line);
+  while (std::getline(in, cell, ',')) {
+    const auto a = cell.find_first_not_of(" \t\r"), b = cell.find_last_not_of(" \t\r");
+    out.push_back(a == std::string::npos ? "" : cell.substr(a, b - a + 1));
+  }
+  if (!line.empty() && line.back() == ',') out.push_back("");
+  return out;
+}
+bool number(const std::string& s, double& v) {
+  if (s.empty()) return false;
+  char* end = nullptr;
+  v = std::strtod(s.c_str(), &end);
+  return *end == '\0' && std::isfinite(v);
+}
+}  // namespace
+
+GnssFile readGnssCsv(const std::string& path, const std::string& key_column) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot open GNSS file '" + path + "'");
+  GnssFile out;
+  std::string line;
+  int n = 0;
+  if (!std::getline(in, line)) throw std::runtime_error(path + ": empty GNSS file");
+  ++n;
+  const auto header = splitCsv(line);
+  const std::vector<std::string> want = {key_column, "lat", "lon", "alt", "sigma_h", "sigma_v"};
+  if (header != want)
+    throw std::runtime_error(path + ":1: expected the header '" + key_column + ",lat,lon,alt,sigma_h,sigma_v'");
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const auto cells = splitCsv(line);
+    const std::string where = path + ":" + std::to_string(n) + ": ";
+    GeodeticFix f;
+    f.line = n;
+    double key = 0;
+    if (cells.size() != 6) { out.skipped.push_back(where + "expected 6 fields"); continue; }
+    if (!number(cells[0], key)) { out.skipped.push_back(where + "bad " + key_column); continue; }
+    if (!number(cells[1], f.lat) || !number(cells[2], f.lon) || std::abs(f.lat) > 90 || std::abs(f.lon) > 180) {
+      out.skipped.push_back(where + "impossible latitude/longitude");
+      continue;
+    }
+    f.has_altitude = !cells[3].empty();
+    if (f.has_altitude && (!number(cells[3], f.alt) || std::abs(f.alt) > 1e5)) {
+      out.skipped.push_back(where + "bad altitude");
+      continue;
+    }
+    if (!number(cells[4], f.sigma_h) || !number(cells[5], f.sigma_v) || !(f.sigma_h > 0) || !(f.sigma_v > 0)) {
+      out.skipped.push_back(where + "sigmas must be positive numbers");
+      continue;
+    }
+    if (key_column == "vertex") {
+      if (key != std::floor(key)) { out.skipped.push_back(where + "vertex id must be an integer"); continue; }
+      f.vertex = static_cast<std::int64_t>(key);
+    } else {
+      f.time = key;
+    }
+    out.fixes.push_back(f);
+  }
+  return out;
+}
+
+Eigen::Vector3d Georeference::toEnu(double lat, double lon, double alt) const {
+  const GeographicLib::LocalCartesian lc(lat0, lon0, alt0);
+  Eigen::Vector3d p;
+  lc.Forward(lat, lon, alt, p.x(), p.y(), p.z());
+  return p;
+}
+
+void Georeference::toGeodetic(const Eigen::Vector3d& enu, double& lat, double& lon, double& alt) const {
+  const GeographicLib::LocalCartesian lc(lat0, lon0, alt0);
+  lc.Reverse(enu.x(), enu.y(), enu.z(), lat, lon, alt);
+}
+
+void Georeference::toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, double& easting, double& northing) const {
+  double lat, lon, alt;
+  toGeodetic(enu, lat, lon, alt);
+  GeographicLib::UTMUPS::Forward(lat, lon, zone, north, easting, northing);
+}
+
+void writeGeoreference(const std::string& path, const Georeference& g) {
+  int zone;
+  bool north;
+  double e, n;
+  g.toUtm(Eigen::Vector3d::Zero(), zone, north, e, n);
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "# The outputs' world frame: local ENU (x east, y north, z up, metres) at this WGS-84 origin.\n"
+                "frame: ENU\norigin:\n  lat: %.10f\n  lon: %.10f\n  alt: %.4f\n"
+                "origin_utm:\n  zone: %d\n  hemisphere: %s\n  easting: %.4f\n  northing: %.4f\n",
+                g.lat0, g.lon0, g.alt0, zone, north ? "north" : "south", e, n);
+  const std::string text = buf;
+  writeFileAtomically(path, [&](std::ostream& os) { os << text; });
+}
+
+}  // namespace barymap::io
