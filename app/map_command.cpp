@@ -3,6 +3,7 @@
 
 #include <barymap/frontend/mapping.hpp>
 #include <barymap/io/atomic_file.hpp>
+#include <barymap/io/gnss_io.hpp>
 #include <barymap/io/report.hpp>
 
 #include <sys/resource.h>
@@ -33,6 +34,9 @@ const char* kHelp =
     "  -o, --output DIR    output folder (created; files are replaced atomically)\n"
     "  --config FILE       YAML configuration (see config/default.yaml for every key)\n"
     "  --set KEY=VALUE     override one key, e.g. --set registration.method=icp (repeatable)\n"
+    "  --gnss FILE         fuse GNSS fixes (CSV time,lat,lon,alt,sigma_h,sigma_v, alt may be\n"
+    "                      empty), matched to keyframes by time (gnss.max_gap); the outputs are\n"
+    "                      then in the local ENU frame at the first usable fix (georef.yaml)\n"
     "  --quiet             no progress on stderr\n";
 
 double peakMemoryMb() {
@@ -45,7 +49,7 @@ double peakMemoryMb() {
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
     const auto t0 = std::chrono::steady_clock::now();
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set"}, {"--quiet", "--help", "-h"});
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss"}, {"--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one scan folder");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
@@ -65,7 +69,28 @@ int runMap(int argc, char** argv) {
       std::fprintf(stderr, "[map] %d/%d scans (%.0f%%), %.1f scans/s, ETA %.0f s\n", done, total,
                    100.0 * done / total, rate, (total - done) / std::max(rate, 1e-9));
     };
-    frontend::MappingResult result = frontend::runMapping(args.positionals[0], config, progress);
+    std::vector<frontend::TimedFix> fixes;
+    io::Georeference georef;
+    std::vector<std::string> gnss_skipped;
+    if (args.has("--gnss")) {
+      const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "time");
+      gnss_skipped = file.skipped;
+      for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
+      if (!file.fixes.empty()) {
+        const io::GeodeticFix& o = file.fixes.front();
+        georef = {o.lat, o.lon, o.has_altitude ? o.alt : 0.0};
+      }
+      for (const io::GeodeticFix& f : file.fixes) {
+        frontend::TimedFix t;
+        t.time = f.time;
+        t.fix.enu = georef.toEnu(f.lat, f.lon, f.has_altitude ? f.alt : georef.alt0);
+        t.fix.has_altitude = f.has_altitude;
+        t.fix.sigma_h = f.sigma_h;
+        t.fix.sigma_v = f.sigma_v;
+        fixes.push_back(t);
+      }
+    }
+    frontend::MappingResult result = frontend::runMapping(args.positionals[0], config, progress, fixes);
     const auto t_map = std::chrono::steady_clock::now();
     frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
     result.stage_seconds["map assembly"] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_map).count();
@@ -76,7 +101,16 @@ int runMap(int argc, char** argv) {
     result.stage_seconds["write outputs"] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count();
     const double total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
+    if (result.gnss_used) io::writeGeoreference((std::filesystem::path(out_dir) / "georef.yaml").string(), georef);
     io::Json report = frontend::mappingReport(result);
+    if (args.has("--gnss")) {
+      report["gnss_lines_skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
+      if (result.gnss_used) {
+        report["georef"]["lat"] = georef.lat0;
+        report["georef"]["lon"] = georef.lon0;
+        report["georef"]["alt"] = georef.alt0;
+      }
+    }
     report["input"] = args.positionals[0];
     report["map_points"] = static_cast<std::int64_t>(map->size());
     report["total_seconds"] = total_seconds;

@@ -52,6 +52,12 @@ backend:
   mode: linear          # linear (accurate default) | paper (the published one-shot solve)
   refine_iterations: 0  # Gauss-Newton iterations on SE(3) after the linear solve
 
+gnss:                   # used with barymap map --gnss FILE (time,lat,lon,alt,sigma_h,sigma_v)
+  max_gap: 0.1          # seconds: a fix farther in time from every keyframe is counted unmatched
+  lever_x: 0            # antenna position in the scanner frame, metres
+  lever_y: 0
+  lever_z: 0
+
 map:
   voxel_size: 0.1       # metres; voxel grid of the merged map.pcd
   preview_size: 1024    # pixels; preview.png is square

@@ -2,6 +2,7 @@
 // ground truth and world; and the shared real sequence against its reference poses when present.
 #include <barymap/backend/metrics.hpp>
 #include <barymap/frontend/scan_source.hpp>
+#include <barymap/io/gnss_io.hpp>
 #include <barymap/io/trajectory_io.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
@@ -10,6 +11,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -81,6 +84,42 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
 
   EXPECT_EQ(slurp(dir / "out" / "preview.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
   for (const char* f : {"trajectory_tum.txt", "graph.g2o", "config_used.yaml"}) EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  fs::remove_all(dir);
+}
+
+TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOrigin) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_gnss";
+  fs::remove_all(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 5 --quiet", dir.string() + ".sim.log"), 0);
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string() + " --quiet --gnss " +
+                    (dir / "seq" / "gnss.csv").string(),
+                dir.string() + ".map.log"),
+            0)
+      << slurp(dir.string() + ".map.log");
+  const YAML::Node georef = YAML::LoadFile((dir / "out" / "georef.yaml").string());
+  const barymap::io::Georeference ours{georef["origin"]["lat"].as<double>(), georef["origin"]["lon"].as<double>(),
+                                       georef["origin"]["alt"].as<double>()};
+  // The simulator's world is ENU at its own origin: compare there, with no alignment.
+  barymap::sim::LidarSimOptions o;
+  o.seed = 5;
+  const barymap::io::Georeference sim_frame{o.origin_lat, o.origin_lon, o.origin_alt};
+  const auto truth = barymap::sim::simulatedTrajectory(o);
+  const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string());
+  ASSERT_EQ(est.T_world_pose.size(), truth.size());
+  double sum = 0;
+  for (size_t k = 0; k < truth.size(); ++k) {
+    double lat, lon, alt;
+    ours.toGeodetic(est.T_world_pose[k].translation(), lat, lon, alt);
+    sum += (sim_frame.toEnu(lat, lon, alt) - truth[k].translation()).squaredNorm();
+  }
+  const double ate = std::sqrt(sum / truth.size());
+  // 30 fixes at 0.5 m / 1 m over a 24 x 16 m loop leave ~0.02 rad of tilt and ~0.1 m of offset:
+  // 0.3-0.5 m is what the geometry allows (measured 0.48 m).
+  EXPECT_LT(ate, 0.6) << "fixes have sigma 0.5 m / 1 m";
+  const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
+  EXPECT_EQ(report["gnss_fixes_matched"].as<int>(), 30);
+  EXPECT_EQ(report["gnss_fixes_unmatched"].as<int>(), 0);
+  std::printf("GNSS-fused map: ATE in the simulator's ENU frame, no alignment: %.3f m\n", ate);
   fs::remove_all(dir);
 }
 

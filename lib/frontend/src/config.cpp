@@ -68,6 +68,10 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"variance.loop_variance_factor", field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor)},
       {"backend.mode", field(&MappingConfig::backend, &BackendConfig::mode)},
       {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations)},
+      {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap)},
+      {"gnss.lever_x", field(&MappingConfig::gnss, &GnssConfig::lever_x)},
+      {"gnss.lever_y", field(&MappingConfig::gnss, &GnssConfig::lever_y)},
+      {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z)},
       {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size)},
       {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size)},
   };
@@ -141,6 +145,7 @@ void validate(const MappingConfig& c) {
   positive(c.registration.step_gate, "registration.step_gate");
   positive(c.registration.covariance_neighbors, "registration.covariance_neighbors");
   positive(c.map.voxel_size, "map.voxel_size");
+  positive(c.gnss.max_gap, "gnss.max_gap");
   positive(c.map.preview_size, "map.preview_size");
   positive(c.loop_closure.search_radius, "loop_closure.search_radius");
   positive(c.loop_closure.max_fitness, "loop_closure.max_fitness");

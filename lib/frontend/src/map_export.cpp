@@ -141,6 +141,9 @@ io::Json mappingReport(const MappingResult& r) {
   }
   j["backend_solves"] = r.solves;
   j["loops_rejected_as_outliers"] = r.outlier_loops;
+  j["gnss_fixes_matched"] = r.gnss_matched;
+  j["gnss_fixes_unmatched"] = r.gnss_unmatched;
+  j["world_frame"] = r.gnss_used ? "ENU (see georef.yaml)" : "first scan";
   if (r.solves > 0) {
     SolveOptions options;
     j["last_solve"] = io::solveReport(r.graph, options, r.last_solve);

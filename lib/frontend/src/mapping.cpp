@@ -157,6 +157,8 @@ class Mapper {
     out_.skip_reasons[index] = why;
   }
 
+  void setFixes(const std::vector<TimedFix>& fixes) { fixes_ = fixes; }
+
   void finish() {
     if (keyframes_.empty()) throw std::runtime_error("no scan could be read and registered");
     if (c_.loop_closure.enabled && c_.loop_closure.recheck_after_optimise) {
@@ -168,7 +170,7 @@ class Mapper {
         optimise();
       }
     }
-    optimise();
+    optimise(true);
     // Per-scan poses.
     const int n = static_cast<int>(out_.scans.size());
     out_.T_world_scan.assign(n, Eigen::Isometry3d::Identity());
@@ -192,9 +194,9 @@ class Mapper {
         out_.T_world_scan[i] = interpolate(out_.T_world_scan[a], out_.T_world_scan[b], s);
       }
     }
-    // World = the first scan's frame (the first readable scan anchors the graph already).
+    // World = the first scan's frame (the first readable scan anchors the graph already), or ENU.
     const Eigen::Isometry3d T_first_inv = out_.T_world_scan[0].inverse();
-    if (!T_first_inv.matrix().isIdentity(1e-12)) {
+    if (!out_.gnss_used && !T_first_inv.matrix().isIdentity(1e-12)) {
       for (auto& T : out_.T_world_scan) T = T_first_inv * T;
       for (Keyframe& kf : keyframes_) kf.T_world = T_first_inv * kf.T_world;
     }
@@ -299,7 +301,34 @@ class Mapper {
     return g;
   }
 
-  void optimise() {
+  // Fixes matched to keyframes by time (nearest keyframe within gnss.max_gap).
+  std::vector<GnssFix> matchFixes() {
+    std::vector<GnssFix> matched;
+    out_.gnss_matched = out_.gnss_unmatched = 0;
+    std::vector<double> times;
+    for (const Keyframe& kf : keyframes_) times.push_back(out_.scans[kf.scan].time);
+    for (const TimedFix& t : fixes_) {
+      const auto it = std::lower_bound(times.begin(), times.end(), t.time);
+      int best = -1;
+      double gap = c_.gnss.max_gap;
+      for (auto c : {it, it == times.begin() ? it : it - 1}) {
+        if (c == times.end()) continue;
+        const double d = std::abs(*c - t.time);
+        if (d <= gap) gap = d, best = static_cast<int>(c - times.begin());
+      }
+      if (best < 0) {
+        ++out_.gnss_unmatched;
+        continue;
+      }
+      GnssFix f = t.fix;
+      f.node = best;
+      matched.push_back(f);
+      ++out_.gnss_matched;
+    }
+    return matched;
+  }
+
+  void optimise(bool final_solve = false) {
     if (keyframes_.size() < 2) return;
     StageClock clock(out_.stage_seconds, "back end");
     PoseGraph g = buildGraph();
@@ -312,7 +341,20 @@ class Mapper {
     SolveOptions options;
     options.mode = parseMode(c_.backend.mode);
     options.refine_iterations = c_.backend.refine_iterations;
-    SolveResult r = solve(g, options);
+    SolveResult r;
+    std::vector<GnssFix> matched;
+    if (final_solve && !fixes_.empty()) matched = matchFixes();
+    GnssOptions gnss_options;
+    gnss_options.lever_arm = Eigen::Vector3d(c_.gnss.lever_x, c_.gnss.lever_y, c_.gnss.lever_z);
+    if (static_cast<int>(matched.size()) >= gnss_options.min_fixes) {
+      r = solveWithGnss(g, matched, options, gnss_options);
+      out_.gnss_used = r.status != SolveStatus::Failed;
+    } else {
+      if (final_solve && !fixes_.empty())
+        out_.warnings.push_back("only " + std::to_string(matched.size()) +
+                                " GNSS fixes matched a keyframe: the map is not georeferenced");
+      r = solve(g, options);
+    }
     ++out_.solves;
     if (r.status == SolveStatus::Failed) {
       out_.warnings.push_back("back-end solve failed: " + r.message);
@@ -345,17 +387,20 @@ class Mapper {
   LoopCandidateIndex index_{c_.loop_closure.search_radius};
   bool index_stale_ = false;
   int rejected_loops_ = 0;
+  std::vector<TimedFix> fixes_;
 };
 
 }  // namespace
 
-MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress) {
+MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress,
+                         const std::vector<TimedFix>& fixes) {
   validate(config);
   MappingResult out;
   ScanList list = listScans(scans_dir);
   out.scans = list.files;
   out.warnings = list.warnings;
   Mapper mapper(config, out);
+  mapper.setFixes(fixes);
   const int n = static_cast<int>(out.scans.size());
   mapper.setScanCount(n);
   int readable = 0;

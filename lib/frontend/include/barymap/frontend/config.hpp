@@ -65,6 +65,11 @@ struct BackendConfig {
   int refine_iterations = 0;           // Gauss-Newton polish after the linear solve
 };
 
+struct GnssConfig {
+  double max_gap = 0.1;                // seconds: a fix farther in time from every keyframe is unmatched
+  double lever_x = 0.0, lever_y = 0.0, lever_z = 0.0;  // antenna in the scanner frame, metres
+};
+
 struct MapConfig {
   double voxel_size = 0.1;             // voxel grid of the merged map, metres
   int preview_size = 1024;             // preview.png width and height, pixels
@@ -78,6 +83,7 @@ struct MappingConfig {
   LoopClosureConfig loop_closure;
   VarianceConfig variance;
   BackendConfig backend;
+  GnssConfig gnss;
   MapConfig map;
 };
 

@@ -3,6 +3,7 @@
 // (searching again after each) -> per-scan poses -> merged map.
 #pragma once
 
+#include <barymap/backend/gnss.hpp>
 #include <barymap/backend/solve.hpp>
 #include <barymap/frontend/config.hpp>
 #include <barymap/frontend/scan_source.hpp>
@@ -38,6 +39,8 @@ struct MappingResult {
   SolveResult last_solve;
   int solves = 0;
   int outlier_loops = 0;                          // loop edges the last solve left out
+  int gnss_matched = 0, gnss_unmatched = 0;       // fixes matched to a keyframe / not
+  bool gnss_used = false;                         // the outputs are in ENU
   std::map<std::string, double> stage_seconds;
   std::vector<std::string> warnings;
 };
@@ -45,9 +48,16 @@ struct MappingResult {
 // progress(done, total) after each scan.
 using Progress = std::function<void(int, int)>;
 
-// Runs the pipeline; throws std::runtime_error when no scan is readable.
+// GNSS fixes for the final solve, already in ENU, stamped with their time.
+struct TimedFix {
+  double time = 0.0;
+  GnssFix fix;  // fix.node is ignored: the matching keyframe is found by time
+};
+
+// Runs the pipeline; throws std::runtime_error when no scan is readable. With fixes, the final
+// solve is the GNSS fusion and every output is in their ENU frame (else the first scan's frame).
 MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config,
-                         const Progress& progress = {});
+                         const Progress& progress = {}, const std::vector<TimedFix>& fixes = {});
 
 // The merged map: keyframe clouds in the world frame by their optimised poses, voxel filtered.
 Cloud::Ptr assembleMap(const MappingResult& result, double voxel_size);
