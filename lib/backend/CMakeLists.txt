@@ -16,4 +16,4 @@ barymap_library(backend
     src/outliers.cpp
     src/gnss_solver.cpp
   PUBLIC_DEPS Eigen3::Eigen
-  PRIVATE_DEPS CHOLMOD::CHOLMOD)
+  PRIVATE_DEPS CHOLMOD::CHOLMOD ${CMAKE_DL_LIBS})

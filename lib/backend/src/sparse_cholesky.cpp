@@ -3,10 +3,38 @@
 #include "block_system.hpp"
 
 #include <cholmod.h>
+#include <dlfcn.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <stdexcept>
+#include <thread>
 
 namespace barymap::detail {
+
+namespace {
+// OpenBLAS (Debian's default BLAS once installed) spins worker threads in every BLAS call. On the
+// small dense blocks of a small factorisation they do not pay, and on a machine busy with anything
+// else they cost 20-50x (sphere2500: 2.4 s per solve instead of 0.06 s while a build ran). Larger
+// factorisations gain from them on a quiet machine (sphere2500's 4n stage and the 6n refinement:
+// 1.7x), but under load they suffer the same (1.8 s instead of 0.06 s). So: one thread below 1e8
+// flops, all cores above, unless BARYMAP_BLAS_THREADS says how many (1 for an application whose
+// other threads keep the cores busy). Through dlsym, so that any other BLAS is left alone.
+void setBlasThreads(double flops) {
+  using SetThreads = void (*)(int);
+  static const SetThreads set = [] {
+    for (const char* name : {"openblas_set_num_threads", "goto_set_num_threads"})
+      if (auto f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, name))) return f;
+    return SetThreads{nullptr};
+  }();
+  static const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  static const int fixed = [] {
+    const char* v = std::getenv("BARYMAP_BLAS_THREADS");
+    return v ? std::max(0, std::atoi(v)) : 0;
+  }();
+  if (set) set(fixed > 0 ? fixed : (flops < 1e8 ? 1 : cores));
+}
+}  // namespace
 
 struct SparseCholesky::Impl {
   cholmod_common common;
@@ -58,6 +86,7 @@ void SparseCholesky::analyze(const BlockSystem& system) {
 bool SparseCholesky::factorize(const BlockSystem& system) {
   if (!impl_->factor) analyze(system);
   cholmod_sparse A = view(system);
+  setBlasThreads(impl_->common.fl);
   cholmod_factorize(&A, impl_->factor, &impl_->common);
   if (impl_->common.status == CHOLMOD_NOT_POSDEF) {
     error_ = "the normal equations are not positive definite (column " +
