@@ -1,5 +1,5 @@
 // Benchmark: outlier rejection on the shared graphs with 10 % of the loop edges replaced by false
-// loops. Prints, per graph and seed: false loops dropped, true edges dropped, rejection time next to
+// loops (`outlier_benchmark [fraction] [seeds]`). Prints, per graph and seed: false loops dropped, true edges dropped, rejection time next to
 // the solve time, and (sphere2500) the ATE against a solve with exactly the false loops removed.
 #include <barymap/backend/metrics.hpp>
 #include <barymap/backend/outliers.hpp>
@@ -17,6 +17,7 @@ using namespace barymap;
 
 int main(int argc, char** argv) {
   const double fraction = argc > 1 ? std::atof(argv[1]) : 0.10;
+  const std::uint32_t seeds = argc > 2 ? static_cast<std::uint32_t>(std::atoi(argv[2])) : 3;
   const std::string dir = std::string(BARYMAP_SHARED_DIR) + "/data/posegraph/";
   if (!std::filesystem::exists(dir + "sphere2500.g2o")) {
     std::printf("shared pose graphs not found in %s\n", dir.c_str());
@@ -31,7 +32,7 @@ int main(int argc, char** argv) {
     const OutlierReport clean_report = findOutlierEdges(original);
     std::printf("%-20s %4s %8d %12s %11.2f%% %10.4f\n", file, "-", 0, "-",
                 100.0 * clean_report.rejected / original.numEdges(), clean_report.seconds);
-    for (std::uint32_t seed : {1u, 2u, 3u}) {
+    for (std::uint32_t seed = 1; seed <= seeds; ++seed) {
       std::vector<int> false_edges;
       const PoseGraph g = sim::injectFalseLoops(original, fraction, seed, false_edges);
       const std::set<int> is_false(false_edges.begin(), false_edges.end());

@@ -256,7 +256,11 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
   std::vector<int> demote;
   for (int e = 0; e < m; ++e) {
     if (report.verdicts[e].rejected || report.verdicts[e].agreeing != 1 || report.verdicts[e].alternatives >= 4) continue;
-    if (support_tight[e]) continue;
+    // A tight agreement exempts the loop only when its path is closed by odometry: a path of three
+    // loop edges through a weak loop is how two false loops corroborate each other.
+    int loops_in_path = 0;
+    for (int other : support[e]) loops_in_path += other != e && !isChain(graph.edges()[other]);
+    if (support_tight[e] && loops_in_path <= 1) continue;
     for (int other : support[e])
       if (other != e && weak(other)) {
         demote.push_back(e);
