@@ -83,6 +83,7 @@ int runMap(int argc, char** argv) {
       for (const io::GeodeticFix& f : file.fixes) {
         frontend::TimedFix t;
         t.time = f.time;
+        t.line = f.line;
         t.fix.enu = georef.toEnu(f.lat, f.lon, f.has_altitude ? f.alt : georef.alt0);
         t.fix.has_altitude = f.has_altitude;
         t.fix.sigma_h = f.sigma_h;

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   for (int s = 1; s <= drives; ++s) {
     sim::GnssDriveOptions o;
     o.seed = static_cast<std::uint32_t>(s);
+    if (const char* r = std::getenv("GNSS_SIGMA_R")) o.sigma_rotation = std::atof(r);
     const sim::GnssDrive d = sim::simulateGnssDrive(o);
     // Drift of dead reckoning: its end-point error after aligning the first pose, per path length.
     const Eigen::Isometry3d T0 = d.truth_enu[0] * d.graph.nodes()[0].T_world_node.inverse();

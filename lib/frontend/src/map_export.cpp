@@ -143,6 +143,12 @@ io::Json mappingReport(const MappingResult& r) {
   j["loops_rejected_as_outliers"] = r.outlier_loops;
   j["gnss_fixes_matched"] = r.gnss_matched;
   j["gnss_fixes_unmatched"] = r.gnss_unmatched;
+  io::Json& unmatched = j["gnss_unmatched"];
+  unmatched = io::Json::array();
+  for (const std::string& u : r.gnss_unmatched_reasons) unmatched.push(u);
+  io::Json& rejected = j["loops_rejected"];
+  rejected = io::Json::array();
+  for (const std::string& u : r.outlier_loop_reasons) rejected.push(u);
   j["world_frame"] = r.gnss_used ? "ENU (see georef.yaml)" : "first scan";
   if (r.solves > 0) {
     SolveOptions options;

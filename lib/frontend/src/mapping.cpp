@@ -305,6 +305,7 @@ class Mapper {
   std::vector<GnssFix> matchFixes() {
     std::vector<GnssFix> matched;
     out_.gnss_matched = out_.gnss_unmatched = 0;
+    out_.gnss_unmatched_reasons.clear();
     std::vector<double> times;
     for (const Keyframe& kf : keyframes_) times.push_back(out_.scans[kf.scan].time);
     for (const TimedFix& t : fixes_) {
@@ -318,6 +319,10 @@ class Mapper {
       }
       if (best < 0) {
         ++out_.gnss_unmatched;
+        const bool outside = times.empty() || t.time < times.front() - c_.gnss.max_gap || t.time > times.back() + c_.gnss.max_gap;
+        out_.gnss_unmatched_reasons.push_back("line " + std::to_string(t.line) +
+                                              (outside ? ": time outside the scans' time range"
+                                                       : ": no keyframe within gnss.max_gap"));
         continue;
       }
       GnssFix f = t.fix;
@@ -336,6 +341,12 @@ class Mapper {
       // Only loop edges are judged (chain edges are kept by the back end's rule).
       const OutlierReport outliers = findOutlierEdges(g);
       rejected_loops_ = outliers.rejected;
+      out_.outlier_loop_reasons.clear();
+      for (int e = 0; e < g.numEdges(); ++e)
+        if (outliers.verdicts[e].rejected)
+          out_.outlier_loop_reasons.push_back("scan " + std::to_string(g.nodes()[g.edges()[e].from].id) + " - scan " +
+                                              std::to_string(g.nodes()[g.edges()[e].to].id) + ": " +
+                                              outliers.verdicts[e].reason);
       if (outliers.rejected > 0) g = withoutRejectedEdges(g, outliers);
     }
     SolveOptions options;

@@ -40,6 +40,8 @@ struct MappingResult {
   int solves = 0;
   int outlier_loops = 0;                          // loop edges the last solve left out
   int gnss_matched = 0, gnss_unmatched = 0;       // fixes matched to a keyframe / not
+  std::vector<std::string> gnss_unmatched_reasons;  // "line N: ..." for each unmatched fix
+  std::vector<std::string> outlier_loop_reasons;    // "scan a - scan b: reason" per rejected loop
   bool gnss_used = false;                         // the outputs are in ENU
   std::map<std::string, double> stage_seconds;
   std::vector<std::string> warnings;
@@ -51,6 +53,7 @@ using Progress = std::function<void(int, int)>;
 // GNSS fixes for the final solve, already in ENU, stamped with their time.
 struct TimedFix {
   double time = 0.0;
+  int line = 0;  // in the GNSS file, for the report
   GnssFix fix;  // fix.node is ignored: the matching keyframe is found by time
 };
 
