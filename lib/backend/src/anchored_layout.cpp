@@ -1,6 +1,9 @@
 // Back end (internal): anchored unknown layout and edge assembly.
 #include "anchored_layout.hpp"
 
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
 #include <stdexcept>
 
 namespace barymap::detail {
@@ -38,6 +41,33 @@ void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_i
     system.addDiagonal(fj, G.bottomRightCorner(B, B));
     system.rhs(fj) += g.bottomRows(B) - G.bottomLeftCorner(B, B) * x_anchor;
   }
+}
+
+RotationRows rotationRows(const Matrix6d& information) {
+  const Eigen::Matrix3d omega_R = information.bottomRightCorner<3, 3>();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+  eig.computeDirect(0.5 * (omega_R + omega_R.transpose()));
+  const Eigen::Vector3d lambda = eig.eigenvalues().cwiseMax(0.0);
+  const double half_sum = 0.5 * lambda.sum();
+  const double floor = 1e-6 * lambda.maxCoeff();
+  RotationRows rows;
+  rows.directions = eig.eigenvectors();
+  for (int k = 0; k < 3; ++k) rows.weights[k] = std::max(half_sum - lambda[k], floor);
+  return rows;
+}
+
+Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows& rot) {
+  const Eigen::Matrix3d& R = edge.T_from_to.linear();
+  const Eigen::Vector3d& t = edge.T_from_to.translation();
+  const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
+  Eigen::Matrix<double, 8, 1> a;
+  a << -1.0, -t, 1.0, 0.0, 0.0, 0.0;
+  Eigen::Matrix<double, 8, 8> G = tau * a * a.transpose();
+  for (int k = 0; k < 3; ++k) {
+    a << 0.0, -(R * rot.directions.col(k)), 0.0, rot.directions.col(k);
+    G.noalias() += rot.weights[k] * a * a.transpose();
+  }
+  return G;
 }
 
 Eigen::MatrixXd factorAndSolve(SparseCholesky& cholesky, const BlockSystem& system,

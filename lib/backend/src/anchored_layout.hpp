@@ -29,6 +29,20 @@ void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_i
                    int to, const Eigen::MatrixXd& G, const Eigen::MatrixXd& g,
                    const Eigen::MatrixXd& x_anchor);
 
+// The rotational barycentric rows of an edge: virtual nodes along the eigenvectors v_k of its
+// rotation information Omega_R, with weights w_k = (sum lambda) / 2 - lambda_k (floored), so that
+// sum_k w_k |(M_j - M_i R_ij) v_k|^2 = theta^T Omega_R theta to first order (linear_solver.cpp).
+struct RotationRows {
+  Eigen::Matrix3d directions;  // columns v_k, in the frame of node j
+  Eigen::Vector3d weights;     // w_k
+};
+RotationRows rotationRows(const Matrix6d& information);
+
+// The joint system's rows of one edge over [p_i, m_ix, m_iy, m_iz, p_j, m_jx, m_jy, m_jz]:
+// the translation row p_j - p_i - M_i t_ij (weight: mean translation information) and the three
+// rotation rows. Returns the 8 x 8 normal block.
+Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows& rot);
+
 // Factors and solves, throwing std::runtime_error with `what` in the message on failure.
 Eigen::MatrixXd factorAndSolve(SparseCholesky& cholesky, const BlockSystem& system,
                                const std::string& what);

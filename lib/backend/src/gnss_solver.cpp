@@ -7,7 +7,6 @@
 #include "anchored_layout.hpp"
 #include "solvers.hpp"
 
-#include <Eigen/Eigenvalues>
 
 namespace barymap {
 
@@ -16,22 +15,6 @@ namespace {
 using detail::AnchoredLayout;
 using detail::BlockSystem;
 using detail::SparseCholesky;
-
-struct RotationRows {
-  Eigen::Matrix3d directions;
-  Eigen::Vector3d weights;
-};
-
-RotationRows rotationRows(const Matrix6d& information) {
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-  const Eigen::Matrix3d omega = information.bottomRightCorner<3, 3>();
-  eig.computeDirect(0.5 * (omega + omega.transpose()));
-  const Eigen::Vector3d lambda = eig.eigenvalues().cwiseMax(0.0);
-  RotationRows r;
-  r.directions = eig.eigenvectors();
-  for (int k = 0; k < 3; ++k) r.weights[k] = std::max(0.5 * lambda.sum() - lambda[k], 1e-6 * lambda.maxCoeff());
-  return r;
-}
 
 // One joint solve over (p_i, M_i) in ENU. `priors` (optional) ties each M_i to a rotation with
 // weight mu_i. Returns rows per node: p (3) then m_x, m_y, m_z (3 each), as a 4 x 3 block.
@@ -47,20 +30,10 @@ std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, cons
     const int cols = group == 0 ? 2 : 1;
     BlockSystem system(4, layout.num_free, layout.pairs, cols);
     const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, cols), none = Eigen::MatrixXd::Zero(4, cols);
-    Eigen::Matrix<double, 8, 8> G;
     for (int e = 0; e < graph.numEdges(); ++e) {
       const Edge& edge = graph.edges()[e];
-      const RotationRows rot = rotationRows(edge.information);
-      const Eigen::Matrix3d& R = edge.T_from_to.linear();
-      const Eigen::Vector3d& t = edge.T_from_to.translation();
-      Eigen::Matrix<double, 8, 1> a;
-      a << -1.0, -t, 1.0, 0.0, 0.0, 0.0;
-      G.noalias() = edge.information.topLeftCorner<3, 3>().trace() / 3.0 * a * a.transpose();
-      for (int k = 0; k < 3; ++k) {
-        a << 0.0, -(R * rot.directions.col(k)), 0.0, rot.directions.col(k);
-        G.noalias() += rot.weights[k] * a * a.transpose();
-      }
-      detail::addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
+      detail::addEdgeNormal(system, layout, e, edge.from, edge.to,
+                            detail::jointEdgeNormal(edge, detail::rotationRows(edge.information)), g, none);
     }
     Eigen::Vector4d a(1.0, gnss.lever_arm.x(), gnss.lever_arm.y(), gnss.lever_arm.z());
     for (const GnssFix& f : fixes) {

@@ -32,31 +32,8 @@
 
 #include <barymap/backend/frames.hpp>
 
-#include <Eigen/Eigenvalues>
 
 namespace barymap::detail {
-
-namespace {
-
-struct RotationRows {
-  Eigen::Matrix3d directions;  // columns v_k, in the frame of node j
-  Eigen::Vector3d weights;     // w_k
-};
-
-RotationRows rotationRows(const Matrix6d& information) {
-  const Eigen::Matrix3d omega_R = information.bottomRightCorner<3, 3>();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-  eig.computeDirect(0.5 * (omega_R + omega_R.transpose()));
-  const Eigen::Vector3d lambda = eig.eigenvalues().cwiseMax(0.0);
-  const double half_sum = 0.5 * lambda.sum();
-  const double floor = 1e-6 * lambda.maxCoeff();
-  RotationRows rows;
-  rows.directions = eig.eigenvectors();
-  for (int k = 0; k < 3; ++k) rows.weights[k] = std::max(half_sum - lambda[k], floor);
-  return rows;
-}
-
-}  // namespace
 
 StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior_weight,
                           std::vector<StageTime>& stages) {
@@ -112,20 +89,9 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(4, 3);  // p_1 = 0, M_1 = I
     x_anchor.bottomRows(3).setIdentity();
     const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, 3);
-    Eigen::Matrix<double, 8, 8> G;
     for (int e = 0; e < graph.numEdges(); ++e) {
       const Edge& edge = graph.edges()[e];
-      const Eigen::Matrix3d& R = edge.T_from_to.linear();
-      const Eigen::Vector3d& t = edge.T_from_to.translation();
-      const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
-      Eigen::Matrix<double, 8, 1> a;
-      a << -1.0, -t, 1.0, 0.0, 0.0, 0.0;
-      G.noalias() = tau * a * a.transpose();
-      for (int k = 0; k < 3; ++k) {
-        a << 0.0, -(R * rot[e].directions.col(k)), 0.0, rot[e].directions.col(k);
-        G.noalias() += rot[e].weights[k] * a * a.transpose();
-      }
-      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+      addEdgeNormal(system, layout, e, edge.from, edge.to, jointEdgeNormal(edge, rot[e]), g, x_anchor);
     }
     Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
     for (int i = 0; i < n; ++i) {
