@@ -13,27 +13,57 @@
 namespace barymap::detail {
 
 namespace {
-// OpenBLAS (Debian's default BLAS once installed) spins worker threads in every BLAS call. On the
-// small dense blocks of a small factorisation they do not pay, and on a machine busy with anything
-// else they cost 20-50x (sphere2500: 2.4 s per solve instead of 0.06 s while a build ran). Larger
-// factorisations gain from them on a quiet machine (sphere2500's 4n stage and the 6n refinement:
-// 1.7x), but under load they suffer the same (1.8 s instead of 0.06 s). So: one thread below 1e8
-// flops, all cores above, unless BARYMAP_BLAS_THREADS says how many (1 for an application whose
-// other threads keep the cores busy). Through dlsym, so that any other BLAS is left alone.
-void setBlasThreads(double flops) {
+// OpenBLAS (Debian's default BLAS once installed) and CHOLMOD's OpenMP regions busy-wait. On a
+// quiet machine their threads gain up to 1.7x on large factorisations; on a busy one they lose
+// 20-40x (sphere2500: 1.7-2.2 s per solve instead of 0.05 s with two other busy processes). So one
+// thread below 3e8 flops (every stage of the default mode on sphere2500-sized graphs, and all of
+// barymap map's graphs), all cores above (refinement of large graphs), unless BARYMAP_BLAS_THREADS
+// fixes the number (1: always one). BLAS through dlsym, so that any other BLAS is left alone.
+int threadsFor(double flops) {
+  static const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  static const int fixed = [] {
+    const char* v = std::getenv("BARYMAP_BLAS_THREADS");
+    return v ? std::max(0, std::atoi(v)) : 0;
+  }();
+  return fixed > 0 ? fixed : (flops < 3e8 ? 1 : cores);
+}
+
+void setBlasThreads(int threads) {
   using SetThreads = void (*)(int);
   static const SetThreads set = [] {
     for (const char* name : {"openblas_set_num_threads", "goto_set_num_threads"})
       if (auto f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, name))) return f;
     return SetThreads{nullptr};
   }();
-  static const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  static const int fixed = [] {
-    const char* v = std::getenv("BARYMAP_BLAS_THREADS");
-    return v ? std::max(0, std::atoi(v)) : 0;
-  }();
-  if (set) set(fixed > 0 ? fixed : (flops < 1e8 ? 1 : cores));
+  if (set) set(threads);
 }
+
+// CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) spin as well. omp_set_num_threads
+// changes only the calling thread's setting, so it is set around our calls and restored: the
+// application's other OpenMP users (PCL) are not affected.
+class ScopedOmpThreads {
+ public:
+  explicit ScopedOmpThreads(int threads) {
+    using Get = int (*)();
+    using Set = void (*)(int);
+    static const Get get = reinterpret_cast<Get>(dlsym(RTLD_DEFAULT, "omp_get_max_threads"));
+    static const Set set = reinterpret_cast<Set>(dlsym(RTLD_DEFAULT, "omp_set_num_threads"));
+    if (get && set) {
+      set_ = set;
+      previous_ = get();
+      set(threads);
+    }
+  }
+  ~ScopedOmpThreads() {
+    if (set_) set_(previous_);
+  }
+  ScopedOmpThreads(const ScopedOmpThreads&) = delete;
+  ScopedOmpThreads& operator=(const ScopedOmpThreads&) = delete;
+
+ private:
+  void (*set_)(int) = nullptr;
+  int previous_ = 1;
+};
 }  // namespace
 
 struct SparseCholesky::Impl {
@@ -79,6 +109,7 @@ SparseCholesky::~SparseCholesky() { delete impl_; }
 void SparseCholesky::analyze(const BlockSystem& system) {
   if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
   cholmod_sparse A = view(system);
+  ScopedOmpThreads omp(1);  // ordering and symbolic analysis: no parallel work worth the threads
   impl_->factor = cholmod_analyze(&A, &impl_->common);
   if (!impl_->factor) throw std::runtime_error("CHOLMOD analysis failed");
 }
@@ -86,7 +117,9 @@ void SparseCholesky::analyze(const BlockSystem& system) {
 bool SparseCholesky::factorize(const BlockSystem& system) {
   if (!impl_->factor) analyze(system);
   cholmod_sparse A = view(system);
-  setBlasThreads(impl_->common.fl);
+  const int threads = threadsFor(impl_->common.fl);
+  setBlasThreads(threads);
+  ScopedOmpThreads omp(threads);
   cholmod_factorize(&A, impl_->factor, &impl_->common);
   if (impl_->common.status == CHOLMOD_NOT_POSDEF) {
     error_ = "the normal equations are not positive definite (column " +
@@ -109,6 +142,7 @@ Eigen::MatrixXd SparseCholesky::solve(const Eigen::MatrixXd& B) const {
   b.x = const_cast<double*>(B.data());
   b.xtype = CHOLMOD_REAL;
   b.dtype = CHOLMOD_DOUBLE;
+  ScopedOmpThreads omp(threadsFor(impl_->common.fl));
   cholmod_dense* x = cholmod_solve(CHOLMOD_A, impl_->factor, &b, &impl_->common);
   if (!x) throw std::runtime_error("CHOLMOD solve failed");
   Eigen::MatrixXd X = Eigen::Map<const Eigen::MatrixXd>(static_cast<const double*>(x->x),
