@@ -52,6 +52,16 @@ TEST(Scale, QuarticOfSquaredLengthsIsExact) {
   }
 }
 
+TEST(Scale, DerivativesMatchFiniteDifferences) {
+  Quartic J;
+  J.c = {0.3, -1.2, 2.5, -0.7, 0.9};
+  for (double x : {-1.3, 0.0, 0.4, 2.2}) {
+    const double h = 1e-5;
+    EXPECT_NEAR(J.derivative(x), (J(x + h) - J(x - h)) / (2 * h), 1e-6);
+    EXPECT_NEAR(J.secondDerivative(x), (J.derivative(x + h) - J.derivative(x - h)) / (2 * h), 1e-6);
+  }
+}
+
 TEST(Scale, RhoRecoversAKnownScale) {
   // Unit-scale directions alpha whose true lengths are 2.5 |alpha|: the minimum is rho = 2.5.
   std::mt19937 rng(9);

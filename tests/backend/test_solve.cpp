@@ -1,5 +1,6 @@
 // Back end: every mode against independent truth (noise-free graphs are solved exactly; noisy
 // ones far better than dead reckoning), frames, anchors and bad graphs.
+#include <barymap/backend/frames.hpp>
 #include <barymap/backend/metrics.hpp>
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
@@ -170,6 +171,31 @@ TEST(PoseGraph, RepairInformationMakesItPositiveDefiniteAndLeavesGoodOnesAlone) 
   EXPECT_EQ(bad.llt().info(), Eigen::Success);
   Matrix6d zero = Matrix6d::Zero();
   EXPECT_THROW(repairInformation(zero), std::invalid_argument);
+}
+
+TEST(Frames, RegisterRotationRecoversAKnownRotationAndFixesReflections) {
+  std::mt19937 rng(12);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const Eigen::Matrix3d R_true = expSO3(Eigen::Vector3d(0.4, -1.1, 2.3));
+  // Process 4's convention: R maps world to node, so q = R p.
+  Eigen::Matrix3Xd p(3, 12), q(3, 12);
+  for (int k = 0; k < 12; ++k) {
+    p.col(k) = Eigen::Vector3d(n(rng), n(rng), n(rng));
+    q.col(k) = R_true * p.col(k);
+  }
+  const Eigen::Matrix3d R = registerRotation(p, q, Eigen::VectorXd::Ones(12));
+  EXPECT_LT((R - R_true).norm(), 1e-12);
+  // Planar points: the SVD alone may return a reflection; the determinant fix keeps a rotation.
+  Eigen::Matrix3Xd flat = p;
+  flat.row(2).setZero();
+  const Eigen::Matrix3d Rf = registerRotation(flat, R_true * flat, Eigen::VectorXd::Ones(12));
+  EXPECT_NEAR(Rf.determinant(), 1.0, 1e-12);
+  EXPECT_LT((Rf * flat - R_true * flat).norm(), 1e-9);
+  // The nearest rotation to a scaled, slightly sheared rotation is the rotation itself.
+  Eigen::Matrix3d M = 0.7 * R_true;
+  M(0, 1) += 1e-3;
+  EXPECT_LT((projectToRotation(M) - R_true).norm(), 5e-3);
+  EXPECT_NEAR(projectToRotation(-R_true).determinant(), 1.0, 1e-12);
 }
 
 TEST(SE3, LogExpRoundTripAndGtsamResidualConvention) {

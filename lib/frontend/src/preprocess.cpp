@@ -37,15 +37,6 @@ Cloud::Ptr removeOutliers(const Cloud& cloud, int neighbors, double stddev) {
   return out;
 }
 
-Cloud::Ptr subsample(const Cloud& cloud, int max_points) {
-  if (static_cast<int>(cloud.size()) <= max_points) return cloud.makeShared();
-  Cloud::Ptr out(new Cloud);
-  out->reserve(static_cast<size_t>(max_points));
-  const double stride = static_cast<double>(cloud.size()) / max_points;
-  for (int k = 0; k < max_points; ++k) out->push_back(cloud[static_cast<size_t>(k * stride)]);
-  return out;
-}
-
 Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T) {
   Cloud::Ptr out(new Cloud);
   pcl::transformPointCloud(cloud, *out, T.matrix().cast<float>());

@@ -16,8 +16,6 @@ Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range);
 Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf);
 // PCL statistical outlier removal.
 Cloud::Ptr removeOutliers(const Cloud& cloud, int neighbors, double stddev);
-// At most max_points points, by an even stride (deterministic).
-Cloud::Ptr subsample(const Cloud& cloud, int max_points);
 // Applies T to every point.
 Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T);
 
