@@ -1,5 +1,6 @@
 // App: `barymap optimize` and `barymap eval` end to end, as a user runs them.
 #include <barymap/io/graph_io.hpp>
+#include <barymap/backend/pose_graph.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
 
 #include <gtest/gtest.h>
@@ -7,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 namespace {
@@ -134,6 +136,42 @@ TEST_F(Cli, GnssFusionPutsTheGraphInEnuAndWritesTheGeoreference) {
   r = run("optimize " + path("drive.g2o") + " -o " + path("plain.g2o") + " --gnss " + path("two.csv"));
   EXPECT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("solving without GNSS"), std::string::npos) << r.output;
+}
+
+TEST_F(Cli, RejectOutliersKeepsAcceptedEdgesAndListsTheRest) {
+  barymap::sim::PoseGraphSimOptions o;
+  o.num_poses = 800;
+  o.sigma_rotation = 0.005;
+  o.sigma_translation = 0.03;
+  const auto sim = barymap::sim::simulatePoseGraph(o);
+  std::vector<int> false_edges;
+  const barymap::PoseGraph g = barymap::sim::injectFalseLoops(sim.graph, 0.1, 3, false_edges);
+  ASSERT_GT(false_edges.size(), 5u);
+  barymap::io::writeGraph(path("in.g2o"), g, barymap::io::GraphFormat::G2o);
+  const CommandResult r =
+      run("optimize " + path("in.g2o") + " -o " + path("out.g2o") + " --reject-outliers --report " + path("r.json"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("outlier rejection:"), std::string::npos) << r.output;
+  const barymap::io::LoadedGraph out = barymap::io::readGraph(path("out.g2o"));
+  const int dropped = g.numEdges() - out.graph.numEdges();
+  EXPECT_GE(dropped, static_cast<int>(0.9 * false_edges.size()));
+  EXPECT_LE(dropped, static_cast<int>(false_edges.size()) + g.numEdges() / 50);
+  std::ifstream report(path("r.json"));
+  std::stringstream ss;
+  ss << report.rdbuf();
+  EXPECT_NE(ss.str().find("\"rejected_edges\""), std::string::npos);
+  EXPECT_NE(ss.str().find("\"reason\""), std::string::npos);
+  // At most 10 % of the false loops survive (a pair that is also a true edge is not counted).
+  std::set<std::pair<std::int64_t, std::int64_t>> true_pairs, false_pairs;
+  for (const auto& e : sim.graph.edges()) true_pairs.insert({sim.graph.nodes()[e.from].id, sim.graph.nodes()[e.to].id});
+  for (int e : false_edges) {
+    const std::pair<std::int64_t, std::int64_t> key{g.nodes()[g.edges()[e].from].id, g.nodes()[g.edges()[e].to].id};
+    if (!true_pairs.count(key)) false_pairs.insert(key);
+  }
+  int surviving = 0;
+  for (const auto& oe : out.graph.edges())
+    surviving += static_cast<int>(false_pairs.count({out.graph.nodes()[oe.from].id, out.graph.nodes()[oe.to].id}));
+  EXPECT_LE(surviving, static_cast<int>(false_pairs.size()) / 10) << surviving << " of " << false_pairs.size();
 }
 
 TEST_F(Cli, SharedBenchmarkDefaultModeMeetsTheAccuracyBars) {
