@@ -29,7 +29,9 @@ struct SolveOptions {
   // Gauss-Newton iterations on SE(3) after the linear solution (0 = none).
   int refine_iterations = 0;
   // Refinement stops when the relative decrease of the objective falls below this.
-  double refine_relative_tolerance = 1e-10;
+  // (1e-6: the 7th digit of 0.5 chi2; on sphere2500 and parking-garage the optimum to 1.0000x after
+  // 2-3 iterations, where 1e-10 spent one more factorisation for nothing)
+  double refine_relative_tolerance = 1e-6;
   // Linear mode: weight of the prior that ties each free frame to the rotation of the first
   // stage, relative to the pull of the node's translation rows (see linear_solver.cpp).
   double frame_prior_weight = 0.015;
