@@ -13,19 +13,17 @@
 namespace barymap::detail {
 
 namespace {
-// OpenBLAS (Debian's default BLAS once installed) and CHOLMOD's OpenMP regions busy-wait. On a
-// quiet machine their threads gain up to 1.7x on large factorisations; on a busy one they lose
-// 20-40x (sphere2500: 1.7-2.2 s per solve instead of 0.05 s with two other busy processes). So one
-// thread below 3e8 flops (every stage of the default mode on sphere2500-sized graphs, and all of
-// barymap map's graphs), all cores above (refinement of large graphs), unless BARYMAP_BLAS_THREADS
-// fixes the number (1: always one). BLAS through dlsym, so that any other BLAS is left alone.
-int threadsFor(double flops) {
-  static const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+// Threads: OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on pose graphs their threads cost
+// more than they give. Measured on this 2-core machine, one thread against the threaded defaults:
+// sphere2500 linear 0.044 s vs 0.07-0.10 s, --refine 10 0.156 s vs 0.20-0.27 s, a 100k-node graph
+// 1.00 s vs 0.92 s; and with the cores busy with other work, threaded factorisations were 20-40x
+// slower (1.7-2.4 s for sphere2500). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
+int threadsFor(double /*flops*/) {
   static const int fixed = [] {
     const char* v = std::getenv("BARYMAP_BLAS_THREADS");
-    return v ? std::max(0, std::atoi(v)) : 0;
+    return v ? std::max(1, std::atoi(v)) : 1;
   }();
-  return fixed > 0 ? fixed : (flops < 3e8 ? 1 : cores);
+  return fixed;
 }
 
 void setBlasThreads(int threads) {
@@ -38,9 +36,11 @@ void setBlasThreads(int threads) {
   if (set) set(threads);
 }
 
-// CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) spin as well. omp_set_num_threads
-// changes only the calling thread's setting, so it is set around our calls and restored: the
-// application's other OpenMP users (PCL) are not affected.
+// CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) ask for their team size in the code,
+// so omp_set_num_threads alone does not reach them, and their threads cost more than they give on
+// pose graphs (sphere2500: 0.10 s per solve with them, 0.037-0.045 s without). Dynamic teams let
+// libgomp shrink them. Both settings belong to the calling thread and are restored afterwards, so
+// the application's other OpenMP users (PCL) are not affected.
 class ScopedOmpThreads {
  public:
   explicit ScopedOmpThreads(int threads) {
@@ -48,21 +48,31 @@ class ScopedOmpThreads {
     using Set = void (*)(int);
     static const Get get = reinterpret_cast<Get>(dlsym(RTLD_DEFAULT, "omp_get_max_threads"));
     static const Set set = reinterpret_cast<Set>(dlsym(RTLD_DEFAULT, "omp_set_num_threads"));
+    static const Get get_dynamic = reinterpret_cast<Get>(dlsym(RTLD_DEFAULT, "omp_get_dynamic"));
+    static const Set set_dynamic = reinterpret_cast<Set>(dlsym(RTLD_DEFAULT, "omp_set_dynamic"));
     if (get && set) {
       set_ = set;
       previous_ = get();
       set(threads);
     }
+    if (get_dynamic && set_dynamic && threads == 1) {
+      set_dynamic_ = set_dynamic;
+      previous_dynamic_ = get_dynamic();
+      set_dynamic(1);
+    }
   }
   ~ScopedOmpThreads() {
     if (set_) set_(previous_);
+    if (set_dynamic_) set_dynamic_(previous_dynamic_);
   }
   ScopedOmpThreads(const ScopedOmpThreads&) = delete;
   ScopedOmpThreads& operator=(const ScopedOmpThreads&) = delete;
 
  private:
   void (*set_)(int) = nullptr;
+  void (*set_dynamic_)(int) = nullptr;
   int previous_ = 1;
+  int previous_dynamic_ = 0;
 };
 }  // namespace
 
