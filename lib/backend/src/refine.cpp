@@ -4,7 +4,10 @@
 //   dr/dxi_j = Jr^-1(r),  dr/dxi_i = -Jr^-1(r) Ad(T_j^-1 T_i),  Jr^-1(r) ~ I + ad(r) / 2.
 // The 6n normal equations reuse the block assembly and CHOLMOD, with the symbolic analysis done
 // once. A step that does not lower the objective is halved (up to 8 times); the loop stops when the
-// relative decrease falls below the tolerance.
+// relative decrease falls below the tolerance. After a full step the next one is a chord step: the
+// factorisation is kept and only the gradient is assembled at the new poses (near the optimum the
+// Hessian barely changes; sphere2500: 675.7009667 either way, 3 factorisations -> 1). A chord step
+// that needs halving makes the next step a full one again.
 #include "anchored_layout.hpp"
 #include "solvers.hpp"
 
@@ -47,6 +50,7 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
   Eigen::MatrixXd G(12, 12), g(12, 1);
   Eigen::Matrix<double, 6, 12> J;
   double cost = objective(graph, T) + fixCost(T);
+  bool chord = false;  // reuse the last factorisation for this step
   for (int it = 0; it < max_iterations; ++it) {
     system.setZero();
     for (int e = 0; e < graph.numEdges(); ++e) {
@@ -56,8 +60,14 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
       J.leftCols<6>() = -Jinv * adjoint(T[edge.to].inverse() * T[edge.from]);
       J.rightCols<6>() = Jinv;
       const Eigen::Matrix<double, 12, 6> JtW = J.transpose() * edge.information;
-      G.noalias() = JtW * J;
       g.noalias() = -JtW * r;
+      if (chord) {  // the gradient only
+        const int fi = layout.free_of_node[edge.from], fj = layout.free_of_node[edge.to];
+        if (fi >= 0) system.rhs(fi) += g.topRows(6);
+        if (fj >= 0) system.rhs(fj) += g.bottomRows(6);
+        continue;
+      }
+      G.noalias() = JtW * J;
       addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
     }
     if (fixes) {
@@ -71,11 +81,12 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
         const Eigen::Vector3d w(1.0 / (f.sigma_h * f.sigma_h), 1.0 / (f.sigma_h * f.sigma_h),
                                 f.has_altitude ? 1.0 / (f.sigma_v * f.sigma_v) : 0.0);
         const Eigen::Matrix<double, 6, 3> JtW = Jf.transpose() * w.asDiagonal();
-        system.addDiagonal(fi, JtW * Jf);
+        if (!chord) system.addDiagonal(fi, JtW * Jf);
         system.rhs(fi) -= JtW * r;
       }
     }
-    const Eigen::MatrixXd delta = factorAndSolve(cholesky, system, "refinement");
+    const Eigen::MatrixXd delta =
+        chord ? cholesky.solve(system.rhs()) : factorAndSolve(cholesky, system, "refinement");
     double step = 1.0;
     std::vector<Eigen::Isometry3d> trial(T.size());
     double trial_cost = cost;
@@ -88,10 +99,15 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
       if (trial_cost <= cost) break;
     }
     ++outcome.iterations;
-    if (!(trial_cost <= cost)) {  // no step lowers the objective: at the optimum numerically
-      outcome.converged = true;
+    if (!(trial_cost <= cost)) {
+      if (chord) {  // the kept factorisation no longer serves: a full step next
+        chord = false;
+        continue;
+      }
+      outcome.converged = true;  // no step lowers the objective: at the optimum numerically
       break;
     }
+    chord = step == 1.0;
     const double decrease = cost - trial_cost;
     T.swap(trial);
     cost = trial_cost;
