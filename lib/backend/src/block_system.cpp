@@ -1,6 +1,8 @@
 // Back end (internal): block-sparse symmetric assembly.
 #include "block_system.hpp"
 
+#include <amd.h>
+
 #include <algorithm>
 #include <stdexcept>
 
@@ -36,6 +38,8 @@ BlockSystem::BlockSystem(int block_size, int num_blocks,
   }
   low_count_.resize(n_);
   for (int j = 0; j < n_; ++j) low_count_[j] = ustart[j + 1] - ustart[j];
+  block_rows_ = urows;
+  block_start_ = ustart;
 
   // Scalar compressed columns: column J*B+b holds the B rows of every row block above, then the
   // rows J*B .. J*B+b of the diagonal block.
@@ -83,6 +87,29 @@ void BlockSystem::addPair(int pair_index, const Eigen::Ref<const Eigen::MatrixXd
     double* col = values_.data() + colptr_[hi * B_ + b] + slot * B_;
     for (int a = 0; a < B_; ++a) col[a] += transposed ? M(b, a) : M(a, b);
   }
+}
+
+std::vector<int> BlockSystem::scalarOrdering() const {
+  // Both triangles of the block graph, without the diagonal, in compressed columns for AMD.
+  std::vector<int> count(n_ + 1, 0);
+  for (int J = 0; J < n_; ++J)
+    for (int k = block_start_[J]; k < block_start_[J + 1]; ++k) ++count[J + 1], ++count[block_rows_[k] + 1];
+  for (int j = 0; j < n_; ++j) count[j + 1] += count[j];
+  std::vector<int> rows(count[n_]), fill(count.begin(), count.end() - 1);
+  for (int J = 0; J < n_; ++J)
+    for (int k = block_start_[J]; k < block_start_[J + 1]; ++k) {
+      const int I = block_rows_[k];
+      rows[fill[J]++] = I;
+      rows[fill[I]++] = J;
+    }
+  std::vector<int> perm(n_);
+  if (n_ > 0 && amd_order(n_, count.data(), rows.data(), perm.data(), nullptr, nullptr) < AMD_OK) {
+    for (int k = 0; k < n_; ++k) perm[k] = k;  // AMD failed (out of memory): natural order
+  }
+  std::vector<int> scalar(static_cast<size_t>(n_) * B_);
+  for (int k = 0; k < n_; ++k)
+    for (int b = 0; b < B_; ++b) scalar[static_cast<size_t>(k) * B_ + b] = perm[k] * B_ + b;
+  return scalar;
 }
 
 void BlockSystem::setZero() {

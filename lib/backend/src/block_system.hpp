@@ -41,6 +41,9 @@ class BlockSystem {
   const std::vector<int>& rowIdx() const { return rowidx_; }
   const std::vector<double>& values() const { return values_; }
   std::vector<double>& values() { return values_; }
+  // A fill-reducing ordering of the blocks (AMD on the block graph), expanded to the scalar
+  // unknowns block by block: the same as AMD on the scalar matrix finds, at a fraction of the cost.
+  std::vector<int> scalarOrdering() const;
 
  private:
   int B_;
@@ -49,6 +52,7 @@ class BlockSystem {
   std::vector<int> rowidx_;
   std::vector<double> values_;
   std::vector<int> low_count_;               // per column block: number of row blocks above
+  std::vector<int> block_rows_, block_start_;  // the unique row blocks above each column block
   std::vector<std::pair<int, int>> pairs_;   // as given
   std::vector<int> pair_slot_;               // per pair: index of the row block in its column
   Eigen::MatrixXd rhs_;

@@ -151,7 +151,7 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
           graph, -1, T, options.refine_iterations, options.refine_relative_tolerance, &fixes, gnss.lever_arm);
       result.refine_iterations_done = refined.iterations;
       result.refine_converged = refined.converged;
-      result.objective_final = objective(graph, T);
+      result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_linear;
       if (!refined.converged) result.status = SolveStatus::NotConverged;
       result.stages.push_back({"refine: Gauss-Newton on SE(3) with fixes", watch.lap()});
     }

@@ -4,10 +4,11 @@
 //   dr/dxi_j = Jr^-1(r),  dr/dxi_i = -Jr^-1(r) Ad(T_j^-1 T_i),  Jr^-1(r) ~ I + ad(r) / 2.
 // The 6n normal equations reuse the block assembly and CHOLMOD, with the symbolic analysis done
 // once. A step that does not lower the objective is halved (up to 8 times); the loop stops when the
-// relative decrease falls below the tolerance. After a full step the next one is a chord step: the
-// factorisation is kept and only the gradient is assembled at the new poses (near the optimum the
-// Hessian barely changes; sphere2500: 675.7009667 either way, 3 factorisations -> 1). A chord step
-// that needs halving makes the next step a full one again.
+// relative decrease falls below the tolerance. Once a step lowers the objective by less than 1 %,
+// the next is a chord step: the factorisation is kept and only the gradient is assembled at the new
+// poses (near the optimum the Hessian barely changes); a chord step that needs halving makes the
+// next step a full one again. Residuals are kept from the line search that accepted the poses.
+// sphere2500 --refine 10: 3 iterations, 2 factorisations, 675.7009667.
 #include "anchored_layout.hpp"
 #include "solvers.hpp"
 
@@ -43,19 +44,31 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
   };
   RefineOutcome outcome;
   if (max_iterations <= 0) return outcome;
+  // Residuals of the current poses, kept from the line search that accepted them.
+  std::vector<Vector6d> residuals(graph.numEdges()), trial_residuals(graph.numEdges());
+  auto evaluate = [&](const std::vector<Eigen::Isometry3d>& poses, std::vector<Vector6d>& r, double& edge_cost) {
+    edge_cost = 0.0;
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      r[e] = edgeResidual(edge, poses[edge.from], poses[edge.to]);
+      edge_cost += 0.5 * r[e].dot(edge.information * r[e]);
+    }
+    return edge_cost + fixCost(poses);
+  };
   const AnchoredLayout layout(graph, anchor);
   BlockSystem system(6, layout.num_free, layout.pairs, 1);
   SparseCholesky cholesky;
   const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(6, 1);
   Eigen::MatrixXd G(12, 12), g(12, 1);
   Eigen::Matrix<double, 6, 12> J;
-  double cost = objective(graph, T) + fixCost(T);
+  double edge_cost = 0.0, trial_edge_cost = 0.0;
+  double cost = evaluate(T, residuals, edge_cost);
   bool chord = false;  // reuse the last factorisation for this step
   for (int it = 0; it < max_iterations; ++it) {
     system.setZero();
     for (int e = 0; e < graph.numEdges(); ++e) {
       const Edge& edge = graph.edges()[e];
-      const Vector6d r = edgeResidual(edge, T[edge.from], T[edge.to]);
+      const Vector6d& r = residuals[e];
       const Matrix6d Jinv = inverseRightJacobianApprox(r);
       J.leftCols<6>() = -Jinv * adjoint(T[edge.to].inverse() * T[edge.from]);
       J.rightCols<6>() = Jinv;
@@ -95,7 +108,7 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
         const int f = layout.free_of_node[i];
         trial[i] = f < 0 ? T[i] : T[i] * expSE3(step * delta.block<6, 1>(6 * f, 0));
       }
-      trial_cost = objective(graph, trial) + fixCost(trial);
+      trial_cost = evaluate(trial, trial_residuals, trial_edge_cost);
       if (trial_cost <= cost) break;
     }
     ++outcome.iterations;
@@ -107,15 +120,23 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
       outcome.converged = true;  // no step lowers the objective: at the optimum numerically
       break;
     }
-    chord = step == 1.0;
+
     const double decrease = cost - trial_cost;
+    // Chord steps once the steps are small (the Hessian then barely changes): after a large step
+    // (sphere2500's first, 735.7 -> 677.0) a chord step needed halving. Solving the new system by
+    // conjugate gradients preconditioned with the old factorisation was measured too: ~9
+    // iterations cost as much as refactoring (CHOLMOD's triangular solves are 2-3 ms each here).
+    chord = step == 1.0 && decrease <= 0.01 * cost;
     T.swap(trial);
+    residuals.swap(trial_residuals);
     cost = trial_cost;
+    edge_cost = trial_edge_cost;
     if (decrease <= relative_tolerance * std::max(cost, 1e-300)) {
       outcome.converged = true;
       break;
     }
   }
+  outcome.objective = edge_cost;
   return outcome;
 }
 

@@ -71,7 +71,7 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
                                     options.refine_relative_tolerance);
       result.refine_iterations_done = refined.iterations;
       result.refine_converged = refined.converged;
-      result.objective_final = objective(graph, T);
+      result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_linear;
       if (!refined.converged) {
         result.status = SolveStatus::NotConverged;
         result.message = "refinement stopped after " + std::to_string(refined.iterations) +

@@ -25,6 +25,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
 struct RefineOutcome {
   int iterations = 0;
   bool converged = false;
+  double objective = 0.0;  // edge objective at the returned poses (no GNSS term)
 };
 
 // Gauss-Newton on SE(3) from the given poses (in the anchor's frame, anchor fixed).

@@ -83,10 +83,10 @@ struct SparseCholesky::Impl {
     cholmod_start(&common);
     common.print = 0;
     common.error_handler = nullptr;
-    // AMD alone: on pose graphs its fill is close to METIS's, and trying several orderings
-    // (CHOLMOD's default) costs more than the factorisation itself.
+    // AMD alone, on the block graph: on pose graphs its fill is close to METIS's, and trying
+    // several orderings (CHOLMOD's default) costs more than the factorisation itself.
     common.nmethods = 1;
-    common.method[0].ordering = CHOLMOD_AMD;
+    common.method[0].ordering = CHOLMOD_GIVEN;  // the block-level AMD of BlockSystem
   }
   ~Impl() {
     if (factor) cholmod_free_factor(&factor, &common);
@@ -120,7 +120,8 @@ void SparseCholesky::analyze(const BlockSystem& system) {
   if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
   cholmod_sparse A = view(system);
   ScopedOmpThreads omp(1);  // ordering and symbolic analysis: no parallel work worth the threads
-  impl_->factor = cholmod_analyze(&A, &impl_->common);
+  std::vector<int> perm = system.scalarOrdering();
+  impl_->factor = cholmod_analyze_p(&A, perm.data(), nullptr, 0, &impl_->common);
   if (!impl_->factor) throw std::runtime_error("CHOLMOD analysis failed");
 }
 
