@@ -70,6 +70,16 @@ Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows
   return G;
 }
 
+std::vector<double> framePull(const PoseGraph& graph) {
+  std::vector<double> pull(graph.numNodes(), 0.0);
+  for (const Edge& e : graph.edges()) {
+    const double p = e.information.topLeftCorner<3, 3>().trace() / 3.0 * e.T_from_to.translation().squaredNorm();
+    pull[e.from] += p;
+    pull[e.to] += p;
+  }
+  return pull;
+}
+
 Eigen::MatrixXd factorAndSolve(SparseCholesky& cholesky, const BlockSystem& system,
                                const std::string& what) {
   if (!cholesky.factorize(system)) {

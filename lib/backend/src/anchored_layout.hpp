@@ -43,6 +43,10 @@ RotationRows rotationRows(const Matrix6d& information);
 // rotation rows. Returns the 8 x 8 normal block.
 Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows& rot);
 
+// Per node, the pull its translation rows exert on its free frame: sum over its edges of
+// tau |t_ij|^2 (tau the mean translation information). The frame priors are weighed relative to it.
+std::vector<double> framePull(const PoseGraph& graph);
+
 // Factors and solves, throwing std::runtime_error with `what` in the message on failure.
 Eigen::MatrixXd factorAndSolve(SparseCholesky& cholesky, const BlockSystem& system,
                                const std::string& what);

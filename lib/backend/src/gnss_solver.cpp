@@ -16,12 +16,15 @@ using detail::AnchoredLayout;
 using detail::BlockSystem;
 using detail::SparseCholesky;
 
-// One joint solve over (p_i, M_i) in ENU. `priors` (optional) ties each M_i to a rotation with
-// weight mu_i. Returns rows per node: p (3) then m_x, m_y, m_z (3 each), as a 4 x 3 block.
-std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, const std::vector<GnssFix>& fixes,
-                                                   const GnssOptions& gnss, const std::vector<Eigen::Matrix3d>* priors,
-                                                   const std::vector<double>& mu, bool any_altitude,
-                                                   double vertical_prior_factor) {
+using EdgeNormal = Eigen::Matrix<double, 8, 8>;
+
+// One joint solve over (p_i, M_i) in ENU, from the edges' normal blocks (the same in every solve).
+// `priors` ties each M_i to a rotation with weight mu_i. Returns rows per node: p (3) then m_x,
+// m_y, m_z (3 each), as a 4 x 3 block.
+std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, const std::vector<EdgeNormal>& edge_normals,
+                                                   const std::vector<GnssFix>& fixes, const GnssOptions& gnss,
+                                                   const std::vector<Eigen::Matrix3d>& priors,
+                                                   const std::vector<double>& mu, bool any_altitude) {
   const AnchoredLayout layout(graph, -1);
   const int n = graph.numNodes();
   // Group 0: the x and y coordinates (horizontal fix weights), group 1: z.
@@ -32,8 +35,7 @@ std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, cons
     const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, cols), none = Eigen::MatrixXd::Zero(4, cols);
     for (int e = 0; e < graph.numEdges(); ++e) {
       const Edge& edge = graph.edges()[e];
-      detail::addEdgeNormal(system, layout, e, edge.from, edge.to,
-                            detail::jointEdgeNormal(edge, detail::rotationRows(edge.information)), g, none);
+      detail::addEdgeNormal(system, layout, e, edge.from, edge.to, edge_normals[e], g, none);
     }
     Eigen::Vector4d a(1.0, gnss.lever_arm.x(), gnss.lever_arm.y(), gnss.lever_arm.z());
     for (const GnssFix& f : fixes) {
@@ -51,16 +53,13 @@ std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, cons
       system.addDiagonal(0, w * Eigen::Matrix4d::Identity());
       system.rhs(0).col(0).tail<3>() += w * up_in_node;
     }
-    if (priors) {
-      Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
-      for (int i = 0; i < n; ++i) {
-        const double w = group == 0 ? mu[i] : vertical_prior_factor * mu[i];
-        P.bottomRightCorner<3, 3>() = w * Eigen::Matrix3d::Identity();
-        system.addDiagonal(i, P);
-        const Eigen::Matrix3d RT = (*priors)[i].transpose();  // row l, column c: R(c, l)
-        if (group == 0) system.rhs(i).bottomRows(3) += w * RT.leftCols(2);
-        else system.rhs(i).bottomRows(3) += w * RT.col(2);
-      }
+    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+    for (int i = 0; i < n; ++i) {
+      P.bottomRightCorner<3, 3>() = mu[i] * Eigen::Matrix3d::Identity();
+      system.addDiagonal(i, P);
+      const Eigen::Matrix3d RT = priors[i].transpose();  // row l, column c: R(c, l)
+      if (group == 0) system.rhs(i).bottomRows(3) += mu[i] * RT.leftCols(2);
+      else system.rhs(i).bottomRows(3) += mu[i] * RT.col(2);
     }
     SparseCholesky cholesky;
     const Eigen::MatrixXd X = detail::factorAndSolve(cholesky, system, "GNSS fusion");
@@ -123,12 +122,11 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     // (3) The joint system in ENU with the fixes and a prior tying each frame to its aligned
     // rotation: the prior gives every axis a scale (the rotation rows alone are homogeneous), the
     // fixes and the translation rows correct the drift.
-    std::vector<double> mu(n, 0.0);
-    for (const Edge& e : graph.edges()) {
-      const double pull = e.information.topLeftCorner<3, 3>().trace() / 3.0 * e.T_from_to.translation().squaredNorm();
-      mu[e.from] += gnss.frame_prior_weight * pull;
-      mu[e.to] += gnss.frame_prior_weight * pull;
-    }
+    std::vector<double> mu = detail::framePull(graph);
+    for (double& v : mu) v *= gnss.frame_prior_weight;
+    std::vector<EdgeNormal> edge_normals(graph.numEdges());
+    for (int e = 0; e < graph.numEdges(); ++e)
+      edge_normals[e] = detail::jointEdgeNormal(graph.edges()[e], detail::rotationRows(graph.edges()[e].information));
     // Each round re-centres the prior on the last projection, so its pull towards the drifted
     // aligned rotations fades. Measured on 20 simulated 2 km drives (refined optimum 0.743 m):
     // prior 0.015 x pull, 2 rounds: 1.13 m; 0.0015, 4 rounds: 0.82 m; 0.00045, 3 rounds: 0.813 m
@@ -136,10 +134,10 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     std::vector<Eigen::Matrix3d> R2 = R1;
     std::vector<Eigen::Matrix<double, 4, 3>> X2;
     for (int round = 0; round < gnss.rounds; ++round) {
-      X2 = jointSolve(graph, fixes, gnss, &R2, mu, any_altitude, 1.0);
+      X2 = jointSolve(graph, edge_normals, fixes, gnss, R2, mu, any_altitude);
       R2 = frames(X2);
     }
-    result.stages.push_back({"gnss: two joint solves in ENU with the fixes", watch.lap()});
+    result.stages.push_back({"gnss: joint solves in ENU with the fixes", watch.lap()});
     std::vector<Eigen::Isometry3d> T(n);
     for (int i = 0; i < n; ++i) T[i] = makeIsometry(R2[i], X2[i].row(0).transpose());
     result.objective_initial = objective(graph, graph.poses());

@@ -41,15 +41,8 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   const AnchoredLayout layout(graph, anchor);
   const int n = graph.numNodes();
   std::vector<RotationRows> rot(graph.numEdges());
-  std::vector<double> frame_pull(n, 0.0);
-  for (int e = 0; e < graph.numEdges(); ++e) {
-    const Edge& edge = graph.edges()[e];
-    rot[e] = rotationRows(edge.information);
-    const double pull = edge.information.topLeftCorner<3, 3>().trace() / 3.0 *
-                        edge.T_from_to.translation().squaredNorm();
-    frame_pull[edge.from] += pull;
-    frame_pull[edge.to] += pull;
-  }
+  for (int e = 0; e < graph.numEdges(); ++e) rot[e] = rotationRows(graph.edges()[e].information);
+  const std::vector<double> frame_pull = framePull(graph);
   auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
     // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
     return X.block(row, 0, 3, 3).transpose();

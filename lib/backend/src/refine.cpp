@@ -32,13 +32,16 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
                                 const Eigen::Vector3d& lever) {
   // GNSS fix residual r = p_i + R_i l - g_i, weighed by diag(1/sh^2, 1/sh^2, 1/sv^2) (no z row
   // without altitude); with T <- T Exp([dt; dtheta]): dr = R dt - R [l]x dtheta.
+  auto fixWeights = [](const GnssFix& f) {
+    return Eigen::Vector3d(1.0 / (f.sigma_h * f.sigma_h), 1.0 / (f.sigma_h * f.sigma_h),
+                           f.has_altitude ? 1.0 / (f.sigma_v * f.sigma_v) : 0.0);
+  };
   auto fixCost = [&](const std::vector<Eigen::Isometry3d>& poses) {
     double c = 0.0;
     if (!fixes) return c;
     for (const GnssFix& f : *fixes) {
       const Eigen::Vector3d r = poses[f.node] * lever - f.enu;
-      c += 0.5 * (r.head<2>().squaredNorm() / (f.sigma_h * f.sigma_h) +
-                  (f.has_altitude ? r.z() * r.z() / (f.sigma_v * f.sigma_v) : 0.0));
+      c += 0.5 * r.dot(fixWeights(f).cwiseProduct(r));
     }
     return c;
   };
@@ -91,9 +94,7 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
         Eigen::Matrix<double, 3, 6> Jf;
         Jf << R, -R * skew(lever);
         const Eigen::Vector3d r = T[f.node] * lever - f.enu;
-        const Eigen::Vector3d w(1.0 / (f.sigma_h * f.sigma_h), 1.0 / (f.sigma_h * f.sigma_h),
-                                f.has_altitude ? 1.0 / (f.sigma_v * f.sigma_v) : 0.0);
-        const Eigen::Matrix<double, 6, 3> JtW = Jf.transpose() * w.asDiagonal();
+        const Eigen::Matrix<double, 6, 3> JtW = Jf.transpose() * fixWeights(f).asDiagonal();
         if (!chord) system.addDiagonal(fi, JtW * Jf);
         system.rhs(fi) -= JtW * r;
       }
