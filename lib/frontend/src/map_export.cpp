@@ -140,7 +140,7 @@ io::Json mappingReport(const MappingResult& r) {
     attempts.push(a);
   }
   j["backend_solves"] = r.solves;
-  j["loops_rejected_as_outliers"] = r.outlier_loops;
+  j["loops_rejected_as_outliers"] = static_cast<std::int64_t>(r.outlier_loop_reasons.size());
   j["gnss_fixes_matched"] = r.gnss_matched;
   j["gnss_fixes_unmatched"] = r.gnss_unmatched;
   io::Json& unmatched = j["gnss_unmatched"];

@@ -139,7 +139,7 @@ class Mapper {
         has_velocity_ = true;
       }
     }
-    travelled_ += (T_world.translation() - last_pose_.translation()).norm() * (keyframes_.empty() ? 0 : 1);
+    travelled_ += (T_world.translation() - last_pose_.translation()).norm();  // 0 for the first scan
     last_pose_ = T_world;
     last_time_ = out_.scans[index].time;
     const bool first = keyframes_.empty();
@@ -340,7 +340,6 @@ class Mapper {
     if (c_.loop_closure.reject_outliers) {
       // Only loop edges are judged (chain edges are kept by the back end's rule).
       const OutlierReport outliers = findOutlierEdges(g);
-      rejected_loops_ = outliers.rejected;
       out_.outlier_loop_reasons.clear();
       for (int e = 0; e < g.numEdges(); ++e)
         if (outliers.verdicts[e].rejected)
@@ -378,7 +377,6 @@ class Mapper {
     submap_dirty_ = true;
     index_stale_ = true;
     out_.last_solve = std::move(r);
-    out_.outlier_loops = rejected_loops_;
   }
 
   const MappingConfig& c_;
@@ -397,7 +395,6 @@ class Mapper {
   bool has_velocity_ = false;
   LoopCandidateIndex index_{c_.loop_closure.search_radius};
   bool index_stale_ = false;
-  int rejected_loops_ = 0;
   std::vector<TimedFix> fixes_;
 };
 

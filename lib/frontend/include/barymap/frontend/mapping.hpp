@@ -38,10 +38,10 @@ struct MappingResult {
   std::vector<Cloud::Ptr> keyframe_map_clouds;   // map-resolution clouds, keyframe frame
   SolveResult last_solve;
   int solves = 0;
-  int outlier_loops = 0;                          // loop edges the last solve left out
   int gnss_matched = 0, gnss_unmatched = 0;       // fixes matched to a keyframe / not
   std::vector<std::string> gnss_unmatched_reasons;  // "line N: ..." for each unmatched fix
-  std::vector<std::string> outlier_loop_reasons;    // "scan a - scan b: reason" per rejected loop
+  std::vector<std::string> outlier_loop_reasons;    // "scan a - scan b: reason", per loop the last
+                                                    // solve left out as an outlier
   bool gnss_used = false;                         // the outputs are in ENU
   std::map<std::string, double> stage_seconds;
   std::vector<std::string> warnings;
