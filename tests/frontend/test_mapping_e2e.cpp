@@ -3,6 +3,7 @@
 #include <barymap/backend/metrics.hpp>
 #include <barymap/frontend/scan_source.hpp>
 #include <barymap/io/gnss_io.hpp>
+#include <barymap/io/graph_io.hpp>
 #include <barymap/io/trajectory_io.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
@@ -62,6 +63,12 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
   EXPECT_GE(report["loops"]["accepted"].as<int>(), 5);
   EXPECT_GT(report["peak_memory_mb"].as<double>(), 0.0);
   EXPECT_TRUE(report["stage_seconds"]["odometry registration"]);
+  // graph.g2o is the graph that was solved: the odometry chain and the accepted loops, less any
+  // loop the back end left out as an outlier.
+  const barymap::io::LoadedGraph graph = barymap::io::readGraph((dir / "out" / "graph.g2o").string());
+  EXPECT_EQ(graph.graph.numNodes(), report["keyframes"].as<int>());
+  EXPECT_EQ(graph.graph.numEdges(), report["keyframes"].as<int>() - 1 + report["loops"]["accepted"].as<int>() -
+                                        report["loops_rejected_as_outliers"].as<int>());
 
   // The map loads and its points lie on the world's surfaces.
   barymap::frontend::Cloud map;

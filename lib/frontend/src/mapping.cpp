@@ -200,7 +200,10 @@ class Mapper {
       for (auto& T : out_.T_world_scan) T = T_first_inv * T;
       for (Keyframe& kf : keyframes_) kf.T_world = T_first_inv * kf.T_world;
     }
+    // The graph that was solved: without the loops the last solve left out as outliers.
     out_.graph = buildGraph();
+    if (static_cast<int>(last_outliers_.verdicts.size()) == out_.graph.numEdges() && last_outliers_.rejected > 0)
+      out_.graph = withoutRejectedEdges(out_.graph, last_outliers_);
     for (const Keyframe& kf : keyframes_) out_.keyframe_scans.push_back(kf.scan);
   }
 
@@ -347,6 +350,7 @@ class Mapper {
                                               std::to_string(g.nodes()[g.edges()[e].to].id) + ": " +
                                               outliers.verdicts[e].reason);
       if (outliers.rejected > 0) g = withoutRejectedEdges(g, outliers);
+      last_outliers_ = outliers;
     }
     SolveOptions options;
     options.mode = parseMode(c_.backend.mode);
@@ -396,6 +400,7 @@ class Mapper {
   LoopCandidateIndex index_{c_.loop_closure.search_radius};
   bool index_stale_ = false;
   std::vector<TimedFix> fixes_;
+  OutlierReport last_outliers_;  // of the last solve, over buildGraph()'s edges
 };
 
 }  // namespace
