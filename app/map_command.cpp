@@ -76,20 +76,8 @@ int runMap(int argc, char** argv) {
       const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "time");
       gnss_skipped = file.skipped;
       for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
-      if (!file.fixes.empty()) {
-        const io::GeodeticFix& o = file.fixes.front();
-        georef = {o.lat, o.lon, o.has_altitude ? o.alt : 0.0};
-      }
-      for (const io::GeodeticFix& f : file.fixes) {
-        frontend::TimedFix t;
-        t.time = f.time;
-        t.line = f.line;
-        t.fix.enu = georef.toEnu(f.lat, f.lon, f.has_altitude ? f.alt : georef.alt0);
-        t.fix.has_altitude = f.has_altitude;
-        t.fix.sigma_h = f.sigma_h;
-        t.fix.sigma_v = f.sigma_v;
-        fixes.push_back(t);
-      }
+      if (!file.fixes.empty()) georef = io::originAt(file.fixes.front());
+      for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
     }
     frontend::MappingResult result = frontend::runMapping(args.positionals[0], config, progress, fixes);
     const auto t_map = std::chrono::steady_clock::now();

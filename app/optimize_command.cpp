@@ -130,16 +130,12 @@ int runOptimize(int argc, char** argv) {
           const Eigen::Vector3d o = parseVector3(args.get("--gnss-origin"), "--gnss-origin");
           georef.lat0 = o.x(), georef.lon0 = o.y(), georef.alt0 = o.z();
         } else {
-          georef.lat0 = usable[0].lat, georef.lon0 = usable[0].lon, georef.alt0 = usable[0].has_altitude ? usable[0].alt : 0.0;
+          georef = io::originAt(usable[0]);
         }
       }
       for (const io::GeodeticFix& f : usable) {
-        GnssFix fix;
+        GnssFix fix = io::toEnuFix(f, georef);
         fix.node = graph.indexOf(f.vertex);
-        fix.enu = georef.toEnu(f.lat, f.lon, f.has_altitude ? f.alt : georef.alt0);
-        fix.has_altitude = f.has_altitude;
-        fix.sigma_h = f.sigma_h;
-        fix.sigma_v = f.sigma_v;
         fixes.push_back(fix);
       }
       for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());

@@ -98,6 +98,17 @@ void Georeference::toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, dou
   GeographicLib::UTMUPS::Forward(lat, lon, zone, north, easting, northing);
 }
 
+Georeference originAt(const GeodeticFix& f) { return {f.lat, f.lon, f.has_altitude ? f.alt : 0.0}; }
+
+GnssFix toEnuFix(const GeodeticFix& f, const Georeference& g) {
+  GnssFix fix;
+  fix.enu = g.toEnu(f.lat, f.lon, f.has_altitude ? f.alt : g.alt0);
+  fix.has_altitude = f.has_altitude;
+  fix.sigma_h = f.sigma_h;
+  fix.sigma_v = f.sigma_v;
+  return fix;
+}
+
 void writeGeoreference(const std::string& path, const Georeference& g) {
   int zone;
   bool north;
