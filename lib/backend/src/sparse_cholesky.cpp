@@ -8,7 +8,6 @@
 #include <algorithm>
 #include <cstdlib>
 #include <stdexcept>
-#include <thread>
 
 namespace barymap::detail {
 
@@ -18,7 +17,7 @@ namespace {
 // sphere2500 linear 0.044 s vs 0.07-0.10 s, --refine 10 0.156 s vs 0.20-0.27 s, a 100k-node graph
 // 1.00 s vs 0.92 s; and with the cores busy with other work, threaded factorisations were 20-40x
 // slower (1.7-2.4 s for sphere2500). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
-int threadsFor(double /*flops*/) {
+int threadsFor() {
   static const int fixed = [] {
     const char* v = std::getenv("BARYMAP_BLAS_THREADS");
     return v ? std::max(1, std::atoi(v)) : 1;
@@ -128,7 +127,7 @@ void SparseCholesky::analyze(const BlockSystem& system) {
 bool SparseCholesky::factorize(const BlockSystem& system) {
   if (!impl_->factor) analyze(system);
   cholmod_sparse A = view(system);
-  const int threads = threadsFor(impl_->common.fl);
+  const int threads = threadsFor();
   setBlasThreads(threads);
   ScopedOmpThreads omp(threads);
   cholmod_factorize(&A, impl_->factor, &impl_->common);
@@ -153,7 +152,7 @@ Eigen::MatrixXd SparseCholesky::solve(const Eigen::MatrixXd& B) const {
   b.x = const_cast<double*>(B.data());
   b.xtype = CHOLMOD_REAL;
   b.dtype = CHOLMOD_DOUBLE;
-  ScopedOmpThreads omp(threadsFor(impl_->common.fl));
+  ScopedOmpThreads omp(threadsFor());
   cholmod_dense* x = cholmod_solve(CHOLMOD_A, impl_->factor, &b, &impl_->common);
   if (!x) throw std::runtime_error("CHOLMOD solve failed");
   Eigen::MatrixXd X = Eigen::Map<const Eigen::MatrixXd>(static_cast<const double*>(x->x),
