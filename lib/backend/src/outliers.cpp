@@ -29,6 +29,18 @@ struct Candidate {
   double score = 1;
 };
 
+// A path composed step by step, with its propagated per-axis variances: each step adds its own,
+// and the rotation uncertainty accumulated so far swings the step's translation (lever arm).
+struct PathSum {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  double var_t = 0, var_r = 0;
+  void add(const Eigen::Isometry3d& step, const EdgeStats& s) {
+    var_t += s.var_t + var_r * step.translation().squaredNorm();
+    var_r += s.var_r;
+    T = T * step;
+  }
+};
+
 bool isChain(const Edge& e) { return e.kind == EdgeKind::Odometry || std::abs(e.from - e.to) == 1; }
 
 }  // namespace
@@ -85,6 +97,17 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
   };
   std::vector<std::vector<Comparison>> comparisons(m);
   std::vector<double> q_t, q_r;
+  auto record = [&](int e, const PathSum& path, const std::array<int, 3>& edges, int count) {
+    Comparison cmp;
+    cmp.delta = logSE3(backward[e] * path.T);
+    cmp.var_t = path.var_t;
+    cmp.var_r = path.var_r;
+    cmp.edges = edges;
+    cmp.count = count;
+    q_t.push_back(cmp.delta.head<3>().squaredNorm() / cmp.var_t);
+    q_r.push_back(cmp.delta.tail<3>().squaredNorm() / cmp.var_r);
+    comparisons[e].push_back(cmp);
+  };
   for (int e = 0; e < m; ++e) {
     const Edge& edge = graph.edges()[e];
     EdgeVerdict& verdict = report.verdicts[e];
@@ -119,17 +142,13 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
       // (consecutive keyframes' loops are rarely within three edges of each other).
       constexpr int kChainHops = 5;
       // Chain transform and variances from node a to node b along the chain (|a - b| <= hops).
-      auto chain = [&](int a, int b, Eigen::Isometry3d& T, double& vt, double& vr) {
-        T = Eigen::Isometry3d::Identity();
+      auto chain = [&](int a, int b, PathSum& path) {
         for (int v = a; v != b; v += (b > a ? 1 : -1)) {
           const int lo = b > a ? v : v - 1;
           if (lo < 0 || next_edge[lo] < 0) return false;
           const int ce = next_edge[lo];
           const bool fwd = (b > a) == static_cast<bool>(next_forward[lo]);
-          const Eigen::Isometry3d& step = fwd ? forward[ce] : backward[ce];
-          vt += stats[ce].var_t + vr * step.translation().squaredNorm();
-          vr += stats[ce].var_r;
-          T = T * step;
+          path.add(fwd ? forward[ce] : backward[ce], stats[ce]);
         }
         return true;
       };
@@ -139,21 +158,13 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
         for (const Arc& arc : adj[a]) {
           if (arc.edge == e || isChain(graph.edges()[arc.edge]) || std::abs(arc.to - j) > kChainHops) continue;
           if (di == 0 && arc.to == j) continue;  // a parallel edge was already considered
-          Comparison cmp;
-          cmp.var_t = stats[e].var_t;
-          cmp.var_r = stats[e].var_r;
-          Eigen::Isometry3d T1, T3;
-          if (!chain(i, a, T1, cmp.var_t, cmp.var_r)) continue;
-          const Eigen::Isometry3d& T2 = arc.forward ? forward[arc.edge] : backward[arc.edge];
-          cmp.var_t += stats[arc.edge].var_t + cmp.var_r * T2.translation().squaredNorm();
-          cmp.var_r += stats[arc.edge].var_r;
-          if (!chain(arc.to, j, T3, cmp.var_t, cmp.var_r)) continue;
-          cmp.delta = logSE3(backward[e] * T1 * T2 * T3);
-          cmp.edges = {arc.edge, arc.edge, arc.edge};
-          cmp.count = 1;
-          q_t.push_back(cmp.delta.head<3>().squaredNorm() / cmp.var_t);
-          q_r.push_back(cmp.delta.tail<3>().squaredNorm() / cmp.var_r);
-          comparisons[e].push_back(cmp);
+          PathSum path;
+          path.var_t = stats[e].var_t;
+          path.var_r = stats[e].var_r;
+          if (!chain(i, a, path)) continue;
+          path.add(arc.forward ? forward[arc.edge] : backward[arc.edge], stats[arc.edge]);
+          if (!chain(arc.to, j, path)) continue;
+          record(e, path, {arc.edge, arc.edge, arc.edge}, 1);
           if (comparisons[e].size() >= static_cast<size_t>(options.max_alternatives)) break;
         }
       }
@@ -172,27 +183,17 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
                       });
     candidates.resize(keep);
     verdict.alternatives = static_cast<int>(keep);
-    const Eigen::Isometry3d& T_inv = backward[e];
     for (const Candidate& c : candidates) {
-      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-      double var_t = stats[e].var_t, var_r = stats[e].var_r;
-      Comparison cmp;
-      cmp.count = c.count;
+      PathSum path;
+      path.var_t = stats[e].var_t;
+      path.var_r = stats[e].var_r;
+      std::array<int, 3> edges{};
       for (int k = 0; k < c.count; ++k) {
         const Arc& a = c.arcs[k];
-        const Eigen::Isometry3d& step = a.forward ? forward[a.edge] : backward[a.edge];
-        // Rotation uncertainty accumulated so far swings this step's translation (lever arm).
-        var_t += stats[a.edge].var_t + var_r * step.translation().squaredNorm();
-        var_r += stats[a.edge].var_r;
-        T = T * step;
-        cmp.edges[k] = a.edge;
+        path.add(a.forward ? forward[a.edge] : backward[a.edge], stats[a.edge]);
+        edges[k] = a.edge;
       }
-      cmp.delta = logSE3(T_inv * T);
-      cmp.var_t = var_t;
-      cmp.var_r = var_r;
-      q_t.push_back(cmp.delta.head<3>().squaredNorm() / var_t);
-      q_r.push_back(cmp.delta.tail<3>().squaredNorm() / var_r);
-      comparisons[e].push_back(cmp);
+      record(e, path, edges, c.count);
     }
   }
   // Calibration: most comparisons are between inliers, so the median of the normalised squared
