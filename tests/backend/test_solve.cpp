@@ -7,6 +7,8 @@
 #include <barymap/sim/pose_graph_sim.hpp>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <gtest/gtest.h>
 
 #include <random>
@@ -196,6 +198,37 @@ TEST(Frames, RegisterRotationRecoversAKnownRotationAndFixesReflections) {
   M(0, 1) += 1e-3;
   EXPECT_LT((projectToRotation(M) - R_true).norm(), 5e-3);
   EXPECT_NEAR(projectToRotation(-R_true).determinant(), 1.0, 1e-12);
+}
+
+TEST(Frames, ProjectionIsTheNearestRotationForEveryKindOfMatrix) {
+  // Against the defining property, checked independently: R is a rotation and tr(R^T M) is at
+  // least that of the SVD solution with its determinant fix (the maximiser over SO(3)), for
+  // near-rotations, scaled, sheared and ill-conditioned matrices, reflections and a singular one.
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g;
+  auto svdNearest = [](const Eigen::Matrix3d& M) {
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Vector3d d(1, 1, (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1);
+    return Eigen::Matrix3d(svd.matrixU() * d.asDiagonal() * svd.matrixV().transpose());
+  };
+  for (int k = 0; k < 400; ++k) {
+    const Eigen::Matrix3d R0 = Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized().toRotationMatrix();
+    Eigen::Matrix3d noise;
+    for (int i = 0; i < 9; ++i) noise(i) = g(rng);
+    const double scales[] = {1e-3, 0.05, 0.5, 3.0};
+    Eigen::Matrix3d M = (0.2 + k % 5) * R0 + scales[k % 4] * noise;
+    if (k % 9 == 0) M.col(0) = -M.col(0);                    // a reflection
+    if (k % 11 == 0) M.col(2) = 1e-9 * M.col(1);              // nearly singular
+    if (k % 13 == 0) M.row(1).setZero();                      // singular
+    const Eigen::Matrix3d R = projectToRotation(M);
+    EXPECT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).norm(), 1e-12) << k;
+    EXPECT_NEAR(R.determinant(), 1.0, 1e-12) << k;
+    const Eigen::Matrix3d S = svdNearest(M);
+    EXPECT_GE((R.transpose() * M).trace(), (S.transpose() * M).trace() - 1e-12 * (1 + M.norm())) << k;
+    if (M.determinant() > 1e-3 * std::pow(M.norm(), 3)) {
+      EXPECT_LT((R - S).norm(), 1e-10) << k;
+    }
+  }
 }
 
 TEST(SE3, LogExpRoundTripAndGtsamResidualConvention) {
