@@ -14,8 +14,11 @@ barymap_test(test_backend
   backend/test_solve.cpp
   backend/test_metrics.cpp
   backend/test_outliers.cpp
-  backend/test_gnss.cpp)
+  backend/test_gnss.cpp
+  backend/test_block_cholesky.cpp)
 target_link_libraries(test_backend PRIVATE barymap_backend barymap_sim)
+# test_block_cholesky.cpp tests the back end's internal factorisations directly.
+target_include_directories(test_backend PRIVATE ${PROJECT_SOURCE_DIR}/lib/backend/src)
 
 barymap_test(test_io
   io/test_graph_io.cpp

@@ -4,6 +4,8 @@ barymap_library(backend
     src/se3.cpp
     src/barycentric.cpp
     src/block_system.cpp
+    src/block_cholesky.cpp
+    src/blas_threads.cpp
     src/sparse_cholesky.cpp
     src/anchored_layout.cpp
     src/scale.cpp
@@ -16,4 +18,6 @@ barymap_library(backend
     src/outliers.cpp
     src/gnss_solver.cpp
   PUBLIC_DEPS Eigen3::Eigen
-  PRIVATE_DEPS CHOLMOD::CHOLMOD ${CMAKE_DL_LIBS})
+  PRIVATE_DEPS CHOLMOD::CHOLMOD LAPACK::LAPACK ${CMAKE_DL_LIBS})
+# The block Cholesky's kernels use OpenMP simd reductions (no OpenMP runtime).
+set_source_files_properties(src/block_cholesky.cpp PROPERTIES COMPILE_OPTIONS -fopenmp-simd)

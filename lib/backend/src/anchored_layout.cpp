@@ -80,13 +80,4 @@ std::vector<double> framePull(const PoseGraph& graph) {
   return pull;
 }
 
-Eigen::MatrixXd factorAndSolve(SparseCholesky& cholesky, const BlockSystem& system,
-                               const std::string& what) {
-  if (!cholesky.factorize(system)) {
-    throw std::runtime_error(what + ": " + cholesky.error() +
-                             "; the graph does not constrain every node");
-  }
-  return cholesky.solve(system.rhs());
-}
-
 }  // namespace barymap::detail

@@ -4,9 +4,11 @@
 
 #include <barymap/backend/pose_graph.hpp>
 
+#include "block_cholesky.hpp"
 #include "block_system.hpp"
 
 #include <chrono>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -47,9 +49,17 @@ Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows
 // tau |t_ij|^2 (tau the mean translation information). The frame priors are weighed relative to it.
 std::vector<double> framePull(const PoseGraph& graph);
 
-// Factors and solves, throwing std::runtime_error with `what` in the message on failure.
-Eigen::MatrixXd factorAndSolve(SparseCholesky& cholesky, const BlockSystem& system,
-                               const std::string& what);
+// Factors and solves (with a BlockCholesky or the CHOLMOD SparseCholesky), throwing
+// std::runtime_error with `what` in the message on failure.
+template <class Factorization>
+Eigen::MatrixXd factorAndSolve(Factorization& factorization, const BlockSystem& system,
+                               const std::string& what) {
+  if (!factorization.factorize(system)) {
+    throw std::runtime_error(what + ": " + factorization.error() +
+                             "; the graph does not constrain every node");
+  }
+  return factorization.solve(system.rhs());
+}
 
 // Wall-clock stopwatch for stage timings.
 class Stopwatch {

@@ -89,7 +89,7 @@ void BlockSystem::addPair(int pair_index, const Eigen::Ref<const Eigen::MatrixXd
   }
 }
 
-std::vector<int> BlockSystem::scalarOrdering() const {
+std::vector<int> BlockSystem::blockOrdering() const {
   // Both triangles of the block graph, without the diagonal, in compressed columns for AMD.
   std::vector<int> count(n_ + 1, 0);
   for (int J = 0; J < n_; ++J)
@@ -106,6 +106,11 @@ std::vector<int> BlockSystem::scalarOrdering() const {
   if (n_ > 0 && amd_order(n_, count.data(), rows.data(), perm.data(), nullptr, nullptr) < AMD_OK) {
     for (int k = 0; k < n_; ++k) perm[k] = k;  // AMD failed (out of memory): natural order
   }
+  return perm;
+}
+
+std::vector<int> BlockSystem::scalarOrdering() const {
+  const std::vector<int> perm = blockOrdering();
   std::vector<int> scalar(static_cast<size_t>(n_) * B_);
   for (int k = 0; k < n_; ++k)
     for (int b = 0; b < B_; ++b) scalar[static_cast<size_t>(k) * B_ + b] = perm[k] * B_ + b;

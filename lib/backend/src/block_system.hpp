@@ -41,8 +41,15 @@ class BlockSystem {
   const std::vector<int>& rowIdx() const { return rowidx_; }
   const std::vector<double>& values() const { return values_; }
   std::vector<double>& values() { return values_; }
-  // A fill-reducing ordering of the blocks (AMD on the block graph), expanded to the scalar
-  // unknowns block by block: the same as AMD on the scalar matrix finds, at a fraction of the cost.
+  // The block pattern of the stored upper triangle: column block J holds the row blocks
+  // blockRows()[blockStart()[J] .. blockStart()[J + 1]) (ascending, all < J), then its diagonal.
+  const std::vector<int>& blockStart() const { return block_start_; }
+  const std::vector<int>& blockRows() const { return block_rows_; }
+  // A fill-reducing ordering of the blocks: AMD on the block graph; blockOrdering()[k] is the
+  // block eliminated k-th.
+  std::vector<int> blockOrdering() const;
+  // The same expanded to the scalar unknowns block by block: what AMD on the scalar matrix finds,
+  // at a fraction of the cost.
   std::vector<int> scalarOrdering() const;
 
  private:

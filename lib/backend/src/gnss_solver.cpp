@@ -14,7 +14,6 @@ namespace {
 
 using detail::AnchoredLayout;
 using detail::BlockSystem;
-using detail::SparseCholesky;
 
 using EdgeNormal = Eigen::Matrix<double, 8, 8>;
 
@@ -29,9 +28,11 @@ std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, cons
   const int n = graph.numNodes();
   // Group 0: the x and y coordinates (horizontal fix weights), group 1: z.
   std::vector<Eigen::Matrix<double, 4, 3>> out(n, Eigen::Matrix<double, 4, 3>::Zero());
+  std::shared_ptr<const detail::BlockSymbolic> symbolic;  // one analysis for both groups
   for (int group = 0; group < 2; ++group) {
     const int cols = group == 0 ? 2 : 1;
     BlockSystem system(4, layout.num_free, layout.pairs, cols);
+    if (!symbolic) symbolic = std::make_shared<const detail::BlockSymbolic>(system);
     const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, cols), none = Eigen::MatrixXd::Zero(4, cols);
     for (int e = 0; e < graph.numEdges(); ++e) {
       const Edge& edge = graph.edges()[e];
@@ -61,7 +62,7 @@ std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, cons
       if (group == 0) system.rhs(i).bottomRows(3) += mu[i] * RT.leftCols(2);
       else system.rhs(i).bottomRows(3) += mu[i] * RT.col(2);
     }
-    SparseCholesky cholesky;
+    detail::BlockCholesky cholesky(symbolic);
     const Eigen::MatrixXd X = detail::factorAndSolve(cholesky, system, "GNSS fusion");
     for (int i = 0; i < n; ++i) {
       if (group == 0) out[i].leftCols(2) = X.block(4 * i, 0, 4, 2);

@@ -43,6 +43,9 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   std::vector<RotationRows> rot(graph.numEdges());
   for (int e = 0; e < graph.numEdges(); ++e) rot[e] = rotationRows(graph.edges()[e].information);
   const std::vector<double> frame_pull = framePull(graph);
+  // One symbolic analysis of the block pattern and one set of buffers serve all three stages.
+  BlockCholesky cholesky(std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0)));
+  cholesky.reserve(4);
   auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
     // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
     return X.block(row, 0, 3, 3).transpose();
@@ -66,7 +69,6 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
       }
       addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
     }
-    SparseCholesky cholesky;
     const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 1 (frames)");
     for (int i = 0; i < n; ++i) {
       const int f = layout.free_of_node[i];
@@ -95,7 +97,6 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
       system.addDiagonal(f, P);
       system.rhs(f).bottomRows(3) += mu * R1[i].transpose();
     }
-    SparseCholesky cholesky;
     const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 2 (joint)");
     for (int i = 0; i < n; ++i) {
       const int f = layout.free_of_node[i];
@@ -136,7 +137,6 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
       }
       addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
     }
-    SparseCholesky cholesky;
     const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 3 (positions)");
     for (int i = 0; i < n; ++i) {
       const int f = layout.free_of_node[i];

@@ -2,8 +2,8 @@
 //
 // Residual r = Log(T_ij^-1 T_i^-1 T_j) with right perturbations T <- T Exp(xi):
 //   dr/dxi_j = Jr^-1(r),  dr/dxi_i = -Jr^-1(r) Ad(T_j^-1 T_i),  Jr^-1(r) ~ I + ad(r) / 2.
-// The 6n normal equations reuse the block assembly and CHOLMOD, with the symbolic analysis done
-// once. A step that does not lower the objective is halved (up to 8 times); the loop stops when the
+// The 6n normal equations reuse the block assembly and the block Cholesky, with the symbolic
+// analysis done once. A step that does not lower the objective is halved (up to 8 times); the loop stops when the
 // relative decrease falls below the tolerance. Once a step lowers the objective by less than 1 %,
 // the next is a chord step: the factorisation is kept and only the gradient is assembled at the new
 // poses (near the optimum the Hessian barely changes); a chord step that needs halving makes the
@@ -60,7 +60,7 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
   };
   const AnchoredLayout layout(graph, anchor);
   BlockSystem system(6, layout.num_free, layout.pairs, 1);
-  SparseCholesky cholesky;
+  BlockCholesky cholesky(std::make_shared<const BlockSymbolic>(system));
   const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(6, 1);
   Eigen::MatrixXd G(12, 12), g(12, 1);
   Eigen::Matrix<double, 6, 12> J;

@@ -1,9 +1,9 @@
-// Back end (internal): the CHOLMOD wrapper. The only translation unit that includes SuiteSparse,
-// so the choice of sparse solver is made here and nowhere else.
+// Back end (internal): the CHOLMOD wrapper, the factorisation of the paper mode. The only
+// translation unit that includes CHOLMOD (block_system.cpp uses SuiteSparse's AMD).
+#include "blas_threads.hpp"
 #include "block_system.hpp"
 
 #include <cholmod.h>
-#include <dlfcn.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -11,69 +11,6 @@
 
 namespace barymap::detail {
 
-namespace {
-// Threads: OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on pose graphs their threads cost
-// more than they give. Measured on this 2-core machine, one thread against the threaded defaults:
-// sphere2500 linear 0.044 s vs 0.07-0.10 s, --refine 10 0.156 s vs 0.20-0.27 s, a 100k-node graph
-// 1.00 s vs 0.92 s; and with the cores busy with other work, threaded factorisations were 20-40x
-// slower (1.7-2.4 s for sphere2500). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
-int threadsFor() {
-  static const int fixed = [] {
-    const char* v = std::getenv("BARYMAP_BLAS_THREADS");
-    return v ? std::max(1, std::atoi(v)) : 1;
-  }();
-  return fixed;
-}
-
-void setBlasThreads(int threads) {
-  using SetThreads = void (*)(int);
-  static const SetThreads set = [] {
-    for (const char* name : {"openblas_set_num_threads", "goto_set_num_threads"})
-      if (auto f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, name))) return f;
-    return SetThreads{nullptr};
-  }();
-  if (set) set(threads);
-}
-
-// CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) ask for their team size in the code,
-// so omp_set_num_threads alone does not reach them, and their threads cost more than they give on
-// pose graphs (sphere2500: 0.10 s per solve with them, 0.037-0.045 s without). Dynamic teams let
-// libgomp shrink them. Both settings belong to the calling thread and are restored afterwards, so
-// the application's other OpenMP users (PCL) are not affected.
-class ScopedOmpThreads {
- public:
-  explicit ScopedOmpThreads(int threads) {
-    using Get = int (*)();
-    using Set = void (*)(int);
-    static const Get get = reinterpret_cast<Get>(dlsym(RTLD_DEFAULT, "omp_get_max_threads"));
-    static const Set set = reinterpret_cast<Set>(dlsym(RTLD_DEFAULT, "omp_set_num_threads"));
-    static const Get get_dynamic = reinterpret_cast<Get>(dlsym(RTLD_DEFAULT, "omp_get_dynamic"));
-    static const Set set_dynamic = reinterpret_cast<Set>(dlsym(RTLD_DEFAULT, "omp_set_dynamic"));
-    if (get && set) {
-      set_ = set;
-      previous_ = get();
-      set(threads);
-    }
-    if (get_dynamic && set_dynamic && threads == 1) {
-      set_dynamic_ = set_dynamic;
-      previous_dynamic_ = get_dynamic();
-      set_dynamic(1);
-    }
-  }
-  ~ScopedOmpThreads() {
-    if (set_) set_(previous_);
-    if (set_dynamic_) set_dynamic_(previous_dynamic_);
-  }
-  ScopedOmpThreads(const ScopedOmpThreads&) = delete;
-  ScopedOmpThreads& operator=(const ScopedOmpThreads&) = delete;
-
- private:
-  void (*set_)(int) = nullptr;
-  void (*set_dynamic_)(int) = nullptr;
-  int previous_ = 1;
-  int previous_dynamic_ = 0;
-};
-}  // namespace
 
 struct SparseCholesky::Impl {
   cholmod_common common;
@@ -127,7 +64,7 @@ void SparseCholesky::analyze(const BlockSystem& system) {
 bool SparseCholesky::factorize(const BlockSystem& system) {
   if (!impl_->factor) analyze(system);
   cholmod_sparse A = view(system);
-  const int threads = threadsFor();
+  const int threads = blasThreads();
   setBlasThreads(threads);
   ScopedOmpThreads omp(threads);
   cholmod_factorize(&A, impl_->factor, &impl_->common);
@@ -152,7 +89,7 @@ Eigen::MatrixXd SparseCholesky::solve(const Eigen::MatrixXd& B) const {
   b.x = const_cast<double*>(B.data());
   b.xtype = CHOLMOD_REAL;
   b.dtype = CHOLMOD_DOUBLE;
-  ScopedOmpThreads omp(threadsFor());
+  ScopedOmpThreads omp(blasThreads());
   cholmod_dense* x = cholmod_solve(CHOLMOD_A, impl_->factor, &b, &impl_->common);
   if (!x) throw std::runtime_error("CHOLMOD solve failed");
   Eigen::MatrixXd X = Eigen::Map<const Eigen::MatrixXd>(static_cast<const double*>(x->x),

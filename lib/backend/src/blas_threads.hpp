@@ -1,0 +1,36 @@
+// Back end (internal): how many threads the dense kernels under the factorisations may use.
+//
+// OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on pose graphs their threads cost more than
+// they give. Measured on this 2-core machine, one thread against the threaded defaults: sphere2500
+// linear 0.044 s vs 0.07-0.10 s, --refine 10 0.156 s vs 0.20-0.27 s, a 100k-node graph 1.00 s vs
+// 0.92 s; and with the cores busy with other work, threaded factorisations were 20-40x slower
+// (1.7-2.4 s for sphere2500). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
+#pragma once
+
+namespace barymap::detail {
+
+// 1, or BARYMAP_BLAS_THREADS.
+int blasThreads();
+
+// Sets OpenBLAS's thread count (if OpenBLAS is the BLAS; otherwise nothing).
+void setBlasThreads(int threads);
+
+// CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) ask for their team size in the code,
+// so omp_set_num_threads alone does not reach them. Dynamic teams let libgomp shrink them. Both
+// settings belong to the calling thread and are restored on destruction, so the application's
+// other OpenMP users (PCL) are not affected.
+class ScopedOmpThreads {
+ public:
+  explicit ScopedOmpThreads(int threads);
+  ~ScopedOmpThreads();
+  ScopedOmpThreads(const ScopedOmpThreads&) = delete;
+  ScopedOmpThreads& operator=(const ScopedOmpThreads&) = delete;
+
+ private:
+  void (*set_)(int) = nullptr;
+  void (*set_dynamic_)(int) = nullptr;
+  int previous_ = 1;
+  int previous_dynamic_ = 0;
+};
+
+}  // namespace barymap::detail

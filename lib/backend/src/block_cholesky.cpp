@@ -1,0 +1,588 @@
+// Back end (internal): supernodal multifrontal block Cholesky (see block_cholesky.hpp).
+//
+// Symbolic, on the block graph: AMD order, elimination tree (Liu), postorder, column structures
+// by merging the children's, fundamental supernodes, then relaxed amalgamation (a child merges
+// into its parent when the merged panel is small or gains few explicit zeros).
+// Numeric, per supernode in postorder: a dense front holding the supernode's columns and its rows
+// below, assembled from the matrix and the children's update matrices (extend-add); the front is
+// partially factored (Cholesky of the diagonal part, triangular solve below it, symmetric
+// rank-k update of the rest); its columns are kept as the factor and the updated rest goes onto a
+// stack for the parent.
+#include "block_cholesky.hpp"
+
+#include "blas_threads.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <new>
+#include <cstdlib>
+#include <stdexcept>
+
+extern "C" {
+void dpotrf_(const char* uplo, const int* n, double* a, const int* lda, int* info);
+void dtrsm_(const char* side, const char* uplo, const char* transa, const char* diag, const int* m,
+            const int* n, const double* alpha, const double* a, const int* lda, double* b,
+            const int* ldb);
+void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, const double* alpha,
+            const double* a, const int* lda, const double* beta, double* c, const int* ldc);
+}
+
+namespace barymap::detail {
+
+namespace {
+
+// Relaxed amalgamation, in blocks (CHOLMOD's rule, with its scalar column limits 4/16/48 divided
+// by a typical block size): merge when the merged supernode has at most kRelaxCols[0] columns, or
+// at most kRelaxCols[k] columns and a fraction of explicit zeros below kRelaxZeros[k].
+constexpr int kRelaxCols[3] = {2, 6, 16};
+constexpr double kRelaxZeros[3] = {0.8, 0.1, 0.05};
+
+// Fronts with w * m below this go to the small kernel, larger ones to LAPACK/BLAS.
+long long kBlasMinWork = [] {
+  const char* v = std::getenv("BM_BLASMIN");
+  return v ? std::atoll(v) : 4096LL;
+}();
+
+bool mergeWorthIt(long long cols, long long rows_below, long long zeros) {
+  const double total = 0.5 * static_cast<double>(cols) * static_cast<double>(cols + 1) +
+                       static_cast<double>(cols) * static_cast<double>(rows_below);
+  const double z = static_cast<double>(zeros) / total;
+  if (cols <= kRelaxCols[0]) return true;
+  if (cols <= kRelaxCols[1]) return z < kRelaxZeros[0];
+  if (cols <= kRelaxCols[2]) return z < kRelaxZeros[1];
+  return z < kRelaxZeros[2];
+}
+
+// Dense partial factorisation of one front: the panel P (m x w, leading dimension m: the
+// supernode's columns over its diagonal block and its rows below) becomes [L11; L21], and the
+// update matrix U (r x r, r = m - w, leading dimension r, lower triangle) becomes U - L21 L21^T.
+// Returns 0, or 1 + the panel column where a pivot was not positive.
+//
+// Small fronts: a right-looking Cholesky of the panel, then U's columns one by one, four panel
+// columns at a time so that each column of U is loaded and stored once per four updates; no call
+// overhead. Compiled for AVX-512 and AVX2/FMA too, picked at run time. Large fronts: LAPACK/BLAS.
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U) {
+  const int r = m - w;
+  for (int j = 0; j < w; ++j) {
+    double* __restrict cj = P + static_cast<long long>(j) * m;
+    const double d = cj[j];
+    if (!(d > 0.0) || !std::isfinite(d)) return j + 1;
+    const double s = std::sqrt(d);
+    cj[j] = s;
+    const double inv = 1.0 / s;
+    for (int i = j + 1; i < m; ++i) cj[i] *= inv;
+    for (int k = j + 1; k < w; ++k) {
+      double* __restrict ck = P + static_cast<long long>(k) * m;
+      const double f = cj[k];
+      for (int i = k; i < m; ++i) ck[i] -= cj[i] * f;
+    }
+  }
+  const double* L21 = P + w;  // rows w.. of the panel, leading dimension m
+  for (int k = 0; k < r; ++k) {
+    double* __restrict uk = U + static_cast<long long>(k) * r;
+    int j = 0;
+    for (; j + 4 <= w; j += 4) {
+      const double* __restrict l0 = L21 + static_cast<long long>(j) * m;
+      const double* __restrict l1 = l0 + m;
+      const double* __restrict l2 = l1 + m;
+      const double* __restrict l3 = l2 + m;
+      const double f0 = l0[k], f1 = l1[k], f2 = l2[k], f3 = l3[k];
+      for (int i = k; i < r; ++i) uk[i] -= l0[i] * f0 + l1[i] * f1 + l2[i] * f2 + l3[i] * f3;
+    }
+    for (; j < w; ++j) {
+      const double* __restrict lj = L21 + static_cast<long long>(j) * m;
+      const double f = lj[k];
+      for (int i = k; i < r; ++i) uk[i] -= lj[i] * f;
+    }
+  }
+  return 0;
+}
+
+int partialFactor(double* P, int m, int w, double* U) {
+  if (static_cast<long long>(w) * m < kBlasMinWork) return smallPartialFactor(P, m, w, U);
+  int r = m - w;
+  int info = 0;
+  dpotrf_("L", &w, P, &m, &info);
+  if (info != 0) return info > 0 ? info : 1;
+  if (r > 0) {
+    const double one = 1.0, minus_one = -1.0;
+    dtrsm_("R", "L", "T", "N", &r, &w, &one, P, &m, P + w, &m);
+    dsyrk_("L", "N", &r, &w, &minus_one, P + w, &m, &one, U, &r);
+  }
+  return 0;
+}
+
+}  // namespace
+
+BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks()) {
+  const int n = n_;
+  const std::vector<int>& bstart = pattern.blockStart();
+  const std::vector<int>& brows = pattern.blockRows();
+
+  // ---- Elimination order: AMD, then the postorder of its elimination tree.
+  const std::vector<int> amd = pattern.blockOrdering();
+  std::vector<int> amd_of(n);
+  for (int k = 0; k < n; ++k) amd_of[amd[k]] = k;
+  // Adjacency (both directions) in AMD labels.
+  std::vector<int> adj_start(n + 1, 0);
+  for (int J = 0; J < n; ++J)
+    for (int k = bstart[J]; k < bstart[J + 1]; ++k) ++adj_start[amd_of[J] + 1], ++adj_start[amd_of[brows[k]] + 1];
+  for (int j = 0; j < n; ++j) adj_start[j + 1] += adj_start[j];
+  std::vector<int> adj(adj_start[n]);
+  {
+    std::vector<int> fill(adj_start.begin(), adj_start.end() - 1);
+    for (int J = 0; J < n; ++J)
+      for (int k = bstart[J]; k < bstart[J + 1]; ++k) {
+        const int a = amd_of[J], b = amd_of[brows[k]];
+        adj[fill[a]++] = b;
+        adj[fill[b]++] = a;
+      }
+  }
+  std::vector<int> parent(n, -1);
+  {
+    std::vector<int> ancestor(n, -1);
+    for (int k = 0; k < n; ++k)
+      for (int p = adj_start[k]; p < adj_start[k + 1]; ++p) {
+        int i = adj[p];
+        if (i >= k) continue;
+        while (ancestor[i] != -1 && ancestor[i] != k) {
+          const int next = ancestor[i];
+          ancestor[i] = k;
+          i = next;
+        }
+        if (ancestor[i] == -1) {
+          ancestor[i] = k;
+          parent[i] = k;
+        }
+      }
+  }
+  std::vector<int> post;  // post[order] = AMD label
+  post.reserve(n);
+  {
+    std::vector<int> head(n, -1), next(n, -1);
+    for (int j = n - 1; j >= 0; --j)
+      if (parent[j] >= 0) next[j] = head[parent[j]], head[parent[j]] = j;
+    std::vector<int> stack;
+    for (int root = 0; root < n; ++root) {
+      if (parent[root] >= 0) continue;
+      stack.push_back(root);
+      while (!stack.empty()) {
+        const int j = stack.back();
+        if (head[j] >= 0) {  // descend into the next unvisited child
+          const int c = head[j];
+          head[j] = next[c];
+          stack.push_back(c);
+        } else {
+          post.push_back(j);
+          stack.pop_back();
+        }
+      }
+    }
+  }
+  std::vector<int> label(n);  // AMD label -> elimination index
+  for (int k = 0; k < n; ++k) label[post[k]] = k;
+  perm_.resize(n);
+  for (int k = 0; k < n; ++k) perm_[k] = amd[post[k]];
+  std::vector<int> elim_parent(n, -1), num_children(n, 0);
+  for (int j = 0; j < n; ++j)
+    if (parent[j] >= 0) elim_parent[label[j]] = label[parent[j]];
+  for (int k = 0; k < n; ++k)
+    if (elim_parent[k] >= 0) ++num_children[elim_parent[k]];
+  // Adjacency relabelled to elimination indices.
+  std::vector<int> eadj_start(n + 1, 0), eadj(adj.size());
+  for (int k = 0; k < n; ++k) eadj_start[k + 1] = eadj_start[k] + (adj_start[post[k] + 1] - adj_start[post[k]]);
+  for (int k = 0; k < n; ++k) {
+    int q = eadj_start[k];
+    for (int p = adj_start[post[k]]; p < adj_start[post[k] + 1]; ++p) eadj[q++] = label[adj[p]];
+  }
+
+  // ---- Column structures and fundamental supernodes. struct(j) = {i > j adjacent to j} united
+  // with struct(c) \ {j} over the children c. Only the last column's structure of each
+  // fundamental supernode is kept: it is the supernode's row structure.
+  std::vector<std::vector<int>> pending(n);  // struct(j) until j's parent has used it
+  std::vector<int> count(n, 0);
+  std::vector<int> fund_first;               // first column of each fundamental supernode
+  std::vector<int> mark(n, -1);
+  std::vector<int> children_head(n, -1), children_next(n, -1);
+  for (int j = n - 1; j >= 0; --j)
+    if (elim_parent[j] >= 0) children_next[j] = children_head[elim_parent[j]], children_head[elim_parent[j]] = j;
+  for (int j = 0; j < n; ++j) {
+    std::vector<int> s;
+    mark[j] = j;
+    for (int p = eadj_start[j]; p < eadj_start[j + 1]; ++p) {
+      const int i = eadj[p];
+      if (i > j && mark[i] != j) mark[i] = j, s.push_back(i);
+    }
+    for (int c = children_head[j]; c >= 0; c = children_next[c])
+      for (int i : pending[c])
+        if (mark[i] != j) mark[i] = j, s.push_back(i);
+    std::sort(s.begin(), s.end());
+    count[j] = static_cast<int>(s.size());
+    const bool continues = j > 0 && elim_parent[j - 1] == j && num_children[j] == 1 &&
+                           count[j - 1] == count[j] + 1;
+    if (!continues) fund_first.push_back(j);
+    for (int c = children_head[j]; c >= 0; c = children_next[c]) std::vector<int>().swap(pending[c]);
+    pending[j] = std::move(s);
+  }
+  pending.clear();
+  // The row structure of each fundamental supernode, struct(its last column), by a second pass
+  // over the supernodes (the first kept only the counts).
+  const int nf = static_cast<int>(fund_first.size());
+  std::vector<int> fund_last(nf);
+  for (int f = 0; f < nf; ++f) fund_last[f] = f + 1 < nf ? fund_first[f + 1] : n;
+  std::vector<int> fund_of(n);
+  for (int f = 0; f < nf; ++f)
+    for (int j = fund_first[f]; j < fund_last[f]; ++j) fund_of[j] = f;
+  // struct(last column) of supernode f: rows > last adjacent to any of its columns, united with
+  // the row structures of its child supernodes, minus its own columns.
+  std::vector<std::vector<int>> fund_rows(nf);
+  std::vector<int> fund_parent(nf, -1);
+  for (int f = 0; f < nf; ++f) {
+    const int last = fund_last[f] - 1;
+    if (elim_parent[last] >= 0) fund_parent[f] = fund_of[elim_parent[last]];
+  }
+  std::vector<int> fchild_head(nf, -1), fchild_next(nf, -1);
+  for (int f = nf - 1; f >= 0; --f)
+    if (fund_parent[f] >= 0) fchild_next[f] = fchild_head[fund_parent[f]], fchild_head[fund_parent[f]] = f;
+  std::fill(mark.begin(), mark.end(), -1);
+  for (int f = 0; f < nf; ++f) {
+    std::vector<int>& s = fund_rows[f];
+    const int last = fund_last[f] - 1;
+    for (int j = fund_first[f]; j <= last; ++j)
+      for (int p = eadj_start[j]; p < eadj_start[j + 1]; ++p) {
+        const int i = eadj[p];
+        if (i > last && mark[i] != f) mark[i] = f, s.push_back(i);
+      }
+    for (int c = fchild_head[f]; c >= 0; c = fchild_next[c]) {
+      for (int i : fund_rows[c])
+        if (i > last && mark[i] != f) mark[i] = f, s.push_back(i);
+    }
+    std::sort(s.begin(), s.end());
+  }
+
+  // ---- Relaxed amalgamation. Supernodes are visited in order; a finished supernode on top of
+  // the list that ends where the current one starts and is its child may merge into it.
+  struct Merged {
+    int first, last, fund;  // fund: the fundamental supernode whose rows it has
+    long long zeros;
+  };
+  std::vector<Merged> merged;
+  merged.reserve(nf);
+  for (int f = 0; f < nf; ++f) {
+    Merged cur{fund_first[f], fund_last[f], f, 0};
+    const long long nr = static_cast<long long>(fund_rows[f].size());
+    while (!merged.empty()) {
+      const Merged& c = merged.back();
+      const int c_parent_col = elim_parent[c.last - 1];
+      if (c.last != cur.first || c_parent_col < cur.first || c_parent_col >= cur.last) break;
+      const long long nc_c = c.last - c.first, nc = cur.last - cur.first;
+      const long long nr_c = static_cast<long long>(fund_rows[c.fund].size());
+      const long long zeros = c.zeros + cur.zeros + nc_c * (nc + nr - nr_c);
+      if (!mergeWorthIt(nc_c + nc, nr, zeros)) break;
+      cur.first = c.first;
+      cur.zeros = zeros;
+      merged.pop_back();
+    }
+    merged.push_back(cur);
+  }
+
+  // ---- Final supernodes.
+  const int ns = static_cast<int>(merged.size());
+  std::vector<int> super_of(n);
+  supernodes_.resize(ns);
+  for (int s = 0; s < ns; ++s) {
+    Supernode& sn = supernodes_[s];
+    sn.first = merged[s].first;
+    sn.last = merged[s].last;
+    sn.rows_begin = static_cast<int>(rows_.size());
+    const std::vector<int>& r = fund_rows[merged[s].fund];
+    rows_.insert(rows_.end(), r.begin(), r.end());
+    sn.rows_end = static_cast<int>(rows_.size());
+    for (int j = sn.first; j < sn.last; ++j) super_of[j] = s;
+    const long long nc = sn.last - sn.first;
+    factor_blocks_ += nc * (nc + (sn.rows_end - sn.rows_begin));
+  }
+  fund_rows.clear();
+  auto localRow = [&](int s, int i) {  // position of elimination index i in supernode s's front
+    const Supernode& sn = supernodes_[s];
+    if (i >= sn.first && i < sn.last) return i - sn.first;
+    const auto first = rows_.begin() + sn.rows_begin, last = rows_.begin() + sn.rows_end;
+    const auto it = std::lower_bound(first, last, i);
+    if (it == last || *it != i) throw std::logic_error("BlockSymbolic: row outside its parent's front");
+    return (sn.last - sn.first) + static_cast<int>(it - first);
+  };
+  relative_.resize(rows_.size());
+  for (int s = 0; s < ns; ++s) {
+    Supernode& sn = supernodes_[s];
+    const int pcol = elim_parent[sn.last - 1];
+    sn.parent = pcol >= 0 ? super_of[pcol] : -1;
+    if (sn.parent >= 0) {
+      ++supernodes_[sn.parent].num_children;
+      for (int k = sn.rows_begin; k < sn.rows_end; ++k) relative_[k] = localRow(sn.parent, rows_[k]);
+    } else if (sn.rows_end != sn.rows_begin) {
+      throw std::logic_error("BlockSymbolic: a root supernode with rows below");
+    }
+  }
+
+  // Peak of the update stack, in blocks squared: a supernode's update is pushed after its
+  // children's are popped.
+  {
+    long long current = 0;
+    std::vector<long long> pushed;
+    for (int s = 0; s < ns; ++s) {
+      for (int k = 0; k < supernodes_[s].num_children; ++k) current -= pushed.back(), pushed.pop_back();
+      const long long nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
+      if (nr > 0) pushed.push_back(nr * nr), current += nr * nr;
+      peak_stack_blocks_ = std::max(peak_stack_blocks_, current);
+    }
+  }
+
+  // ---- Where the stored blocks of the pattern go.
+  std::vector<int> elim_of(n);
+  for (int k = 0; k < n; ++k) elim_of[perm_[k]] = k;
+  std::vector<Entry> all;
+  all.reserve(static_cast<size_t>(n) + brows.size());
+  std::vector<int> owner;
+  owner.reserve(all.capacity());
+  for (int C = 0; C < n; ++C) {
+    const int c = elim_of[C];
+    const int s = super_of[c];
+    all.push_back({C, -1, c - supernodes_[s].first, c - supernodes_[s].first, false});
+    owner.push_back(s);
+    for (int k = bstart[C]; k < bstart[C + 1]; ++k) {
+      const int r = elim_of[brows[k]];
+      const int lo = std::min(r, c), hi = std::max(r, c);
+      const int so = super_of[lo];
+      all.push_back({C, k - bstart[C], localRow(so, hi), lo - supernodes_[so].first, hi == c});
+      owner.push_back(so);
+    }
+  }
+  entries_start_.assign(ns + 1, 0);
+  for (int s : owner) ++entries_start_[s + 1];
+  for (int s = 0; s < ns; ++s) entries_start_[s + 1] += entries_start_[s];
+  entries_.resize(all.size());
+  std::vector<int> fill(entries_start_.begin(), entries_start_.end() - 1);
+  for (size_t e = 0; e < all.size(); ++e) entries_[fill[owner[e]]++] = all[e];
+}
+
+BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
+    : symbolic_(std::move(symbolic)) {}
+
+void BlockCholesky::Buffer::reserve(size_t n) {
+  if (n <= capacity) return;
+  // Not zeroed: every use writes before it reads. (Transparent huge pages were tried for the
+  // first-touch faults: with the kernel's synchronous compaction they made solves slower.)
+  auto* p = static_cast<double*>(std::malloc(n * sizeof(double)));
+  if (!p) throw std::bad_alloc();
+  data.reset(p);
+  capacity = n;
+}
+
+void BlockCholesky::reserve(int block_size) {
+  const BlockSymbolic& sym = *symbolic_;
+  const long long B2 = static_cast<long long>(block_size) * block_size;
+  long long panel = 0, update = 0;
+  for (const auto& sn : sym.supernodes()) {
+    const long long nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
+    panel += (nc + nr) * nc * B2;
+    update = std::max(update, nr * nr * B2);
+  }
+  L_.reserve(static_cast<size_t>(panel));
+  update_.reserve(static_cast<size_t>(update));
+  stack_.reserve(static_cast<size_t>(sym.peakStackBlocks() * B2));
+}
+
+bool BlockCholesky::factorize(const BlockSystem& system) {
+  const BlockSymbolic& sym = *symbolic_;
+  if (system.numBlocks() != sym.numBlocks()) throw std::invalid_argument("BlockCholesky: pattern mismatch");
+  const int B = system.blockSize();
+  B_ = B;
+  factored_ = false;
+  error_.clear();
+  const auto& sns = sym.supernodes();
+  const int ns = static_cast<int>(sns.size());
+  offset_.assign(ns + 1, 0);
+  size_t max_update = 0;
+  for (int s = 0; s < ns; ++s) {
+    const long long nc = sns[s].last - sns[s].first, nr = sns[s].rows_end - sns[s].rows_begin;
+    offset_[s + 1] = offset_[s] + (nc + nr) * B * nc * B;
+    max_update = std::max(max_update, static_cast<size_t>(nr * B * nr * B));
+  }
+  // The buffers keep their memory from one factorisation to the next, and are not zeroed on
+  // growth: first touches and clearing of fresh memory cost as much as the arithmetic here.
+  L_.reserve(static_cast<size_t>(offset_[ns]));
+  update_.reserve(max_update);
+  stack_.reserve(static_cast<size_t>(sym.peakStackBlocks()) * B * B);
+  std::vector<std::pair<int, size_t>> pending;  // (supernode, start of its update on the stack)
+  pending.reserve(ns);
+  size_t top = 0;
+  const std::vector<int>& colptr = system.colPtr();
+  const std::vector<double>& values = system.values();
+  const std::vector<int>& bstart = system.blockStart();
+  const std::vector<int>& rel = sym.relative();
+  setBlasThreads(blasThreads());
+
+  // Children of s are the supernodes just before it whose updates are still on the stack (the
+  // last child on top), so each supernode pops its num_children updates.
+  for (int s = 0; s < ns; ++s) {
+    const auto& sn = sns[s];
+    const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
+    const int m = (nc + nr) * B, w = nc * B, r = nr * B;
+    double* P = L_.data.get() + offset_[s];
+    double* U = update_.data.get();
+    for (int j = 0; j < w; ++j) std::fill(P + static_cast<size_t>(j) * m + j, P + static_cast<size_t>(j + 1) * m, 0.0);
+    for (int j = 0; j < r; ++j) std::fill(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, 0.0);
+    // Matrix entries: all in the panel (their column is one of the supernode's).
+    for (int e = sym.entriesStart()[s]; e < sym.entriesStart()[s + 1]; ++e) {
+      const BlockSymbolic::Entry& en = sym.entries()[e];
+      const int C = en.column_block;
+      const int low = bstart[C + 1] - bstart[C];
+      for (int b = 0; b < B; ++b) {
+        const double* col = values.data() + colptr[C * B + b] + (en.slot < 0 ? low : en.slot) * B;
+        if (en.slot < 0) {  // diagonal block, upper part stored: N(a, b) for a <= b -> P(b, a)
+          for (int a = 0; a <= b; ++a)
+            P[static_cast<size_t>(en.local_col * B + a) * m + en.local_row * B + b] += col[a];
+        } else if (!en.transposed) {  // front block = S: P(a, b) = S(a, b)
+          for (int a = 0; a < B; ++a)
+            P[static_cast<size_t>(en.local_col * B + b) * m + en.local_row * B + a] += col[a];
+        } else {  // front block = S^T: P(b, a) = S(a, b)
+          for (int a = 0; a < B; ++a)
+            P[static_cast<size_t>(en.local_col * B + a) * m + en.local_row * B + b] += col[a];
+        }
+      }
+    }
+    // Extend-add the children's updates. Front position q (in blocks) is panel column q when
+    // q < nc, else column q - nc of U; rows likewise.
+    for (int k = 0; k < sn.num_children; ++k) {
+      const auto [c, base] = pending.back();
+      pending.pop_back();
+      top = base;
+      const auto& cn = sns[c];
+      const int cr = cn.rows_end - cn.rows_begin, ld = cr * B;
+      const double* Uc = stack_.data.get() + base;
+      const int* cr_rel = rel.data() + cn.rows_begin;
+      for (int bj = 0; bj < cr; ++bj) {
+        const int qj = cr_rel[bj];
+        for (int b = 0; b < B; ++b) {
+          const double* src = Uc + static_cast<size_t>(bj * B + b) * ld;
+          double* dst;
+          int row0;  // scalar row of front position 0 in dst's numbering
+          if (qj < nc) dst = P + static_cast<size_t>(qj * B + b) * m, row0 = 0;
+          else dst = U + static_cast<size_t>((qj - nc) * B + b) * r, row0 = -w;
+          for (int a = b; a < B; ++a) dst[row0 + qj * B + a] += src[bj * B + a];  // diagonal block: lower
+          for (int bi = bj + 1; bi < cr; ++bi) {
+            const int di = row0 + cr_rel[bi] * B;
+            for (int a = 0; a < B; ++a) dst[di + a] += src[bi * B + a];
+          }
+        }
+      }
+    }
+    const int bad = partialFactor(P, m, w, U);
+    if (bad) {
+      const int local = (bad - 1) / B;
+      error_ = "the normal equations are not positive definite (unknown block " +
+               std::to_string(sym.perm()[sn.first + std::min(local, nc - 1)]) + ")";
+      return false;
+    }
+    if (r > 0) {  // push the update's lower triangle
+      pending.emplace_back(s, top);
+      double* dst = stack_.data.get() + top;
+      for (int j = 0; j < r; ++j)
+        std::copy(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, dst + static_cast<size_t>(j) * r + j);
+      top += static_cast<size_t>(r) * r;
+    }
+  }
+  factored_ = true;
+  return true;
+}
+
+namespace {
+// One supernode of the forward solve L y = b: y_s = L11^-1 y_s, then T = L21 y_s (r x cols),
+// which the caller scatters. Y points at y_s (leading dimension ldy).
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+void forwardPanel(const double* __restrict P, int m, int w, double* __restrict Y, long long ldy,
+                  int cols, double* __restrict T) {
+  const int r = m - w;
+  for (int c = 0; c < cols; ++c) {
+    double* __restrict y = Y + c * ldy;
+    double* __restrict t = T + static_cast<long long>(c) * r;
+    for (int i = 0; i < r; ++i) t[i] = 0.0;
+    for (int j = 0; j < w; ++j) {
+      const double* __restrict lj = P + static_cast<long long>(j) * m;
+      const double yj = y[j] / lj[j];
+      y[j] = yj;
+      for (int i = j + 1; i < w; ++i) y[i] -= lj[i] * yj;
+      for (int i = 0; i < r; ++i) t[i] += lj[w + i] * yj;
+    }
+  }
+}
+
+// One supernode of the backward solve L^T x = y: x_s = L11^-T (y_s - L21^T T), with T the
+// gathered x of the rows below.
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+void backwardPanel(const double* __restrict P, int m, int w, double* __restrict Y, long long ldy,
+                   int cols, const double* __restrict T) {
+  const int r = m - w;
+  for (int c = 0; c < cols; ++c) {
+    double* __restrict y = Y + c * ldy;
+    const double* __restrict t = T + static_cast<long long>(c) * r;
+    for (int j = w - 1; j >= 0; --j) {
+      const double* __restrict lj = P + static_cast<long long>(j) * m;
+      double acc = 0.0;  // dot products: vectorised by the simd reductions (-fopenmp-simd)
+#pragma omp simd reduction(+ : acc)
+      for (int i = 0; i < r; ++i) acc += lj[w + i] * t[i];
+#pragma omp simd reduction(+ : acc)
+      for (int i = j + 1; i < w; ++i) acc += lj[i] * y[i];
+      y[j] = (y[j] - acc) / lj[j];
+    }
+  }
+}
+}  // namespace
+
+Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
+  const BlockSymbolic& sym = *symbolic_;
+  const int B = B_;
+  const int n = sym.numBlocks();
+  if (!factored_) throw std::logic_error("BlockCholesky: solve without a factorisation");
+  const int cols = static_cast<int>(rhs.cols());
+  const long long ld = rhs.rows();
+  const std::vector<int>& perm = sym.perm();
+  const std::vector<int>& rows = sym.rows();
+  Eigen::MatrixXd Y(rhs.rows(), cols);
+  for (int k = 0; k < n; ++k) Y.middleRows(k * B, B) = rhs.middleRows(perm[k] * B, B);
+  const auto& sns = sym.supernodes();
+  size_t max_r = 0;
+  for (const auto& sn : sns) max_r = std::max(max_r, static_cast<size_t>(sn.rows_end - sn.rows_begin) * B);
+  std::vector<double> T(max_r * cols);
+  double* y = Y.data();
+  for (size_t s = 0; s < sns.size(); ++s) {  // L y = b
+    const auto& sn = sns[s];
+    const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
+    const int m = (nc + nr) * B, w = nc * B, r = nr * B;
+    forwardPanel(L_.data.get() + offset_[s], m, w, y + sn.first * B, ld, cols, T.data());
+    for (int c = 0; c < cols; ++c)
+      for (int t = 0; t < nr; ++t) {
+        double* dst = y + c * ld + static_cast<long long>(rows[sn.rows_begin + t]) * B;
+        const double* src = T.data() + static_cast<size_t>(c) * r + t * B;
+        for (int a = 0; a < B; ++a) dst[a] -= src[a];
+      }
+  }
+  for (size_t s = sns.size(); s-- > 0;) {  // L^T x = y
+    const auto& sn = sns[s];
+    const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
+    const int m = (nc + nr) * B, w = nc * B, r = nr * B;
+    for (int c = 0; c < cols; ++c)
+      for (int t = 0; t < nr; ++t) {
+        const double* src = y + c * ld + static_cast<long long>(rows[sn.rows_begin + t]) * B;
+        double* dst = T.data() + static_cast<size_t>(c) * r + t * B;
+        for (int a = 0; a < B; ++a) dst[a] = src[a];
+      }
+    backwardPanel(L_.data.get() + offset_[s], m, w, y + sn.first * B, ld, cols, T.data());
+  }
+  Eigen::MatrixXd X(rhs.rows(), cols);
+  for (int k = 0; k < n; ++k) X.middleRows(perm[k] * B, B) = Y.middleRows(k * B, B);
+  return X;
+}
+
+}  // namespace barymap::detail

@@ -1,0 +1,106 @@
+// Back end (internal): a supernodal multifrontal Cholesky factorisation of BlockSystem's normal
+// equations, built for pose graphs.
+//
+// Why not CHOLMOD here: on pose graphs the work per supernode is small, and CHOLMOD's per-call
+// overheads (a BLAS call per supernode pair, OpenMP regions, a scalar symbolic analysis per
+// factorisation) cost more than the arithmetic. Measured on sphere2500 (2500 nodes), CHOLMOD ran
+// the 3n system's 50 Mflop at 4.7 Gflop/s, the 1n system's 1.9 Mflop at 0.8 Gflop/s, and spent
+// 1-4 ms per stage in analysis. Here the symbolic analysis works on the block graph (B^2 times
+// smaller than the scalar matrix) and is shared by every block size, so one analysis serves all
+// stages of a solve; small fronts are factored by Eigen without call overhead and large ones by
+// LAPACK/BLAS. CHOLMOD remains the factorisation of the paper mode (paper_solver.cpp).
+#pragma once
+
+#include "block_system.hpp"
+
+#include <Eigen/Core>
+
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace barymap::detail {
+
+// The symbolic factorisation of a block pattern: the fill-reducing elimination order (AMD on the
+// block graph, then postordered along the elimination tree), the relaxed supernodes and their
+// row structure. It depends on the block graph only, not on the block size or the values.
+class BlockSymbolic {
+ public:
+  explicit BlockSymbolic(const BlockSystem& pattern);
+
+  struct Supernode {
+    int first = 0, last = 0;     // elimination columns [first, last)
+    int rows_begin = 0, rows_end = 0;  // into rows(): the row blocks below, ascending
+    int parent = -1;             // supernode, -1 for a root
+    int num_children = 0;
+  };
+  int numBlocks() const { return n_; }
+  const std::vector<Supernode>& supernodes() const { return supernodes_; }
+  // perm()[k]: the block eliminated k-th.
+  const std::vector<int>& perm() const { return perm_; }
+  const std::vector<int>& rows() const { return rows_; }
+  // For supernode s, the positions of its rows in its parent's front (ascending).
+  const std::vector<int>& relative() const { return relative_; }
+
+  // Where each stored block of the pattern lands: supernode, local row and column block.
+  struct Entry {
+    int column_block;  // column block of the stored upper triangle (original numbering)
+    int slot;          // row-block slot in that column, -1 for the diagonal block
+    int local_row, local_col;
+    bool transposed;   // the front block is the stored block's transpose
+  };
+  const std::vector<Entry>& entries() const { return entries_; }
+  const std::vector<int>& entriesStart() const { return entries_start_; }  // per supernode
+
+  long long factorBlocks() const { return factor_blocks_; }  // stored L blocks (with zeros)
+  long long peakStackBlocks() const { return peak_stack_blocks_; }  // pending updates, blocks^2
+
+ private:
+  int n_ = 0;
+  std::vector<int> perm_;
+  std::vector<Supernode> supernodes_;
+  std::vector<int> rows_;
+  std::vector<int> relative_;
+  std::vector<Entry> entries_;
+  std::vector<int> entries_start_;
+  long long factor_blocks_ = 0;
+  long long peak_stack_blocks_ = 0;
+};
+
+// Numeric factorisation N = L L^T on a BlockSymbolic, and solves with it.
+class BlockCholesky {
+ public:
+  // The symbolic factorisation may be shared by several factorisations (one per stage).
+  explicit BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic);
+
+  // Sizes the buffers for systems of up to this block size, so that a sequence of
+  // factorisations with growing block sizes touches fresh memory once.
+  void reserve(int block_size);
+  // Factors the system's matrix; false (and error()) when it is not positive definite.
+  bool factorize(const BlockSystem& system);
+  // Solves N X = B with the last successful factorisation.
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const;
+  const std::string& error() const { return error_; }
+
+ private:
+  struct FreeDeleter {
+    void operator()(double* p) const { std::free(p); }
+  };
+  struct Buffer {
+    std::unique_ptr<double[], FreeDeleter> data;
+    size_t capacity = 0;
+    void reserve(size_t n);  // grows without keeping or zeroing the content
+  };
+  std::shared_ptr<const BlockSymbolic> symbolic_;
+  int B_ = 0;
+  bool factored_ = false;
+  Buffer L_;                         // per supernode: its (m x w) column panel, column major
+  std::vector<long long> offset_;    // per supernode, into L_
+  Buffer update_;                    // the update matrix of the supernode being factored
+  Buffer stack_;                     // pending update matrices
+  std::string error_;
+};
+
+}  // namespace barymap::detail
