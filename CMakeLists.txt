@@ -20,6 +20,7 @@ include(BarymapLibrary)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(CHOLMOD REQUIRED)
+find_package(Threads REQUIRED)
 find_package(LAPACK REQUIRED)  # dense kernels of the block Cholesky (CHOLMOD needs them too)
 find_package(ZLIB REQUIRED)
 find_package(GeographicLib REQUIRED)

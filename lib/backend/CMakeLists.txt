@@ -5,7 +5,7 @@ barymap_library(backend
     src/barycentric.cpp
     src/block_system.cpp
     src/block_cholesky.cpp
-    src/blas_threads.cpp
+    src/threads.cpp
     src/sparse_cholesky.cpp
     src/anchored_layout.cpp
     src/scale.cpp
@@ -18,6 +18,4 @@ barymap_library(backend
     src/outliers.cpp
     src/gnss_solver.cpp
   PUBLIC_DEPS Eigen3::Eigen
-  PRIVATE_DEPS CHOLMOD::CHOLMOD LAPACK::LAPACK ${CMAKE_DL_LIBS})
-# The block Cholesky's kernels use OpenMP simd reductions (no OpenMP runtime).
-set_source_files_properties(src/block_cholesky.cpp PROPERTIES COMPILE_OPTIONS -fopenmp-simd)
+  PRIVATE_DEPS CHOLMOD::CHOLMOD LAPACK::LAPACK Threads::Threads ${CMAKE_DL_LIBS})

@@ -114,6 +114,15 @@ TEST(BlockCholesky, MatchesCholmodOnLargeFrontsAndIsReusable) {
     const Eigen::MatrixXd expected = cholmod.solve(system.rhs());
     EXPECT_LT((x - expected).norm(), 1e-8 * (1.0 + expected.norm())) << "B " << B;
   }
+  // The same pattern made indefinite at one block deep in the tree (a worker's subtree when the
+  // factorisation runs on two threads): reported, whichever thread meets it.
+  for (int bad : {0, 700, n - 1}) {
+    BlockSystem system(4, n, pairs, 1);
+    fillRandom(system, pairs, rng);
+    system.addDiagonal(bad, -1e6 * Eigen::Matrix4d::Identity());
+    EXPECT_FALSE(chol.factorize(system)) << bad;
+    EXPECT_NE(chol.error().find("not positive definite"), std::string::npos) << chol.error();
+  }
 }
 
 TEST(BlockCholesky, ReportsAMatrixThatIsNotPositiveDefinite) {

@@ -10,13 +10,14 @@
 // stack for the parent.
 #include "block_cholesky.hpp"
 
-#include "blas_threads.hpp"
+#include "threads.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <new>
 #include <cstdlib>
 #include <stdexcept>
+#include <thread>
 
 extern "C" {
 void dpotrf_(const char* uplo, const int* n, double* a, const int* lda, int* info);
@@ -37,11 +38,9 @@ namespace {
 constexpr int kRelaxCols[3] = {2, 6, 16};
 constexpr double kRelaxZeros[3] = {0.8, 0.1, 0.05};
 
-// Fronts with w * m below this go to the small kernel, larger ones to LAPACK/BLAS.
-long long kBlasMinWork = [] {
-  const char* v = std::getenv("BM_BLASMIN");
-  return v ? std::atoll(v) : 4096LL;
-}();
+// Fronts with w * m below this go to the small kernel, larger ones to LAPACK/BLAS (measured on
+// sphere2500: 1000-4096 equally good, 30000 and up 15-25 % slower).
+constexpr long long kBlasMinWork = 4096;
 
 bool mergeWorthIt(long long cols, long long rows_below, long long zeros) {
   const double total = 0.5 * static_cast<double>(cols) * static_cast<double>(cols + 1) +
@@ -325,18 +324,18 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
     }
   }
 
-  // Peak of the update stack, in blocks squared: a supernode's update is pushed after its
-  // children's are popped.
+  // Children lists (ascending) and the schedule.
+  child_start_.assign(ns + 1, 0);
+  for (int s = 0; s < ns; ++s)
+    if (supernodes_[s].parent >= 0) ++child_start_[supernodes_[s].parent + 1];
+  for (int s = 0; s < ns; ++s) child_start_[s + 1] += child_start_[s];
+  children_.resize(child_start_[ns]);
   {
-    long long current = 0;
-    std::vector<long long> pushed;
-    for (int s = 0; s < ns; ++s) {
-      for (int k = 0; k < supernodes_[s].num_children; ++k) current -= pushed.back(), pushed.pop_back();
-      const long long nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
-      if (nr > 0) pushed.push_back(nr * nr), current += nr * nr;
-      peak_stack_blocks_ = std::max(peak_stack_blocks_, current);
-    }
+    std::vector<int> fill(child_start_.begin(), child_start_.end() - 1);
+    for (int s = 0; s < ns; ++s)
+      if (supernodes_[s].parent >= 0) children_[fill[supernodes_[s].parent]++] = s;
   }
+  makeSchedule();
 
   // ---- Where the stored blocks of the pattern go.
   std::vector<int> elim_of(n);
@@ -366,6 +365,82 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
   for (size_t e = 0; e < all.size(); ++e) entries_[fill[owner[e]]++] = all[e];
 }
 
+void BlockSymbolic::makeSchedule() {
+  // Two workers factor disjoint subtrees of the supernodal elimination tree at the same time;
+  // the calling thread then factors the supernodes above them. Subtrees are found by splitting
+  // the costliest candidate subtree at its root until the two workers' loads (largest first to
+  // the lighter) balance; the split with the least estimated time, max(load) + top, is kept.
+  const int ns = static_cast<int>(supernodes_.size());
+  std::vector<double> cost(ns), subtree(ns);
+  for (int s = 0; s < ns; ++s) {
+    const double nc = supernodes_[s].last - supernodes_[s].first;
+    const double nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
+    cost[s] = nc * nc * nc / 3.0 + nc * nc * nr + nc * nr * nr + (nc + nr) * (nc + nr);
+    subtree[s] += cost[s];
+    if (supernodes_[s].parent >= 0) subtree[supernodes_[s].parent] += subtree[s];
+  }
+  std::vector<int> candidates, top;
+  for (int s = 0; s < ns; ++s)
+    if (supernodes_[s].parent < 0) candidates.push_back(s);
+  double top_cost = 0.0, best = 1e300;
+  std::vector<int> best_roots[2], best_top;
+  for (int iter = 0; iter < 256 && !candidates.empty(); ++iter) {
+    std::vector<int> sorted = candidates;
+    std::sort(sorted.begin(), sorted.end(), [&](int a, int b) { return subtree[a] > subtree[b]; });
+    double load[2] = {0.0, 0.0};
+    std::vector<int> roots[2];
+    for (int c : sorted) {
+      const int k = load[0] <= load[1] ? 0 : 1;
+      load[k] += subtree[c];
+      roots[k].push_back(c);
+    }
+    const double estimate = std::max(load[0], load[1]) + top_cost;
+    if (estimate < best) {
+      best = estimate;
+      best_roots[0] = roots[0], best_roots[1] = roots[1], best_top = top;
+    }
+    const int split = sorted.front();
+    if (child_start_[split] == child_start_[split + 1]) break;  // a leaf: cannot split further
+    candidates.erase(std::find(candidates.begin(), candidates.end(), split));
+    top.push_back(split);
+    top_cost += cost[split];
+    for (int k = child_start_[split]; k < child_start_[split + 1]; ++k) candidates.push_back(children_[k]);
+  }
+  double total = 0.0;
+  for (int s = 0; s < ns; ++s) total += cost[s];
+  serial_cost_ = total;
+  parallel_cost_ = best;
+  // Subtree ranges: a subtree's supernodes are contiguous in postorder, ending at its root.
+  std::vector<int> begin(ns);
+  for (int s = 0; s < ns; ++s) begin[s] = s;
+  for (int s = 0; s < ns; ++s)
+    if (supernodes_[s].parent >= 0) begin[supernodes_[s].parent] = std::min(begin[supernodes_[s].parent], begin[s]);
+  context_.assign(ns, 2);
+  for (int k = 0; k < 2; ++k) {
+    std::sort(best_roots[k].begin(), best_roots[k].end());
+    order_[k].clear();
+    for (int root : best_roots[k])
+      for (int s = begin[root]; s <= root; ++s) order_[k].push_back(s), context_[s] = k;
+  }
+  order_[2].clear();
+  for (int s = 0; s < ns; ++s)
+    if (context_[s] == 2) order_[2].push_back(s);
+  // Per context: the largest update and the peak of its stack (blocks^2), replaying the order.
+  for (int k = 0; k < 3; ++k) {
+    long long current = 0;
+    peak_stack_[k] = max_update_[k] = 0;
+    std::vector<long long> pushed;
+    for (int s : order_[k]) {
+      for (int c = child_start_[s]; c < child_start_[s + 1]; ++c)
+        if (context_[children_[c]] == k) current -= pushed.back(), pushed.pop_back();
+      const long long nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
+      max_update_[k] = std::max(max_update_[k], nr * nr);
+      if (nr > 0) pushed.push_back(nr * nr), current += nr * nr;
+      peak_stack_[k] = std::max(peak_stack_[k], current);
+    }
+  }
+}
+
 BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
     : symbolic_(std::move(symbolic)) {}
 
@@ -382,15 +457,16 @@ void BlockCholesky::Buffer::reserve(size_t n) {
 void BlockCholesky::reserve(int block_size) {
   const BlockSymbolic& sym = *symbolic_;
   const long long B2 = static_cast<long long>(block_size) * block_size;
-  long long panel = 0, update = 0;
+  long long panel = 0;
   for (const auto& sn : sym.supernodes()) {
     const long long nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
     panel += (nc + nr) * nc * B2;
-    update = std::max(update, nr * nr * B2);
   }
   L_.reserve(static_cast<size_t>(panel));
-  update_.reserve(static_cast<size_t>(update));
-  stack_.reserve(static_cast<size_t>(sym.peakStackBlocks() * B2));
+  for (int k = 0; k < 3; ++k) {
+    contexts_[k].update.reserve(static_cast<size_t>(sym.maxUpdateBlocks(k) * B2));
+    contexts_[k].stack.reserve(static_cast<size_t>(sym.peakStackBlocks(k) * B2));
+  }
 }
 
 bool BlockCholesky::factorize(const BlockSystem& system) {
@@ -403,34 +479,60 @@ bool BlockCholesky::factorize(const BlockSystem& system) {
   const auto& sns = sym.supernodes();
   const int ns = static_cast<int>(sns.size());
   offset_.assign(ns + 1, 0);
-  size_t max_update = 0;
   for (int s = 0; s < ns; ++s) {
     const long long nc = sns[s].last - sns[s].first, nr = sns[s].rows_end - sns[s].rows_begin;
     offset_[s + 1] = offset_[s] + (nc + nr) * B * nc * B;
-    max_update = std::max(max_update, static_cast<size_t>(nr * B * nr * B));
   }
   // The buffers keep their memory from one factorisation to the next, and are not zeroed on
   // growth: first touches and clearing of fresh memory cost as much as the arithmetic here.
-  L_.reserve(static_cast<size_t>(offset_[ns]));
-  update_.reserve(max_update);
-  stack_.reserve(static_cast<size_t>(sym.peakStackBlocks()) * B * B);
-  std::vector<std::pair<int, size_t>> pending;  // (supernode, start of its update on the stack)
-  pending.reserve(ns);
-  size_t top = 0;
+  reserve(B);
+  update_offset_.resize(ns);
+  setBlasThreads(blasThreads());
+  for (Context& c : contexts_) c.top = 0, c.error.clear();
+
+  // Two workers on their subtrees, then the calling thread on the rest. One thread does it all
+  // when the work is small (a thread start costs ~50 us) or the machine has one core.
+  const double flops = sym.parallelCost() * B * B * B;
+  static const bool multicore = std::thread::hardware_concurrency() >= 2 && factorThreads() >= 2;
+  if (multicore && flops >= 2e6 && sym.parallelCost() < 0.9 * sym.serialCost()) {
+    std::thread worker([&] { runContext(1, system); });
+    runContext(0, system);
+    worker.join();
+  } else {
+    runContext(0, system);
+    runContext(1, system);
+  }
+  for (int k = 0; k < 2; ++k)
+    if (!contexts_[k].error.empty()) {
+      error_ = contexts_[k].error;
+      return false;
+    }
+  runContext(2, system);
+  if (!contexts_[2].error.empty()) {
+    error_ = contexts_[2].error;
+    return false;
+  }
+  factored_ = true;
+  return true;
+}
+
+void BlockCholesky::runContext(int k, const BlockSystem& system) {
+  const BlockSymbolic& sym = *symbolic_;
+  const int B = B_;
+  const auto& sns = sym.supernodes();
+  Context& ctx = contexts_[k];
   const std::vector<int>& colptr = system.colPtr();
   const std::vector<double>& values = system.values();
   const std::vector<int>& bstart = system.blockStart();
   const std::vector<int>& rel = sym.relative();
-  setBlasThreads(blasThreads());
+  const std::vector<int>& context_of = sym.contextOf();
 
-  // Children of s are the supernodes just before it whose updates are still on the stack (the
-  // last child on top), so each supernode pops its num_children updates.
-  for (int s = 0; s < ns; ++s) {
+  for (int s : sym.order(k)) {
     const auto& sn = sns[s];
     const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
     const int m = (nc + nr) * B, w = nc * B, r = nr * B;
     double* P = L_.data.get() + offset_[s];
-    double* U = update_.data.get();
+    double* U = ctx.update.data.get();
     for (int j = 0; j < w; ++j) std::fill(P + static_cast<size_t>(j) * m + j, P + static_cast<size_t>(j + 1) * m, 0.0);
     for (int j = 0; j < r; ++j) std::fill(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, 0.0);
     // Matrix entries: all in the panel (their column is one of the supernode's).
@@ -453,14 +555,15 @@ bool BlockCholesky::factorize(const BlockSystem& system) {
       }
     }
     // Extend-add the children's updates. Front position q (in blocks) is panel column q when
-    // q < nc, else column q - nc of U; rows likewise.
-    for (int k = 0; k < sn.num_children; ++k) {
-      const auto [c, base] = pending.back();
-      pending.pop_back();
-      top = base;
+    // q < nc, else column q - nc of U; rows likewise. Children of this context are on top of
+    // its stack and are popped; a subtree root's update stays on its worker's stack.
+    size_t new_top = ctx.top;
+    for (int ci = sym.childStart()[s]; ci < sym.childStart()[s + 1]; ++ci) {
+      const int c = sym.children()[ci];
       const auto& cn = sns[c];
       const int cr = cn.rows_end - cn.rows_begin, ld = cr * B;
-      const double* Uc = stack_.data.get() + base;
+      const double* Uc = contexts_[context_of[c]].stack.data.get() + update_offset_[c];
+      if (context_of[c] == k) new_top = std::min(new_top, update_offset_[c]);
       const int* cr_rel = rel.data() + cn.rows_begin;
       for (int bj = 0; bj < cr; ++bj) {
         const int qj = cr_rel[bj];
@@ -478,64 +581,55 @@ bool BlockCholesky::factorize(const BlockSystem& system) {
         }
       }
     }
+    ctx.top = new_top;
     const int bad = partialFactor(P, m, w, U);
     if (bad) {
       const int local = (bad - 1) / B;
-      error_ = "the normal equations are not positive definite (unknown block " +
-               std::to_string(sym.perm()[sn.first + std::min(local, nc - 1)]) + ")";
-      return false;
+      ctx.error = "the normal equations are not positive definite (unknown block " +
+                  std::to_string(sym.perm()[sn.first + std::min(local, nc - 1)]) + ")";
+      return;
     }
     if (r > 0) {  // push the update's lower triangle
-      pending.emplace_back(s, top);
-      double* dst = stack_.data.get() + top;
+      update_offset_[s] = ctx.top;
+      double* dst = ctx.stack.data.get() + ctx.top;
       for (int j = 0; j < r; ++j)
         std::copy(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, dst + static_cast<size_t>(j) * r + j);
-      top += static_cast<size_t>(r) * r;
+      ctx.top += static_cast<size_t>(r) * r;
     }
   }
-  factored_ = true;
-  return true;
 }
 
 namespace {
-// One supernode of the forward solve L y = b: y_s = L11^-1 y_s, then T = L21 y_s (r x cols),
-// which the caller scatters. Y points at y_s (leading dimension ldy).
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-void forwardPanel(const double* __restrict P, int m, int w, double* __restrict Y, long long ldy,
-                  int cols, double* __restrict T) {
+// The triangular solves, one right-hand side column at a time (a panel stays in cache across
+// the columns). Forward: axpy loops; backward: dot products by Eigen, which vectorises the
+// reductions.
+using ConstVec = Eigen::Map<const Eigen::VectorXd>;
+using Vec = Eigen::Map<Eigen::VectorXd>;
+
+// One supernode of L y = b: y_s = L11^-1 y_s, and t = L21 y_s for the rows below (the caller
+// scatters t).
+void forwardPanel(const double* __restrict P, int m, int w, double* __restrict y,
+                  double* __restrict t) {
   const int r = m - w;
-  for (int c = 0; c < cols; ++c) {
-    double* __restrict y = Y + c * ldy;
-    double* __restrict t = T + static_cast<long long>(c) * r;
-    for (int i = 0; i < r; ++i) t[i] = 0.0;
-    for (int j = 0; j < w; ++j) {
-      const double* __restrict lj = P + static_cast<long long>(j) * m;
-      const double yj = y[j] / lj[j];
-      y[j] = yj;
-      for (int i = j + 1; i < w; ++i) y[i] -= lj[i] * yj;
-      for (int i = 0; i < r; ++i) t[i] += lj[w + i] * yj;
-    }
+  for (int i = 0; i < r; ++i) t[i] = 0.0;
+  for (int j = 0; j < w; ++j) {
+    const double* __restrict lj = P + static_cast<long long>(j) * m;
+    const double yj = y[j] /= lj[j];
+    for (int i = j + 1; i < w; ++i) y[i] -= lj[i] * yj;
+    const double* __restrict l21 = lj + w;
+    for (int i = 0; i < r; ++i) t[i] += l21[i] * yj;
   }
 }
 
-// One supernode of the backward solve L^T x = y: x_s = L11^-T (y_s - L21^T T), with T the
-// gathered x of the rows below.
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-void backwardPanel(const double* __restrict P, int m, int w, double* __restrict Y, long long ldy,
-                   int cols, const double* __restrict T) {
+// One supernode of L^T x = y: x_s = L11^-T (y_s - L21^T t), t the gathered x of the rows below.
+void backwardPanel(const double* P, int m, int w, double* y, const double* t) {
   const int r = m - w;
-  for (int c = 0; c < cols; ++c) {
-    double* __restrict y = Y + c * ldy;
-    const double* __restrict t = T + static_cast<long long>(c) * r;
-    for (int j = w - 1; j >= 0; --j) {
-      const double* __restrict lj = P + static_cast<long long>(j) * m;
-      double acc = 0.0;  // dot products: vectorised by the simd reductions (-fopenmp-simd)
-#pragma omp simd reduction(+ : acc)
-      for (int i = 0; i < r; ++i) acc += lj[w + i] * t[i];
-#pragma omp simd reduction(+ : acc)
-      for (int i = j + 1; i < w; ++i) acc += lj[i] * y[i];
-      y[j] = (y[j] - acc) / lj[j];
-    }
+  const ConstVec tv(t, r);
+  for (int j = w - 1; j >= 0; --j) {
+    const double* lj = P + static_cast<long long>(j) * m;
+    double acc = ConstVec(lj + w, r).dot(tv);
+    if (j + 1 < w) acc += ConstVec(lj + j + 1, w - j - 1).dot(ConstVec(y + j + 1, w - j - 1));
+    y[j] = (y[j] - acc) / lj[j];
   }
 }
 }  // namespace
@@ -546,41 +640,42 @@ Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
   const int n = sym.numBlocks();
   if (!factored_) throw std::logic_error("BlockCholesky: solve without a factorisation");
   const int cols = static_cast<int>(rhs.cols());
-  const long long ld = rhs.rows();
+  const long long N = rhs.rows();
   const std::vector<int>& perm = sym.perm();
   const std::vector<int>& rows = sym.rows();
-  Eigen::MatrixXd Y(rhs.rows(), cols);
-  for (int k = 0; k < n; ++k) Y.middleRows(k * B, B) = rhs.middleRows(perm[k] * B, B);
   const auto& sns = sym.supernodes();
+  Eigen::MatrixXd Y(N, cols);  // in elimination order
+  for (int k = 0; k < n; ++k) Y.middleRows(k * B, B) = rhs.middleRows(perm[k] * B, B);
   size_t max_r = 0;
   for (const auto& sn : sns) max_r = std::max(max_r, static_cast<size_t>(sn.rows_end - sn.rows_begin) * B);
-  std::vector<double> T(max_r * cols);
-  double* y = Y.data();
+  // Supernodes outermost: a panel is read from memory once for all the columns.
+  std::vector<double> T(max_r);
+  const double* L = L_.data.get();
   for (size_t s = 0; s < sns.size(); ++s) {  // L y = b
     const auto& sn = sns[s];
     const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
-    const int m = (nc + nr) * B, w = nc * B, r = nr * B;
-    forwardPanel(L_.data.get() + offset_[s], m, w, y + sn.first * B, ld, cols, T.data());
-    for (int c = 0; c < cols; ++c)
-      for (int t = 0; t < nr; ++t) {
-        double* dst = y + c * ld + static_cast<long long>(rows[sn.rows_begin + t]) * B;
-        const double* src = T.data() + static_cast<size_t>(c) * r + t * B;
-        for (int a = 0; a < B; ++a) dst[a] -= src[a];
+    for (int c = 0; c < cols; ++c) {
+      double* y = Y.data() + c * N;
+      forwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
+      for (int k = 0; k < nr; ++k) {
+        double* dst = y + static_cast<long long>(rows[sn.rows_begin + k]) * B;
+        for (int a = 0; a < B; ++a) dst[a] -= T[k * B + a];
       }
+    }
   }
   for (size_t s = sns.size(); s-- > 0;) {  // L^T x = y
     const auto& sn = sns[s];
     const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
-    const int m = (nc + nr) * B, w = nc * B, r = nr * B;
-    for (int c = 0; c < cols; ++c)
-      for (int t = 0; t < nr; ++t) {
-        const double* src = y + c * ld + static_cast<long long>(rows[sn.rows_begin + t]) * B;
-        double* dst = T.data() + static_cast<size_t>(c) * r + t * B;
-        for (int a = 0; a < B; ++a) dst[a] = src[a];
+    for (int c = 0; c < cols; ++c) {
+      double* y = Y.data() + c * N;
+      for (int k = 0; k < nr; ++k) {
+        const double* src = y + static_cast<long long>(rows[sn.rows_begin + k]) * B;
+        for (int a = 0; a < B; ++a) T[k * B + a] = src[a];
       }
-    backwardPanel(L_.data.get() + offset_[s], m, w, y + sn.first * B, ld, cols, T.data());
+      backwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
+    }
   }
-  Eigen::MatrixXd X(rhs.rows(), cols);
+  Eigen::MatrixXd X(N, cols);
   for (int k = 0; k < n; ++k) X.middleRows(perm[k] * B, B) = Y.middleRows(k * B, B);
   return X;
 }

@@ -55,7 +55,19 @@ class BlockSymbolic {
   const std::vector<int>& entriesStart() const { return entries_start_; }  // per supernode
 
   long long factorBlocks() const { return factor_blocks_; }  // stored L blocks (with zeros)
-  long long peakStackBlocks() const { return peak_stack_blocks_; }  // pending updates, blocks^2
+  const std::vector<int>& childStart() const { return child_start_; }
+  const std::vector<int>& children() const { return children_; }
+
+  // The schedule: contexts 0 and 1 factor whole subtrees concurrently, context 2 (the calling
+  // thread) the supernodes above them afterwards. Per context: the supernodes in order, the
+  // largest update and the peak of its update stack (both in blocks squared).
+  const std::vector<int>& order(int context) const { return order_[context]; }
+  const std::vector<int>& contextOf() const { return context_; }
+  long long maxUpdateBlocks(int context) const { return max_update_[context]; }
+  long long peakStackBlocks(int context) const { return peak_stack_[context]; }
+  // Estimated work (blocks cubed) done by one thread, and with the two workers.
+  double serialCost() const { return serial_cost_; }
+  double parallelCost() const { return parallel_cost_; }
 
  private:
   int n_ = 0;
@@ -66,7 +78,14 @@ class BlockSymbolic {
   std::vector<Entry> entries_;
   std::vector<int> entries_start_;
   long long factor_blocks_ = 0;
-  long long peak_stack_blocks_ = 0;
+  std::vector<int> child_start_, children_;
+  std::vector<int> order_[3];
+  std::vector<int> context_;
+  long long max_update_[3] = {0, 0, 0};
+  long long peak_stack_[3] = {0, 0, 0};
+  double serial_cost_ = 0.0, parallel_cost_ = 0.0;
+
+  void makeSchedule();
 };
 
 // Numeric factorisation N = L L^T on a BlockSymbolic, and solves with it.
@@ -96,10 +115,18 @@ class BlockCholesky {
   std::shared_ptr<const BlockSymbolic> symbolic_;
   int B_ = 0;
   bool factored_ = false;
+  struct Context {                   // one per thread of the schedule
+    Buffer update;                   // the update matrix of the supernode being factored
+    Buffer stack;                    // pending update matrices
+    size_t top = 0;
+    std::string error;
+  };
+  void runContext(int context, const BlockSystem& system);
+
   Buffer L_;                         // per supernode: its (m x w) column panel, column major
   std::vector<long long> offset_;    // per supernode, into L_
-  Buffer update_;                    // the update matrix of the supernode being factored
-  Buffer stack_;                     // pending update matrices
+  std::vector<size_t> update_offset_;  // per supernode, where its update is on its stack
+  Context contexts_[3];
   std::string error_;
 };
 

@@ -1,6 +1,6 @@
 // Back end (internal): the CHOLMOD wrapper, the factorisation of the paper mode. The only
 // translation unit that includes CHOLMOD (block_system.cpp uses SuiteSparse's AMD).
-#include "blas_threads.hpp"
+#include "threads.hpp"
 #include "block_system.hpp"
 
 #include <cholmod.h>

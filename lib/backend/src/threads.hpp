@@ -1,6 +1,10 @@
-// Back end (internal): how many threads the dense kernels under the factorisations may use.
+// Back end (internal): how many threads the factorisations may use.
 //
-// OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on pose graphs their threads cost more than
+// The block Cholesky factors disjoint subtrees of the elimination tree on two threads of its own
+// (plain std::threads that are joined, nothing spins: when the other core is busy the two simply
+// share one). BARYMAP_THREADS=1 makes it serial.
+//
+// The dense kernels run single threaded: OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on pose graphs their threads cost more than
 // they give. Measured on this 2-core machine, one thread against the threaded defaults: sphere2500
 // linear 0.044 s vs 0.07-0.10 s, --refine 10 0.156 s vs 0.20-0.27 s, a 100k-node graph 1.00 s vs
 // 0.92 s; and with the cores busy with other work, threaded factorisations were 20-40x slower
@@ -11,6 +15,9 @@ namespace barymap::detail {
 
 // 1, or BARYMAP_BLAS_THREADS.
 int blasThreads();
+
+// Threads for the block Cholesky's subtrees: 2, or BARYMAP_THREADS (1 = serial).
+int factorThreads();
 
 // Sets OpenBLAS's thread count (if OpenBLAS is the BLAS; otherwise nothing).
 void setBlasThreads(int threads);

@@ -1,5 +1,5 @@
-// Back end (internal): thread settings of the dense kernels (see blas_threads.hpp).
-#include "blas_threads.hpp"
+// Back end (internal): thread settings of the factorisations (see threads.hpp).
+#include "threads.hpp"
 
 #include <dlfcn.h>
 
@@ -12,6 +12,14 @@ int blasThreads() {
   static const int fixed = [] {
     const char* v = std::getenv("BARYMAP_BLAS_THREADS");
     return v ? std::max(1, std::atoi(v)) : 1;
+  }();
+  return fixed;
+}
+
+int factorThreads() {
+  static const int fixed = [] {
+    const char* v = std::getenv("BARYMAP_THREADS");
+    return v ? std::max(1, std::atoi(v)) : 2;
   }();
   return fixed;
 }
