@@ -23,26 +23,6 @@ AnchoredLayout::AnchoredLayout(const PoseGraph& graph, int anchor_index) : ancho
   }
 }
 
-void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_index, int from,
-                   int to, const Eigen::MatrixXd& G, const Eigen::MatrixXd& g,
-                   const Eigen::MatrixXd& x_anchor) {
-  const int B = system.blockSize();
-  const int fi = layout.free_of_node[from], fj = layout.free_of_node[to];
-  if (fi >= 0 && fj >= 0) {
-    system.addDiagonal(fi, G.topLeftCorner(B, B));
-    system.addDiagonal(fj, G.bottomRightCorner(B, B));
-    system.addPair(layout.pair_of_edge[edge_index], G.topRightCorner(B, B));
-    system.rhs(fi) += g.topRows(B);
-    system.rhs(fj) += g.bottomRows(B);
-  } else if (fi >= 0) {  // `to` is the anchor
-    system.addDiagonal(fi, G.topLeftCorner(B, B));
-    system.rhs(fi) += g.topRows(B) - G.topRightCorner(B, B) * x_anchor;
-  } else if (fj >= 0) {  // `from` is the anchor
-    system.addDiagonal(fj, G.bottomRightCorner(B, B));
-    system.rhs(fj) += g.bottomRows(B) - G.bottomLeftCorner(B, B) * x_anchor;
-  }
-}
-
 RotationRows rotationRows(const Matrix6d& information) {
   const Eigen::Matrix3d omega_R = information.bottomRightCorner<3, 3>();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;

@@ -26,10 +26,27 @@ struct AnchoredLayout {
 
 // Adds the normal-equation contribution of one edge: G (2B x 2B) over [block of `from`; block of
 // `to`] and g (2B x cols), the linear term. Known anchor values x_anchor (B x cols) move to the
-// right-hand side.
+// right-hand side. (A template so that fixed-size blocks are passed without copies.)
+template <class DG, class Dg, class Dx>
 void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_index, int from,
-                   int to, const Eigen::MatrixXd& G, const Eigen::MatrixXd& g,
-                   const Eigen::MatrixXd& x_anchor);
+                   int to, const Eigen::MatrixBase<DG>& G, const Eigen::MatrixBase<Dg>& g,
+                   const Eigen::MatrixBase<Dx>& x_anchor) {
+  const int B = system.blockSize();
+  const int fi = layout.free_of_node[from], fj = layout.free_of_node[to];
+  if (fi >= 0 && fj >= 0) {
+    system.addDiagonal(fi, G.topLeftCorner(B, B));
+    system.addDiagonal(fj, G.bottomRightCorner(B, B));
+    system.addPair(layout.pair_of_edge[edge_index], G.topRightCorner(B, B));
+    system.rhs(fi) += g.topRows(B);
+    system.rhs(fj) += g.bottomRows(B);
+  } else if (fi >= 0) {  // `to` is the anchor
+    system.addDiagonal(fi, G.topLeftCorner(B, B));
+    system.rhs(fi) += g.topRows(B) - G.topRightCorner(B, B) * x_anchor;
+  } else if (fj >= 0) {  // `from` is the anchor
+    system.addDiagonal(fj, G.bottomRightCorner(B, B));
+    system.rhs(fj) += g.bottomRows(B) - G.bottomLeftCorner(B, B) * x_anchor;
+  }
+}
 
 // The rotational barycentric rows of an edge: virtual nodes along the eigenvectors v_k of its
 // rotation information Omega_R, with weights w_k = (sum lambda) / 2 - lambda_k (floored), so that

@@ -15,6 +15,8 @@
 #include <algorithm>
 #include <cmath>
 #include <new>
+
+#include <sys/mman.h>
 #include <cstdlib>
 #include <stdexcept>
 #include <thread>
@@ -288,7 +290,8 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
 
   // ---- Final supernodes.
   const int ns = static_cast<int>(merged.size());
-  std::vector<int> super_of(n);
+  std::vector<int>& super_of = super_of_;
+  super_of.assign(n, 0);
   supernodes_.resize(ns);
   for (int s = 0; s < ns; ++s) {
     Supernode& sn = supernodes_[s];
@@ -444,14 +447,33 @@ void BlockSymbolic::makeSchedule() {
 BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
     : symbolic_(std::move(symbolic)) {}
 
+void BlockCholesky::Buffer::release() {
+  if (!data_) return;
+  if (mapped_) munmap(data_, capacity_ * sizeof(double));
+  else std::free(data_);
+  data_ = nullptr;
+  capacity_ = 0;
+}
+
 void BlockCholesky::Buffer::reserve(size_t n) {
-  if (n <= capacity) return;
-  // Not zeroed: every use writes before it reads. (Transparent huge pages were tried for the
-  // first-touch faults: with the kernel's synchronous compaction they made solves slower.)
-  auto* p = static_cast<double*>(std::malloc(n * sizeof(double)));
-  if (!p) throw std::bad_alloc();
-  data.reset(p);
-  capacity = n;
+  if (n <= capacity_) return;
+  release();
+  // Not zeroed by us: every use writes before it reads. (Transparent huge pages were tried too:
+  // with the kernel's synchronous compaction they made solves slower.)
+  const size_t bytes = n * sizeof(double);
+  if (bytes >= (size_t{1} << 20)) {
+    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
+    if (p != MAP_FAILED) {
+      data_ = static_cast<double*>(p);
+      capacity_ = n;
+      mapped_ = true;
+      return;
+    }
+  }
+  data_ = static_cast<double*>(std::malloc(bytes));
+  if (!data_) throw std::bad_alloc();
+  capacity_ = n;
+  mapped_ = false;
 }
 
 void BlockCholesky::reserve(int block_size) {
@@ -531,8 +553,8 @@ void BlockCholesky::runContext(int k, const BlockSystem& system) {
     const auto& sn = sns[s];
     const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
     const int m = (nc + nr) * B, w = nc * B, r = nr * B;
-    double* P = L_.data.get() + offset_[s];
-    double* U = ctx.update.data.get();
+    double* P = L_.get() + offset_[s];
+    double* U = ctx.update.get();
     for (int j = 0; j < w; ++j) std::fill(P + static_cast<size_t>(j) * m + j, P + static_cast<size_t>(j + 1) * m, 0.0);
     for (int j = 0; j < r; ++j) std::fill(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, 0.0);
     // Matrix entries: all in the panel (their column is one of the supernode's).
@@ -562,7 +584,7 @@ void BlockCholesky::runContext(int k, const BlockSystem& system) {
       const int c = sym.children()[ci];
       const auto& cn = sns[c];
       const int cr = cn.rows_end - cn.rows_begin, ld = cr * B;
-      const double* Uc = contexts_[context_of[c]].stack.data.get() + update_offset_[c];
+      const double* Uc = contexts_[context_of[c]].stack.get() + update_offset_[c];
       if (context_of[c] == k) new_top = std::min(new_top, update_offset_[c]);
       const int* cr_rel = rel.data() + cn.rows_begin;
       for (int bj = 0; bj < cr; ++bj) {
@@ -591,7 +613,7 @@ void BlockCholesky::runContext(int k, const BlockSystem& system) {
     }
     if (r > 0) {  // push the update's lower triangle
       update_offset_[s] = ctx.top;
-      double* dst = ctx.stack.data.get() + ctx.top;
+      double* dst = ctx.stack.get() + ctx.top;
       for (int j = 0; j < r; ++j)
         std::copy(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, dst + static_cast<size_t>(j) * r + j);
       ctx.top += static_cast<size_t>(r) * r;
@@ -643,37 +665,80 @@ Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
   const long long N = rhs.rows();
   const std::vector<int>& perm = sym.perm();
   const std::vector<int>& rows = sym.rows();
+  const std::vector<int>& context_of = sym.contextOf();
+  const std::vector<int>& super_of = sym.supernodeOfColumn();
   const auto& sns = sym.supernodes();
   Eigen::MatrixXd Y(N, cols);  // in elimination order
   for (int k = 0; k < n; ++k) Y.middleRows(k * B, B) = rhs.middleRows(perm[k] * B, B);
   size_t max_r = 0;
   for (const auto& sn : sns) max_r = std::max(max_r, static_cast<size_t>(sn.rows_end - sn.rows_begin) * B);
-  // Supernodes outermost: a panel is read from memory once for all the columns.
-  std::vector<double> T(max_r);
-  const double* L = L_.data.get();
-  for (size_t s = 0; s < sns.size(); ++s) {  // L y = b
-    const auto& sn = sns[s];
-    const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
-    for (int c = 0; c < cols; ++c) {
-      double* y = Y.data() + c * N;
-      forwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
-      for (int k = 0; k < nr; ++k) {
-        double* dst = y + static_cast<long long>(rows[sn.rows_begin + k]) * B;
-        for (int a = 0; a < B; ++a) dst[a] -= T[k * B + a];
+  const double* L = L_.get();
+
+  // The same contexts as the factorisation: the workers' subtrees, then the supernodes above.
+  // Forward, a worker's contributions to rows above its subtrees go to a private copy (both
+  // workers update those rows), added in after the join. Backward, the rows above are solved
+  // first and only read by the workers.
+  const bool parallel = factorThreads() >= 2 && std::thread::hardware_concurrency() >= 2 &&
+                        !sym.order(0).empty() && !sym.order(1).empty() &&
+                        static_cast<double>(offset_.back()) * cols >= 1e6;
+  Eigen::MatrixXd above[2];
+  auto forward = [&](int k) {
+    std::vector<double> T(max_r);
+    if (k < 2) above[k].setZero(N, cols);
+    for (int s : sym.order(k)) {
+      const auto& sn = sns[s];
+      const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
+      for (int c = 0; c < cols; ++c) {
+        double* y = Y.data() + c * N;
+        double* z = k < 2 ? above[k].data() + c * N : y;
+        forwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
+        for (int t = 0; t < nr; ++t) {
+          const int row = rows[sn.rows_begin + t];
+          double* dst = (context_of[super_of[row]] == k ? y : z) + static_cast<long long>(row) * B;
+          for (int a = 0; a < B; ++a) dst[a] -= T[t * B + a];
+        }
       }
     }
+  };
+  auto backward = [&](int k) {
+    std::vector<double> T(max_r);
+    const std::vector<int>& order = sym.order(k);
+    for (auto it = order.rbegin(); it != order.rend(); ++it) {
+      const int s = *it;
+      const auto& sn = sns[s];
+      const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
+      for (int c = 0; c < cols; ++c) {
+        double* y = Y.data() + c * N;
+        for (int t = 0; t < nr; ++t) {
+          const double* src = y + static_cast<long long>(rows[sn.rows_begin + t]) * B;
+          for (int a = 0; a < B; ++a) T[t * B + a] = src[a];
+        }
+        backwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
+      }
+    }
+  };
+  if (parallel) {
+    std::thread worker(forward, 1);
+    forward(0);
+    worker.join();
+  } else {
+    forward(0);
+    forward(1);
   }
-  for (size_t s = sns.size(); s-- > 0;) {  // L^T x = y
+  for (int s : sym.order(2)) {  // the workers' contributions to the rows above
     const auto& sn = sns[s];
-    const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
-    for (int c = 0; c < cols; ++c) {
-      double* y = Y.data() + c * N;
-      for (int k = 0; k < nr; ++k) {
-        const double* src = y + static_cast<long long>(rows[sn.rows_begin + k]) * B;
-        for (int a = 0; a < B; ++a) T[k * B + a] = src[a];
-      }
-      backwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
-    }
+    const long long first = static_cast<long long>(sn.first) * B, count = static_cast<long long>(sn.last - sn.first) * B;
+    Y.middleRows(first, count) += above[0].middleRows(first, count) + above[1].middleRows(first, count);
+  }
+  forward(2);
+  backward(2);
+  if (parallel) {
+    std::thread worker(backward, 1);
+    backward(0);
+    worker.join();
+  } else {
+    backward(0);
+    backward(1);
   }
   Eigen::MatrixXd X(N, cols);
   for (int k = 0; k < n; ++k) X.middleRows(perm[k] * B, B) = Y.middleRows(k * B, B);

@@ -62,7 +62,8 @@ class BlockSymbolic {
   // thread) the supernodes above them afterwards. Per context: the supernodes in order, the
   // largest update and the peak of its update stack (both in blocks squared).
   const std::vector<int>& order(int context) const { return order_[context]; }
-  const std::vector<int>& contextOf() const { return context_; }
+  const std::vector<int>& contextOf() const { return context_; }  // per supernode
+  const std::vector<int>& supernodeOfColumn() const { return super_of_; }
   long long maxUpdateBlocks(int context) const { return max_update_[context]; }
   long long peakStackBlocks(int context) const { return peak_stack_[context]; }
   // Estimated work (blocks cubed) done by one thread, and with the two workers.
@@ -81,6 +82,7 @@ class BlockSymbolic {
   std::vector<int> child_start_, children_;
   std::vector<int> order_[3];
   std::vector<int> context_;
+  std::vector<int> super_of_;
   long long max_update_[3] = {0, 0, 0};
   long long peak_stack_[3] = {0, 0, 0};
   double serial_cost_ = 0.0, parallel_cost_ = 0.0;
@@ -104,13 +106,23 @@ class BlockCholesky {
   const std::string& error() const { return error_; }
 
  private:
-  struct FreeDeleter {
-    void operator()(double* p) const { std::free(p); }
-  };
-  struct Buffer {
-    std::unique_ptr<double[], FreeDeleter> data;
-    size_t capacity = 0;
-    void reserve(size_t n);  // grows without keeping or zeroing the content
+  // A buffer that grows without keeping or zeroing its content. Large ones are mapped with
+  // their pages populated in one call (first-touch faults page by page had cost 2-4 ms per
+  // stage on sphere2500).
+  class Buffer {
+   public:
+    Buffer() = default;
+    Buffer(const Buffer&) = delete;
+    Buffer& operator=(const Buffer&) = delete;
+    ~Buffer() { release(); }
+    void reserve(size_t n);
+    double* get() const { return data_; }
+
+   private:
+    void release();
+    double* data_ = nullptr;
+    size_t capacity_ = 0;
+    bool mapped_ = false;
   };
   std::shared_ptr<const BlockSymbolic> symbolic_;
   int B_ = 0;

@@ -29,8 +29,12 @@
 // No step iterates: three factorisations, each solved once.
 #include "anchored_layout.hpp"
 #include "solvers.hpp"
+#include "threads.hpp"
 
 #include <barymap/backend/frames.hpp>
+
+#include <future>
+#include <memory>
 
 
 namespace barymap::detail {
@@ -40,23 +44,28 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   Stopwatch watch;
   const AnchoredLayout layout(graph, anchor);
   const int n = graph.numNodes();
+  // One symbolic analysis of the block pattern and one set of buffers serve all three stages.
+  // They are prepared on a second thread while this one assembles stages 1 and 2 (on
+  // sphere2500 each side takes ~5 ms).
+  auto prepared = std::async(factorThreads() >= 2 ? std::launch::async : std::launch::deferred, [&layout] {
+    auto cholesky = std::make_unique<BlockCholesky>(
+        std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0)));
+    cholesky->reserve(4);
+    return cholesky;
+  });
   std::vector<RotationRows> rot(graph.numEdges());
   for (int e = 0; e < graph.numEdges(); ++e) rot[e] = rotationRows(graph.edges()[e].information);
   const std::vector<double> frame_pull = framePull(graph);
-  // One symbolic analysis of the block pattern and one set of buffers serve all three stages.
-  BlockCholesky cholesky(std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0)));
-  cholesky.reserve(4);
   auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
     // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
     return X.block(row, 0, 3, 3).transpose();
   };
 
-  // ---- Stage 1: frames from the rotational barycentric equations.
-  std::vector<Eigen::Matrix3d> R1(n, Eigen::Matrix3d::Identity());
+  // Stage 1's system: the rotational barycentric equations.
+  BlockSystem system1(3, layout.num_free, layout.pairs, 3);
   {
-    BlockSystem system(3, layout.num_free, layout.pairs, 3);
-    const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Identity(3, 3);
-    const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(6, 3);
+    const Eigen::Matrix3d x_anchor = Eigen::Matrix3d::Identity();
+    const Eigen::Matrix<double, 6, 3> g = Eigen::Matrix<double, 6, 3>::Zero();
     Eigen::Matrix<double, 6, 6> G;
     for (int e = 0; e < graph.numEdges(); ++e) {
       const Edge& edge = graph.edges()[e];
@@ -67,9 +76,37 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
         a << -(R * rot[e].directions.col(k)), rot[e].directions.col(k);
         G.noalias() += rot[e].weights[k] * a * a.transpose();
       }
-      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+      addEdgeNormal(system1, layout, e, edge.from, edge.to, G, g, x_anchor);
     }
-    const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 1 (frames)");
+  }
+  // Stage 2's matrix (its prior's right-hand side needs stage 1's frames): the joint
+  // virtual-node system with a prior on the frames.
+  BlockSystem system2(4, layout.num_free, layout.pairs, 3);
+  std::vector<double> mu(n, 0.0);
+  {
+    Eigen::Matrix<double, 4, 3> x_anchor = Eigen::Matrix<double, 4, 3>::Zero();  // p_1 = 0, M_1 = I
+    x_anchor.bottomRows<3>().setIdentity();
+    const Eigen::Matrix<double, 8, 3> g = Eigen::Matrix<double, 8, 3>::Zero();
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      addEdgeNormal(system2, layout, e, edge.from, edge.to, jointEdgeNormal(edge, rot[e]), g, x_anchor);
+    }
+    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+    for (int i = 0; i < n; ++i) {
+      const int f = layout.free_of_node[i];
+      if (f < 0) continue;
+      mu[i] = frame_prior_weight * frame_pull[i];
+      P.bottomRightCorner<3, 3>() = mu[i] * Eigen::Matrix3d::Identity();
+      system2.addDiagonal(f, P);
+    }
+  }
+  const std::unique_ptr<BlockCholesky> factorisation = prepared.get();
+  BlockCholesky& cholesky = *factorisation;
+
+  // ---- Stage 1: frames.
+  std::vector<Eigen::Matrix3d> R1(n, Eigen::Matrix3d::Identity());
+  {
+    const Eigen::MatrixXd X = factorAndSolve(cholesky, system1, "linear mode, stage 1 (frames)");
     for (int i = 0; i < n; ++i) {
       const int f = layout.free_of_node[i];
       if (f >= 0) R1[i] = projectToRotation(freeFrame(X, 3 * f));
@@ -77,27 +114,14 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   }
   stages.push_back({"linear: stage 1 frames (3n scalar)", watch.lap()});
 
-  // ---- Stage 2: the joint virtual-node system with a prior on the frames.
+  // ---- Stage 2: the joint solve, the frames pulled towards stage 1's.
   std::vector<Eigen::Matrix3d> R2(n, Eigen::Matrix3d::Identity());
   {
-    BlockSystem system(4, layout.num_free, layout.pairs, 3);
-    Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(4, 3);  // p_1 = 0, M_1 = I
-    x_anchor.bottomRows(3).setIdentity();
-    const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, 3);
-    for (int e = 0; e < graph.numEdges(); ++e) {
-      const Edge& edge = graph.edges()[e];
-      addEdgeNormal(system, layout, e, edge.from, edge.to, jointEdgeNormal(edge, rot[e]), g, x_anchor);
-    }
-    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
     for (int i = 0; i < n; ++i) {
       const int f = layout.free_of_node[i];
-      if (f < 0) continue;
-      const double mu = frame_prior_weight * frame_pull[i];
-      P.bottomRightCorner<3, 3>() = mu * Eigen::Matrix3d::Identity();
-      system.addDiagonal(f, P);
-      system.rhs(f).bottomRows(3) += mu * R1[i].transpose();
+      if (f >= 0) system2.rhs(f).bottomRows(3) += mu[i] * R1[i].transpose();
     }
-    const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 2 (joint)");
+    const Eigen::MatrixXd X = factorAndSolve(cholesky, system2, "linear mode, stage 2 (joint)");
     for (int i = 0; i < n; ++i) {
       const int f = layout.free_of_node[i];
       if (f >= 0) R2[i] = projectToRotation(freeFrame(X, 4 * f + 1));

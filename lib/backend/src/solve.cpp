@@ -4,7 +4,9 @@
 
 #include "anchored_layout.hpp"
 #include "solvers.hpp"
+#include "threads.hpp"
 
+#include <future>
 #include <stdexcept>
 
 namespace barymap {
@@ -46,8 +48,12 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     result.message = check.message;
     return result;
   }
-  result.objective_initial = objective(graph, graph.poses());
-  result.stages.push_back({"check graph + initial objective", watch.lap()});
+  // The input's objective is only reported: it is evaluated on a second thread, alongside the
+  // solve's first stage.
+  std::future<double> objective_initial =
+      std::async(detail::factorThreads() >= 2 ? std::launch::async : std::launch::deferred,
+                 [&graph] { return objective(graph, graph.poses()); });
+  result.stages.push_back({"check graph", watch.lap()});
 
   try {
     detail::StageSolution solution =
@@ -88,6 +94,7 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     result.message = e.what();
     result.T_world_node.clear();
   }
+  result.objective_initial = objective_initial.get();
   return result;
 }
 
