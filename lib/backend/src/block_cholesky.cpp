@@ -198,69 +198,41 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
     for (int p = adj_start[post[k]]; p < adj_start[post[k] + 1]; ++p) eadj[q++] = label[adj[p]];
   }
 
-  // ---- Column structures and fundamental supernodes. struct(j) = {i > j adjacent to j} united
-  // with struct(c) \ {j} over the children c. Only the last column's structure of each
-  // fundamental supernode is kept: it is the supernode's row structure.
-  std::vector<std::vector<int>> pending(n);  // struct(j) until j's parent has used it
-  std::vector<int> count(n, 0);
-  std::vector<int> fund_first;               // first column of each fundamental supernode
-  std::vector<int> mark(n, -1);
-  std::vector<int> children_head(n, -1), children_next(n, -1);
-  for (int j = n - 1; j >= 0; --j)
-    if (elim_parent[j] >= 0) children_next[j] = children_head[elim_parent[j]], children_head[elim_parent[j]] = j;
+  // ---- Column counts and fundamental supernodes. Row k of L holds the columns met walking up
+  // the elimination tree from k's neighbours below k (the row subtree), so one walk per row
+  // counts every column's entries; a second walk lists the rows of the columns that end a
+  // fundamental supernode, ascending, without sorting.
+  std::vector<int> count(n, 0), mark(n, -1);
+  auto rowSubtree = [&](int k, auto&& visit) {
+    mark[k] = k;
+    for (int p = eadj_start[k]; p < eadj_start[k + 1]; ++p)
+      for (int j = eadj[p]; j < k && mark[j] != k; j = elim_parent[j]) {
+        mark[j] = k;
+        visit(j);
+      }
+  };
+  for (int k = 0; k < n; ++k) rowSubtree(k, [&](int j) { ++count[j]; });
+  std::vector<int> fund_first;  // first column of each fundamental supernode
   for (int j = 0; j < n; ++j) {
-    std::vector<int> s;
-    mark[j] = j;
-    for (int p = eadj_start[j]; p < eadj_start[j + 1]; ++p) {
-      const int i = eadj[p];
-      if (i > j && mark[i] != j) mark[i] = j, s.push_back(i);
-    }
-    for (int c = children_head[j]; c >= 0; c = children_next[c])
-      for (int i : pending[c])
-        if (mark[i] != j) mark[i] = j, s.push_back(i);
-    std::sort(s.begin(), s.end());
-    count[j] = static_cast<int>(s.size());
     const bool continues = j > 0 && elim_parent[j - 1] == j && num_children[j] == 1 &&
                            count[j - 1] == count[j] + 1;
     if (!continues) fund_first.push_back(j);
-    for (int c = children_head[j]; c >= 0; c = children_next[c]) std::vector<int>().swap(pending[c]);
-    pending[j] = std::move(s);
   }
-  pending.clear();
-  // The row structure of each fundamental supernode, struct(its last column), by a second pass
-  // over the supernodes (the first kept only the counts).
   const int nf = static_cast<int>(fund_first.size());
   std::vector<int> fund_last(nf);
   for (int f = 0; f < nf; ++f) fund_last[f] = f + 1 < nf ? fund_first[f + 1] : n;
-  std::vector<int> fund_of(n);
-  for (int f = 0; f < nf; ++f)
-    for (int j = fund_first[f]; j < fund_last[f]; ++j) fund_of[j] = f;
-  // struct(last column) of supernode f: rows > last adjacent to any of its columns, united with
-  // the row structures of its child supernodes, minus its own columns.
-  std::vector<std::vector<int>> fund_rows(nf);
-  std::vector<int> fund_parent(nf, -1);
-  for (int f = 0; f < nf; ++f) {
-    const int last = fund_last[f] - 1;
-    if (elim_parent[last] >= 0) fund_parent[f] = fund_of[elim_parent[last]];
-  }
-  std::vector<int> fchild_head(nf, -1), fchild_next(nf, -1);
-  for (int f = nf - 1; f >= 0; --f)
-    if (fund_parent[f] >= 0) fchild_next[f] = fchild_head[fund_parent[f]], fchild_head[fund_parent[f]] = f;
+  // The row structure of fundamental supernode f: struct(its last column), in fund_rows
+  // [fund_start[f], fund_start[f + 1]).
+  std::vector<int> fund_start(nf + 1, 0), slot(n, -1);
+  for (int f = 0; f < nf; ++f) fund_start[f + 1] = fund_start[f] + count[fund_last[f] - 1];
+  for (int f = 0; f < nf; ++f) slot[fund_last[f] - 1] = fund_start[f];
+  std::vector<int> fund_rows(fund_start[nf]);
   std::fill(mark.begin(), mark.end(), -1);
-  for (int f = 0; f < nf; ++f) {
-    std::vector<int>& s = fund_rows[f];
-    const int last = fund_last[f] - 1;
-    for (int j = fund_first[f]; j <= last; ++j)
-      for (int p = eadj_start[j]; p < eadj_start[j + 1]; ++p) {
-        const int i = eadj[p];
-        if (i > last && mark[i] != f) mark[i] = f, s.push_back(i);
-      }
-    for (int c = fchild_head[f]; c >= 0; c = fchild_next[c]) {
-      for (int i : fund_rows[c])
-        if (i > last && mark[i] != f) mark[i] = f, s.push_back(i);
-    }
-    std::sort(s.begin(), s.end());
-  }
+  for (int k = 0; k < n; ++k)
+    rowSubtree(k, [&](int j) {
+      if (slot[j] >= 0) fund_rows[slot[j]++] = k;
+    });
+  auto fundRows = [&](int f) { return static_cast<long long>(fund_start[f + 1] - fund_start[f]); };
 
   // ---- Relaxed amalgamation. Supernodes are visited in order; a finished supernode on top of
   // the list that ends where the current one starts and is its child may merge into it.
@@ -272,13 +244,13 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
   merged.reserve(nf);
   for (int f = 0; f < nf; ++f) {
     Merged cur{fund_first[f], fund_last[f], f, 0};
-    const long long nr = static_cast<long long>(fund_rows[f].size());
+    const long long nr = fundRows(f);
     while (!merged.empty()) {
       const Merged& c = merged.back();
       const int c_parent_col = elim_parent[c.last - 1];
       if (c.last != cur.first || c_parent_col < cur.first || c_parent_col >= cur.last) break;
       const long long nc_c = c.last - c.first, nc = cur.last - cur.first;
-      const long long nr_c = static_cast<long long>(fund_rows[c.fund].size());
+      const long long nr_c = fundRows(c.fund);
       const long long zeros = c.zeros + cur.zeros + nc_c * (nc + nr - nr_c);
       if (!mergeWorthIt(nc_c + nc, nr, zeros)) break;
       cur.first = c.first;
@@ -298,14 +270,13 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
     sn.first = merged[s].first;
     sn.last = merged[s].last;
     sn.rows_begin = static_cast<int>(rows_.size());
-    const std::vector<int>& r = fund_rows[merged[s].fund];
-    rows_.insert(rows_.end(), r.begin(), r.end());
+    const int f = merged[s].fund;
+    rows_.insert(rows_.end(), fund_rows.begin() + fund_start[f], fund_rows.begin() + fund_start[f + 1]);
     sn.rows_end = static_cast<int>(rows_.size());
     for (int j = sn.first; j < sn.last; ++j) super_of[j] = s;
     const long long nc = sn.last - sn.first;
     factor_blocks_ += nc * (nc + (sn.rows_end - sn.rows_begin));
   }
-  fund_rows.clear();
   auto localRow = [&](int s, int i) {  // position of elimination index i in supernode s's front
     const Supernode& sn = supernodes_[s];
     if (i >= sn.first && i < sn.last) return i - sn.first;
@@ -387,7 +358,8 @@ void BlockSymbolic::makeSchedule() {
     if (supernodes_[s].parent < 0) candidates.push_back(s);
   double top_cost = 0.0, best = 1e300;
   std::vector<int> best_roots[2], best_top;
-  for (int iter = 0; iter < 256 && !candidates.empty(); ++iter) {
+  // (Splitting stops once eight splits in a row have not improved the estimate.)
+  for (int iter = 0, stale = 0; iter < 256 && !candidates.empty() && stale < 8; ++iter, ++stale) {
     std::vector<int> sorted = candidates;
     std::sort(sorted.begin(), sorted.end(), [&](int a, int b) { return subtree[a] > subtree[b]; });
     double load[2] = {0.0, 0.0};
@@ -400,6 +372,7 @@ void BlockSymbolic::makeSchedule() {
     const double estimate = std::max(load[0], load[1]) + top_cost;
     if (estimate < best) {
       best = estimate;
+      stale = 0;
       best_roots[0] = roots[0], best_roots[1] = roots[1], best_top = top;
     }
     const int split = sorted.front();
