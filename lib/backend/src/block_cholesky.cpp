@@ -15,8 +15,6 @@
 #include <algorithm>
 #include <cmath>
 #include <new>
-
-#include <sys/mman.h>
 #include <cstdlib>
 #include <stdexcept>
 #include <thread>
@@ -420,33 +418,15 @@ void BlockSymbolic::makeSchedule() {
 BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
     : symbolic_(std::move(symbolic)) {}
 
-void BlockCholesky::Buffer::release() {
-  if (!data_) return;
-  if (mapped_) munmap(data_, capacity_ * sizeof(double));
-  else std::free(data_);
-  data_ = nullptr;
-  capacity_ = 0;
-}
-
 void BlockCholesky::Buffer::reserve(size_t n) {
   if (n <= capacity_) return;
-  release();
-  // Not zeroed by us: every use writes before it reads. (Transparent huge pages were tried too:
-  // with the kernel's synchronous compaction they made solves slower.)
-  const size_t bytes = n * sizeof(double);
-  if (bytes >= (size_t{1} << 20)) {
-    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
-    if (p != MAP_FAILED) {
-      data_ = static_cast<double*>(p);
-      capacity_ = n;
-      mapped_ = true;
-      return;
-    }
-  }
-  data_ = static_cast<double*>(std::malloc(bytes));
+  // Not zeroed: every use writes before it reads. (Populating the pages in one mmap call, and
+  // transparent huge pages, were measured too: no faster in the CLI, where the workers' first
+  // touches run in parallel with each other.)
+  std::free(data_);
+  data_ = static_cast<double*>(std::malloc(n * sizeof(double)));
+  capacity_ = data_ ? n : 0;
   if (!data_) throw std::bad_alloc();
-  capacity_ = n;
-  mapped_ = false;
 }
 
 void BlockCholesky::reserve(int block_size) {

@@ -106,23 +106,19 @@ class BlockCholesky {
   const std::string& error() const { return error_; }
 
  private:
-  // A buffer that grows without keeping or zeroing its content. Large ones are mapped with
-  // their pages populated in one call (first-touch faults page by page had cost 2-4 ms per
-  // stage on sphere2500).
+  // A buffer that grows without keeping or zeroing its content.
   class Buffer {
    public:
     Buffer() = default;
     Buffer(const Buffer&) = delete;
     Buffer& operator=(const Buffer&) = delete;
-    ~Buffer() { release(); }
+    ~Buffer() { std::free(data_); }
     void reserve(size_t n);
     double* get() const { return data_; }
 
    private:
-    void release();
     double* data_ = nullptr;
     size_t capacity_ = 0;
-    bool mapped_ = false;
   };
   std::shared_ptr<const BlockSymbolic> symbolic_;
   int B_ = 0;
