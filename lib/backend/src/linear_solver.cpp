@@ -35,6 +35,7 @@
 
 #include <future>
 #include <memory>
+#include <stdexcept>
 
 
 namespace barymap::detail {
@@ -44,14 +45,43 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   Stopwatch watch;
   const AnchoredLayout layout(graph, anchor);
   const int n = graph.numNodes();
-  // One symbolic analysis of the block pattern and one set of buffers serve all three stages.
+  // When every translation information is isotropic (tau I) the weights R_i tau I R_i^T of
+  // stage 3 stay tau I: its matrix is one scalar Laplacian, independent of the frames.
+  bool isotropic = true;
+  for (const Edge& edge : graph.edges()) {
+    const Eigen::Matrix3d W = edge.information.topLeftCorner<3, 3>();
+    isotropic = isotropic && (W - W.trace() / 3.0 * Eigen::Matrix3d::Identity()).norm() <=
+                                 1e-12 * W.norm();
+  }
+  // One symbolic analysis of the block pattern and one set of buffers serve all the stages.
   // They are prepared on a second thread while this one assembles stages 1 and 2 (on
-  // sphere2500 each side takes ~5 ms).
-  auto prepared = std::async(factorThreads() >= 2 ? std::launch::async : std::launch::deferred, [&layout] {
-    auto cholesky = std::make_unique<BlockCholesky>(
-        std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0)));
-    cholesky->reserve(4);
-    return cholesky;
+  // sphere2500 each side takes ~3 ms), and there too stage 3's Laplacian is factored.
+  struct Prepared {
+    std::unique_ptr<BlockCholesky> cholesky;   // stages 1 and 2 (and 3 if not isotropic)
+    std::unique_ptr<BlockCholesky> laplacian;  // stage 3's factored matrix if isotropic
+  };
+  auto prepared = std::async(factorThreads() >= 2 ? std::launch::async : std::launch::deferred, [&] {
+    Prepared p;
+    auto symbolic = std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0));
+    p.cholesky = std::make_unique<BlockCholesky>(symbolic);
+    p.cholesky->reserve(4);
+    if (isotropic) {
+      BlockSystem system(1, layout.num_free, layout.pairs, 0);
+      const Eigen::MatrixXd none(1, 0), g(2, 0);  // no right-hand side here
+      Eigen::Matrix2d G;
+      for (int e = 0; e < graph.numEdges(); ++e) {
+        const Edge& edge = graph.edges()[e];
+        const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
+        G << tau, -tau, -tau, tau;
+        addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
+      }
+      p.laplacian = std::make_unique<BlockCholesky>(symbolic);
+      if (!p.laplacian->factorize(system)) {
+        throw std::runtime_error("linear mode, stage 3 (positions): " + p.laplacian->error() +
+                                 "; the graph does not constrain every node");
+      }
+    }
+    return p;
   });
   std::vector<RotationRows> rot(graph.numEdges());
   for (int e = 0; e < graph.numEdges(); ++e) rot[e] = rotationRows(graph.edges()[e].information);
@@ -100,8 +130,8 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
       system2.addDiagonal(f, P);
     }
   }
-  const std::unique_ptr<BlockCholesky> factorisation = prepared.get();
-  BlockCholesky& cholesky = *factorisation;
+  const Prepared factorisations = prepared.get();
+  BlockCholesky& cholesky = *factorisations.cholesky;
 
   // ---- Stage 1: frames.
   std::vector<Eigen::Matrix3d> R1(n, Eigen::Matrix3d::Identity());
@@ -129,39 +159,39 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   }
   stages.push_back({"linear: stage 2 joint (4n scalar)", watch.lap()});
 
-  // ---- Stage 3: positions with the frames fixed. When every translation information is
-  // isotropic (tau I) the weights R_i tau I R_i^T stay tau I and the system is one scalar
-  // Laplacian with x, y, z right-hand sides; otherwise the full 3x3 blocks are used.
+  // ---- Stage 3: positions with the frames fixed: p_j - p_i = R_i t_ij, weighted by
+  // R_i Omega_t R_i^T (a 3n system; the prepared scalar Laplacian with x, y, z right-hand sides
+  // when isotropic).
   StageSolution out;
   out.T_anchor_node.assign(n, Eigen::Isometry3d::Identity());
-  bool isotropic = true;
-  for (const Edge& edge : graph.edges()) {
-    const Eigen::Matrix3d W = edge.information.topLeftCorner<3, 3>();
-    isotropic = isotropic && (W - W.trace() / 3.0 * Eigen::Matrix3d::Identity()).norm() <=
-                                 1e-12 * W.norm();
-  }
   {
-    const int B = isotropic ? 1 : 3;
-    const int cols = isotropic ? 3 : 1;
-    BlockSystem system(B, layout.num_free, layout.pairs, cols);
-    const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(B, cols);
-    Eigen::MatrixXd G(2 * B, 2 * B), g(2 * B, cols);
-    for (int e = 0; e < graph.numEdges(); ++e) {
-      const Edge& edge = graph.edges()[e];
-      const Eigen::Matrix3d& Ri = R2[edge.from];
-      const Eigen::Vector3d d = Ri * edge.T_from_to.translation();
-      if (isotropic) {
+    Eigen::MatrixXd X;
+    if (isotropic) {
+      Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(layout.num_free, 3);
+      for (const Edge& edge : graph.edges()) {
         const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
-        G << tau, -tau, -tau, tau;
-        g << -tau * d.transpose(), tau * d.transpose();
-      } else {
+        const Eigen::Vector3d d = tau * (R2[edge.from] * edge.T_from_to.translation());
+        const int fi = layout.free_of_node[edge.from], fj = layout.free_of_node[edge.to];
+        if (fi >= 0) rhs.row(fi) -= d.transpose();
+        if (fj >= 0) rhs.row(fj) += d.transpose();
+      }
+      X = factorisations.laplacian->solve(rhs);
+    } else {
+      BlockSystem system(3, layout.num_free, layout.pairs, 1);
+      const Eigen::Vector3d x_anchor = Eigen::Vector3d::Zero();
+      Eigen::Matrix<double, 6, 6> G;
+      Eigen::Matrix<double, 6, 1> g;
+      for (int e = 0; e < graph.numEdges(); ++e) {
+        const Edge& edge = graph.edges()[e];
+        const Eigen::Matrix3d& Ri = R2[edge.from];
+        const Eigen::Vector3d d = Ri * edge.T_from_to.translation();
         const Eigen::Matrix3d W = Ri * edge.information.topLeftCorner<3, 3>() * Ri.transpose();
         G << W, -W, -W, W;
         g << -W * d, W * d;
+        addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
       }
-      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+      X = factorAndSolve(cholesky, system, "linear mode, stage 3 (positions)");
     }
-    const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "linear mode, stage 3 (positions)");
     for (int i = 0; i < n; ++i) {
       const int f = layout.free_of_node[i];
       out.T_anchor_node[i].linear() = R2[i];
