@@ -125,6 +125,23 @@ TEST(BlockCholesky, MatchesCholmodOnLargeFrontsAndIsReusable) {
   }
 }
 
+TEST(BlockCholesky, RepeatedTwoThreadedFactorisationsAreIdentical) {
+  // The workers share nothing but the factor's storage (disjoint panels) and the BLAS: 20
+  // factorisations and solves of one system must agree to the last bit.
+  std::mt19937 rng(3);
+  const int n = 1200;
+  const auto pairs = randomPattern(n, 1, 1800, rng);
+  BlockSystem system(4, n, pairs, 3);
+  fillRandom(system, pairs, rng);
+  BlockCholesky chol(std::make_shared<const BlockSymbolic>(system));
+  ASSERT_TRUE(chol.factorize(system)) << chol.error();
+  const Eigen::MatrixXd first = chol.solve(system.rhs());
+  for (int k = 0; k < 20; ++k) {
+    ASSERT_TRUE(chol.factorize(system)) << "repetition " << k << ": " << chol.error();
+    ASSERT_EQ((chol.solve(system.rhs()) - first).cwiseAbs().maxCoeff(), 0.0) << "repetition " << k;
+  }
+}
+
 TEST(BlockCholesky, ReportsAMatrixThatIsNotPositiveDefinite) {
   // A chain of 30 blocks with one edge's coupling so strong that the matrix is indefinite.
   std::vector<std::pair<int, int>> pairs;

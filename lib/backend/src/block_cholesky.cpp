@@ -14,8 +14,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <new>
 #include <cstdlib>
+#include <mutex>
+#include <new>
 #include <stdexcept>
 #include <thread>
 
@@ -130,6 +131,10 @@ int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U)
 
 int partialFactor(double* P, int m, int w, double* U) {
   if (static_cast<long long>(w) * m < kBlasMinWork) return smallPartialFactor(P, m, w, U);
+  // A BLAS that is not reentrant is called by one thread at a time.
+  static std::mutex blas_mutex;
+  std::unique_lock<std::mutex> lock(blas_mutex, std::defer_lock);
+  if (!blasIsReentrant()) lock.lock();
   int r = m - w;
   int info = 0;
   dpotrf_("L", &w, P, &m, &info);

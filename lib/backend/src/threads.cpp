@@ -24,6 +24,15 @@ int factorThreads() {
   return fixed;
 }
 
+bool blasIsReentrant() {
+  static const bool reentrant = [] {
+    using GetParallel = int (*)();
+    const auto get = reinterpret_cast<GetParallel>(dlsym(RTLD_DEFAULT, "openblas_get_parallel"));
+    return !get || get() == 1;  // not OpenBLAS, or its pthreads build
+  }();
+  return reentrant;
+}
+
 void setBlasThreads(int threads) {
   using SetThreads = void (*)(int);
   static const SetThreads set = [] {

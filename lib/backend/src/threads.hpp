@@ -19,6 +19,12 @@ int blasThreads();
 // Threads for the block Cholesky's subtrees: 2, or BARYMAP_THREADS (1 = serial).
 int factorThreads();
 
+// Whether the BLAS may be called from two threads at once. OpenBLAS's serial and OpenMP builds
+// share unlocked buffers (with Debian's libopenblas0-serial, 600 two-threaded solves of
+// sphere2500 gave 11 spurious "not positive definite" failures and one wrong result); its
+// pthreads build locks them. The reference BLAS, ATLAS, MKL and BLIS are reentrant.
+bool blasIsReentrant();
+
 // Sets OpenBLAS's thread count (if OpenBLAS is the BLAS; otherwise nothing).
 void setBlasThreads(int threads);
 
