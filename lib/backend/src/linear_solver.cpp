@@ -84,7 +84,9 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     return p;
   });
   std::vector<RotationRows> rot(graph.numEdges());
-  for (int e = 0; e < graph.numEdges(); ++e) rot[e] = rotationRows(graph.edges()[e].information);
+  forTwoHalves(graph.numEdges(), 4096, [&](int begin, int end) {
+    for (int e = begin; e < end; ++e) rot[e] = rotationRows(graph.edges()[e].information);
+  });
   const std::vector<double> frame_pull = framePull(graph);
   auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
     // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
@@ -137,10 +139,12 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   std::vector<Eigen::Matrix3d> R1(n, Eigen::Matrix3d::Identity());
   {
     const Eigen::MatrixXd X = factorAndSolve(cholesky, system1, "linear mode, stage 1 (frames)");
-    for (int i = 0; i < n; ++i) {
-      const int f = layout.free_of_node[i];
-      if (f >= 0) R1[i] = projectToRotation(freeFrame(X, 3 * f));
-    }
+    forTwoHalves(n, 2048, [&](int begin, int end) {
+      for (int i = begin; i < end; ++i) {
+        const int f = layout.free_of_node[i];
+        if (f >= 0) R1[i] = projectToRotation(freeFrame(X, 3 * f));
+      }
+    });
   }
   stages.push_back({"linear: stage 1 frames (3n scalar)", watch.lap()});
 
@@ -152,10 +156,12 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
       if (f >= 0) system2.rhs(f).bottomRows(3) += mu[i] * R1[i].transpose();
     }
     const Eigen::MatrixXd X = factorAndSolve(cholesky, system2, "linear mode, stage 2 (joint)");
-    for (int i = 0; i < n; ++i) {
-      const int f = layout.free_of_node[i];
-      if (f >= 0) R2[i] = projectToRotation(freeFrame(X, 4 * f + 1));
-    }
+    forTwoHalves(n, 2048, [&](int begin, int end) {
+      for (int i = begin; i < end; ++i) {
+        const int f = layout.free_of_node[i];
+        if (f >= 0) R2[i] = projectToRotation(freeFrame(X, 4 * f + 1));
+      }
+    });
   }
   stages.push_back({"linear: stage 2 joint (4n scalar)", watch.lap()});
 

@@ -1,6 +1,8 @@
 // Back end: SE(3) helpers and the GTSAM-convention objective.
 #include <barymap/backend/se3.hpp>
 
+#include "threads.hpp"
+
 #include <cmath>
 
 namespace barymap {
@@ -89,19 +91,28 @@ Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i,
 
 ObjectiveStats objectiveStats(const PoseGraph& graph,
                               const std::vector<Eigen::Isometry3d>& T_world_nodes) {
+  // Two halves of the edges (on two threads for large graphs), combined in a fixed order.
+  struct Partial {
+    double objective = 0.0, max_edge_cost = 0.0, sum_t2 = 0.0, sum_r2 = 0.0;
+  } half[2];
+  detail::forTwoHalves(graph.numEdges(), 4096, [&](int begin, int end) {
+    Partial& p = half[begin == 0 ? 0 : 1];
+    for (int k = begin; k < end; ++k) {
+      const Edge& e = graph.edges()[k];
+      const Vector6d r = edgeResidual(e, T_world_nodes[e.from], T_world_nodes[e.to]);
+      const double cost = 0.5 * r.dot(e.information * r);
+      p.objective += cost;
+      p.max_edge_cost = std::max(p.max_edge_cost, cost);
+      p.sum_t2 += r.head<3>().squaredNorm();
+      p.sum_r2 += r.tail<3>().squaredNorm();
+    }
+  });
   ObjectiveStats stats;
-  double sum_t2 = 0.0, sum_r2 = 0.0;
-  for (const Edge& e : graph.edges()) {
-    const Vector6d r = edgeResidual(e, T_world_nodes[e.from], T_world_nodes[e.to]);
-    const double cost = 0.5 * r.dot(e.information * r);
-    stats.objective += cost;
-    stats.max_edge_cost = std::max(stats.max_edge_cost, cost);
-    sum_t2 += r.head<3>().squaredNorm();
-    sum_r2 += r.tail<3>().squaredNorm();
-  }
+  stats.objective = half[0].objective + half[1].objective;
+  stats.max_edge_cost = std::max(half[0].max_edge_cost, half[1].max_edge_cost);
   if (graph.numEdges() > 0) {
-    stats.rms_translation = std::sqrt(sum_t2 / graph.numEdges());
-    stats.rms_rotation = std::sqrt(sum_r2 / graph.numEdges());
+    stats.rms_translation = std::sqrt((half[0].sum_t2 + half[1].sum_t2) / graph.numEdges());
+    stats.rms_rotation = std::sqrt((half[0].sum_r2 + half[1].sum_r2) / graph.numEdges());
   }
   return stats;
 }

@@ -48,6 +48,8 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     result.message = check.message;
     return result;
   }
+  // BLAS threads settled before any thread of ours starts (see threads.hpp).
+  detail::setBlasThreads(detail::blasThreads());
   // The input's objective is only reported: it is evaluated on a second thread, alongside the
   // solve's first stage.
   std::future<double> objective_initial =

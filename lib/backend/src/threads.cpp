@@ -41,6 +41,17 @@ void setBlasThreads(int threads) {
     return SetThreads{nullptr};
   }();
   if (set) set(threads);
+  // OpenBLAS's pthreads build starts its worker threads when it is loaded, and they spin for
+  // ~0.1 s before sleeping: in a fresh process that is while the first solve runs, on the core
+  // our own second thread needs (the CLI's sphere2500 solves: 0.020-0.036 s with them, 0.020-
+  // 0.024 s with OPENBLAS_NUM_THREADS=1). With one BLAS thread they are shut down once; OpenBLAS
+  // starts them again if something asks it for more threads.
+  static bool shut_down = false;
+  if (threads == 1 && !shut_down) {
+    shut_down = true;
+    using Shutdown = int (*)();
+    if (auto f = reinterpret_cast<Shutdown>(dlsym(RTLD_DEFAULT, "blas_thread_shutdown_"))) f();
+  }
 }
 
 ScopedOmpThreads::ScopedOmpThreads(int threads) {

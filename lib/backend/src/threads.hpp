@@ -11,6 +11,8 @@
 // (1.7-2.4 s for sphere2500). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
 #pragma once
 
+#include <thread>
+
 namespace barymap::detail {
 
 // 1, or BARYMAP_BLAS_THREADS.
@@ -27,6 +29,22 @@ bool blasIsReentrant();
 
 // Sets OpenBLAS's thread count (if OpenBLAS is the BLAS; otherwise nothing).
 void setBlasThreads(int threads);
+
+// Runs body(begin, end) on [0, mid) and [mid, n), mid = n / 2, the second half on a new thread
+// when two threads are allowed and n >= min_parallel. The split is the same either way, so a
+// result combined from the two halves does not depend on the threads. body must not throw.
+template <class Body>
+void forTwoHalves(int n, int min_parallel, Body&& body) {
+  const int mid = n / 2;
+  if (factorThreads() >= 2 && n >= min_parallel) {
+    std::thread second([&body, mid, n] { body(mid, n); });
+    body(0, mid);
+    second.join();
+  } else {
+    body(0, mid);
+    body(mid, n);
+  }
+}
 
 // CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) ask for their team size in the code,
 // so omp_set_num_threads alone does not reach them. Dynamic teams let libgomp shrink them. Both
