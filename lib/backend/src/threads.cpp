@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <mutex>
 
 namespace barymap::detail {
 
@@ -34,18 +35,23 @@ bool blasIsReentrant() {
 }
 
 void setBlasThreads(int threads) {
-  using SetThreads = void (*)(int);
-  static const SetThreads set = [] {
+  using Get = int (*)();
+  using Set = void (*)(int);
+  static const Get get = reinterpret_cast<Get>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  static const Set set = [] {
     for (const char* name : {"openblas_set_num_threads", "goto_set_num_threads"})
-      if (auto f = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, name))) return f;
-    return SetThreads{nullptr};
+      if (auto f = reinterpret_cast<Set>(dlsym(RTLD_DEFAULT, name))) return f;
+    return Set{nullptr};
   }();
-  if (set) set(threads);
+  // Only when it changes: setting the count can restart OpenBLAS's thread server.
+  static std::mutex mutex;
+  const std::lock_guard<std::mutex> lock(mutex);
+  if (set && (!get || get() != threads)) set(threads);
   // OpenBLAS's pthreads build starts its worker threads when it is loaded, and they spin for
   // ~0.1 s before sleeping: in a fresh process that is while the first solve runs, on the core
   // our own second thread needs (the CLI's sphere2500 solves: 0.020-0.036 s with them, 0.020-
-  // 0.024 s with OPENBLAS_NUM_THREADS=1). With one BLAS thread they are shut down once; OpenBLAS
-  // starts them again if something asks it for more threads.
+  // 0.024 s with OPENBLAS_NUM_THREADS=1). With one BLAS thread they are shut down, once;
+  // OpenBLAS starts them again if something asks it for more threads.
   static bool shut_down = false;
   if (threads == 1 && !shut_down) {
     shut_down = true;
