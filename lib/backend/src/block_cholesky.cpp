@@ -504,14 +504,8 @@ bool BlockCholesky::factorize(const BlockSystem& system) {
   // when the work is small (a thread start costs ~50 us) or the machine has one core.
   const double flops = sym.parallelCost() * B * B * B;
   static const bool multicore = std::thread::hardware_concurrency() >= 2 && factorThreads() >= 2;
-  if (multicore && flops >= 2e6 && sym.parallelCost() < 0.9 * sym.serialCost()) {
-    std::thread worker([&] { runContext(1, system); });
-    runContext(0, system);
-    worker.join();
-  } else {
-    runContext(0, system);
-    runContext(1, system);
-  }
+  runBoth(multicore && flops >= 2e6 && sym.parallelCost() < 0.9 * sym.serialCost(),
+          [&](int k) { runContext(k, system); });
   for (int k = 0; k < 2; ++k)
     if (!contexts_[k].error.empty()) {
       error_ = contexts_[k].error;
@@ -705,14 +699,7 @@ Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
       }
     }
   };
-  if (parallel) {
-    std::thread worker(forward, 1);
-    forward(0);
-    worker.join();
-  } else {
-    forward(0);
-    forward(1);
-  }
+  runBoth(parallel, forward);
   for (int s : sym.order(2)) {  // the workers' contributions to the rows above
     const auto& sn = sns[s];
     const long long first = static_cast<long long>(sn.first) * B, count = static_cast<long long>(sn.last - sn.first) * B;
@@ -720,14 +707,7 @@ Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
   }
   forward(2);
   backward(2);
-  if (parallel) {
-    std::thread worker(backward, 1);
-    backward(0);
-    worker.join();
-  } else {
-    backward(0);
-    backward(1);
-  }
+  runBoth(parallel, backward);
   Eigen::MatrixXd X(N, cols);
   for (int k = 0; k < n; ++k) X.middleRows(perm[k] * B, B) = Y.middleRows(k * B, B);
   return X;

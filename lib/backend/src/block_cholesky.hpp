@@ -1,5 +1,6 @@
 // Back end (internal): a supernodal multifrontal Cholesky factorisation of BlockSystem's normal
-// equations, built for pose graphs.
+// equations, built for pose graphs. The linear stages, the refinement and the GNSS fusion use it;
+// the paper mode keeps CHOLMOD (paper_solver.cpp).
 //
 // Why not CHOLMOD here: on pose graphs the work per supernode is small, and CHOLMOD's per-call
 // overheads (a BLAS call per supernode pair, OpenMP regions, a scalar symbolic analysis per
@@ -7,8 +8,9 @@
 // the 3n system's 50 Mflop at 4.7 Gflop/s, the 1n system's 1.9 Mflop at 0.8 Gflop/s, and spent
 // 1-4 ms per stage in analysis. Here the symbolic analysis works on the block graph (B^2 times
 // smaller than the scalar matrix) and is shared by every block size, so one analysis serves all
-// stages of a solve; small fronts are factored by Eigen without call overhead and large ones by
-// LAPACK/BLAS. CHOLMOD remains the factorisation of the paper mode (paper_solver.cpp).
+// stages of a solve; small fronts are factored by a fused kernel without call overhead and large
+// ones by LAPACK/BLAS; two threads factor disjoint subtrees of the elimination tree, then the
+// calling thread the supernodes above them (the triangular solves are split the same way).
 #pragma once
 
 #include "block_system.hpp"

@@ -30,20 +30,28 @@ bool blasIsReentrant();
 // Sets OpenBLAS's thread count (if OpenBLAS is the BLAS; otherwise nothing).
 void setBlasThreads(int threads);
 
-// Runs body(begin, end) on [0, mid) and [mid, n), mid = n / 2, the second half on a new thread
-// when two threads are allowed and n >= min_parallel. The split is the same either way, so a
-// result combined from the two halves does not depend on the threads. body must not throw.
+// Runs task(0) and task(1): task(1) on a new thread when `concurrently`, else one after the
+// other. task must not throw.
+template <class Task>
+void runBoth(bool concurrently, Task&& task) {
+  if (concurrently) {
+    std::thread second([&task] { task(1); });
+    task(0);
+    second.join();
+  } else {
+    task(0);
+    task(1);
+  }
+}
+
+// Runs body(begin, end) on [0, mid) and [mid, n), mid = n / 2, the two halves concurrently when
+// two threads are allowed and n >= min_parallel. The split is the same either way, so a result
+// combined from the two halves does not depend on the threads. body must not throw.
 template <class Body>
 void forTwoHalves(int n, int min_parallel, Body&& body) {
   const int mid = n / 2;
-  if (factorThreads() >= 2 && n >= min_parallel) {
-    std::thread second([&body, mid, n] { body(mid, n); });
-    body(0, mid);
-    second.join();
-  } else {
-    body(0, mid);
-    body(mid, n);
-  }
+  runBoth(factorThreads() >= 2 && n >= min_parallel,
+          [&](int half) { half == 0 ? body(0, mid) : body(mid, n); });
 }
 
 // CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) ask for their team size in the code,
