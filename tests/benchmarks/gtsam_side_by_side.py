@@ -1,0 +1,81 @@
+#!/usr/bin/env python3
+"""Benchmark: `barymap optimize` side by side with GTSAM's Levenberg-Marquardt on one graph.
+
+GTSAM is not a barymap dependency: install it for the measurement only (`pip install gtsam`).
+Rounds alternate: GTSAM LM to convergence from the file's vertices (5 timed runs in one process,
+the first pose held by a tight prior), then 5 runs of `barymap optimize` (its report's
+solve_seconds). Interleaving keeps both sides under the same machine load; medians are compared.
+
+  tests/benchmarks/gtsam_side_by_side.py GRAPH.g2o [--rounds 5] [--barymap build/app/barymap]
+                                         [-- extra barymap optimize options, e.g. --refine 10]
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def gtsam_runs(path, runs):
+    import gtsam
+    import numpy as np
+    graph, initial = gtsam.readG2o(path, True)
+    prior = gtsam.noiseModel.Diagonal.Variances(np.array([1e-6] * 3 + [1e-4] * 3))
+    graph.add(gtsam.PriorFactorPose3(0, initial.atPose3(0), prior))
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        optimizer = gtsam.LevenbergMarquardtOptimizer(graph, initial, gtsam.LevenbergMarquardtParams())
+        result = optimizer.optimize()
+        times.append(time.perf_counter() - t0)
+    return times, graph.error(result)
+
+
+def barymap_runs(exe, path, extra, runs):
+    times, objective = [], None
+    with tempfile.TemporaryDirectory() as tmp:
+        out, report = os.path.join(tmp, "out.g2o"), os.path.join(tmp, "report.json")
+        for _ in range(runs):
+            subprocess.run([exe, "optimize", path, "-o", out, "--report", report, "--quiet"] + extra,
+                           check=True, stdout=subprocess.DEVNULL)
+            with open(report) as f:
+                r = json.load(f)
+            times.append(r["solve_seconds"])
+            objective = r["objective_after"]
+    return times, objective
+
+
+def main():
+    argv = sys.argv[1:]
+    extra = argv[argv.index("--") + 1:] if "--" in argv else []
+    argv = argv[:argv.index("--")] if "--" in argv else argv
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("graph")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--barymap", default="build/app/barymap")
+    args = parser.parse_args(argv)
+    try:
+        import gtsam  # noqa: F401
+    except ImportError:
+        print("gtsam is not installed (pip install gtsam): nothing to compare against")
+        return 2
+    g_times, b_times = [], []
+    for _ in range(args.rounds):
+        t, g_obj = gtsam_runs(args.graph, 5)
+        g_times += t
+        t, b_obj = barymap_runs(args.barymap, args.graph, extra, 5)
+        b_times += t
+    g, b = statistics.median(g_times), statistics.median(b_times)
+    print(f"GTSAM LM   median {g:.4f} s  (min {min(g_times):.4f}, max {max(g_times):.4f}, "
+          f"{len(g_times)} runs)  0.5 chi2 {g_obj:.7g}")
+    print(f"barymap    median {b:.4f} s  (min {min(b_times):.4f}, max {max(b_times):.4f}, "
+          f"{len(b_times)} runs)  0.5 chi2 {b_obj:.7g}  options: {' '.join(extra) or '(default)'}")
+    print(f"speed-up (ratio of medians) {g / b:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
