@@ -29,6 +29,9 @@ const char* kHelp =
     "  --mode MODE          linear (default: accurate, three linear solves) or paper (the\n"
     "                       paper's one-shot solve, rho and SVD frames, as published)\n"
     "  --refine N           up to N Gauss-Newton iterations on SE(3) after the linear solve\n"
+    "  --prior-rounds N     linear mode: solve stage 2 N times, its frame prior re-centred on\n"
+    "                       the last frames (default 1; each round one more triangular solve,\n"
+    "                       ~10 % of the default's time on sphere2500, closer to the optimum)\n"
     "  --anchor ID          vertex held fixed (default: the first vertex in the file)\n"
     "  --report FILE        write a JSON report (times, objectives, rho, counts)\n"
     "  --gnss FILE          fuse GNSS fixes: CSV with header vertex,lat,lon,alt,sigma_h,sigma_v\n"
@@ -58,7 +61,7 @@ double secondsSince(std::chrono::steady_clock::time_point t0) {
 
 int runOptimize(int argc, char** argv) {
   return runCommand("optimize", kHelp, argc, argv, [&]() -> int {
-    Args args(argc, argv, 2, {"-o", "--output", "--mode", "--refine", "--anchor", "--report", "--gnss", "--gnss-origin", "--lever-arm"},
+    Args args(argc, argv, 2, {"-o", "--output", "--mode", "--refine", "--prior-rounds", "--anchor", "--report", "--gnss", "--gnss-origin", "--lever-arm"},
               {"--quiet", "--reject-outliers", "--utm", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected exactly one input graph");
     const std::string output = args.has("-o") ? args.get("-o") : args.get("--output");
@@ -73,6 +76,9 @@ int runOptimize(int argc, char** argv) {
     const long long refine = args.getInt("--refine", 0);
     if (refine < 0) throw UsageError("--refine must be 0 or more");
     options.refine_iterations = static_cast<int>(refine);
+    const long long rounds = args.getInt("--prior-rounds", 1);
+    if (rounds < 1 || rounds > 1000) throw UsageError("--prior-rounds must be between 1 and 1000");
+    options.frame_prior_rounds = static_cast<int>(rounds);
 
     const auto t_parse = std::chrono::steady_clock::now();
     io::LoadedGraph loaded = io::readGraph(args.positionals[0]);

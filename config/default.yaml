@@ -51,6 +51,7 @@ variance:
 backend:
   mode: linear          # linear (accurate default) | paper (the published one-shot solve)
   refine_iterations: 0  # Gauss-Newton iterations on SE(3) after the linear solve
+  frame_prior_rounds: 1 # linear mode: stage 2 solves, its frame prior re-centred each time
 
 gnss:                   # used with barymap map --gnss FILE (time,lat,lon,alt,sigma_h,sigma_v)
   max_gap: 0.1          # seconds: a fix farther in time from every keyframe is counted unmatched

@@ -11,6 +11,7 @@
 #include <Eigen/SVD>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 namespace barymap {
@@ -33,6 +34,7 @@ Errors maxErrors(const std::vector<Eigen::Isometry3d>& a, const std::vector<Eige
 struct ModeCase {
   Mode mode;
   int refine;
+  int prior_rounds = 1;
 };
 
 class NoiseFree : public ::testing::TestWithParam<ModeCase> {};
@@ -52,6 +54,7 @@ TEST_P(NoiseFree, ChainWithLoopsIsSolvedExactly) {
     SolveOptions options;
     options.mode = GetParam().mode;
     options.refine_iterations = GetParam().refine;
+    options.frame_prior_rounds = GetParam().prior_rounds;
     const SolveResult r = solve(sim.graph, options);
     ASSERT_NE(r.status, SolveStatus::Failed) << r.message;
     const Errors e = maxErrors(r.T_world_node, sim.truth);
@@ -63,16 +66,22 @@ TEST_P(NoiseFree, ChainWithLoopsIsSolvedExactly) {
 
 INSTANTIATE_TEST_SUITE_P(EveryMode, NoiseFree,
                          ::testing::Values(ModeCase{Mode::Linear, 0}, ModeCase{Mode::Paper, 0},
-                                           ModeCase{Mode::Linear, 3}, ModeCase{Mode::Paper, 3}));
+                                           ModeCase{Mode::Linear, 3}, ModeCase{Mode::Paper, 3},
+                                           ModeCase{Mode::Linear, 0, 4}));
+
+// 500 poses with 0.01 rad / 0.05 m noise per edge.
+sim::PoseGraphSimOptions noisyOptions(std::uint32_t seed) {
+  sim::PoseGraphSimOptions o;
+  o.num_poses = 500;
+  o.sigma_rotation = 0.01;
+  o.sigma_translation = 0.05;
+  o.seed = seed;
+  return o;
+}
 
 TEST(Solve, NoisyGraphLinearModeBeatsDeadReckoningByAWideMargin) {
   for (std::uint32_t seed : {1u, 2u, 3u}) {
-    sim::PoseGraphSimOptions o;
-    o.num_poses = 500;
-    o.sigma_rotation = 0.01;
-    o.sigma_translation = 0.05;
-    o.seed = seed;
-    const auto sim = sim::simulatePoseGraph(o);
+    const auto sim = sim::simulatePoseGraph(noisyOptions(seed));
     const double dead_reckoning = absoluteTrajectoryError(sim.graph.poses(), sim.truth).rmse;
     const SolveResult r = solve(sim.graph);
     ASSERT_EQ(r.status, SolveStatus::Ok) << r.message;
@@ -80,6 +89,39 @@ TEST(Solve, NoisyGraphLinearModeBeatsDeadReckoningByAWideMargin) {
     EXPECT_LT(ate, 0.2 * dead_reckoning) << "seed " << seed << ": " << ate << " vs " << dead_reckoning;
     EXPECT_LT(r.objective_final, 0.01 * r.objective_initial);
   }
+}
+
+TEST(Solve, MoreFramePriorRoundsMoveTowardsTheOptimumWhereLoopsAreSparse) {
+  // The optimum is what Gauss-Newton converges to. With ~1 m steps on 26 m laps (long drift
+  // between loops, like sphere2500 and mrob_sphere) three rounds of the re-centred prior lie
+  // between it and the one-round default on every seed; with dense loops (0.3 m steps on 8 m
+  // laps, like parking-garage) stage 1's frames are already good and rounds change the result by
+  // well under a percent, either way.
+  for (bool sparse : {true, false}) {
+    for (std::uint32_t seed : {1u, 2u, 3u}) {
+      sim::PoseGraphSimOptions o = noisyOptions(seed);
+      if (sparse) o.lap_radius = o.num_poses / (2.0 * M_PI * o.laps);
+      const auto sim = sim::simulatePoseGraph(o);
+      SolveOptions options;
+      const SolveResult one = solve(sim.graph, options);
+      options.frame_prior_rounds = 3;
+      const SolveResult three = solve(sim.graph, options);
+      options.frame_prior_rounds = 1;
+      options.refine_iterations = 10;
+      const SolveResult optimum = solve(sim.graph, options);
+      ASSERT_EQ(three.status, SolveStatus::Ok) << three.message;
+      ASSERT_TRUE(optimum.refine_converged);
+      EXPECT_GE(three.objective_final, optimum.objective_final * (1.0 - 1e-9)) << "seed " << seed;
+      if (sparse) {
+        EXPECT_LT(three.objective_final, one.objective_final) << "seed " << seed;
+      } else {
+        EXPECT_NEAR(three.objective_final, one.objective_final, 0.005 * one.objective_final) << "seed " << seed;
+      }
+    }
+  }
+  SolveOptions bad;
+  bad.frame_prior_rounds = 0;
+  EXPECT_EQ(solve(sim::simulatePoseGraph({}).graph, bad).status, SolveStatus::Failed);
 }
 
 TEST(Solve, RefinementReachesALowerObjectiveThanTheLinearStage) {

@@ -38,7 +38,7 @@ struct Row {
 };
 
 void print(const Row& r, double ceres_seconds) {
-  std::printf("%-26s %-22s %10.4f s %16.6f", r.graph.c_str(), r.method.c_str(), r.seconds, r.objective);
+  std::printf("%-26s %-26s %10.4f s %16.6f", r.graph.c_str(), r.method.c_str(), r.seconds, r.objective);
   if (r.ate >= 0) std::printf("  ATE %8.4f m", r.ate); else std::printf("  %14s", "");
   if (ceres_seconds > 0) std::printf("  ceres/this %7.1fx", ceres_seconds / r.seconds);
   if (r.peak_mb >= 0) std::printf("  peak %7.0f MB", r.peak_mb);
@@ -50,19 +50,31 @@ double ateOf(const std::vector<Eigen::Isometry3d>& est, const std::vector<Eigen:
   return truth ? absoluteTrajectoryError(est, *truth).rmse : -1.0;
 }
 
-Row runMode(const std::string& name, const PoseGraph& g, Mode mode, int refine,
+// A configuration of the back end: mode, refinement, frame-prior rounds.
+struct Method {
+  Mode mode = Mode::Linear;
+  int refine = 0;
+  int rounds = 1;
+  std::string name() const {
+    return std::string(toString(mode)) + (rounds > 1 ? " (" + std::to_string(rounds) + " prior rounds)" : "") +
+           (refine ? " + refine " + std::to_string(refine) : "");
+  }
+};
+
+Row runMode(const std::string& name, const PoseGraph& g, const Method& method,
             const std::vector<Eigen::Isometry3d>* truth) {
   SolveOptions o;
-  o.mode = mode;
-  o.refine_iterations = refine;
+  o.mode = method.mode;
+  o.refine_iterations = method.refine;
+  o.frame_prior_rounds = method.rounds;
   const auto t0 = std::chrono::steady_clock::now();
   const SolveResult r = solve(g, o);
   Row row;
   row.graph = name;
-  row.method = std::string(toString(mode)) + (refine ? " + refine " + std::to_string(refine) : "");
+  row.method = method.name();
   row.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (r.status == SolveStatus::Failed) {
-    std::printf("%-26s %-22s FAILED: %s\n", name.c_str(), row.method.c_str(), r.message.c_str());
+    std::printf("%-26s %-26s FAILED: %s\n", name.c_str(), row.method.c_str(), r.message.c_str());
     return row;
   }
   row.objective = r.objective_final;
@@ -71,16 +83,16 @@ Row runMode(const std::string& name, const PoseGraph& g, Mode mode, int refine,
 }
 
 // Solves in a forked child so that the peak resident memory is that of this solve alone.
-Row runIsolated(const std::string& name, const PoseGraph& g, Mode mode, int refine,
+Row runIsolated(const std::string& name, const PoseGraph& g, const Method& method,
                 const std::vector<Eigen::Isometry3d>* truth) {
   int fds[2];
-  if (pipe(fds) != 0) return runMode(name, g, mode, refine, truth);
+  if (pipe(fds) != 0) return runMode(name, g, method, truth);
   const pid_t pid = fork();
   if (pid == 0) {
     close(fds[0]);
     rusage before{};
     getrusage(RUSAGE_SELF, &before);
-    Row r = runMode(name, g, mode, refine, truth);
+    Row r = runMode(name, g, method, truth);
     rusage usage{};
     getrusage(RUSAGE_SELF, &usage);
     double values[4] = {r.seconds, r.objective, r.ate, usage.ru_maxrss / 1024.0};
@@ -94,9 +106,9 @@ Row runIsolated(const std::string& name, const PoseGraph& g, Mode mode, int refi
   waitpid(pid, nullptr, 0);
   Row row;
   row.graph = name;
-  row.method = std::string(toString(mode)) + (refine ? " + refine " + std::to_string(refine) : "");
+  row.method = method.name();
   if (!ok) {
-    std::printf("%-26s %-22s child failed\n", name.c_str(), row.method.c_str());
+    std::printf("%-26s %-26s child failed\n", name.c_str(), row.method.c_str());
     return row;
   }
   row.seconds = values[0];
@@ -132,9 +144,11 @@ void benchmarkGraph(const std::string& name, const PoseGraph& g, const std::vect
   input.ate = ateOf(g.poses(), truth);
   print(input, 0.0);
   if (ceres_row) print(*ceres_row, 0.0);
-  for (auto [mode, refine] : {std::pair{Mode::Linear, 0}, std::pair{Mode::Linear, 10}, std::pair{Mode::Paper, 0}}) {
-    if (mode == Mode::Paper && g.numNodes() > 200000) continue;  // same system as linear's stage 2
-    const Row r = isolated ? runIsolated(name, g, mode, refine, truth) : runMode(name, g, mode, refine, truth);
+  for (const Method& method : {Method{Mode::Linear, 0, 1}, Method{Mode::Linear, 0, 3}, Method{Mode::Linear, 10, 1},
+                                Method{Mode::Paper, 0, 1}}) {
+    if (method.mode == Mode::Paper && g.numNodes() > 200000) continue;  // same system as linear's stage 2
+    if (method.rounds > 1 && g.numNodes() > 200000) continue;
+    const Row r = isolated ? runIsolated(name, g, method, truth) : runMode(name, g, method, truth);
     print(r, ceres_seconds);
   }
   std::printf("\n");
@@ -157,7 +171,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  std::printf("%-26s %-22s %12s %16s\n", "graph", "method", "time", "0.5 chi2");
+  std::printf("%-26s %-26s %12s %16s\n", "graph", "method", "time", "0.5 chi2");
   const std::string dir = std::string(BARYMAP_SHARED_DIR) + "/data/posegraph/";
   if (!std::filesystem::exists(dir + "sphere2500.g2o")) {
     std::printf("shared pose graphs not found in %s: skipping them\n\n", dir.c_str());

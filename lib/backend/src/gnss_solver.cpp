@@ -99,7 +99,7 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     };
     // (1) The graph's own shape: the linear mode, anchored at node 0, in the input frame.
     std::vector<StageTime> inner;
-    const detail::StageSolution local = detail::solveLinear(graph, 0, options.frame_prior_weight, inner);
+    const detail::StageSolution local = detail::solveLinear(graph, 0, options.frame_prior_weight, options.frame_prior_rounds, inner);
     result.stages.push_back({"gnss: linear solve in the graph's frame", watch.lap()});
     // (2) Rigid alignment of the antenna positions onto the fixes (yaw and horizontal offset only
     // when no fix has an altitude: the graph's vertical is then taken as up).

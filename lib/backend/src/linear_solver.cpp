@@ -21,7 +21,10 @@
 //    and the same on graphs of any scale or information level. Measured (0.5 chi2 / optimum):
 //    0.01 -> sphere2500 1.086, garage 1.077; 0.015 -> 1.089, 1.069; 0.05 -> 1.100, 1.055;
 //    0.1 -> 1.110, 1.055; weaker priors favour sphere2500, stronger ones parking-garage.
-//    4n scalar system, x, y, z columns. Frames projected by SVD: R_i.
+//    4n scalar system, x, y, z columns. Frames projected onto SO(3): R_i. With
+//    frame_prior_rounds > 1 the prior is re-centred on R_i and the system solved again with the
+//    same factorisation (a fixed-point iteration: sphere2500 1.089 -> 1.065 -> 1.057 at 1/2/3
+//    rounds, mrob_sphere 1.44 -> 1.21 -> 1.14; parking-garage stays at 1.07).
 //  Stage 3, positions. With the frames fixed the translation residuals are linear in p:
 //    p_j - p_i = R_i t_ij, weighted by the full 3x3 translation information rotated into the world,
 //    R_i Omega_t R_i^T (a 3n system; n scalar with 3 right-hand sides when it is isotropic).
@@ -41,7 +44,7 @@
 namespace barymap::detail {
 
 StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior_weight,
-                          std::vector<StageTime>& stages) {
+                          int frame_prior_rounds, std::vector<StageTime>& stages) {
   Stopwatch watch;
   const AnchoredLayout layout(graph, anchor);
   const int n = graph.numNodes();
@@ -148,20 +151,29 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   }
   stages.push_back({"linear: stage 1 frames (3n scalar)", watch.lap()});
 
-  // ---- Stage 2: the joint solve, the frames pulled towards stage 1's.
+  // ---- Stage 2: the joint solve, the frames pulled towards stage 1's; with more rounds, the
+  // prior re-centred on the previous round's frames and solved again with the same factor.
   std::vector<Eigen::Matrix3d> R2(n, Eigen::Matrix3d::Identity());
   {
-    for (int i = 0; i < n; ++i) {
-      const int f = layout.free_of_node[i];
-      if (f >= 0) system2.rhs(f).bottomRows(3) += mu[i] * R1[i].transpose();
+    if (!cholesky.factorize(system2)) {
+      throw std::runtime_error("linear mode, stage 2 (joint): " + cholesky.error() +
+                               "; the graph does not constrain every node");
     }
-    const Eigen::MatrixXd X = factorAndSolve(cholesky, system2, "linear mode, stage 2 (joint)");
-    forTwoHalves(n, 2048, [&](int begin, int end) {
-      for (int i = begin; i < end; ++i) {
+    for (int round = 0; round < frame_prior_rounds; ++round) {
+      if (round > 0) R1 = R2;  // the prior's new centre
+      Eigen::MatrixXd rhs = system2.rhs();
+      for (int i = 0; i < n; ++i) {
         const int f = layout.free_of_node[i];
-        if (f >= 0) R2[i] = projectToRotation(freeFrame(X, 4 * f + 1));
+        if (f >= 0) rhs.middleRows(4 * f + 1, 3) += mu[i] * R1[i].transpose();
       }
-    });
+      const Eigen::MatrixXd X = cholesky.solve(rhs);
+      forTwoHalves(n, 2048, [&](int begin, int end) {
+        for (int i = begin; i < end; ++i) {
+          const int f = layout.free_of_node[i];
+          if (f >= 0) R2[i] = projectToRotation(freeFrame(X, 4 * f + 1));
+        }
+      });
+    }
   }
   stages.push_back({"linear: stage 2 joint (4n scalar)", watch.lap()});
 

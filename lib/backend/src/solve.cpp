@@ -37,6 +37,10 @@ double SolveResult::totalSeconds() const {
 SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
   SolveResult result;
   detail::Stopwatch watch;
+  if (options.frame_prior_rounds < 1) {
+    result.message = "frame_prior_rounds must be at least 1";
+    return result;
+  }
   if (options.anchor_index < 0 || options.anchor_index >= graph.numNodes()) {
     result.message = graph.numNodes() == 0 ? "the graph is empty"
                                            : "anchor index " + std::to_string(options.anchor_index) +
@@ -62,7 +66,7 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
         options.mode == Mode::Paper
             ? detail::solvePaper(graph, options.anchor_index, result.stages)
             : detail::solveLinear(graph, options.anchor_index, options.frame_prior_weight,
-                                  result.stages);
+                                  options.frame_prior_rounds, result.stages);
     watch.lap();
     result.rho = solution.rho;
     std::vector<Eigen::Isometry3d>& T = solution.T_anchor_node;

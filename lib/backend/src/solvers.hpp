@@ -20,7 +20,7 @@ StageSolution solvePaper(const PoseGraph& graph, int anchor, std::vector<StageTi
 
 // The accurate linear default (three sparse solves, see linear_solver.cpp).
 StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior_weight,
-                          std::vector<StageTime>& stages);
+                          int frame_prior_rounds, std::vector<StageTime>& stages);
 
 struct RefineOutcome {
   int iterations = 0;

@@ -68,6 +68,7 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"variance.loop_variance_factor", field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor)},
       {"backend.mode", field(&MappingConfig::backend, &BackendConfig::mode)},
       {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations)},
+      {"backend.frame_prior_rounds", field(&MappingConfig::backend, &BackendConfig::frame_prior_rounds)},
       {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap)},
       {"gnss.lever_x", field(&MappingConfig::gnss, &GnssConfig::lever_x)},
       {"gnss.lever_y", field(&MappingConfig::gnss, &GnssConfig::lever_y)},
@@ -159,6 +160,8 @@ void validate(const MappingConfig& c) {
     throw std::invalid_argument("configuration key 'backend.mode' must be linear or paper, got '" + c.backend.mode + "'");
   if (c.backend.refine_iterations < 0)
     throw std::invalid_argument("configuration key 'backend.refine_iterations' must not be negative");
+  if (c.backend.frame_prior_rounds < 1 || c.backend.frame_prior_rounds > 1000)
+    throw std::invalid_argument("configuration key 'backend.frame_prior_rounds' must be between 1 and 1000");
 }
 
 std::string toYaml(const MappingConfig& c) {

@@ -355,6 +355,7 @@ class Mapper {
     SolveOptions options;
     options.mode = parseMode(c_.backend.mode);
     options.refine_iterations = c_.backend.refine_iterations;
+    options.frame_prior_rounds = c_.backend.frame_prior_rounds;
     SolveResult r;
     std::vector<GnssFix> matched;
     if (final_solve && !fixes_.empty()) matched = matchFixes();

@@ -16,6 +16,7 @@ Json solveReport(const PoseGraph& graph, const SolveOptions& options, const Solv
   j["objective_linear"] = result.objective_linear;
   j["objective_after"] = result.objective_final;
   j["refine_iterations_requested"] = options.refine_iterations;
+  if (options.mode == Mode::Linear) j["frame_prior_rounds"] = options.frame_prior_rounds;
   j["refine_iterations"] = result.refine_iterations_done;
   j["refine_converged"] = result.refine_converged;
   Json& stages = j["stages"];

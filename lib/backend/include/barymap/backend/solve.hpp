@@ -35,6 +35,12 @@ struct SolveOptions {
   // Linear mode: weight of the prior that ties each free frame to the rotation of the first
   // stage, relative to the pull of the node's translation rows (see linear_solver.cpp).
   double frame_prior_weight = 0.015;
+  // Linear mode: how many times stage 2 is solved, the prior re-centred each time on the frames
+  // of the previous solve (a fixed-point iteration; each round is one more triangular solve with
+  // the same factorisation, ~2 ms on sphere2500). 1 = stage 1's frames only. Measured
+  // (0.5 chi2 / optimum, rounds 1/2/3/5): sphere2500 1.089/1.065/1.057/1.052, mrob_sphere
+  // 1.44/1.21/1.14/1.09, parking-garage 1.069/1.072/1.071/1.069.
+  int frame_prior_rounds = 1;
 };
 
 enum class SolveStatus { Ok, NotConverged, Failed };

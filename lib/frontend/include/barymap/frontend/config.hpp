@@ -63,6 +63,7 @@ struct VarianceConfig {
 struct BackendConfig {
   std::string mode = "linear";         // linear | paper
   int refine_iterations = 0;           // Gauss-Newton polish after the linear solve
+  int frame_prior_rounds = 1;          // linear mode: stage 2 solves, prior re-centred (solve.hpp)
 };
 
 struct GnssConfig {
