@@ -1,13 +1,14 @@
 // Back end (internal): supernodal multifrontal block Cholesky (see block_cholesky.hpp).
 //
-// Symbolic, on the block graph: AMD order, elimination tree (Liu), postorder, column structures
-// by merging the children's, fundamental supernodes, then relaxed amalgamation (a child merges
-// into its parent when the merged panel is small or gains few explicit zeros).
+// Symbolic, on the block graph: AMD order, elimination tree (Liu), postorder, column counts and
+// the supernodes' row structures by row subtrees, fundamental supernodes, then relaxed
+// amalgamation (a child merges into its parent when the merged panel is small or gains few
+// explicit zeros), then the two-thread schedule (makeSchedule).
 // Numeric, per supernode in postorder: a dense front holding the supernode's columns and its rows
 // below, assembled from the matrix and the children's update matrices (extend-add); the front is
 // partially factored (Cholesky of the diagonal part, triangular solve below it, symmetric
-// rank-k update of the rest); its columns are kept as the factor and the updated rest goes onto a
-// stack for the parent.
+// rank-k update of the rest); its columns are kept as the factor and the updated rest goes onto
+// its thread's stack for the parent.
 #include "block_cholesky.hpp"
 
 #include "threads.hpp"
@@ -40,7 +41,7 @@ constexpr int kRelaxCols[3] = {2, 6, 16};
 constexpr double kRelaxZeros[3] = {0.8, 0.1, 0.05};
 
 // Fronts with w * m below this go to the small kernel, larger ones to LAPACK/BLAS (measured on
-// sphere2500: 1000-4096 equally good, 30000 and up 15-25 % slower).
+// sphere2500, two threads: 2000-16384 equally good, 65536 5-15 % slower).
 constexpr long long kBlasMinWork = 4096;
 
 bool mergeWorthIt(long long cols, long long rows_below, long long zeros) {
