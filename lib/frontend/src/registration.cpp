@@ -4,6 +4,7 @@
 
 #include <pcl/features/normal_3d.h>
 #include <pcl/kdtree/kdtree_flann.h>
+#include <pcl/search/kdtree.h>
 #include <pcl/registration/gicp.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/icp_nl.h>
@@ -98,7 +99,12 @@ struct Registration::Impl {
   RegistrationConfig config;
   bool wide_first_stage = false;
   Cloud::ConstPtr target;
-  pcl::KdTreeFLANN<PointT> target_tree;
+  // One kd-tree of the target, built once per target and shared by PCL's correspondence search
+  // and the fitness below (PCL would otherwise build its own copy: on the Livox sequence the
+  // trees were an eighth of the run). The source's tree is not needed when its covariances are
+  // given, so an unbuilt one is handed to PCL then.
+  pcl::search::KdTree<PointT>::Ptr target_tree{new pcl::search::KdTree<PointT>};
+  pcl::search::KdTree<PointT>::Ptr no_source_tree{new pcl::search::KdTree<PointT>};
   pcl::GeneralizedIterativeClosestPoint<PointT, PointT> gicp;
   pcl::IterativeClosestPoint<PointT, PointT> icp;
   pcl::IterativeClosestPointWithNormals<NormalPoint, NormalPoint> plane;
@@ -111,7 +117,10 @@ struct Registration::Impl {
     std::remove_const_t<typename SourcePtr::element_type> aligned;
     reg.setInputSource(source);
     if constexpr (std::is_same_v<Reg, pcl::GeneralizedIterativeClosestPoint<PointT, PointT>>) {
-      if (source_covariances && source_covariances->size() == source->size()) reg.setSourceCovariances(source_covariances);
+      const bool given = source_covariances && source_covariances->size() == source->size();
+      if (given) reg.setSourceCovariances(source_covariances);
+      if (given) reg.setSearchMethodSource(no_source_tree, true);
+      else reg.setSearchMethodSource(pcl::search::KdTree<PointT>::Ptr(new pcl::search::KdTree<PointT>), false);
     }
     reg.setMaximumIterations(config.max_iterations);
     reg.setTransformationEpsilon(config.transformation_epsilon);
@@ -141,14 +150,18 @@ void Registration::setTarget(const RegistrationCloud& target_cloud) {
   const Cloud::ConstPtr target = target_cloud.points;
   if (!target || target->size() < 10) throw std::invalid_argument("registration target has too few points");
   impl_->target = target;
-  impl_->target_tree.setInputCloud(target);
+  impl_->target_tree->setInputCloud(target);
   const std::string& m = impl_->config.method;
   if (m == "gicp") {
     impl_->gicp.setInputTarget(target);
+    impl_->gicp.setSearchMethodTarget(impl_->target_tree, true);
     if (target_cloud.covariances && target_cloud.covariances->size() == target->size())
       impl_->gicp.setTargetCovariances(target_cloud.covariances);
   }
-  else if (m == "icp") impl_->icp.setInputTarget(target);
+  else if (m == "icp") {
+    impl_->icp.setInputTarget(target);
+    impl_->icp.setSearchMethodTarget(impl_->target_tree, true);
+  }
   else if (m == "ndt") impl_->ndt.setInputTarget(target);
   else {
     impl_->target_normals = withNormals(*target, impl_->config.covariance_neighbors);
@@ -182,7 +195,7 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
   for (const PointT& p : *source) {
     PointT q = p;
     q.getVector3fMap() = (result.T_target_source.cast<float>() * p.getVector3fMap());
-    if (impl_->target_tree.nearestKSearch(q, 1, index, dist2) == 1 && dist2[0] <= max_d2) {
+    if (impl_->target_tree->nearestKSearch(q, 1, index, dist2) == 1 && dist2[0] <= max_d2) {
       sum += dist2[0];
       ++inliers;
     }
