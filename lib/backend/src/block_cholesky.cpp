@@ -150,142 +150,145 @@ int partialFactor(double* P, int m, int w, double* U) {
 
 }  // namespace
 
-BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks()) {
-  const int n = n_;
+namespace {
+
+// The block graph's adjacency, both directions, in compressed rows, each block renamed label[b].
+struct Adjacency {
+  std::vector<int> start, neighbours;
+};
+
+Adjacency relabelledAdjacency(const BlockSystem& pattern, const std::vector<int>& label) {
+  const int n = pattern.numBlocks();
   const std::vector<int>& bstart = pattern.blockStart();
   const std::vector<int>& brows = pattern.blockRows();
-
-  // ---- Elimination order: AMD, then the postorder of its elimination tree.
-  const std::vector<int> amd = pattern.blockOrdering();
-  std::vector<int> amd_of(n);
-  for (int k = 0; k < n; ++k) amd_of[amd[k]] = k;
-  // Adjacency (both directions) in AMD labels.
-  std::vector<int> adj_start(n + 1, 0);
+  Adjacency g;
+  g.start.assign(n + 1, 0);
   for (int J = 0; J < n; ++J)
-    for (int k = bstart[J]; k < bstart[J + 1]; ++k) ++adj_start[amd_of[J] + 1], ++adj_start[amd_of[brows[k]] + 1];
-  for (int j = 0; j < n; ++j) adj_start[j + 1] += adj_start[j];
-  std::vector<int> adj(adj_start[n]);
-  {
-    std::vector<int> fill(adj_start.begin(), adj_start.end() - 1);
-    for (int J = 0; J < n; ++J)
-      for (int k = bstart[J]; k < bstart[J + 1]; ++k) {
-        const int a = amd_of[J], b = amd_of[brows[k]];
-        adj[fill[a]++] = b;
-        adj[fill[b]++] = a;
+    for (int k = bstart[J]; k < bstart[J + 1]; ++k) ++g.start[label[J] + 1], ++g.start[label[brows[k]] + 1];
+  for (int j = 0; j < n; ++j) g.start[j + 1] += g.start[j];
+  g.neighbours.resize(g.start[n]);
+  std::vector<int> fill(g.start.begin(), g.start.end() - 1);
+  for (int J = 0; J < n; ++J)
+    for (int k = bstart[J]; k < bstart[J + 1]; ++k) {
+      const int a = label[J], b = label[brows[k]];
+      g.neighbours[fill[a]++] = b;
+      g.neighbours[fill[b]++] = a;
+    }
+  return g;
+}
+
+// The elimination tree of the graph in its own numbering (Liu's algorithm, path compression):
+// parent[j], -1 for a root.
+std::vector<int> eliminationTree(const Adjacency& g) {
+  const int n = static_cast<int>(g.start.size()) - 1;
+  std::vector<int> parent(n, -1), ancestor(n, -1);
+  for (int k = 0; k < n; ++k)
+    for (int p = g.start[k]; p < g.start[k + 1]; ++p) {
+      int i = g.neighbours[p];
+      if (i >= k) continue;
+      while (ancestor[i] != -1 && ancestor[i] != k) {
+        const int next = ancestor[i];
+        ancestor[i] = k;
+        i = next;
       }
-  }
-  std::vector<int> parent(n, -1);
-  {
-    std::vector<int> ancestor(n, -1);
-    for (int k = 0; k < n; ++k)
-      for (int p = adj_start[k]; p < adj_start[k + 1]; ++p) {
-        int i = adj[p];
-        if (i >= k) continue;
-        while (ancestor[i] != -1 && ancestor[i] != k) {
-          const int next = ancestor[i];
-          ancestor[i] = k;
-          i = next;
-        }
-        if (ancestor[i] == -1) {
-          ancestor[i] = k;
-          parent[i] = k;
-        }
-      }
-  }
-  std::vector<int> post;  // post[order] = AMD label
+      if (ancestor[i] == -1) ancestor[i] = k, parent[i] = k;
+    }
+  return parent;
+}
+
+// A postorder of the forest (children in increasing order): post[k] is the k-th node visited.
+std::vector<int> postorder(const std::vector<int>& parent) {
+  const int n = static_cast<int>(parent.size());
+  std::vector<int> head(n, -1), next(n, -1), post, stack;
   post.reserve(n);
-  {
-    std::vector<int> head(n, -1), next(n, -1);
-    for (int j = n - 1; j >= 0; --j)
-      if (parent[j] >= 0) next[j] = head[parent[j]], head[parent[j]] = j;
-    std::vector<int> stack;
-    for (int root = 0; root < n; ++root) {
-      if (parent[root] >= 0) continue;
-      stack.push_back(root);
-      while (!stack.empty()) {
-        const int j = stack.back();
-        if (head[j] >= 0) {  // descend into the next unvisited child
-          const int c = head[j];
-          head[j] = next[c];
-          stack.push_back(c);
-        } else {
-          post.push_back(j);
-          stack.pop_back();
-        }
+  for (int j = n - 1; j >= 0; --j)
+    if (parent[j] >= 0) next[j] = head[parent[j]], head[parent[j]] = j;
+  for (int root = 0; root < n; ++root) {
+    if (parent[root] >= 0) continue;
+    stack.push_back(root);
+    while (!stack.empty()) {
+      const int j = stack.back();
+      if (head[j] >= 0) {  // descend into the next unvisited child
+        const int c = head[j];
+        head[j] = next[c];
+        stack.push_back(c);
+      } else {
+        post.push_back(j);
+        stack.pop_back();
       }
     }
   }
-  std::vector<int> label(n);  // AMD label -> elimination index
-  for (int k = 0; k < n; ++k) label[post[k]] = k;
-  perm_.resize(n);
-  for (int k = 0; k < n; ++k) perm_[k] = amd[post[k]];
-  std::vector<int> elim_parent(n, -1), num_children(n, 0);
-  for (int j = 0; j < n; ++j)
-    if (parent[j] >= 0) elim_parent[label[j]] = label[parent[j]];
-  for (int k = 0; k < n; ++k)
-    if (elim_parent[k] >= 0) ++num_children[elim_parent[k]];
-  // Adjacency relabelled to elimination indices.
-  std::vector<int> eadj_start(n + 1, 0), eadj(adj.size());
-  for (int k = 0; k < n; ++k) eadj_start[k + 1] = eadj_start[k] + (adj_start[post[k] + 1] - adj_start[post[k]]);
-  for (int k = 0; k < n; ++k) {
-    int q = eadj_start[k];
-    for (int p = adj_start[post[k]]; p < adj_start[post[k] + 1]; ++p) eadj[q++] = label[adj[p]];
-  }
+  return post;
+}
 
-  // ---- Column counts and fundamental supernodes. Row k of L holds the columns met walking up
-  // the elimination tree from k's neighbours below k (the row subtree), so one walk per row
-  // counts every column's entries; a second walk lists the rows of the columns that end a
-  // fundamental supernode, ascending, without sorting.
-  std::vector<int> count(n, 0), mark(n, -1);
+// The fundamental supernodes of a postordered elimination tree: columns [first[f], last[f]) and
+// the row structure of each, struct(its last column), ascending in rows[rows_start[f] ..
+// rows_start[f + 1]). Row k of L holds the columns met walking up the tree from k's neighbours
+// below k (its row subtree): one walk per row counts every column's entries, a second lists the
+// rows of the columns that end a supernode, in order, without sorting.
+struct Fundamental {
+  std::vector<int> first, last, rows_start, rows;
+  long long numRows(int f) const { return rows_start[f + 1] - rows_start[f]; }
+};
+
+Fundamental fundamentalSupernodes(const Adjacency& g, const std::vector<int>& parent) {
+  const int n = static_cast<int>(parent.size());
+  std::vector<int> num_children(n, 0), count(n, 0), mark(n, -1);
+  for (int k = 0; k < n; ++k)
+    if (parent[k] >= 0) ++num_children[parent[k]];
   auto rowSubtree = [&](int k, auto&& visit) {
     mark[k] = k;
-    for (int p = eadj_start[k]; p < eadj_start[k + 1]; ++p)
-      for (int j = eadj[p]; j < k && mark[j] != k; j = elim_parent[j]) {
+    for (int p = g.start[k]; p < g.start[k + 1]; ++p)
+      for (int j = g.neighbours[p]; j < k && mark[j] != k; j = parent[j]) {
         mark[j] = k;
         visit(j);
       }
   };
   for (int k = 0; k < n; ++k) rowSubtree(k, [&](int j) { ++count[j]; });
-  std::vector<int> fund_first;  // first column of each fundamental supernode
+  Fundamental fs;
   for (int j = 0; j < n; ++j) {
-    const bool continues = j > 0 && elim_parent[j - 1] == j && num_children[j] == 1 &&
-                           count[j - 1] == count[j] + 1;
-    if (!continues) fund_first.push_back(j);
+    const bool continues = j > 0 && parent[j - 1] == j && num_children[j] == 1 && count[j - 1] == count[j] + 1;
+    if (!continues) fs.first.push_back(j);
   }
-  const int nf = static_cast<int>(fund_first.size());
-  std::vector<int> fund_last(nf);
-  for (int f = 0; f < nf; ++f) fund_last[f] = f + 1 < nf ? fund_first[f + 1] : n;
-  // The row structure of fundamental supernode f: struct(its last column), in fund_rows
-  // [fund_start[f], fund_start[f + 1]).
-  std::vector<int> fund_start(nf + 1, 0), slot(n, -1);
-  for (int f = 0; f < nf; ++f) fund_start[f + 1] = fund_start[f] + count[fund_last[f] - 1];
-  for (int f = 0; f < nf; ++f) slot[fund_last[f] - 1] = fund_start[f];
-  std::vector<int> fund_rows(fund_start[nf]);
+  const int nf = static_cast<int>(fs.first.size());
+  fs.last.resize(nf);
+  for (int f = 0; f < nf; ++f) fs.last[f] = f + 1 < nf ? fs.first[f + 1] : n;
+  fs.rows_start.assign(nf + 1, 0);
+  std::vector<int> slot(n, -1);
+  for (int f = 0; f < nf; ++f) {
+    fs.rows_start[f + 1] = fs.rows_start[f] + count[fs.last[f] - 1];
+    slot[fs.last[f] - 1] = fs.rows_start[f];
+  }
+  fs.rows.resize(fs.rows_start[nf]);
   std::fill(mark.begin(), mark.end(), -1);
   for (int k = 0; k < n; ++k)
     rowSubtree(k, [&](int j) {
-      if (slot[j] >= 0) fund_rows[slot[j]++] = k;
+      if (slot[j] >= 0) fs.rows[slot[j]++] = k;
     });
-  auto fundRows = [&](int f) { return static_cast<long long>(fund_start[f + 1] - fund_start[f]); };
+  return fs;
+}
 
-  // ---- Relaxed amalgamation. Supernodes are visited in order; a finished supernode on top of
-  // the list that ends where the current one starts and is its child may merge into it.
-  struct Merged {
-    int first, last, fund;  // fund: the fundamental supernode whose rows it has
-    long long zeros;
-  };
+// Relaxed amalgamation. Supernodes are visited in order; a finished one on top of the list that
+// ends where the current one starts and is its child may merge into it. A merged supernode has
+// the rows of its last fundamental part (`fund`).
+struct Merged {
+  int first, last, fund;
+  long long zeros;  // explicit zeros its panel holds
+};
+
+std::vector<Merged> amalgamate(const Fundamental& fs, const std::vector<int>& parent) {
+  const int nf = static_cast<int>(fs.first.size());
   std::vector<Merged> merged;
   merged.reserve(nf);
   for (int f = 0; f < nf; ++f) {
-    Merged cur{fund_first[f], fund_last[f], f, 0};
-    const long long nr = fundRows(f);
+    Merged cur{fs.first[f], fs.last[f], f, 0};
+    const long long nr = fs.numRows(f);
     while (!merged.empty()) {
       const Merged& c = merged.back();
-      const int c_parent_col = elim_parent[c.last - 1];
+      const int c_parent_col = parent[c.last - 1];
       if (c.last != cur.first || c_parent_col < cur.first || c_parent_col >= cur.last) break;
       const long long nc_c = c.last - c.first, nc = cur.last - cur.first;
-      const long long nr_c = fundRows(c.fund);
-      const long long zeros = c.zeros + cur.zeros + nc_c * (nc + nr - nr_c);
+      const long long zeros = c.zeros + cur.zeros + nc_c * (nc + nr - fs.numRows(c.fund));
       if (!mergeWorthIt(nc_c + nc, nr, zeros)) break;
       cur.first = c.first;
       cur.zeros = zeros;
@@ -293,8 +296,31 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
     }
     merged.push_back(cur);
   }
+  return merged;
+}
 
-  // ---- Final supernodes.
+}  // namespace
+
+BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks()) {
+  const int n = n_;
+  const std::vector<int>& bstart = pattern.blockStart();
+  const std::vector<int>& brows = pattern.blockRows();
+
+  // Elimination order: AMD, then the postorder of its elimination tree (same fill, and each
+  // subtree's columns contiguous). The tree of the postordered graph is the same tree, relabelled.
+  const std::vector<int> amd = pattern.blockOrdering();
+  std::vector<int> amd_of(n);
+  for (int k = 0; k < n; ++k) amd_of[amd[k]] = k;
+  const std::vector<int> post = postorder(eliminationTree(relabelledAdjacency(pattern, amd_of)));
+  perm_.resize(n);
+  std::vector<int> elim_of(n);
+  for (int k = 0; k < n; ++k) perm_[k] = amd[post[k]], elim_of[perm_[k]] = k;
+  const Adjacency eadj = relabelledAdjacency(pattern, elim_of);
+  const std::vector<int> elim_parent = eliminationTree(eadj);
+  const Fundamental fundamental = fundamentalSupernodes(eadj, elim_parent);
+  const std::vector<Merged> merged = amalgamate(fundamental, elim_parent);
+
+  // ---- The supernodes, their parents and rows' positions in the parents' fronts.
   const int ns = static_cast<int>(merged.size());
   std::vector<int>& super_of = super_of_;
   super_of.assign(n, 0);
@@ -305,7 +331,8 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
     sn.last = merged[s].last;
     sn.rows_begin = static_cast<int>(rows_.size());
     const int f = merged[s].fund;
-    rows_.insert(rows_.end(), fund_rows.begin() + fund_start[f], fund_rows.begin() + fund_start[f + 1]);
+    rows_.insert(rows_.end(), fundamental.rows.begin() + fundamental.rows_start[f],
+                 fundamental.rows.begin() + fundamental.rows_start[f + 1]);
     sn.rows_end = static_cast<int>(rows_.size());
     for (int j = sn.first; j < sn.last; ++j) super_of[j] = s;
     const long long nc = sn.last - sn.first;
@@ -346,8 +373,6 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
   makeSchedule();
 
   // ---- Where the stored blocks of the pattern go.
-  std::vector<int> elim_of(n);
-  for (int k = 0; k < n; ++k) elim_of[perm_[k]] = k;
   std::vector<Entry> all;
   all.reserve(static_cast<size_t>(n) + brows.size());
   std::vector<int> owner;
