@@ -1,6 +1,6 @@
 cmake_minimum_required(VERSION 3.16)
 # C is enabled as well as CXX: PCL's CMake config pulls in VTK, which looks for MPI::MPI_C.
-project(barymap VERSION 0.1.0 LANGUAGES C CXX)
+project(barymap VERSION 0.2.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
