@@ -529,8 +529,7 @@ bool BlockCholesky::factorize(const BlockSystem& system) {
   // Two workers on their subtrees, then the calling thread on the rest. One thread does it all
   // when the work is small (a thread start costs ~50 us) or the machine has one core.
   const double flops = sym.parallelCost() * B * B * B;
-  static const bool multicore = std::thread::hardware_concurrency() >= 2 && factorThreads() >= 2;
-  runBoth(multicore && flops >= 2e6 && sym.parallelCost() < 0.9 * sym.serialCost(),
+  runBoth(twoThreads() && flops >= 2e6 && sym.parallelCost() < 0.9 * sym.serialCost(),
           [&](int k) { runContext(k, system); });
   for (int k = 0; k < 2; ++k)
     if (!contexts_[k].error.empty()) {
@@ -686,7 +685,7 @@ Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
   // Forward, a worker's contributions to rows above its subtrees go to a private copy (both
   // workers update those rows), added in after the join. Backward, the rows above are solved
   // first and only read by the workers.
-  const bool parallel = factorThreads() >= 2 && std::thread::hardware_concurrency() >= 2 &&
+  const bool parallel = twoThreads() &&
                         !sym.order(0).empty() && !sym.order(1).empty() &&
                         static_cast<double>(offset_.back()) * cols >= 1e6;
   Eigen::MatrixXd above[2];

@@ -63,7 +63,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     std::unique_ptr<BlockCholesky> cholesky;   // stages 1 and 2 (and 3 if not isotropic)
     std::unique_ptr<BlockCholesky> laplacian;  // stage 3's factored matrix if isotropic
   };
-  auto prepared = std::async(factorThreads() >= 2 ? std::launch::async : std::launch::deferred, [&] {
+  auto prepared = std::async(twoThreads() ? std::launch::async : std::launch::deferred, [&] {
     Prepared p;
     auto symbolic = std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0));
     p.cholesky = std::make_unique<BlockCholesky>(symbolic);

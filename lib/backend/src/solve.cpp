@@ -57,7 +57,7 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
   // The input's objective is only reported: it is evaluated on a second thread, alongside the
   // solve's first stage.
   std::future<double> objective_initial =
-      std::async(detail::factorThreads() >= 2 ? std::launch::async : std::launch::deferred,
+      std::async(detail::twoThreads() ? std::launch::async : std::launch::deferred,
                  [&graph] { return objective(graph, graph.poses()); });
   result.stages.push_back({"check graph", watch.lap()});
 

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <mutex>
+#include <thread>
 
 namespace barymap::detail {
 
@@ -23,6 +24,11 @@ int factorThreads() {
     return v ? std::max(1, std::atoi(v)) : 2;
   }();
   return fixed;
+}
+
+bool twoThreads() {
+  static const bool allowed = factorThreads() >= 2 && std::thread::hardware_concurrency() >= 2;
+  return allowed;
 }
 
 bool blasIsReentrant() {

@@ -21,6 +21,10 @@ int blasThreads();
 // Threads for the block Cholesky's subtrees: 2, or BARYMAP_THREADS (1 = serial).
 int factorThreads();
 
+// Whether the back end may use a second thread of its own: BARYMAP_THREADS allows it and the
+// machine has a second core. Every two-thread split and helper thread asks this.
+bool twoThreads();
+
 // Whether the BLAS may be called from two threads at once. OpenBLAS's serial and OpenMP builds
 // share unlocked buffers (with Debian's libopenblas0-serial, 600 two-threaded solves of
 // sphere2500 gave 11 spurious "not positive definite" failures and one wrong result); its
@@ -50,7 +54,7 @@ void runBoth(bool concurrently, Task&& task) {
 template <class Body>
 void forTwoHalves(int n, int min_parallel, Body&& body) {
   const int mid = n / 2;
-  runBoth(factorThreads() >= 2 && n >= min_parallel,
+  runBoth(twoThreads() && n >= min_parallel,
           [&](int half) { half == 0 ? body(0, mid) : body(mid, n); });
 }
 
