@@ -39,7 +39,7 @@ RotationRows rotationRows(const Matrix6d& information) {
 Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows& rot) {
   const Eigen::Matrix3d& R = edge.T_from_to.linear();
   const Eigen::Vector3d& t = edge.T_from_to.translation();
-  const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
+  const double tau = translationWeight(edge);
   Eigen::Matrix<double, 8, 1> a;
   a << -1.0, -t, 1.0, 0.0, 0.0, 0.0;
   Eigen::Matrix<double, 8, 8> G = tau * a * a.transpose();
@@ -53,7 +53,7 @@ Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows
 std::vector<double> framePull(const PoseGraph& graph) {
   std::vector<double> pull(graph.numNodes(), 0.0);
   for (const Edge& e : graph.edges()) {
-    const double p = e.information.topLeftCorner<3, 3>().trace() / 3.0 * e.T_from_to.translation().squaredNorm();
+    const double p = translationWeight(e) * e.T_from_to.translation().squaredNorm();
     pull[e.from] += p;
     pull[e.to] += p;
   }

@@ -57,6 +57,11 @@ struct RotationRows {
 };
 RotationRows rotationRows(const Matrix6d& information);
 
+// The weight of an edge's translation rows: its mean translation information, tau = tr(Omega_t) / 3.
+inline double translationWeight(const Edge& edge) {
+  return edge.information.topLeftCorner<3, 3>().trace() / 3.0;
+}
+
 // The joint system's rows of one edge over [p_i, m_ix, m_iy, m_iz, p_j, m_jx, m_jy, m_jz]:
 // the translation row p_j - p_i - M_i t_ij (weight: mean translation information) and the three
 // rotation rows. Returns the 8 x 8 normal block.

@@ -74,7 +74,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
       Eigen::Matrix2d G;
       for (int e = 0; e < graph.numEdges(); ++e) {
         const Edge& edge = graph.edges()[e];
-        const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
+        const double tau = translationWeight(edge);
         G << tau, -tau, -tau, tau;
         addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
       }
@@ -187,7 +187,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     if (isotropic) {
       Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(layout.num_free, 3);
       for (const Edge& edge : graph.edges()) {
-        const double tau = edge.information.topLeftCorner<3, 3>().trace() / 3.0;
+        const double tau = translationWeight(edge);
         const Eigen::Vector3d d = tau * (R2[edge.from] * edge.T_from_to.translation());
         const int fi = layout.free_of_node[edge.from], fj = layout.free_of_node[edge.to];
         if (fi >= 0) rhs.row(fi) -= d.transpose();
