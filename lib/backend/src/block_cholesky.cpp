@@ -59,30 +59,35 @@ bool mergeWorthIt(long long cols, long long rows_below, long long zeros) {
 // update matrix U (r x r, r = m - w, leading dimension r, lower triangle) becomes U - L21 L21^T.
 // Returns 0, or 1 + the panel column where a pivot was not positive.
 //
-// Small fronts: no call overhead; the panel and then U updated four panel columns at a time, so
-// that each target column is loaded and stored once per four multiply-adds per entry. Compiled
-// for AVX-512 and AVX2/FMA too, picked at run time. Large fronts: LAPACK/BLAS.
+// target[i] -= sum_{j < ncols} A_j[i] * A_j[row] for i in [row, end), A_j = A + j * ld: the update
+// of one column by the columns before it, four at a time, so that the target is loaded and
+// stored once per four multiply-adds per entry. Inlined into each clone below.
+__attribute__((always_inline)) inline void subtractColumnProducts(double* __restrict target, const double* A,
+                                                                   long long ld, int ncols, int row, int end) {
+  int j = 0;
+  for (; j + 4 <= ncols; j += 4) {
+    const double* __restrict l0 = A + j * ld;
+    const double* __restrict l1 = l0 + ld;
+    const double* __restrict l2 = l1 + ld;
+    const double* __restrict l3 = l2 + ld;
+    const double f0 = l0[row], f1 = l1[row], f2 = l2[row], f3 = l3[row];
+    for (int i = row; i < end; ++i) target[i] -= l0[i] * f0 + l1[i] * f1 + l2[i] * f2 + l3[i] * f3;
+  }
+  for (; j < ncols; ++j) {
+    const double* __restrict lj = A + j * ld;
+    const double f = lj[row];
+    for (int i = row; i < end; ++i) target[i] -= lj[i] * f;
+  }
+}
+
+// Small fronts: no call overhead. The panel left looking (column k takes the updates of the
+// columns before it, then is scaled by its pivot), then U column by column. Compiled for AVX-512
+// and AVX2/FMA too, picked at run time. Large fronts: LAPACK/BLAS.
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U) {
-  const int r = m - w;
-  // The panel, left looking: column k takes the updates of the columns before it, four at a
-  // time, then is scaled by its pivot.
   for (int k = 0; k < w; ++k) {
-    double* __restrict ck = P + static_cast<long long>(k) * m;
-    int j = 0;
-    for (; j + 4 <= k; j += 4) {
-      const double* __restrict l0 = P + static_cast<long long>(j) * m;
-      const double* __restrict l1 = l0 + m;
-      const double* __restrict l2 = l1 + m;
-      const double* __restrict l3 = l2 + m;
-      const double f0 = l0[k], f1 = l1[k], f2 = l2[k], f3 = l3[k];
-      for (int i = k; i < m; ++i) ck[i] -= l0[i] * f0 + l1[i] * f1 + l2[i] * f2 + l3[i] * f3;
-    }
-    for (; j < k; ++j) {
-      const double* __restrict lj = P + static_cast<long long>(j) * m;
-      const double f = lj[k];
-      for (int i = k; i < m; ++i) ck[i] -= lj[i] * f;
-    }
+    double* ck = P + static_cast<long long>(k) * m;
+    subtractColumnProducts(ck, P, m, k, k, m);
     const double d = ck[k];
     if (!(d > 0.0) || !std::isfinite(d)) return k + 1;
     const double s = std::sqrt(d);
@@ -90,43 +95,9 @@ int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U)
     const double inv = 1.0 / s;
     for (int i = k + 1; i < m; ++i) ck[i] *= inv;
   }
-  // U -= L21 L21^T: two columns of U and four of L21 at a time (8 multiply-adds per 4 loads
-  // of L21 and 2 loads and stores of U).
+  const int r = m - w;
   const double* L21 = P + w;  // rows w.. of the panel, leading dimension m
-  int k = 0;
-  for (; k + 2 <= r; k += 2) {
-    double* __restrict u0 = U + static_cast<long long>(k) * r;
-    double* __restrict u1 = u0 + r;
-    int j = 0;
-    for (; j + 4 <= w; j += 4) {
-      const double* __restrict l0 = L21 + static_cast<long long>(j) * m;
-      const double* __restrict l1 = l0 + m;
-      const double* __restrict l2 = l1 + m;
-      const double* __restrict l3 = l2 + m;
-      const double a0 = l0[k], a1 = l1[k], a2 = l2[k], a3 = l3[k];
-      const double b0 = l0[k + 1], b1 = l1[k + 1], b2 = l2[k + 1], b3 = l3[k + 1];
-      u0[k] -= l0[k] * a0 + l1[k] * a1 + l2[k] * a2 + l3[k] * a3;
-      for (int i = k + 1; i < r; ++i) {
-        const double x0 = l0[i], x1 = l1[i], x2 = l2[i], x3 = l3[i];
-        u0[i] -= x0 * a0 + x1 * a1 + x2 * a2 + x3 * a3;
-        u1[i] -= x0 * b0 + x1 * b1 + x2 * b2 + x3 * b3;
-      }
-    }
-    for (; j < w; ++j) {
-      const double* __restrict lj = L21 + static_cast<long long>(j) * m;
-      const double a = lj[k], b = lj[k + 1];
-      u0[k] -= lj[k] * a;
-      for (int i = k + 1; i < r; ++i) u0[i] -= lj[i] * a, u1[i] -= lj[i] * b;
-    }
-  }
-  for (; k < r; ++k) {
-    double* __restrict uk = U + static_cast<long long>(k) * r;
-    for (int j = 0; j < w; ++j) {
-      const double* __restrict lj = L21 + static_cast<long long>(j) * m;
-      const double f = lj[k];
-      for (int i = k; i < r; ++i) uk[i] -= lj[i] * f;
-    }
-  }
+  for (int k = 0; k < r; ++k) subtractColumnProducts(U + static_cast<long long>(k) * r, L21, m, w, k, r);
   return 0;
 }
 
