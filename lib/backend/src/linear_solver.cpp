@@ -60,13 +60,14 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   // They are prepared on a second thread while this one assembles stages 1 and 2 (on
   // sphere2500 each side takes ~3 ms), and there too stage 3's Laplacian is factored.
   struct Prepared {
+    std::shared_ptr<const BlockSymbolic> symbolic;
     std::unique_ptr<BlockCholesky> cholesky;   // stages 1 and 2 (and 3 if not isotropic)
     std::unique_ptr<BlockCholesky> laplacian;  // stage 3's factored matrix if isotropic
   };
   auto prepared = std::async(twoThreads() ? std::launch::async : std::launch::deferred, [&] {
     Prepared p;
-    auto symbolic = std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0));
-    p.cholesky = std::make_unique<BlockCholesky>(symbolic);
+    p.symbolic = std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0));
+    p.cholesky = std::make_unique<BlockCholesky>(p.symbolic);
     p.cholesky->reserve(4);
     if (isotropic) {
       BlockSystem system(1, layout.num_free, layout.pairs, 0);
@@ -78,7 +79,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
         G << tau, -tau, -tau, tau;
         addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
       }
-      p.laplacian = std::make_unique<BlockCholesky>(symbolic);
+      p.laplacian = std::make_unique<BlockCholesky>(p.symbolic);
       if (!p.laplacian->factorize(system)) {
         throw std::runtime_error("linear mode, stage 3 (positions): " + p.laplacian->error() +
                                  "; the graph does not constrain every node");
@@ -181,6 +182,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   // R_i Omega_t R_i^T (a 3n system; the prepared scalar Laplacian with x, y, z right-hand sides
   // when isotropic).
   StageSolution out;
+  out.symbolic = factorisations.symbolic;  // refinement factors the same pattern
   out.T_anchor_node.assign(n, Eigen::Isometry3d::Identity());
   {
     Eigen::MatrixXd X;

@@ -29,7 +29,8 @@ Matrix6d inverseRightJacobianApprox(const Vector6d& r) {
 RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
                                 std::vector<Eigen::Isometry3d>& T, int max_iterations,
                                 double relative_tolerance, const std::vector<GnssFix>* fixes,
-                                const Eigen::Vector3d& lever) {
+                                const Eigen::Vector3d& lever,
+                                std::shared_ptr<const BlockSymbolic> symbolic) {
   // GNSS fix residual r = p_i + R_i l - g_i, weighed by diag(1/sh^2, 1/sh^2, 1/sv^2) (no z row
   // without altitude); with T <- T Exp([dt; dtheta]): dr = R dt - R [l]x dtheta.
   auto fixWeights = [](const GnssFix& f) {
@@ -60,7 +61,8 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
   };
   const AnchoredLayout layout(graph, anchor);
   BlockSystem system(6, layout.num_free, layout.pairs, 1);
-  BlockCholesky cholesky(std::make_shared<const BlockSymbolic>(system));
+  if (!symbolic) symbolic = std::make_shared<const BlockSymbolic>(system);
+  BlockCholesky cholesky(std::move(symbolic));
   const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(6, 1);
   Eigen::MatrixXd G(12, 12), g(12, 1);
   Eigen::Matrix<double, 6, 12> J;

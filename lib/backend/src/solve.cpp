@@ -80,7 +80,8 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     if (options.refine_iterations > 0) {
       const detail::RefineOutcome refined =
           detail::refineGaussNewton(graph, options.anchor_index, T, options.refine_iterations,
-                                    options.refine_relative_tolerance);
+                                    options.refine_relative_tolerance, nullptr,
+                                    Eigen::Vector3d::Zero(), solution.symbolic);
       result.refine_iterations_done = refined.iterations;
       result.refine_converged = refined.converged;
       result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_linear;

@@ -5,14 +5,20 @@
 #include <barymap/backend/gnss.hpp>
 #include <barymap/backend/solve.hpp>
 
+#include <memory>
 #include <vector>
 
 namespace barymap::detail {
+
+class BlockSymbolic;
 
 struct StageSolution {
   std::vector<Eigen::Isometry3d> T_anchor_node;
   double rho = 1.0;
   std::string warning;  // non-empty when the result is usable but suspect
+  // The block pattern's symbolic analysis, when the solver made one (linear mode): refinement
+  // with the same anchor factors the same pattern and reuses it.
+  std::shared_ptr<const BlockSymbolic> symbolic;
 };
 
 // The paper's method as written (Process 2 + Process 4).
@@ -29,10 +35,12 @@ struct RefineOutcome {
 };
 
 // Gauss-Newton on SE(3) from the given poses (in the anchor's frame, anchor fixed).
-// anchor < 0: no node is held (GNSS fixes, as unary factors, fix the gauge).
+// anchor < 0: no node is held (GNSS fixes, as unary factors, fix the gauge). `symbolic`: the
+// analysis of the same graph with the same anchor, if one was made (else one is made here).
 RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
                                 std::vector<Eigen::Isometry3d>& T_anchor_node, int max_iterations,
                                 double relative_tolerance, const std::vector<GnssFix>* fixes = nullptr,
-                                const Eigen::Vector3d& lever_arm = Eigen::Vector3d::Zero());
+                                const Eigen::Vector3d& lever_arm = Eigen::Vector3d::Zero(),
+                                std::shared_ptr<const BlockSymbolic> symbolic = nullptr);
 
 }  // namespace barymap::detail
