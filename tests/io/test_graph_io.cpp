@@ -133,6 +133,7 @@ TEST_F(GraphIo, MissingFileIsAClearError) {
           readGraph((dir_ / "nope.g2o").string());
         } catch (const std::runtime_error& e) {
           EXPECT_NE(std::string(e.what()).find("nope.g2o"), std::string::npos);
+          EXPECT_NE(std::string(e.what()).find("No such file or directory"), std::string::npos) << e.what();
           throw;
         }
       },

@@ -2,6 +2,8 @@
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
 
+#include "text_parse.hpp"
+
 #include <GeographicLib/LocalCartesian.hpp>
 #include <GeographicLib/UTMUPS.hpp>
 
@@ -36,7 +38,7 @@ bool number(const std::string& s, double& v) {
 
 GnssFile readGnssCsv(const std::string& path, const std::string& key_column) {
   std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot open GNSS file '" + path + "'");
+  if (!in) throw detail::cannotOpen("GNSS", path);
   GnssFile out;
   std::string line;
   int n = 0;

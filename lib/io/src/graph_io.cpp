@@ -61,7 +61,7 @@ Matrix6d readInformation(const std::vector<std::string>& tok, size_t first, cons
 
 LoadedGraph readGraph(const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot open graph file '" + path + "'");
+  if (!in) throw detail::cannotOpen("graph", path);
   LoadedGraph out;
   std::vector<PendingEdge> edges;
   std::vector<std::pair<std::int64_t, Eigen::Isometry3d>> vertices;

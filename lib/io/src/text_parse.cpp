@@ -4,9 +4,16 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <sstream>
 
 namespace barymap::io::detail {
+
+std::runtime_error cannotOpen(const std::string& what, const std::string& path) {
+  const int err = errno;
+  return std::runtime_error("cannot open " + what + " file '" + path + "'" +
+                            (err ? std::string(": ") + std::strerror(err) : std::string()));
+}
 
 std::vector<std::string> tokenize(const std::string& line) {
   std::vector<std::string> tokens;

@@ -4,6 +4,7 @@
 #include <barymap/io/graph_io.hpp>
 
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,10 @@ std::vector<std::string> tokenize(const std::string& line);
 // Strict conversions: the whole token must be a finite number; ParseError otherwise.
 double toDouble(const std::string& token, const Location& where, const char* what);
 std::int64_t toInt(const std::string& token, const Location& where, const char* what);
+
+// The error for an input file that cannot be opened, naming it and why (the system's reason,
+// e.g. "No such file or directory"). Call right after the failed open.
+std::runtime_error cannotOpen(const std::string& what, const std::string& path);
 
 // Throws ParseError when `tokens` has fewer than `count` fields after the tag (or, with
 // `exact`, not exactly that many).

@@ -19,7 +19,7 @@ using detail::Location;
 
 Trajectory readTrajectory(const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot open pose file '" + path + "'");
+  if (!in) throw detail::cannotOpen("pose", path);
   Trajectory traj;
   std::vector<std::string> warnings;
   std::string line;
