@@ -141,6 +141,7 @@ TEST(MappingEndToEnd, BadInputIsAClearError) {
   std::ofstream(dir / "empty" / "0.pcd") << "garbage";
   EXPECT_NE(run("map " + (dir / "empty").string() + " -o " + (dir / "out").string(), dir / "c.log"), 0);
   EXPECT_NE(slurp(dir / "c.log").find("could be read"), std::string::npos) << slurp(dir / "c.log");
+  EXPECT_NE(slurp(dir / "c.log").find("0.pcd: "), std::string::npos) << slurp(dir / "c.log");  // which, and why
   EXPECT_EQ(run("map " + (dir / "empty").string() + " -o x --set registration.methd=icp", dir / "d.log"), 1);
   EXPECT_NE(slurp(dir / "d.log").find("registration.methd"), std::string::npos) << slurp(dir / "d.log");
   EXPECT_FALSE(fs::exists(dir / "out" / "map.pcd"));

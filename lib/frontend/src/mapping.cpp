@@ -418,6 +418,7 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
   const int n = static_cast<int>(out.scans.size());
   mapper.setScanCount(n);
   int readable = 0;
+  std::string first_error;  // file and reason of the first unreadable scan
   // One scan ahead on a second thread: reading and preprocessing overlap registration.
   auto launch = [&](int i) {
     return std::async(std::launch::async, [&, i]() { return prepareScan(out.scans[i].path, config); });
@@ -431,13 +432,16 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
     out.stage_seconds["covariances (prefetch thread)"] += scan.covariance_seconds;
     if (!scan.ok) {
       mapper.markSkipped(i, scan.error);
+      if (first_error.empty()) first_error = out.scans[i].path + ": " + scan.error;
     } else {
       ++readable;
       mapper.addScan(i, scan);
     }
     if (progress) progress(i + 1, n);
   }
-  if (readable == 0) throw std::runtime_error("none of the " + std::to_string(n) + " scans in '" + scans_dir + "' could be read");
+  if (readable == 0)
+    throw std::runtime_error("none of the " + std::to_string(n) + " scans in '" + scans_dir +
+                             "' could be read (the first: " + first_error + ")");
   mapper.finish();
   return out;
 }
