@@ -51,11 +51,16 @@ void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_i
 // The rotational barycentric rows of an edge: virtual nodes along the eigenvectors v_k of its
 // rotation information Omega_R, with weights w_k = (sum lambda) / 2 - lambda_k (floored), so that
 // sum_k w_k |(M_j - M_i R_ij) v_k|^2 = theta^T Omega_R theta to first order (linear_solver.cpp).
+// The rows enter the normal equations only through their weight matrix
+// W = sum_k w_k v_k v_k^T = tr(Omega_R) / 2 I - Omega_R when no floor binds (no eigenvalue
+// decomposition then); the normal blocks of the pair (M_i, M_j) are [R W R^T, -R W; -W R^T, W].
 struct RotationRows {
-  Eigen::Matrix3d directions;  // columns v_k, in the frame of node j
-  Eigen::Vector3d weights;     // w_k
+  Eigen::Matrix3d W;  // in the frame of node j
 };
 RotationRows rotationRows(const Matrix6d& information);
+
+// The 6 x 6 normal block of an edge's rotation rows over (M_i, M_j), one coordinate row.
+Eigen::Matrix<double, 6, 6> rotationEdgeNormal(const Eigen::Matrix3d& R_ij, const RotationRows& rot);
 
 // The weight of an edge's translation rows: its mean translation information, tau = tr(Omega_t) / 3.
 inline double translationWeight(const Edge& edge) {

@@ -44,10 +44,25 @@
 namespace barymap::detail {
 
 StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior_weight,
-                          int frame_prior_rounds, std::vector<StageTime>& stages) {
+                          int frame_prior_rounds, std::vector<StageTime>& stages,
+                          const std::function<void()>& background) {
   Stopwatch watch;
   const AnchoredLayout layout(graph, anchor);
   const int n = graph.numNodes();
+  // One symbolic analysis of the block pattern and one set of buffers serve all the stages. They
+  // are prepared on a second thread while this one assembles stages 1 and 2 (on sphere2500
+  // ~1.5 ms each).
+  struct Prepared {
+    std::shared_ptr<const BlockSymbolic> symbolic;
+    std::unique_ptr<BlockCholesky> cholesky;  // stages 1 and 2 (and 3 if not isotropic)
+  };
+  auto prepared = std::async(twoThreads() ? std::launch::async : std::launch::deferred, [&] {
+    Prepared p;
+    p.symbolic = std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0));
+    p.cholesky = std::make_unique<BlockCholesky>(p.symbolic);
+    p.cholesky->reserve(4);
+    return p;
+  });
   // When every translation information is isotropic (tau I) the weights R_i tau I R_i^T of
   // stage 3 stay tau I: its matrix is one scalar Laplacian, independent of the frames.
   bool isotropic = true;
@@ -56,41 +71,8 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     isotropic = isotropic && (W - W.trace() / 3.0 * Eigen::Matrix3d::Identity()).norm() <=
                                  1e-12 * W.norm();
   }
-  // One symbolic analysis of the block pattern and one set of buffers serve all the stages.
-  // They are prepared on a second thread while this one assembles stages 1 and 2 (on
-  // sphere2500 each side takes ~3 ms), and there too stage 3's Laplacian is factored.
-  struct Prepared {
-    std::shared_ptr<const BlockSymbolic> symbolic;
-    std::unique_ptr<BlockCholesky> cholesky;   // stages 1 and 2 (and 3 if not isotropic)
-    std::unique_ptr<BlockCholesky> laplacian;  // stage 3's factored matrix if isotropic
-  };
-  auto prepared = std::async(twoThreads() ? std::launch::async : std::launch::deferred, [&] {
-    Prepared p;
-    p.symbolic = std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0));
-    p.cholesky = std::make_unique<BlockCholesky>(p.symbolic);
-    p.cholesky->reserve(4);
-    if (isotropic) {
-      BlockSystem system(1, layout.num_free, layout.pairs, 0);
-      const Eigen::MatrixXd none(1, 0), g(2, 0);  // no right-hand side here
-      Eigen::Matrix2d G;
-      for (int e = 0; e < graph.numEdges(); ++e) {
-        const Edge& edge = graph.edges()[e];
-        const double tau = translationWeight(edge);
-        G << tau, -tau, -tau, tau;
-        addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
-      }
-      p.laplacian = std::make_unique<BlockCholesky>(p.symbolic);
-      if (!p.laplacian->factorize(system)) {
-        throw std::runtime_error("linear mode, stage 3 (positions): " + p.laplacian->error() +
-                                 "; the graph does not constrain every node");
-      }
-    }
-    return p;
-  });
   std::vector<RotationRows> rot(graph.numEdges());
-  forTwoHalves(graph.numEdges(), 4096, [&](int begin, int end) {
-    for (int e = begin; e < end; ++e) rot[e] = rotationRows(graph.edges()[e].information);
-  });
+  for (int e = 0; e < graph.numEdges(); ++e) rot[e] = rotationRows(graph.edges()[e].information);
   const std::vector<double> frame_pull = framePull(graph);
   auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
     // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
@@ -102,17 +84,10 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   {
     const Eigen::Matrix3d x_anchor = Eigen::Matrix3d::Identity();
     const Eigen::Matrix<double, 6, 3> g = Eigen::Matrix<double, 6, 3>::Zero();
-    Eigen::Matrix<double, 6, 6> G;
     for (int e = 0; e < graph.numEdges(); ++e) {
       const Edge& edge = graph.edges()[e];
-      const Eigen::Matrix3d& R = edge.T_from_to.linear();
-      G.setZero();
-      for (int k = 0; k < 3; ++k) {
-        Eigen::Matrix<double, 6, 1> a;
-        a << -(R * rot[e].directions.col(k)), rot[e].directions.col(k);
-        G.noalias() += rot[e].weights[k] * a * a.transpose();
-      }
-      addEdgeNormal(system1, layout, e, edge.from, edge.to, G, g, x_anchor);
+      addEdgeNormal(system1, layout, e, edge.from, edge.to,
+                    rotationEdgeNormal(edge.T_from_to.linear(), rot[e]), g, x_anchor);
     }
   }
   // Stage 2's matrix (its prior's right-hand side needs stage 1's frames): the joint
@@ -137,6 +112,10 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     }
   }
   const Prepared factorisations = prepared.get();
+  // The caller's background work: stage 1's factorisation leaves the second core idle for
+  // ~1.3 ms (uneven subtrees, then a serial top).
+  std::future<void> background_done;
+  if (background) background_done = std::async(twoThreads() ? std::launch::async : std::launch::deferred, background);
   BlockCholesky& cholesky = *factorisations.cholesky;
 
   // ---- Stage 1: frames.
@@ -155,6 +134,29 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   // ---- Stage 2: the joint solve, the frames pulled towards stage 1's; with more rounds, the
   // prior re-centred on the previous round's frames and solved again with the same factor.
   std::vector<Eigen::Matrix3d> R2(n, Eigen::Matrix3d::Identity());
+  // Stage 3's matrix when isotropic: a scalar Laplacian, independent of the frames, assembled and
+  // factored on a second thread during stage 2 (whose factorisation leaves that core idle for
+  // ~40 % of its time: the workers' subtrees are uneven and the top is serial).
+  std::future<std::unique_ptr<BlockCholesky>> laplacian;
+  if (isotropic) {
+    laplacian = std::async(twoThreads() ? std::launch::async : std::launch::deferred, [&] {
+      BlockSystem system(1, layout.num_free, layout.pairs, 0);
+      const Eigen::MatrixXd none(1, 0), g(2, 0);  // no right-hand side here
+      Eigen::Matrix2d G;
+      for (int e = 0; e < graph.numEdges(); ++e) {
+        const Edge& edge = graph.edges()[e];
+        const double tau = translationWeight(edge);
+        G << tau, -tau, -tau, tau;
+        addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
+      }
+      auto factor = std::make_unique<BlockCholesky>(factorisations.symbolic);
+      if (!factor->factorize(system)) {
+        throw std::runtime_error("linear mode, stage 3 (positions): " + factor->error() +
+                                 "; the graph does not constrain every node");
+      }
+      return factor;
+    });
+  }
   {
     if (!cholesky.factorize(system2)) {
       throw std::runtime_error("linear mode, stage 2 (joint): " + cholesky.error() +
@@ -195,7 +197,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
         if (fi >= 0) rhs.row(fi) -= d.transpose();
         if (fj >= 0) rhs.row(fj) += d.transpose();
       }
-      X = factorisations.laplacian->solve(rhs);
+      X = laplacian.get()->solve(rhs);
     } else {
       BlockSystem system(3, layout.num_free, layout.pairs, 1);
       const Eigen::Vector3d x_anchor = Eigen::Vector3d::Zero();
@@ -220,6 +222,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
           isotropic ? Eigen::Vector3d(X.row(f).transpose()) : Eigen::Vector3d(X.block<3, 1>(3 * f, 0));
     }
   }
+  if (background_done.valid()) background_done.get();
   stages.push_back({"linear: stage 3 positions", watch.lap()});
   return out;
 }

@@ -1,9 +1,11 @@
 // Back end: SE(3) helpers and the GTSAM-convention objective.
 #include <barymap/backend/se3.hpp>
 
+#include "solvers.hpp"
 #include "threads.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace barymap {
 
@@ -91,11 +93,19 @@ Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i,
 
 ObjectiveStats objectiveStats(const PoseGraph& graph,
                               const std::vector<Eigen::Isometry3d>& T_world_nodes) {
-  // Two halves of the edges (on two threads for large graphs), combined in a fixed order.
+  return detail::objectiveStats(graph, T_world_nodes, detail::twoThreads());
+}
+
+namespace detail {
+
+ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes,
+                              bool concurrent) {
+  // Two halves of the edges (on two threads for large graphs), combined in a fixed order, so the
+  // sum is the same either way.
   struct Partial {
     double objective = 0.0, max_edge_cost = 0.0, sum_t2 = 0.0, sum_r2 = 0.0;
   } half[2];
-  detail::forTwoHalves(graph.numEdges(), 4096, [&](int begin, int end) {
+  forTwoHalves(graph.numEdges(), concurrent ? 4096 : std::numeric_limits<int>::max(), [&](int begin, int end) {
     Partial& p = half[begin == 0 ? 0 : 1];
     for (int k = begin; k < end; ++k) {
       const Edge& e = graph.edges()[k];
@@ -116,6 +126,8 @@ ObjectiveStats objectiveStats(const PoseGraph& graph,
   }
   return stats;
 }
+
+}  // namespace detail
 
 double objective(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes) {
   return objectiveStats(graph, T_world_nodes).objective;

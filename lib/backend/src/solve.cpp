@@ -54,19 +54,21 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
   }
   // BLAS threads settled before any thread of ours starts (see threads.hpp).
   detail::setBlasThreads(detail::blasThreads());
-  // The input's objective is only reported: it is evaluated on a second thread, alongside the
-  // solve's first stage.
-  std::future<double> objective_initial =
-      std::async(detail::twoThreads() ? std::launch::async : std::launch::deferred,
-                 [&graph] { return objective(graph, graph.poses()); });
   result.stages.push_back({"check graph", watch.lap()});
+  // The input's objective is only reported: the linear mode evaluates it on its second thread
+  // while that is idle; otherwise it is evaluated at the end.
+  bool initial_done = false;
+  auto initialObjective = [&] {
+    result.objective_initial = detail::objectiveStats(graph, graph.poses(), false).objective;
+    initial_done = true;
+  };
 
   try {
     detail::StageSolution solution =
         options.mode == Mode::Paper
             ? detail::solvePaper(graph, options.anchor_index, result.stages)
             : detail::solveLinear(graph, options.anchor_index, options.frame_prior_weight,
-                                  options.frame_prior_rounds, result.stages);
+                                  options.frame_prior_rounds, result.stages, initialObjective);
     watch.lap();
     result.rho = solution.rho;
     std::vector<Eigen::Isometry3d>& T = solution.T_anchor_node;
@@ -101,7 +103,7 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     result.message = e.what();
     result.T_world_node.clear();
   }
-  result.objective_initial = objective_initial.get();
+  if (!initial_done) result.objective_initial = objective(graph, graph.poses());
   return result;
 }
 

@@ -3,8 +3,10 @@
 #pragma once
 
 #include <barymap/backend/gnss.hpp>
+#include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
 
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -24,9 +26,16 @@ struct StageSolution {
 // The paper's method as written (Process 2 + Process 4).
 StageSolution solvePaper(const PoseGraph& graph, int anchor, std::vector<StageTime>& stages);
 
-// The accurate linear default (three sparse solves, see linear_solver.cpp).
+// objectiveStats, its two halves on two threads only when `concurrent` (and the graph is large).
+ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes,
+                              bool concurrent);
+
+// The accurate linear default (three sparse solves, see linear_solver.cpp). `background`, if
+// given, is run on a second thread while the factorisations leave a core idle, and is finished
+// when this returns; it must not throw.
 StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior_weight,
-                          int frame_prior_rounds, std::vector<StageTime>& stages);
+                          int frame_prior_rounds, std::vector<StageTime>& stages,
+                          const std::function<void()>& background = {});
 
 struct RefineOutcome {
   int iterations = 0;
