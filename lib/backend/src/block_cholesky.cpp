@@ -15,11 +15,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <mutex>
 #include <new>
 #include <stdexcept>
 #include <thread>
+
+#include <sys/mman.h>
 
 extern "C" {
 void dpotrf_(const char* uplo, const int* n, double* a, const int* lda, int* info);
@@ -101,11 +104,16 @@ int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U)
   return 0;
 }
 
+// The one lock around BLAS calls when the BLAS is not reentrant (blasIsReentrant).
+std::mutex& blasMutex() {
+  static std::mutex m;
+  return m;
+}
+
 int partialFactor(double* P, int m, int w, double* U) {
   if (static_cast<long long>(w) * m < kBlasMinWork) return smallPartialFactor(P, m, w, U);
   // A BLAS that is not reentrant is called by one thread at a time.
-  static std::mutex blas_mutex;
-  std::unique_lock<std::mutex> lock(blas_mutex, std::defer_lock);
+  std::unique_lock<std::mutex> lock(blasMutex(), std::defer_lock);
   if (!blasIsReentrant()) lock.lock();
   int r = m - w;
   int info = 0;
@@ -450,15 +458,47 @@ void BlockSymbolic::makeSchedule() {
 BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
     : symbolic_(std::move(symbolic)) {}
 
+namespace {
+// BARYMAP_HUGE_PAGES=0 keeps large buffers off transparent huge pages.
+bool hugePagesAllowed() {
+  static const bool allowed = [] {
+    const char* v = std::getenv("BARYMAP_HUGE_PAGES");
+    return !(v && std::string(v) == "0");
+  }();
+  return allowed;
+}
+}  // namespace
+
 void BlockCholesky::Buffer::reserve(size_t n) {
   if (n <= capacity_) return;
-  // Not zeroed: every use writes before it reads. (Populating the pages in one mmap call, and
-  // transparent huge pages, were measured too: no faster in the CLI, where the workers' first
-  // touches run in parallel with each other.)
-  std::free(data_);
-  data_ = static_cast<double*>(std::malloc(n * sizeof(double)));
-  capacity_ = data_ ? n : 0;
-  if (!data_) throw std::bad_alloc();
+  // Not zeroed: every use writes before it reads. Buffers of 1 MB and more are mapped on 2 MB
+  // boundaries and offered to transparent huge pages (madvise): first touches of fresh memory
+  // cost as much as the arithmetic here, and a huge page is one fault instead of 512. Measured on
+  // sphere2500 from the command line (median of 30 runs): 4000 -> 1250 page faults in the solve,
+  // 0.0200 -> 0.0178 s.
+  release();
+  const size_t bytes = n * sizeof(double);
+  if (bytes >= kHugeMin && hugePagesAllowed()) {
+    const size_t length = (bytes + kHuge - 1) / kHuge * kHuge + kHuge;  // room to align
+    void* p = mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) throw std::bad_alloc();
+    base_ = p;
+    mapped_ = length;
+    const uintptr_t start = reinterpret_cast<uintptr_t>(p);
+    const uintptr_t aligned = (start + kHuge - 1) & ~static_cast<uintptr_t>(kHuge - 1);
+    data_ = reinterpret_cast<double*>(aligned);
+    madvise(data_, length - (aligned - start), MADV_HUGEPAGE);  // a hint: failure is harmless
+  } else {
+    data_ = static_cast<double*>(std::malloc(bytes));
+    if (!data_) throw std::bad_alloc();
+  }
+  capacity_ = n;
+}
+
+void BlockCholesky::Buffer::release() {
+  if (mapped_) munmap(base_, mapped_);
+  else std::free(data_);
+  data_ = nullptr, base_ = nullptr, mapped_ = 0, capacity_ = 0;
 }
 
 void BlockCholesky::reserve(int block_size) {
@@ -517,8 +557,21 @@ bool BlockCholesky::factorize(const BlockSystem& system) {
 }
 
 void BlockCholesky::runContext(int k, const BlockSystem& system) {
+  // The block sizes of the stages compiled with B fixed (the inner loops over a block's rows
+  // unrolled), any other at run time.
+  switch (B_) {
+    case 1: return runContextFor<1>(k, system);
+    case 3: return runContextFor<3>(k, system);
+    case 4: return runContextFor<4>(k, system);
+    case 6: return runContextFor<6>(k, system);
+    default: return runContextFor<0>(k, system);
+  }
+}
+
+template <int kB>
+void BlockCholesky::runContextFor(int k, const BlockSystem& system) {
   const BlockSymbolic& sym = *symbolic_;
-  const int B = B_;
+  const int B = kB > 0 ? kB : B_;
   const auto& sns = sym.supernodes();
   Context& ctx = contexts_[k];
   const std::vector<int>& colptr = system.colPtr();
@@ -659,20 +712,26 @@ Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
   const bool parallel = twoThreads() &&
                         !sym.order(0).empty() && !sym.order(1).empty() &&
                         static_cast<double>(offset_.back()) * cols >= 1e6;
+  // Those rows all lie at or after the first column of the supernodes above the subtrees, so the
+  // copies hold only rows from there on.
+  long long first_above = N;
+  for (int s : sym.order(2)) first_above = std::min(first_above, static_cast<long long>(sns[s].first) * B);
+  const long long num_above = N - first_above;
   Eigen::MatrixXd above[2];
   auto forward = [&](int k) {
     std::vector<double> T(max_r);
-    if (k < 2) above[k].setZero(N, cols);
+    if (k < 2) above[k].setZero(num_above, cols);
     for (int s : sym.order(k)) {
       const auto& sn = sns[s];
       const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
       for (int c = 0; c < cols; ++c) {
         double* y = Y.data() + c * N;
-        double* z = k < 2 ? above[k].data() + c * N : y;
+        double* z = k < 2 ? above[k].data() + c * num_above : nullptr;  // its row 0: first_above
         forwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
         for (int t = 0; t < nr; ++t) {
           const int row = rows[sn.rows_begin + t];
-          double* dst = (context_of[super_of[row]] == k ? y : z) + static_cast<long long>(row) * B;
+          const long long at = static_cast<long long>(row) * B;
+          double* dst = context_of[super_of[row]] == k ? y + at : z + (at - first_above);
           for (int a = 0; a < B; ++a) dst[a] -= T[t * B + a];
         }
       }
@@ -699,7 +758,8 @@ Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
   for (int s : sym.order(2)) {  // the workers' contributions to the rows above
     const auto& sn = sns[s];
     const long long first = static_cast<long long>(sn.first) * B, count = static_cast<long long>(sn.last - sn.first) * B;
-    Y.middleRows(first, count) += above[0].middleRows(first, count) + above[1].middleRows(first, count);
+    Y.middleRows(first, count) +=
+        above[0].middleRows(first - first_above, count) + above[1].middleRows(first - first_above, count);
   }
   forward(2);
   backward(2);

@@ -108,18 +108,22 @@ class BlockCholesky {
   const std::string& error() const { return error_; }
 
  private:
-  // A buffer that grows without keeping or zeroing its content.
+  // A buffer that grows without keeping or zeroing its content (large ones on huge pages).
   class Buffer {
    public:
     Buffer() = default;
     Buffer(const Buffer&) = delete;
     Buffer& operator=(const Buffer&) = delete;
-    ~Buffer() { std::free(data_); }
+    ~Buffer() { release(); }
     void reserve(size_t n);
     double* get() const { return data_; }
 
    private:
+    void release();
+    static constexpr size_t kHuge = size_t{2} << 20, kHugeMin = size_t{1} << 20;
     double* data_ = nullptr;
+    void* base_ = nullptr;
+    size_t mapped_ = 0;
     size_t capacity_ = 0;
   };
   std::shared_ptr<const BlockSymbolic> symbolic_;
@@ -132,6 +136,8 @@ class BlockCholesky {
     std::string error;
   };
   void runContext(int context, const BlockSystem& system);
+  template <int kB>
+  void runContextFor(int context, const BlockSystem& system);
 
   Buffer L_;                         // per supernode: its (m x w) column panel, column major
   std::vector<long long> offset_;    // per supernode, into L_
