@@ -5,7 +5,6 @@
 #include <Eigen/Eigenvalues>
 
 #include <cmath>
-#include <queue>
 #include <sstream>
 #include <stdexcept>
 
@@ -101,20 +100,22 @@ GraphCheck checkGraph(const PoseGraph& graph, int anchor_index) {
       if (i != anchor_index) check.unreachable_ids.push_back(graph.nodes()[i].id);
     return check;
   }
-  std::vector<std::vector<int>> adjacency(graph.numNodes());
-  for (const Edge& e : graph.edges()) {
-    adjacency[e.from].push_back(e.to);
-    adjacency[e.to].push_back(e.from);
-  }
-  std::vector<char> seen(graph.numNodes(), 0);
-  std::queue<int> queue;
-  queue.push(anchor_index);
+  // Breadth-first search from the anchor over the adjacency in compressed rows.
+  const int n = graph.numNodes();
+  std::vector<int> start(n + 1, 0), neighbours(2 * graph.edges().size());
+  for (const Edge& e : graph.edges()) ++start[e.from + 1], ++start[e.to + 1];
+  for (int i = 0; i < n; ++i) start[i + 1] += start[i];
+  std::vector<int> fill(start.begin(), start.end() - 1);
+  for (const Edge& e : graph.edges()) neighbours[fill[e.from]++] = e.to, neighbours[fill[e.to]++] = e.from;
+  std::vector<char> seen(n, 0);
+  std::vector<int> queue;
+  queue.reserve(n);
+  queue.push_back(anchor_index);
   seen[anchor_index] = 1;
-  while (!queue.empty()) {
-    const int i = queue.front();
-    queue.pop();
-    for (int j : adjacency[i])
-      if (!seen[j]) seen[j] = 1, queue.push(j);
+  for (size_t head = 0; head < queue.size(); ++head) {
+    const int i = queue[head];
+    for (int k = start[i]; k < start[i + 1]; ++k)
+      if (!seen[neighbours[k]]) seen[neighbours[k]] = 1, queue.push_back(neighbours[k]);
   }
   for (int i = 0; i < graph.numNodes(); ++i)
     if (!seen[i]) check.unreachable_ids.push_back(graph.nodes()[i].id);
