@@ -47,15 +47,12 @@ BlockSystem::BlockSystem(int block_size, int num_blocks,
                         static_cast<long long>(n_) * B_ * (B_ + 1) / 2;
   if (nnz > 2000000000LL) throw std::length_error("BlockSystem: too many non-zeros");
   colptr_.resize(static_cast<size_t>(n_) * B_ + 1);
-  rowidx_.resize(static_cast<size_t>(nnz));
   values_.assign(static_cast<size_t>(nnz), 0.0);
   int pos = 0;
   for (int J = 0; J < n_; ++J) {
     for (int b = 0; b < B_; ++b) {
       colptr_[J * B_ + b] = pos;
-      for (int k = ustart[J]; k < ustart[J + 1]; ++k)
-        for (int a = 0; a < B_; ++a) rowidx_[pos++] = urows[k] * B_ + a;
-      for (int a = 0; a <= b; ++a) rowidx_[pos++] = J * B_ + a;
+      pos += low_count_[J] * B_ + b + 1;
     }
   }
   colptr_[static_cast<size_t>(n_) * B_] = pos;
@@ -68,6 +65,21 @@ BlockSystem::BlockSystem(int block_size, int num_blocks,
     pair_slot_[p] = static_cast<int>(std::lower_bound(first, last, lo) - first);
   }
   rhs_ = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(n_) * B_, rhs_cols);
+}
+
+const std::vector<int>& BlockSystem::rowIdx() const {
+  // Built on first use: only CHOLMOD's view needs the scalar row indices.
+  if (rowidx_.empty() && !values_.empty()) {
+    rowidx_.resize(values_.size());
+    int pos = 0;
+    for (int J = 0; J < n_; ++J)
+      for (int b = 0; b < B_; ++b) {
+        for (int k = block_start_[J]; k < block_start_[J + 1]; ++k)
+          for (int a = 0; a < B_; ++a) rowidx_[pos++] = block_rows_[k] * B_ + a;
+        for (int a = 0; a <= b; ++a) rowidx_[pos++] = J * B_ + a;
+      }
+  }
+  return rowidx_;
 }
 
 void BlockSystem::addDiagonal(int I, const Eigen::Ref<const Eigen::MatrixXd>& M) {

@@ -38,7 +38,8 @@ class BlockSystem {
 
   // Compressed-column upper triangle.
   const std::vector<int>& colPtr() const { return colptr_; }
-  const std::vector<int>& rowIdx() const { return rowidx_; }
+  // (Built on the first call, which must not race with another.)
+  const std::vector<int>& rowIdx() const;
   const std::vector<double>& values() const { return values_; }
   std::vector<double>& values() { return values_; }
   // The block pattern of the stored upper triangle: column block J holds the row blocks
@@ -56,7 +57,7 @@ class BlockSystem {
   int B_;
   int n_;
   std::vector<int> colptr_;
-  std::vector<int> rowidx_;
+  mutable std::vector<int> rowidx_;
   std::vector<double> values_;
   std::vector<int> low_count_;               // per column block: number of row blocks above
   std::vector<int> block_rows_, block_start_;  // the unique row blocks above each column block

@@ -63,16 +63,18 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     p.cholesky->reserve(4);
     return p;
   });
-  // When every translation information is isotropic (tau I) the weights R_i tau I R_i^T of
-  // stage 3 stay tau I: its matrix is one scalar Laplacian, independent of the frames.
+  // Stage 1's rotation rows per edge. When every translation information is isotropic (tau I)
+  // the weights R_i tau I R_i^T of stage 3 stay tau I: its matrix is one scalar Laplacian,
+  // independent of the frames.
   bool isotropic = true;
-  for (const Edge& edge : graph.edges()) {
-    const Eigen::Matrix3d W = edge.information.topLeftCorner<3, 3>();
+  std::vector<RotationRows> rot(graph.numEdges());
+  for (int e = 0; e < graph.numEdges(); ++e) {
+    const Matrix6d& information = graph.edges()[e].information;
+    const Eigen::Matrix3d W = information.topLeftCorner<3, 3>();
     isotropic = isotropic && (W - W.trace() / 3.0 * Eigen::Matrix3d::Identity()).norm() <=
                                  1e-12 * W.norm();
+    rot[e] = rotationRows(information);
   }
-  std::vector<RotationRows> rot(graph.numEdges());
-  for (int e = 0; e < graph.numEdges(); ++e) rot[e] = rotationRows(graph.edges()[e].information);
   const std::vector<double> frame_pull = framePull(graph);
   auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
     // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
