@@ -282,6 +282,25 @@ TEST(SE3, LogExpRoundTripAndGtsamResidualConvention) {
     xi.tail<3>() *= 0.5;
     EXPECT_LT((logSE3(expSE3(xi)) - xi).norm(), 1e-9);
   }
+  // Rotation angles from 0 to just below pi (logSE3 takes V^-1's coefficient from the half-angle
+  // quaternion, expSE3 from sin and cos: independent formulas).
+  for (double angle : {0.0, 1e-9, 1e-6, 1e-4, 1e-2, 0.5, 1.0, 2.0, 3.0, M_PI - 1e-6}) {
+    for (int k = 0; k < 20; ++k) {
+      Vector6d xi;
+      for (int a = 0; a < 6; ++a) xi[a] = n(rng);
+      xi.tail<3>() *= angle / xi.tail<3>().norm();
+      EXPECT_LT((logSE3(expSE3(xi)) - xi).norm(), 1e-9 * (1.0 + xi.norm())) << "angle " << angle;
+    }
+  }
+  // edgeResidual is the log of T_ij^-1 T_i^-1 T_j.
+  for (int k = 0; k < 50; ++k) {
+    Vector6d a, b, c;
+    for (int q = 0; q < 6; ++q) a[q] = n(rng), b[q] = n(rng), c[q] = 0.3 * n(rng);
+    Edge edge;
+    edge.T_from_to = expSE3(c);
+    const Eigen::Isometry3d Ti = expSE3(a), Tj = expSE3(b);
+    EXPECT_LT((edgeResidual(edge, Ti, Tj) - logSE3(edge.T_from_to.inverse() * Ti.inverse() * Tj)).norm(), 1e-12);
+  }
   // A pure rotation of 0.3 rad about z about a point off the origin: the SE(3) log's translation
   // part differs from the plain translation (GTSAM's Pose3::Logmap, not the translation vector).
   const Eigen::Isometry3d T = makeIsometry(expSO3(Eigen::Vector3d(0, 0, 0.3)), Eigen::Vector3d(1, 0, 0));

@@ -50,13 +50,29 @@ void leftJacobianCoefficients(double theta, double& a, double& b, double& c) {
 }  // namespace
 
 Vector6d logSE3(const Eigen::Isometry3d& T) {
-  const Eigen::Vector3d omega = logSO3(T.linear());
-  double a, b, c;
-  leftJacobianCoefficients(omega.norm(), a, b, c);
-  const Eigen::Matrix3d W = skew(omega);
-  const Eigen::Matrix3d V_inv = Eigen::Matrix3d::Identity() - 0.5 * W + c * W * W;
+  // omega from the quaternion as in logSO3; V^-1's coefficient c from the same half angle:
+  // sin(theta) = 2 s w and 1 - cos(theta) = 2 s^2 (s = |q.vec|, w = q.w, |q| = 1), so
+  // c = (1 - theta sin(theta) / (2 (1 - cos(theta)))) / theta^2 = (1 - theta w / (2 s)) / theta^2.
+  Eigen::Quaterniond q(T.linear());
+  q.normalize();
+  if (q.w() < 0.0) q.coeffs() = -q.coeffs();
+  const double s = q.vec().norm();
+  Eigen::Vector3d omega;
+  double c;
+  if (s < 1e-12) {
+    omega = 2.0 * q.vec();
+    c = 1.0 / 12.0;
+  } else {
+    const double theta = 2.0 * std::atan2(s, q.w());
+    omega = theta / s * q.vec();
+    const double t2 = theta * theta;
+    c = theta < 1e-5 ? 1.0 / 12.0 + t2 / 720.0 : (1.0 - theta * q.w() / (2.0 * s)) / t2;
+  }
+  // V^-1 t = t - omega x t / 2 + c omega x (omega x t)
+  const Eigen::Vector3d& t = T.translation();
+  const Eigen::Vector3d wt = omega.cross(t);
   Vector6d xi;
-  xi.head<3>() = V_inv * T.translation();
+  xi.head<3>() = t - 0.5 * wt + c * omega.cross(wt);
   xi.tail<3>() = omega;
   return xi;
 }
@@ -88,7 +104,17 @@ Eigen::Isometry3d makeIsometry(const Eigen::Matrix3d& R, const Eigen::Vector3d& 
 
 Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i,
                       const Eigen::Isometry3d& T_world_j) {
-  return logSE3(edge.T_from_to.inverse() * T_world_i.inverse() * T_world_j);
+  // T_ij^-1 T_i^-1 T_j without forming the inverses: R = R_ij^T R_i^T R_j,
+  // t = R_ij^T (R_i^T (t_j - t_i) - t_ij).
+  const Eigen::Matrix3d& R_ij = edge.T_from_to.linear();
+  const Eigen::Matrix3d Ri_T_Rj = T_world_i.linear().transpose() * T_world_j.linear();
+  Eigen::Isometry3d E;
+  E.linear().noalias() = R_ij.transpose() * Ri_T_Rj;
+  E.translation().noalias() =
+      R_ij.transpose() * (T_world_i.linear().transpose() * (T_world_j.translation() - T_world_i.translation()) -
+                          edge.T_from_to.translation());
+  E.makeAffine();
+  return logSE3(E);
 }
 
 ObjectiveStats objectiveStats(const PoseGraph& graph,
