@@ -518,6 +518,51 @@ bool hugePagesAllowed() {
   }();
   return allowed;
 }
+
+// Released huge-page mappings, kept for the next factorisations of this process: their pages are
+// already faulted in, so a solve repeated in one process (the mapping pipeline solves a dozen
+// times, a library user may solve thousands) does not pay the first touches again. Up to 128 MB,
+// the smallest fitting mapping reused first.
+struct Mapping {
+  void* base;
+  size_t length;
+};
+struct MappingCache {
+  static constexpr size_t kMaxBytes = size_t{128} << 20;
+  std::mutex mutex;
+  std::vector<Mapping> free;  // guarded by mutex
+  size_t bytes = 0;
+};
+MappingCache& mappingCache() {
+  static MappingCache* cache = new MappingCache;  // never destroyed: buffers may outlive statics
+  return *cache;
+}
+
+bool takeCached(size_t length, Mapping& out) {
+  MappingCache& c = mappingCache();
+  std::lock_guard<std::mutex> lock(c.mutex);
+  auto best = c.free.end();
+  for (auto it = c.free.begin(); it != c.free.end(); ++it)
+    if (it->length >= length && (best == c.free.end() || it->length < best->length)) best = it;
+  if (best == c.free.end()) return false;
+  out = *best;
+  c.bytes -= best->length;
+  c.free.erase(best);
+  return true;
+}
+
+void giveBack(const Mapping& m) {
+  MappingCache& c = mappingCache();
+  {
+    std::lock_guard<std::mutex> lock(c.mutex);
+    if (c.bytes + m.length <= MappingCache::kMaxBytes) {
+      c.free.push_back(m);
+      c.bytes += m.length;
+      return;
+    }
+  }
+  munmap(m.base, m.length);
+}
 }  // namespace
 
 void BlockCholesky::Buffer::reserve(size_t n) {
@@ -526,19 +571,23 @@ void BlockCholesky::Buffer::reserve(size_t n) {
   // boundaries and offered to transparent huge pages (madvise): first touches of fresh memory
   // cost as much as the arithmetic here, and a huge page is one fault instead of 512. Measured on
   // sphere2500 from the command line (median of 30 runs): 4000 -> 1250 page faults in the solve,
-  // 0.0200 -> 0.0178 s.
+  // 0.0200 -> 0.0178 s. Released mappings are reused (see Mapping).
   release();
   const size_t bytes = n * sizeof(double);
   if (bytes >= kHugeMin && hugePagesAllowed()) {
     const size_t length = (bytes + kHuge - 1) / kHuge * kHuge + kHuge;  // room to align
-    void* p = mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    if (p == MAP_FAILED) throw std::bad_alloc();
-    base_ = p;
-    mapped_ = length;
-    const uintptr_t start = reinterpret_cast<uintptr_t>(p);
-    const uintptr_t aligned = (start + kHuge - 1) & ~static_cast<uintptr_t>(kHuge - 1);
-    data_ = reinterpret_cast<double*>(aligned);
-    madvise(data_, length - (aligned - start), MADV_HUGEPAGE);  // a hint: failure is harmless
+    Mapping m{nullptr, length};
+    if (!takeCached(length, m)) {
+      m.base = mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+      if (m.base == MAP_FAILED) throw std::bad_alloc();
+      const uintptr_t start = reinterpret_cast<uintptr_t>(m.base);
+      const uintptr_t aligned = (start + kHuge - 1) & ~static_cast<uintptr_t>(kHuge - 1);
+      madvise(reinterpret_cast<void*>(aligned), length - (aligned - start), MADV_HUGEPAGE);  // a hint
+    }
+    base_ = m.base;
+    mapped_ = m.length;
+    const uintptr_t start = reinterpret_cast<uintptr_t>(m.base);
+    data_ = reinterpret_cast<double*>((start + kHuge - 1) & ~static_cast<uintptr_t>(kHuge - 1));
   } else {
     data_ = static_cast<double*>(std::malloc(bytes));
     if (!data_) throw std::bad_alloc();
@@ -547,7 +596,7 @@ void BlockCholesky::Buffer::reserve(size_t n) {
 }
 
 void BlockCholesky::Buffer::release() {
-  if (mapped_) munmap(base_, mapped_);
+  if (mapped_) giveBack(Mapping{base_, mapped_});
   else std::free(data_);
   data_ = nullptr, base_ = nullptr, mapped_ = 0, capacity_ = 0;
 }
