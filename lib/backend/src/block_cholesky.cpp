@@ -15,7 +15,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
@@ -23,7 +22,6 @@
 #include <stdexcept>
 #include <thread>
 
-#include <sys/mman.h>
 
 extern "C" {
 void dpotrf_(const char* uplo, const int* n, double* a, const int* lda, int* info);
@@ -509,96 +507,18 @@ void BlockSymbolic::makeSchedule() {
 BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
     : symbolic_(std::move(symbolic)) {}
 
-namespace {
-// BARYMAP_HUGE_PAGES=0 keeps large buffers off transparent huge pages.
-bool hugePagesAllowed() {
-  static const bool allowed = [] {
-    const char* v = std::getenv("BARYMAP_HUGE_PAGES");
-    return !(v && std::string(v) == "0");
-  }();
-  return allowed;
-}
-
-// Released huge-page mappings, kept for the next factorisations of this process: their pages are
-// already faulted in, so a solve repeated in one process (the mapping pipeline solves a dozen
-// times, a library user may solve thousands) does not pay the first touches again. Up to 128 MB,
-// the smallest fitting mapping reused first.
-struct Mapping {
-  void* base;
-  size_t length;
-};
-struct MappingCache {
-  static constexpr size_t kMaxBytes = size_t{128} << 20;
-  std::mutex mutex;
-  std::vector<Mapping> free;  // guarded by mutex
-  size_t bytes = 0;
-};
-MappingCache& mappingCache() {
-  static MappingCache* cache = new MappingCache;  // never destroyed: buffers may outlive statics
-  return *cache;
-}
-
-bool takeCached(size_t length, Mapping& out) {
-  MappingCache& c = mappingCache();
-  std::lock_guard<std::mutex> lock(c.mutex);
-  auto best = c.free.end();
-  for (auto it = c.free.begin(); it != c.free.end(); ++it)
-    if (it->length >= length && (best == c.free.end() || it->length < best->length)) best = it;
-  if (best == c.free.end()) return false;
-  out = *best;
-  c.bytes -= best->length;
-  c.free.erase(best);
-  return true;
-}
-
-void giveBack(const Mapping& m) {
-  MappingCache& c = mappingCache();
-  {
-    std::lock_guard<std::mutex> lock(c.mutex);
-    if (c.bytes + m.length <= MappingCache::kMaxBytes) {
-      c.free.push_back(m);
-      c.bytes += m.length;
-      return;
-    }
-  }
-  munmap(m.base, m.length);
-}
-}  // namespace
-
 void BlockCholesky::Buffer::reserve(size_t n) {
   if (n <= capacity_) return;
-  // Not zeroed: every use writes before it reads. Buffers of 1 MB and more are mapped on 2 MB
-  // boundaries and offered to transparent huge pages (madvise): first touches of fresh memory
-  // cost as much as the arithmetic here, and a huge page is one fault instead of 512. Measured on
-  // sphere2500 from the command line (median of 30 runs): 4000 -> 1250 page faults in the solve,
-  // 0.0200 -> 0.0178 s. Released mappings are reused (see Mapping).
-  release();
-  const size_t bytes = n * sizeof(double);
-  if (bytes >= kHugeMin && hugePagesAllowed()) {
-    const size_t length = (bytes + kHuge - 1) / kHuge * kHuge + kHuge;  // room to align
-    Mapping m{nullptr, length};
-    if (!takeCached(length, m)) {
-      m.base = mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-      if (m.base == MAP_FAILED) throw std::bad_alloc();
-      const uintptr_t start = reinterpret_cast<uintptr_t>(m.base);
-      const uintptr_t aligned = (start + kHuge - 1) & ~static_cast<uintptr_t>(kHuge - 1);
-      madvise(reinterpret_cast<void*>(aligned), length - (aligned - start), MADV_HUGEPAGE);  // a hint
-    }
-    base_ = m.base;
-    mapped_ = m.length;
-    const uintptr_t start = reinterpret_cast<uintptr_t>(m.base);
-    data_ = reinterpret_cast<double*>((start + kHuge - 1) & ~static_cast<uintptr_t>(kHuge - 1));
-  } else {
-    data_ = static_cast<double*>(std::malloc(bytes));
-    if (!data_) throw std::bad_alloc();
-  }
-  capacity_ = n;
-}
-
-void BlockCholesky::Buffer::release() {
-  if (mapped_) giveBack(Mapping{base_, mapped_});
-  else std::free(data_);
-  data_ = nullptr, base_ = nullptr, mapped_ = 0, capacity_ = 0;
+  // Not zeroed: every use writes before it reads. Plain malloc'd memory: transparent huge pages
+  // (madvise on 2 MB aligned mappings) were measured and dropped. Back to back they were a little
+  // faster (sphere2500 from the command line: 4000 -> 1250 page faults, 0.0200 -> 0.0178 s), but
+  // on a VM whose balloon driver hands free memory back to the host (free page reporting works
+  // on 2 MB blocks), a huge page taken after a pause is faulted in by the host page by page: with
+  // 2 s between runs, 0.035-0.062 s against 0.019-0.025 s without them.
+  std::free(data_);
+  data_ = static_cast<double*>(std::malloc(n * sizeof(double)));
+  capacity_ = data_ ? n : 0;
+  if (!data_) throw std::bad_alloc();
 }
 
 void BlockCholesky::reserve(int block_size) {

@@ -108,22 +108,18 @@ class BlockCholesky {
   const std::string& error() const { return error_; }
 
  private:
-  // A buffer that grows without keeping or zeroing its content (large ones on huge pages).
+  // A buffer that grows without keeping or zeroing its content.
   class Buffer {
    public:
     Buffer() = default;
     Buffer(const Buffer&) = delete;
     Buffer& operator=(const Buffer&) = delete;
-    ~Buffer() { release(); }
+    ~Buffer() { std::free(data_); }
     void reserve(size_t n);
     double* get() const { return data_; }
 
    private:
-    void release();
-    static constexpr size_t kHuge = size_t{2} << 20, kHugeMin = size_t{1} << 20;
     double* data_ = nullptr;
-    void* base_ = nullptr;
-    size_t mapped_ = 0;
     size_t capacity_ = 0;
   };
   std::shared_ptr<const BlockSymbolic> symbolic_;
