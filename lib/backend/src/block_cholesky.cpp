@@ -36,11 +36,16 @@ namespace barymap::detail {
 
 namespace {
 
-// Relaxed amalgamation, in blocks (CHOLMOD's rule, with its scalar column limits 4/16/48 divided
-// by a typical block size): merge when the merged supernode has at most kRelaxCols[0] columns, or
-// at most kRelaxCols[k] columns and a fraction of explicit zeros below kRelaxZeros[k].
-constexpr int kRelaxCols[3] = {2, 6, 16};
-constexpr double kRelaxZeros[3] = {0.8, 0.1, 0.05};
+// Relaxed amalgamation, in blocks (CHOLMOD's rule): merge when the merged supernode has at most
+// kRelaxCols[0] columns, or at most kRelaxCols[k] columns and a fraction of explicit zeros below
+// kRelaxZeros[k]. Tighter than CHOLMOD's scalar limits divided by a block size ({2, 6, 16} and
+// {0.8, 0.1, 0.05}, used until the small kernel's tiles made small fronts cheap): fewer explicit
+// zeros to touch and factor. sphere2500, B = 4: 525 -> 1491 supernodes, factor 8.4 -> 6.7 MB;
+// barymap optimize medians of 25 (15) interleaved runs: sphere2500 0.0201 -> 0.0189 s,
+// parking-garage 0.0103 -> 0.0097 s, sphere2500 --refine 10 0.0707 -> 0.0665 s, mrob_sphere
+// equal; generated 100k equal time, 428 -> 407 MB. No relaxation at all: 0.0194 s.
+constexpr int kRelaxCols[3] = {1, 3, 8};
+constexpr double kRelaxZeros[3] = {0.3, 0.03, 0.01};
 
 // Fronts with w * m below this go to the small kernel, larger ones to LAPACK/BLAS (measured on
 // sphere2500, two threads: 2000-16384 equally good, 65536 5-15 % slower).
