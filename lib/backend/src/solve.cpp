@@ -7,6 +7,7 @@
 #include "threads.hpp"
 
 #include <future>
+#include <utility>
 #include <stdexcept>
 
 namespace barymap {
@@ -96,8 +97,8 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     }
     // Back into the input frame: the anchor keeps its input pose.
     const Eigen::Isometry3d& T_world_anchor = graph.nodes()[options.anchor_index].T_world_node;
-    result.T_world_node.resize(T.size());
-    for (size_t i = 0; i < T.size(); ++i) result.T_world_node[i] = T_world_anchor * T[i];
+    for (Eigen::Isometry3d& pose : T) pose = T_world_anchor * pose;
+    result.T_world_node = std::move(T);
   } catch (const std::exception& e) {
     result.status = SolveStatus::Failed;
     result.message = e.what();
