@@ -11,8 +11,10 @@
 //    weights w_k = (sum_m w'_m) / 2 - w'_k, reproduces 0.5 theta^T Omega_R theta to first order
 //    (|(M_j - M_i R_ij) v|^2 = |theta x v|^2 when M are rotations), so the anisotropy of real
 //    information matrices is kept. A negative w_k (a strongly flat Omega_R) is clamped at a small
-//    floor. Anchor: M_1 = I. The 3n scalar system is factored once for the x, y, z columns. Each
-//    M_i is projected onto SO(3) by SVD: R1_i.
+//    floor. The rows enter the normal equations only through W = sum_k w_k v_k v_k^T, which is
+//    tr(Omega_R) / 2 I - Omega_R unless a weight is clamped (anchored_layout.hpp). Anchor:
+//    M_1 = I. The 3n scalar system is factored once for the x, y, z columns. Each M_i is
+//    projected onto SO(3) (its polar factor, projectToRotation): R1_i.
 //  Stage 2, joint. The paper's joint system over (p_i, M_i): translation rows p_j - p_i - M_i t_ij
 //    (equation (1), weight tau = mean translation information), the rotation rows of stage 1, and
 //    a prior M_i = R1_i. The prior stops the shrinking; the translation rows pull the frames
