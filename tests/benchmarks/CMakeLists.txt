@@ -7,7 +7,10 @@ target_compile_definitions(backend_benchmark PRIVATE
   BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 if(Ceres_FOUND)
   target_sources(backend_benchmark PRIVATE ceres_baseline.cpp)
-  target_link_libraries(backend_benchmark PRIVATE Ceres::ceres)
+  # The system BLAS (libblas.so.3) named before Ceres: Debian's Ceres brings ATLAS's libf77blas as
+  # a direct dependency, which would otherwise answer the back end's dtrsm/dsyrk in this program
+  # (LD_DEBUG=bindings showed it; barymap itself binds libblas.so.3).
+  target_link_libraries(backend_benchmark PRIVATE "-Wl,--no-as-needed" blas "-Wl,--as-needed" Ceres::ceres)
   target_compile_definitions(backend_benchmark PRIVATE BARYMAP_HAVE_CERES)
   message(STATUS "backend_benchmark: Ceres ${Ceres_VERSION} baseline enabled")
 else()

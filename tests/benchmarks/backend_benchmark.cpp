@@ -4,6 +4,10 @@
 // ratios, and for generated graphs the peak memory of a solve (in a child process).
 //
 //   backend_benchmark [--sizes 1000,10000,100000] [--with-1m] [--ceres-max-nodes 20000]
+//   backend_benchmark --repeat GRAPH.g2o N [--refine R]
+//     N default solves of one graph in this process (as a library user repeats them), each's wall
+//     time on a line, then the median: what tests/benchmarks/gtsam_side_by_side.py --in-process
+//     compares with GTSAM's runs, which also share one process.
 #include <barymap/backend/metrics.hpp>
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
@@ -18,6 +22,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -156,7 +161,34 @@ void benchmarkGraph(const std::string& name, const PoseGraph& g, const std::vect
 
 }  // namespace
 
+// --repeat: N solves of one graph in this process.
+int repeatSolves(const std::string& path, int runs, int refine) {
+  const io::LoadedGraph g = io::readGraph(path);
+  SolveOptions options;
+  options.refine_iterations = refine;
+  std::vector<double> seconds;
+  for (int r = 0; r < runs; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const SolveResult result = solve(g.graph, options);
+    seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    if (result.status == SolveStatus::Failed) {
+      std::fprintf(stderr, "solve failed: %s\n", result.message.c_str());
+      return 1;
+    }
+    std::printf("run %d: %.6f s, 0.5 chi2 %.7f\n", r, seconds.back(), result.objective_final);
+  }
+  std::vector<double> sorted = seconds;
+  std::sort(sorted.begin(), sorted.end());
+  std::printf("median %.6f s (min %.6f, max %.6f, %d runs)\n", sorted[sorted.size() / 2], sorted.front(),
+              sorted.back(), runs);
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc >= 4 && !std::strcmp(argv[1], "--repeat")) {
+    const int refine = argc >= 6 && !std::strcmp(argv[4], "--refine") ? std::stoi(argv[5]) : 0;
+    return repeatSolves(argv[2], std::stoi(argv[3]), refine);
+  }
   std::vector<int> sizes = {1000, 10000, 100000};
   int ceres_max_nodes = 20000;
   for (int k = 1; k < argc; ++k) {
@@ -167,7 +199,8 @@ int main(int argc, char** argv) {
       for (std::string s; std::getline(ss, s, ',');) sizes.push_back(std::stoi(s));
     } else if (!std::strcmp(argv[k], "--ceres-max-nodes") && k + 1 < argc) ceres_max_nodes = std::stoi(argv[++k]);
     else {
-      std::fprintf(stderr, "usage: backend_benchmark [--sizes N,N,...] [--with-1m] [--ceres-max-nodes N]\n");
+      std::fprintf(stderr, "usage: backend_benchmark [--sizes N,N,...] [--with-1m] [--ceres-max-nodes N]\n"
+                           "       backend_benchmark --repeat GRAPH.g2o N [--refine R]\n");
       return 2;
     }
   }

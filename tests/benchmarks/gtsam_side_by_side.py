@@ -7,7 +7,11 @@ the first pose held by a tight prior), then 5 runs of `barymap optimize` (its re
 solve_seconds). Interleaving keeps both sides under the same machine load; medians are compared.
 
   tests/benchmarks/gtsam_side_by_side.py GRAPH.g2o [--rounds 5] [--barymap build/app/barymap]
+                                         [--in-process build/tests/benchmarks/backend_benchmark]
                                          [-- extra barymap optimize options, e.g. --refine 10]
+
+--in-process adds a third side: 5 solves per round in one process (`backend_benchmark --repeat`),
+as GTSAM's runs share one process; only `--refine N` is passed on to it.
 """
 import argparse
 import json
@@ -48,6 +52,14 @@ def barymap_runs(exe, path, extra, runs):
     return times, objective
 
 
+def in_process_runs(exe, path, extra, runs):
+    cmd = [exe, "--repeat", path, str(runs)]
+    if "--refine" in extra:
+        cmd += ["--refine", extra[extra.index("--refine") + 1]]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    return [float(line.split()[2]) for line in out.splitlines() if line.startswith("run ")]
+
+
 def main():
     argv = sys.argv[1:]
     extra = argv[argv.index("--") + 1:] if "--" in argv else []
@@ -56,24 +68,31 @@ def main():
     parser.add_argument("graph")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--barymap", default="build/app/barymap")
+    parser.add_argument("--in-process", default=None, metavar="BACKEND_BENCHMARK")
     args = parser.parse_args(argv)
     try:
         import gtsam  # noqa: F401
     except ImportError:
         print("gtsam is not installed (pip install gtsam): nothing to compare against")
         return 2
-    g_times, b_times = [], []
+    g_times, b_times, p_times = [], [], []
     for _ in range(args.rounds):
         t, g_obj = gtsam_runs(args.graph, 5)
         g_times += t
         t, b_obj = barymap_runs(args.barymap, args.graph, extra, 5)
         b_times += t
+        if args.in_process:
+            p_times += in_process_runs(args.in_process, args.graph, extra, 5)
     g, b = statistics.median(g_times), statistics.median(b_times)
     print(f"GTSAM LM   median {g:.4f} s  (min {min(g_times):.4f}, max {max(g_times):.4f}, "
           f"{len(g_times)} runs)  0.5 chi2 {g_obj:.7g}")
     print(f"barymap    median {b:.4f} s  (min {min(b_times):.4f}, max {max(b_times):.4f}, "
           f"{len(b_times)} runs)  0.5 chi2 {b_obj:.7g}  options: {' '.join(extra) or '(default)'}")
     print(f"speed-up (ratio of medians) {g / b:.1f}x")
+    if p_times:
+        p = statistics.median(p_times)
+        print(f"barymap in one process: median {p:.4f} s  (min {min(p_times):.4f}, max {max(p_times):.4f}, "
+              f"{len(p_times)} runs), {g / p:.1f}x")
     return 0
 
 
