@@ -158,6 +158,11 @@ int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U)
   return 0;
 }
 
+// Update matrices wait on the stacks packed: their lower triangles only, column after column.
+// Where column j (of n) starts, minus j, so that packed + packedColumn(j, n) indexes it by row.
+inline size_t packedColumn(size_t j, size_t n) { return j * n - j * (j + 1) / 2; }
+inline size_t packedSize(size_t n) { return n * (n + 1) / 2; }
+
 // The one lock around BLAS calls when the BLAS is not reentrant (blasIsReentrant).
 std::mutex& blasMutex() {
   static std::mutex m;
@@ -503,7 +508,8 @@ void BlockSymbolic::makeSchedule() {
         if (context_[children_[c]] == k) current -= pushed.back(), pushed.pop_back();
       const long long nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
       max_update_[k] = std::max(max_update_[k], nr * nr);
-      if (nr > 0) pushed.push_back(nr * nr), current += nr * nr;
+      // Packed: (nr B)(nr B + 1) / 2 scalars, at most B^2 nr (nr + 1) / 2.
+      if (nr > 0) pushed.push_back(nr * (nr + 1) / 2), current += nr * (nr + 1) / 2;
       peak_stack_[k] = std::max(peak_stack_[k], current);
     }
   }
@@ -646,7 +652,7 @@ void BlockCholesky::runContextFor(int k, const BlockSystem& system) {
       for (int bj = 0; bj < cr; ++bj) {
         const int qj = cr_rel[bj];
         for (int b = 0; b < B; ++b) {
-          const double* src = Uc + static_cast<size_t>(bj * B + b) * ld;
+          const double* src = Uc + packedColumn(static_cast<size_t>(bj * B + b), ld);
           double* dst;
           int row0;  // scalar row of front position 0 in dst's numbering
           if (qj < nc) dst = P + static_cast<size_t>(qj * B + b) * m, row0 = 0;
@@ -667,12 +673,12 @@ void BlockCholesky::runContextFor(int k, const BlockSystem& system) {
                   std::to_string(sym.perm()[sn.first + std::min(local, nc - 1)]) + ")";
       return;
     }
-    if (r > 0) {  // push the update's lower triangle
+    if (r > 0) {  // push the update's lower triangle, packed
       update_offset_[s] = ctx.top;
       double* dst = ctx.stack.get() + ctx.top;
       for (int j = 0; j < r; ++j)
-        std::copy(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, dst + static_cast<size_t>(j) * r + j);
-      ctx.top += static_cast<size_t>(r) * r;
+        std::copy(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, dst + packedColumn(j, r) + j);
+      ctx.top += packedSize(r);
     }
   }
 }

@@ -62,7 +62,8 @@ class BlockSymbolic {
 
   // The schedule: contexts 0 and 1 factor whole subtrees concurrently, context 2 (the calling
   // thread) the supernodes above them afterwards. Per context: the supernodes in order, the
-  // largest update and the peak of its update stack (both in blocks squared).
+  // largest update (in blocks squared) and the peak of its update stack (the lower triangles it
+  // holds, nr (nr + 1) / 2 blocks each).
   const std::vector<int>& order(int context) const { return order_[context]; }
   const std::vector<int>& contextOf() const { return context_; }  // per supernode
   const std::vector<int>& supernodeOfColumn() const { return super_of_; }
