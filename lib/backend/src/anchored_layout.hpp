@@ -4,7 +4,6 @@
 
 #include <barymap/backend/pose_graph.hpp>
 
-#include "block_cholesky.hpp"
 #include "block_system.hpp"
 
 #include <chrono>

@@ -5,6 +5,7 @@
 #include <barymap/backend/se3.hpp>
 
 #include "anchored_layout.hpp"
+#include "block_cholesky.hpp"
 #include "solvers.hpp"
 
 

@@ -33,6 +33,7 @@
 //
 // No step iterates: three factorisations, each solved once.
 #include "anchored_layout.hpp"
+#include "block_cholesky.hpp"
 #include "solvers.hpp"
 #include "threads.hpp"
 

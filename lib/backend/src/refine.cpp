@@ -10,6 +10,7 @@
 // next step a full one again. Residuals are kept from the line search that accepted the poses.
 // sphere2500 --refine 10: 3 iterations, 2 factorisations, 675.7009667.
 #include "anchored_layout.hpp"
+#include "block_cholesky.hpp"
 #include "solvers.hpp"
 
 #include <barymap/backend/se3.hpp>

@@ -6,7 +6,6 @@
 #include "solvers.hpp"
 #include "threads.hpp"
 
-#include <future>
 #include <utility>
 #include <stdexcept>
 

@@ -18,16 +18,12 @@ int blasThreads() {
   return fixed;
 }
 
-int factorThreads() {
-  static const int fixed = [] {
-    const char* v = std::getenv("BARYMAP_THREADS");
-    return v ? std::max(1, std::atoi(v)) : 2;
-  }();
-  return fixed;
-}
-
 bool twoThreads() {
-  static const bool allowed = factorThreads() >= 2 && std::thread::hardware_concurrency() >= 2;
+  static const bool allowed = [] {
+    const char* v = std::getenv("BARYMAP_THREADS");
+    const int threads = v ? std::max(1, std::atoi(v)) : 2;
+    return threads >= 2 && std::thread::hardware_concurrency() >= 2;
+  }();
   return allowed;
 }
 

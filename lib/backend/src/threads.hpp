@@ -4,8 +4,8 @@
 // (plain std::threads that are joined, nothing spins: when the other core is busy the two simply
 // share one). BARYMAP_THREADS=1 makes it serial.
 //
-// The dense kernels run single threaded: OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on pose graphs their threads cost more than
-// they give. Measured on this 2-core machine, one thread against the threaded defaults: sphere2500
+// The dense kernels run single threaded: OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on
+// pose graphs their threads cost more than they give. Measured on this 2-core machine, one thread against the threaded defaults: sphere2500
 // linear 0.044 s vs 0.07-0.10 s, --refine 10 0.156 s vs 0.20-0.27 s, a 100k-node graph 1.00 s vs
 // 0.92 s; and with the cores busy with other work, threaded factorisations were 20-40x slower
 // (1.7-2.4 s for sphere2500). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
@@ -18,11 +18,8 @@ namespace barymap::detail {
 // 1, or BARYMAP_BLAS_THREADS.
 int blasThreads();
 
-// Threads for the block Cholesky's subtrees: 2, or BARYMAP_THREADS (1 = serial).
-int factorThreads();
-
-// Whether the back end may use a second thread of its own: BARYMAP_THREADS allows it and the
-// machine has a second core. Every two-thread split and helper thread asks this.
+// Whether the back end may use a second thread of its own: BARYMAP_THREADS (default 2; 1 =
+// serial) allows it and the machine has a second core. Every two-thread split and helper thread asks this.
 bool twoThreads();
 
 // Whether the BLAS may be called from two threads at once. OpenBLAS's serial and OpenMP builds

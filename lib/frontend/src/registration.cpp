@@ -117,10 +117,12 @@ struct Registration::Impl {
     std::remove_const_t<typename SourcePtr::element_type> aligned;
     reg.setInputSource(source);
     if constexpr (std::is_same_v<Reg, pcl::GeneralizedIterativeClosestPoint<PointT, PointT>>) {
-      const bool given = source_covariances && source_covariances->size() == source->size();
-      if (given) reg.setSourceCovariances(source_covariances);
-      if (given) reg.setSearchMethodSource(no_source_tree, true);
-      else reg.setSearchMethodSource(pcl::search::KdTree<PointT>::Ptr(new pcl::search::KdTree<PointT>), false);
+      if (source_covariances && source_covariances->size() == source->size()) {
+        reg.setSourceCovariances(source_covariances);
+        reg.setSearchMethodSource(no_source_tree, true);
+      } else {
+        reg.setSearchMethodSource(pcl::search::KdTree<PointT>::Ptr(new pcl::search::KdTree<PointT>), false);
+      }
     }
     reg.setMaximumIterations(config.max_iterations);
     reg.setTransformationEpsilon(config.transformation_epsilon);
