@@ -14,6 +14,7 @@
 #include "threads.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -50,6 +51,9 @@ constexpr double kRelaxZeros[3] = {0.3, 0.03, 0.01};
 // Fronts with w * m below this go to the small kernel, larger ones to LAPACK/BLAS (measured on
 // sphere2500, two threads: 2000-16384 equally good, 65536 5-15 % slower).
 constexpr long long kBlasMinWork = 4096;
+// The same in blocks for the schedule's cost model, which does not know the block size: w * m
+// in blocks for B = 3.5 (B = 3: 334 -> 455, B = 4: 256).
+constexpr double kLargeFrontBlocks = 334.0;
 
 bool mergeWorthIt(long long cols, long long rows_below, long long zeros) {
   const double total = 0.5 * static_cast<double>(cols) * static_cast<double>(cols + 1) +
@@ -360,7 +364,7 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
 
   // ---- The supernodes, their parents and rows' positions in the parents' fronts.
   const int ns = static_cast<int>(merged.size());
-  std::vector<int>& super_of = super_of_;
+  std::vector<int> super_of;  // per elimination column: its supernode
   super_of.assign(n, 0);
   supernodes_.resize(ns);
   for (int s = 0; s < ns; ++s) {
@@ -437,82 +441,135 @@ BlockSymbolic::BlockSymbolic(const BlockSystem& pattern) : n_(pattern.numBlocks(
 }
 
 void BlockSymbolic::makeSchedule() {
-  // Two workers factor disjoint subtrees of the supernodal elimination tree at the same time;
-  // the calling thread then factors the supernodes above them. Subtrees are found by splitting
-  // the costliest candidate subtree at its root until the two workers' loads (largest first to
-  // the lighter) balance; the split with the least estimated time, max(load) + top, is kept.
+  // Subtree tasks are found by splitting the costliest subtree at its root (the root becomes a
+  // top task) until none holds more than kMaxTaskShare of the work: enough tasks for two threads
+  // to balance what the cost model gets wrong (cache misses, page faults, the other thread
+  // being busy), few enough that the top tasks, which run one supernode at a time, stay cheap.
+  constexpr double kMaxTaskShare = 0.08;
   const int ns = static_cast<int>(supernodes_.size());
   std::vector<double> cost(ns), subtree(ns);
   for (int s = 0; s < ns; ++s) {
     const double nc = supernodes_[s].last - supernodes_[s].first;
     const double nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
     cost[s] = nc * nc * nc / 3.0 + nc * nc * nr + nc * nr * nr + (nc + nr) * (nc + nr);
+    // Small fronts (the fused kernel, assembly by scalar loops) take about twice the time per
+    // unit of cost of the large ones (LAPACK/BLAS): measured per task on sphere2500, B = 3 and 4.
+    if (nc * (nc + nr) < kLargeFrontBlocks) cost[s] *= 2.0;
     subtree[s] += cost[s];
     if (supernodes_[s].parent >= 0) subtree[supernodes_[s].parent] += subtree[s];
   }
+  double total = 0.0;
+  for (int s = 0; s < ns; ++s) total += cost[s];
   std::vector<int> candidates, top;
   for (int s = 0; s < ns; ++s)
     if (supernodes_[s].parent < 0) candidates.push_back(s);
-  double top_cost = 0.0, best = 1e300;
-  std::vector<int> best_roots[2], best_top;
-  // (Splitting stops once eight splits in a row have not improved the estimate.)
-  for (int iter = 0, stale = 0; iter < 256 && !candidates.empty() && stale < 8; ++iter, ++stale) {
-    std::vector<int> sorted = candidates;
-    std::sort(sorted.begin(), sorted.end(), [&](int a, int b) { return subtree[a] > subtree[b]; });
-    double load[2] = {0.0, 0.0};
-    std::vector<int> roots[2];
-    for (int c : sorted) {
-      const int k = load[0] <= load[1] ? 0 : 1;
-      load[k] += subtree[c];
-      roots[k].push_back(c);
-    }
-    const double estimate = std::max(load[0], load[1]) + top_cost;
-    if (estimate < best) {
-      best = estimate;
-      stale = 0;
-      best_roots[0] = roots[0], best_roots[1] = roots[1], best_top = top;
-    }
-    const int split = sorted.front();
+  for (;;) {
+    auto largest = std::max_element(candidates.begin(), candidates.end(),
+                                    [&](int a, int b) { return subtree[a] < subtree[b]; });
+    if (largest == candidates.end() || subtree[*largest] <= kMaxTaskShare * total) break;
+    const int split = *largest;
     if (child_start_[split] == child_start_[split + 1]) break;  // a leaf: cannot split further
-    candidates.erase(std::find(candidates.begin(), candidates.end(), split));
+    candidates.erase(largest);
     top.push_back(split);
-    top_cost += cost[split];
     for (int k = child_start_[split]; k < child_start_[split + 1]; ++k) candidates.push_back(children_[k]);
   }
-  double total = 0.0;
-  for (int s = 0; s < ns; ++s) total += cost[s];
-  serial_cost_ = total;
-  parallel_cost_ = best;
+  std::sort(top.begin(), top.end());  // postorder: children before parents
+  // Priorities (list scheduling by the longest path to the end): a task's cost plus that of the
+  // top tasks above it, which cannot start before it is done. The chains of large separators
+  // near the root are what two threads cannot share, so the subtrees below them go first.
+  std::vector<double> above(ns, 0.0);  // per top supernode: its cost and its ancestors'
+  for (auto it = top.rbegin(); it != top.rend(); ++it) {
+    const int p = supernodes_[*it].parent;
+    above[*it] = cost[*it] + (p >= 0 ? above[p] : 0.0);
+  }
+  auto tail = [&](int root, bool whole_subtree) {
+    const int p = supernodes_[root].parent;
+    return (whole_subtree ? subtree[root] : cost[root]) + (p >= 0 ? above[p] : 0.0);
+  };
+  std::sort(candidates.begin(), candidates.end(), [&](int a, int b) {
+    const double ta = tail(a, true), tb = tail(b, true);
+    return ta != tb ? ta > tb : a < b;
+  });
+
   // Subtree ranges: a subtree's supernodes are contiguous in postorder, ending at its root.
   std::vector<int> begin(ns);
   for (int s = 0; s < ns; ++s) begin[s] = s;
   for (int s = 0; s < ns; ++s)
     if (supernodes_[s].parent >= 0) begin[supernodes_[s].parent] = std::min(begin[supernodes_[s].parent], begin[s]);
-  context_.assign(ns, 2);
-  for (int k = 0; k < 2; ++k) {
-    std::sort(best_roots[k].begin(), best_roots[k].end());
-    order_[k].clear();
-    for (int root : best_roots[k])
-      for (int s = begin[root]; s <= root; ++s) order_[k].push_back(s), context_[s] = k;
+  tasks_.clear();
+  num_subtree_tasks_ = static_cast<int>(candidates.size());
+  std::vector<int> task_of_top(ns, -1);
+  for (int root : candidates) tasks_.push_back({begin[root], root, true, -1, 0, subtree[root], tail(root, true)});
+  for (int s : top) {
+    task_of_top[s] = static_cast<int>(tasks_.size());
+    tasks_.push_back({s, s, false, -1, 0, cost[s], tail(s, false)});
   }
-  order_[2].clear();
-  for (int s = 0; s < ns; ++s)
-    if (context_[s] == 2) order_[2].push_back(s);
-  // Per context: the largest update and the peak of its stack (blocks^2), replaying the order.
-  for (int k = 0; k < 3; ++k) {
-    long long current = 0;
-    peak_stack_[k] = max_update_[k] = 0;
-    std::vector<long long> pushed;
-    for (int s : order_[k]) {
-      for (int c = child_start_[s]; c < child_start_[s + 1]; ++c)
-        if (context_[children_[c]] == k) current -= pushed.back(), pushed.pop_back();
-      const long long nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
-      max_update_[k] = std::max(max_update_[k], nr * nr);
-      // Packed: (nr B)(nr B + 1) / 2 scalars, at most B^2 nr (nr + 1) / 2.
-      if (nr > 0) pushed.push_back(nr * (nr + 1) / 2), current += nr * (nr + 1) / 2;
-      peak_stack_[k] = std::max(peak_stack_[k], current);
+  for (Task& t : tasks_) {
+    const int p = supernodes_[t.root].parent;
+    if (p >= 0) {
+      t.parent = task_of_top[p];
+      if (t.parent < 0) throw std::logic_error("BlockSymbolic: a task's parent is not a top task");
+      ++tasks_[t.parent].num_children;
     }
   }
+  std::vector<char> in_top(n_, 0);
+  for (int s : top)
+    for (int j = supernodes_[s].first; j < supernodes_[s].last; ++j) in_top[j] = 1;
+  task_top_start_.assign(1, 0);
+  task_top_rows_.clear();
+  row_slot_.assign(rows_.size(), -1);
+  for (int t = 0; t < num_subtree_tasks_; ++t) {
+    const size_t first = task_top_rows_.size();
+    for (int s = tasks_[t].begin; s <= tasks_[t].root; ++s)
+      for (int k = supernodes_[s].rows_begin; k < supernodes_[s].rows_end; ++k)
+        if (in_top[rows_[k]]) task_top_rows_.push_back(rows_[k]);
+    std::sort(task_top_rows_.begin() + first, task_top_rows_.end());
+    task_top_rows_.erase(std::unique(task_top_rows_.begin() + first, task_top_rows_.end()), task_top_rows_.end());
+    for (int s = tasks_[t].begin; s <= tasks_[t].root; ++s)
+      for (int k = supernodes_[s].rows_begin; k < supernodes_[s].rows_end; ++k)
+        if (in_top[rows_[k]])
+          row_slot_[k] = static_cast<int>(
+              std::lower_bound(task_top_rows_.begin() + first, task_top_rows_.end(), rows_[k]) -
+              (task_top_rows_.begin() + first));
+    task_top_start_.push_back(static_cast<int>(task_top_rows_.size()));
+  }
+
+  // Estimates: one thread does everything; two cannot beat half of it nor the longest chain of
+  // tasks (a subtree's work, then the top tasks above it).
+  std::vector<double> chain(tasks_.size(), 0.0);
+  double longest = 0.0;
+  for (size_t t = 0; t < tasks_.size(); ++t) {  // children's tasks come first
+    chain[t] += tasks_[t].cost;
+    longest = std::max(longest, chain[t]);
+    if (tasks_[t].parent >= 0) chain[tasks_[t].parent] = std::max(chain[tasks_[t].parent], chain[t]);
+  }
+  // (A parent's chain was raised to its children's before its own cost is added: top tasks
+  // follow their children in tasks_.)
+  serial_cost_ = total;
+  parallel_cost_ = std::max(0.5 * total, longest);
+
+  // Memory: the largest update, and one thread's stack: every update kept for a top task (any
+  // thread may have made it) plus the largest peak inside one subtree, replaying its order.
+  max_update_ = 0;
+  long long kept = 0, inner = 0;
+  auto packed = [](long long nr) { return nr * (nr + 1) / 2; };
+  for (int s = 0; s < ns; ++s) {
+    const long long nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
+    max_update_ = std::max(max_update_, nr * nr);
+  }
+  for (const Task& t : tasks_) kept += packed(supernodes_[t.root].rows_end - supernodes_[t.root].rows_begin);
+  for (int i = 0; i < num_subtree_tasks_; ++i) {
+    long long current = 0, peak = 0;
+    std::vector<long long> pushed;
+    for (int s = tasks_[i].begin; s <= tasks_[i].root; ++s) {
+      for (int c = child_start_[s]; c < child_start_[s + 1]; ++c) current -= pushed.back(), pushed.pop_back();
+      const long long nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
+      if (nr > 0 || s == tasks_[i].root) pushed.push_back(packed(nr)), current += packed(nr);
+      peak = std::max(peak, current);
+    }
+    inner = std::max(inner, peak);
+  }
+  stack_blocks_ = kept + inner;
 }
 
 BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
@@ -541,9 +598,66 @@ void BlockCholesky::reserve(int block_size) {
     panel += (nc + nr) * nc * B2;
   }
   L_.reserve(static_cast<size_t>(panel));
-  for (int k = 0; k < 3; ++k) {
-    contexts_[k].update.reserve(static_cast<size_t>(sym.maxUpdateBlocks(k) * B2));
-    contexts_[k].stack.reserve(static_cast<size_t>(sym.peakStackBlocks(k) * B2));
+  for (Context& c : contexts_) {
+    c.update.reserve(static_cast<size_t>(sym.maxUpdateBlocks() * B2));
+    c.stack.reserve(static_cast<size_t>(sym.stackBlocks() * B2));
+  }
+}
+
+// The tasks of one factorisation: which are ready, how many are done.
+struct BlockCholesky::Progress {
+  explicit Progress(const BlockSymbolic& sym) : waiting(sym.tasks().size()) {
+    for (size_t t = 0; t < waiting.size(); ++t) waiting[t] = sym.tasks()[t].num_children;
+  }
+  std::mutex mutex;
+  std::vector<int> waiting;       // per task: children not done yet
+  std::vector<int> ready_top;     // top tasks whose children are done
+  int next_subtree = 0;
+  size_t done = 0;
+  bool failed = false;
+};
+
+void BlockCholesky::runTasks(int k, const BlockSystem& system) {
+  const BlockSymbolic& sym = *symbolic_;
+  const auto& tasks = sym.tasks();
+  Progress& progress = *progress_;
+  for (int spins = 0;;) {
+    int t = -1;
+    {
+      const std::lock_guard<std::mutex> lock(progress.mutex);
+      if (progress.failed || progress.done == tasks.size()) return;
+      if (!progress.ready_top.empty()) {  // the one with the longest path above it
+        auto best = std::max_element(progress.ready_top.begin(), progress.ready_top.end(),
+                                     [&](int a, int b) { return tasks[a].priority < tasks[b].priority; });
+        t = *best;
+        progress.ready_top.erase(best);
+      } else if (progress.next_subtree < sym.numSubtreeTasks()) {
+        t = progress.next_subtree++;
+      }
+    }
+    if (t < 0) {  // the other thread is finishing what the next task waits for
+      if (++spins < 4096) pauseBriefly();
+      else std::this_thread::yield();
+      continue;
+    }
+    spins = 0;
+    const BlockSymbolic::Task& task = tasks[t];
+    // The block sizes of the stages compiled with B fixed (the inner loops over a block's rows
+    // unrolled), any other at run time.
+    switch (B_) {
+      case 1: factorTask<1>(k, task, system); break;
+      case 3: factorTask<3>(k, task, system); break;
+      case 4: factorTask<4>(k, task, system); break;
+      case 6: factorTask<6>(k, task, system); break;
+      default: factorTask<0>(k, task, system); break;
+    }
+    const std::lock_guard<std::mutex> lock(progress.mutex);
+    if (!contexts_[k].error.empty()) {
+      progress.failed = true;
+      return;
+    }
+    ++progress.done;
+    if (task.parent >= 0 && --progress.waiting[task.parent] == 0) progress.ready_top.push_back(task.parent);
   }
 }
 
@@ -565,42 +679,37 @@ bool BlockCholesky::factorize(const BlockSystem& system) {
   // growth: first touches and clearing of fresh memory cost as much as the arithmetic here.
   reserve(B);
   update_offset_.resize(ns);
+  update_owner_.assign(ns, -1);
+  if (consumed_size_ != ns) consumed_.reset(new std::atomic<bool>[ns]), consumed_size_ = ns;
+  for (int s = 0; s < ns; ++s) consumed_[s].store(false, std::memory_order_relaxed);
   setBlasThreads(blasThreads());
-  for (Context& c : contexts_) c.top = 0, c.error.clear();
+  for (Context& c : contexts_) c.top = 0, c.error.clear(), c.kept.clear();
 
-  // Two workers on their subtrees, then the calling thread on the rest. One thread does it all
-  // when the work is small (a thread start costs ~50 us) or the machine has one core.
+  // Two threads take the tasks as they come free; one does it all when the work is small or the
+  // machine has one core. (If the helper is busy elsewhere, this thread takes every task and
+  // the helper's turn finds none left.)
+  Progress progress(sym);
+  progress_ = &progress;
   const double flops = sym.parallelCost() * B * B * B;
-  runBoth(twoThreads() && flops >= 2e6 && sym.parallelCost() < 0.9 * sym.serialCost(),
-          [&](int k) { runContext(k, system); });
-  for (int k = 0; k < 2; ++k)
-    if (!contexts_[k].error.empty()) {
-      error_ = contexts_[k].error;
+  if (twoThreads() && flops >= 2e6 && sym.parallelCost() < 0.9 * sym.serialCost()) {
+    const std::shared_ptr<Ticket> second = post([&] { runTasks(1, system); });
+    runTasks(0, system);
+    second->wait();
+  } else {
+    runTasks(0, system);
+  }
+  progress_ = nullptr;
+  for (const Context& c : contexts_)
+    if (!c.error.empty()) {
+      error_ = c.error;
       return false;
     }
-  runContext(2, system);
-  if (!contexts_[2].error.empty()) {
-    error_ = contexts_[2].error;
-    return false;
-  }
   factored_ = true;
   return true;
 }
 
-void BlockCholesky::runContext(int k, const BlockSystem& system) {
-  // The block sizes of the stages compiled with B fixed (the inner loops over a block's rows
-  // unrolled), any other at run time.
-  switch (B_) {
-    case 1: return runContextFor<1>(k, system);
-    case 3: return runContextFor<3>(k, system);
-    case 4: return runContextFor<4>(k, system);
-    case 6: return runContextFor<6>(k, system);
-    default: return runContextFor<0>(k, system);
-  }
-}
-
 template <int kB>
-void BlockCholesky::runContextFor(int k, const BlockSystem& system) {
+void BlockCholesky::factorTask(int k, const BlockSymbolic::Task& task, const BlockSystem& system) {
   const BlockSymbolic& sym = *symbolic_;
   const int B = kB > 0 ? kB : B_;
   const auto& sns = sym.supernodes();
@@ -609,9 +718,9 @@ void BlockCholesky::runContextFor(int k, const BlockSystem& system) {
   const std::vector<double>& values = system.values();
   const std::vector<int>& bstart = system.blockStart();
   const std::vector<int>& rel = sym.relative();
-  const std::vector<int>& context_of = sym.contextOf();
 
-  for (int s : sym.order(k)) {
+  releaseConsumed(ctx);
+  for (int s = task.begin; s <= task.root; ++s) {
     const auto& sn = sns[s];
     const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
     const int m = (nc + nr) * B, w = nc * B, r = nr * B;
@@ -639,15 +748,16 @@ void BlockCholesky::runContextFor(int k, const BlockSystem& system) {
       }
     }
     // Extend-add the children's updates. Front position q (in blocks) is panel column q when
-    // q < nc, else column q - nc of U; rows likewise. Children of this context are on top of
-    // its stack and are popped; a subtree root's update stays on its worker's stack.
+    // q < nc, else column q - nc of U; rows likewise. Inside a subtree task the children were
+    // factored just before, by this thread: their updates are on top of its stack and are
+    // popped. The updates a top task reads stay where they are (on either thread's stack).
     size_t new_top = ctx.top;
     for (int ci = sym.childStart()[s]; ci < sym.childStart()[s + 1]; ++ci) {
       const int c = sym.children()[ci];
       const auto& cn = sns[c];
       const int cr = cn.rows_end - cn.rows_begin, ld = cr * B;
-      const double* Uc = contexts_[context_of[c]].stack.get() + update_offset_[c];
-      if (context_of[c] == k) new_top = std::min(new_top, update_offset_[c]);
+      const double* Uc = contexts_[update_owner_[c]].stack.get() + update_offset_[c];
+      if (task.subtree) new_top = std::min(new_top, update_offset_[c]);
       const int* cr_rel = rel.data() + cn.rows_begin;
       for (int bj = 0; bj < cr; ++bj) {
         const int qj = cr_rel[bj];
@@ -666,6 +776,13 @@ void BlockCholesky::runContextFor(int k, const BlockSystem& system) {
       }
     }
     ctx.top = new_top;
+    if (!task.subtree) {
+      // The children's updates are read: their space may be reused, by the thread that holds
+      // them, once nothing live lies above them on its stack.
+      for (int ci = sym.childStart()[s]; ci < sym.childStart()[s + 1]; ++ci)
+        consumed_[sym.children()[ci]].store(true, std::memory_order_release);
+      releaseConsumed(ctx);
+    }
     const int bad = partialFactor(P, m, w, U);
     if (bad) {
       const int local = (bad - 1) / B;
@@ -675,128 +792,291 @@ void BlockCholesky::runContextFor(int k, const BlockSystem& system) {
     }
     if (r > 0) {  // push the update's lower triangle, packed
       update_offset_[s] = ctx.top;
+      update_owner_[s] = k;
       double* dst = ctx.stack.get() + ctx.top;
       for (int j = 0; j < r; ++j)
         std::copy(U + static_cast<size_t>(j) * r + j, U + static_cast<size_t>(j + 1) * r, dst + packedColumn(j, r) + j);
       ctx.top += packedSize(r);
+      if (s == task.root) ctx.kept.push_back(s);  // read by a top task, on either thread
     }
   }
 }
 
-namespace {
-// The triangular solves, one right-hand side column at a time (a panel stays in cache across
-// the columns). Forward: axpy loops; backward: dot products by Eigen, which vectorises the
-// reductions.
-using ConstVec = Eigen::Map<const Eigen::VectorXd>;
-using Vec = Eigen::Map<Eigen::VectorXd>;
-
-// One supernode of L y = b: y_s = L11^-1 y_s, and t = L21 y_s for the rows below (the caller
-// scatters t).
-void forwardPanel(const double* __restrict P, int m, int w, double* __restrict y,
-                  double* __restrict t) {
-  const int r = m - w;
-  for (int i = 0; i < r; ++i) t[i] = 0.0;
-  for (int j = 0; j < w; ++j) {
-    const double* __restrict lj = P + static_cast<long long>(j) * m;
-    const double yj = y[j] /= lj[j];
-    for (int i = j + 1; i < w; ++i) y[i] -= lj[i] * yj;
-    const double* __restrict l21 = lj + w;
-    for (int i = 0; i < r; ++i) t[i] += l21[i] * yj;
+void BlockCholesky::releaseConsumed(Context& ctx) {
+  while (!ctx.kept.empty() && consumed_[ctx.kept.back()].load(std::memory_order_acquire)) {
+    ctx.top = update_offset_[ctx.kept.back()];
+    ctx.kept.pop_back();
   }
 }
 
-// One supernode of L^T x = y: x_s = L11^-T (y_s - L21^T t), t the gathered x of the rows below.
-void backwardPanel(const double* P, int m, int w, double* y, const double* t) {
+namespace {
+// The triangular solves, all right-hand side columns of a supernode together (NC of them, 1-3
+// compiled as such): each factor entry is loaded once for all columns, and the products with
+// the rows below the supernode (L21 y_s forward, L21^T t backward) run in register tiles, like
+// the factorisation's update. y points at the supernode's first row of column 0, column c at
+// y + c * ldy; t holds the rows below it, column c at t + c * r.
+template <int NC>
+__attribute__((always_inline)) inline void forwardTriangleCols(const double* __restrict P, int m, int w,
+                                                               double* __restrict y, long long ldy) {
+  for (int j = 0; j < w; ++j) {  // y_s = L11^-1 y_s
+    const double* __restrict lj = P + static_cast<long long>(j) * m;
+    for (int c = 0; c < NC; ++c) {
+      double* __restrict yc = y + c * ldy;
+      const double yj = yc[j] /= lj[j];
+      for (int i = j + 1; i < w; ++i) yc[i] -= lj[i] * yj;
+    }
+  }
+}
+
+template <int NC>
+__attribute__((always_inline)) inline void forwardBelowCols(const double* __restrict P, int m, int w,
+                                                            const double* __restrict y, long long ldy,
+                                                            double* __restrict t) {
   const int r = m - w;
-  const ConstVec tv(t, r);
-  for (int j = w - 1; j >= 0; --j) {
-    const double* lj = P + static_cast<long long>(j) * m;
-    double acc = ConstVec(lj + w, r).dot(tv);
-    if (j + 1 < w) acc += ConstVec(lj + j + 1, w - j - 1).dot(ConstVec(y + j + 1, w - j - 1));
-    y[j] = (y[j] - acc) / lj[j];
+  const double* L21 = P + w;  // t = L21 y_s, 16 rows at a time in registers
+  int i = 0;
+  for (; i + 16 <= r; i += 16) {
+    Vec8 lo[NC] = {}, hi[NC] = {};
+    for (int j = 0; j < w; ++j) {
+      const double* lj = L21 + static_cast<long long>(j) * m + i;
+      Vec8 x0, x1;
+      std::memcpy(&x0, lj, sizeof x0);
+      std::memcpy(&x1, lj + 8, sizeof x1);
+      for (int c = 0; c < NC; ++c) {
+        const double b = y[c * ldy + j];
+        lo[c] += x0 * b;
+        hi[c] += x1 * b;
+      }
+    }
+    for (int c = 0; c < NC; ++c) {
+      std::memcpy(t + c * r + i, &lo[c], sizeof lo[c]);
+      std::memcpy(t + c * r + i + 8, &hi[c], sizeof hi[c]);
+    }
+  }
+  for (; i < r; ++i) {
+    double acc[NC] = {};
+    for (int j = 0; j < w; ++j)
+      for (int c = 0; c < NC; ++c) acc[c] += L21[static_cast<long long>(j) * m + i] * y[c * ldy + j];
+    for (int c = 0; c < NC; ++c) t[c * r + i] = acc[c];
+  }
+}
+
+template <int NC>
+__attribute__((always_inline)) inline void backwardBelowCols(const double* __restrict P, int m, int w,
+                                                             double* __restrict y, long long ldy,
+                                                             const double* __restrict t) {
+  const int r = m - w;
+  const double* L21 = P + w;
+  // y_s -= L21^T t: two columns of L21 against the NC columns of t, 8 rows at a time.
+  for (int j = 0; j < w; j += 2) {
+    const int nj = j + 1 < w ? 2 : 1;
+    Vec8 acc[2][NC] = {};
+    int i = 0;
+    for (; i + 8 <= r; i += 8) {
+      Vec8 x[NC];
+      for (int c = 0; c < NC; ++c) std::memcpy(&x[c], t + c * r + i, sizeof x[c]);
+      for (int q = 0; q < nj; ++q) {
+        Vec8 l;
+        std::memcpy(&l, L21 + static_cast<long long>(j + q) * m + i, sizeof l);
+        for (int c = 0; c < NC; ++c) acc[q][c] += l * x[c];
+      }
+    }
+    for (int q = 0; q < nj; ++q) {
+      const double* lj = L21 + static_cast<long long>(j + q) * m;
+      for (int c = 0; c < NC; ++c) {
+        double sum = 0.0;
+        for (int e = 0; e < 8; ++e) sum += acc[q][c][e];
+        for (int k = i; k < r; ++k) sum += lj[k] * t[c * r + k];
+        y[c * ldy + j + q] -= sum;
+      }
+    }
+  }
+}
+
+template <int NC>
+__attribute__((always_inline)) inline void backwardTriangleCols(const double* __restrict P, int m, int w,
+                                                                double* __restrict y, long long ldy) {
+  for (int j = w - 1; j >= 0; --j) {  // y_s = L11^-T y_s (the dot products in vector lanes)
+    const double* __restrict lj = P + static_cast<long long>(j) * m;
+    for (int c = 0; c < NC; ++c) {
+      double* __restrict yc = y + c * ldy;
+      Vec8 lanes = {};
+      int i = j + 1;
+      for (; i + 8 <= w; i += 8) {
+        Vec8 l, x;
+        std::memcpy(&l, lj + i, sizeof l);
+        std::memcpy(&x, yc + i, sizeof x);
+        lanes += l * x;
+      }
+      double acc = 0.0;
+      for (int e = 0; e < 8; ++e) acc += lanes[e];
+      for (; i < w; ++i) acc += lj[i] * yc[i];
+      yc[j] = (yc[j] - acc) / lj[j];
+    }
+  }
+}
+
+// The solve kernels, compiled for AVX-512 and AVX2 too (like smallPartialFactor), the
+// right-hand side columns three at a time. Forward: y_s = L11^-1 y_s, then t = L21 y_s.
+// Backward: y_s -= L21^T t, then y_s = L11^-T y_s.
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+void forwardPanel(const double* P, int m, int w, double* y, long long ldy, double* t, int cols) {
+  const int r = m - w;
+  for (int c = 0; c < cols;) {
+    const int nc = std::min(3, cols - c);
+    double* yc = y + c * ldy;
+    double* tc = t + c * r;
+    if (nc == 3) {
+      forwardTriangleCols<3>(P, m, w, yc, ldy);
+      forwardBelowCols<3>(P, m, w, yc, ldy, tc);
+    } else if (nc == 2) {
+      forwardTriangleCols<2>(P, m, w, yc, ldy);
+      forwardBelowCols<2>(P, m, w, yc, ldy, tc);
+    } else {
+      forwardTriangleCols<1>(P, m, w, yc, ldy);
+      forwardBelowCols<1>(P, m, w, yc, ldy, tc);
+    }
+    c += nc;
+  }
+}
+
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+void backwardPanel(const double* P, int m, int w, double* y, long long ldy, const double* t, int cols) {
+  const int r = m - w;
+  for (int c = 0; c < cols;) {
+    const int nc = std::min(3, cols - c);
+    double* yc = y + c * ldy;
+    const double* tc = t + c * r;
+    if (nc == 3) {
+      backwardBelowCols<3>(P, m, w, yc, ldy, tc);
+      backwardTriangleCols<3>(P, m, w, yc, ldy);
+    } else if (nc == 2) {
+      backwardBelowCols<2>(P, m, w, yc, ldy, tc);
+      backwardTriangleCols<2>(P, m, w, yc, ldy);
+    } else {
+      backwardBelowCols<1>(P, m, w, yc, ldy, tc);
+      backwardTriangleCols<1>(P, m, w, yc, ldy);
+    }
+    c += nc;
   }
 }
 }  // namespace
 
 Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
-  const BlockSymbolic& sym = *symbolic_;
-  const int B = B_;
-  const int n = sym.numBlocks();
   if (!factored_) throw std::logic_error("BlockCholesky: solve without a factorisation");
+  switch (B_) {  // the gathers and scatters compiled with B fixed, as in the factorisation
+    case 1: return solveFor<1>(rhs);
+    case 3: return solveFor<3>(rhs);
+    case 4: return solveFor<4>(rhs);
+    case 6: return solveFor<6>(rhs);
+    default: return solveFor<0>(rhs);
+  }
+}
+
+template <int kB>
+Eigen::MatrixXd BlockCholesky::solveFor(const Eigen::MatrixXd& rhs) const {
+  const BlockSymbolic& sym = *symbolic_;
+  const int B = kB > 0 ? kB : B_;
+  const int n = sym.numBlocks();
   const int cols = static_cast<int>(rhs.cols());
   const long long N = rhs.rows();
   const std::vector<int>& perm = sym.perm();
   const std::vector<int>& rows = sym.rows();
-  const std::vector<int>& context_of = sym.contextOf();
-  const std::vector<int>& super_of = sym.supernodeOfColumn();
   const auto& sns = sym.supernodes();
+  const auto& tasks = sym.tasks();
+  const int num_subtrees = sym.numSubtreeTasks();
   Eigen::MatrixXd Y(N, cols);  // in elimination order
-  for (int k = 0; k < n; ++k) Y.middleRows(k * B, B) = rhs.middleRows(perm[k] * B, B);
+  for (int c = 0; c < cols; ++c) {
+    const double* src = rhs.data() + c * N;
+    double* dst = Y.data() + c * N;
+    for (int k = 0; k < n; ++k)
+      for (int a = 0; a < B; ++a) dst[static_cast<long long>(k) * B + a] = src[static_cast<long long>(perm[k]) * B + a];
+  }
   size_t max_r = 0;
   for (const auto& sn : sns) max_r = std::max(max_r, static_cast<size_t>(sn.rows_end - sn.rows_begin) * B);
   const double* L = L_.get();
 
-  // The same contexts as the factorisation: the workers' subtrees, then the supernodes above.
-  // Forward, a worker's contributions to rows above its subtrees go to a private copy (both
-  // workers update those rows), added in after the join. Backward, the rows above are solved
-  // first and only read by the workers.
-  const bool parallel = twoThreads() &&
-                        !sym.order(0).empty() && !sym.order(1).empty() &&
-                        static_cast<double>(offset_.back()) * cols >= 1e6;
-  // Those rows all lie at or after the first column of the supernodes above the subtrees, so the
-  // copies hold only rows from there on.
-  long long first_above = N;
-  for (int s : sym.order(2)) first_above = std::min(first_above, static_cast<long long>(sns[s].first) * B);
-  const long long num_above = N - first_above;
-  Eigen::MatrixXd above[2];
-  auto forward = [&](int k) {
-    std::vector<double> T(max_r);
-    if (k < 2) above[k].setZero(num_above, cols);
-    for (int s : sym.order(k)) {
-      const auto& sn = sns[s];
-      const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
-      for (int c = 0; c < cols; ++c) {
-        double* y = Y.data() + c * N;
-        double* z = k < 2 ? above[k].data() + c * num_above : nullptr;  // its row 0: first_above
-        forwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
-        for (int t = 0; t < nr; ++t) {
-          const int row = rows[sn.rows_begin + t];
-          const long long at = static_cast<long long>(row) * B;
-          double* dst = context_of[super_of[row]] == k ? y + at : z + (at - first_above);
-          for (int a = 0; a < B; ++a) dst[a] -= T[t * B + a];
-        }
+  // The factorisation's tasks: the subtrees on two threads, each taking the next as it comes
+  // free, the top tasks on this one in between. Forward, a subtree's contributions to the top
+  // tasks' rows go to a buffer of its own, added in task order afterwards; backward, the top rows
+  // are solved first and only read by the subtrees.
+  const bool parallel = twoThreads() && num_subtrees >= 2 && static_cast<double>(offset_.back()) * cols >= 1e6;
+  const std::vector<int>& slot_of = sym.rowSlot();
+  const std::vector<int>& top_start = sym.taskTopStart();
+  const std::vector<int>& top_rows = sym.taskTopRows();
+  // Per subtree task t: its top rows' contributions, (count_t B) x cols from top_start[t] B cols.
+  std::vector<double> contributions(static_cast<size_t>(top_rows.size()) * B * cols);
+  // One supernode: forward, y_s = L11^-1 y_s and t = L21 y_s scattered into y (or, for the top
+  // rows, into the subtree task's buffer); backward, t gathered from y and
+  // y_s = L11^-T (y_s - L21^T t).
+  auto forwardSupernode = [&](int s, double* T, double* task_rows, long long task_ld) {
+    const auto& sn = sns[s];
+    const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin, r = nr * B;
+    forwardPanel(L + offset_[s], (nc + nr) * B, nc * B, Y.data() + static_cast<long long>(sn.first) * B, N, T, cols);
+    for (int c = 0; c < cols; ++c) {
+      double* y = Y.data() + c * N;
+      double* z = task_rows ? task_rows + c * task_ld : nullptr;
+      const double* src = T + c * r;
+      for (int t = 0; t < nr; ++t) {
+        const int k = sn.rows_begin + t;
+        double* dst = !z || slot_of[k] < 0 ? y + static_cast<long long>(rows[k]) * B : z + static_cast<long long>(slot_of[k]) * B;
+        for (int a = 0; a < B; ++a) dst[a] -= src[t * B + a];
       }
     }
   };
-  auto backward = [&](int k) {
-    std::vector<double> T(max_r);
-    const std::vector<int>& order = sym.order(k);
-    for (auto it = order.rbegin(); it != order.rend(); ++it) {
-      const int s = *it;
-      const auto& sn = sns[s];
-      const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin;
-      for (int c = 0; c < cols; ++c) {
-        double* y = Y.data() + c * N;
-        for (int t = 0; t < nr; ++t) {
-          const double* src = y + static_cast<long long>(rows[sn.rows_begin + t]) * B;
-          for (int a = 0; a < B; ++a) T[t * B + a] = src[a];
-        }
-        backwardPanel(L + offset_[s], (nc + nr) * B, nc * B, y + static_cast<long long>(sn.first) * B, T.data());
+  auto backwardSupernode = [&](int s, double* T) {
+    const auto& sn = sns[s];
+    const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin, r = nr * B;
+    for (int c = 0; c < cols; ++c) {
+      const double* y = Y.data() + c * N;
+      double* dst = T + c * r;
+      for (int t = 0; t < nr; ++t) {
+        const double* src = y + static_cast<long long>(rows[sn.rows_begin + t]) * B;
+        for (int a = 0; a < B; ++a) dst[t * B + a] = src[a];
       }
     }
+    backwardPanel(L + offset_[s], (nc + nr) * B, nc * B, Y.data() + static_cast<long long>(sn.first) * B, N, T, cols);
+  };
+  std::atomic<int> next_forward{0}, next_backward{0};
+  auto forward = [&](int) {
+    std::vector<double> T(max_r * cols);
+    for (int t; (t = next_forward.fetch_add(1)) < num_subtrees;) {
+      const long long ld = static_cast<long long>(top_start[t + 1] - top_start[t]) * B;
+      double* task_rows = contributions.data() + static_cast<size_t>(top_start[t]) * B * cols;
+      std::fill(task_rows, task_rows + ld * cols, 0.0);
+      for (int s = tasks[t].begin; s <= tasks[t].root; ++s) forwardSupernode(s, T.data(), task_rows, ld);
+    }
+  };
+  auto backward = [&](int) {
+    std::vector<double> T(max_r * cols);
+    for (int t; (t = next_backward.fetch_add(1)) < num_subtrees;)
+      for (int s = tasks[t].root; s >= tasks[t].begin; --s) backwardSupernode(s, T.data());
   };
   runBoth(parallel, forward);
-  for (int s : sym.order(2)) {  // the workers' contributions to the rows above
-    const auto& sn = sns[s];
-    const long long first = static_cast<long long>(sn.first) * B, count = static_cast<long long>(sn.last - sn.first) * B;
-    Y.middleRows(first, count) +=
-        above[0].middleRows(first - first_above, count) + above[1].middleRows(first - first_above, count);
+  for (int t = 0; t < num_subtrees; ++t) {  // the subtrees' contributions to the top rows, in order
+    const long long ld = static_cast<long long>(top_start[t + 1] - top_start[t]) * B;
+    const double* task_rows = contributions.data() + static_cast<size_t>(top_start[t]) * B * cols;
+    for (int q = top_start[t]; q < top_start[t + 1]; ++q)
+      for (int c = 0; c < cols; ++c) {
+        double* dst = Y.data() + c * N + static_cast<long long>(top_rows[q]) * B;
+        const double* src = task_rows + c * ld + static_cast<long long>(q - top_start[t]) * B;
+        for (int a = 0; a < B; ++a) dst[a] += src[a];
+      }
   }
-  forward(2);
-  backward(2);
+  {  // The top tasks, one after the other (split between the threads they were no faster: the
+     // solves stream the factor from memory, at ~20 GB/s here on one thread as on two).
+    std::vector<double> T(max_r * cols);
+    for (size_t t = num_subtrees; t < tasks.size(); ++t) forwardSupernode(tasks[t].root, T.data(), nullptr, 0);
+    for (size_t t = tasks.size(); t-- > static_cast<size_t>(num_subtrees);) backwardSupernode(tasks[t].root, T.data());
+  }
   runBoth(parallel, backward);
   Eigen::MatrixXd X(N, cols);
-  for (int k = 0; k < n; ++k) X.middleRows(perm[k] * B, B) = Y.middleRows(k * B, B);
+  for (int c = 0; c < cols; ++c) {
+    const double* src = Y.data() + c * N;
+    double* dst = X.data() + c * N;
+    for (int k = 0; k < n; ++k)
+      for (int a = 0; a < B; ++a) dst[static_cast<long long>(perm[k]) * B + a] = src[static_cast<long long>(k) * B + a];
+  }
   return X;
 }
 

@@ -9,14 +9,16 @@
 // 1-4 ms per stage in analysis. Here the symbolic analysis works on the block graph (B^2 times
 // smaller than the scalar matrix) and is shared by every block size, so one analysis serves all
 // stages of a solve; small fronts are factored by a fused kernel without call overhead and large
-// ones by LAPACK/BLAS; two threads factor disjoint subtrees of the elimination tree, then the
-// calling thread the supernodes above them (the triangular solves are split the same way).
+// ones by LAPACK/BLAS; two threads share the elimination tree's tasks (whole subtrees, and the
+// supernodes above them as their children are done), and the triangular solves the subtrees.
+// Results do not depend on which thread did what.
 #pragma once
 
 #include "block_system.hpp"
 
 #include <Eigen/Core>
 
+#include <atomic>
 #include <cstdlib>
 #include <memory>
 #include <string>
@@ -60,16 +62,39 @@ class BlockSymbolic {
   const std::vector<int>& childStart() const { return child_start_; }
   const std::vector<int>& children() const { return children_; }
 
-  // The schedule: contexts 0 and 1 factor whole subtrees concurrently, context 2 (the calling
-  // thread) the supernodes above them afterwards. Per context: the supernodes in order, the
-  // largest update (in blocks squared) and the peak of its update stack (the lower triangles it
-  // holds, nr (nr + 1) / 2 blocks each).
-  const std::vector<int>& order(int context) const { return order_[context]; }
-  const std::vector<int>& contextOf() const { return context_; }  // per supernode
-  const std::vector<int>& supernodeOfColumn() const { return super_of_; }
-  long long maxUpdateBlocks(int context) const { return max_update_[context]; }
-  long long peakStackBlocks(int context) const { return peak_stack_[context]; }
-  // Estimated work (blocks cubed) done by one thread, and with the two workers.
+  // The schedule for two threads. A task is either a whole subtree of the supernodal
+  // elimination tree (its supernodes contiguous in postorder, [begin, root]) or one supernode
+  // above the subtrees (a "top" task, ready when its children's tasks are done). The threads
+  // take tasks as they come free, a ready top task first, by priority (the longest path of
+  // work from the task to the root of its tree), so the split adapts to how fast each thread
+  // really runs (measured on sphere2500, B = 4: 4.2 ms for the static two-subtree split whose
+  // halves differed by 20-50 %, 3.7 ms this way).
+  struct Task {
+    int begin = 0, root = 0;   // supernodes [begin, root]; begin == root for a top task
+    bool subtree = true;
+    int parent = -1;           // the top task waiting for this one, -1 for none
+    int num_children = 0;      // tasks this one waits for
+    double cost = 0.0;
+    double priority = 0.0;     // its cost and that of the top tasks above it
+  };
+  // The subtree tasks first, by priority, then the top tasks in postorder.
+  const std::vector<Task>& tasks() const { return tasks_; }
+  int numSubtreeTasks() const { return num_subtree_tasks_; }
+  // The solve's forward pass adds each subtree task's contributions to the top tasks' rows in
+  // a buffer of the task's own, summed in task order afterwards, so that the result does not
+  // depend on which thread did which task. Per subtree task t, the top rows it touches are
+  // taskTopRows()[taskTopStart()[t] .. taskTopStart()[t + 1]) (block columns, ascending); per
+  // entry k of rows(), its slot in that list, or -1 for a row inside the task's own subtree.
+  const std::vector<int>& taskTopStart() const { return task_top_start_; }
+  const std::vector<int>& taskTopRows() const { return task_top_rows_; }
+  const std::vector<int>& rowSlot() const { return row_slot_; }
+  // Blocks squared: the largest update matrix, and what one thread's stack may hold (the
+  // updates kept for top tasks, nr (nr + 1) / 2 blocks each, plus the largest peak inside a
+  // subtree).
+  long long maxUpdateBlocks() const { return max_update_; }
+  long long stackBlocks() const { return stack_blocks_; }
+  // Estimated work (blocks cubed) done by one thread, and with two (the critical path or half the
+  // work, whichever is larger).
   double serialCost() const { return serial_cost_; }
   double parallelCost() const { return parallel_cost_; }
 
@@ -83,11 +108,10 @@ class BlockSymbolic {
   std::vector<int> entries_start_;
   long long factor_blocks_ = 0;
   std::vector<int> child_start_, children_;
-  std::vector<int> order_[3];
-  std::vector<int> context_;
-  std::vector<int> super_of_;
-  long long max_update_[3] = {0, 0, 0};
-  long long peak_stack_[3] = {0, 0, 0};
+  std::vector<Task> tasks_;
+  int num_subtree_tasks_ = 0;
+  std::vector<int> task_top_start_, task_top_rows_, row_slot_;
+  long long max_update_ = 0, stack_blocks_ = 0;
   double serial_cost_ = 0.0, parallel_cost_ = 0.0;
 
   void makeSchedule();
@@ -126,20 +150,31 @@ class BlockCholesky {
   std::shared_ptr<const BlockSymbolic> symbolic_;
   int B_ = 0;
   bool factored_ = false;
-  struct Context {                   // one per thread of the schedule
+  struct Context {                   // one per thread
     Buffer update;                   // the update matrix of the supernode being factored
     Buffer stack;                    // pending update matrices
     size_t top = 0;
+    std::vector<int> kept;           // supernodes whose updates wait for a top task, bottom first
     std::string error;
   };
-  void runContext(int context, const BlockSystem& system);
+  // Pops the kept updates at the top of the stack that their top tasks have read.
+  void releaseConsumed(Context& ctx);
+  // Factors the tasks this thread takes, as context k, until none are left.
+  void runTasks(int k, const BlockSystem& system);
   template <int kB>
-  void runContextFor(int context, const BlockSystem& system);
+  Eigen::MatrixXd solveFor(const Eigen::MatrixXd& B) const;
+  template <int kB>
+  void factorTask(int k, const BlockSymbolic::Task& task, const BlockSystem& system);
 
   Buffer L_;                         // per supernode: its (m x w) column panel, column major
   std::vector<long long> offset_;    // per supernode, into L_
   std::vector<size_t> update_offset_;  // per supernode, where its update is on its stack
-  Context contexts_[3];
+  std::vector<int> update_owner_;      // per supernode, the context whose stack holds it
+  std::unique_ptr<std::atomic<bool>[]> consumed_;  // per supernode, its update has been read
+  int consumed_size_ = 0;
+  Context contexts_[2];
+  struct Progress;                     // the ready tasks of the factorisation running
+  Progress* progress_ = nullptr;
   std::string error_;
 };
 

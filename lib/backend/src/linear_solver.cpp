@@ -39,7 +39,6 @@
 
 #include <barymap/backend/frames.hpp>
 
-#include <future>
 #include <memory>
 #include <stdexcept>
 
@@ -53,19 +52,20 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   const AnchoredLayout layout(graph, anchor);
   const int n = graph.numNodes();
   // One symbolic analysis of the block pattern and one set of buffers serve all the stages. They
-  // are prepared on a second thread while this one assembles stages 1 and 2 (on sphere2500
+  // are prepared on the helper thread while this one assembles stages 1 and 2 (on sphere2500
   // ~1.5 ms each).
   struct Prepared {
     std::shared_ptr<const BlockSymbolic> symbolic;
     std::unique_ptr<BlockCholesky> cholesky;  // stages 1 and 2 (and 3 if not isotropic)
-  };
-  auto prepared = std::async(twoThreads() ? std::launch::async : std::launch::deferred, [&] {
-    Prepared p;
-    p.symbolic = std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0));
-    p.cholesky = std::make_unique<BlockCholesky>(p.symbolic);
-    p.cholesky->reserve(4);
-    return p;
-  });
+  } factorisations;
+  std::unique_ptr<BlockCholesky> laplacian_factor;  // stage 3's when isotropic
+  WaitOnExit join;  // the helper's tasks below use the locals above
+  const std::shared_ptr<Ticket> prepared = join(post([&] {
+    factorisations.symbolic =
+        std::make_shared<const BlockSymbolic>(BlockSystem(1, layout.num_free, layout.pairs, 0));
+    factorisations.cholesky = std::make_unique<BlockCholesky>(factorisations.symbolic);
+    factorisations.cholesky->reserve(4);
+  }));
   // Stage 1's rotation rows per edge. When every translation information is isotropic (tau I)
   // the weights R_i tau I R_i^T of stage 3 stay tau I: its matrix is one scalar Laplacian,
   // independent of the frames.
@@ -116,12 +116,29 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
       system2.addDiagonal(f, P);
     }
   }
-  const Prepared factorisations = prepared.get();
-  // The caller's background work: stage 1's factorisation leaves the second core idle for
-  // ~1.3 ms (uneven subtrees, then a serial top).
-  std::future<void> background_done;
-  if (background) background_done = std::async(twoThreads() ? std::launch::async : std::launch::deferred, background);
+  prepared->wait();
   BlockCholesky& cholesky = *factorisations.cholesky;
+  // Work for the helper when the factorisations leave it idle (their chains of large
+  // separators): the caller's, and stage 3's matrix when isotropic, a scalar Laplacian
+  // independent of the frames. If the helper has not started them when they are wanted, this
+  // thread runs them.
+  const std::shared_ptr<Ticket> background_done = background ? join(post(background, false)) : nullptr;
+  const std::shared_ptr<Ticket> laplacian = !isotropic ? nullptr : join(post([&] {
+    BlockSystem system(1, layout.num_free, layout.pairs, 0);
+    const Eigen::MatrixXd none(1, 0), g(2, 0);  // no right-hand side here
+    Eigen::Matrix2d G;
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      const double tau = translationWeight(edge);
+      G << tau, -tau, -tau, tau;
+      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
+    }
+    laplacian_factor = std::make_unique<BlockCholesky>(factorisations.symbolic);
+    if (!laplacian_factor->factorize(system)) {
+      throw std::runtime_error("linear mode, stage 3 (positions): " + laplacian_factor->error() +
+                               "; the graph does not constrain every node");
+    }
+  }, false));
 
   // ---- Stage 1: frames.
   std::vector<Eigen::Matrix3d> R1(n, Eigen::Matrix3d::Identity());
@@ -139,29 +156,6 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   // ---- Stage 2: the joint solve, the frames pulled towards stage 1's; with more rounds, the
   // prior re-centred on the previous round's frames and solved again with the same factor.
   std::vector<Eigen::Matrix3d> R2(n, Eigen::Matrix3d::Identity());
-  // Stage 3's matrix when isotropic: a scalar Laplacian, independent of the frames, assembled and
-  // factored on a second thread during stage 2 (whose factorisation leaves that core idle for
-  // ~40 % of its time: the workers' subtrees are uneven and the top is serial).
-  std::future<std::unique_ptr<BlockCholesky>> laplacian;
-  if (isotropic) {
-    laplacian = std::async(twoThreads() ? std::launch::async : std::launch::deferred, [&] {
-      BlockSystem system(1, layout.num_free, layout.pairs, 0);
-      const Eigen::MatrixXd none(1, 0), g(2, 0);  // no right-hand side here
-      Eigen::Matrix2d G;
-      for (int e = 0; e < graph.numEdges(); ++e) {
-        const Edge& edge = graph.edges()[e];
-        const double tau = translationWeight(edge);
-        G << tau, -tau, -tau, tau;
-        addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, none);
-      }
-      auto factor = std::make_unique<BlockCholesky>(factorisations.symbolic);
-      if (!factor->factorize(system)) {
-        throw std::runtime_error("linear mode, stage 3 (positions): " + factor->error() +
-                                 "; the graph does not constrain every node");
-      }
-      return factor;
-    });
-  }
   {
     if (!cholesky.factorize(system2)) {
       throw std::runtime_error("linear mode, stage 2 (joint): " + cholesky.error() +
@@ -202,7 +196,8 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
         if (fi >= 0) rhs.row(fi) -= d.transpose();
         if (fj >= 0) rhs.row(fj) += d.transpose();
       }
-      X = laplacian.get()->solve(rhs);
+      laplacian->wait();
+      X = laplacian_factor->solve(rhs);
     } else {
       BlockSystem system(3, layout.num_free, layout.pairs, 1);
       const Eigen::Vector3d x_anchor = Eigen::Vector3d::Zero();
@@ -227,7 +222,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
           isotropic ? Eigen::Vector3d(X.row(f).transpose()) : Eigen::Vector3d(X.block<3, 1>(3 * f, 0));
     }
   }
-  if (background_done.valid()) background_done.get();
+  if (background_done) background_done->wait();
   stages.push_back({"linear: stage 3 positions", watch.lap()});
   return out;
 }

@@ -3,10 +3,22 @@
 
 #include <dlfcn.h>
 
+#include <pthread.h>
+
 #include <algorithm>
+#include <chrono>
+#include <condition_variable>
 #include <cstdlib>
+#include <deque>
 #include <mutex>
 #include <thread>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define BARYMAP_PAUSE() _mm_pause()
+#else
+#define BARYMAP_PAUSE() std::this_thread::yield()
+#endif
 
 namespace barymap::detail {
 
@@ -60,6 +72,137 @@ void setBlasThreads(int threads) {
     using Shutdown = int (*)();
     if (auto f = reinterpret_cast<Shutdown>(dlsym(RTLD_DEFAULT, "blas_thread_shutdown_"))) f();
   }
+}
+
+namespace {
+
+// How long the helper waits actively for its next task before it sleeps. A linear-mode solve's
+// splits follow each other within a millisecond; a longer wait only burns the core after it.
+constexpr double kSpinSeconds = 0.002;
+
+class Helper {
+ public:
+  // Never destroyed (its thread may outlive static destructors). In a forked child the thread is
+  // gone: the child makes a new helper on its first post (the old one is left as it was).
+  static Helper& instance() {
+    static const bool registered = [] {
+      pthread_atfork(nullptr, nullptr, [] { current() = nullptr; });
+      return true;
+    }();
+    (void)registered;
+    static std::mutex creating;
+    const std::lock_guard<std::mutex> lock(creating);
+    if (!current()) current() = new Helper;
+    return *current();
+  }
+
+  void post(std::shared_ptr<Ticket> ticket, bool urgent) {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      (urgent ? urgent_ : background_).push_back(std::move(ticket));
+      if (!running_) start();
+    }
+    posted_.fetch_add(1, std::memory_order_release);
+    if (sleeping_.load(std::memory_order_acquire)) wake_.notify_one();
+  }
+
+ private:
+  static Helper*& current() {
+    static Helper* helper = nullptr;
+    return helper;
+  }
+
+  void start() {
+    running_ = true;
+    std::thread([this] { loop(); }).detach();
+  }
+
+  std::shared_ptr<Ticket> next() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    for (auto* queue : {&urgent_, &background_})
+      if (!queue->empty()) {
+        std::shared_ptr<Ticket> t = std::move(queue->front());
+        queue->pop_front();
+        return t;
+      }
+    return nullptr;
+  }
+
+  void loop() {
+    for (;;) {
+      if (std::shared_ptr<Ticket> t = next()) {
+        t->runIfUnclaimed();
+        continue;
+      }
+      // Nothing queued: wait actively for a while, then sleep until the next post.
+      const long seen = posted_.load(std::memory_order_acquire);
+      const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(kSpinSeconds);
+      bool posted = false;
+      for (int i = 0; !posted; ++i) {
+        BARYMAP_PAUSE();
+        posted = posted_.load(std::memory_order_acquire) != seen;
+        if ((i & 63) == 63 && std::chrono::steady_clock::now() > until) break;
+      }
+      if (posted) continue;
+      std::unique_lock<std::mutex> lock(mutex_);
+      sleeping_.store(true, std::memory_order_release);
+      wake_.wait(lock, [&] { return !urgent_.empty() || !background_.empty(); });
+      sleeping_.store(false, std::memory_order_release);
+    }
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<std::shared_ptr<Ticket>> urgent_, background_;
+  std::atomic<long> posted_{0};
+  std::atomic<bool> sleeping_{false};
+  bool running_ = false;
+};
+
+}  // namespace
+
+void pauseBriefly() { BARYMAP_PAUSE(); }
+
+bool Ticket::runIfUnclaimed() {
+  int expected = 0;
+  if (!state_.compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) return false;
+  try {
+    task_();
+  } catch (...) {
+    error_ = std::current_exception();
+  }
+  state_.store(2, std::memory_order_release);
+  return true;
+}
+
+void Ticket::wait() {
+  if (!runIfUnclaimed())
+    for (int i = 0; state_.load(std::memory_order_acquire) != 2; ++i) {
+      if (i < 4096) BARYMAP_PAUSE();
+      else std::this_thread::yield();
+    }
+  if (error_) std::rethrow_exception(error_);
+}
+
+WaitOnExit::~WaitOnExit() {
+  for (const std::shared_ptr<Ticket>& t : tickets_)
+    if (t) {
+      try {
+        t->wait();
+      } catch (...) {
+      }
+    }
+}
+
+const std::shared_ptr<Ticket>& WaitOnExit::operator()(const std::shared_ptr<Ticket>& ticket) {
+  tickets_.push_back(ticket);
+  return ticket;
+}
+
+std::shared_ptr<Ticket> post(std::function<void()> task, bool urgent) {
+  auto ticket = std::make_shared<Ticket>(std::move(task));
+  if (twoThreads()) Helper::instance().post(ticket, urgent);
+  return ticket;
 }
 
 ScopedOmpThreads::ScopedOmpThreads(int threads) {

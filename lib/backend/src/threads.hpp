@@ -1,8 +1,17 @@
-// Back end (internal): how many threads the factorisations may use.
+// Back end (internal): the back end's second thread, and how many threads the factorisations
+// may use.
 //
-// The block Cholesky factors disjoint subtrees of the elimination tree on two threads of its own
-// (plain std::threads that are joined, nothing spins: when the other core is busy the two simply
-// share one). BARYMAP_THREADS=1 makes it serial.
+// The block Cholesky factors disjoint subtrees of the elimination tree on two threads, the
+// linear mode prepares its symbolic analysis and evaluates the input's objective alongside its
+// assembly, and the triangular solves and projections split in two halves. All of that runs on
+// one helper thread kept for the process (started on first use), not on a thread per split: on
+// this 2-core VM a new thread starts ~60 us after it is created and a sleeping one wakes ~57 us
+// after it is signalled, against ~0.4 us for one that is waiting actively, and a sphere2500
+// solve has about fifteen such splits. So the helper waits actively for a little while after
+// each task (kSpinSeconds in threads.cpp), then sleeps. A task the helper has not started yet
+// when its result is wanted is run by the thread that wants it (Ticket::wait): a busy helper
+// delays nothing, and nothing deadlocks when the helper itself posts and waits.
+// BARYMAP_THREADS=1 makes everything serial.
 //
 // The dense kernels run single threaded: OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on
 // pose graphs their threads cost more than they give. Measured on this 2-core machine, one thread against the threaded defaults: sphere2500
@@ -11,7 +20,11 @@
 // (1.7-2.4 s for sphere2500). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
 #pragma once
 
-#include <thread>
+#include <atomic>
+#include <exception>
+#include <functional>
+#include <memory>
+#include <vector>
 
 namespace barymap::detail {
 
@@ -31,14 +44,51 @@ bool blasIsReentrant();
 // Sets OpenBLAS's thread count (if OpenBLAS is the BLAS; otherwise nothing).
 void setBlasThreads(int threads);
 
-// Runs task(0) and task(1): task(1) on a new thread when `concurrently`, else one after the
+// A task handed to the helper thread. wait() returns when it has run, running it on the calling
+// thread if the helper has not started it, and rethrows what it threw.
+class Ticket {
+ public:
+  explicit Ticket(std::function<void()> task) : task_(std::move(task)) {}
+  void wait();
+  // Runs the task unless another thread has claimed it; true if this call ran it.
+  bool runIfUnclaimed();
+
+ private:
+  std::function<void()> task_;
+  std::atomic<int> state_{0};  // 0 waiting, 1 running, 2 done
+  std::exception_ptr error_;
+};
+
+// Waits, when it goes out of scope, for the tickets it was given (what they threw is dropped):
+// tasks that use a scope's locals must not outlive it when an exception leaves it. Declare it
+// after those locals.
+class WaitOnExit {
+ public:
+  WaitOnExit() = default;
+  WaitOnExit(const WaitOnExit&) = delete;
+  WaitOnExit& operator=(const WaitOnExit&) = delete;
+  ~WaitOnExit();
+  const std::shared_ptr<Ticket>& operator()(const std::shared_ptr<Ticket>& ticket);
+
+ private:
+  std::vector<std::shared_ptr<Ticket>> tickets_;
+};
+
+// Hands `task` to the helper thread (urgent tasks go before background ones), or, when two
+// threads are not allowed, leaves it to wait().
+std::shared_ptr<Ticket> post(std::function<void()> task, bool urgent = true);
+
+// One short pause of a thread waiting actively (the CPU's spin-wait hint).
+void pauseBriefly();
+
+// Runs task(0) and task(1): task(1) on the helper thread when `concurrently`, else one after the
 // other. task must not throw.
 template <class Task>
 void runBoth(bool concurrently, Task&& task) {
   if (concurrently) {
-    std::thread second([&task] { task(1); });
+    const std::shared_ptr<Ticket> second = post([&task] { task(1); });
     task(0);
-    second.join();
+    second->wait();
   } else {
     task(0);
     task(1);
