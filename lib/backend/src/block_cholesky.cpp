@@ -575,6 +575,67 @@ void BlockSymbolic::makeSchedule() {
 BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
     : symbolic_(std::move(symbolic)) {}
 
+namespace {
+
+// Freed factor buffers kept for the next factorisation, up to kPoolBytes in all. A solve's
+// buffers are a few large blocks (sphere2500: the factor 6.7 MB, the stacks and update matrices
+// ~3 MB), and the C library unmaps blocks that large when they are freed: the next solve in the
+// same process (the outlier rounds, the mapping pipeline's re-solves, a benchmark's repeats)
+// then pays its first touches again, ~2400 page faults on this VM (sphere2500 in one process,
+// solve after solve: 0.0143 s with them, 0.0115 s without).
+constexpr size_t kPoolBytes = size_t{64} << 20;
+
+class BufferPool {
+ public:
+  static BufferPool& instance() {
+    static BufferPool* pool = new BufferPool;  // never destroyed: buffers may be freed at exit
+    return *pool;
+  }
+  // A block of at least `bytes`: the smallest kept one that is not more than four times larger,
+  // else a new one.
+  void* take(size_t bytes, size_t& capacity) {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      auto best = blocks_.end();
+      for (auto it = blocks_.begin(); it != blocks_.end(); ++it)
+        if (it->second >= bytes && it->second / 4 <= bytes && (best == blocks_.end() || it->second < best->second))
+          best = it;
+      if (best != blocks_.end()) {
+        void* p = best->first;
+        capacity = best->second;
+        kept_ -= best->second;
+        blocks_.erase(best);
+        return p;
+      }
+    }
+    void* p = std::malloc(bytes);
+    if (!p) throw std::bad_alloc();
+    capacity = bytes;
+    return p;
+  }
+  void give(void* p, size_t bytes) {
+    if (!p) return;
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      if (kept_ + bytes <= kPoolBytes) {
+        blocks_.emplace_back(p, bytes);
+        kept_ += bytes;
+        return;
+      }
+    }
+    std::free(p);
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::pair<void*, size_t>> blocks_;
+  size_t kept_ = 0;
+};
+
+}  // namespace
+
+BlockCholesky::Buffer::~Buffer() { BufferPool::instance().give(data_, capacity_ * sizeof(double)); }
+
 void BlockCholesky::Buffer::reserve(size_t n) {
   if (n <= capacity_) return;
   // Not zeroed: every use writes before it reads. Plain malloc'd memory: transparent huge pages
@@ -583,10 +644,13 @@ void BlockCholesky::Buffer::reserve(size_t n) {
   // on a VM whose balloon driver hands free memory back to the host (free page reporting works
   // on 2 MB blocks), a huge page taken after a pause is faulted in by the host page by page: with
   // 2 s between runs, 0.035-0.062 s against 0.019-0.025 s without them.
-  std::free(data_);
-  data_ = static_cast<double*>(std::malloc(n * sizeof(double)));
-  capacity_ = data_ ? n : 0;
-  if (!data_) throw std::bad_alloc();
+  BufferPool& pool = BufferPool::instance();
+  pool.give(data_, capacity_ * sizeof(double));
+  data_ = nullptr;
+  capacity_ = 0;
+  size_t bytes = 0;
+  data_ = static_cast<double*>(pool.take(n * sizeof(double), bytes));
+  capacity_ = bytes / sizeof(double);
 }
 
 void BlockCholesky::reserve(int block_size) {

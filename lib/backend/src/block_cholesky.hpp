@@ -133,13 +133,15 @@ class BlockCholesky {
   const std::string& error() const { return error_; }
 
  private:
-  // A buffer that grows without keeping or zeroing its content.
+  // A buffer that grows without keeping or zeroing its content. Its memory comes from, and goes
+  // back to, a small process-wide pool (block_cholesky.cpp), so that the next factorisation
+  // finds it already mapped.
   class Buffer {
    public:
     Buffer() = default;
     Buffer(const Buffer&) = delete;
     Buffer& operator=(const Buffer&) = delete;
-    ~Buffer() { std::free(data_); }
+    ~Buffer();
     void reserve(size_t n);
     double* get() const { return data_; }
 

@@ -47,13 +47,15 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
                                                  " is out of range";
     return result;
   }
+  // BLAS threads settled before any thread of ours starts (see threads.hpp), then the helper
+  // started, to be running when the first split wants it (a new thread runs ~60-170 us later).
+  detail::setBlasThreads(detail::blasThreads());
+  detail::startHelper();
   const GraphCheck check = checkGraph(graph, options.anchor_index);
   if (!check.ok) {
     result.message = check.message;
     return result;
   }
-  // BLAS threads settled before any thread of ours starts (see threads.hpp).
-  detail::setBlasThreads(detail::blasThreads());
   result.stages.push_back({"check graph", watch.lap()});
   // The input's objective is only reported: the linear mode evaluates it on its second thread
   // while that is idle; otherwise it is evaluated at the end.

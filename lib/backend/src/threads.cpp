@@ -96,6 +96,11 @@ class Helper {
     return *current();
   }
 
+  void ensureRunning() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (!running_) start();
+  }
+
   void post(std::shared_ptr<Ticket> ticket, bool urgent) {
     {
       const std::lock_guard<std::mutex> lock(mutex_);
@@ -197,6 +202,10 @@ WaitOnExit::~WaitOnExit() {
 const std::shared_ptr<Ticket>& WaitOnExit::operator()(const std::shared_ptr<Ticket>& ticket) {
   tickets_.push_back(ticket);
   return ticket;
+}
+
+void startHelper() {
+  if (twoThreads()) Helper::instance().ensureRunning();
 }
 
 std::shared_ptr<Ticket> post(std::function<void()> task, bool urgent) {

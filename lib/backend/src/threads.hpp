@@ -74,6 +74,10 @@ class WaitOnExit {
   std::vector<std::shared_ptr<Ticket>> tickets_;
 };
 
+// Starts the helper thread if it is not running (and two threads are allowed): a new thread
+// runs ~60-170 us after it is created, so a solve starts it before its first split.
+void startHelper();
+
 // Hands `task` to the helper thread (urgent tasks go before background ones), or, when two
 // threads are not allowed, leaves it to wait().
 std::shared_ptr<Ticket> post(std::function<void()> task, bool urgent = true);
