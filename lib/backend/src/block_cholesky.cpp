@@ -1064,7 +1064,9 @@ Eigen::MatrixXd BlockCholesky::solveFor(const Eigen::MatrixXd& rhs) const {
   // free, the top tasks on this one in between. Forward, a subtree's contributions to the top
   // tasks' rows go to a buffer of its own, added in task order afterwards; backward, the top rows
   // are solved first and only read by the subtrees.
-  const bool parallel = twoThreads() && num_subtrees >= 2 && static_cast<double>(offset_.back()) * cols >= 1e6;
+  // (From ~1e5 factor entries times columns two threads are faster: sphere2500's Laplacian, 1.6e5,
+  // 0.24 -> 0.17 ms.)
+  const bool parallel = twoThreads() && num_subtrees >= 2 && static_cast<double>(offset_.back()) * cols >= 1e5;
   const std::vector<int>& slot_of = sym.rowSlot();
   const std::vector<int>& top_start = sym.taskTopStart();
   const std::vector<int>& top_rows = sym.taskTopRows();

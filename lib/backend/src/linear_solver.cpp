@@ -188,14 +188,21 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   {
     Eigen::MatrixXd X;
     if (isotropic) {
-      Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(layout.num_free, 3);
-      for (const Edge& edge : graph.edges()) {
-        const double tau = translationWeight(edge);
-        const Eigen::Vector3d d = tau * (R2[edge.from] * edge.T_from_to.translation());
-        const int fi = layout.free_of_node[edge.from], fj = layout.free_of_node[edge.to];
-        if (fi >= 0) rhs.row(fi) -= d.transpose();
-        if (fj >= 0) rhs.row(fj) += d.transpose();
-      }
+      // The right-hand side by two halves of the edges, one per thread, summed in that order.
+      std::vector<Eigen::Vector3d> half[2];
+      forTwoHalves(graph.numEdges(), 2048, [&](int begin, int end) {
+        std::vector<Eigen::Vector3d>& b = half[begin == 0 ? 0 : 1];
+        b.assign(layout.num_free, Eigen::Vector3d::Zero());
+        for (int e = begin; e < end; ++e) {
+          const Edge& edge = graph.edges()[e];
+          const Eigen::Vector3d d = translationWeight(edge) * (R2[edge.from] * edge.T_from_to.translation());
+          const int fi = layout.free_of_node[edge.from], fj = layout.free_of_node[edge.to];
+          if (fi >= 0) b[fi] -= d;
+          if (fj >= 0) b[fj] += d;
+        }
+      });
+      Eigen::MatrixXd rhs(layout.num_free, 3);
+      for (int f = 0; f < layout.num_free; ++f) rhs.row(f) = (half[0][f] + half[1][f]).transpose();
       laplacian->wait();
       X = laplacian_factor->solve(rhs);
     } else {
