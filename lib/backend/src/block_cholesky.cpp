@@ -518,19 +518,17 @@ void BlockSymbolic::makeSchedule() {
   task_top_start_.assign(1, 0);
   task_top_rows_.clear();
   row_slot_.assign(rows_.size(), -1);
+  std::vector<int> slot(n_, -1);
   for (int t = 0; t < num_subtree_tasks_; ++t) {
-    const size_t first = task_top_rows_.size();
+    const int first = static_cast<int>(task_top_rows_.size());
     for (int s = tasks_[t].begin; s <= tasks_[t].root; ++s)
-      for (int k = supernodes_[s].rows_begin; k < supernodes_[s].rows_end; ++k)
-        if (in_top[rows_[k]]) task_top_rows_.push_back(rows_[k]);
-    std::sort(task_top_rows_.begin() + first, task_top_rows_.end());
-    task_top_rows_.erase(std::unique(task_top_rows_.begin() + first, task_top_rows_.end()), task_top_rows_.end());
-    for (int s = tasks_[t].begin; s <= tasks_[t].root; ++s)
-      for (int k = supernodes_[s].rows_begin; k < supernodes_[s].rows_end; ++k)
-        if (in_top[rows_[k]])
-          row_slot_[k] = static_cast<int>(
-              std::lower_bound(task_top_rows_.begin() + first, task_top_rows_.end(), rows_[k]) -
-              (task_top_rows_.begin() + first));
+      for (int k = supernodes_[s].rows_begin; k < supernodes_[s].rows_end; ++k) {
+        const int row = rows_[k];
+        if (!in_top[row]) continue;
+        if (slot[row] < 0) slot[row] = static_cast<int>(task_top_rows_.size()) - first, task_top_rows_.push_back(row);
+        row_slot_[k] = slot[row];
+      }
+    for (size_t q = first; q < task_top_rows_.size(); ++q) slot[task_top_rows_[q]] = -1;
     task_top_start_.push_back(static_cast<int>(task_top_rows_.size()));
   }
 

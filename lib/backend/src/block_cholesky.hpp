@@ -83,7 +83,7 @@ class BlockSymbolic {
   // The solve's forward pass adds each subtree task's contributions to the top tasks' rows in
   // a buffer of the task's own, summed in task order afterwards, so that the result does not
   // depend on which thread did which task. Per subtree task t, the top rows it touches are
-  // taskTopRows()[taskTopStart()[t] .. taskTopStart()[t + 1]) (block columns, ascending); per
+  // taskTopRows()[taskTopStart()[t] .. taskTopStart()[t + 1]) (block columns, as met); per
   // entry k of rows(), its slot in that list, or -1 for a row inside the task's own subtree.
   const std::vector<int>& taskTopStart() const { return task_top_start_; }
   const std::vector<int>& taskTopRows() const { return task_top_rows_; }
