@@ -460,18 +460,24 @@ void BlockSymbolic::makeSchedule() {
   }
   double total = 0.0;
   for (int s = 0; s < ns; ++s) total += cost[s];
+  // (A heap of the candidates: a long chain of separators, as in a path-like graph, takes tens of
+  // thousands of splits; generated 1M-node graph: 65k.)
+  auto smaller = [&](int a, int b) { return subtree[a] != subtree[b] ? subtree[a] < subtree[b] : a > b; };
   std::vector<int> candidates, top;
   for (int s = 0; s < ns; ++s)
     if (supernodes_[s].parent < 0) candidates.push_back(s);
-  for (;;) {
-    auto largest = std::max_element(candidates.begin(), candidates.end(),
-                                    [&](int a, int b) { return subtree[a] < subtree[b]; });
-    if (largest == candidates.end() || subtree[*largest] <= kMaxTaskShare * total) break;
-    const int split = *largest;
+  std::make_heap(candidates.begin(), candidates.end(), smaller);
+  while (!candidates.empty()) {
+    const int split = candidates.front();
+    if (subtree[split] <= kMaxTaskShare * total) break;
     if (child_start_[split] == child_start_[split + 1]) break;  // a leaf: cannot split further
-    candidates.erase(largest);
+    std::pop_heap(candidates.begin(), candidates.end(), smaller);
+    candidates.pop_back();
     top.push_back(split);
-    for (int k = child_start_[split]; k < child_start_[split + 1]; ++k) candidates.push_back(children_[k]);
+    for (int k = child_start_[split]; k < child_start_[split + 1]; ++k) {
+      candidates.push_back(children_[k]);
+      std::push_heap(candidates.begin(), candidates.end(), smaller);
+    }
   }
   std::sort(top.begin(), top.end());  // postorder: children before parents
   // Priorities (list scheduling by the longest path to the end): a task's cost plus that of the
@@ -668,12 +674,20 @@ void BlockCholesky::reserve(int block_size) {
 
 // The tasks of one factorisation: which are ready, how many are done.
 struct BlockCholesky::Progress {
-  explicit Progress(const BlockSymbolic& sym) : waiting(sym.tasks().size()) {
+  explicit Progress(const BlockSymbolic& sym) : waiting(sym.tasks().size()), lower{&sym.tasks()} {
     for (size_t t = 0; t < waiting.size(); ++t) waiting[t] = sym.tasks()[t].num_children;
   }
+  struct Lower {  // heap order: the lower priority (then the later task) below
+    const std::vector<BlockSymbolic::Task>* tasks;
+    bool operator()(int a, int b) const {
+      const double pa = (*tasks)[a].priority, pb = (*tasks)[b].priority;
+      return pa != pb ? pa < pb : a > b;
+    }
+  };
   std::mutex mutex;
   std::vector<int> waiting;       // per task: children not done yet
-  std::vector<int> ready_top;     // top tasks whose children are done
+  Lower lower;
+  std::vector<int> ready_top;     // top tasks whose children are done, a heap by priority
   int next_subtree = 0;
   size_t done = 0;
   bool failed = false;
@@ -689,10 +703,9 @@ void BlockCholesky::runTasks(int k, const BlockSystem& system) {
       const std::lock_guard<std::mutex> lock(progress.mutex);
       if (progress.failed || progress.done == tasks.size()) return;
       if (!progress.ready_top.empty()) {  // the one with the longest path above it
-        auto best = std::max_element(progress.ready_top.begin(), progress.ready_top.end(),
-                                     [&](int a, int b) { return tasks[a].priority < tasks[b].priority; });
-        t = *best;
-        progress.ready_top.erase(best);
+        std::pop_heap(progress.ready_top.begin(), progress.ready_top.end(), progress.lower);
+        t = progress.ready_top.back();
+        progress.ready_top.pop_back();
       } else if (progress.next_subtree < sym.numSubtreeTasks()) {
         t = progress.next_subtree++;
       }
@@ -719,7 +732,10 @@ void BlockCholesky::runTasks(int k, const BlockSystem& system) {
       return;
     }
     ++progress.done;
-    if (task.parent >= 0 && --progress.waiting[task.parent] == 0) progress.ready_top.push_back(task.parent);
+    if (task.parent >= 0 && --progress.waiting[task.parent] == 0) {
+      progress.ready_top.push_back(task.parent);
+      std::push_heap(progress.ready_top.begin(), progress.ready_top.end(), progress.lower);
+    }
   }
 }
 
