@@ -8,6 +8,7 @@
 
 #include <Eigen/Cholesky>
 
+#include <algorithm>
 #include <memory>
 #include <random>
 #include <set>
@@ -122,6 +123,104 @@ TEST(BlockCholesky, MatchesCholmodOnLargeFrontsAndIsReusable) {
     system.addDiagonal(bad, -1e6 * Eigen::Matrix4d::Identity());
     EXPECT_FALSE(chol.factorize(system)) << bad;
     EXPECT_NE(chol.error().find("not positive definite"), std::string::npos) << chol.error();
+  }
+}
+
+// A tube: three laps of a path, each pose coupled to the next and to the poses one and two laps
+// on. Its elimination tree is a long chain of separators with small side subtrees (like the
+// generated benchmark graphs), which cuts into many tasks.
+std::vector<std::pair<int, int>> tubePattern(int n, int laps) {
+  std::vector<std::pair<int, int>> pairs;
+  const int lap = n / laps;
+  for (int i = 0; i + 1 < n; ++i) pairs.emplace_back(i, i + 1);
+  for (int i = 0; i + lap < n; ++i) pairs.emplace_back(i, i + lap);
+  return pairs;
+}
+
+TEST(BlockCholesky, TasksCoverTheEliminationTreeOnce) {
+  // The schedule's invariants on random patterns and a tube: every supernode in exactly one task;
+  // a subtree task is a whole subtree, contiguous in postorder; each task's parent is the top
+  // task of its root's parent supernode, with children counted; top tasks follow their
+  // children; the solve's row slots point into the task's own list of top rows.
+  std::mt19937 rng(5);
+  std::vector<std::vector<std::pair<int, int>>> patterns = {tubePattern(3000, 3), tubePattern(600, 3)};
+  for (int trial = 0; trial < 6; ++trial) patterns.push_back(randomPattern(50 + 97 * trial, 1 + trial % 3, 80 * trial, rng));
+  for (const auto& pairs : patterns) {
+    int n = 0;
+    for (const auto& [a, b] : pairs) n = std::max(n, std::max(a, b) + 1);
+    const BlockSymbolic sym(BlockSystem(1, n, pairs, 0));
+    const auto& sns = sym.supernodes();
+    const auto& tasks = sym.tasks();
+    std::vector<int> task_of(sns.size(), -1);
+    for (size_t t = 0; t < tasks.size(); ++t) {
+      const auto& task = tasks[t];
+      ASSERT_EQ(task.subtree, static_cast<int>(t) < sym.numSubtreeTasks());
+      if (!task.subtree) {
+        ASSERT_EQ(task.begin, task.root);
+      }
+      for (int s = task.begin; s <= task.root; ++s) {
+        ASSERT_EQ(task_of[s], -1) << "supernode " << s << " in two tasks";
+        task_of[s] = static_cast<int>(t);
+        if (s != task.root) {
+          ASSERT_TRUE(sns[s].parent > s && sns[s].parent <= task.root) << s;
+        }
+      }
+    }
+    std::vector<int> children(tasks.size(), 0);
+    for (size_t t = 0; t < tasks.size(); ++t) {
+      const int p = sns[tasks[t].root].parent;
+      ASSERT_EQ(tasks[t].parent, p < 0 ? -1 : task_of[p]);
+      if (p >= 0) {
+        ASSERT_FALSE(tasks[task_of[p]].subtree);
+        ASSERT_GT(task_of[p], static_cast<int>(t));
+        ++children[task_of[p]];
+      }
+    }
+    for (size_t t = 0; t < tasks.size(); ++t) {
+      ASSERT_EQ(task_of[tasks[t].root], static_cast<int>(t));
+      ASSERT_EQ(tasks[t].num_children, children[t]);
+    }
+    for (int s = 0; s < static_cast<int>(sns.size()); ++s) ASSERT_GE(task_of[s], 0) << "supernode " << s << " in no task";
+    for (int t = 0; t < sym.numSubtreeTasks(); ++t) {
+      const int first = sym.taskTopStart()[t], count = sym.taskTopStart()[t + 1] - first;
+      std::set<int> listed(sym.taskTopRows().begin() + first, sym.taskTopRows().begin() + first + count);
+      ASSERT_EQ(static_cast<int>(listed.size()), count);
+      for (int s = tasks[t].begin; s <= tasks[t].root; ++s)
+        for (int k = sns[s].rows_begin; k < sns[s].rows_end; ++k) {
+          const int row = sym.rows()[k];
+          int owner = -1;
+          for (int q = 0; q < static_cast<int>(sns.size()); ++q)
+            if (row >= sns[q].first && row < sns[q].last) owner = q;
+          const bool top = !tasks[task_of[owner]].subtree;
+          ASSERT_EQ(sym.rowSlot()[k] >= 0, top);
+          if (top) {
+            ASSERT_EQ(sym.taskTopRows()[first + sym.rowSlot()[k]], row);
+          }
+        }
+    }
+  }
+}
+
+TEST(BlockCholesky, MatchesCholmodOnATubeOfManyTasks) {
+  // The tube cuts into many tasks, most of the updates kept for top tasks on either thread's
+  // stack: against CHOLMOD, and bit-identical over repeated two-threaded runs.
+  std::mt19937 rng(13);
+  const int n = 3000;
+  const auto pairs = tubePattern(n, 3);
+  BlockSystem system(4, n, pairs, 3);
+  fillRandom(system, pairs, rng);
+  auto symbolic = std::make_shared<const BlockSymbolic>(system);
+  ASSERT_GT(static_cast<int>(symbolic->tasks().size()) - symbolic->numSubtreeTasks(), 20);
+  BlockCholesky chol(symbolic);
+  ASSERT_TRUE(chol.factorize(system)) << chol.error();
+  SparseCholesky cholmod;
+  ASSERT_TRUE(cholmod.factorize(system)) << cholmod.error();
+  const Eigen::MatrixXd x = chol.solve(system.rhs());
+  const Eigen::MatrixXd expected = cholmod.solve(system.rhs());
+  EXPECT_LT((x - expected).norm(), 1e-8 * (1.0 + expected.norm()));
+  for (int k = 0; k < 10; ++k) {
+    ASSERT_TRUE(chol.factorize(system)) << chol.error();
+    ASSERT_EQ((chol.solve(system.rhs()) - x).cwiseAbs().maxCoeff(), 0.0) << "repetition " << k;
   }
 }
 
