@@ -57,8 +57,8 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     return result;
   }
   result.stages.push_back({"check graph", watch.lap()});
-  // The input's objective is only reported: the linear mode evaluates it on its second thread
-  // while that is idle; otherwise it is evaluated at the end.
+  // The input's objective is only reported: the linear mode has the helper thread evaluate it
+  // where the factorisations leave it idle; otherwise it is evaluated at the end.
   bool initial_done = false;
   auto initialObjective = [&] {
     result.objective_initial = detail::objectiveStats(graph, graph.poses(), false).objective;

@@ -31,8 +31,8 @@ ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::I
                               bool concurrent);
 
 // The accurate linear default (three sparse solves, see linear_solver.cpp). `background`, if
-// given, is run on a second thread while the factorisations leave a core idle, and is finished
-// when this returns; it must not throw.
+// given, is handed to the helper thread (threads.hpp) as work for when the factorisations leave
+// it idle, and is finished when this returns; it must not throw.
 StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior_weight,
                           int frame_prior_rounds, std::vector<StageTime>& stages,
                           const std::function<void()>& background = {});

@@ -1,12 +1,13 @@
 // Back end (internal): the back end's second thread, and how many threads the factorisations
 // may use.
 //
-// The block Cholesky factors disjoint subtrees of the elimination tree on two threads, the
-// linear mode prepares its symbolic analysis and evaluates the input's objective alongside its
-// assembly, and the triangular solves and projections split in two halves. All of that runs on
+// The block Cholesky shares the tasks of its elimination tree between two threads, the linear
+// mode prepares its symbolic analysis alongside its assembly and evaluates the input's objective
+// and stage 3's Laplacian where the factorisations leave the helper idle, and the triangular
+// solves and projections split in two. All of that runs on
 // one helper thread kept for the process (started on first use), not on a thread per split: on
 // this 2-core VM a new thread starts ~60 us after it is created and a sleeping one wakes ~57 us
-// after it is signalled, against ~0.4 us for one that is waiting actively, and a sphere2500
+// after it is signalled, against ~1 us for one that is waiting actively, and a sphere2500
 // solve has about fifteen such splits. So the helper waits actively for a little while after
 // each task (kSpinSeconds in threads.cpp), then sleeps. A task the helper has not started yet
 // when its result is wanted is run by the thread that wants it (Ticket::wait): a busy helper
