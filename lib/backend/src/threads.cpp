@@ -4,6 +4,7 @@
 #include <dlfcn.h>
 
 #include <pthread.h>
+#include <sched.h>
 
 #include <algorithm>
 #include <chrono>
@@ -96,11 +97,6 @@ class Helper {
     return *current();
   }
 
-  void ensureRunning() {
-    const std::lock_guard<std::mutex> lock(mutex_);
-    if (!running_) start();
-  }
-
   void post(std::shared_ptr<Ticket> ticket, bool urgent) {
     {
       const std::lock_guard<std::mutex> lock(mutex_);
@@ -119,8 +115,41 @@ class Helper {
 
   void start() {
     running_ = true;
+#if defined(__linux__)
+    // The new thread is placed on another CPU than this one. Left to the scheduler, it often
+    // waits on this CPU's run queue behind the calling thread until a load-balancing tick moves
+    // it: in 4 of 12 fresh sphere2500 solves it started 2.7-3.6 ms late instead of ~0.35 ms, and
+    // the solve ran its first 3 ms on one core. Once running it may go anywhere again.
+    cpu_set_t allowed;
+    if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) {
+      cpu_set_t others = allowed;
+      const int here = sched_getcpu();
+      if (here >= 0) CPU_CLR(here, &others);
+      pthread_attr_t attr;
+      pthread_attr_init(&attr);
+      if (CPU_COUNT(&others) > 0) pthread_attr_setaffinity_np(&attr, sizeof others, &others);
+      allowed_ = allowed;
+      pthread_t thread;
+      const bool started = pthread_create(&thread, &attr, &Helper::run, this) == 0;
+      pthread_attr_destroy(&attr);
+      if (started) {
+        pthread_detach(thread);
+        return;
+      }
+    }
+#endif
     std::thread([this] { loop(); }).detach();
   }
+
+#if defined(__linux__)
+  static void* run(void* self) {
+    Helper* helper = static_cast<Helper*>(self);
+    pthread_setaffinity_np(pthread_self(), sizeof helper->allowed_, &helper->allowed_);
+    helper->loop();
+    return nullptr;
+  }
+  cpu_set_t allowed_;
+#endif
 
   std::shared_ptr<Ticket> next() {
     const std::lock_guard<std::mutex> lock(mutex_);
@@ -205,7 +234,9 @@ const std::shared_ptr<Ticket>& WaitOnExit::operator()(const std::shared_ptr<Tick
 }
 
 void startHelper() {
-  if (twoThreads()) Helper::instance().ensureRunning();
+  // An empty task: a helper asleep (idle for more than kSpinSeconds) wakes now, ~50 us (at times
+  // ~0.3 ms) before the first real task comes, and is waiting actively by then.
+  if (twoThreads()) Helper::instance().post(std::make_shared<Ticket>([] {}), true);
 }
 
 std::shared_ptr<Ticket> post(std::function<void()> task, bool urgent) {

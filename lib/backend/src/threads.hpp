@@ -75,8 +75,9 @@ class WaitOnExit {
   std::vector<std::shared_ptr<Ticket>> tickets_;
 };
 
-// Starts the helper thread if it is not running (and two threads are allowed): a new thread
-// runs ~60-170 us after it is created, so a solve starts it before its first split.
+// Starts the helper thread if it is not running, or wakes it if it sleeps (when two threads are
+// allowed): a new thread runs ~0.35 ms after it is created, a sleeping one ~50 us after it is
+// signalled, so a solve does this before its first split.
 void startHelper();
 
 // Hands `task` to the helper thread (urgent tasks go before background ones), or, when two
