@@ -33,7 +33,7 @@ namespace barymap::detail {
 int blasThreads();
 
 // Whether the back end may use a second thread of its own: BARYMAP_THREADS (default 2; 1 =
-// serial) allows it and the machine has a second core. Every two-thread split and helper thread asks this.
+// serial) allows it and the process may run on a second CPU. Every split and the helper ask this.
 bool twoThreads();
 
 // Whether the BLAS may be called from two threads at once. OpenBLAS's serial and OpenMP builds
