@@ -61,13 +61,16 @@ Eigen::Matrix<double, 6, 6> rotationEdgeNormal(const Eigen::Matrix3d& R, const R
 }
 
 Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows& rot) {
+  return jointEdgeNormal(edge, rotationEdgeNormal(edge.T_from_to.linear(), rot));
+}
+
+Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const Eigen::Matrix<double, 6, 6>& Gr) {
   const Eigen::Vector3d& t = edge.T_from_to.translation();
   const double tau = translationWeight(edge);
   Eigen::Matrix<double, 8, 1> a;
   a << -1.0, -t, 1.0, 0.0, 0.0, 0.0;
   Eigen::Matrix<double, 8, 8> G = tau * a * a.transpose();
   // The rotation rows act on [m_ix, m_iy, m_iz] (1..3) and [m_jx, m_jy, m_jz] (5..7).
-  const Eigen::Matrix<double, 6, 6> Gr = rotationEdgeNormal(edge.T_from_to.linear(), rot);
   const int at[2] = {1, 5};
   for (int u = 0; u < 2; ++u)
     for (int v = 0; v < 2; ++v) G.block<3, 3>(at[u], at[v]) += Gr.block<3, 3>(3 * u, 3 * v);

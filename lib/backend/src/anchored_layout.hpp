@@ -70,6 +70,8 @@ inline double translationWeight(const Edge& edge) {
 // the translation row p_j - p_i - M_i t_ij (weight: mean translation information) and the three
 // rotation rows. Returns the 8 x 8 normal block.
 Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const RotationRows& rot);
+// The same from the edge's rotation normal block (rotationEdgeNormal), when that is at hand.
+Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const Eigen::Matrix<double, 6, 6>& rotation_normal);
 
 // Per node, the pull its translation rows exert on its free frame: sum over its edges of
 // tau |t_ij|^2 (tau the mean translation information). The frame priors are weighed relative to it.

@@ -66,47 +66,34 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     factorisations.cholesky = std::make_unique<BlockCholesky>(factorisations.symbolic);
     factorisations.cholesky->reserve(4);
   }));
-  // Stage 1's rotation rows per edge. When every translation information is isotropic (tau I)
-  // the weights R_i tau I R_i^T of stage 3 stay tau I: its matrix is one scalar Laplacian,
-  // independent of the frames.
+  // Stages 1 and 2's systems, in one pass over the edges (each edge's rotation rows serve
+  // both). When every translation information is isotropic (tau I) the weights R_i tau I R_i^T
+  // of stage 3 stay tau I: its matrix is one scalar Laplacian, independent of the frames.
+  // Stage 1: the rotational barycentric equations. Stage 2's matrix (its prior's right-hand side
+  // needs stage 1's frames): the joint virtual-node system with a prior on the frames.
   bool isotropic = true;
-  std::vector<RotationRows> rot(graph.numEdges());
-  for (int e = 0; e < graph.numEdges(); ++e) {
-    const Matrix6d& information = graph.edges()[e].information;
-    const Eigen::Matrix3d W = information.topLeftCorner<3, 3>();
-    isotropic = isotropic && (W - W.trace() / 3.0 * Eigen::Matrix3d::Identity()).norm() <=
-                                 1e-12 * W.norm();
-    rot[e] = rotationRows(information);
+  BlockSystem system1(3, layout.num_free, layout.pairs, 3);
+  BlockSystem system2(4, layout.num_free, layout.pairs, 3);
+  {
+    const Eigen::Matrix3d x_anchor1 = Eigen::Matrix3d::Identity();
+    const Eigen::Matrix<double, 6, 3> g1 = Eigen::Matrix<double, 6, 3>::Zero();
+    Eigen::Matrix<double, 4, 3> x_anchor2 = Eigen::Matrix<double, 4, 3>::Zero();  // p_1 = 0, M_1 = I
+    x_anchor2.bottomRows<3>().setIdentity();
+    const Eigen::Matrix<double, 8, 3> g2 = Eigen::Matrix<double, 8, 3>::Zero();
+    for (int e = 0; e < graph.numEdges(); ++e) {
+      const Edge& edge = graph.edges()[e];
+      const Eigen::Matrix3d W = edge.information.topLeftCorner<3, 3>();
+      isotropic = isotropic && (W - W.trace() / 3.0 * Eigen::Matrix3d::Identity()).norm() <=
+                                   1e-12 * W.norm();
+      const Eigen::Matrix<double, 6, 6> Gr =
+          rotationEdgeNormal(edge.T_from_to.linear(), rotationRows(edge.information));
+      addEdgeNormal(system1, layout, e, edge.from, edge.to, Gr, g1, x_anchor1);
+      addEdgeNormal(system2, layout, e, edge.from, edge.to, jointEdgeNormal(edge, Gr), g2, x_anchor2);
+    }
   }
   const std::vector<double> frame_pull = framePull(graph);
-  auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
-    // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
-    return X.block(row, 0, 3, 3).transpose();
-  };
-
-  // Stage 1's system: the rotational barycentric equations.
-  BlockSystem system1(3, layout.num_free, layout.pairs, 3);
-  {
-    const Eigen::Matrix3d x_anchor = Eigen::Matrix3d::Identity();
-    const Eigen::Matrix<double, 6, 3> g = Eigen::Matrix<double, 6, 3>::Zero();
-    for (int e = 0; e < graph.numEdges(); ++e) {
-      const Edge& edge = graph.edges()[e];
-      addEdgeNormal(system1, layout, e, edge.from, edge.to,
-                    rotationEdgeNormal(edge.T_from_to.linear(), rot[e]), g, x_anchor);
-    }
-  }
-  // Stage 2's matrix (its prior's right-hand side needs stage 1's frames): the joint
-  // virtual-node system with a prior on the frames.
-  BlockSystem system2(4, layout.num_free, layout.pairs, 3);
   std::vector<double> mu(n, 0.0);
   {
-    Eigen::Matrix<double, 4, 3> x_anchor = Eigen::Matrix<double, 4, 3>::Zero();  // p_1 = 0, M_1 = I
-    x_anchor.bottomRows<3>().setIdentity();
-    const Eigen::Matrix<double, 8, 3> g = Eigen::Matrix<double, 8, 3>::Zero();
-    for (int e = 0; e < graph.numEdges(); ++e) {
-      const Edge& edge = graph.edges()[e];
-      addEdgeNormal(system2, layout, e, edge.from, edge.to, jointEdgeNormal(edge, rot[e]), g, x_anchor);
-    }
     Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
     for (int i = 0; i < n; ++i) {
       const int f = layout.free_of_node[i];
@@ -116,6 +103,10 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
       system2.addDiagonal(f, P);
     }
   }
+  auto freeFrame = [](const Eigen::MatrixXd& X, int row) -> Eigen::Matrix3d {
+    // Rows row..row+2 hold the axes m_x, m_y, m_z, columns the x, y, z coordinates.
+    return X.block(row, 0, 3, 3).transpose();
+  };
   prepared->wait();
   BlockCholesky& cholesky = *factorisations.cholesky;
   // Work for the helper when the factorisations leave it idle (their chains of large
