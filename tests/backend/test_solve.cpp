@@ -11,7 +11,11 @@
 #include <Eigen/SVD>
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <cmath>
+#include <cstring>
 #include <random>
 
 namespace barymap {
@@ -142,6 +146,33 @@ TEST(Solve, RefinementReachesALowerObjectiveThanTheLinearStage) {
   options.refine_iterations = 0;
   const double at_refined = objective(again, again.poses());
   EXPECT_NEAR(at_refined, r.objective_final, 1e-9 * r.objective_final);
+}
+
+TEST(Solve, ASolveInAForkedChildMatchesTheParents) {
+  // The back end keeps a helper thread for the process; a forked child has none and makes its
+  // own (backend_benchmark solves in forked children). 3000 poses: large enough for the
+  // factorisations and solves to use both threads. The child compares its poses to the
+  // parent's byte for byte and reports by its exit code; an alarm ends it if it hangs.
+  sim::PoseGraphSimOptions o = noisyOptions(3);
+  o.num_poses = 3000;
+  const auto sim = sim::simulatePoseGraph(o);
+  const SolveResult parent = solve(sim.graph, {});
+  ASSERT_EQ(parent.status, SolveStatus::Ok) << parent.message;
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    alarm(60);
+    const SolveResult child = solve(sim.graph, {});
+    bool same = child.status == SolveStatus::Ok && child.T_world_node.size() == parent.T_world_node.size();
+    for (size_t i = 0; same && i < child.T_world_node.size(); ++i)
+      same = std::memcmp(child.T_world_node[i].matrix().data(), parent.T_world_node[i].matrix().data(),
+                         16 * sizeof(double)) == 0;
+    _exit(same ? 0 : 1);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status)) << "the child did not finish (signal " << WTERMSIG(status) << ")";
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "the child's poses differ from the parent's";
 }
 
 TEST(Solve, AnchorKeepsItsInputPoseAndIdsNeedNotBeContiguous) {
