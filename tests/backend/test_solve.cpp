@@ -211,6 +211,30 @@ TEST(Solve, DisconnectedGraphNamesTheUnreachableVertices) {
   EXPECT_EQ(check.unreachable_ids, (std::vector<std::int64_t>{13, 14}));
 }
 
+TEST(Solve, GraphsOfOneTwoAndThreeEdgesAreSolvedExactly) {
+  // The smallest graphs: fewer edges than the splits between threads have parts (a graph of
+  // one edge once crashed stage 3). A chain of k + 1 poses with exact measurements is solved
+  // exactly, in both modes.
+  for (int edges = 1; edges <= 3; ++edges)
+    for (Mode mode : {Mode::Linear, Mode::Paper}) {
+      PoseGraph g;
+      std::vector<Eigen::Isometry3d> truth;
+      for (int k = 0; k <= edges; ++k) {
+        truth.push_back(makeIsometry(expSO3(Eigen::Vector3d(0.1 * k, -0.2 * k, 0.3 * k)),
+                                     Eigen::Vector3d(1.0 * k, 0.5 * k * k, -0.2 * k)));
+        g.addNode(k, k == 0 ? truth[0] : Eigen::Isometry3d::Identity());
+      }
+      for (int k = 0; k < edges; ++k) g.addEdge(k, k + 1, truth[k].inverse() * truth[k + 1], Matrix6d::Identity());
+      SolveOptions options;
+      options.mode = mode;
+      const SolveResult r = solve(g, options);
+      ASSERT_EQ(r.status, SolveStatus::Ok) << edges << " edges, " << toString(mode) << ": " << r.message;
+      for (int k = 0; k <= edges; ++k)
+        EXPECT_LT((r.T_world_node[k].matrix() - truth[k].matrix()).norm(), 1e-8)
+            << edges << " edges, " << toString(mode) << ", pose " << k;
+    }
+}
+
 TEST(Solve, EmptyGraphAndBadAnchorAreErrors) {
   PoseGraph empty;
   EXPECT_EQ(solve(empty).status, SolveStatus::Failed);

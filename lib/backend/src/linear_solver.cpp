@@ -135,7 +135,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
   std::vector<Eigen::Matrix3d> R1(n, Eigen::Matrix3d::Identity());
   {
     const Eigen::MatrixXd X = factorAndSolve(cholesky, system1, "linear mode, stage 1 (frames)");
-    forTwoHalves(n, 2048, [&](int begin, int end) {
+    forTwoHalves(n, 2048, [&](int, int begin, int end) {
       for (int i = begin; i < end; ++i) {
         const int f = layout.free_of_node[i];
         if (f >= 0) R1[i] = projectToRotation(freeFrame(X, 3 * f));
@@ -160,7 +160,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
         if (f >= 0) rhs.middleRows(4 * f + 1, 3) += mu[i] * R1[i].transpose();
       }
       const Eigen::MatrixXd X = cholesky.solve(rhs);
-      forTwoHalves(n, 2048, [&](int begin, int end) {
+      forTwoHalves(n, 2048, [&](int, int begin, int end) {
         for (int i = begin; i < end; ++i) {
           const int f = layout.free_of_node[i];
           if (f >= 0) R2[i] = projectToRotation(freeFrame(X, 4 * f + 1));
@@ -181,8 +181,8 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, double frame_prior
     if (isotropic) {
       // The right-hand side by two halves of the edges, one per thread, summed in that order.
       std::vector<Eigen::Vector3d> half[2];
-      forTwoHalves(graph.numEdges(), 2048, [&](int begin, int end) {
-        std::vector<Eigen::Vector3d>& b = half[begin == 0 ? 0 : 1];
+      forTwoHalves(graph.numEdges(), 2048, [&](int part, int begin, int end) {
+        std::vector<Eigen::Vector3d>& b = half[part];
         b.assign(layout.num_free, Eigen::Vector3d::Zero());
         for (int e = begin; e < end; ++e) {
           const Edge& edge = graph.edges()[e];

@@ -131,8 +131,8 @@ ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::I
   struct Partial {
     double objective = 0.0, max_edge_cost = 0.0, sum_t2 = 0.0, sum_r2 = 0.0;
   } half[2];
-  forTwoHalves(graph.numEdges(), concurrent ? 4096 : std::numeric_limits<int>::max(), [&](int begin, int end) {
-    Partial& p = half[begin == 0 ? 0 : 1];
+  forTwoHalves(graph.numEdges(), concurrent ? 4096 : std::numeric_limits<int>::max(), [&](int part, int begin, int end) {
+    Partial& p = half[part];
     for (int k = begin; k < end; ++k) {
       const Edge& e = graph.edges()[k];
       const Vector6d r = edgeResidual(e, T_world_nodes[e.from], T_world_nodes[e.to]);

@@ -101,14 +101,16 @@ void runBoth(bool concurrently, Task&& task) {
   }
 }
 
-// Runs body(begin, end) on [0, mid) and [mid, n), mid = n / 2, the two halves concurrently when
-// two threads are allowed and n >= min_parallel. The split is the same either way, so a result
-// combined from the two halves does not depend on the threads. body must not throw.
+// Runs body(half, begin, end) for half 0 on [0, mid) and half 1 on [mid, n), mid = n / 2, the two
+// concurrently when two threads are allowed and n >= min_parallel. The split is the same either
+// way, so a result combined from the two halves does not depend on the threads. (A body keeps
+// per-half results by `half`: `begin` alone does not tell the halves apart when n < 2.) body
+// must not throw.
 template <class Body>
 void forTwoHalves(int n, int min_parallel, Body&& body) {
   const int mid = n / 2;
   runBoth(twoThreads() && n >= min_parallel,
-          [&](int half) { half == 0 ? body(0, mid) : body(mid, n); });
+          [&](int half) { half == 0 ? body(0, 0, mid) : body(1, mid, n); });
 }
 
 // CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) ask for their team size in the code,
