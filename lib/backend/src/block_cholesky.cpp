@@ -21,8 +21,6 @@
 #include <mutex>
 #include <new>
 #include <stdexcept>
-#include <thread>
-
 
 extern "C" {
 void dpotrf_(const char* uplo, const int* n, double* a, const int* lda, int* info);
@@ -568,7 +566,7 @@ void BlockSymbolic::makeSchedule() {
     for (int s = tasks_[i].begin; s <= tasks_[i].root; ++s) {
       for (int c = child_start_[s]; c < child_start_[s + 1]; ++c) current -= pushed.back(), pushed.pop_back();
       const long long nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
-      if (nr > 0 || s == tasks_[i].root) pushed.push_back(packed(nr)), current += packed(nr);
+      if (nr > 0) pushed.push_back(packed(nr)), current += packed(nr);
       peak = std::max(peak, current);
     }
     inner = std::max(inner, peak);
@@ -711,8 +709,7 @@ void BlockCholesky::runTasks(int k, const BlockSystem& system) {
       }
     }
     if (t < 0) {  // the other thread is finishing what the next task waits for
-      if (++spins < 4096) pauseBriefly();
-      else std::this_thread::yield();
+      waitActively(spins);
       continue;
     }
     spins = 0;

@@ -210,7 +210,10 @@ class Helper {
 
 }  // namespace
 
-void pauseBriefly() { BARYMAP_PAUSE(); }
+void waitActively(int& rounds) {
+  if (++rounds < 4096) BARYMAP_PAUSE();
+  else std::this_thread::yield();
+}
 
 bool Ticket::runIfUnclaimed() {
   int expected = 0;
@@ -226,10 +229,7 @@ bool Ticket::runIfUnclaimed() {
 
 void Ticket::wait() {
   if (!runIfUnclaimed())
-    for (int i = 0; state_.load(std::memory_order_acquire) != 2; ++i) {
-      if (i < 4096) BARYMAP_PAUSE();
-      else std::this_thread::yield();
-    }
+    for (int rounds = 0; state_.load(std::memory_order_acquire) != 2;) waitActively(rounds);
   if (error_) std::rethrow_exception(error_);
 }
 

@@ -84,8 +84,9 @@ void startHelper();
 // threads are not allowed, leaves it to wait().
 std::shared_ptr<Ticket> post(std::function<void()> task, bool urgent = true);
 
-// One short pause of a thread waiting actively (the CPU's spin-wait hint).
-void pauseBriefly();
+// One round of an active wait: the CPU's spin-wait hint for the first 4096 rounds, then a yield
+// to other threads. `rounds` counts them (the caller resets it when the wait is over).
+void waitActively(int& rounds);
 
 // Runs task(0) and task(1): task(1) on the helper thread when `concurrently`, else one after the
 // other. task must not throw.
