@@ -1,18 +1,16 @@
 // App: `barymap optimize`: read a graph, solve it, write it and a report.
 #include "cli.hpp"
 
-#include <barymap/backend/gnss.hpp>
-#include <barymap/backend/outliers.hpp>
-#include <barymap/backend/solve.hpp>
+#include <barymap/backend/optimize.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
 #include <barymap/io/graph_io.hpp>
 #include <barymap/io/report.hpp>
 
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 namespace barymap::app {
 
@@ -28,10 +26,12 @@ const char* kHelp =
     "  -o, --output FILE    output graph (required)\n"
     "  --mode MODE          linear (default: accurate, three linear solves) or paper (the\n"
     "                       paper's one-shot solve, rho and SVD frames, as published)\n"
+    "  --linear-solver S    sparse Cholesky: auto (default: block, CHOLMOD in paper mode),\n"
+    "                       block or cholmod\n"
     "  --refine N           up to N Gauss-Newton iterations on SE(3) after the linear solve\n"
     "  --prior-rounds N     linear mode: solve stage 2 N times, its frame prior re-centred on\n"
     "                       the last frames (default 1; each round one more triangular solve,\n"
-    "                       ~10 % of the default's time on sphere2500, closer to the optimum)\n"
+    "                       closer to the optimum where loops are sparse)\n"
     "  --anchor ID          vertex held fixed (default: the first vertex in the file)\n"
     "  --report FILE        write a JSON report (times, objectives, rho, counts)\n"
     "  --gnss FILE          fuse GNSS fixes: CSV with header vertex,lat,lon,alt,sigma_h,sigma_v\n"
@@ -54,191 +54,208 @@ Eigen::Vector3d parseVector3(const std::string& text, const char* option) {
   return v;
 }
 
-double secondsSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+struct Options {
+  std::string input, output, report;
+  OptimizeOptions optimize;
+  bool quiet = false;
+  bool utm = false;
+  std::string gnss_file;
+  std::optional<Eigen::Vector3d> gnss_origin;
+  std::optional<long long> anchor_id;
+};
+
+Options parseOptions(int argc, char** argv) {
+  Args args(argc, argv, 2,
+            {"-o", "--output", "--mode", "--linear-solver", "--refine", "--prior-rounds", "--anchor", "--report",
+             "--gnss", "--gnss-origin", "--lever-arm"},
+            {"--quiet", "--reject-outliers", "--utm", "--help", "-h"});
+  if (args.positionals.size() != 1) throw UsageError("expected exactly one input graph");
+  Options o;
+  o.input = args.positionals[0];
+  o.output = args.has("-o") ? args.get("-o") : args.get("--output");
+  if (o.output.empty()) throw UsageError("an output file is required (-o OUT.g2o)");
+  o.quiet = args.has("--quiet");
+  o.utm = args.has("--utm");
+  o.report = args.get("--report");
+  SolveOptions& solve = o.optimize.solve;
+  try {
+    solve.mode = parseMode(args.get("--mode", "linear"));
+    solve.linear_solver = parseLinearSolverType(args.get("--linear-solver", "auto"));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  const long long refine = args.getInt("--refine", 0);
+  if (refine < 0) throw UsageError("--refine must be 0 or more");
+  solve.refine_iterations = static_cast<int>(refine);
+  const long long rounds = args.getInt("--prior-rounds", 1);
+  if (rounds < 1 || rounds > 1000) throw UsageError("--prior-rounds must be between 1 and 1000");
+  solve.frame_prior_rounds = static_cast<int>(rounds);
+  if (args.has("--anchor")) o.anchor_id = args.getInt("--anchor", 0);
+  o.optimize.reject_outliers = args.has("--reject-outliers");
+  if (args.has("--lever-arm")) o.optimize.gnss.lever_arm = parseVector3(args.get("--lever-arm"), "--lever-arm");
+  o.gnss_file = args.get("--gnss");
+  if (args.has("--gnss-origin")) o.gnss_origin = parseVector3(args.get("--gnss-origin"), "--gnss-origin");
+  return o;
 }
+
+// GNSS fixes by vertex id, in ENU at the origin (the given one, or the first usable fix). Bad
+// lines and unknown ids are skipped and listed.
+struct Fixes {
+  std::vector<GnssFix> enu;
+  std::vector<std::string> skipped;
+  io::Georeference georef;
+};
+
+Fixes readFixes(const Options& o, const PoseGraph& graph) {
+  Fixes out;
+  const io::GnssFile file = io::readGnssCsv(o.gnss_file, "vertex");
+  out.skipped = file.skipped;
+  std::vector<io::GeodeticFix> usable;
+  for (const io::GeodeticFix& f : file.fixes) {
+    if (!graph.hasId(f.vertex))
+      out.skipped.push_back(o.gnss_file + ":" + std::to_string(f.line) + ": unknown vertex id " + std::to_string(f.vertex));
+    else
+      usable.push_back(f);
+  }
+  if (o.gnss_origin) {
+    out.georef.lat0 = o.gnss_origin->x(), out.georef.lon0 = o.gnss_origin->y(), out.georef.alt0 = o.gnss_origin->z();
+  } else if (!usable.empty()) {
+    out.georef = io::originAt(usable[0]);
+  }
+  for (const io::GeodeticFix& f : usable) {
+    GnssFix fix = io::toEnuFix(f, out.georef);
+    fix.node = graph.indexOf(f.vertex);
+    out.enu.push_back(fix);
+  }
+  return out;
+}
+
+void printSolve(const Options& o, const PoseGraph& graph, const SolveResult& result, double solve_seconds) {
+  const SolveOptions& options = o.optimize.solve;
+  std::printf("mode %s, anchor id %lld\n", toString(options.mode),
+              static_cast<long long>(graph.nodes()[options.anchor_index].id));
+  for (const StageTime& s : result.stages) std::printf("  %-40s %9.4f s\n", s.name.c_str(), s.seconds);
+  std::printf("solve: %.4f s\n", solve_seconds);
+  std::printf("objective 0.5*chi2 (Logmap): before %.10g, after %.10g\n", result.objective_initial,
+              result.objective_final);
+  if (options.refine_iterations > 0)
+    std::printf("refine: %d iterations, %s (linear stage gave %.10g)\n", result.refine_iterations_done,
+                result.refine_converged ? "converged" : "not converged", result.objective_linear);
+  std::printf("rho %.10g\n", result.rho);
+  if (!result.message.empty()) std::printf("note: %s\n", result.message.c_str());
+}
+
+void writeUtm(const std::string& path, const PoseGraph& graph, const io::Georeference& georef) {
+  io::writeFileAtomically(path, [&](std::ostream& os) {
+    os << "vertex,zone,hemisphere,easting,northing,alt\n";
+    char buf[160];
+    for (const Node& node : graph.nodes()) {
+      int zone;
+      bool north;
+      double e, n, lat, lon, alt;
+      georef.toUtm(node.T_world_node.translation(), zone, north, e, n);
+      georef.toGeodetic(node.T_world_node.translation(), lat, lon, alt);
+      std::snprintf(buf, sizeof buf, "%lld,%d,%s,%.4f,%.4f,%.4f\n", static_cast<long long>(node.id), zone,
+                    north ? "N" : "S", e, n, alt);
+      os << buf;
+    }
+  });
+}
+
+io::Json report(const Options& o, const io::LoadedGraph& loaded, const PoseGraph& input, const Fixes& fixes,
+                const OptimizeResult& result, double parse_seconds, double solve_seconds) {
+  io::Json report = io::solveReport(result.graph, o.optimize.solve, result.solve);
+  report["input"] = o.input;
+  report["output"] = o.output;
+  report["parse_seconds"] = parse_seconds;
+  report["solve_seconds"] = solve_seconds;
+  report["warnings"] = static_cast<int>(loaded.warnings.size());
+  if (!o.gnss_file.empty()) {
+    io::Json& g = report["gnss"];
+    g["used"] = static_cast<std::int64_t>(result.gnss_used ? fixes.enu.size() : 0);
+    g["skipped"] = static_cast<std::int64_t>(fixes.skipped.size());
+    io::Json& lines = g["skipped_lines"];
+    lines = io::Json::array();
+    for (const std::string& w : fixes.skipped) lines.push(w);
+    if (result.gnss_used) {
+      g["origin"]["lat"] = fixes.georef.lat0;
+      g["origin"]["lon"] = fixes.georef.lon0;
+      g["origin"]["alt"] = fixes.georef.alt0;
+      g["frame"] = "ENU";
+    }
+  }
+  if (o.optimize.reject_outliers) {
+    io::Json& r = report["outlier_rejection"];
+    r["seconds"] = result.outliers.seconds;
+    r["rejected"] = result.outliers.rejected;
+    io::Json& list = r["rejected_edges"];
+    list = io::Json::array();
+    for (int e = 0; e < input.numEdges(); ++e) {
+      if (!result.outliers.verdicts[e].rejected) continue;
+      io::Json item;
+      item["from"] = input.nodes()[input.edges()[e].from].id;
+      item["to"] = input.nodes()[input.edges()[e].to].id;
+      item["reason"] = result.outliers.verdicts[e].reason;
+      list.push(item);
+    }
+  }
+  return report;
+}
+
 }  // namespace
 
 int runOptimize(int argc, char** argv) {
   return runCommand("optimize", kHelp, argc, argv, [&]() -> int {
-    Args args(argc, argv, 2, {"-o", "--output", "--mode", "--refine", "--prior-rounds", "--anchor", "--report", "--gnss", "--gnss-origin", "--lever-arm"},
-              {"--quiet", "--reject-outliers", "--utm", "--help", "-h"});
-    if (args.positionals.size() != 1) throw UsageError("expected exactly one input graph");
-    const std::string output = args.has("-o") ? args.get("-o") : args.get("--output");
-    if (output.empty()) throw UsageError("an output file is required (-o OUT.g2o)");
-    const bool quiet = args.has("--quiet");
-    SolveOptions options;
-    try {
-      options.mode = parseMode(args.get("--mode", "linear"));
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(e.what());
+    Options o = parseOptions(argc, argv);
+    Stopwatch watch;
+    const io::LoadedGraph loaded = io::readGraph(o.input);
+    const double parse_seconds = watch.lap();
+    const PoseGraph& graph = loaded.graph;
+    if (o.anchor_id) {
+      if (!graph.hasId(*o.anchor_id))
+        throw UsageError("--anchor " + std::to_string(*o.anchor_id) + " is not a vertex of " + o.input);
+      o.optimize.solve.anchor_index = graph.indexOf(*o.anchor_id);
     }
-    const long long refine = args.getInt("--refine", 0);
-    if (refine < 0) throw UsageError("--refine must be 0 or more");
-    options.refine_iterations = static_cast<int>(refine);
-    const long long rounds = args.getInt("--prior-rounds", 1);
-    if (rounds < 1 || rounds > 1000) throw UsageError("--prior-rounds must be between 1 and 1000");
-    options.frame_prior_rounds = static_cast<int>(rounds);
-
-    const auto t_parse = std::chrono::steady_clock::now();
-    io::LoadedGraph loaded = io::readGraph(args.positionals[0]);
-    const double parse_seconds = secondsSince(t_parse);
-    PoseGraph& graph = loaded.graph;
-    if (args.has("--anchor")) {
-      const long long id = args.getInt("--anchor", 0);
-      if (!graph.hasId(id)) {
-        std::cerr << "barymap optimize: --anchor " << id << " is not a vertex of "
-                  << args.positionals[0] << "\n";
-        return 2;
-      }
-      options.anchor_index = graph.indexOf(id);
-    }
-    if (!quiet) {
-      std::printf("read %s: %d vertices, %d edges (%.3f s)\n", args.positionals[0].c_str(),
-                  graph.numNodes(), graph.numEdges(), parse_seconds);
+    if (!o.quiet) {
+      std::printf("read %s: %d vertices, %d edges (%.3f s)\n", o.input.c_str(), graph.numNodes(),
+                  graph.numEdges(), parse_seconds);
       const size_t shown = std::min<size_t>(loaded.warnings.size(), 10);
       for (size_t k = 0; k < shown; ++k) std::printf("warning: %s\n", loaded.warnings[k].c_str());
       if (loaded.warnings.size() > shown)
         std::printf("warning: ... and %zu more (%d information matrices repaired, %d quaternions "
                     "normalised)\n",
-                    loaded.warnings.size() - shown, loaded.repaired_information,
-                    loaded.normalised_quaternions);
+                    loaded.warnings.size() - shown, loaded.repaired_information, loaded.normalised_quaternions);
     }
-
-    const auto t_solve = std::chrono::steady_clock::now();
-    OutlierReport outliers;
-    const bool reject = args.has("--reject-outliers");
-    if (reject) {
-      outliers = findOutlierEdges(graph);
-      if (!quiet) std::printf("outlier rejection: %d of %d edges rejected (%.4f s)\n", outliers.rejected,
-                              graph.numEdges(), outliers.seconds);
-    }
-    const PoseGraph all_edges = reject ? graph : PoseGraph{};
-    if (reject) graph = withoutRejectedEdges(all_edges, outliers);
-    // GNSS: fixes to ENU at the origin, by vertex id; bad lines and unknown ids are skipped.
-    std::vector<GnssFix> fixes;
-    std::vector<std::string> gnss_skipped;
-    io::Georeference georef;
-    GnssOptions gnss_options;
-    if (args.has("--lever-arm")) gnss_options.lever_arm = parseVector3(args.get("--lever-arm"), "--lever-arm");
-    if (args.has("--gnss")) {
-      const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "vertex");
-      gnss_skipped = file.skipped;
-      std::vector<io::GeodeticFix> usable;
-      for (const io::GeodeticFix& f : file.fixes) {
-        if (!graph.hasId(f.vertex))
-          gnss_skipped.push_back(args.get("--gnss") + ":" + std::to_string(f.line) + ": unknown vertex id " + std::to_string(f.vertex));
-        else
-          usable.push_back(f);
-      }
-      if (!usable.empty()) {
-        if (args.has("--gnss-origin")) {
-          const Eigen::Vector3d o = parseVector3(args.get("--gnss-origin"), "--gnss-origin");
-          georef.lat0 = o.x(), georef.lon0 = o.y(), georef.alt0 = o.z();
-        } else {
-          georef = io::originAt(usable[0]);
-        }
-      }
-      for (const io::GeodeticFix& f : usable) {
-        GnssFix fix = io::toEnuFix(f, georef);
-        fix.node = graph.indexOf(f.vertex);
-        fixes.push_back(fix);
-      }
-      for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
-      if (static_cast<int>(fixes.size()) < gnss_options.min_fixes) {
-        std::fprintf(stderr, "warning: only %zu usable GNSS fixes (at least %d needed): solving without GNSS\n",
-                     fixes.size(), gnss_options.min_fixes);
-        fixes.clear();
-      }
-    }
-    const bool with_gnss = !fixes.empty();
-    const SolveResult result = with_gnss ? solveWithGnss(graph, fixes, options, gnss_options) : solve(graph, options);
-    const double solve_seconds = secondsSince(t_solve);
-    if (result.status == SolveStatus::Failed) {
-      std::cerr << "barymap optimize: " << args.positionals[0] << ": " << result.message << "\n";
+    watch.lap();
+    const Fixes fixes = o.gnss_file.empty() ? Fixes{} : readFixes(o, graph);
+    for (const std::string& w : fixes.skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
+    OptimizeResult result = optimize(graph, fixes.enu, o.optimize);
+    const double solve_seconds = watch.lap();
+    for (const std::string& w : result.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+    if (result.solve.status == SolveStatus::Failed) {
+      std::cerr << "barymap optimize: " << o.input << ": " << result.solve.message << "\n";
       return 1;
     }
-    if (!quiet) {
-      std::printf("mode %s, anchor id %lld\n", toString(options.mode),
-                  static_cast<long long>(graph.nodes()[options.anchor_index].id));
-      for (const StageTime& s : result.stages)
-        std::printf("  %-40s %9.4f s\n", s.name.c_str(), s.seconds);
-      std::printf("solve: %.4f s\n", solve_seconds);
-      std::printf("objective 0.5*chi2 (Logmap): before %.10g, after %.10g\n",
-                  result.objective_initial, result.objective_final);
-      if (options.refine_iterations > 0)
-        std::printf("refine: %d iterations, %s (linear stage gave %.10g)\n",
-                    result.refine_iterations_done,
-                    result.refine_converged ? "converged" : "not converged",
-                    result.objective_linear);
-      std::printf("rho %.10g\n", result.rho);
-      if (!result.message.empty()) std::printf("note: %s\n", result.message.c_str());
-    }
+    if (o.optimize.reject_outliers && !o.quiet)
+      std::printf("outlier rejection: %d of %d edges rejected (%.4f s)\n", result.outliers.rejected,
+                  graph.numEdges(), result.outliers.seconds);
+    if (!o.quiet) printSolve(o, result.graph, result.solve, solve_seconds);
 
-    graph.setPoses(result.T_world_node);
-    io::writeGraph(output, graph, io::formatForPath(output));
-    if (with_gnss) {
-      const std::filesystem::path out_dir = std::filesystem::path(output).parent_path();
-      io::writeGeoreference((out_dir / "georef.yaml").string(), georef);
-      if (args.has("--utm")) {
-        io::writeFileAtomically(output + ".utm.csv", [&](std::ostream& os) {
-          os << "vertex,zone,hemisphere,easting,northing,alt\n";
-          char buf[160];
-          for (const Node& node : graph.nodes()) {
-            int zone;
-            bool north;
-            double e, n, lat, lon, alt;
-            georef.toUtm(node.T_world_node.translation(), zone, north, e, n);
-            georef.toGeodetic(node.T_world_node.translation(), lat, lon, alt);
-            std::snprintf(buf, sizeof buf, "%lld,%d,%s,%.4f,%.4f,%.4f\n", static_cast<long long>(node.id), zone,
-                          north ? "N" : "S", e, n, alt);
-            os << buf;
-          }
-        });
-      }
-      if (!quiet) std::printf("GNSS: %zu fixes used, %zu skipped; world frame: ENU at %.8f, %.8f, %.3f\n", fixes.size(),
-                              gnss_skipped.size(), georef.lat0, georef.lon0, georef.alt0);
+    result.graph.setPoses(result.solve.T_world_node);
+    io::writeGraph(o.output, result.graph, io::formatForPath(o.output));
+    if (result.gnss_used) {
+      const std::filesystem::path out_dir = std::filesystem::path(o.output).parent_path();
+      io::writeGeoreference((out_dir / "georef.yaml").string(), fixes.georef);
+      if (o.utm) writeUtm(o.output + ".utm.csv", result.graph, fixes.georef);
+      if (!o.quiet)
+        std::printf("GNSS: %zu fixes used, %zu skipped; world frame: ENU at %.8f, %.8f, %.3f\n", fixes.enu.size(),
+                    fixes.skipped.size(), fixes.georef.lat0, fixes.georef.lon0, fixes.georef.alt0);
     }
-    if (args.has("--report")) {
-      io::Json report = io::solveReport(graph, options, result);
-      report["input"] = args.positionals[0];
-      report["output"] = output;
-      report["parse_seconds"] = parse_seconds;
-      report["solve_seconds"] = solve_seconds;
-      report["warnings"] = static_cast<int>(loaded.warnings.size());
-      if (args.has("--gnss")) {
-        io::Json& g = report["gnss"];
-        g["used"] = static_cast<std::int64_t>(fixes.size());
-        g["skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
-        io::Json& lines = g["skipped_lines"];
-        lines = io::Json::array();
-        for (const std::string& w : gnss_skipped) lines.push(w);
-        if (with_gnss) {
-          g["origin"]["lat"] = georef.lat0;
-          g["origin"]["lon"] = georef.lon0;
-          g["origin"]["alt"] = georef.alt0;
-          g["frame"] = "ENU";
-        }
-      }
-      if (reject) {
-        io::Json& r = report["outlier_rejection"];
-        r["seconds"] = outliers.seconds;
-        r["rejected"] = outliers.rejected;
-        io::Json& list = r["rejected_edges"];
-        list = io::Json::array();
-        for (int e = 0; e < all_edges.numEdges(); ++e) {
-          if (!outliers.verdicts[e].rejected) continue;
-          io::Json item;
-          item["from"] = all_edges.nodes()[all_edges.edges()[e].from].id;
-          item["to"] = all_edges.nodes()[all_edges.edges()[e].to].id;
-          item["reason"] = outliers.verdicts[e].reason;
-          list.push(item);
-        }
-      }
-      const std::string text = report.dump();
-      io::writeFileAtomically(args.get("--report"), [&](std::ostream& os) { os << text; });
+    if (!o.report.empty()) {
+      const std::string text = report(o, loaded, graph, fixes, result, parse_seconds, solve_seconds).dump();
+      io::writeFileAtomically(o.report, [&](std::ostream& os) { os << text; });
     }
-    if (!quiet) std::printf("wrote %s\n", output.c_str());
+    if (!o.quiet) std::printf("wrote %s\n", o.output.c_str());
     return 0;
   });
 }

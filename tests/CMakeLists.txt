@@ -16,9 +16,10 @@ barymap_test(test_backend
   backend/test_outliers.cpp
   backend/test_gnss.cpp
   backend/test_block_cholesky.cpp
-  backend/test_edge_normals.cpp)
+  backend/test_edge_normals.cpp
+  backend/test_optimize.cpp)
 target_link_libraries(test_backend PRIVATE barymap_backend barymap_sim)
-# test_block_cholesky.cpp and test_edge_normals.cpp test the back end's internals directly.
+# Some test the back end's internals (sparse/, paper/, edge normals, frames) directly.
 target_include_directories(test_backend PRIVATE ${PROJECT_SOURCE_DIR}/lib/backend/src)
 
 barymap_test(test_io

@@ -1,5 +1,5 @@
 // Back end: signed volumes and barycentric coefficients against closed forms and invariances.
-#include <barymap/backend/barycentric.hpp>
+#include "paper/barycentric.hpp"
 #include <barymap/backend/se3.hpp>
 
 #include <gtest/gtest.h>

@@ -1,8 +1,10 @@
 // The supernodal block Cholesky (internal) against a dense Cholesky and against CHOLMOD, on
 // random block patterns: chains with random extra couplings, duplicate pairs, several
 // components, every block size the solvers use, one to three right-hand sides.
-#include "block_cholesky.hpp"
-#include "block_system.hpp"
+#include "sparse/block_cholesky.hpp"
+#include "sparse/block_system.hpp"
+#include "sparse/cholmod_factorization.hpp"
+#include "sparse/factorization.hpp"
 
 #include <gtest/gtest.h>
 
@@ -16,7 +18,7 @@
 using barymap::detail::BlockCholesky;
 using barymap::detail::BlockSymbolic;
 using barymap::detail::BlockSystem;
-using barymap::detail::SparseCholesky;
+using barymap::detail::CholmodCholesky;
 
 namespace {
 
@@ -109,7 +111,7 @@ TEST(BlockCholesky, MatchesCholmodOnLargeFrontsAndIsReusable) {
     BlockSystem system(B, n, pairs, 2);
     fillRandom(system, pairs, rng);
     ASSERT_TRUE(chol.factorize(system)) << chol.error();
-    SparseCholesky cholmod;
+    CholmodCholesky cholmod;
     ASSERT_TRUE(cholmod.factorize(system)) << cholmod.error();
     const Eigen::MatrixXd x = chol.solve(system.rhs());
     const Eigen::MatrixXd expected = cholmod.solve(system.rhs());
@@ -213,7 +215,7 @@ TEST(BlockCholesky, MatchesCholmodOnATubeOfManyTasks) {
   ASSERT_GT(static_cast<int>(symbolic->tasks().size()) - symbolic->numSubtreeTasks(), 20);
   BlockCholesky chol(symbolic);
   ASSERT_TRUE(chol.factorize(system)) << chol.error();
-  SparseCholesky cholmod;
+  CholmodCholesky cholmod;
   ASSERT_TRUE(cholmod.factorize(system)) << cholmod.error();
   const Eigen::MatrixXd x = chol.solve(system.rhs());
   const Eigen::MatrixXd expected = cholmod.solve(system.rhs());
@@ -259,4 +261,49 @@ TEST(BlockCholesky, ReportsAMatrixThatIsNotPositiveDefinite) {
   BlockCholesky chol2(std::make_shared<const BlockSymbolic>(empty));
   EXPECT_FALSE(chol2.factorize(empty));
   EXPECT_NE(chol2.error().find("unknown block 3"), std::string::npos) << chol2.error();
+}
+
+// The Factorization interface, both implementations, against a dense Cholesky: one analysis for
+// several block sizes, a second factorisation sharing it, and a matrix factored later.
+TEST(Factorization, BothTypesMatchDenseCholeskyThroughTheInterface) {
+  using barymap::LinearSolverType;
+  for (const LinearSolverType type : {LinearSolverType::BlockCholesky, LinearSolverType::Cholmod}) {
+    std::mt19937 rng(11);
+    const int n = 300;
+    const auto pairs = randomPattern(n, 2, 200, rng);
+    const std::unique_ptr<barymap::detail::Factorization> f = barymap::detail::makeFactorization(type);
+    f->analyze(n, pairs, 4);
+    for (const int B : {3, 4, 1, 6}) {
+      BlockSystem system(B, n, pairs, 3);
+      const Eigen::MatrixXd dense = fillRandom(system, pairs, rng);
+      const Eigen::MatrixXd x = barymap::detail::factorAndSolve(*f, system, "test");
+      const Eigen::MatrixXd expected = dense.llt().solve(system.rhs());
+      EXPECT_LT((x - expected).norm(), 1e-9 * (1.0 + expected.norm())) << toString(type) << " B " << B;
+    }
+    // Factored later, by a second factorisation sharing the analysis.
+    BlockSystem reference(2, n, pairs, 2);
+    const Eigen::MatrixXd dense = fillRandom(reference, pairs, rng);
+    const std::unique_ptr<barymap::detail::Factorization> later = f->sharingAnalysis();
+    later->factorizeLater(2, [&](BlockSystem& s) { s.values() = reference.values(); }, "later");
+    const Eigen::MatrixXd x = later->solve(reference.rhs());
+    EXPECT_LT((x - dense.llt().solve(reference.rhs())).norm(), 1e-9 * (1.0 + x.norm())) << toString(type);
+  }
+}
+
+TEST(Factorization, AFailedLaterFactorisationThrowsOnSolveWithItsName) {
+  using barymap::LinearSolverType;
+  for (const LinearSolverType type : {LinearSolverType::BlockCholesky, LinearSolverType::Cholmod}) {
+    std::vector<std::pair<int, int>> pairs = {{0, 1}, {1, 2}};
+    const std::unique_ptr<barymap::detail::Factorization> f = barymap::detail::makeFactorization(type);
+    f->analyze(4, pairs, 2);  // block 3 is never constrained
+    try {
+      f->factorizeLater(2, [](BlockSystem& s) {
+        for (int i = 0; i < 3; ++i) s.addDiagonal(i, Eigen::Matrix2d::Identity());
+      }, "stage X");
+      f->solve(Eigen::MatrixXd::Zero(8, 1));
+      ADD_FAILURE() << toString(type) << ": no error";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("stage X: "), std::string::npos) << e.what();
+    }
+  }
 }

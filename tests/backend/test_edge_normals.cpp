@@ -1,6 +1,6 @@
 // Back end tests: the rotation rows' weight matrix and the normal blocks built from it, against
 // the eigen-decomposition definition and against the edge's rotation information itself.
-#include "anchored_layout.hpp"
+#include "edge_normals.hpp"
 
 #include <barymap/backend/se3.hpp>
 

@@ -1,5 +1,5 @@
 // Back end: the cubic, the quartic and the map scale rho.
-#include <barymap/backend/scale.hpp>
+#include "paper/scale.hpp"
 #include <barymap/backend/solve.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
 

@@ -1,6 +1,6 @@
 // Back end: every mode against independent truth (noise-free graphs are solved exactly; noisy
 // ones far better than dead reckoning), frames, anchors and bad graphs.
-#include <barymap/backend/frames.hpp>
+#include "frames.hpp"
 #include <barymap/backend/metrics.hpp>
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>

@@ -1,5 +1,5 @@
 // Back end: frames by SVD (Process 4) and projection of a free frame onto SO(3).
-#include <barymap/backend/frames.hpp>
+#include "frames.hpp"
 
 #include <Eigen/LU>
 #include <Eigen/Geometry>

@@ -1,13 +1,13 @@
 // Back end: GNSS fusion by the barycentric equations of fixes in the ENU node (see gnss.hpp).
-#include <barymap/backend/frames.hpp>
-#include <barymap/backend/metrics.hpp>
 #include <barymap/backend/gnss.hpp>
+#include <barymap/backend/metrics.hpp>
 #include <barymap/backend/se3.hpp>
 
 #include "anchored_layout.hpp"
-#include "block_cholesky.hpp"
-#include "solvers.hpp"
-
+#include "edge_normals.hpp"
+#include "frames.hpp"
+#include "sparse/factorization.hpp"
+#include "stages.hpp"
 
 namespace barymap {
 
@@ -24,16 +24,18 @@ using EdgeNormal = Eigen::Matrix<double, 8, 8>;
 std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, const std::vector<EdgeNormal>& edge_normals,
                                                    const std::vector<GnssFix>& fixes, const GnssOptions& gnss,
                                                    const std::vector<Eigen::Matrix3d>& priors,
-                                                   const std::vector<double>& mu, bool any_altitude) {
+                                                   const std::vector<double>& mu, bool any_altitude,
+                                                   LinearSolverType linear_solver) {
   const AnchoredLayout layout(graph, -1);
   const int n = graph.numNodes();
-  // Group 0: the x and y coordinates (horizontal fix weights), group 1: z.
+  // Group 0: the x and y coordinates (horizontal fix weights), group 1: z; one analysis for both.
   std::vector<Eigen::Matrix<double, 4, 3>> out(n, Eigen::Matrix<double, 4, 3>::Zero());
-  std::shared_ptr<const detail::BlockSymbolic> symbolic;  // one analysis for both groups
+  const std::unique_ptr<detail::Factorization> factorization =
+      detail::makeFactorization(detail::resolveLinearSolver(linear_solver, Mode::Linear));
+  factorization->analyze(layout.num_free, layout.pairs, 4);
   for (int group = 0; group < 2; ++group) {
     const int cols = group == 0 ? 2 : 1;
     BlockSystem system(4, layout.num_free, layout.pairs, cols);
-    if (!symbolic) symbolic = std::make_shared<const detail::BlockSymbolic>(system);
     const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, cols), none = Eigen::MatrixXd::Zero(4, cols);
     for (int e = 0; e < graph.numEdges(); ++e) {
       const Edge& edge = graph.edges()[e];
@@ -63,8 +65,7 @@ std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, cons
       if (group == 0) system.rhs(i).bottomRows(3) += mu[i] * RT.leftCols(2);
       else system.rhs(i).bottomRows(3) += mu[i] * RT.col(2);
     }
-    detail::BlockCholesky cholesky(symbolic);
-    const Eigen::MatrixXd X = detail::factorAndSolve(cholesky, system, "GNSS fusion");
+    const Eigen::MatrixXd X = detail::factorAndSolve(*factorization, system, "GNSS fusion");
     for (int i = 0; i < n; ++i) {
       if (group == 0) out[i].leftCols(2) = X.block(4 * i, 0, 4, 2);
       else out[i].col(2) = X.block(4 * i, 0, 4, 1);
@@ -78,12 +79,13 @@ std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, cons
 SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const SolveOptions& options,
                           const GnssOptions& gnss) {
   SolveResult result;
-  detail::Stopwatch watch;
+  Stopwatch watch;
   if (static_cast<int>(fixes.size()) < gnss.min_fixes) {
     result.message = "only " + std::to_string(fixes.size()) + " usable GNSS fixes (at least " +
                      std::to_string(gnss.min_fixes) + " needed)";
     return result;
   }
+  detail::prepareFactorizations();
   const GraphCheck check = checkGraph(graph, 0);
   if (!check.ok) {
     result.message = check.message;
@@ -100,7 +102,7 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     };
     // (1) The graph's own shape: the linear mode, anchored at node 0, in the input frame.
     std::vector<StageTime> inner;
-    const detail::StageSolution local = detail::solveLinear(graph, 0, options.frame_prior_weight, options.frame_prior_rounds, inner);
+    const detail::StageSolution local = detail::solveLinear(graph, 0, options, inner);
     result.stages.push_back({"gnss: linear solve in the graph's frame", watch.lap()});
     // (2) Rigid alignment of the antenna positions onto the fixes (yaw and horizontal offset only
     // when no fix has an altitude: the graph's vertical is then taken as up).
@@ -130,13 +132,11 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     for (int e = 0; e < graph.numEdges(); ++e)
       edge_normals[e] = detail::jointEdgeNormal(graph.edges()[e], detail::rotationRows(graph.edges()[e].information));
     // Each round re-centres the prior on the last projection, so its pull towards the drifted
-    // aligned rotations fades. Measured on 20 simulated 2 km drives (refined optimum 0.743 m):
-    // prior 0.015 x pull, 2 rounds: 1.13 m; 0.0015, 4 rounds: 0.82 m; 0.00045, 3 rounds: 0.813 m
-    // mean, 0.991 m worst.
+    // aligned rotations fades (the weight and rounds: docs/benchmarks.md, GNSS).
     std::vector<Eigen::Matrix3d> R2 = R1;
     std::vector<Eigen::Matrix<double, 4, 3>> X2;
     for (int round = 0; round < gnss.rounds; ++round) {
-      X2 = jointSolve(graph, edge_normals, fixes, gnss, R2, mu, any_altitude);
+      X2 = jointSolve(graph, edge_normals, fixes, gnss, R2, mu, any_altitude, options.linear_solver);
       R2 = frames(X2);
     }
     result.stages.push_back({"gnss: joint solves in ENU with the fixes", watch.lap()});
@@ -146,15 +146,8 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     result.objective_linear = objective(graph, T);
     result.objective_final = result.objective_linear;
     result.status = SolveStatus::Ok;
-    if (options.refine_iterations > 0) {
-      const detail::RefineOutcome refined = detail::refineGaussNewton(
-          graph, -1, T, options.refine_iterations, options.refine_relative_tolerance, &fixes, gnss.lever_arm);
-      result.refine_iterations_done = refined.iterations;
-      result.refine_converged = refined.converged;
-      result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_linear;
-      if (!refined.converged) result.status = SolveStatus::NotConverged;
-      result.stages.push_back({"refine: Gauss-Newton on SE(3) with fixes", watch.lap()});
-    }
+    detail::refineInto(result, graph, -1, T, options, {&fixes, gnss.lever_arm}, nullptr, watch,
+                       "refine: Gauss-Newton on SE(3) with fixes");
     result.T_world_node = T;
   } catch (const std::exception& e) {
     result.status = SolveStatus::Failed;

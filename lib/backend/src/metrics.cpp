@@ -1,6 +1,6 @@
 // Back end: ATE and RPE.
 #include <barymap/backend/metrics.hpp>
-#include <barymap/backend/frames.hpp>
+#include "frames.hpp"
 #include <barymap/backend/se3.hpp>
 
 #include <cmath>

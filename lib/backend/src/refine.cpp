@@ -2,18 +2,18 @@
 //
 // Residual r = Log(T_ij^-1 T_i^-1 T_j) with right perturbations T <- T Exp(xi):
 //   dr/dxi_j = Jr^-1(r),  dr/dxi_i = -Jr^-1(r) Ad(T_j^-1 T_i),  Jr^-1(r) ~ I + ad(r) / 2.
-// The 6n normal equations reuse the block assembly and the block Cholesky, with the symbolic
-// analysis done once. A step that does not lower the objective is halved (up to 8 times); the loop stops when the
-// relative decrease falls below the tolerance. Once a step lowers the objective by less than 1 %,
-// the next is a chord step: the factorisation is kept and only the gradient is assembled at the new
-// poses (near the optimum the Hessian barely changes); a chord step that needs halving makes the
-// next step a full one again. Residuals are kept from the line search that accepted the poses.
-// sphere2500 --refine 10: 3 iterations, 2 factorisations, 675.7009667.
+// The 6n normal equations reuse the block assembly and the factorisation, analysed once. A step
+// that does not lower the objective is halved (up to 8 times); the loop stops when the relative
+// decrease falls below the tolerance. Once a step lowers the objective by less than 1 %, the next
+// is a chord step: the factorisation is kept and only the gradient is assembled at the new poses
+// (near the optimum the Hessian barely changes); a chord step that needs halving makes the next
+// step a full one again. Residuals are kept from the line search that accepted the poses.
 #include "anchored_layout.hpp"
-#include "block_cholesky.hpp"
-#include "solvers.hpp"
+#include "sparse/factorization.hpp"
+#include "stages.hpp"
 
 #include <barymap/backend/se3.hpp>
+#include <barymap/backend/solve.hpp>
 
 namespace barymap::detail {
 
@@ -29,9 +29,10 @@ Matrix6d inverseRightJacobianApprox(const Vector6d& r) {
 
 RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
                                 std::vector<Eigen::Isometry3d>& T, int max_iterations,
-                                double relative_tolerance, const std::vector<GnssFix>* fixes,
-                                const Eigen::Vector3d& lever,
-                                std::shared_ptr<const BlockSymbolic> symbolic) {
+                                double relative_tolerance, LinearSolverType linear_solver,
+                                const RefineFixes& unary, std::unique_ptr<Factorization> factorization) {
+  const std::vector<GnssFix>* fixes = unary.fixes;
+  const Eigen::Vector3d& lever = unary.lever_arm;
   // GNSS fix residual r = p_i + R_i l - g_i, weighed by diag(1/sh^2, 1/sh^2, 1/sv^2) (no z row
   // without altitude); with T <- T Exp([dt; dtheta]): dr = R dt - R [l]x dtheta.
   auto fixWeights = [](const GnssFix& f) {
@@ -61,9 +62,11 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
     return edge_cost + fixCost(poses);
   };
   const AnchoredLayout layout(graph, anchor);
+  if (!factorization) {
+    factorization = makeFactorization(resolveLinearSolver(linear_solver, Mode::Linear));
+    factorization->analyze(layout.num_free, layout.pairs, 6);
+  }
   BlockSystem system(6, layout.num_free, layout.pairs, 1);
-  if (!symbolic) symbolic = std::make_shared<const BlockSymbolic>(system);
-  BlockCholesky cholesky(std::move(symbolic));
   const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(6, 1);
   Eigen::MatrixXd G(12, 12), g(12, 1);
   Eigen::Matrix<double, 6, 12> J;
@@ -103,7 +106,7 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
       }
     }
     const Eigen::MatrixXd delta =
-        chord ? cholesky.solve(system.rhs()) : factorAndSolve(cholesky, system, "refinement");
+        chord ? factorization->solve(system.rhs()) : factorAndSolve(*factorization, system, "refinement");
     double step = 1.0;
     std::vector<Eigen::Isometry3d> trial(T.size());
     double trial_cost = cost;
@@ -126,10 +129,8 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
     }
 
     const double decrease = cost - trial_cost;
-    // Chord steps once the steps are small (the Hessian then barely changes): after a large step
-    // (sphere2500's first, 735.7 -> 677.0) a chord step needed halving. Solving the new system by
-    // conjugate gradients preconditioned with the old factorisation was measured too: ~9
-    // iterations cost as much as refactoring (CHOLMOD's triangular solves are 2-3 ms each here).
+    // Chord steps once the steps are small: after a large step the Hessian changes too much
+    // (docs/design.md, refinement).
     chord = step == 1.0 && decrease <= 0.01 * cost;
     T.swap(trial);
     residuals.swap(trial_residuals);
@@ -142,6 +143,25 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
   }
   outcome.objective = edge_cost;
   return outcome;
+}
+
+void refineInto(SolveResult& result, const PoseGraph& graph, int anchor,
+                std::vector<Eigen::Isometry3d>& T, const SolveOptions& options,
+                const RefineFixes& fixes, std::unique_ptr<Factorization> factorization,
+                Stopwatch& watch, const char* stage) {
+  if (options.refine_iterations <= 0) return;
+  const RefineOutcome refined =
+      refineGaussNewton(graph, anchor, T, options.refine_iterations, options.refine_relative_tolerance,
+                        options.linear_solver, fixes, std::move(factorization));
+  result.refine_iterations_done = refined.iterations;
+  result.refine_converged = refined.converged;
+  result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_linear;
+  if (!refined.converged) {
+    result.status = SolveStatus::NotConverged;
+    result.message = "refinement stopped after " + std::to_string(refined.iterations) +
+                     " iterations before converging";
+  }
+  result.stages.push_back({stage, watch.lap()});
 }
 
 }  // namespace barymap::detail

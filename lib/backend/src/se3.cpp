@@ -1,9 +1,7 @@
 // Back end: SE(3) helpers and the GTSAM-convention objective.
 #include <barymap/backend/se3.hpp>
 
-#include "solvers.hpp"
-#include "threads.hpp"
-
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -119,30 +117,22 @@ Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i,
 
 ObjectiveStats objectiveStats(const PoseGraph& graph,
                               const std::vector<Eigen::Isometry3d>& T_world_nodes) {
-  return detail::objectiveStats(graph, T_world_nodes, detail::twoThreads());
-}
-
-namespace detail {
-
-ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes,
-                              bool concurrent) {
-  // Two halves of the edges (on two threads for large graphs), combined in a fixed order, so the
-  // sum is the same either way.
+  // Two partial sums over the halves of the edges, combined in a fixed order (one level of
+  // pairwise summation).
   struct Partial {
     double objective = 0.0, max_edge_cost = 0.0, sum_t2 = 0.0, sum_r2 = 0.0;
   } half[2];
-  forTwoHalves(graph.numEdges(), concurrent ? 4096 : std::numeric_limits<int>::max(), [&](int part, int begin, int end) {
-    Partial& p = half[part];
-    for (int k = begin; k < end; ++k) {
-      const Edge& e = graph.edges()[k];
-      const Vector6d r = edgeResidual(e, T_world_nodes[e.from], T_world_nodes[e.to]);
-      const double cost = 0.5 * r.dot(e.information * r);
-      p.objective += cost;
-      p.max_edge_cost = std::max(p.max_edge_cost, cost);
-      p.sum_t2 += r.head<3>().squaredNorm();
-      p.sum_r2 += r.tail<3>().squaredNorm();
-    }
-  });
+  const int mid = graph.numEdges() / 2;
+  for (int k = 0; k < graph.numEdges(); ++k) {
+    Partial& p = half[k < mid ? 0 : 1];
+    const Edge& e = graph.edges()[k];
+    const Vector6d r = edgeResidual(e, T_world_nodes[e.from], T_world_nodes[e.to]);
+    const double cost = 0.5 * r.dot(e.information * r);
+    p.objective += cost;
+    p.max_edge_cost = std::max(p.max_edge_cost, cost);
+    p.sum_t2 += r.head<3>().squaredNorm();
+    p.sum_r2 += r.tail<3>().squaredNorm();
+  }
   ObjectiveStats stats;
   stats.objective = half[0].objective + half[1].objective;
   stats.max_edge_cost = std::max(half[0].max_edge_cost, half[1].max_edge_cost);
@@ -152,8 +142,6 @@ ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::I
   }
   return stats;
 }
-
-}  // namespace detail
 
 double objective(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes) {
   return objectiveStats(graph, T_world_nodes).objective;

@@ -1,13 +1,12 @@
-// Back end: solve(), the dispatch over modes, refinement, timings and frames.
+// Back end: solve(), the dispatch over modes, refinement, and the input's frame.
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
 
-#include "anchored_layout.hpp"
-#include "solvers.hpp"
-#include "threads.hpp"
+#include "sparse/factorization.hpp"
+#include "stages.hpp"
 
-#include <utility>
 #include <stdexcept>
+#include <utility>
 
 namespace barymap {
 
@@ -17,6 +16,22 @@ Mode parseMode(const std::string& text) {
   if (text == "linear") return Mode::Linear;
   if (text == "paper") return Mode::Paper;
   throw std::invalid_argument("unknown mode '" + text + "' (expected linear or paper)");
+}
+
+const char* toString(LinearSolverType type) {
+  switch (type) {
+    case LinearSolverType::Auto: return "auto";
+    case LinearSolverType::BlockCholesky: return "block";
+    case LinearSolverType::Cholmod: return "cholmod";
+  }
+  return "auto";
+}
+
+LinearSolverType parseLinearSolverType(const std::string& text) {
+  if (text == "auto") return LinearSolverType::Auto;
+  if (text == "block") return LinearSolverType::BlockCholesky;
+  if (text == "cholmod") return LinearSolverType::Cholmod;
+  throw std::invalid_argument("unknown linear solver '" + text + "' (expected auto, block or cholmod)");
 }
 
 const char* toString(SolveStatus status) {
@@ -34,9 +49,23 @@ double SolveResult::totalSeconds() const {
   return s;
 }
 
+namespace detail {
+
+StageSolution::StageSolution() = default;
+StageSolution::StageSolution(StageSolution&&) noexcept = default;
+StageSolution& StageSolution::operator=(StageSolution&&) noexcept = default;
+StageSolution::~StageSolution() = default;
+
+LinearSolverType resolveLinearSolver(LinearSolverType requested, Mode mode) {
+  if (requested != LinearSolverType::Auto) return requested;
+  return mode == Mode::Paper ? LinearSolverType::Cholmod : LinearSolverType::BlockCholesky;
+}
+
+}  // namespace detail
+
 SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
   SolveResult result;
-  detail::Stopwatch watch;
+  Stopwatch watch;
   if (options.frame_prior_rounds < 1) {
     result.message = "frame_prior_rounds must be at least 1";
     return result;
@@ -47,30 +76,19 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
                                                  " is out of range";
     return result;
   }
-  // BLAS threads settled before any thread of ours starts (see threads.hpp), then the helper
-  // started, to be running when the first split wants it (a new thread runs ~60-170 us later).
-  detail::setBlasThreads(detail::blasThreads());
-  detail::startHelper();
+  detail::prepareFactorizations();
   const GraphCheck check = checkGraph(graph, options.anchor_index);
   if (!check.ok) {
     result.message = check.message;
     return result;
   }
   result.stages.push_back({"check graph", watch.lap()});
-  // The input's objective is only reported: the linear mode has the helper thread evaluate it
-  // where the factorisations leave it idle; otherwise it is evaluated at the end.
-  bool initial_done = false;
-  auto initialObjective = [&] {
-    result.objective_initial = detail::objectiveStats(graph, graph.poses(), false).objective;
-    initial_done = true;
-  };
 
   try {
     detail::StageSolution solution =
         options.mode == Mode::Paper
-            ? detail::solvePaper(graph, options.anchor_index, result.stages)
-            : detail::solveLinear(graph, options.anchor_index, options.frame_prior_weight,
-                                  options.frame_prior_rounds, result.stages, initialObjective);
+            ? detail::solvePaper(graph, options.anchor_index, options.linear_solver, result.stages)
+            : detail::solveLinear(graph, options.anchor_index, options, result.stages);
     watch.lap();
     result.rho = solution.rho;
     std::vector<Eigen::Isometry3d>& T = solution.T_anchor_node;
@@ -80,22 +98,8 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     result.status = SolveStatus::Ok;
     result.message = solution.warning;
     result.stages.push_back({"objective", watch.lap()});
-
-    if (options.refine_iterations > 0) {
-      const detail::RefineOutcome refined =
-          detail::refineGaussNewton(graph, options.anchor_index, T, options.refine_iterations,
-                                    options.refine_relative_tolerance, nullptr,
-                                    Eigen::Vector3d::Zero(), solution.symbolic);
-      result.refine_iterations_done = refined.iterations;
-      result.refine_converged = refined.converged;
-      result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_linear;
-      if (!refined.converged) {
-        result.status = SolveStatus::NotConverged;
-        result.message = "refinement stopped after " + std::to_string(refined.iterations) +
-                         " iterations before converging";
-      }
-      result.stages.push_back({"refine: Gauss-Newton on SE(3)", watch.lap()});
-    }
+    detail::refineInto(result, graph, options.anchor_index, T, options, {}, std::move(solution.factorization),
+                       watch, "refine: Gauss-Newton on SE(3)");
     // Back into the input frame: the anchor keeps its input pose.
     const Eigen::Isometry3d& T_world_anchor = graph.nodes()[options.anchor_index].T_world_node;
     for (Eigen::Isometry3d& pose : T) pose = T_world_anchor * pose;
@@ -105,7 +109,7 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     result.message = e.what();
     result.T_world_node.clear();
   }
-  if (!initial_done) result.objective_initial = objective(graph, graph.poses());
+  result.objective_initial = objective(graph, graph.poses());
   return result;
 }
 

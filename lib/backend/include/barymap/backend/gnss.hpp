@@ -11,8 +11,8 @@
 //
 // The paper's alternative, similar triangles between fixes, constrains only the shape of the fix
 // constellation and leaves orientation and scale to rho; the absolute barycentric form above is
-// linear too, better conditioned (every fix is a direct row) and was measured better in the design
-// notes' prototype, so it is the one implemented.
+// linear too, better conditioned (every fix is a direct row) and was measured better
+// (docs/design.md, GNSS), so it is the one implemented.
 //
 // Solve: (1) the linear mode in the graph's own frame (anchored at node 0) for its shape and
 // relative frames; (2) a rigid alignment of the antenna positions onto the fixes (yaw only when no
@@ -21,7 +21,7 @@
 // (with no anchored node the rotation rows are homogeneous and axes that no translation excites
 // would shrink to nothing), each round re-centres it, the fixes correct the drift. Positions come
 // from the last joint solve, rotations from its frames by SVD. Re-solving positions with the frames
-// fixed would let the strong odometry rows override the weak fixes (measured worse in the notes).
+// fixed would let the strong odometry rows override the weak fixes (measured worse, docs/design.md).
 #pragma once
 
 #include <barymap/backend/solve.hpp>
@@ -29,13 +29,6 @@
 #include <vector>
 
 namespace barymap {
-
-struct GnssFix {
-  int node = 0;                 // node index
-  Eigen::Vector3d enu = Eigen::Vector3d::Zero();  // metres in the local ENU frame
-  double sigma_h = 1.0, sigma_v = 1.0;            // metres
-  bool has_altitude = true;
-};
 
 struct GnssOptions {
   Eigen::Vector3d lever_arm = Eigen::Vector3d::Zero();  // antenna in the node (scanner) frame

@@ -43,6 +43,15 @@ struct Edge {
   double scalarVariance() const;
 };
 
+// A GNSS fix of one node's antenna, already in a local ENU frame (io/gnss_io converts geodetic
+// fixes). The back end fuses them as unary constraints (gnss.hpp).
+struct GnssFix {
+  int node = 0;                                   // node index
+  Eigen::Vector3d enu = Eigen::Vector3d::Zero();  // metres in the local ENU frame
+  double sigma_h = 1.0, sigma_v = 1.0;            // metres
+  bool has_altitude = true;
+};
+
 // Information matrix of an edge with one variance sigma^2 for every component.
 Matrix6d isotropicInformation(double sigma2);
 

@@ -1,5 +1,5 @@
 // Back end: the map scale rho from the quartic J1 + J2.
-#include <barymap/backend/scale.hpp>
+#include "paper/scale.hpp"
 
 #include <algorithm>
 #include <cmath>

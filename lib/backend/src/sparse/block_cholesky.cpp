@@ -38,16 +38,13 @@ namespace {
 // Relaxed amalgamation, in blocks (CHOLMOD's rule): merge when the merged supernode has at most
 // kRelaxCols[0] columns, or at most kRelaxCols[k] columns and a fraction of explicit zeros below
 // kRelaxZeros[k]. Tighter than CHOLMOD's scalar limits divided by a block size ({2, 6, 16} and
-// {0.8, 0.1, 0.05}, used until the small kernel's tiles made small fronts cheap): fewer explicit
-// zeros to touch and factor. sphere2500, B = 4: 525 -> 1491 supernodes, factor 8.4 -> 6.7 MB;
-// barymap optimize medians of 25 (15) interleaved runs: sphere2500 0.0201 -> 0.0189 s,
-// parking-garage 0.0103 -> 0.0097 s, sphere2500 --refine 10 0.0707 -> 0.0665 s, mrob_sphere
-// equal; generated 100k equal time, 428 -> 407 MB. No relaxation at all: 0.0194 s.
+// {0.8, 0.1, 0.05}): the small kernel's tiles make small fronts cheap, so fewer explicit zeros
+// to touch pay more than fewer, larger fronts (docs/benchmarks.md, block Cholesky).
 constexpr int kRelaxCols[3] = {1, 3, 8};
 constexpr double kRelaxZeros[3] = {0.3, 0.03, 0.01};
 
-// Fronts with w * m below this go to the small kernel, larger ones to LAPACK/BLAS (measured on
-// sphere2500, two threads: 2000-16384 equally good, 65536 5-15 % slower).
+// Fronts with w * m below this go to the small kernel, larger ones to LAPACK/BLAS (a flat
+// optimum, docs/benchmarks.md).
 constexpr long long kBlasMinWork = 4096;
 // The same in blocks for the schedule's cost model, which does not know the block size: w * m
 // in blocks for B = 3.5 (B = 3: 334 -> 455, B = 4: 256).
@@ -93,9 +90,9 @@ __attribute__((always_inline)) inline void subtractColumnProducts(double* __rest
 // for the four columns c < 4 and the rows i in [k0, row_end) (T column major with leading
 // dimension ldt, L with ld). Tiles of 16 rows x 4 columns stay in registers over the whole inner
 // dimension (two 8-wide vectors per column: one AVX-512 register, two AVX2 ones), so each L
-// entry is loaded once per tile, not T once per four columns of L as in subtractColumnProducts:
-// 2x on this machine (r 24-180, w 15-24: 8.5-10 -> 16-21 Gflop/s). The tile on the diagonal
-// also writes T above it, which nothing reads. Inlined into each clone below.
+// entry is loaded once per tile, not T once per four columns of L as in subtractColumnProducts
+// (about twice the flop rate). The tile on the diagonal also writes T above it, which nothing
+// reads. Inlined into each clone below.
 typedef double Vec8 __attribute__((vector_size(64)));
 
 __attribute__((always_inline)) inline void subtractTile(double* T, long long ldt, const double* L,
@@ -137,9 +134,9 @@ __attribute__((always_inline)) inline void subtractTile(double* T, long long ldt
 }
 
 // Small fronts: no call overhead. The panel left looking (column k takes the updates of the
-// columns before it, then is scaled by its pivot), then U -= L21 L21^T by tiles (blocking the
-// panel the same way was measured too: no faster, its columns are few). Compiled for AVX-512 and
-// AVX2/FMA too, picked at run time. Large fronts: LAPACK/BLAS.
+// columns before it, then is scaled by its pivot), then U -= L21 L21^T by tiles (the panel has
+// too few columns for tiles to pay). Compiled for AVX-512 and AVX2/FMA too, picked at run time.
+// Large fronts: LAPACK/BLAS.
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U) {
   for (int k = 0; k < w; ++k) {
@@ -451,7 +448,7 @@ void BlockSymbolic::makeSchedule() {
     const double nr = supernodes_[s].rows_end - supernodes_[s].rows_begin;
     cost[s] = nc * nc * nc / 3.0 + nc * nc * nr + nc * nr * nr + (nc + nr) * (nc + nr);
     // Small fronts (the fused kernel, assembly by scalar loops) take about twice the time per
-    // unit of cost of the large ones (LAPACK/BLAS): measured per task on sphere2500, B = 3 and 4.
+    // unit of cost of the large ones (LAPACK/BLAS), measured per task.
     if (nc * (nc + nr) < kLargeFrontBlocks) cost[s] *= 2.0;
     subtree[s] += cost[s];
     if (supernodes_[s].parent >= 0) subtree[supernodes_[s].parent] += subtree[s];
@@ -580,11 +577,9 @@ BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
 namespace {
 
 // Freed factor buffers kept for the next factorisation, up to kPoolBytes in all. A solve's
-// buffers are a few large blocks (sphere2500: the factor 6.7 MB, the stacks and update matrices
-// ~3 MB), and the C library unmaps blocks that large when they are freed: the next solve in the
-// same process (the outlier rounds, the mapping pipeline's re-solves, a benchmark's repeats)
-// then pays its first touches again, ~2400 page faults on this VM (sphere2500 in one process,
-// solve after solve: 0.0143 s with them, 0.0115 s without).
+// buffers are a few large blocks, which the C library unmaps when they are freed: the next solve
+// in the same process (the mapping pipeline's re-solves, refinement, a benchmark's repeats)
+// would pay its first touches again.
 constexpr size_t kPoolBytes = size_t{64} << 20;
 
 class BufferPool {
@@ -640,12 +635,9 @@ BlockCholesky::Buffer::~Buffer() { BufferPool::instance().give(data_, capacity_ 
 
 void BlockCholesky::Buffer::reserve(size_t n) {
   if (n <= capacity_) return;
-  // Not zeroed: every use writes before it reads. Plain malloc'd memory: transparent huge pages
-  // (madvise on 2 MB aligned mappings) were measured and dropped. Back to back they were a little
-  // faster (sphere2500 from the command line: 4000 -> 1250 page faults, 0.0200 -> 0.0178 s), but
-  // on a VM whose balloon driver hands free memory back to the host (free page reporting works
-  // on 2 MB blocks), a huge page taken after a pause is faulted in by the host page by page: with
-  // 2 s between runs, 0.035-0.062 s against 0.019-0.025 s without them.
+  // Not zeroed: every use writes before it reads. Plain malloc'd memory, not transparent huge
+  // pages: on a VM that hands free memory back to its host they are slower after a pause
+  // (docs/benchmarks.md).
   BufferPool& pool = BufferPool::instance();
   pool.give(data_, capacity_ * sizeof(double));
   data_ = nullptr;
@@ -1074,9 +1066,8 @@ Eigen::MatrixXd BlockCholesky::solveFor(const Eigen::MatrixXd& rhs) const {
   // The factorisation's tasks: the subtrees on two threads, each taking the next as it comes
   // free, the top tasks on this one in between. Forward, a subtree's contributions to the top
   // tasks' rows go to a buffer of its own, added in task order afterwards; backward, the top rows
-  // are solved first and only read by the subtrees.
-  // (From ~1e5 factor entries times columns two threads are faster: sphere2500's Laplacian, 1.6e5,
-  // 0.24 -> 0.17 ms.)
+  // are solved first and only read by the subtrees. Below ~1e5 factor entries times columns one
+  // thread is faster.
   const bool parallel = twoThreads() && num_subtrees >= 2 && static_cast<double>(offset_.back()) * cols >= 1e5;
   const std::vector<int>& slot_of = sym.rowSlot();
   const std::vector<int>& top_start = sym.taskTopStart();

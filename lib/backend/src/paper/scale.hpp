@@ -1,4 +1,4 @@
-// Back end: the map scale rho (paper, section 5, Processes 2 and 3).
+// Back end (internal): the map scale rho (paper, section 5, Processes 2 and 3).
 //
 // With the anchor's virtual axes of length rho, every solved coordinate is affine in rho:
 // p(rho) = rho * alpha + beta. The errors J1 (virtual axes of unit length) and J2 (edge lengths

@@ -1,14 +1,12 @@
 // Back end (internal): a supernodal multifrontal Cholesky factorisation of BlockSystem's normal
-// equations, built for pose graphs. The linear stages, the refinement and the GNSS fusion use it;
-// the paper mode keeps CHOLMOD (paper_solver.cpp).
+// equations, built for pose graphs: the default factorisation of the linear stages, the
+// refinement and the GNSS fusion (factorization.hpp).
 //
-// Why not CHOLMOD here: on pose graphs the work per supernode is small, and CHOLMOD's per-call
+// Why not only CHOLMOD: on pose graphs the work per supernode is small, and CHOLMOD's per-call
 // overheads (a BLAS call per supernode pair, OpenMP regions, a scalar symbolic analysis per
-// factorisation) cost more than the arithmetic. Measured on sphere2500 (2500 nodes), CHOLMOD ran
-// the 3n system's 50 Mflop at 4.7 Gflop/s, the 1n system's 1.9 Mflop at 0.8 Gflop/s, and spent
-// 1-4 ms per stage in analysis. Here the symbolic analysis works on the block graph (B^2 times
-// smaller than the scalar matrix) and is shared by every block size, so one analysis serves all
-// stages of a solve; small fronts are factored by a fused kernel without call overhead and large
+// factorisation) cost more than the arithmetic (docs/design.md, factorisation). Here the
+// symbolic analysis works on the block graph (B^2 times smaller than the scalar matrix) and is
+// shared by every block size, so one analysis serves all stages of a solve; small fronts are factored by a fused kernel without call overhead and large
 // ones by LAPACK/BLAS; two threads share the elimination tree's tasks (whole subtrees, and the
 // supernodes above them as their children are done), and the triangular solves the subtrees.
 // Results do not depend on which thread did what.
@@ -67,8 +65,7 @@ class BlockSymbolic {
   // above the subtrees (a "top" task, ready when its children's tasks are done). The threads
   // take tasks as they come free, a ready top task first, by priority (the longest path of
   // work from the task to the root of its tree), so the split adapts to how fast each thread
-  // really runs (measured on sphere2500, B = 4: 4.2 ms for the static two-subtree split whose
-  // halves differed by 20-50 %, 3.7 ms this way).
+  // really runs (a static split into two subtrees left one thread idle for long).
   struct Task {
     int begin = 0, root = 0;   // supernodes [begin, root]; begin == root for a top task
     bool subtree = true;

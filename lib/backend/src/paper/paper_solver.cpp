@@ -3,21 +3,22 @@
 //  1. Every edge T_ij gives the 8 barycentric equations (1)-(8), from signed volumes, each with the
 //     edge's one variance sigma_ij^2 (section 3.3).
 //  2. Node 1 (the anchor) is fixed at p_1 = 0 with virtual nodes p_1k = rho e_k; the weighted least
-//     squares A_sub p_sub = b_sub is solved by CHOLMOD. As A = A_s (x) I_3, the 4n x 4n scalar
+//     squares A_sub p_sub = b_sub is solved by a sparse Cholesky (CHOLMOD by default). As A = A_s (x) I_3, the 4n x 4n scalar
 //     system is factored once and solved for the x, y and z right-hand sides.
 //  3. Every coordinate is affine in rho, p = rho alpha + beta (beta = 0 here, as p_1 = 0); rho
 //     minimises the quartic J1 + J2 (Process 2).
 //  4. Each node's rotation comes from SVD over its neighbours and its virtual nodes (Process 4).
 #include "anchored_layout.hpp"
-#include "solvers.hpp"
-
-#include <barymap/backend/barycentric.hpp>
-#include <barymap/backend/frames.hpp>
-#include <barymap/backend/scale.hpp>
+#include "frames.hpp"
+#include "paper/barycentric.hpp"
+#include "paper/scale.hpp"
+#include "sparse/factorization.hpp"
+#include "stages.hpp"
 
 namespace barymap::detail {
 
-StageSolution solvePaper(const PoseGraph& graph, int anchor, std::vector<StageTime>& stages) {
+StageSolution solvePaper(const PoseGraph& graph, int anchor, LinearSolverType linear_solver,
+                         std::vector<StageTime>& stages) {
   Stopwatch watch;
   const AnchoredLayout layout(graph, anchor);
   BlockSystem system(4, layout.num_free, layout.pairs, 3);
@@ -38,9 +39,11 @@ StageSolution solvePaper(const PoseGraph& graph, int anchor, std::vector<StageTi
   }
   stages.push_back({"paper: assemble A_sub (4n scalar)", watch.lap()});
 
-  SparseCholesky cholesky;
-  const Eigen::MatrixXd X = factorAndSolve(cholesky, system, "paper mode");
-  stages.push_back({"paper: CHOLMOD factor + 3 solves", watch.lap()});
+  const LinearSolverType type = resolveLinearSolver(linear_solver, Mode::Paper);
+  const std::unique_ptr<Factorization> factorization = makeFactorization(type);
+  factorization->analyze(layout.num_free, layout.pairs, 4);
+  const Eigen::MatrixXd X = factorAndSolve(*factorization, system, "paper mode");
+  stages.push_back({std::string("paper: ") + toString(type) + " factor + 3 solves", watch.lap()});
 
   // alpha: the rho-coefficient of the 4 points of every node (rows: point, cols: coordinate).
   auto point = [&](int node, int k) -> Eigen::Vector3d {

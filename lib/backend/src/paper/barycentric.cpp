@@ -3,7 +3,7 @@
 // The paper's determinants (1.5)-(8.9) carry typos; what is implemented is the definition they
 // stand for: the coordinate of a point q with respect to vertex k of a tetrahedron is the signed
 // volume of the tetrahedron with vertex k replaced by q, over the tetrahedron's own volume.
-#include <barymap/backend/barycentric.hpp>
+#include "paper/barycentric.hpp"
 
 #include <Eigen/LU>
 

@@ -1,24 +1,20 @@
 // Back end (internal): the back end's second thread, and how many threads the factorisations
-// may use.
+// may use. Only sparse/ uses it: the algorithms hand their systems to a Factorization.
 //
-// The block Cholesky shares the tasks of its elimination tree between two threads, the linear
-// mode prepares its symbolic analysis alongside its assembly and evaluates the input's objective
-// and stage 3's Laplacian where the factorisations leave the helper idle, and the triangular
-// solves and projections split in two. All of that runs on
-// one helper thread kept for the process (started on first use), not on a thread per split: on
-// this 2-core VM a new thread starts ~60 us after it is created and a sleeping one wakes ~57 us
-// after it is signalled, against ~1 us for one that is waiting actively, and a sphere2500
-// solve has about fifteen such splits. So the helper waits actively for a little while after
+// The block Cholesky shares the tasks of its elimination tree between two threads, its
+// triangular solves split in two, and a Factorization prepares its analysis and deferred
+// factorisations alongside the caller. All of that runs on one helper thread kept for the process
+// (started on first use), not on a thread per split: a new thread or a sleeping one starts tens
+// of microseconds after it is asked, one that waits actively within a microsecond, and a solve
+// hands over work about fifteen times. So the helper waits actively for a little while after
 // each task (kSpinSeconds in threads.cpp), then sleeps. A task the helper has not started yet
 // when its result is wanted is run by the thread that wants it (Ticket::wait): a busy helper
 // delays nothing, and nothing deadlocks when the helper itself posts and waits.
 // BARYMAP_THREADS=1 makes everything serial.
 //
-// The dense kernels run single threaded: OpenBLAS and CHOLMOD's OpenMP regions busy-wait, and on
-// pose graphs their threads cost more than they give. Measured on this 2-core machine, one thread against the threaded defaults: sphere2500
-// linear 0.044 s vs 0.07-0.10 s, --refine 10 0.156 s vs 0.20-0.27 s, a 100k-node graph 1.00 s vs
-// 0.92 s; and with the cores busy with other work, threaded factorisations were 20-40x slower
-// (1.7-2.4 s for sphere2500). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
+// The dense kernels run single threaded: OpenBLAS's and CHOLMOD's OpenMP threads busy-wait, and on
+// pose graphs they cost more than they give, most of all on a loaded machine
+// (docs/benchmarks.md). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
 #pragma once
 
 #include <atomic>
@@ -37,9 +33,8 @@ int blasThreads();
 bool twoThreads();
 
 // Whether the BLAS may be called from two threads at once. OpenBLAS's serial and OpenMP builds
-// share unlocked buffers (with Debian's libopenblas0-serial, 600 two-threaded solves of
-// sphere2500 gave 11 spurious "not positive definite" failures and one wrong result); its
-// pthreads build locks them. The reference BLAS, ATLAS, MKL and BLIS are reentrant.
+// share unlocked buffers (two-threaded solves then gave spurious "not positive definite"
+// failures and wrong results); its pthreads build locks them. The reference BLAS, ATLAS, MKL and BLIS are reentrant.
 bool blasIsReentrant();
 
 // Sets OpenBLAS's thread count (if OpenBLAS is the BLAS; otherwise nothing).
@@ -76,8 +71,7 @@ class WaitOnExit {
 };
 
 // Starts the helper thread if it is not running, or wakes it if it sleeps (when two threads are
-// allowed): a new thread runs ~0.35 ms after it is created, a sleeping one ~50 us after it is
-// signalled, so a solve does this before its first split.
+// allowed): either takes a while, so a solve does this before its first split.
 void startHelper();
 
 // Hands `task` to the helper thread (urgent tasks go before background ones), or, when two

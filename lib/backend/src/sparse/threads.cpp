@@ -37,8 +37,7 @@ bool twoThreads() {
     const char* v = std::getenv("BARYMAP_THREADS");
     const int threads = v ? std::max(1, std::atoi(v)) : 2;
     // The CPUs this process may run on (a container's or taskset's), not the machine's: the
-    // helper waits actively, and on one CPU it would take turns with the thread it helps
-    // (sphere2500 under taskset -c 0: 0.029-0.032 s with it, 0.022 s without).
+    // helper waits actively, and on one CPU it would take turns with the thread it helps.
     int cpus = static_cast<int>(std::thread::hardware_concurrency());
 #if defined(__linux__)
     cpu_set_t mask;
@@ -79,9 +78,9 @@ void setBlasThreads(int threads) {
   if (set && (!get || get() != threads)) set(threads);
   // OpenBLAS's pthreads build starts its worker threads when it is loaded, and they spin for
   // ~0.1 s before sleeping: in a fresh process that is while the first solve runs, on the core
-  // our own second thread needs (the CLI's sphere2500 solves: 0.020-0.036 s with them, 0.020-
-  // 0.024 s with OPENBLAS_NUM_THREADS=1). With one BLAS thread they are shut down, once;
-  // OpenBLAS starts them again if something asks it for more threads.
+  // our own second thread needs. With one BLAS thread they are shut down, once, through
+  // OpenBLAS's internal blas_thread_shutdown_, looked up at run time (absent: skipped); OpenBLAS
+  // starts them again if something asks it for more threads.
   static bool shut_down = false;
   if (threads == 1 && !shut_down) {
     shut_down = true;
@@ -133,8 +132,7 @@ class Helper {
 #if defined(__linux__)
     // The new thread is placed on another CPU than this one. Left to the scheduler, it often
     // waits on this CPU's run queue behind the calling thread until a load-balancing tick moves
-    // it: in 4 of 12 fresh sphere2500 solves it started 2.7-3.6 ms late instead of ~0.35 ms, and
-    // the solve ran its first 3 ms on one core. Once running it may go anywhere again.
+    // it, milliseconds late. Once running it may go anywhere again.
     cpu_set_t allowed;
     if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) {
       cpu_set_t others = allowed;
@@ -249,8 +247,8 @@ const std::shared_ptr<Ticket>& WaitOnExit::operator()(const std::shared_ptr<Tick
 }
 
 void startHelper() {
-  // An empty task: a helper asleep (idle for more than kSpinSeconds) wakes now, ~50 us (at times
-  // ~0.3 ms) before the first real task comes, and is waiting actively by then.
+  // An empty task: a helper asleep (idle for more than kSpinSeconds) wakes now, before the first
+  // real task comes, and is waiting actively by then.
   if (twoThreads()) Helper::instance().post(std::make_shared<Ticket>([] {}), true);
 }
 

@@ -1,5 +1,5 @@
 // Back end (internal): symmetric block-sparse normal equations N x = b, stored as the upper
-// triangle in compressed columns, ready for CHOLMOD. Every stage of every mode, and the
+// triangle in compressed columns (the layout CHOLMOD reads too). Every stage of every mode, and the
 // Gauss-Newton refinement, assembles into this one structure.
 //
 // The pattern is fixed at construction from the list of block pairs that couple two unknown
@@ -64,29 +64,6 @@ class BlockSystem {
   std::vector<std::pair<int, int>> pairs_;   // as given
   std::vector<int> pair_slot_;               // per pair: index of the row block in its column
   Eigen::MatrixXd rhs_;
-};
-
-// Sparse Cholesky of a BlockSystem by CHOLMOD (the one place SuiteSparse is included).
-class SparseCholesky {
- public:
-  SparseCholesky();
-  ~SparseCholesky();
-  SparseCholesky(const SparseCholesky&) = delete;
-  SparseCholesky& operator=(const SparseCholesky&) = delete;
-
-  // Symbolic analysis (ordering, supernodes); needed once per pattern.
-  void analyze(const BlockSystem& system);
-  // Numeric factorisation; returns false (and sets error()) when the matrix is not positive
-  // definite. Analyzes first if that has not been done.
-  bool factorize(const BlockSystem& system);
-  // Solves N X = B for the factored N.
-  Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const;
-  const std::string& error() const { return error_; }
-
- private:
-  struct Impl;
-  Impl* impl_;
-  std::string error_;
 };
 
 }  // namespace barymap::detail

@@ -1,7 +1,8 @@
-// Back end (internal): the CHOLMOD wrapper, the factorisation of the paper mode. The only
-// translation unit that includes CHOLMOD (block_system.cpp uses SuiteSparse's AMD).
+// Back end (internal): the CHOLMOD wrapper (see cholmod_factorization.hpp). The only translation
+// unit that includes CHOLMOD (block_system.cpp uses SuiteSparse's AMD).
+#include "cholmod_factorization.hpp"
+
 #include "threads.hpp"
-#include "block_system.hpp"
 
 #include <cholmod.h>
 
@@ -11,8 +12,7 @@
 
 namespace barymap::detail {
 
-
-struct SparseCholesky::Impl {
+struct CholmodCholesky::Impl {
   cholmod_common common;
   cholmod_factor* factor = nullptr;
   Impl() {
@@ -49,10 +49,10 @@ cholmod_sparse view(const BlockSystem& system) {
 }
 }  // namespace
 
-SparseCholesky::SparseCholesky() : impl_(new Impl) {}
-SparseCholesky::~SparseCholesky() { delete impl_; }
+CholmodCholesky::CholmodCholesky() : impl_(new Impl) {}
+CholmodCholesky::~CholmodCholesky() { delete impl_; }
 
-void SparseCholesky::analyze(const BlockSystem& system) {
+void CholmodCholesky::analyze(const BlockSystem& system) {
   if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
   cholmod_sparse A = view(system);
   ScopedOmpThreads omp(1);  // ordering and symbolic analysis: no parallel work worth the threads
@@ -61,7 +61,7 @@ void SparseCholesky::analyze(const BlockSystem& system) {
   if (!impl_->factor) throw std::runtime_error("CHOLMOD analysis failed");
 }
 
-bool SparseCholesky::factorize(const BlockSystem& system) {
+bool CholmodCholesky::factorize(const BlockSystem& system) {
   if (!impl_->factor) analyze(system);
   cholmod_sparse A = view(system);
   const int threads = blasThreads();
@@ -80,7 +80,7 @@ bool SparseCholesky::factorize(const BlockSystem& system) {
   return true;
 }
 
-Eigen::MatrixXd SparseCholesky::solve(const Eigen::MatrixXd& B) const {
+Eigen::MatrixXd CholmodCholesky::solve(const Eigen::MatrixXd& B) const {
   cholmod_dense b{};
   b.nrow = static_cast<size_t>(B.rows());
   b.ncol = static_cast<size_t>(B.cols());

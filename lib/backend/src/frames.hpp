@@ -1,4 +1,5 @@
-// Back end: node frames by SVD (paper, section 7, Process 4).
+// Back end (internal): rotations from point sets and free frames: the paper's frames by SVD
+// (section 7, Process 4), the linear mode's projections, the rigid alignment of metrics.
 #pragma once
 
 #include <Eigen/Core>

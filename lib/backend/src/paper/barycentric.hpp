@@ -1,4 +1,4 @@
-// Back end: barycentric coordinates from signed volumes and the paper's 8 equations per edge
+// Back end (internal): barycentric coordinates from signed volumes and the paper's 8 equations per edge
 // (sections 2 and 3, equations (1)-(8)).
 #pragma once
 
