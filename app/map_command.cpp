@@ -1,14 +1,14 @@
 // App: `barymap map`: a folder of scans to an optimised map.
 #include "cli.hpp"
 
-#include <barymap/frontend/mapping.hpp>
+#include <barymap/backend/timing.hpp>
+#include <barymap/frontend/map_export.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
 #include <barymap/io/report.hpp>
 
 #include <sys/resource.h>
 
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -48,7 +48,7 @@ double peakMemoryMb() {
 
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
-    const auto t0 = std::chrono::steady_clock::now();
+    const Stopwatch run_clock;
     Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss"}, {"--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one scan folder");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
@@ -58,13 +58,14 @@ int runMap(int argc, char** argv) {
     for (const std::string& s : args.all["--set"]) frontend::applyOverride(config, s);
     const bool quiet = args.has("--quiet");
 
-    auto last_print = std::chrono::steady_clock::now() - std::chrono::seconds(10);
+    Stopwatch since_print;
+    bool printed = false;
     const frontend::Progress progress = [&](int done, int total) {
       if (quiet) return;
-      const auto now = std::chrono::steady_clock::now();
-      if (done != total && now - last_print < std::chrono::seconds(2)) return;
-      last_print = now;
-      const double elapsed = std::chrono::duration<double>(now - t0).count();
+      if (done != total && printed && since_print.elapsed() < 2.0) return;
+      printed = true;
+      since_print.lap();
+      const double elapsed = run_clock.elapsed();
       const double rate = done / std::max(elapsed, 1e-9);
       std::fprintf(stderr, "[map] %d/%d scans (%.0f%%), %.1f scans/s, ETA %.0f s\n", done, total,
                    100.0 * done / total, rate, (total - done) / std::max(rate, 1e-9));
@@ -80,15 +81,14 @@ int runMap(int argc, char** argv) {
       for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
     }
     frontend::MappingResult result = frontend::runMapping(args.positionals[0], config, progress, fixes);
-    const auto t_map = std::chrono::steady_clock::now();
+    Stopwatch stage;
     frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
-    result.stage_seconds["map assembly"] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_map).count();
-    const auto t_write = std::chrono::steady_clock::now();
+    result.stage_seconds["map assembly"] += stage.lap();
     frontend::writeMappingOutputs(out_dir, result, *map, config);
     io::writeFileAtomically((std::filesystem::path(out_dir) / "config_used.yaml").string(),
                             [&](std::ostream& os) { os << frontend::toYaml(config); });
-    result.stage_seconds["write outputs"] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count();
-    const double total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    result.stage_seconds["write outputs"] += stage.lap();
+    const double total_seconds = run_clock.elapsed();
 
     if (result.gnss_used) io::writeGeoreference((std::filesystem::path(out_dir) / "georef.yaml").string(), georef);
     io::Json report = frontend::mappingReport(result);

@@ -7,23 +7,29 @@ input:
   max_range: 100        # metres; farther points are dropped
 
 preprocess:
-  voxel_size: 0.2       # metres; voxel grid before registration (0.15 and 0.3 were worse on real data)
+  voxel_size: 0.2       # metres; voxel grid before registration
   outlier_removal: false  # statistical outlier removal after the voxel grid
-  outlier_neighbors: 20
-  outlier_stddev: 2
+  outlier_neighbors: 20   # neighbours of each point for it
+  outlier_stddev: 2       # points farther than this many standard deviations are removed
+  min_points: 20        # a scan with fewer points after preprocessing is skipped (and counted)
 
 registration:
   method: gicp          # gicp | icp (point-to-point) | plane (point-to-plane ICP) | ndt
   max_correspondence_coarse: 1.5  # metres, first stage
-  max_correspondence_fine: 0.5    # metres, second stage (one stage alone was measured worse)
-  max_iterations: 50    # per stage; capping at 10-15 was measured to lose accuracy
-  transformation_epsilon: 1e-06   # must be tiny: 5e-4 stopped GICP after ~6 iterations
+  max_correspondence_fine: 0.5    # metres, second stage
+  max_iterations: 50    # per stage
+  transformation_epsilon: 1e-06   # convergence; must be tiny, or GICP stops after a few iterations
   max_source_points: 700          # the source scan is subsampled to at most this many points
-  submap_keyframes: 10  # odometry registers against the last N keyframes (8 and 12 were worse)
+  submap_keyframes: 10  # odometry registers against the last N keyframes
   step_gate: 0.7        # metres; a result farther than this from the constant-velocity guess
                         # is retried from the previous pose
+  retry_agreement: 0.5  # fraction of step_gate: a retry that lands this close to the first result
+                        # confirms it (the motion changed); otherwise the scan is degraded
+  first_stage_factor: 3 # the second scan (no motion prior yet) starts with a stage at this times
+                        # max_correspondence_coarse
   covariance_neighbors: 20        # neighbours for GICP covariances / normals
   ndt_resolution: 1     # metres, NDT cells
+  ndt_step_size: 0.1    # metres, NDT line search step
 
 keyframes:
   min_distance: 0.25    # metres travelled since the last keyframe...
@@ -36,20 +42,28 @@ loop_closure:
   max_candidates: 1     # per keyframe, nearest first
   submap_half_window: 3 # target: the candidate and this many keyframes each side
   max_fitness: 0.05     # m^2: mean squared distance of matched points, to accept
+  min_inlier_ratio: 0.3 # fraction of the query's points with a match within
+                        # registration.max_correspondence_fine, to accept
   max_offset: 1.2       # metres: a registered loop longer than this is rejected (scans that far
-                        # apart were found registered correctly but are not the same place)
+                        # apart can register well and still not be the same place)
+  max_source_points: 1400         # the query keyframe is subsampled to at most this many points
+  min_target_points: 50 # a candidate submap with fewer points is not tried
   every_keyframes: 3    # search from every Nth keyframe
   reject_outliers: true # drop loop edges that disagree with other paths (back-end outlier rejection)
   recheck_after_optimise: true    # search again with the optimised poses
+  recheck_passes: 2     # at most this many such searches, each followed by a solve
+  recheck_margin: 0.5   # metres: once optimised, candidates within max_offset + this are tried
 
 variance:
   translation_scale: 1            # translation variance = fitness * this (m^2)...
   min_translation_variance: 0.0001  # ...but at least this
   rotation_per_translation: 0.04  # rotation variance = translation variance * this (rad^2/m^2)
   loop_variance_factor: 2         # loop edges count this much less than odometry
+  degraded_fitness: 0.5           # m^2: the fitness given to a degraded scan's edge (a weak edge)
 
 backend:
   mode: linear          # linear (accurate default) | paper (the published one-shot solve)
+  linear_solver: auto   # auto | block | cholmod: the sparse Cholesky (auto: block, CHOLMOD in paper mode)
   refine_iterations: 0  # Gauss-Newton iterations on SE(3) after the linear solve
   frame_prior_rounds: 1 # linear mode: stage 2 solves, its frame prior re-centred each time
 

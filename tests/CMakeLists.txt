@@ -50,7 +50,7 @@ if(BARYMAP_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()
 
-barymap_test(test_frontend_units frontend/test_frontend_units.cpp)
+barymap_test(test_frontend_units frontend/test_frontend_units.cpp frontend/test_pipeline_parts.cpp)
 target_link_libraries(test_frontend_units PRIVATE barymap_frontend barymap_sim)
 target_compile_definitions(test_frontend_units PRIVATE
   BARYMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,12 +1,16 @@
-# The front end owns PCL: four translation units include it (scan input, preprocessing,
-# registration, mapping); they compile slowly, so keep PCL out of everything else.
+# The front end owns PCL. Sources in data-path order: configuration, scan input, preprocessing,
+# registration, odometry, keyframes, loop closure, GNSS matching, the pipeline, map export.
 barymap_library(frontend
   SOURCES
     src/config.cpp
-    src/loop_candidates.cpp
     src/scan_source.cpp
     src/preprocess.cpp
     src/registration.cpp
+    src/odometry.cpp
+    src/keyframe_graph.cpp
+    src/loop_candidates.cpp
+    src/loop_closure.cpp
+    src/gnss_matching.cpp
     src/mapping.cpp
     src/map_export.cpp
   PUBLIC_DEPS barymap_backend barymap_io ${PCL_LIBRARIES}

@@ -1,6 +1,8 @@
 // Front end: configuration, scan readers, keyframes, loop candidates, registration.
 #include <barymap/frontend/config.hpp>
+#include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/loop_candidates.hpp>
+#include <barymap/frontend/preprocess.hpp>
 #include <barymap/frontend/registration.hpp>
 #include <barymap/frontend/scan_source.hpp>
 
@@ -52,7 +54,11 @@ TEST(Config, UnknownKeysWrongTypesAndBadValuesNameTheKey) {
   }
   MappingConfig c;
   applyOverride(c, "registration.method=icp");
-  EXPECT_EQ(c.registration.method, "icp");
+  EXPECT_EQ(c.registration.method, RegistrationMethod::Icp);
+  applyOverride(c, "backend.mode=paper");
+  EXPECT_EQ(c.backend.mode, Mode::Paper);
+  EXPECT_NE(toYaml(c).find("  method: icp\n"), std::string::npos);
+  EXPECT_NE(toYaml(c).find("  mode: paper\n"), std::string::npos);
   applyOverride(c, "loop_closure.enabled=false");
   EXPECT_FALSE(c.loop_closure.enabled);
   EXPECT_THROW(applyOverride(c, "registration.method=magic"), std::invalid_argument);
@@ -188,7 +194,7 @@ TEST(Registration, SimulatedPairFromDisturbedStartsInBothDirections) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1, 1);
   for (const std::string method : {"gicp", "icp"}) {
-    config.method = method;
+    config.method = parseRegistrationMethod(method);
     for (int direction = 0; direction < 2; ++direction) {
       Registration reg(config);
       reg.setTarget(direction == 0 ? a : b);

@@ -32,6 +32,16 @@ Field field(Section MappingConfig::*section_ptr, V Section::*member) {
       }};
 }
 
+// A field of an enumerated type: parsed from its name once, here, and printed by name.
+template <class Section, class E>
+Field enumField(Section MappingConfig::*section_ptr, E Section::*member, E (*parse)(const std::string&),
+                const char* (*name)(E)) {
+  return Field{[section_ptr, member, parse](MappingConfig& c, const YAML::Node& n) {
+                 (c.*section_ptr).*member = parse(n.as<std::string>());
+               },
+               [section_ptr, member, name](const MappingConfig& c) { return std::string(name((c.*section_ptr).*member)); }};
+}
+
 const std::vector<std::pair<std::string, Field>>& fields() {
   static const std::vector<std::pair<std::string, Field>> table = {
       {"input.min_range", field(&MappingConfig::input, &InputConfig::min_range)},
@@ -40,7 +50,9 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"preprocess.outlier_removal", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_removal)},
       {"preprocess.outlier_neighbors", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors)},
       {"preprocess.outlier_stddev", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_stddev)},
-      {"registration.method", field(&MappingConfig::registration, &RegistrationConfig::method)},
+      {"preprocess.min_points", field(&MappingConfig::preprocess, &PreprocessConfig::min_points)},
+      {"registration.method", enumField(&MappingConfig::registration, &RegistrationConfig::method,
+                                        &parseRegistrationMethod, &toString)},
       {"registration.max_correspondence_coarse", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_coarse)},
       {"registration.max_correspondence_fine", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_fine)},
       {"registration.max_iterations", field(&MappingConfig::registration, &RegistrationConfig::max_iterations)},
@@ -48,8 +60,11 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"registration.max_source_points", field(&MappingConfig::registration, &RegistrationConfig::max_source_points)},
       {"registration.submap_keyframes", field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes)},
       {"registration.step_gate", field(&MappingConfig::registration, &RegistrationConfig::step_gate)},
+      {"registration.retry_agreement", field(&MappingConfig::registration, &RegistrationConfig::retry_agreement)},
+      {"registration.first_stage_factor", field(&MappingConfig::registration, &RegistrationConfig::first_stage_factor)},
       {"registration.covariance_neighbors", field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors)},
       {"registration.ndt_resolution", field(&MappingConfig::registration, &RegistrationConfig::ndt_resolution)},
+      {"registration.ndt_step_size", field(&MappingConfig::registration, &RegistrationConfig::ndt_step_size)},
       {"keyframes.min_distance", field(&MappingConfig::keyframes, &KeyframeConfig::min_distance)},
       {"keyframes.min_rotation_deg", field(&MappingConfig::keyframes, &KeyframeConfig::min_rotation_deg)},
       {"loop_closure.enabled", field(&MappingConfig::loop_closure, &LoopClosureConfig::enabled)},
@@ -58,15 +73,23 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"loop_closure.max_candidates", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_candidates)},
       {"loop_closure.submap_half_window", field(&MappingConfig::loop_closure, &LoopClosureConfig::submap_half_window)},
       {"loop_closure.max_fitness", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_fitness)},
+      {"loop_closure.min_inlier_ratio", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_inlier_ratio)},
       {"loop_closure.max_offset", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_offset)},
+      {"loop_closure.max_source_points", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_source_points)},
+      {"loop_closure.min_target_points", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_target_points)},
       {"loop_closure.every_keyframes", field(&MappingConfig::loop_closure, &LoopClosureConfig::every_keyframes)},
       {"loop_closure.reject_outliers", field(&MappingConfig::loop_closure, &LoopClosureConfig::reject_outliers)},
       {"loop_closure.recheck_after_optimise", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_after_optimise)},
+      {"loop_closure.recheck_passes", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_passes)},
+      {"loop_closure.recheck_margin", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_margin)},
       {"variance.translation_scale", field(&MappingConfig::variance, &VarianceConfig::translation_scale)},
       {"variance.min_translation_variance", field(&MappingConfig::variance, &VarianceConfig::min_translation_variance)},
       {"variance.rotation_per_translation", field(&MappingConfig::variance, &VarianceConfig::rotation_per_translation)},
       {"variance.loop_variance_factor", field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor)},
-      {"backend.mode", field(&MappingConfig::backend, &BackendConfig::mode)},
+      {"variance.degraded_fitness", field(&MappingConfig::variance, &VarianceConfig::degraded_fitness)},
+      {"backend.mode", enumField(&MappingConfig::backend, &BackendConfig::mode, &parseMode, &::barymap::toString)},
+      {"backend.linear_solver", enumField(&MappingConfig::backend, &BackendConfig::linear_solver,
+                                          &parseLinearSolverType, &::barymap::toString)},
       {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations)},
       {"backend.frame_prior_rounds", field(&MappingConfig::backend, &BackendConfig::frame_prior_rounds)},
       {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap)},
@@ -92,6 +115,8 @@ void setKey(MappingConfig& c, const std::string& key, const YAML::Node& value, c
     throw std::invalid_argument(where + "configuration key '" + key + "' needs a single value");
   try {
     f->set(c, value);
+  } catch (const std::invalid_argument& e) {  // an enumerated value that is not one of its names
+    throw std::invalid_argument(where + "configuration key '" + key + "': " + e.what());
   } catch (const YAML::Exception&) {
     throw std::invalid_argument(where + "configuration key '" + key + "' has a value of the wrong type: '" +
                                 value.Scalar() + "'");
@@ -99,6 +124,33 @@ void setKey(MappingConfig& c, const std::string& key, const YAML::Node& value, c
 }
 
 }  // namespace
+
+const char* toString(RegistrationMethod method) {
+  switch (method) {
+    case RegistrationMethod::Gicp: return "gicp";
+    case RegistrationMethod::Icp: return "icp";
+    case RegistrationMethod::Plane: return "plane";
+    case RegistrationMethod::Ndt: return "ndt";
+  }
+  return "gicp";
+}
+
+RegistrationMethod parseRegistrationMethod(const std::string& text) {
+  if (text == "gicp") return RegistrationMethod::Gicp;
+  if (text == "icp") return RegistrationMethod::Icp;
+  if (text == "plane") return RegistrationMethod::Plane;
+  if (text == "ndt") return RegistrationMethod::Ndt;
+  throw std::invalid_argument("must be gicp, icp, plane or ndt, got '" + text + "'");
+}
+
+SolveOptions solveOptions(const BackendConfig& backend) {
+  SolveOptions options;
+  options.mode = backend.mode;
+  options.linear_solver = backend.linear_solver;
+  options.refine_iterations = backend.refine_iterations;
+  options.frame_prior_rounds = backend.frame_prior_rounds;
+  return options;
+}
 
 MappingConfig loadMappingConfig(const std::string& path, MappingConfig config) {
   YAML::Node root;
@@ -153,11 +205,19 @@ void validate(const MappingConfig& c) {
   positive(c.loop_closure.max_offset, "loop_closure.max_offset");
   positive(c.loop_closure.every_keyframes, "loop_closure.every_keyframes");
   positive(c.variance.translation_scale, "variance.translation_scale");
-  const std::string& m = c.registration.method;
-  if (m != "gicp" && m != "icp" && m != "plane" && m != "ndt")
-    throw std::invalid_argument("configuration key 'registration.method' must be gicp, icp, plane or ndt, got '" + m + "'");
-  if (c.backend.mode != "linear" && c.backend.mode != "paper")
-    throw std::invalid_argument("configuration key 'backend.mode' must be linear or paper, got '" + c.backend.mode + "'");
+  positive(c.registration.retry_agreement, "registration.retry_agreement");
+  positive(c.registration.first_stage_factor, "registration.first_stage_factor");
+  positive(c.registration.ndt_resolution, "registration.ndt_resolution");
+  positive(c.registration.ndt_step_size, "registration.ndt_step_size");
+  positive(c.preprocess.min_points, "preprocess.min_points");
+  positive(c.loop_closure.max_source_points, "loop_closure.max_source_points");
+  positive(c.loop_closure.min_target_points, "loop_closure.min_target_points");
+  positive(c.loop_closure.recheck_passes, "loop_closure.recheck_passes");
+  positive(c.variance.degraded_fitness, "variance.degraded_fitness");
+  if (!(c.loop_closure.min_inlier_ratio >= 0 && c.loop_closure.min_inlier_ratio <= 1))
+    throw std::invalid_argument("configuration key 'loop_closure.min_inlier_ratio' must be in [0, 1]");
+  if (!(c.loop_closure.recheck_margin >= 0))
+    throw std::invalid_argument("configuration key 'loop_closure.recheck_margin' must not be negative");
   if (c.backend.refine_iterations < 0)
     throw std::invalid_argument("configuration key 'backend.refine_iterations' must not be negative");
   if (c.backend.frame_prior_rounds < 1 || c.backend.frame_prior_rounds > 1000)

@@ -1,14 +1,9 @@
-// Front end: keyframe selection and the loop-candidate grid.
+// Front end: the loop-candidate grid.
 #include <barymap/frontend/loop_candidates.hpp>
 
-#include <barymap/backend/se3.hpp>
+#include <cmath>
 
 namespace barymap::frontend {
-
-bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfig& config) {
-  const double angle_deg = logSO3(T_keyframe_scan.linear()).norm() * 180.0 / M_PI;
-  return T_keyframe_scan.translation().norm() >= config.min_distance || angle_deg >= config.min_rotation_deg;
-}
 
 LoopCandidateIndex::LoopCandidateIndex(double cell_size) : cell_(cell_size) {}
 

@@ -1,8 +1,9 @@
 // Front end: map assembly and the outputs of `barymap map`.
-#include <barymap/frontend/mapping.hpp>
-#include <barymap/frontend/registration.hpp>
+#include <barymap/frontend/map_export.hpp>
+#include <barymap/frontend/preprocess.hpp>
 
 #include <barymap/io/graph_io.hpp>
+#include <barymap/io/report.hpp>
 #include <barymap/io/point_cloud_io.hpp>
 #include <barymap/io/trajectory_io.hpp>
 
@@ -95,12 +96,6 @@ void writeMappingOutputs(const std::string& out_dir, const MappingResult& result
   writePreview((dir / "preview.png").string(), result, map, config.map.preview_size);
 }
 
-}  // namespace barymap::frontend
-
-#include <barymap/io/report.hpp>
-
-namespace barymap::frontend {
-
 io::Json mappingReport(const MappingResult& r) {
   io::Json j = io::Json::object();
   int skipped = 0, degraded = 0, accepted = 0;
@@ -151,8 +146,7 @@ io::Json mappingReport(const MappingResult& r) {
   for (const std::string& u : r.outlier_loop_reasons) rejected.push(u);
   j["world_frame"] = r.gnss_used ? "ENU (see georef.yaml)" : "first scan";
   if (r.solves > 0) {
-    SolveOptions options;
-    j["last_solve"] = io::solveReport(r.graph, options, r.last_solve);
+    j["last_solve"] = io::solveReport(r.graph, r.solve_options, r.last_solve);
   }
   io::Json& stages = j["stage_seconds"];
   stages = io::Json::object();

@@ -1,5 +1,7 @@
-// Front end: preprocessing filters (PCL).
-#include <barymap/frontend/registration.hpp>
+// Front end: preprocessing filters (PCL) and the prepared scan.
+#include <barymap/frontend/preprocess.hpp>
+
+#include <barymap/backend/timing.hpp>
 
 #include <pcl/common/transforms.h>
 #include <pcl/filters/statistical_outlier_removal.h>
@@ -41,6 +43,30 @@ Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T) {
   Cloud::Ptr out(new Cloud);
   pcl::transformPointCloud(cloud, *out, T.matrix().cast<float>());
   return out;
+}
+
+PreparedScan prepareScan(const std::string& path, const MappingConfig& c) {
+  PreparedScan p;
+  Stopwatch watch;
+  Cloud raw;
+  p.ok = readScan(path, raw, p.error);
+  p.read_seconds = watch.lap();
+  if (!p.ok) return p;
+  const Cloud::Ptr cropped = cropRange(raw, c.input.min_range, c.input.max_range);
+  Cloud::Ptr reg_cloud = voxelDownsample(*cropped, c.preprocess.voxel_size);
+  if (c.preprocess.outlier_removal)
+    reg_cloud = removeOutliers(*reg_cloud, c.preprocess.outlier_neighbors, c.preprocess.outlier_stddev);
+  p.map_cloud = voxelDownsample(*cropped, c.map.voxel_size);
+  p.preprocess_seconds = watch.lap();
+  if (static_cast<int>(reg_cloud->size()) < c.preprocess.min_points) {
+    p.ok = false;
+    p.error = "fewer than " + std::to_string(c.preprocess.min_points) +
+              " points after preprocessing (preprocess.min_points)";
+    return p;
+  }
+  p.registration = prepareCloud(reg_cloud, c.registration.covariance_neighbors);
+  p.covariance_seconds = watch.lap();
+  return p;
 }
 
 }  // namespace barymap::frontend

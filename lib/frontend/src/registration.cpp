@@ -1,6 +1,7 @@
 // Front end: registration with PCL (GICP by default; ICP, point-to-plane ICP and NDT selectable).
 // GICP is a subclass of pcl::IterativeClosestPoint, so the default is still PCL ICP.
 #include <barymap/frontend/registration.hpp>
+#include <barymap/frontend/preprocess.hpp>
 
 #include <pcl/features/normal_3d.h>
 #include <pcl/kdtree/kdtree_flann.h>
@@ -100,8 +101,8 @@ struct Registration::Impl {
   bool wide_first_stage = false;
   Cloud::ConstPtr target;
   // One kd-tree of the target, built once per target and shared by PCL's correspondence search
-  // and the fitness below (PCL would otherwise build its own copy: on the Livox sequence the
-  // trees were an eighth of the run). The source's tree is not needed when its covariances are
+  // and the fitness below (PCL would otherwise build its own copy, a large share of a run's
+  // time). The source's tree is not needed when its covariances are
   // given, so an unbuilt one is handed to PCL then.
   pcl::search::KdTree<PointT>::Ptr target_tree{new pcl::search::KdTree<PointT>};
   pcl::search::KdTree<PointT>::Ptr no_source_tree{new pcl::search::KdTree<PointT>};
@@ -128,7 +129,7 @@ struct Registration::Impl {
     reg.setTransformationEpsilon(config.transformation_epsilon);
     Eigen::Matrix4f T = guess;
     std::vector<double> stages = {config.max_correspondence_coarse, config.max_correspondence_fine};
-    if (wide_first_stage) stages.insert(stages.begin(), 3.0 * config.max_correspondence_coarse);
+    if (wide_first_stage) stages.insert(stages.begin(), config.first_stage_factor * config.max_correspondence_coarse);
     for (double d : stages) {
       reg.setMaxCorrespondenceDistance(d);
       reg.align(aligned, T);
@@ -143,7 +144,7 @@ Registration::Registration(const RegistrationConfig& config) : impl_(new Impl) {
   impl_->config = config;
   impl_->gicp.setCorrespondenceRandomness(config.covariance_neighbors);
   impl_->ndt.setResolution(static_cast<float>(config.ndt_resolution));
-  impl_->ndt.setStepSize(0.1);
+  impl_->ndt.setStepSize(config.ndt_step_size);
 }
 
 Registration::~Registration() = default;
@@ -153,18 +154,18 @@ void Registration::setTarget(const RegistrationCloud& target_cloud) {
   if (!target || target->size() < 10) throw std::invalid_argument("registration target has too few points");
   impl_->target = target;
   impl_->target_tree->setInputCloud(target);
-  const std::string& m = impl_->config.method;
-  if (m == "gicp") {
+  const RegistrationMethod m = impl_->config.method;
+  if (m == RegistrationMethod::Gicp) {
     impl_->gicp.setInputTarget(target);
     impl_->gicp.setSearchMethodTarget(impl_->target_tree, true);
     if (target_cloud.covariances && target_cloud.covariances->size() == target->size())
       impl_->gicp.setTargetCovariances(target_cloud.covariances);
   }
-  else if (m == "icp") {
+  else if (m == RegistrationMethod::Icp) {
     impl_->icp.setInputTarget(target);
     impl_->icp.setSearchMethodTarget(impl_->target_tree, true);
   }
-  else if (m == "ndt") impl_->ndt.setInputTarget(target);
+  else if (m == RegistrationMethod::Ndt) impl_->ndt.setInputTarget(target);
   else {
     impl_->target_normals = withNormals(*target, impl_->config.covariance_neighbors);
     impl_->plane.setInputTarget(impl_->target_normals);
@@ -179,10 +180,10 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
   const Eigen::Matrix4f g = guess.matrix().cast<float>();
   RegistrationResult result;
   Eigen::Matrix4f T;
-  const std::string& m = impl_->config.method;
-  if (m == "gicp") T = impl_->twoStage(impl_->gicp, source, g, result.converged, source_cloud.covariances);
-  else if (m == "icp") T = impl_->twoStage(impl_->icp, source, g, result.converged);
-  else if (m == "ndt") T = impl_->twoStage(impl_->ndt, source, g, result.converged);
+  const RegistrationMethod m = impl_->config.method;
+  if (m == RegistrationMethod::Gicp) T = impl_->twoStage(impl_->gicp, source, g, result.converged, source_cloud.covariances);
+  else if (m == RegistrationMethod::Icp) T = impl_->twoStage(impl_->icp, source, g, result.converged);
+  else if (m == RegistrationMethod::Ndt) T = impl_->twoStage(impl_->ndt, source, g, result.converged);
   else T = impl_->twoStage(impl_->plane, withNormals(*source, impl_->config.covariance_neighbors), g, result.converged);
   result.T_target_source.matrix() = T.cast<double>();
   // Re-orthonormalise (float accumulation).

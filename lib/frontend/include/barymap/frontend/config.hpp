@@ -2,9 +2,18 @@
 // struct and is parsed in one place (config.cpp).
 #pragma once
 
+#include <barymap/backend/solve_options.hpp>
+
 #include <string>
 
 namespace barymap::frontend {
+
+// The registration method (registration.method): PCL's GICP, point-to-point ICP, point-to-plane
+// ICP or NDT.
+enum class RegistrationMethod { Gicp, Icp, Plane, Ndt };
+const char* toString(RegistrationMethod method);
+// Parses "gicp", "icp", "plane" or "ndt"; throws std::invalid_argument otherwise.
+RegistrationMethod parseRegistrationMethod(const std::string& text);
 
 struct InputConfig {
   double min_range = 1.0;      // points closer than this (metres) are dropped (the vehicle)
@@ -16,10 +25,11 @@ struct PreprocessConfig {
   bool outlier_removal = false;        // statistical outlier removal after the voxel grid
   int outlier_neighbors = 20;
   double outlier_stddev = 2.0;
+  int min_points = 20;                 // a scan with fewer points after preprocessing is skipped
 };
 
 struct RegistrationConfig {
-  std::string method = "gicp";         // gicp | icp | plane (point-to-plane ICP) | ndt
+  RegistrationMethod method = RegistrationMethod::Gicp;
   double max_correspondence_coarse = 1.5;  // metres, first stage
   double max_correspondence_fine = 0.5;    // metres, second stage
   int max_iterations = 50;             // per stage
@@ -28,8 +38,13 @@ struct RegistrationConfig {
   int submap_keyframes = 10;           // odometry registers against the last N keyframes
   double step_gate = 0.7;              // metres: a correction to the motion guess beyond this is
                                        // retried from the previous pose
+  double retry_agreement = 0.5;        // fraction of step_gate: a retry and the first result that
+                                       // agree this closely are trusted (the motion changed)
+  double first_stage_factor = 3.0;     // without a motion prior (the second scan), a first stage
+                                       // at this times max_correspondence_coarse
   int covariance_neighbors = 20;       // GICP
-  double ndt_resolution = 1.0;         // NDT
+  double ndt_resolution = 1.0;         // NDT cell, metres
+  double ndt_step_size = 0.1;          // NDT line search step, metres
 };
 
 struct KeyframeConfig {
@@ -44,9 +59,14 @@ struct LoopClosureConfig {
   int max_candidates = 1;              // per keyframe, nearest first
   int submap_half_window = 3;          // target: the candidate and this many keyframes each side
   double max_fitness = 0.05;           // mean squared correspondence distance (m^2) to accept
+  double min_inlier_ratio = 0.3;       // fraction of source points matched, to accept
   double max_offset = 1.2;             // metres: a registered loop longer than this is rejected
+  int max_source_points = 1400;        // the query keyframe is subsampled to at most this many
+  int min_target_points = 50;          // a candidate submap with fewer points is not tried
   int every_keyframes = 3;             // search from every Nth keyframe only
   bool recheck_after_optimise = true;  // search again with the optimised poses
+  int recheck_passes = 2;              // at most this many searches after optimising
+  double recheck_margin = 0.5;         // metres: once optimised, candidates within max_offset + this
   bool reject_outliers = true;         // back-end path-consistency check of the loop edges
 };
 
@@ -58,10 +78,12 @@ struct VarianceConfig {
   double min_translation_variance = 1e-4;
   double rotation_per_translation = 0.04;
   double loop_variance_factor = 2.0;   // loops count this much less than odometry
+  double degraded_fitness = 0.5;       // m^2: the fitness given to a degraded scan's edge (weak)
 };
 
 struct BackendConfig {
-  std::string mode = "linear";         // linear | paper
+  Mode mode = Mode::Linear;            // linear | paper
+  LinearSolverType linear_solver = LinearSolverType::Auto;  // auto | block | cholmod
   int refine_iterations = 0;           // Gauss-Newton polish after the linear solve
   int frame_prior_rounds = 1;          // linear mode: stage 2 solves, prior re-centred (solve.hpp)
 };
@@ -93,9 +115,11 @@ struct MappingConfig {
 MappingConfig loadMappingConfig(const std::string& path, MappingConfig base = {});
 // Applies one "section.key=value" override (the --set option), with the same checks.
 void applyOverride(MappingConfig& config, const std::string& assignment);
-// Checks ranges (positive sizes, known method names); throws std::invalid_argument naming the key.
+// Checks ranges; throws std::invalid_argument naming the key.
 void validate(const MappingConfig& config);
 // The configuration as YAML (written next to the outputs, and the source of config/default.yaml).
 std::string toYaml(const MappingConfig& config);
+// The back end's options from the backend section.
+SolveOptions solveOptions(const BackendConfig& backend);
 
 }  // namespace barymap::frontend

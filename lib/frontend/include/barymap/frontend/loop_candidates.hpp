@@ -1,8 +1,5 @@
-// Front end: keyframe selection and the spatial index of keyframe positions for loop candidates.
-// PCL-free.
+// Front end: the spatial index of keyframe positions for loop candidates. PCL-free.
 #pragma once
-
-#include <barymap/frontend/config.hpp>
 
 #include <Eigen/Geometry>
 
@@ -13,9 +10,6 @@
 #include <vector>
 
 namespace barymap::frontend {
-
-// True when a scan at T_keyframe_scan from the last keyframe has moved or turned enough.
-bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfig& config);
 
 // Keyframe positions in a uniform grid (cell = the search radius): a query touches 27 cells, so
 // the search is O(1) per keyframe on a trajectory of bounded density, not O(n).

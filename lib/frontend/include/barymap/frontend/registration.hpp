@@ -1,4 +1,4 @@
-// Front end: preprocessing filters and scan registration (PCL ICP family behind one component).
+// Front end: scan registration (PCL's ICP family and NDT behind one component).
 #pragma once
 
 #include <barymap/frontend/config.hpp>
@@ -9,15 +9,6 @@
 #include <memory>
 
 namespace barymap::frontend {
-
-// Keeps points with min_range <= |p| <= max_range.
-Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range);
-// PCL voxel grid (centroid of each voxel, intensity averaged).
-Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf);
-// PCL statistical outlier removal.
-Cloud::Ptr removeOutliers(const Cloud& cloud, int neighbors, double stddev);
-// Applies T to every point.
-Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T);
 
 // A cloud ready for registration: its points and, for GICP, the regularised covariance of each
 // point's neighbourhood (eigenvalues replaced by 1, 1, 0.001 as PCL's GICP does). Computed once per
@@ -53,7 +44,7 @@ class Registration {
   Registration& operator=(const Registration&) = delete;
 
   void setTarget(const RegistrationCloud& target);
-  // `uncertain_guess` (no motion prior yet) adds a first stage at three times the
+  // `uncertain_guess` (no motion prior yet) adds a first stage at first_stage_factor times the
   // coarse correspondence distance.
   RegistrationResult align(const RegistrationCloud& source, const Eigen::Isometry3d& guess_T_target_source,
                            bool uncertain_guess = false);

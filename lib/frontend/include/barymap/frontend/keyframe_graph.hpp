@@ -1,0 +1,55 @@
+// Front end: keyframes and the edges between them, the graph the back end solves. PCL-free apart
+// from the clouds a keyframe carries.
+#pragma once
+
+#include <barymap/backend/pose_graph.hpp>
+#include <barymap/frontend/config.hpp>
+#include <barymap/frontend/registration.hpp>
+
+#include <Eigen/Geometry>
+
+#include <map>
+#include <vector>
+
+namespace barymap::frontend {
+
+struct Keyframe {
+  int scan = 0;                                        // index of its scan in the input
+  Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
+  RegistrationCloud registration_cloud;                // voxelised with covariances, keyframe frame
+  double travelled = 0.0;                              // path length at this keyframe, metres
+};
+
+// An edge between keyframes kf_a and kf_b (indices into the keyframe list).
+struct KeyframeEdge {
+  int kf_a = 0, kf_b = 0;
+  Eigen::Isometry3d T_a_b = Eigen::Isometry3d::Identity();
+  Matrix6d information = Matrix6d::Identity();
+};
+
+// True when a scan at T_keyframe_scan from the last keyframe has moved or turned enough.
+bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfig& config);
+
+// The information of an edge from its registration fitness (m^2): translation variance
+// factor * max(min_translation_variance, translation_scale * fitness), rotation variance that
+// times rotation_per_translation.
+Matrix6d edgeInformation(const VarianceConfig& variance, double fitness, double factor);
+
+// The keyframe graph: one vertex per keyframe (id = its scan index), odometry then loop edges.
+PoseGraph keyframePoseGraph(const std::vector<Keyframe>& keyframes, const std::vector<KeyframeEdge>& odometry,
+                            const std::vector<KeyframeEdge>& loops);
+
+// Where each scan that is not a keyframe sits: its reference keyframe and the pose relative to it.
+struct ScanAttachment {
+  int keyframe = 0;
+  Eigen::Isometry3d T_kf_scan = Eigen::Isometry3d::Identity();
+};
+
+// The pose of every scan (`times.size()` of them): keyframes at their poses, attached scans by
+// their keyframe, the others (unreadable) interpolated in time between their known neighbours
+// (slerp and linear), or held at the nearest known one at the ends.
+std::vector<Eigen::Isometry3d> scanPoses(const std::vector<Keyframe>& keyframes,
+                                         const std::map<int, ScanAttachment>& attached,
+                                         const std::vector<double>& times);
+
+}  // namespace barymap::frontend

@@ -1,0 +1,60 @@
+// Front end: loop closure by proximity, verified by registration. Candidates are earlier
+// keyframes within loop_closure.search_radius of a keyframe's estimate and at least
+// min_travel_gap of travel before it (a grid index, loop_candidates.hpp); each is verified by
+// registering the query keyframe against the candidate and its neighbours, and accepted under a
+// fitness, inlier-ratio and offset bound. Accepted loops become keyframe edges.
+#pragma once
+
+#include <barymap/frontend/config.hpp>
+#include <barymap/frontend/keyframe_graph.hpp>
+#include <barymap/frontend/loop_candidates.hpp>
+
+#include <set>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace barymap::frontend {
+
+struct LoopAttempt {
+  int query_scan = 0;
+  int candidate_scan = 0;
+  double distance = 0.0;      // metres between the estimates when tried
+  double fitness = 0.0;
+  double inlier_ratio = 0.0;
+  double offset = 0.0;        // |t| of the registered loop transform
+  bool accepted = false;
+  std::string reason;         // why rejected
+};
+
+class LoopCloser {
+ public:
+  LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig& registration,
+             const VarianceConfig& variance);
+
+  // Keyframe k was appended to the keyframe list.
+  void addKeyframe(int k, const Keyframe& keyframe);
+  // The keyframes moved (a back-end solve): the index is rebuilt before the next search.
+  void keyframesMoved() { index_stale_ = true; }
+  // Tries the candidates of keyframe q (every loop_closure.every_keyframes-th only), each pair
+  // once, appending every attempt. `online`: q's estimate may have drifted, so the full radius;
+  // otherwise (optimised poses) only as far as a loop may be long. True when one was accepted.
+  bool search(int q, const std::vector<Keyframe>& keyframes, bool online, std::vector<LoopAttempt>& attempts);
+
+  const std::vector<KeyframeEdge>& loops() const { return loops_; }
+  double seconds() const { return seconds_; }
+
+ private:
+  LoopAttempt verify(int k, int q, double distance, const std::vector<Keyframe>& keyframes);
+
+  LoopClosureConfig config_;
+  RegistrationConfig registration_;
+  VarianceConfig variance_;
+  LoopCandidateIndex index_;
+  bool index_stale_ = false;
+  std::set<std::pair<int, int>> tried_;  // (candidate, query) keyframe pairs
+  std::vector<KeyframeEdge> loops_;
+  double seconds_ = 0.0;
+};
+
+}  // namespace barymap::frontend

@@ -1,0 +1,37 @@
+// Front end: preprocessing, the first step of the data path: range crop, voxel grids, optional
+// statistical outlier removal, and a scan prepared for registration and for the map.
+#pragma once
+
+#include <barymap/frontend/config.hpp>
+#include <barymap/frontend/registration.hpp>
+#include <barymap/frontend/scan_source.hpp>
+
+#include <Eigen/Geometry>
+
+#include <string>
+
+namespace barymap::frontend {
+
+// Keeps points with min_range <= |p| <= max_range.
+Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range);
+// PCL voxel grid (centroid of each voxel, intensity averaged).
+Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf);
+// PCL statistical outlier removal.
+Cloud::Ptr removeOutliers(const Cloud& cloud, int neighbors, double stddev);
+// Applies T to every point.
+Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T);
+
+// Everything about one scan that does not depend on the others: read, cropped, voxelised for
+// registration (with covariances) and for the map. Independent of the other scans, so it can be
+// prepared ahead of the registration.
+struct PreparedScan {
+  bool ok = false;
+  std::string error;               // why not, when !ok
+  RegistrationCloud registration;  // the scan's frame
+  Cloud::Ptr map_cloud;            // at the map's resolution
+  double read_seconds = 0, preprocess_seconds = 0, covariance_seconds = 0;
+};
+
+PreparedScan prepareScan(const std::string& path, const MappingConfig& config);
+
+}  // namespace barymap::frontend

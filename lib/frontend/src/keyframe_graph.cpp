@@ -1,0 +1,72 @@
+// Front end: keyframes, their edges and the per-scan poses.
+#include <barymap/frontend/keyframe_graph.hpp>
+
+#include <barymap/backend/se3.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+namespace barymap::frontend {
+
+bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfig& config) {
+  const double angle_deg = logSO3(T_keyframe_scan.linear()).norm() * 180.0 / M_PI;
+  return T_keyframe_scan.translation().norm() >= config.min_distance || angle_deg >= config.min_rotation_deg;
+}
+
+Matrix6d edgeInformation(const VarianceConfig& v, double fitness, double factor) {
+  const double st2 = factor * std::max(v.min_translation_variance, v.translation_scale * fitness);
+  const double sr2 = st2 * v.rotation_per_translation;
+  Matrix6d info = Matrix6d::Zero();
+  info.diagonal() << 1 / st2, 1 / st2, 1 / st2, 1 / sr2, 1 / sr2, 1 / sr2;
+  return info;
+}
+
+PoseGraph keyframePoseGraph(const std::vector<Keyframe>& keyframes, const std::vector<KeyframeEdge>& odometry,
+                            const std::vector<KeyframeEdge>& loops) {
+  PoseGraph g;
+  for (const Keyframe& kf : keyframes) g.addNode(kf.scan, kf.T_world);
+  for (const KeyframeEdge& e : odometry)
+    g.addEdge(keyframes[e.kf_a].scan, keyframes[e.kf_b].scan, e.T_a_b, e.information, EdgeKind::Odometry);
+  for (const KeyframeEdge& e : loops)
+    g.addEdge(keyframes[e.kf_a].scan, keyframes[e.kf_b].scan, e.T_a_b, e.information, EdgeKind::Loop);
+  return g;
+}
+
+namespace {
+Eigen::Isometry3d interpolate(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, double s) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::Quaterniond(a.linear()).slerp(s, Eigen::Quaterniond(b.linear())).toRotationMatrix();
+  T.translation() = (1 - s) * a.translation() + s * b.translation();
+  return T;
+}
+}  // namespace
+
+std::vector<Eigen::Isometry3d> scanPoses(const std::vector<Keyframe>& keyframes,
+                                         const std::map<int, ScanAttachment>& attached,
+                                         const std::vector<double>& times) {
+  const int n = static_cast<int>(times.size());
+  std::vector<Eigen::Isometry3d> T(n, Eigen::Isometry3d::Identity());
+  std::vector<bool> known(n, false);
+  for (const Keyframe& kf : keyframes) T[kf.scan] = kf.T_world, known[kf.scan] = true;
+  for (const auto& [scan, a] : attached) {
+    T[scan] = keyframes[a.keyframe].T_world * a.T_kf_scan;
+    known[scan] = true;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (known[i]) continue;
+    int a = i - 1, b = i + 1;
+    while (a >= 0 && !known[a]) --a;
+    while (b < n && !known[b]) ++b;
+    if (a < 0 && b >= n) continue;
+    if (a < 0) T[i] = T[b];
+    else if (b >= n) T[i] = T[a];
+    else {
+      const double ta = times[a], tb = times[b], t = times[i];
+      const double s = tb > ta ? std::clamp((t - ta) / (tb - ta), 0.0, 1.0) : double(i - a) / (b - a);
+      T[i] = interpolate(T[a], T[b], s);
+    }
+  }
+  return T;
+}
+
+}  // namespace barymap::frontend

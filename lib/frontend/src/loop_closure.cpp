@@ -1,0 +1,89 @@
+// Front end: loop closure by proximity, verified by registration (see loop_closure.hpp).
+#include <barymap/frontend/loop_closure.hpp>
+
+#include <barymap/backend/timing.hpp>
+#include <barymap/frontend/registration.hpp>
+
+#include <algorithm>
+#include <cstdio>
+
+namespace barymap::frontend {
+
+LoopCloser::LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig& registration,
+                       const VarianceConfig& variance)
+    : config_(loops), registration_(registration), variance_(variance), index_(loops.search_radius) {}
+
+void LoopCloser::addKeyframe(int k, const Keyframe& keyframe) {
+  if (!index_stale_) index_.insert(k, keyframe.T_world.translation(), keyframe.travelled);
+}
+
+bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool online,
+                        std::vector<LoopAttempt>& attempts) {
+  if (q % config_.every_keyframes != 0) return false;
+  Stopwatch watch;
+  const Keyframe& query = keyframes[q];
+  // Once optimised, a candidate farther than a loop may be long cannot pass: it is not tried.
+  const double radius = online ? config_.search_radius
+                               : std::min(config_.search_radius, config_.max_offset + config_.recheck_margin);
+  if (index_stale_) {
+    index_.clear();
+    for (size_t k = 0; k < keyframes.size(); ++k)
+      index_.insert(static_cast<int>(k), keyframes[k].T_world.translation(), keyframes[k].travelled);
+    index_stale_ = false;
+  }
+  const auto candidates =
+      index_.query(query.T_world.translation(), query.travelled, radius, config_.min_travel_gap, config_.max_candidates,
+                   [&](int k) { return k >= q || tried_.count({k, q}) > 0; });
+  bool accepted_any = false;
+  for (const auto& [distance, k] : candidates) {
+    tried_.insert({k, q});
+    attempts.push_back(verify(k, q, distance, keyframes));
+    accepted_any = accepted_any || attempts.back().accepted;
+  }
+  seconds_ += watch.elapsed();
+  return accepted_any;
+}
+
+namespace {
+std::string fewMatched(double min_ratio) {
+  char text[64];
+  std::snprintf(text, sizeof text, "fewer than %g%% of points matched", 100.0 * min_ratio);
+  return text;
+}
+}  // namespace
+
+LoopAttempt LoopCloser::verify(int k, int q, double distance, const std::vector<Keyframe>& keyframes) {
+  const Keyframe& query = keyframes[q];
+  LoopAttempt attempt;
+  attempt.query_scan = query.scan;
+  attempt.candidate_scan = keyframes[k].scan;
+  attempt.distance = distance;
+  // The target: the candidate and its neighbours, but none within the travel gap of the query.
+  RegistrationCloud target;
+  for (int m = std::max(0, k - config_.submap_half_window); m <= std::min(q - 1, k + config_.submap_half_window); ++m)
+    if (query.travelled - keyframes[m].travelled >= config_.min_travel_gap)
+      appendCloud(target, transformedCloud(keyframes[m].registration_cloud, keyframes[m].T_world));
+  if (static_cast<int>(target.points->size()) < config_.min_target_points) {
+    attempt.reason = "target submap too small";
+    return attempt;
+  }
+  Registration registration(registration_);
+  registration.setTarget(target);
+  const RegistrationResult r =
+      registration.align(subsampleCloud(query.registration_cloud, config_.max_source_points), query.T_world);
+  const Eigen::Isometry3d T_k_q = keyframes[k].T_world.inverse() * r.T_target_source;
+  attempt.fitness = r.fitness;
+  attempt.inlier_ratio = r.inlier_ratio;
+  attempt.offset = T_k_q.translation().norm();
+  if (!r.converged) attempt.reason = "registration did not converge";
+  else if (r.fitness > config_.max_fitness) attempt.reason = "fitness above loop_closure.max_fitness";
+  else if (r.inlier_ratio < config_.min_inlier_ratio) attempt.reason = fewMatched(config_.min_inlier_ratio);
+  else if (attempt.offset > config_.max_offset) attempt.reason = "offset above loop_closure.max_offset";
+  else {
+    attempt.accepted = true;
+    loops_.push_back({k, q, T_k_q, edgeInformation(variance_, r.fitness, variance_.loop_variance_factor)});
+  }
+  return attempt;
+}
+
+}  // namespace barymap::frontend

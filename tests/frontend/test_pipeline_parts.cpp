@@ -1,0 +1,247 @@
+// Front end: the parts the mapping pipeline is made of, each against independent truth:
+// odometry and loop closure on simulated scans (the simulator's poses), GNSS matching against a
+// brute-force search, per-scan poses and edge information against their definitions.
+#include <barymap/frontend/gnss_matching.hpp>
+#include <barymap/frontend/keyframe_graph.hpp>
+#include <barymap/frontend/loop_closure.hpp>
+#include <barymap/frontend/odometry.hpp>
+#include <barymap/frontend/preprocess.hpp>
+
+#include <barymap/backend/se3.hpp>
+#include <barymap/sim/lidar_sim.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace barymap::frontend {
+namespace {
+
+// A simulated scan at T_world_sensor, preprocessed as the pipeline does.
+RegistrationCloud simulatedScan(const sim::ProceduralWorld& world, const sim::LidarSimOptions& o,
+                                const Eigen::Isometry3d& T_world_sensor, std::uint32_t seed) {
+  Cloud::Ptr cloud(new Cloud);
+  for (const auto& p : sim::simulateScan(world, T_world_sensor, o, seed)) {
+    PointT q;
+    q.x = p.x, q.y = p.y, q.z = p.z, q.intensity = p.intensity;
+    cloud->push_back(q);
+  }
+  const MappingConfig c;
+  return prepareCloud(voxelDownsample(*cropRange(*cloud, c.input.min_range, c.input.max_range), c.preprocess.voxel_size),
+                      c.registration.covariance_neighbors);
+}
+
+double translationError(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+  return (a.inverse() * b).translation().norm();
+}
+
+struct Scene {
+  sim::LidarSimOptions options;
+  std::unique_ptr<sim::ProceduralWorld> world;
+  std::vector<Eigen::Isometry3d> trajectory;  // the simulator's world
+  std::vector<Eigen::Isometry3d> truth;       // in the first scan's frame
+  Scene() {
+    options.beams = 16;
+    options.azimuth_resolution_deg = 0.8;
+    world = std::make_unique<sim::ProceduralWorld>(options);
+    trajectory = sim::simulatedTrajectory(options);
+    for (const Eigen::Isometry3d& T : trajectory) truth.push_back(trajectory[0].inverse() * T);
+  }
+  RegistrationCloud scan(int i) const { return simulatedScan(*world, options, trajectory[i], 100 + i); }
+};
+
+const Scene& scene() {
+  static const Scene s;
+  return s;
+}
+
+// Odometry tracks a stretch of the simulated drive (every scan a keyframe) to centimetres of the
+// simulator's poses, with no scan degraded, and its path length is the true one.
+TEST(Odometry, TracksASimulatedDriveToTheTruth) {
+  const Scene& s = scene();
+  const MappingConfig c;
+  Odometry odometry(c.registration, c.variance);
+  std::vector<Keyframe> keyframes;
+  double true_length = 0.0;
+  for (int i = 0; i < 12; ++i) {
+    const RegistrationCloud scan = s.scan(i);
+    const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
+    EXPECT_FALSE(step.degraded) << "scan " << i;
+    EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
+    EXPECT_LT(logSO3((step.T_world_scan.inverse() * s.truth[i]).linear()).norm(), 0.5 * M_PI / 180) << "scan " << i;
+    if (i > 0) true_length += (s.truth[i].translation() - s.truth[i - 1].translation()).norm();
+    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
+    odometry.submapChanged();
+  }
+  EXPECT_NEAR(odometry.travelled(), true_length, 0.02 * true_length);
+}
+
+// The motion model is a twist per second: a skipped scan (twice the gap) is predicted and
+// registered as well as the others.
+TEST(Odometry, AGapIsPredictedByTheVelocityPerSecond) {
+  const Scene& s = scene();
+  const MappingConfig c;
+  Odometry odometry(c.registration, c.variance);
+  std::vector<Keyframe> keyframes;
+  for (int i : {0, 1, 2, 3, 5, 7, 8}) {  // scans 4 and 6 lost
+    const RegistrationCloud scan = s.scan(i);
+    const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
+    EXPECT_FALSE(step.degraded) << "scan " << i;
+    EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
+    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
+    odometry.submapChanged();
+  }
+}
+
+// After a back-end solve moves the world, the motion model follows: correct() moves its last
+// pose, so the next scan is predicted in the new frame.
+TEST(Odometry, ACorrectionMovesTheTrackingState) {
+  const Scene& s = scene();
+  const MappingConfig c;
+  Odometry odometry(c.registration, c.variance);
+  std::vector<Keyframe> keyframes;
+  const Eigen::Isometry3d T_new_old = makeIsometry(expSO3(Eigen::Vector3d(0, 0, 0.2)), Eigen::Vector3d(3, -2, 0));
+  for (int i = 0; i < 8; ++i) {
+    const RegistrationCloud scan = s.scan(i);
+    const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
+    const Eigen::Isometry3d expected = i < 5 ? s.truth[i] : T_new_old * s.truth[i];
+    EXPECT_LT(translationError(step.T_world_scan, expected), 0.05) << "scan " << i;
+    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
+    if (i == 4) {  // the "solve": every keyframe and the tracking state move to the new world
+      for (Keyframe& kf : keyframes) kf.T_world = T_new_old * kf.T_world;
+      odometry.correct(T_new_old);
+    }
+    odometry.submapChanged();
+  }
+}
+
+// A revisit: the second lap's keyframe near a first-lap one, with the second lap's estimate off by
+// 0.8 m and 3 degrees. The loop is accepted and its transform is the true one, not the estimate's.
+TEST(LoopCloser, AcceptsARevisitWithTheTrueTransformAndTriesAPairOnce) {
+  const Scene& s = scene();
+  const int n = static_cast<int>(s.truth.size());
+  const int half = n / 2;  // two laps
+  MappingConfig c;
+  LoopCloser closer(c.loop_closure, c.registration, c.variance);
+  const Eigen::Isometry3d drift = makeIsometry(expSO3(Eigen::Vector3d(0, 0, 3 * M_PI / 180)), Eigen::Vector3d(0.6, -0.5, 0.1));
+  std::vector<Keyframe> keyframes;
+  double travelled = 0.0;
+  const int k0 = 12, q = half + k0;  // the same place on both laps
+  for (int i = 0; i <= q; ++i) {
+    if (i > 0) travelled += (s.truth[i].translation() - s.truth[i - 1].translation()).norm();
+    const bool needed = std::abs(i - k0) <= c.loop_closure.submap_half_window || i == q;
+    keyframes.push_back({i, i >= half ? drift * s.truth[i] : s.truth[i], needed ? s.scan(i) : RegistrationCloud{}, travelled});
+    closer.addKeyframe(i, keyframes.back());
+  }
+  ASSERT_EQ(q % c.loop_closure.every_keyframes, 0);
+  std::vector<LoopAttempt> attempts;
+  ASSERT_TRUE(closer.search(q, keyframes, true, attempts));
+  ASSERT_EQ(attempts.size(), 1u);
+  EXPECT_TRUE(attempts[0].accepted) << attempts[0].reason;
+  ASSERT_EQ(closer.loops().size(), 1u);
+  const KeyframeEdge& loop = closer.loops()[0];
+  EXPECT_EQ(loop.kf_b, q);
+  const Eigen::Isometry3d T_true = s.truth[loop.kf_a].inverse() * s.truth[q];
+  EXPECT_LT(translationError(loop.T_a_b, T_true), 0.05);
+  EXPECT_LT(logSO3((loop.T_a_b.inverse() * T_true).linear()).norm(), 0.5 * M_PI / 180);
+  // The same pair is not tried again (a second search goes to the next candidate); a query that is
+  // not every Nth keyframe is not searched.
+  closer.search(q, keyframes, true, attempts);
+  ASSERT_EQ(attempts.size(), 2u);
+  EXPECT_NE(attempts[1].candidate_scan, attempts[0].candidate_scan);
+  closer.search(q - 1, keyframes, true, attempts);
+  EXPECT_EQ(attempts.size(), 2u);
+}
+
+// Each fix goes to the keyframe nearest in time within the gap, as a brute-force search finds.
+TEST(GnssMatching, NearestKeyframeInTimeAsABruteForceSearch) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> times;
+  for (double t = 10.0; times.size() < 300; t += 0.05 + 0.3 * u(rng)) times.push_back(t);
+  std::vector<TimedFix> fixes;
+  for (int k = 0; k < 500; ++k) {
+    TimedFix f;
+    f.time = 5.0 + (times.back() + 10.0) * u(rng);
+    f.line = k + 2;
+    f.fix.enu = Eigen::Vector3d(k, 0, 0);
+    fixes.push_back(f);
+  }
+  const double max_gap = 0.1;
+  const FixMatches m = matchFixes(fixes, times, max_gap);
+  int matched = 0;
+  size_t next = 0;
+  for (const TimedFix& f : fixes) {
+    int best = -1;
+    for (size_t k = 0; k < times.size(); ++k)
+      if (std::abs(times[k] - f.time) <= max_gap && (best < 0 || std::abs(times[k] - f.time) < std::abs(times[best] - f.time)))
+        best = static_cast<int>(k);
+    if (best < 0) continue;
+    ++matched;
+    ASSERT_LT(next, m.fixes.size());
+    EXPECT_EQ(m.fixes[next].enu.x(), f.fix.enu.x());  // in input order
+    EXPECT_NEAR(std::abs(times[m.fixes[next].node] - f.time), std::abs(times[best] - f.time), 1e-12);
+    ++next;
+  }
+  EXPECT_EQ(static_cast<int>(m.fixes.size()), matched);
+  EXPECT_EQ(m.unmatched, 500 - matched);
+  ASSERT_EQ(static_cast<int>(m.unmatched_reasons.size()), m.unmatched);
+  int outside = 0;
+  for (const TimedFix& f : fixes) outside += f.time < times.front() - max_gap || f.time > times.back() + max_gap;
+  int said_outside = 0;
+  for (const std::string& r : m.unmatched_reasons) said_outside += r.find("outside the scans' time range") != std::string::npos;
+  EXPECT_EQ(said_outside, outside);
+  EXPECT_GT(outside, 0);
+  EXPECT_GT(m.unmatched, outside);  // gaps between keyframes too
+}
+
+// Keyframes where they are, attached scans through their keyframe, a missing scan interpolated
+// in time, the ends held at the nearest known pose.
+TEST(KeyframeGraph, ScanPosesFromKeyframesAttachmentsAndInterpolation) {
+  std::vector<Keyframe> keyframes(2);
+  keyframes[0].scan = 1;
+  keyframes[0].T_world = makeIsometry(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, 0));
+  keyframes[1].scan = 4;
+  keyframes[1].T_world = makeIsometry(expSO3(Eigen::Vector3d(0, 0, 0.4)), Eigen::Vector3d(4, 0, 0));
+  std::map<int, ScanAttachment> attached;
+  attached[2] = {0, makeIsometry(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1, 1, 0))};
+  const std::vector<double> times = {0.0, 1.0, 2.0, 2.5, 4.0, 5.0};  // scans 0, 3, 5 unknown
+  const std::vector<Eigen::Isometry3d> T = scanPoses(keyframes, attached, times);
+  ASSERT_EQ(T.size(), 6u);
+  EXPECT_TRUE(T[1].isApprox(keyframes[0].T_world));
+  EXPECT_TRUE(T[4].isApprox(keyframes[1].T_world));
+  EXPECT_TRUE(T[2].translation().isApprox(Eigen::Vector3d(1, 1, 0)));
+  EXPECT_TRUE(T[0].isApprox(T[1]));  // held at the start
+  EXPECT_TRUE(T[5].isApprox(T[4]));  // and at the end
+  // Scan 3 at t = 2.5 between scan 2 (t = 2) and scan 4 (t = 4): a quarter of the way.
+  EXPECT_TRUE(T[3].translation().isApprox(0.75 * T[2].translation() + 0.25 * T[4].translation()));
+  EXPECT_NEAR(logSO3(T[3].linear()).z(), 0.25 * 0.4, 1e-12);
+}
+
+TEST(KeyframeGraph, EdgeInformationAndTheGraphOfKeyframes) {
+  VarianceConfig v;
+  const Matrix6d info = edgeInformation(v, 0.01, 2.0);
+  const double st2 = 2.0 * std::max(v.min_translation_variance, v.translation_scale * 0.01);
+  for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(info(k, k), 1.0 / st2);
+  for (int k = 3; k < 6; ++k) EXPECT_DOUBLE_EQ(info(k, k), 1.0 / (st2 * v.rotation_per_translation));
+  EXPECT_EQ((info - Matrix6d(info.diagonal().asDiagonal())).norm(), 0.0);
+  // A fitness below the floor: the floor.
+  EXPECT_DOUBLE_EQ(edgeInformation(v, 1e-9, 1.0)(0, 0), 1.0 / v.min_translation_variance);
+
+  std::vector<Keyframe> keyframes(3);
+  for (int k = 0; k < 3; ++k) keyframes[k].scan = 10 * k + 3, keyframes[k].T_world.translation() = Eigen::Vector3d(k, 0, 0);
+  const std::vector<KeyframeEdge> odometry = {{0, 1, keyframes[1].T_world, info}, {1, 2, keyframes[1].T_world, info}};
+  const std::vector<KeyframeEdge> loops = {{0, 2, keyframes[2].T_world, info}};
+  const PoseGraph g = keyframePoseGraph(keyframes, odometry, loops);
+  ASSERT_EQ(g.numNodes(), 3);
+  ASSERT_EQ(g.numEdges(), 3);
+  EXPECT_EQ(g.nodes()[2].id, 23);
+  EXPECT_EQ(g.edges()[2].kind, EdgeKind::Loop);
+  EXPECT_EQ(g.edges()[0].kind, EdgeKind::Odometry);
+  EXPECT_EQ(g.edges()[2].from, 0);
+  EXPECT_EQ(g.edges()[2].to, 2);
+}
+
+}  // namespace
+}  // namespace barymap::frontend
