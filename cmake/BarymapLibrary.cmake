@@ -1,12 +1,12 @@
-# barymap_library(<room> SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])
-# One library room: target barymap_<room>, alias and export name barymap::<room>, headers under
-# lib/<room>/include/barymap/<room>/, warnings private, installed and exported.
-function(barymap_library room)
+# barymap_library(<module> SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])
+# One library module: target barymap_<module>, alias and export name barymap::<module>, headers
+# under lib/<module>/include/barymap/<module>/, warnings private, installed and exported.
+function(barymap_library module)
   cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
-  set(target barymap_${room})
+  set(target barymap_${module})
   add_library(${target} ${ARG_SOURCES})
-  add_library(barymap::${room} ALIAS ${target})
-  set_target_properties(${target} PROPERTIES EXPORT_NAME ${room} OUTPUT_NAME ${target})
+  add_library(barymap::${module} ALIAS ${target})
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${module} OUTPUT_NAME ${target})
   target_include_directories(${target} PUBLIC
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

@@ -1,4 +1,4 @@
-# Each room of the library is its own target, in data-path order.
+# Each module of the library is its own target, in data-path order.
 #   backend/  pose graph and the linear barycentric solver (Eigen + CHOLMOD, never PCL)
 #   io/       graph and trajectory file formats, reports, atomic file writes
 #   frontend/ scans -> preprocessing -> registration -> keyframes -> loop closure -> map (PCL)

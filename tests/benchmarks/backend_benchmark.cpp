@@ -9,6 +9,7 @@
 //     time on a line, then the median: what tests/benchmarks/gtsam_side_by_side.py --in-process
 //     compares with GTSAM's runs, which also share one process.
 #include <barymap/backend/metrics.hpp>
+#include <barymap/backend/timing.hpp>
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
 #include <barymap/io/graph_io.hpp>
@@ -23,7 +24,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -72,12 +72,12 @@ Row runMode(const std::string& name, const PoseGraph& g, const Method& method,
   o.mode = method.mode;
   o.refine_iterations = method.refine;
   o.frame_prior_rounds = method.rounds;
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   const SolveResult r = solve(g, o);
   Row row;
   row.graph = name;
   row.method = method.name();
-  row.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  row.seconds = watch.elapsed();
   if (r.status == SolveStatus::Failed) {
     std::printf("%-26s %-26s FAILED: %s\n", name.c_str(), row.method.c_str(), r.message.c_str());
     return row;
@@ -168,9 +168,9 @@ int repeatSolves(const std::string& path, int runs, int refine) {
   options.refine_iterations = refine;
   std::vector<double> seconds;
   for (int r = 0; r < runs; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const Stopwatch watch;
     const SolveResult result = solve(g.graph, options);
-    seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    seconds.push_back(watch.elapsed());
     if (result.status == SolveStatus::Failed) {
       std::fprintf(stderr, "solve failed: %s\n", result.message.c_str());
       return 1;
@@ -226,10 +226,10 @@ int main(int argc, char** argv) {
     o.loop_radius = 2.0;
     o.sigma_rotation = 0.002;
     o.sigma_translation = 0.02;
-    const auto t0 = std::chrono::steady_clock::now();
+    const Stopwatch watch;
     const sim::SimulatedPoseGraph s = sim::simulatePoseGraph(o);
     std::printf("generated %d poses, %d loop edges (%.2f s)\n", n, s.loop_edges,
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+                watch.elapsed());
     benchmarkGraph("generated " + std::to_string(n), s.graph, &s.truth, true, ceres_max_nodes);
   }
   return 0;

@@ -3,7 +3,7 @@
 
 #include <ceres/ceres.h>
 
-#include <chrono>
+#include <barymap/backend/timing.hpp>
 
 namespace barymap::bench {
 
@@ -35,7 +35,7 @@ struct RelativePoseError {
 }  // namespace
 
 CeresOutcome solveWithCeres(const PoseGraph& graph, int anchor_index) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const barymap::Stopwatch watch;
   const int n = graph.numNodes();
   std::vector<Eigen::Vector3d> p(n);
   std::vector<Eigen::Quaterniond> q(n);
@@ -70,7 +70,7 @@ CeresOutcome solveWithCeres(const PoseGraph& graph, int anchor_index) {
   }
   out.iterations = static_cast<int>(summary.iterations.size());
   out.converged = summary.termination_type == ceres::CONVERGENCE;
-  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  out.seconds = watch.elapsed();
   return out;
 }
 

@@ -4,9 +4,9 @@
 // fixes alone, the linear fusion, and the fusion refined.
 #include <barymap/backend/gnss.hpp>
 #include <barymap/backend/metrics.hpp>
+#include <barymap/backend/timing.hpp>
 #include <barymap/sim/gnss_drive_sim.hpp>
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -29,9 +29,9 @@ int main(int argc, char** argv) {
     double fix_rms = 0;
     for (const GnssFix& f : d.fixes) fix_rms += (f.enu - d.truth_enu[f.node].translation()).squaredNorm();
     fix_rms = std::sqrt(fix_rms / d.fixes.size());
-    const auto t0 = std::chrono::steady_clock::now();
+    const Stopwatch watch;
     const SolveResult lin = solveWithGnss(d.graph, d.fixes);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double seconds = watch.elapsed();
     SolveOptions refine;
     refine.refine_iterations = 10;
     const SolveResult ref = solveWithGnss(d.graph, d.fixes, refine);

@@ -2,12 +2,12 @@
 // loops (`outlier_benchmark [fraction] [seeds]`). Prints, per graph and seed: false loops dropped, true edges dropped, rejection time next to
 // the solve time, and (sphere2500) the ATE against a solve with exactly the false loops removed.
 #include <barymap/backend/metrics.hpp>
+#include <barymap/backend/timing.hpp>
 #include <barymap/backend/outliers.hpp>
 #include <barymap/backend/solve.hpp>
 #include <barymap/io/graph_io.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
 
-#include <chrono>
 #include <cstdlib>
 #include <cstdio>
 #include <filesystem>
@@ -45,9 +45,9 @@ int main(int argc, char** argv) {
           if (!r.verdicts[e].rejected)
             std::printf("  kept false edge %d (%d-%d): %d alternatives, %d agree\n", e, g.edges()[e].from, g.edges()[e].to,
                         r.verdicts[e].alternatives, r.verdicts[e].agreeing);
-      const auto t0 = std::chrono::steady_clock::now();
+      const Stopwatch watch;
       const SolveResult solved = solve(withoutRejectedEdges(g, r));
-      const double solve_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double solve_seconds = watch.elapsed();
       OutlierReport exact;
       exact.verdicts.resize(g.numEdges());
       for (int e : false_edges) exact.verdicts[e].rejected = true;

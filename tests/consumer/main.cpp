@@ -1,6 +1,7 @@
-// A downstream program: builds a square loop, solves it with the installed library, and checks
-// the answer against the truth. Exit code 0 only when the poses are recovered.
-#include <barymap/backend/solve.hpp>
+// A downstream program: builds a square loop, solves it with the installed library (solve(), and
+// optimize() as the README shows it), and checks the answer against the truth. Exit code 0 only
+// when the poses are recovered.
+#include <barymap/backend/optimize.hpp>
 #include <barymap/io/json.hpp>
 
 #include <cmath>
@@ -25,6 +26,15 @@ int main() {
   double worst = 0.0;
   for (int k = 0; k < 8; ++k)
     worst = std::max(worst, (result.T_world_node[k].translation() - truth[k].translation()).norm());
+  // The README's library example: optimize() with refinement and outlier rejection.
+  barymap::OptimizeOptions options;
+  options.solve.refine_iterations = 5;
+  options.reject_outliers = true;
+  barymap::OptimizeResult r = barymap::optimize(graph, {}, options);
+  if (r.solve.status == barymap::SolveStatus::Failed) return 1;
+  r.graph.setPoses(r.solve.T_world_node);
+  for (int k = 0; k < 8; ++k)
+    worst = std::max(worst, (r.graph.nodes()[k].T_world_node.translation() - truth[k].translation()).norm());
   barymap::io::Json report;
   report["worst_position_error"] = worst;
   std::printf("%s", report.dump().c_str());

@@ -1,10 +1,10 @@
 // Back end: outlier edge rejection by path consistency.
 #include <barymap/backend/outliers.hpp>
+#include <barymap/backend/timing.hpp>
 #include <barymap/backend/se3.hpp>
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 
 namespace barymap {
@@ -46,7 +46,7 @@ bool isChain(const Edge& e) { return e.kind == EdgeKind::Odometry || std::abs(e.
 }  // namespace
 
 OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& options) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   const int n = graph.numNodes(), m = graph.numEdges();
   OutlierReport report;
   report.verdicts.resize(m);
@@ -273,7 +273,7 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
     report.verdicts[e].reason = "its only agreeing path runs through another weakly supported loop";
   }
   for (const EdgeVerdict& v : report.verdicts) report.rejected += v.rejected;
-  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report.seconds = watch.elapsed();
   return report;
 }
 
