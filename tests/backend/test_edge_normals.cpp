@@ -60,7 +60,7 @@ TEST(RotationRows, WeightMatrixMatchesTheEigenDefinition) {
 
 TEST(RotationRows, NormalBlockReproducesTheRotationInformationToFirstOrder) {
   // For frames M_i = R_i, M_j = R_i R_ij Exp(eps theta): the rows' cost, summed over the three
-  // coordinate rows, is eps^2 theta^T Omega_R theta + O(eps^3) (linear_solver.cpp, stage 1).
+  // coordinate rows, is eps^2 theta^T Omega_R theta + O(eps^3) (docs/design.md, the linear mode, stage 1).
   std::mt19937 rng(11);
   std::normal_distribution<double> n;
   for (int trial = 0; trial < 50; ++trial) {

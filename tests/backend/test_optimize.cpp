@@ -48,9 +48,10 @@ TEST(Optimize, BlockCholeskyAndCholmodGiveTheSameSolutionInEveryMode) {
     EXPECT_LT(maxPositionGap(a.T_world_node, b.T_world_node), c.tolerance) << toString(c.mode) << " refine " << c.refine;
     EXPECT_NEAR(a.objective_final, b.objective_final, 1e-6 * a.objective_final) << toString(c.mode);
     // And both are the solution, not just equal: far below dead reckoning in the default mode.
-    if (c.mode == Mode::Linear)
+    if (c.mode == Mode::Linear) {
       EXPECT_LT(absoluteTrajectoryError(a.T_world_node, s.truth).rmse,
                 0.2 * absoluteTrajectoryError(s.graph.poses(), s.truth).rmse);
+    }
   }
 }
 

@@ -18,6 +18,7 @@
 #include "stages.hpp"
 
 #include <memory>
+#include <stdexcept>
 
 namespace barymap::detail {
 

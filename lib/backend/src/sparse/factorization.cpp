@@ -60,6 +60,7 @@ class BlockFactorization final : public Factorization {
   void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble,
                       std::string what) override {
     settle();
+    if (!pattern_) throw std::logic_error("Factorization::factorizeLater before analyze");
     pending_ = post([this, block_size, assemble = std::move(assemble), what = std::move(what)] {
       BlockSystem system(block_size, pattern_->num_blocks, pattern_->pairs, 0);
       assemble(system);
@@ -120,6 +121,7 @@ class CholmodFactorization final : public Factorization {
   }
   void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble,
                       std::string what) override {
+    if (!pattern_) throw std::logic_error("Factorization::factorizeLater before analyze");
     BlockSystem system(block_size, pattern_->num_blocks, pattern_->pairs, 0);
     assemble(system);
     if (!factorize(system)) throw std::runtime_error(factorizationFailure(what, cholmod_.error()));

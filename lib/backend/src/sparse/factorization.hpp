@@ -38,7 +38,8 @@ class Factorization {
   virtual bool factorize(const BlockSystem& system) = 0;
   // Builds a system of the pattern (block size `block_size`, no right-hand side) with `assemble`
   // and factors it, possibly while the caller goes on: the next solve() waits for it and throws
-  // std::runtime_error naming `what` if it failed. For a matrix known before its right-hand side.
+  // std::runtime_error naming `what` if it failed. For a matrix known before its right-hand side;
+  // needs analyze() first.
   virtual void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble,
                               std::string what) = 0;
   // Solves N X = B with the last factorisation.

@@ -85,7 +85,7 @@ struct BackendConfig {
   Mode mode = Mode::Linear;            // linear | paper
   LinearSolverType linear_solver = LinearSolverType::Auto;  // auto | block | cholmod
   int refine_iterations = 0;           // Gauss-Newton polish after the linear solve
-  int frame_prior_rounds = 1;          // linear mode: stage 2 solves, prior re-centred (solve.hpp)
+  int frame_prior_rounds = 1;          // linear mode: stage 2 solves, prior re-centred (solve_options.hpp)
 };
 
 struct GnssConfig {
