@@ -25,7 +25,8 @@ target_include_directories(test_backend PRIVATE ${PROJECT_SOURCE_DIR}/lib/backen
 barymap_test(test_io
   io/test_graph_io.cpp
   io/test_trajectory_io.cpp
-  io/test_gnss_io.cpp)
+  io/test_gnss_io.cpp
+  io/test_scan_readers.cpp)
 target_link_libraries(test_io PRIVATE barymap_io barymap_sim)
 
 barymap_test(test_app app/test_cli.cpp)

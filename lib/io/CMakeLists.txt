@@ -8,5 +8,6 @@ barymap_library(io
     src/report.cpp
     src/point_cloud_io.cpp
     src/gnss_io.cpp
+    src/scan_readers.cpp
   PUBLIC_DEPS barymap_backend
   PRIVATE_DEPS ZLIB::ZLIB GeographicLib::GeographicLib)

@@ -1,9 +1,7 @@
-// Front end: scan listing and reading (PCL's PCD/PLY readers, KITTI .bin by hand).
+// Front end: scan listing and reading (io's checked readers, into PCL clouds).
 #include <barymap/frontend/scan_source.hpp>
 
-#include <pcl/console/print.h>
-#include <pcl/io/pcd_io.h>
-#include <pcl/io/ply_io.h>
+#include <barymap/io/scan_readers.hpp>
 
 #include <algorithm>
 #include <cctype>
@@ -112,126 +110,24 @@ ScanList listScans(const std::string& dir) {
   return list;
 }
 
-namespace {
-// PCL 1.13's readers crash on some malformed files (a PCD without a header segfaults in
-// PCDReader::read), so the header is checked here first, and the payload must fit the file.
-bool checkPcdHeader(const std::string& path, std::string& error) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) { error = "cannot open"; return false; }
-  in.seekg(0, std::ios::end);
-  const auto file_size = static_cast<long long>(in.tellg());
-  in.seekg(0);
-  std::vector<std::string> fields;
-  std::vector<long long> sizes, counts;
-  long long width = -1, height = -1, points = -1;
-  std::string data, line;
-  for (int n = 0; n < 32 && data.empty() && std::getline(in, line); ++n) {
-    std::istringstream ls(line);
-    std::string key;
-    ls >> key;
-    if (key.empty() || key[0] == '#') continue;
-    std::string v;
-    if (key == "FIELDS") while (ls >> v) fields.push_back(v);
-    else if (key == "SIZE") { long long x; while (ls >> x) sizes.push_back(x); }
-    else if (key == "COUNT") { long long x; while (ls >> x) counts.push_back(x); }
-    else if (key == "WIDTH") ls >> width;
-    else if (key == "HEIGHT") ls >> height;
-    else if (key == "POINTS") ls >> points;
-    else if (key == "DATA") ls >> data;
-    else if (key != "VERSION" && key != "TYPE" && key != "VIEWPOINT") { error = "not a PCD header (line '" + line.substr(0, 40) + "')"; return false; }
-  }
-  if (data.empty()) { error = "no PCD header (DATA line missing)"; return false; }
-  if (counts.empty()) counts.assign(fields.size(), 1);
-  if (fields.empty() || sizes.size() != fields.size() || counts.size() != fields.size()) {
-    error = "PCD header: FIELDS, SIZE and COUNT disagree";
-    return false;
-  }
-  if (std::find(fields.begin(), fields.end(), "x") == fields.end() || std::find(fields.begin(), fields.end(), "y") == fields.end() ||
-      std::find(fields.begin(), fields.end(), "z") == fields.end()) {
-    error = "PCD has no x y z fields";
-    return false;
-  }
-  if (points < 0) points = width * height;
-  if (width < 0 || height < 0 || points < 0 || points != width * height) { error = "PCD header: WIDTH * HEIGHT != POINTS"; return false; }
-  long long point_size = 0;
-  for (size_t k = 0; k < sizes.size(); ++k) {
-    if (sizes[k] <= 0 || counts[k] <= 0) { error = "PCD header: bad SIZE or COUNT"; return false; }
-    point_size += sizes[k] * counts[k];
-  }
-  const long long header = static_cast<long long>(in.tellg());
-  if (data == "binary") {
-    if (header < 0 || file_size - header < points * point_size) {
-      error = "truncated: " + std::to_string(points) + " points need " + std::to_string(points * point_size) +
-              " bytes of data, the file has " + std::to_string(file_size - header);
-      return false;
-    }
-  } else if (data == "binary_compressed") {
-    std::uint32_t sizes_packed[2] = {0, 0};
-    in.read(reinterpret_cast<char*>(sizes_packed), 8);
-    if (!in || sizes_packed[1] != static_cast<std::uint64_t>(points * point_size) ||
-        static_cast<long long>(sizes_packed[0]) > file_size - header - 8) {
-      error = "truncated or inconsistent binary_compressed data";
-      return false;
-    }
-  } else if (data != "ascii") {
-    error = "PCD DATA '" + data + "' is not ascii, binary or binary_compressed";
-    return false;
-  }
-  return true;
-}
-
-bool checkPlyHeader(const std::string& path, std::string& error) {
-  std::ifstream in(path, std::ios::binary);
-  std::string line;
-  if (!std::getline(in, line) || line.rfind("ply", 0) != 0) { error = "not a PLY file"; return false; }
-  bool vertex = false, end = false;
-  for (int n = 0; n < 200 && std::getline(in, line); ++n) {
-    if (line.rfind("element vertex", 0) == 0) vertex = true;
-    if (line.rfind("end_header", 0) == 0) { end = true; break; }
-  }
-  if (!vertex || !end) { error = "PLY header without 'element vertex' or 'end_header'"; return false; }
-  return true;
-}
-}  // namespace
-
 bool readScan(const std::string& path, Cloud& cloud, std::string& error) {
-  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
   cloud.clear();
-  const std::string ext = lower(fs::path(path).extension().string());
-  Cloud raw;
+  std::vector<io::PointXYZI> points;
   try {
-    if (ext == ".bin") {
-      std::ifstream in(path, std::ios::binary);
-      if (!in) { error = "cannot open"; return false; }
-      in.seekg(0, std::ios::end);
-      const auto bytes = static_cast<size_t>(in.tellg());
-      if (bytes % 16 != 0) { error = "size " + std::to_string(bytes) + " is not a multiple of 16 (x y z intensity float32)"; return false; }
-      in.seekg(0);
-      std::vector<float> v(bytes / 4);
-      in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(bytes));
-      raw.resize(bytes / 16);
-      for (size_t k = 0; k < raw.size(); ++k) {
-        raw[k].x = v[4 * k], raw[k].y = v[4 * k + 1], raw[k].z = v[4 * k + 2], raw[k].intensity = v[4 * k + 3];
-      }
-    } else if (ext == ".pcd") {
-      if (!checkPcdHeader(path, error)) return false;
-      pcl::PCDReader reader;
-      if (reader.read(path, raw) < 0) { error = "not a readable PCD file"; return false; }
-    } else if (ext == ".ply") {
-      if (!checkPlyHeader(path, error)) return false;
-      pcl::PLYReader reader;
-      if (reader.read(path, raw) < 0) { error = "not a readable PLY file"; return false; }
-    } else {
-      error = "unknown extension";
-      return false;
-    }
+    points = io::readScanFile(path);
   } catch (const std::exception& e) {
-    error = std::string("corrupt: ") + e.what();
+    // The reader's message starts with the path; the caller names the file itself.
+    const std::string what = e.what();
+    error = what.rfind(path + ": ", 0) == 0 ? what.substr(path.size() + 2) : what;
     return false;
   }
-  cloud.reserve(raw.size());
-  for (const PointT& p : raw)
-    if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) cloud.push_back(p);
+  cloud.reserve(points.size());
+  for (const io::PointXYZI& p : points) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
+    PointT q;
+    q.x = p.x, q.y = p.y, q.z = p.z, q.intensity = p.intensity;
+    cloud.push_back(q);
+  }
   if (cloud.empty()) { error = "no finite points"; return false; }
   return true;
 }

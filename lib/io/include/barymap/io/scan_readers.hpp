@@ -1,0 +1,31 @@
+// I/O: checked readers for scan files: PCD (ascii, binary, binary_compressed), PLY (ascii,
+// binary little and big endian) and KITTI .bin (float32 x y z intensity). PCL-free.
+//
+// PCL 1.13's readers trust their headers (a huge count or size crashes or exhausts memory), so
+// barymap reads scans itself: every count and size product is checked for overflow and against
+// the file's length before anything is allocated, and the whole file is parsed within its bounds.
+// A malformed file is a std::runtime_error saying what is wrong; nothing else escapes.
+#pragma once
+
+#include <barymap/io/point_cloud_io.hpp>
+
+#include <string>
+#include <vector>
+
+namespace barymap::io {
+
+// x y z of every point, and intensity when the file has a field of that name (else 0).
+// Points with non-finite coordinates are kept: the caller decides.
+std::vector<PointXYZI> readPcd(const std::string& path);
+std::vector<PointXYZI> readPly(const std::string& path);
+std::vector<PointXYZI> readKittiBin(const std::string& path);
+
+// The same from bytes already in memory (`name` only for messages): what the fuzz targets call.
+std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name);
+std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name);
+std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name);
+
+// By extension (.pcd, .ply, .bin, any case); another extension is an error.
+std::vector<PointXYZI> readScanFile(const std::string& path);
+
+}  // namespace barymap::io

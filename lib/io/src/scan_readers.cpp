@@ -1,0 +1,452 @@
+// I/O: checked scan readers (see scan_readers.hpp). The whole file is read into memory (a scan is
+// megabytes) and parsed within its bounds; every allocation is bounded by the file's size.
+#include <barymap/io/scan_readers.hpp>
+
+#include "text_parse.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace barymap::io {
+
+namespace {
+
+using u64 = std::uint64_t;
+
+[[noreturn]] void fail(const std::string& name, const std::string& why) { throw std::runtime_error(name + ": " + why); }
+
+std::string readAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw detail::cannotOpen("scan", path);
+  std::ostringstream os;
+  os << in.rdbuf();
+  if (in.bad()) fail(path, "read error");
+  return os.str();
+}
+
+u64 mulChecked(u64 a, u64 b, const std::string& name, const char* what) {
+  u64 r;
+  if (__builtin_mul_overflow(a, b, &r)) fail(name, std::string(what) + " overflows");
+  return r;
+}
+
+// A whole token as an unsigned integer (no sign, no exponent), else an error naming `what`.
+u64 toCount(const std::string& token, const std::string& name, const char* what) {
+  if (token.empty() || !std::all_of(token.begin(), token.end(), [](unsigned char c) { return std::isdigit(c); }))
+    fail(name, std::string(what) + " '" + token.substr(0, 32) + "' is not a non-negative integer");
+  errno = 0;
+  const unsigned long long v = std::strtoull(token.c_str(), nullptr, 10);
+  if (errno == ERANGE) fail(name, std::string(what) + " '" + token.substr(0, 32) + "' is out of range");
+  return v;
+}
+
+std::vector<std::string> words(const std::string& line) {
+  std::vector<std::string> out;
+  std::istringstream ls(line);
+  for (std::string w; ls >> w;) out.push_back(w);
+  return out;
+}
+
+// A scalar of a numeric type in a binary record, converted to double.
+enum class Scalar { I8, U8, I16, U16, I32, U32, I64, U64, F32, F64 };
+
+int scalarSize(Scalar s) {
+  switch (s) {
+    case Scalar::I8: case Scalar::U8: return 1;
+    case Scalar::I16: case Scalar::U16: return 2;
+    case Scalar::I32: case Scalar::U32: case Scalar::F32: return 4;
+    default: return 8;
+  }
+}
+
+double readScalar(const char* p, Scalar s, bool big_endian) {
+  unsigned char b[8];
+  const int n = scalarSize(s);
+  std::memcpy(b, p, n);
+  if (big_endian) std::reverse(b, b + n);
+  switch (s) {
+    case Scalar::I8: { std::int8_t v; std::memcpy(&v, b, 1); return v; }
+    case Scalar::U8: return b[0];
+    case Scalar::I16: { std::int16_t v; std::memcpy(&v, b, 2); return v; }
+    case Scalar::U16: { std::uint16_t v; std::memcpy(&v, b, 2); return v; }
+    case Scalar::I32: { std::int32_t v; std::memcpy(&v, b, 4); return v; }
+    case Scalar::U32: { std::uint32_t v; std::memcpy(&v, b, 4); return v; }
+    case Scalar::I64: { std::int64_t v; std::memcpy(&v, b, 8); return static_cast<double>(v); }
+    case Scalar::U64: { std::uint64_t v; std::memcpy(&v, b, 8); return static_cast<double>(v); }
+    case Scalar::F32: { float v; std::memcpy(&v, b, 4); return v; }
+    case Scalar::F64: { double v; std::memcpy(&v, b, 8); return v; }
+  }
+  return 0.0;
+}
+
+// A float32 coordinate, read exactly as stored when it is one (no double round trip changes it).
+float toFloat(double v) {
+  if (std::isnan(v)) return std::numeric_limits<float>::quiet_NaN();
+  return static_cast<float>(v);
+}
+
+// An ASCII number token (PCD/PLY values may be "nan" or "inf"). Read as a float when the field is
+// one, so that the value is the nearest float to the text (no double rounding).
+double asciiNumber(const std::string& token, const std::string& name, Scalar type = Scalar::F64) {
+  char* end = nullptr;
+  const double v = type == Scalar::F32 ? std::strtof(token.c_str(), &end) : std::strtod(token.c_str(), &end);
+  if (end == token.c_str() || *end != '\0') fail(name, "value '" + token.substr(0, 32) + "' is not a number");
+  return v;
+}
+
+// The next line of `bytes` from `pos` (without its end of line); false at the end.
+bool nextLine(const std::string& bytes, size_t& pos, std::string& line) {
+  if (pos >= bytes.size()) return false;
+  const size_t nl = bytes.find('\n', pos);
+  const size_t end = nl == std::string::npos ? bytes.size() : nl;
+  line.assign(bytes, pos, end - pos);
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  pos = nl == std::string::npos ? bytes.size() : nl + 1;
+  return true;
+}
+
+// PCD binary_compressed payloads are LZF (liblzf's format): literal runs and back references.
+bool lzfDecompress(const unsigned char* in, size_t in_len, unsigned char* out, size_t out_len) {
+  size_t ip = 0, op = 0;
+  while (ip < in_len) {
+    const unsigned ctrl = in[ip++];
+    if (ctrl < 32) {  // a literal run of ctrl + 1 bytes
+      const size_t len = ctrl + 1;
+      if (ip + len > in_len || op + len > out_len) return false;
+      std::memcpy(out + op, in + ip, len);
+      ip += len, op += len;
+    } else {  // a back reference
+      size_t len = ctrl >> 5;
+      if (len == 7) {
+        if (ip >= in_len) return false;
+        len += in[ip++];
+      }
+      len += 2;
+      if (ip >= in_len) return false;
+      const size_t back = ((ctrl & 0x1f) << 8) + in[ip++] + 1;
+      if (back > op || op + len > out_len) return false;
+      for (size_t k = 0; k < len; ++k, ++op) out[op] = out[op - back];
+    }
+  }
+  return op == out_len;
+}
+
+// A field of a PCD record (its offset and type in one point's row).
+struct PcdField {
+  std::string name;
+  Scalar type = Scalar::F32;
+  u64 count = 1;
+  u64 offset = 0;  // bytes from the start of a point (binary), or value index (ascii)
+};
+
+Scalar pcdScalar(char type, u64 size, const std::string& name, const std::string& field) {
+  if (type == 'F' && size == 4) return Scalar::F32;
+  if (type == 'F' && size == 8) return Scalar::F64;
+  if (type == 'U' || type == 'I') {
+    const bool u = type == 'U';
+    if (size == 1) return u ? Scalar::U8 : Scalar::I8;
+    if (size == 2) return u ? Scalar::U16 : Scalar::I16;
+    if (size == 4) return u ? Scalar::U32 : Scalar::I32;
+    if (size == 8) return u ? Scalar::U64 : Scalar::I64;
+  }
+  fail(name, "PCD field '" + field + "': TYPE " + std::string(1, type) + " with SIZE " + std::to_string(size) +
+                 " is not a supported number type");
+}
+
+}  // namespace
+
+std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name) {
+  std::vector<std::string> fields, sizes, types, counts;
+  std::string width_text, height_text, points_text, data;
+  size_t pos = 0;
+  std::string line;
+  for (int n = 0; data.empty(); ++n) {
+    if (n > 64 || pos > 65536 || !nextLine(bytes, pos, line)) fail(name, "no PCD header (no DATA line)");
+    std::vector<std::string> w = words(line);
+    if (w.empty() || w[0][0] == '#') continue;
+    const std::string key = w[0];
+    w.erase(w.begin());
+    if (key == "FIELDS") fields = w;
+    else if (key == "SIZE") sizes = w;
+    else if (key == "TYPE") types = w;
+    else if (key == "COUNT") counts = w;
+    else if (key == "WIDTH" && w.size() == 1) width_text = w[0];
+    else if (key == "HEIGHT" && w.size() == 1) height_text = w[0];
+    else if (key == "POINTS" && w.size() == 1) points_text = w[0];
+    else if (key == "DATA" && w.size() == 1) data = w[0];
+    else if (key != "VERSION" && key != "VIEWPOINT") fail(name, "not a PCD header line: '" + line.substr(0, 40) + "'");
+  }
+  const size_t nf = fields.size();
+  if (nf == 0 || nf > 1024) fail(name, "PCD header: FIELDS missing or too many");
+  if (counts.empty()) counts.assign(nf, "1");
+  if (sizes.size() != nf || types.size() != nf || counts.size() != nf)
+    fail(name, "PCD header: FIELDS, SIZE, TYPE and COUNT disagree in length");
+  std::vector<PcdField> layout(nf);
+  u64 point_size = 0, values_per_point = 0;
+  for (size_t k = 0; k < nf; ++k) {
+    PcdField& f = layout[k];
+    f.name = fields[k];
+    const u64 size = toCount(sizes[k], name, "PCD SIZE");
+    if (types[k].size() != 1) fail(name, "PCD TYPE '" + types[k].substr(0, 8) + "' is not F, U or I");
+    f.type = pcdScalar(types[k][0], size, name, f.name);
+    f.count = toCount(counts[k], name, "PCD COUNT");
+    if (f.count == 0 || f.count > 65536) fail(name, "PCD COUNT of field '" + f.name + "' must be 1 to 65536");
+    f.offset = data == "ascii" ? values_per_point : point_size;
+    point_size += size * f.count;  // bounded: 1024 fields x 8 bytes x 65536
+    values_per_point += f.count;
+  }
+  auto find = [&](const char* field) -> const PcdField* {
+    for (const PcdField& f : layout)
+      if (f.name == field) return &f;
+    return nullptr;
+  };
+  const PcdField *fx = find("x"), *fy = find("y"), *fz = find("z"), *fi = find("intensity");
+  if (!fx || !fy || !fz) fail(name, "PCD has no x, y and z fields");
+  for (const PcdField* f : {fx, fy, fz})
+    if (f->count != 1 || (f->type != Scalar::F32 && f->type != Scalar::F64))
+      fail(name, "PCD field '" + f->name + "' must be one float (F 4 or F 8)");
+  if (width_text.empty()) fail(name, "PCD header: WIDTH missing");
+  const u64 width = toCount(width_text, name, "PCD WIDTH");
+  const u64 height = height_text.empty() ? 1 : toCount(height_text, name, "PCD HEIGHT");
+  const u64 points = mulChecked(width, height, name, "PCD WIDTH * HEIGHT");
+  if (!points_text.empty() && toCount(points_text, name, "PCD POINTS") != points)
+    fail(name, "PCD header: WIDTH * HEIGHT != POINTS");
+  const size_t body = pos;
+  const u64 available = bytes.size() - body;
+
+  std::vector<PointXYZI> out;
+  auto value = [&](const char* row, const PcdField* f) { return readScalar(row + f->offset, f->type, false); };
+  if (data == "binary") {
+    const u64 need = mulChecked(points, point_size, name, "PCD POINTS * point size");
+    if (need > available)
+      fail(name, "truncated: " + std::to_string(points) + " points need " + std::to_string(need) +
+                     " bytes of data, the file has " + std::to_string(available));
+    out.resize(points);
+    for (u64 k = 0; k < points; ++k) {
+      const char* row = bytes.data() + body + k * point_size;
+      out[k] = {toFloat(value(row, fx)), toFloat(value(row, fy)), toFloat(value(row, fz)),
+                fi ? toFloat(value(row, fi)) : 0.0f};
+    }
+  } else if (data == "binary_compressed") {
+    if (available < 8) fail(name, "truncated binary_compressed data");
+    std::uint32_t packed[2];
+    std::memcpy(packed, bytes.data() + body, 8);
+    const u64 need = mulChecked(points, point_size, name, "PCD POINTS * point size");
+    if (packed[1] != need) fail(name, "binary_compressed: the uncompressed size disagrees with the header");
+    if (packed[0] > available - 8) fail(name, "truncated binary_compressed data");
+    // LZF expands at most ~100x (a 3-byte reference yields at most 264 bytes): a larger claim is a lie.
+    if (need > 128 * u64{packed[0]} + 64) fail(name, "binary_compressed: impossible compression ratio");
+    std::string raw(need, '\0');
+    if (!lzfDecompress(reinterpret_cast<const unsigned char*>(bytes.data() + body + 8), packed[0],
+                       reinterpret_cast<unsigned char*>(&raw[0]), need))
+      fail(name, "binary_compressed: corrupt LZF data");
+    // Field-major: every point's value of field 0, then of field 1, ...
+    auto column = [&](const PcdField* f, u64 k) {
+      const u64 start = mulChecked(f->offset, points, name, "PCD offset");
+      return readScalar(raw.data() + start + k * scalarSize(f->type), f->type, false);
+    };
+    out.resize(points);
+    for (u64 k = 0; k < points; ++k)
+      out[k] = {toFloat(column(fx, k)), toFloat(column(fy, k)), toFloat(column(fz, k)), fi ? toFloat(column(fi, k)) : 0.0f};
+  } else if (data == "ascii") {
+    // Every value takes at least two bytes (a digit and a separator).
+    if (points > available / 2 + 1) fail(name, "truncated: " + std::to_string(points) + " points cannot fit in " +
+                                                   std::to_string(available) + " bytes");
+    out.reserve(points);
+    std::vector<std::string> w;
+    while (out.size() < points && nextLine(bytes, pos, line)) {
+      w = words(line);
+      if (w.empty()) continue;
+      if (w.size() != values_per_point)
+        fail(name, "point " + std::to_string(out.size()) + " has " + std::to_string(w.size()) + " values, the header says " +
+                       std::to_string(values_per_point));
+      auto at = [&](const PcdField* f) { return asciiNumber(w[f->offset], name, f->type); };
+      out.push_back({toFloat(at(fx)), toFloat(at(fy)), toFloat(at(fz)), fi ? toFloat(at(fi)) : 0.0f});
+    }
+    if (out.size() != points)
+      fail(name, "truncated: " + std::to_string(out.size()) + " of " + std::to_string(points) + " points");
+  } else {
+    fail(name, "PCD DATA '" + data.substr(0, 32) + "' is not ascii, binary or binary_compressed");
+  }
+  return out;
+}
+
+namespace {
+
+struct PlyProperty {
+  std::string name;
+  Scalar type = Scalar::F32;
+  bool list = false;
+  Scalar count_type = Scalar::U8;
+};
+
+struct PlyElement {
+  std::string name;
+  u64 count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+Scalar plyScalar(const std::string& t, const std::string& name) {
+  if (t == "char" || t == "int8") return Scalar::I8;
+  if (t == "uchar" || t == "uint8") return Scalar::U8;
+  if (t == "short" || t == "int16") return Scalar::I16;
+  if (t == "ushort" || t == "uint16") return Scalar::U16;
+  if (t == "int" || t == "int32") return Scalar::I32;
+  if (t == "uint" || t == "uint32") return Scalar::U32;
+  if (t == "float" || t == "float32") return Scalar::F32;
+  if (t == "double" || t == "float64") return Scalar::F64;
+  fail(name, "PLY property type '" + t.substr(0, 16) + "' is unknown");
+}
+
+}  // namespace
+
+std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name) {
+  size_t pos = 0;
+  std::string line;
+  if (!nextLine(bytes, pos, line) || line != "ply") fail(name, "not a PLY file (no 'ply' line)");
+  std::string format;
+  std::vector<PlyElement> elements;
+  bool ended = false;
+  for (int n = 0; !ended; ++n) {
+    if (n > 10000 || pos > (1 << 20) || !nextLine(bytes, pos, line)) fail(name, "PLY header without end_header");
+    const std::vector<std::string> w = words(line);
+    if (w.empty()) continue;
+    if (w[0] == "format" && w.size() == 3) format = w[1];
+    else if (w[0] == "comment" || w[0] == "obj_info") continue;
+    else if (w[0] == "element" && w.size() == 3) elements.push_back({w[1], toCount(w[2], name, "PLY element count"), {}});
+    else if (w[0] == "property" && !elements.empty() && w.size() == 3)
+      elements.back().properties.push_back({w[2], plyScalar(w[1], name), false, Scalar::U8});
+    else if (w[0] == "property" && !elements.empty() && w.size() == 5 && w[1] == "list")
+      elements.back().properties.push_back({w[4], plyScalar(w[3], name), true, plyScalar(w[2], name)});
+    else if (w[0] == "end_header") ended = true;
+    else fail(name, "not a PLY header line: '" + line.substr(0, 40) + "'");
+  }
+  const bool ascii = format == "ascii", big = format == "binary_big_endian";
+  if (!ascii && !big && format != "binary_little_endian") fail(name, "PLY format '" + format.substr(0, 32) + "' is unknown");
+  const auto vertex = std::find_if(elements.begin(), elements.end(), [](const PlyElement& e) { return e.name == "vertex"; });
+  if (vertex == elements.end()) fail(name, "PLY has no vertex element");
+  int ix = -1, iy = -1, iz = -1, ii = -1;
+  for (size_t k = 0; k < vertex->properties.size(); ++k) {
+    const PlyProperty& p = vertex->properties[k];
+    int* slot = p.name == "x" ? &ix : p.name == "y" ? &iy : p.name == "z" ? &iz : p.name == "intensity" ? &ii : nullptr;
+    if (!slot) continue;
+    if (p.list) fail(name, "PLY vertex property '" + p.name + "' is a list");
+    *slot = static_cast<int>(k);
+  }
+  if (ix < 0 || iy < 0 || iz < 0) fail(name, "PLY vertex element has no x, y and z");
+
+  std::vector<PointXYZI> out;
+  std::vector<double> values;  // one record's scalar properties
+  if (ascii) {
+    // Each record of each element takes a line; a vertex at least 2 bytes a property.
+    std::vector<std::string> w;
+    for (const PlyElement& e : elements) {
+      const bool is_vertex = &e == &*vertex;
+      if (is_vertex) {
+        if (e.count > (bytes.size() - pos) / 2 + 1) fail(name, "truncated: the vertex count cannot fit in the file");
+        out.reserve(e.count);
+      }
+      for (u64 r = 0; r < e.count; ++r) {
+        if (!nextLine(bytes, pos, line)) fail(name, "truncated: element '" + e.name + "' ends at record " + std::to_string(r));
+        w = words(line);
+        size_t t = 0;
+        values.assign(e.properties.size(), 0.0);
+        for (size_t k = 0; k < e.properties.size(); ++k) {
+          if (t >= w.size()) fail(name, "record " + std::to_string(r) + " of '" + e.name + "' has too few values");
+          if (e.properties[k].list) {
+            const u64 n = toCount(w[t++], name, "PLY list length");
+            if (n > w.size() - t) fail(name, "record " + std::to_string(r) + " of '" + e.name + "': list longer than its line");
+            t += n;
+          } else {
+            values[k] = asciiNumber(w[t++], name, e.properties[k].type);
+          }
+        }
+        if (is_vertex)
+          out.push_back({toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
+      }
+      if (is_vertex) break;
+    }
+    return out;
+  }
+  // Binary: a record is read property by property; a list's length comes from the data and must
+  // fit in what is left.
+  const char* const data = bytes.data();
+  const u64 size = bytes.size();
+  for (const PlyElement& e : elements) {
+    const bool is_vertex = &e == &*vertex;
+    bool fixed = true;
+    u64 record = 0;
+    for (const PlyProperty& p : e.properties) {
+      fixed = fixed && !p.list;
+      record += scalarSize(p.type);
+    }
+    if (fixed) {
+      const u64 need = mulChecked(e.count, record, name, "PLY element size");
+      if (need > size - pos)
+        fail(name, "truncated: element '" + e.name + "' needs " + std::to_string(need) + " bytes, the file has " +
+                       std::to_string(size - pos));
+    }
+    if (is_vertex) out.reserve(std::min<u64>(e.count, (size - pos) / std::max<u64>(record, 1)));
+    for (u64 r = 0; r < e.count; ++r) {
+      values.assign(e.properties.size(), 0.0);
+      for (size_t k = 0; k < e.properties.size(); ++k) {
+        const PlyProperty& p = e.properties[k];
+        if (p.list) {
+          if (static_cast<u64>(scalarSize(p.count_type)) > size - pos) fail(name, "truncated list in '" + e.name + "'");
+          const double n = readScalar(data + pos, p.count_type, big);
+          pos += scalarSize(p.count_type);
+          if (!(n >= 0) || n > static_cast<double>((size - pos) / scalarSize(p.type)))
+            fail(name, "record " + std::to_string(r) + " of '" + e.name + "': list length " + std::to_string(n) +
+                           " does not fit in the file");
+          pos += static_cast<u64>(n) * scalarSize(p.type);
+        } else {
+          if (static_cast<u64>(scalarSize(p.type)) > size - pos) fail(name, "truncated: element '" + e.name + "'");
+          values[k] = readScalar(data + pos, p.type, big);
+          pos += scalarSize(p.type);
+        }
+      }
+      if (is_vertex)
+        out.push_back({toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
+    }
+    if (is_vertex) break;
+  }
+  return out;
+}
+
+std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name) {
+  if (bytes.size() % 16 != 0)
+    fail(name, "size " + std::to_string(bytes.size()) + " is not a multiple of 16 (x y z intensity float32)");
+  std::vector<PointXYZI> out(bytes.size() / 16);
+  for (size_t k = 0; k < out.size(); ++k) {
+    float v[4];
+    std::memcpy(v, bytes.data() + 16 * k, 16);
+    out[k] = {v[0], v[1], v[2], v[3]};
+  }
+  return out;
+}
+
+std::vector<PointXYZI> readPcd(const std::string& path) { return parsePcd(readAll(path), path); }
+std::vector<PointXYZI> readPly(const std::string& path) { return parsePly(readAll(path), path); }
+std::vector<PointXYZI> readKittiBin(const std::string& path) { return parseKittiBin(readAll(path), path); }
+
+std::vector<PointXYZI> readScanFile(const std::string& path) {
+  std::string ext;
+  const size_t dot = path.find_last_of('.');
+  if (dot != std::string::npos && path.find('/', dot) == std::string::npos) ext = path.substr(dot);
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (ext == ".pcd") return readPcd(path);
+  if (ext == ".ply") return readPly(path);
+  if (ext == ".bin") return readKittiBin(path);
+  fail(path, "unknown scan extension '" + ext + "' (expected .pcd, .ply or .bin)");
+}
+
+}  // namespace barymap::io
