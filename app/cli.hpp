@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdio>
 #include <iostream>
 #include <map>
 #include <stdexcept>
@@ -70,6 +71,23 @@ struct Args {
     }
     if (used != it->second.size() || it->second.empty())
       throw UsageError("option " + name + " expects an integer, got '" + it->second + "'");
+    return v;
+  }
+  // The same, and within [lo, hi]; a usage error naming the option and its range otherwise.
+  long long getInt(const std::string& name, long long fallback, long long lo, long long hi) const {
+    const long long v = getInt(name, fallback);
+    if (v < lo || v > hi)
+      throw UsageError("option " + name + " must be an integer from " + std::to_string(lo) + " to " +
+                       std::to_string(hi) + ", got '" + get(name) + "'");
+    return v;
+  }
+  double getDouble(const std::string& name, double fallback, double lo, double hi) const {
+    const double v = getDouble(name, fallback);
+    if (!(v >= lo && v <= hi)) {
+      char range[96];
+      std::snprintf(range, sizeof range, "%g to %g", lo, hi);
+      throw UsageError("option " + name + " must be a number from " + range + ", got '" + get(name) + "'");
+    }
     return v;
   }
   double getDouble(const std::string& name, double fallback) const {

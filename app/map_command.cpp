@@ -5,6 +5,7 @@
 #include <barymap/frontend/map_export.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
+#include <barymap/io/output_folder.hpp>
 #include <barymap/io/report.hpp>
 
 #include <sys/resource.h>
@@ -53,6 +54,10 @@ int runMap(int argc, char** argv) {
     if (args.positionals.size() != 1) throw UsageError("expected one scan folder");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
+    const std::string scans_dir = args.positionals[0];
+    std::error_code ec;
+    if (std::filesystem::exists(out_dir) && std::filesystem::equivalent(out_dir, scans_dir, ec))
+      throw UsageError("the output folder is the scan folder '" + scans_dir + "': the next run would read map.pcd as a scan");
     frontend::MappingConfig config;
     if (args.has("--config")) config = frontend::loadMappingConfig(args.get("--config"));
     for (const std::string& s : args.all["--set"]) frontend::applyOverride(config, s);
@@ -80,17 +85,19 @@ int runMap(int argc, char** argv) {
       if (!file.fixes.empty()) georef = io::originAt(file.fixes.front());
       for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
     }
-    frontend::MappingResult result = frontend::runMapping(args.positionals[0], config, progress, fixes);
+    // Taken before the work: a second run into the same folder is refused at once.
+    io::OutputFolder out(out_dir, {"map.pcd", "poses_kitti.txt", "trajectory_tum.txt", "graph.g2o", "preview.png",
+                                   "config_used.yaml", "georef.yaml", "report.json"});
+    frontend::MappingResult result = frontend::runMapping(scans_dir, config, progress, fixes);
     Stopwatch stage;
     frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
     result.stage_seconds["map assembly"] += stage.lap();
-    frontend::writeMappingOutputs(out_dir, result, *map, config);
-    io::writeFileAtomically((std::filesystem::path(out_dir) / "config_used.yaml").string(),
-                            [&](std::ostream& os) { os << frontend::toYaml(config); });
+    frontend::writeMappingOutputs(out.staging(), result, *map, config);
+    io::writeFileAtomically(out.staged("config_used.yaml"), [&](std::ostream& os) { os << frontend::toYaml(config); });
     result.stage_seconds["write outputs"] += stage.lap();
     const double total_seconds = run_clock.elapsed();
 
-    if (result.gnss_used) io::writeGeoreference((std::filesystem::path(out_dir) / "georef.yaml").string(), georef);
+    if (result.gnss_used) io::writeGeoreference(out.staged("georef.yaml"), georef);
     io::Json report = frontend::mappingReport(result);
     if (args.has("--gnss")) {
       report["gnss_lines_skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
@@ -100,13 +107,14 @@ int runMap(int argc, char** argv) {
         report["georef"]["alt"] = georef.alt0;
       }
     }
-    report["input"] = args.positionals[0];
+    report["input"] = scans_dir;
     report["map_points"] = static_cast<std::int64_t>(map->size());
     report["total_seconds"] = total_seconds;
     report["scans_per_second"] = result.scans.size() / total_seconds;
     report["peak_memory_mb"] = peakMemoryMb();
     const std::string text = report.dump();
-    io::writeFileAtomically((std::filesystem::path(out_dir) / "report.json").string(), [&](std::ostream& os) { os << text; });
+    io::writeFileAtomically(out.staged("report.json"), [&](std::ostream& os) { os << text; });
+    out.commit("report.json");
 
     int skipped = 0, accepted = 0, tried = static_cast<int>(result.loops.size());
     for (bool s : result.skipped) skipped += s;

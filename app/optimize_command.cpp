@@ -77,6 +77,13 @@ Options parseOptions(int argc, char** argv) {
   o.quiet = args.has("--quiet");
   o.utm = args.has("--utm");
   o.report = args.get("--report");
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  auto same = [&](const std::string& a, const std::string& b) {
+    return fs::weakly_canonical(a, ec) == fs::weakly_canonical(b, ec);
+  };
+  if (!o.report.empty() && same(o.report, o.output)) throw UsageError("--report and -o name the same file '" + o.output + "'");
+  if (!o.report.empty() && same(o.report, o.input)) throw UsageError("--report names the input graph '" + o.input + "'");
   SolveOptions& solve = o.optimize.solve;
   try {
     solve.mode = parseMode(args.get("--mode", "linear"));
@@ -84,17 +91,17 @@ Options parseOptions(int argc, char** argv) {
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }
-  const long long refine = args.getInt("--refine", 0);
-  if (refine < 0) throw UsageError("--refine must be 0 or more");
-  solve.refine_iterations = static_cast<int>(refine);
-  const long long rounds = args.getInt("--prior-rounds", 1);
-  if (rounds < 1 || rounds > 1000) throw UsageError("--prior-rounds must be between 1 and 1000");
-  solve.frame_prior_rounds = static_cast<int>(rounds);
+  solve.refine_iterations = static_cast<int>(args.getInt("--refine", 0, 0, 1000));
+  solve.frame_prior_rounds = static_cast<int>(args.getInt("--prior-rounds", 1, 1, 1000));
   if (args.has("--anchor")) o.anchor_id = args.getInt("--anchor", 0);
   o.optimize.reject_outliers = args.has("--reject-outliers");
   if (args.has("--lever-arm")) o.optimize.gnss.lever_arm = parseVector3(args.get("--lever-arm"), "--lever-arm");
   o.gnss_file = args.get("--gnss");
-  if (args.has("--gnss-origin")) o.gnss_origin = parseVector3(args.get("--gnss-origin"), "--gnss-origin");
+  if (args.has("--gnss-origin")) {
+    o.gnss_origin = parseVector3(args.get("--gnss-origin"), "--gnss-origin");
+    const std::string why = io::geodeticProblem(o.gnss_origin->x(), o.gnss_origin->y(), o.gnss_origin->z());
+    if (!why.empty()) throw UsageError("--gnss-origin " + args.get("--gnss-origin") + ": " + why);
+  }
   return o;
 }
 
@@ -142,7 +149,6 @@ void printSolve(const Options& o, const PoseGraph& graph, const SolveResult& res
     std::printf("refine: %d iterations, %s (linear stage gave %.10g)\n", result.refine_iterations_done,
                 result.refine_converged ? "converged" : "not converged", result.objective_linear);
   std::printf("rho %.10g\n", result.rho);
-  if (!result.message.empty()) std::printf("note: %s\n", result.message.c_str());
 }
 
 void writeUtm(const std::string& path, const PoseGraph& graph, const io::Georeference& georef) {
@@ -211,6 +217,7 @@ int runOptimize(int argc, char** argv) {
     const io::LoadedGraph loaded = io::readGraph(o.input);
     const double parse_seconds = watch.lap();
     const PoseGraph& graph = loaded.graph;
+    if (!o.anchor_id && loaded.fixed_id) o.anchor_id = loaded.fixed_id;  // g2o's FIX names the held vertex
     if (o.anchor_id) {
       if (!graph.hasId(*o.anchor_id))
         throw UsageError("--anchor " + std::to_string(*o.anchor_id) + " is not a vertex of " + o.input);
@@ -240,6 +247,7 @@ int runOptimize(int argc, char** argv) {
       std::printf("outlier rejection: %d of %d edges rejected (%.4f s)\n", result.outliers.rejected,
                   graph.numEdges(), result.outliers.seconds);
     if (!o.quiet) printSolve(o, result.graph, result.solve, solve_seconds);
+    if (!result.solve.message.empty()) std::fprintf(stderr, "warning: %s\n", result.solve.message.c_str());
 
     result.graph.setPoses(result.solve.T_world_node);
     io::writeGraph(o.output, result.graph, io::formatForPath(o.output));

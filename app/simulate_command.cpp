@@ -41,20 +41,18 @@ int runSimulate(int argc, char** argv) {
               {"--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one output folder");
     sim::LidarSimOptions o;
-    o.scans = static_cast<int>(args.getInt("--scans", o.scans));
-    o.seed = static_cast<std::uint32_t>(args.getInt("--seed", o.seed));
-    o.beams = static_cast<int>(args.getInt("--beams", o.beams));
-    o.vertical_fov_min_deg = args.getDouble("--fov-min", o.vertical_fov_min_deg);
-    o.vertical_fov_max_deg = args.getDouble("--fov-max", o.vertical_fov_max_deg);
-    o.azimuth_resolution_deg = args.getDouble("--azimuth-res", o.azimuth_resolution_deg);
-    o.max_range = args.getDouble("--max-range", o.max_range);
-    o.range_noise = args.getDouble("--range-noise", o.range_noise);
-    o.laps = static_cast<int>(args.getInt("--laps", o.laps));
-    o.gnss_sigma_h = args.getDouble("--gnss-sigma-h", o.gnss_sigma_h);
-    o.gnss_sigma_v = args.getDouble("--gnss-sigma-v", o.gnss_sigma_v);
-    if (o.scans < 2 || o.beams < 1 || o.laps < 1 || o.azimuth_resolution_deg <= 0 || o.max_range <= 0 ||
-        o.range_noise < 0 || o.vertical_fov_max_deg <= o.vertical_fov_min_deg)
-      throw UsageError("invalid sensor or sequence parameters");
+    o.scans = static_cast<int>(args.getInt("--scans", o.scans, 2, 1000000));
+    o.seed = static_cast<std::uint32_t>(args.getInt("--seed", o.seed, 0, 4294967295LL));
+    o.beams = static_cast<int>(args.getInt("--beams", o.beams, 1, 1024));
+    o.vertical_fov_min_deg = args.getDouble("--fov-min", o.vertical_fov_min_deg, -90.0, 90.0);
+    o.vertical_fov_max_deg = args.getDouble("--fov-max", o.vertical_fov_max_deg, -90.0, 90.0);
+    o.azimuth_resolution_deg = args.getDouble("--azimuth-res", o.azimuth_resolution_deg, 0.01, 90.0);
+    o.max_range = args.getDouble("--max-range", o.max_range, 1.0, 10000.0);
+    o.range_noise = args.getDouble("--range-noise", o.range_noise, 0.0, 10.0);
+    o.laps = static_cast<int>(args.getInt("--laps", o.laps, 1, 1000));
+    o.gnss_sigma_h = args.getDouble("--gnss-sigma-h", o.gnss_sigma_h, 1e-3, 1000.0);
+    o.gnss_sigma_v = args.getDouble("--gnss-sigma-v", o.gnss_sigma_v, 1e-3, 1000.0);
+    if (o.vertical_fov_max_deg <= o.vertical_fov_min_deg) throw UsageError("--fov-max must be above --fov-min");
     const bool quiet = args.has("--quiet");
     const sim::LidarSimSequence seq = sim::simulateLidarSequence(args.positionals[0], o, [&](int done, int total) {
       if (!quiet && (done % 25 == 0 || done == total)) std::fprintf(stderr, "[simulate] %d/%d scans\n", done, total);

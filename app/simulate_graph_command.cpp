@@ -41,7 +41,7 @@ int runSimulateGraph(int argc, char** argv) {
     if (args.positionals.size() != 1) throw UsageError("expected one output file");
     if (args.has("--drive")) {
       sim::GnssDriveOptions d;
-      d.seed = static_cast<std::uint32_t>(args.getInt("--seed", 42));
+      d.seed = static_cast<std::uint32_t>(args.getInt("--seed", 42, 0, 4294967295LL));
       const sim::GnssDrive drive = sim::simulateGnssDrive(d);
       io::writeGraph(args.positionals[0], drive.graph, io::GraphFormat::G2o);
       if (args.has("--truth")) {
@@ -66,16 +66,14 @@ int runSimulateGraph(int argc, char** argv) {
       return 0;
     }
     sim::PoseGraphSimOptions o;
-    o.num_poses = static_cast<int>(args.getInt("--poses", 2000));
-    o.laps = static_cast<int>(args.getInt("--laps", 3));
-    if (o.num_poses < 2 || o.laps < 1) throw UsageError("--poses must be at least 2 and --laps at least 1");
-    o.lap_radius = args.has("--radius") ? args.getDouble("--radius", 0.0)
+    o.num_poses = static_cast<int>(args.getInt("--poses", 2000, 2, 10000000));
+    o.laps = static_cast<int>(args.getInt("--laps", 3, 1, 1000));
+    o.lap_radius = args.has("--radius") ? args.getDouble("--radius", 0.0, 1e-3, 1e6)
                                         : o.num_poses / (2.0 * M_PI * o.laps);
     o.loop_radius = std::max(2.0, 0.05 * o.lap_radius);
-    o.sigma_translation = args.getDouble("--sigma-t", 0.05);
-    o.sigma_rotation = args.getDouble("--sigma-r", 0.01);
-    if (o.sigma_translation < 0 || o.sigma_rotation < 0) throw UsageError("sigmas must not be negative");
-    o.seed = static_cast<std::uint32_t>(args.getInt("--seed", 42));
+    o.sigma_translation = args.getDouble("--sigma-t", 0.05, 0.0, 100.0);
+    o.sigma_rotation = args.getDouble("--sigma-r", 0.01, 0.0, 3.0);
+    o.seed = static_cast<std::uint32_t>(args.getInt("--seed", 42, 0, 4294967295LL));
     sim::SimulatedPoseGraph simulated = sim::simulatePoseGraph(o);
     io::writeGraph(args.positionals[0], simulated.graph, io::GraphFormat::G2o);
     if (args.has("--truth")) {

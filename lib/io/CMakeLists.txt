@@ -9,5 +9,6 @@ barymap_library(io
     src/point_cloud_io.cpp
     src/gnss_io.cpp
     src/scan_readers.cpp
+    src/output_folder.cpp
   PUBLIC_DEPS barymap_backend
   PRIVATE_DEPS ZLIB::ZLIB GeographicLib::GeographicLib)

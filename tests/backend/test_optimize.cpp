@@ -111,3 +111,57 @@ TEST(Optimize, TooFewFixesSolveWithoutGnssAndSaySo) {
 
 }  // namespace
 }  // namespace barymap
+
+namespace barymap {
+namespace {
+
+// Issue 12, case 8: one information entry of 1e12 on a loop edge, the input at the optimum. The
+// linear mode's one isotropic weight per edge makes its result far worse than that input; the
+// solve must not hand it back, and refinement from there keeps the optimum.
+TEST(Optimize, ExtremeInformationNeverMakesTheLinearResultWorseThanItsInput) {
+  auto s = noisyGraph(11);
+  PoseGraph g;
+  for (const Node& n : s.graph.nodes()) g.addNode(n.id, n.T_world_node);
+  bool bent = false;
+  for (const Edge& e : s.graph.edges()) {
+    Matrix6d info = e.information;
+    if (!bent && e.to - e.from > 1) info(0, 0) = 1e12, bent = true;
+    g.addEdge(s.graph.nodes()[e.from].id, s.graph.nodes()[e.to].id, e.T_from_to, info, e.kind);
+  }
+  SolveOptions refine;
+  refine.refine_iterations = 20;
+  const SolveResult optimum = solve(g, refine);
+  ASSERT_NE(optimum.status, SolveStatus::Failed) << optimum.message;
+  g.setPoses(optimum.T_world_node);
+  const SolveResult r = solve(g);
+  ASSERT_EQ(r.status, SolveStatus::Ok) << r.message;
+  EXPECT_GT(r.objective_linear, 10.0 * r.objective_initial) << "the case must bite";
+  EXPECT_LE(r.objective_final, r.objective_initial);
+  EXPECT_NE(r.message.find("input poses are kept"), std::string::npos) << r.message;
+  for (int i = 0; i < g.numNodes(); ++i)
+    EXPECT_TRUE(r.T_world_node[i].isApprox(g.nodes()[i].T_world_node, 1e-9)) << i;
+  const SolveResult refined = solve(g, refine);
+  EXPECT_LE(refined.objective_final, r.objective_initial * (1 + 1e-9));
+  // The paper mode is reported as published, whatever it gives.
+  SolveOptions paper;
+  paper.mode = Mode::Paper;
+  EXPECT_EQ(solve(g, paper).message.find("input poses are kept"), std::string::npos);
+}
+
+TEST(Optimize, ATranslationBeyondAMillionKilometresIsRefusedByTheGraph) {
+  PoseGraph g;
+  g.addNode(0, Eigen::Isometry3d::Identity());
+  g.addNode(1, Eigen::Isometry3d::Identity());
+  Eigen::Isometry3d far = Eigen::Isometry3d::Identity();
+  far.translation().x() = 1e154;
+  try {
+    g.addEdge(0, 1, far, Matrix6d::Identity());
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("at most 1e+09 m"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(g.addNode(2, far), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace barymap

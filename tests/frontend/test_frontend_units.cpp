@@ -64,6 +64,35 @@ TEST(Config, UnknownKeysWrongTypesAndBadValuesNameTheKey) {
   EXPECT_THROW(applyOverride(c, "registration.method=magic"), std::invalid_argument);
   EXPECT_THROW(applyOverride(c, "preprocess.voxel_size=-1"), std::invalid_argument);
   EXPECT_THROW(applyOverride(c, "nonsense"), std::invalid_argument);
+  // Issue 12, case 11: every number has a range, named in the error; NaN, infinities and quoted
+  // strings are not numbers.
+  const std::pair<const char*, const char*> refused[] = {
+      {"preprocess.voxel_size=.nan", "'preprocess.voxel_size' must be from 0.001 to 100, got nan"},
+      {"gnss.max_gap=-.inf", "'gnss.max_gap' must be from 1e-06"},
+      {"variance.rotation_per_translation=0", "'variance.rotation_per_translation' must be from 1e-09"},
+      {"preprocess.outlier_neighbors=-5", "'preprocess.outlier_neighbors' must be from 1 to 1000, got -5"},
+      {"map.preview_size=30000", "'map.preview_size' must be from 16 to 4096, got 30000"},
+      {"registration.step_gate='0.7'", "wrong type"},
+      {"registration.transformation_epsilon=-1e-6", "'registration.transformation_epsilon' must be from 0 to 1"},
+      {"registration.max_correspondence_fine=3", "must not exceed max_correspondence_coarse"},
+  };
+  for (const auto& [assignment, says] : refused) {
+    MappingConfig fresh;
+    try {
+      applyOverride(fresh, assignment);
+      ADD_FAILURE() << assignment << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << assignment << ": " << e.what();
+    }
+  }
+  // Values round-trip through config_used.yaml.
+  MappingConfig precise;
+  applyOverride(precise, "preprocess.voxel_size=0.1234567");
+  applyOverride(precise, "registration.transformation_epsilon=1.23456789012e-7");
+  std::ofstream(dir / "round.yaml") << toYaml(precise);
+  const MappingConfig back = loadMappingConfig((dir / "round.yaml").string());
+  EXPECT_EQ(back.preprocess.voxel_size, 0.1234567);
+  EXPECT_EQ(back.registration.transformation_epsilon, 1.23456789012e-7);
   EXPECT_THROW(loadMappingConfig((dir / "missing.yaml").string()), std::invalid_argument);
 }
 

@@ -148,6 +148,8 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     result.status = SolveStatus::Ok;
     detail::refineInto(result, graph, -1, T, options, {&fixes, gnss.lever_arm}, nullptr, watch,
                        "refine: Gauss-Newton on SE(3) with fixes");
+    if (!detail::allFinite(T))
+      throw std::runtime_error("GNSS fusion produced non-finite poses (measurements or fixes out of range)");
     result.T_world_node = T;
   } catch (const std::exception& e) {
     result.status = SolveStatus::Failed;

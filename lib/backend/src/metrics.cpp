@@ -18,6 +18,9 @@ Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from,
   mt /= static_cast<double>(to.size());
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
   for (size_t k = 0; k < from.size(); ++k) H += (from[k] - mf) * (to[k] - mt).transpose();
+  // Non-finite or overflowing coordinates make the SVD's result arbitrary: an error instead.
+  if (!mf.allFinite() || !mt.allFinite() || !H.allFinite())
+    throw std::invalid_argument("alignRigid: the positions are not finite or too large to align");
   // registerRotation's convention: R with R * from ~ to from H = sum from to^T.
   const Eigen::Matrix3d R = rotationFromCrossCovariance(H);
   return makeIsometry(R, mt - R * mf);
@@ -42,6 +45,8 @@ AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& esti
   }
   err.count = static_cast<int>(pe.size());
   err.rmse = std::sqrt(sum / pe.size());
+  if (!std::isfinite(err.rmse))
+    throw std::invalid_argument("ATE: the errors are not finite (positions non-finite or too large)");
   return err;
 }
 
@@ -64,6 +69,8 @@ RelativeError relativePoseError(const std::vector<Eigen::Isometry3d>& estimate,
     err.translation_rmse = std::sqrt(st / err.count);
     err.rotation_rmse_deg = std::sqrt(sr / err.count) * 180.0 / M_PI;
   }
+  if (!std::isfinite(err.translation_rmse) || !std::isfinite(err.rotation_rmse_deg))
+    throw std::invalid_argument("RPE: the errors are not finite (poses non-finite or too large)");
   return err;
 }
 

@@ -1,6 +1,8 @@
 // Back end: pose graph construction and validation.
 #include <barymap/backend/pose_graph.hpp>
 
+#include <cstdio>
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
@@ -31,12 +33,22 @@ Matrix6d isotropicInformation(double sigma2) {
 
 namespace {
 bool finite(const Eigen::Isometry3d& T) { return T.matrix().allFinite(); }
+// Translations beyond a million kilometres are input errors; they would also overflow the
+// solvers' squared terms (|t|^2 times an information of 1e12 stays far inside double range).
+constexpr double kMaxTranslation = 1e9;
+std::string tooFar(double metres) {
+  char text[96];
+  std::snprintf(text, sizeof text, "a translation of %.3g m (at most %.0e m)", metres, kMaxTranslation);
+  return text;
+}
 }  // namespace
 
 int PoseGraph::addNode(std::int64_t id, const Eigen::Isometry3d& T_world_node) {
   if (index_.count(id)) throw std::invalid_argument("duplicate vertex id " + std::to_string(id));
   if (!finite(T_world_node))
     throw std::invalid_argument("vertex " + std::to_string(id) + " has a non-finite pose");
+  if (T_world_node.translation().norm() > kMaxTranslation)
+    throw std::invalid_argument("vertex " + std::to_string(id) + " has " + tooFar(T_world_node.translation().norm()));
   const int index = static_cast<int>(nodes_.size());
   index_.emplace(id, index);
   nodes_.push_back({id, T_world_node});
@@ -62,6 +74,9 @@ int PoseGraph::addEdge(std::int64_t from_id, std::int64_t to_id,
   if (!finite(T_from_to) || !information.allFinite())
     throw std::invalid_argument("edge " + std::to_string(from_id) + "-" + std::to_string(to_id) +
                                 " has non-finite values");
+  if (T_from_to.translation().norm() > kMaxTranslation)
+    throw std::invalid_argument("edge " + std::to_string(from_id) + "-" + std::to_string(to_id) + " has " +
+                                tooFar(T_from_to.translation().norm()));
   if ((information - information.transpose()).cwiseAbs().maxCoeff() >
           1e-9 * information.cwiseAbs().maxCoeff() ||
       information.llt().info() != Eigen::Success)

@@ -155,7 +155,7 @@ void refineInto(SolveResult& result, const PoseGraph& graph, int anchor,
                         options.linear_solver, fixes, std::move(factorization));
   result.refine_iterations_done = refined.iterations;
   result.refine_converged = refined.converged;
-  result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_linear;
+  result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_final;
   if (!refined.converged) {
     result.status = SolveStatus::NotConverged;
     result.message = "refinement stopped after " + std::to_string(refined.iterations) +

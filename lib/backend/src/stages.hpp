@@ -36,6 +36,9 @@ struct StageSolution {
 // block Cholesky otherwise).
 LinearSolverType resolveLinearSolver(LinearSolverType requested, Mode mode);
 
+// Every pose finite (no NaN or infinity in any entry).
+bool allFinite(const std::vector<Eigen::Isometry3d>& poses);
+
 // The paper's method as written (Process 2 + Process 4).
 StageSolution solvePaper(const PoseGraph& graph, int anchor, LinearSolverType linear_solver,
                          std::vector<StageTime>& stages);

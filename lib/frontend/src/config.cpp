@@ -3,6 +3,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <map>
 #include <sstream>
@@ -13,23 +15,50 @@ namespace barymap::frontend {
 
 namespace {
 
-// A table of every key: "section.key" -> setter from a YAML scalar, and getter for printing.
+// A table of every key: "section.key" -> setter from a YAML scalar, getter for printing, and the
+// check of its range (every number has one, so that nothing absurd reaches the pipeline).
 struct Field {
   std::function<void(MappingConfig&, const YAML::Node&)> set;
   std::function<std::string(const MappingConfig&)> get;
+  std::function<std::string(const MappingConfig&)> problem = [](const MappingConfig&) { return std::string(); };
 };
+
+// The shortest text that reads back as the same double, so config_used.yaml reproduces a run.
+std::string roundTrip(double v) {
+  char text[32];
+  for (int precision = 6; precision <= 17; ++precision) {
+    std::snprintf(text, sizeof text, "%.*g", precision, v);
+    if (std::strtod(text, nullptr) == v) break;
+  }
+  return text;
+}
 
 template <class Section, class V>
 Field field(Section MappingConfig::*section_ptr, V Section::*member) {
   return Field{
-      [section_ptr, member](MappingConfig& c, const YAML::Node& n) { (c.*section_ptr).*member = n.as<V>(); },
+      [section_ptr, member](MappingConfig& c, const YAML::Node& n) {
+        // A quoted value is a string, whatever it spells.
+        if (n.Tag() == "!") throw YAML::TypedBadConversion<V>(n.Mark());
+        (c.*section_ptr).*member = n.as<V>();
+      },
       [section_ptr, member](const MappingConfig& c) {
-        std::ostringstream os;
         const auto& v = (c.*section_ptr).*member;
-        if constexpr (std::is_same_v<V, bool>) os << (v ? "true" : "false");
-        else os << v;
-        return os.str();
+        if constexpr (std::is_same_v<V, bool>) return std::string(v ? "true" : "false");
+        else if constexpr (std::is_floating_point_v<V>) return roundTrip(v);
+        else return std::to_string(v);
       }};
+}
+
+// A number within [lo, hi] (finite).
+template <class Section, class V>
+Field field(Section MappingConfig::*section_ptr, V Section::*member, double lo, double hi) {
+  Field f = field(section_ptr, member);
+  f.problem = [section_ptr, member, lo, hi](const MappingConfig& c) {
+    const double v = static_cast<double>((c.*section_ptr).*member);
+    if (v >= lo && v <= hi) return std::string();
+    return "must be from " + roundTrip(lo) + " to " + roundTrip(hi) + ", got " + roundTrip(v);
+  };
+  return f;
 }
 
 // A field of an enumerated type: parsed from its name once, here, and printed by name.
@@ -44,60 +73,60 @@ Field enumField(Section MappingConfig::*section_ptr, E Section::*member, E (*par
 
 const std::vector<std::pair<std::string, Field>>& fields() {
   static const std::vector<std::pair<std::string, Field>> table = {
-      {"input.min_range", field(&MappingConfig::input, &InputConfig::min_range)},
-      {"input.max_range", field(&MappingConfig::input, &InputConfig::max_range)},
-      {"preprocess.voxel_size", field(&MappingConfig::preprocess, &PreprocessConfig::voxel_size)},
+      {"input.min_range", field(&MappingConfig::input, &InputConfig::min_range, 0, 1e4)},
+      {"input.max_range", field(&MappingConfig::input, &InputConfig::max_range, 1e-3, 1e4)},
+      {"preprocess.voxel_size", field(&MappingConfig::preprocess, &PreprocessConfig::voxel_size, 1e-3, 100)},
       {"preprocess.outlier_removal", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_removal)},
-      {"preprocess.outlier_neighbors", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors)},
-      {"preprocess.outlier_stddev", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_stddev)},
-      {"preprocess.min_points", field(&MappingConfig::preprocess, &PreprocessConfig::min_points)},
+      {"preprocess.outlier_neighbors", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors, 1, 1000)},
+      {"preprocess.outlier_stddev", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_stddev, 1e-2, 100)},
+      {"preprocess.min_points", field(&MappingConfig::preprocess, &PreprocessConfig::min_points, 1, 1e7)},
       {"registration.method", enumField(&MappingConfig::registration, &RegistrationConfig::method,
                                         &parseRegistrationMethod, &toString)},
-      {"registration.max_correspondence_coarse", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_coarse)},
-      {"registration.max_correspondence_fine", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_fine)},
-      {"registration.max_iterations", field(&MappingConfig::registration, &RegistrationConfig::max_iterations)},
-      {"registration.transformation_epsilon", field(&MappingConfig::registration, &RegistrationConfig::transformation_epsilon)},
-      {"registration.max_source_points", field(&MappingConfig::registration, &RegistrationConfig::max_source_points)},
-      {"registration.submap_keyframes", field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes)},
-      {"registration.step_gate", field(&MappingConfig::registration, &RegistrationConfig::step_gate)},
-      {"registration.retry_agreement", field(&MappingConfig::registration, &RegistrationConfig::retry_agreement)},
-      {"registration.first_stage_factor", field(&MappingConfig::registration, &RegistrationConfig::first_stage_factor)},
-      {"registration.covariance_neighbors", field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors)},
-      {"registration.ndt_resolution", field(&MappingConfig::registration, &RegistrationConfig::ndt_resolution)},
-      {"registration.ndt_step_size", field(&MappingConfig::registration, &RegistrationConfig::ndt_step_size)},
-      {"keyframes.min_distance", field(&MappingConfig::keyframes, &KeyframeConfig::min_distance)},
-      {"keyframes.min_rotation_deg", field(&MappingConfig::keyframes, &KeyframeConfig::min_rotation_deg)},
+      {"registration.max_correspondence_coarse", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_coarse, 1e-3, 1e3)},
+      {"registration.max_correspondence_fine", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_fine, 1e-3, 1e3)},
+      {"registration.max_iterations", field(&MappingConfig::registration, &RegistrationConfig::max_iterations, 1, 1e4)},
+      {"registration.transformation_epsilon", field(&MappingConfig::registration, &RegistrationConfig::transformation_epsilon, 0, 1)},
+      {"registration.max_source_points", field(&MappingConfig::registration, &RegistrationConfig::max_source_points, 10, 1e7)},
+      {"registration.submap_keyframes", field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes, 1, 1000)},
+      {"registration.step_gate", field(&MappingConfig::registration, &RegistrationConfig::step_gate, 1e-3, 1e4)},
+      {"registration.retry_agreement", field(&MappingConfig::registration, &RegistrationConfig::retry_agreement, 1e-3, 1)},
+      {"registration.first_stage_factor", field(&MappingConfig::registration, &RegistrationConfig::first_stage_factor, 1, 100)},
+      {"registration.covariance_neighbors", field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors, 3, 1000)},
+      {"registration.ndt_resolution", field(&MappingConfig::registration, &RegistrationConfig::ndt_resolution, 1e-3, 100)},
+      {"registration.ndt_step_size", field(&MappingConfig::registration, &RegistrationConfig::ndt_step_size, 1e-4, 100)},
+      {"keyframes.min_distance", field(&MappingConfig::keyframes, &KeyframeConfig::min_distance, 0, 1e4)},
+      {"keyframes.min_rotation_deg", field(&MappingConfig::keyframes, &KeyframeConfig::min_rotation_deg, 0, 360)},
       {"loop_closure.enabled", field(&MappingConfig::loop_closure, &LoopClosureConfig::enabled)},
-      {"loop_closure.search_radius", field(&MappingConfig::loop_closure, &LoopClosureConfig::search_radius)},
-      {"loop_closure.min_travel_gap", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_travel_gap)},
-      {"loop_closure.max_candidates", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_candidates)},
-      {"loop_closure.submap_half_window", field(&MappingConfig::loop_closure, &LoopClosureConfig::submap_half_window)},
-      {"loop_closure.max_fitness", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_fitness)},
-      {"loop_closure.min_inlier_ratio", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_inlier_ratio)},
-      {"loop_closure.max_offset", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_offset)},
-      {"loop_closure.max_source_points", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_source_points)},
-      {"loop_closure.min_target_points", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_target_points)},
-      {"loop_closure.every_keyframes", field(&MappingConfig::loop_closure, &LoopClosureConfig::every_keyframes)},
+      {"loop_closure.search_radius", field(&MappingConfig::loop_closure, &LoopClosureConfig::search_radius, 1e-3, 1e5)},
+      {"loop_closure.min_travel_gap", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_travel_gap, 0, 1e7)},
+      {"loop_closure.max_candidates", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_candidates, 0, 1000)},
+      {"loop_closure.submap_half_window", field(&MappingConfig::loop_closure, &LoopClosureConfig::submap_half_window, 0, 1000)},
+      {"loop_closure.max_fitness", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_fitness, 1e-9, 1e4)},
+      {"loop_closure.min_inlier_ratio", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_inlier_ratio, 0, 1)},
+      {"loop_closure.max_offset", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_offset, 1e-3, 1e5)},
+      {"loop_closure.max_source_points", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_source_points, 10, 1e7)},
+      {"loop_closure.min_target_points", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_target_points, 1, 1e7)},
+      {"loop_closure.every_keyframes", field(&MappingConfig::loop_closure, &LoopClosureConfig::every_keyframes, 1, 1e6)},
       {"loop_closure.reject_outliers", field(&MappingConfig::loop_closure, &LoopClosureConfig::reject_outliers)},
       {"loop_closure.recheck_after_optimise", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_after_optimise)},
-      {"loop_closure.recheck_passes", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_passes)},
-      {"loop_closure.recheck_margin", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_margin)},
-      {"variance.translation_scale", field(&MappingConfig::variance, &VarianceConfig::translation_scale)},
-      {"variance.min_translation_variance", field(&MappingConfig::variance, &VarianceConfig::min_translation_variance)},
-      {"variance.rotation_per_translation", field(&MappingConfig::variance, &VarianceConfig::rotation_per_translation)},
-      {"variance.loop_variance_factor", field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor)},
-      {"variance.degraded_fitness", field(&MappingConfig::variance, &VarianceConfig::degraded_fitness)},
+      {"loop_closure.recheck_passes", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_passes, 1, 100)},
+      {"loop_closure.recheck_margin", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_margin, 0, 1e5)},
+      {"variance.translation_scale", field(&MappingConfig::variance, &VarianceConfig::translation_scale, 1e-9, 1e9)},
+      {"variance.min_translation_variance", field(&MappingConfig::variance, &VarianceConfig::min_translation_variance, 1e-12, 1e6)},
+      {"variance.rotation_per_translation", field(&MappingConfig::variance, &VarianceConfig::rotation_per_translation, 1e-9, 1e9)},
+      {"variance.loop_variance_factor", field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor, 1e-6, 1e6)},
+      {"variance.degraded_fitness", field(&MappingConfig::variance, &VarianceConfig::degraded_fitness, 1e-9, 1e6)},
       {"backend.mode", enumField(&MappingConfig::backend, &BackendConfig::mode, &parseMode, &::barymap::toString)},
       {"backend.linear_solver", enumField(&MappingConfig::backend, &BackendConfig::linear_solver,
                                           &parseLinearSolverType, &::barymap::toString)},
-      {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations)},
-      {"backend.frame_prior_rounds", field(&MappingConfig::backend, &BackendConfig::frame_prior_rounds)},
-      {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap)},
-      {"gnss.lever_x", field(&MappingConfig::gnss, &GnssConfig::lever_x)},
-      {"gnss.lever_y", field(&MappingConfig::gnss, &GnssConfig::lever_y)},
-      {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z)},
-      {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size)},
-      {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size)},
+      {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations, 0, 1000)},
+      {"backend.frame_prior_rounds", field(&MappingConfig::backend, &BackendConfig::frame_prior_rounds, 1, 1000)},
+      {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap, 1e-6, 1e6)},
+      {"gnss.lever_x", field(&MappingConfig::gnss, &GnssConfig::lever_x, -1e3, 1e3)},
+      {"gnss.lever_y", field(&MappingConfig::gnss, &GnssConfig::lever_y, -1e3, 1e3)},
+      {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z, -1e3, 1e3)},
+      {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size, 1e-3, 100)},
+      {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size, 16, 4096)},
   };
   return table;
 }
@@ -183,45 +212,15 @@ void applyOverride(MappingConfig& config, const std::string& assignment) {
 }
 
 void validate(const MappingConfig& c) {
-  auto positive = [](double v, const char* key) {
-    if (!(v > 0)) throw std::invalid_argument("configuration key '" + std::string(key) + "' must be positive");
-  };
-  positive(c.input.max_range, "input.max_range");
-  if (c.input.min_range < 0 || c.input.min_range >= c.input.max_range)
-    throw std::invalid_argument("configuration key 'input.min_range' must be in [0, input.max_range)");
-  positive(c.preprocess.voxel_size, "preprocess.voxel_size");
-  positive(c.registration.max_correspondence_coarse, "registration.max_correspondence_coarse");
-  positive(c.registration.max_correspondence_fine, "registration.max_correspondence_fine");
-  positive(c.registration.max_iterations, "registration.max_iterations");
-  positive(c.registration.max_source_points, "registration.max_source_points");
-  positive(c.registration.submap_keyframes, "registration.submap_keyframes");
-  positive(c.registration.step_gate, "registration.step_gate");
-  positive(c.registration.covariance_neighbors, "registration.covariance_neighbors");
-  positive(c.map.voxel_size, "map.voxel_size");
-  positive(c.gnss.max_gap, "gnss.max_gap");
-  positive(c.map.preview_size, "map.preview_size");
-  positive(c.loop_closure.search_radius, "loop_closure.search_radius");
-  positive(c.loop_closure.max_fitness, "loop_closure.max_fitness");
-  positive(c.loop_closure.max_offset, "loop_closure.max_offset");
-  positive(c.loop_closure.every_keyframes, "loop_closure.every_keyframes");
-  positive(c.variance.translation_scale, "variance.translation_scale");
-  positive(c.registration.retry_agreement, "registration.retry_agreement");
-  positive(c.registration.first_stage_factor, "registration.first_stage_factor");
-  positive(c.registration.ndt_resolution, "registration.ndt_resolution");
-  positive(c.registration.ndt_step_size, "registration.ndt_step_size");
-  positive(c.preprocess.min_points, "preprocess.min_points");
-  positive(c.loop_closure.max_source_points, "loop_closure.max_source_points");
-  positive(c.loop_closure.min_target_points, "loop_closure.min_target_points");
-  positive(c.loop_closure.recheck_passes, "loop_closure.recheck_passes");
-  positive(c.variance.degraded_fitness, "variance.degraded_fitness");
-  if (!(c.loop_closure.min_inlier_ratio >= 0 && c.loop_closure.min_inlier_ratio <= 1))
-    throw std::invalid_argument("configuration key 'loop_closure.min_inlier_ratio' must be in [0, 1]");
-  if (!(c.loop_closure.recheck_margin >= 0))
-    throw std::invalid_argument("configuration key 'loop_closure.recheck_margin' must not be negative");
-  if (c.backend.refine_iterations < 0)
-    throw std::invalid_argument("configuration key 'backend.refine_iterations' must not be negative");
-  if (c.backend.frame_prior_rounds < 1 || c.backend.frame_prior_rounds > 1000)
-    throw std::invalid_argument("configuration key 'backend.frame_prior_rounds' must be between 1 and 1000");
+  for (const auto& [key, f] : fields()) {
+    const std::string problem = f.problem(c);
+    if (!problem.empty()) throw std::invalid_argument("configuration key '" + key + "' " + problem);
+  }
+  if (c.input.min_range >= c.input.max_range)
+    throw std::invalid_argument("configuration key 'input.min_range' must be below input.max_range");
+  if (c.registration.max_correspondence_fine > c.registration.max_correspondence_coarse)
+    throw std::invalid_argument(
+        "configuration key 'registration.max_correspondence_fine' must not exceed max_correspondence_coarse");
 }
 
 std::string toYaml(const MappingConfig& c) {

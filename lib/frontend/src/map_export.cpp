@@ -114,6 +114,14 @@ io::Json mappingReport(const MappingResult& r) {
     f["pose"] = "interpolated";
     files.push(f);
   }
+  for (const auto& [name, why] : r.skipped_entries) {
+    io::Json f;
+    f["file"] = name;
+    f["reason"] = why;
+    f["pose"] = "none (not a readable file)";
+    files.push(f);
+  }
+  j["skipped_entries"] = static_cast<std::int64_t>(r.skipped_entries.size());
   j["keyframes"] = static_cast<std::int64_t>(r.keyframe_scans.size());
   j["degraded_registrations"] = degraded;
   io::Json& loops = j["loops"];

@@ -159,6 +159,7 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
   ScanList list = listScans(scans_dir);
   out.scans = list.files;
   out.warnings = list.warnings;
+  out.skipped_entries = list.skipped_entries;
   Mapper mapper(config, out, fixes);
   const int n = static_cast<int>(out.scans.size());
   int readable = 0;

@@ -71,20 +71,39 @@ bool readTimes(const fs::path& file, size_t count, std::vector<double>& times, s
 }
 }  // namespace
 
-ScanList listScans(const std::string& dir) {
-  if (!fs::is_directory(dir)) throw std::runtime_error("scan folder '" + dir + "' does not exist");
+ScanList listScans(const std::string& dir_text) {
+  // "DIR/" names DIR: its parent holds the times.txt beside it.
+  fs::path dir = fs::path(dir_text).lexically_normal();
+  if (dir.filename().empty() && dir.has_parent_path()) dir = dir.parent_path();
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw std::runtime_error("scan folder '" + dir_text + "' does not exist");
   ScanList list;
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    if (!entry.is_regular_file()) continue;
+  fs::directory_iterator it(dir, fs::directory_options::skip_permission_denied, ec);
+  if (ec) throw std::runtime_error("cannot list the scan folder '" + dir_text + "': " + ec.message());
+  for (; it != fs::directory_iterator(); it.increment(ec)) {
+    if (ec) throw std::runtime_error("cannot list the scan folder '" + dir_text + "': " + ec.message());
+    const fs::directory_entry& entry = *it;
     const std::string ext = lower(entry.path().extension().string());
-    if (ext != ".pcd" && ext != ".ply" && ext != ".bin") continue;
+    const bool scan_name = ext == ".pcd" || ext == ".ply" || ext == ".bin";
+    // A link that loops or dangles is no scan; one with a scan's name is counted.
+    std::error_code status_error;
+    const bool regular = entry.is_regular_file(status_error);
+    if (status_error || !regular) {
+      if (scan_name && (status_error || entry.is_symlink(status_error)))
+        list.skipped_entries.push_back({entry.path().filename().string(),
+                                        status_error ? "cannot follow it: " + status_error.message()
+                                                     : "a symbolic link to no regular file"});
+      continue;
+    }
+    if (!scan_name) continue;
     list.files.push_back({entry.path().string(), entry.path().filename().string(), 0.0});
   }
-  if (list.files.empty()) throw std::runtime_error("no scans (*.pcd, *.ply, *.bin) in '" + dir + "'");
+  for (const auto& [name, why] : list.skipped_entries) list.warnings.push_back("skipped " + name + ": " + why);
+  if (list.files.empty()) throw std::runtime_error("no scans (*.pcd, *.ply, *.bin) in '" + dir_text + "'");
   std::sort(list.files.begin(), list.files.end(),
             [](const ScanFile& a, const ScanFile& b) { return naturalLess(a.name, b.name); });
   std::vector<double> times;
-  for (const fs::path& candidate : {fs::path(dir) / "times.txt", fs::path(dir).parent_path() / "times.txt"}) {
+  for (const fs::path& candidate : {dir / "times.txt", dir.parent_path() / "times.txt"}) {
     if (fs::exists(candidate) && readTimes(candidate, list.files.size(), times, list.warnings)) {
       list.time_source = "times.txt at " + candidate.string();
       break;

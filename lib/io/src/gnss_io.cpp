@@ -7,6 +7,8 @@
 #include <GeographicLib/LocalCartesian.hpp>
 #include <GeographicLib/UTMUPS.hpp>
 
+#include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +29,17 @@ std::vector<std::string> splitCsv(const std::string& line) {
   }
   if (!line.empty() && line.back() == ',') out.push_back("");
   return out;
+}
+// A whole-token integer (an optional sign and digits), within int64.
+bool integer(const std::string& s, std::int64_t& v) {
+  if (s.empty()) return false;
+  size_t k = s[0] == '-' || s[0] == '+' ? 1 : 0;
+  if (k == s.size()) return false;
+  for (size_t i = k; i < s.size(); ++i)
+    if (!std::isdigit(static_cast<unsigned char>(s[i]))) return false;
+  errno = 0;
+  v = std::strtoll(s.c_str(), nullptr, 10);
+  return errno != ERANGE;
 }
 bool number(const std::string& s, double& v) {
   if (s.empty()) return false;
@@ -55,27 +68,25 @@ GnssFile readGnssCsv(const std::string& path, const std::string& key_column) {
     const std::string where = path + ":" + std::to_string(n) + ": ";
     GeodeticFix f;
     f.line = n;
-    double key = 0;
     if (cells.size() != 6) { out.skipped.push_back(where + "expected 6 fields"); continue; }
-    if (!number(cells[0], key)) { out.skipped.push_back(where + "bad " + key_column); continue; }
+    if (key_column == "vertex") {
+      if (!integer(cells[0], f.vertex)) { out.skipped.push_back(where + "vertex id must be an integer"); continue; }
+    } else if (!number(cells[0], f.time)) {
+      out.skipped.push_back(where + "bad " + key_column);
+      continue;
+    }
     if (!number(cells[1], f.lat) || !number(cells[2], f.lon) || std::abs(f.lat) > 90 || std::abs(f.lon) > 180) {
       out.skipped.push_back(where + "impossible latitude/longitude");
       continue;
     }
     f.has_altitude = !cells[3].empty();
-    if (f.has_altitude && (!number(cells[3], f.alt) || std::abs(f.alt) > 1e5)) {
+    if (f.has_altitude && (!number(cells[3], f.alt) || !geodeticProblem(f.lat, f.lon, f.alt).empty())) {
       out.skipped.push_back(where + "bad altitude");
       continue;
     }
     if (!number(cells[4], f.sigma_h) || !number(cells[5], f.sigma_v) || !(f.sigma_h > 0) || !(f.sigma_v > 0)) {
       out.skipped.push_back(where + "sigmas must be positive numbers");
       continue;
-    }
-    if (key_column == "vertex") {
-      if (key != std::floor(key)) { out.skipped.push_back(where + "vertex id must be an integer"); continue; }
-      f.vertex = static_cast<std::int64_t>(key);
-    } else {
-      f.time = key;
     }
     out.fixes.push_back(f);
   }
@@ -98,6 +109,13 @@ void Georeference::toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, dou
   double lat, lon, alt;
   toGeodetic(enu, lat, lon, alt);
   GeographicLib::UTMUPS::Forward(lat, lon, zone, north, easting, northing);
+}
+
+std::string geodeticProblem(double lat, double lon, double alt) {
+  if (!(std::abs(lat) <= 90)) return "latitude " + std::to_string(lat) + " is outside [-90, 90] degrees";
+  if (!(std::abs(lon) <= 180)) return "longitude " + std::to_string(lon) + " is outside [-180, 180] degrees";
+  if (!(std::abs(alt) <= 1e5)) return "altitude " + std::to_string(alt) + " m is beyond 100 km of the ellipsoid";
+  return "";
 }
 
 Georeference originAt(const GeodeticFix& f) { return {f.lat, f.lon, f.has_altitude ? f.alt : 0.0}; }

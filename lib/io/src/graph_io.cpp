@@ -69,6 +69,7 @@ LoadedGraph readGraph(const std::string& path) {
   bool saw_g2o = false, saw_toro = false;
   std::string line;
   Location where{path, 0};
+  Location fix_where;
   while (std::getline(in, line)) {
     ++where.line;
     const auto tok = detail::tokenize(line);
@@ -126,6 +127,7 @@ LoadedGraph readGraph(const std::string& path) {
     } else if (tag == "FIX") {
       detail::expectFields(tok, 1, where, false);
       out.fixed_id = detail::toInt(tok[1], where, "the fixed vertex id");
+      fix_where = where;
     } else {
       throw ParseError(where.prefix() + "unsupported record '" + tag +
                        "' (barymap reads 3D graphs: VERTEX_SE3:QUAT, EDGE_SE3:QUAT, VERTEX3, "
@@ -141,8 +143,14 @@ LoadedGraph readGraph(const std::string& path) {
     if (out.graph.hasId(vertices[k].first))
       throw ParseError(vertex_lines[k].prefix() + "duplicate vertex id " +
                        std::to_string(vertices[k].first));
-    out.graph.addNode(vertices[k].first, vertices[k].second);
+    try {
+      out.graph.addNode(vertices[k].first, vertices[k].second);
+    } catch (const std::invalid_argument& err) {
+      throw ParseError(vertex_lines[k].prefix() + err.what());
+    }
   }
+  if (out.fixed_id && !out.graph.hasId(*out.fixed_id))
+    throw ParseError(fix_where.prefix() + "FIX names unknown vertex id " + std::to_string(*out.fixed_id));
   for (PendingEdge& e : edges) {
     for (std::int64_t id : {e.from, e.to})
       if (!out.graph.hasId(id))
@@ -160,7 +168,11 @@ LoadedGraph readGraph(const std::string& path) {
     } catch (const std::invalid_argument& err) {
       throw ParseError(e.where.prefix() + "unusable information matrix: " + err.what());
     }
-    out.graph.addEdge(e.from, e.to, e.T, e.info, EdgeKind::Other);
+    try {
+      out.graph.addEdge(e.from, e.to, e.T, e.info, EdgeKind::Other);
+    } catch (const std::invalid_argument& err) {
+      throw ParseError(e.where.prefix() + err.what());
+    }
   }
   return out;
 }

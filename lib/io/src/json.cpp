@@ -2,6 +2,7 @@
 #include <barymap/io/json.hpp>
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <stdexcept>
 
@@ -35,9 +36,44 @@ Json& Json::push(Json value) {
 }
 
 namespace {
+// The length of the valid UTF-8 sequence at s[k] (1-4), or 0 when it is not one (overlong forms,
+// surrogates and code points beyond U+10FFFF are not).
+size_t utf8Length(const std::string& s, size_t k) {
+  const auto b = [&](size_t i) { return static_cast<unsigned char>(s[i]); };
+  const unsigned char c = b(k);
+  size_t n = 0;
+  std::uint32_t cp = 0;
+  if (c < 0x80) return 1;
+  if (c >= 0xc2 && c <= 0xdf) n = 2, cp = c & 0x1f;
+  else if (c >= 0xe0 && c <= 0xef) n = 3, cp = c & 0x0f;
+  else if (c >= 0xf0 && c <= 0xf4) n = 4, cp = c & 0x07;
+  else return 0;
+  if (k + n > s.size()) return 0;
+  for (size_t i = 1; i < n; ++i) {
+    if ((b(k + i) & 0xc0) != 0x80) return 0;
+    cp = (cp << 6) | (b(k + i) & 0x3f);
+  }
+  if ((n == 3 && cp < 0x800) || (n == 4 && cp < 0x10000) || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) return 0;
+  return n;
+}
+
+// A JSON string: control characters escaped; bytes that are not UTF-8 (a file name in another
+// encoding) replaced by U+FFFD, so that the document is always valid.
 void escape(std::string& out, const std::string& s) {
   out += '"';
-  for (unsigned char c : s) {
+  for (size_t k = 0; k < s.size();) {
+    const unsigned char c = static_cast<unsigned char>(s[k]);
+    const size_t n = utf8Length(s, k);
+    if (n == 0) {
+      out += "\\ufffd";
+      ++k;
+      continue;
+    }
+    if (n > 1) {
+      out.append(s, k, n);
+      k += n;
+      continue;
+    }
     switch (c) {
       case '"': out += "\\\""; break;
       case '\\': out += "\\\\"; break;
@@ -53,6 +89,7 @@ void escape(std::string& out, const std::string& s) {
           out += static_cast<char>(c);
         }
     }
+    ++k;
   }
   out += '"';
 }

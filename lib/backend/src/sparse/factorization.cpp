@@ -10,7 +10,8 @@
 namespace barymap::detail {
 
 std::string factorizationFailure(const std::string& what, const std::string& error) {
-  return what + ": " + error + "; the graph does not constrain every node";
+  return what + ": " + error +
+         "; some node is not constrained, or measurements or information are of extreme magnitude";
 }
 
 Eigen::MatrixXd factorAndSolve(Factorization& factorization, const BlockSystem& system,

@@ -23,6 +23,8 @@ struct MappingResult {
   std::vector<Eigen::Isometry3d> T_world_scan;   // one per input scan, world = first scan's frame
   std::vector<bool> skipped;                     // unreadable scans (their pose is interpolated)
   std::vector<std::string> skip_reasons;
+  std::vector<std::pair<std::string, std::string>> skipped_entries;  // folder entries with a scan's
+                                                 // name that are no file (looping, dangling links)
   std::vector<bool> degraded;                    // registration gated or failed: motion guess used
   std::vector<int> keyframe_scans;               // scan index of each keyframe
   PoseGraph graph;                               // vertex ids = keyframe scan indices

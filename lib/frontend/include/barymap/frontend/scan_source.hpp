@@ -21,13 +21,16 @@ struct ScanFile {
 struct ScanList {
   std::vector<ScanFile> files;       // natural (numeric-aware) order
   std::string time_source;           // "times.txt at ...", "file names" or "none (index * 0.1 s)"
+  std::vector<std::pair<std::string, std::string>> skipped_entries;  // scan-named entries that are
+                                     // no readable file (a looping or dangling link), and why
   std::vector<std::string> warnings;
 };
 
 // Lists *.pcd, *.ply and *.bin in `dir` (not recursive), sorted naturally (scan2 before scan10).
 // Timestamps: a times.txt in the folder or beside it (one per scan), else numeric file names
 // (seconds, or nanoseconds when larger than 1e12), else index * 0.1 s. Throws std::runtime_error
-// when the folder is missing or holds no scan file.
+// when the folder is missing or holds no scan file. Links that loop or dangle are skipped (and,
+// when they have a scan's name, listed in skipped_entries).
 ScanList listScans(const std::string& dir);
 
 // Natural order of two names: digit runs compare as numbers.

@@ -38,6 +38,10 @@ struct Georeference {
   void toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, double& easting, double& northing) const;
 };
 
+// What is wrong with a geodetic position (latitude outside [-90, 90] degrees, longitude outside
+// [-180, 180], altitude beyond 100 km of the ellipsoid, or non-finite), or "" when nothing is.
+std::string geodeticProblem(double lat, double lon, double alt);
+
 // The ENU origin at a fix (altitude 0 when the fix has none).
 Georeference originAt(const GeodeticFix& fix);
 // A fix in the ENU frame of `georef`, sigmas copied (node left 0 for the caller). A lat/lon-only
