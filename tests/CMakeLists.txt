@@ -44,6 +44,7 @@ add_test(NAME find_package_consumer
     -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
     -DGENERATOR=${CMAKE_GENERATOR}
+    -DSANITIZE=${BARYMAP_SANITIZE}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(find_package_consumer PROPERTIES TIMEOUT 600)
 
@@ -63,3 +64,12 @@ target_compile_definitions(test_mapping_e2e PRIVATE
   BARYMAP_EXE="$<TARGET_FILE:barymap>"
   BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 add_dependencies(test_mapping_e2e barymap)
+
+# Fuzzing every reader with a mutation driver of our own: the regression corpus (every input that
+# once crashed, hung or lied) replayed on every run, and a short mutation campaign with a fixed
+# seed. Longer campaigns: build/tests/fuzz_readers mutate --cases N --seed S.
+add_executable(fuzz_readers fuzz/fuzz_readers.cpp)
+target_link_libraries(fuzz_readers PRIVATE barymap_frontend barymap_sim barymap_warnings)
+add_test(NAME fuzz_corpus_replay COMMAND fuzz_readers replay ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+add_test(NAME fuzz_mutation_smoke COMMAND fuzz_readers mutate --cases 150 --seed 20261217)
+set_tests_properties(fuzz_corpus_replay fuzz_mutation_smoke PROPERTIES TIMEOUT 900)

@@ -22,5 +22,8 @@ barymap_library(backend
     src/optimize.cpp
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS CHOLMOD::CHOLMOD LAPACK::LAPACK Threads::Threads ${CMAKE_DL_LIBS})
+if(BARYMAP_TARGET_CLONES)
+  target_compile_definitions(barymap_backend PRIVATE BARYMAP_TARGET_CLONES=1)
+endif()
 # Private headers (sparse/, paper/, the stages) are included relative to src/.
 target_include_directories(barymap_backend PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

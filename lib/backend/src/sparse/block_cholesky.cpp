@@ -31,6 +31,14 @@ void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, con
             const double* a, const int* lda, const double* beta, double* c, const int* ldc);
 }
 
+// The small kernels for AVX-512, AVX2 and generic x86-64, picked at run time (not under
+// ThreadSanitizer, whose run time cannot call the resolvers).
+#if defined(BARYMAP_TARGET_CLONES)
+#define BARYMAP_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define BARYMAP_CLONES
+#endif
+
 namespace barymap::detail {
 
 namespace {
@@ -137,7 +145,7 @@ __attribute__((always_inline)) inline void subtractTile(double* T, long long ldt
 // columns before it, then is scaled by its pivot), then U -= L21 L21^T by tiles (the panel has
 // too few columns for tiles to pay). Compiled for AVX-512 and AVX2/FMA too, picked at run time.
 // Large fronts: LAPACK/BLAS.
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+BARYMAP_CLONES
 int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U) {
   for (int k = 0; k < w; ++k) {
     double* ck = P + static_cast<long long>(k) * m;
@@ -986,7 +994,7 @@ __attribute__((always_inline)) inline void backwardTriangleCols(const double* __
 // The solve kernels, compiled for AVX-512 and AVX2 too (like smallPartialFactor), the
 // right-hand side columns three at a time. Forward: y_s = L11^-1 y_s, then t = L21 y_s.
 // Backward: y_s -= L21^T t, then y_s = L11^-T y_s.
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+BARYMAP_CLONES
 void forwardPanel(const double* P, int m, int w, double* y, long long ldy, double* t, int cols) {
   const int r = m - w;
   for (int c = 0; c < cols;) {
@@ -1007,7 +1015,7 @@ void forwardPanel(const double* P, int m, int w, double* y, long long ldy, doubl
   }
 }
 
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+BARYMAP_CLONES
 void backwardPanel(const double* P, int m, int w, double* y, long long ldy, const double* t, int cols) {
   const int r = m - w;
   for (int c = 0; c < cols;) {

@@ -1,0 +1,2 @@
+gnss:
+  max_gap: -.inf

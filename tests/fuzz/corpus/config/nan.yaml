@@ -1,0 +1,2 @@
+preprocess:
+  voxel_size: .nan

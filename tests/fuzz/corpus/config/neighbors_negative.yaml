@@ -1,0 +1,2 @@
+preprocess:
+  outlier_neighbors: -5

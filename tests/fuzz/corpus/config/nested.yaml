@@ -1,0 +1,3 @@
+map:
+  voxel_size:
+    deeper: 1

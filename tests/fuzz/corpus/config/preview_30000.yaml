@@ -1,0 +1,2 @@
+map:
+  preview_size: 30000

@@ -1,0 +1,2 @@
+registration:
+  step_gate: '0.7'

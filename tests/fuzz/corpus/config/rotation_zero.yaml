@@ -1,0 +1,2 @@
+variance:
+  rotation_per_translation: 0
