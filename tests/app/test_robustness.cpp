@@ -216,4 +216,25 @@ TEST_F(Robustness, OutputFolderIsLockedCleanedAndNeverTheScanFolder) {
   EXPECT_EQ(slurp(path("out/report.json")), before);
 }
 
+// A write that fails part way (a full disk; here a file-size limit, which fails writes the same
+// way) leaves the previous complete set as it was, and no staging folder behind.
+TEST_F(Robustness, AWriteThatFailsLeavesThePreviousCompleteSet) {
+  const std::string seq = sequence();
+  const std::string scans = seq + "/scans";
+  ASSERT_EQ(run("map " + scans + " -o " + path("out") + " --quiet").code, 0);
+  const std::string report = slurp(path("out/report.json")), poses = slurp(path("out/poses_kitti.txt"));
+  const std::string cmd = "sh -c 'trap \"\" XFSZ; ulimit -f 8; exec " + std::string(BARYMAP_EXE) + " map " + scans +
+                          " -o " + path("out") + " --quiet --set map.voxel_size=0.05' > " + path("full.log") + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  EXPECT_NE(WEXITSTATUS(status), 0) << slurp(path("full.log"));
+  EXPECT_NE(slurp(path("full.log")).find("failed"), std::string::npos) << slurp(path("full.log"));
+  EXPECT_EQ(slurp(path("out/report.json")), report);
+  EXPECT_EQ(slurp(path("out/poses_kitti.txt")), poses);
+  for (const auto& e : fs::directory_iterator(path("out"))) {
+    const std::string name = e.path().filename().string();
+    EXPECT_EQ(name.rfind(".staging.", 0), std::string::npos) << name;
+    EXPECT_EQ(name.find(".tmp."), std::string::npos) << name;
+  }
+}
+
 }  // namespace
