@@ -10,10 +10,51 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 
 using namespace barymap;
 
+// Drives whose odometry drifts mostly in yaw, as a road vehicle's (issue 15): an edge every metre,
+// translation 0.01 m per axis, yaw 0.09 deg and roll / pitch yaw_over_roll_pitch times less per
+// edge. Prints linear and refined ATE and objective side by side; returns the worst ATE ratio.
+double yawDrives(int drives, double yaw_over_roll_pitch, bool print) {
+  double worst = 0;
+  for (int s = 1; s <= drives; ++s) {
+    sim::GnssDriveOptions o;
+    o.seed = static_cast<std::uint32_t>(100 + s);
+    o.step = 1.0;
+    o.sigma_translation = 0.01;
+    o.sigma_yaw = 0.09 * M_PI / 180;
+    o.sigma_roll_pitch = o.sigma_yaw / yaw_over_roll_pitch;
+    const sim::GnssDrive d = sim::simulateGnssDrive(o);
+    const Eigen::Isometry3d T0 = d.truth_enu[0] * d.graph.nodes()[0].T_world_node.inverse();
+    const double drift = (T0 * d.graph.nodes().back().T_world_node.translation() - d.truth_enu.back().translation()).norm();
+    const Stopwatch watch;
+    const SolveResult lin = solveWithGnss(d.graph, d.fixes);
+    const double seconds = watch.elapsed();
+    SolveOptions refine;
+    refine.refine_iterations = 10;
+    const SolveResult ref = solveWithGnss(d.graph, d.fixes, refine);
+    const double a = absoluteTrajectoryError(lin.T_world_node, d.truth_enu, false).rmse;
+    const double b = absoluteTrajectoryError(ref.T_world_node, d.truth_enu, false).rmse;
+    worst = std::max(worst, a / b);
+    if (print)
+      std::printf("%5d %8.1f %11.2f%% %12.3f %12.3f %8.3f %12.1f %12.1f %10.4f\n", s, yaw_over_roll_pitch, 100 * drift / o.length,
+                  a, b, a / b, lin.objective_final, ref.objective_final, seconds);
+  }
+  return worst;
+}
+
 int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "yaw") {
+    const int drives = argc > 2 ? std::atoi(argv[2]) : 3;
+    std::printf("%5s %8s %12s %12s %12s %8s %12s %12s %10s\n", "drive", "yaw/rp", "drift %", "linear ATE", "refined ATE",
+                "ratio", "linear obj", "refined obj", "linear s");
+    yawDrives(drives, 18.0, true);
+    std::printf("sweep of yaw / roll-pitch noise (worst ATE ratio linear / refined over %d drives):\n", drives);
+    for (const double r : {1.0, 3.0, 10.0, 18.0, 30.0}) std::printf("  %5.1f: %.3f\n", r, yawDrives(drives, r, false));
+    return 0;
+  }
   const int drives = argc > 1 ? std::atoi(argv[1]) : 10;
   std::printf("%5s %12s %12s %12s %12s %10s %12s\n", "drive", "drift %", "fixes rms", "linear ATE", "refined ATE",
               "linear s", "lat/lon ATE");

@@ -18,61 +18,83 @@ using detail::BlockSystem;
 
 using EdgeNormal = Eigen::Matrix<double, 8, 8>;
 
-// One joint solve over (p_i, M_i) in ENU, from the edges' normal blocks (the same in every solve).
-// `priors` ties each M_i to a rotation with weight mu_i. Returns rows per node: p (3) then m_x,
-// m_y, m_z (3 each), as a 4 x 3 block.
-std::vector<Eigen::Matrix<double, 4, 3>> jointSolve(const PoseGraph& graph, const std::vector<EdgeNormal>& edge_normals,
-                                                   const std::vector<GnssFix>& fixes, const GnssOptions& gnss,
-                                                   const std::vector<Eigen::Matrix3d>& priors,
-                                                   const std::vector<double>& mu, bool any_altitude,
-                                                   LinearSolverType linear_solver) {
-  const AnchoredLayout layout(graph, -1);
-  const int n = graph.numNodes();
-  // Group 0: the x and y coordinates (horizontal fix weights), group 1: z; one analysis for both.
-  std::vector<Eigen::Matrix<double, 4, 3>> out(n, Eigen::Matrix<double, 4, 3>::Zero());
-  const std::unique_ptr<detail::Factorization> factorization =
-      detail::makeFactorization(detail::resolveLinearSolver(linear_solver, Mode::Linear));
-  factorization->analyze(layout.num_free, layout.pairs, 4);
-  for (int group = 0; group < 2; ++group) {
-    const int cols = group == 0 ? 2 : 1;
-    BlockSystem system(4, layout.num_free, layout.pairs, cols);
-    const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, cols), none = Eigen::MatrixXd::Zero(4, cols);
-    for (int e = 0; e < graph.numEdges(); ++e) {
-      const Edge& edge = graph.edges()[e];
-      detail::addEdgeNormal(system, layout, e, edge.from, edge.to, edge_normals[e], g, none);
-    }
-    Eigen::Vector4d a(1.0, gnss.lever_arm.x(), gnss.lever_arm.y(), gnss.lever_arm.z());
-    for (const GnssFix& f : fixes) {
-      if (group == 1 && !f.has_altitude) continue;
-      const double w = group == 0 ? 1.0 / (f.sigma_h * f.sigma_h) : 1.0 / (f.sigma_v * f.sigma_v);
-      system.addDiagonal(f.node, w * a * a.transpose());
-      if (group == 0) system.rhs(f.node).col(0) += w * f.enu.x() * a, system.rhs(f.node).col(1) += w * f.enu.y() * a;
-      else system.rhs(f.node).col(0) += w * f.enu.z() * a;
-    }
-    if (group == 1 && !any_altitude) {
-      // Lat/lon only: the first node's altitude and vertical axis come from its input pose
-      // (odometry graphs are gravity aligned in practice): p_0z = 0, M_0's z row = R_0^T e_z.
-      const Eigen::Vector3d up_in_node = graph.nodes()[0].T_world_node.linear().transpose() * Eigen::Vector3d::UnitZ();
-      const double w = 1e6;
-      system.addDiagonal(0, w * Eigen::Matrix4d::Identity());
-      system.rhs(0).col(0).tail<3>() += w * up_in_node;
-    }
-    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
-    for (int i = 0; i < n; ++i) {
-      P.bottomRightCorner<3, 3>() = mu[i] * Eigen::Matrix3d::Identity();
-      system.addDiagonal(i, P);
-      const Eigen::Matrix3d RT = priors[i].transpose();  // row l, column c: R(c, l)
-      if (group == 0) system.rhs(i).bottomRows(3) += mu[i] * RT.leftCols(2);
-      else system.rhs(i).bottomRows(3) += mu[i] * RT.col(2);
-    }
-    const Eigen::MatrixXd X = detail::factorAndSolve(*factorization, system, "GNSS fusion");
-    for (int i = 0; i < n; ++i) {
-      if (group == 0) out[i].leftCols(2) = X.block(4 * i, 0, 4, 2);
-      else out[i].col(2) = X.block(4 * i, 0, 4, 1);
+// The joint system over (p_i, M_i) in ENU: the edges' rows, the fixes and a prior tying each M_i
+// to a rotation with weight mu_i. Its matrix does not depend on the prior's centre, so it is
+// factored once per coordinate group (x and y with the horizontal fix weights, z with the
+// vertical) and each round re-centres the prior in the right-hand side only.
+class JointEnuSystem {
+ public:
+  JointEnuSystem(const PoseGraph& graph, const std::vector<EdgeNormal>& edge_normals,
+                 const std::vector<GnssFix>& fixes, const GnssOptions& gnss, std::vector<double> mu,
+                 bool any_altitude, LinearSolverType linear_solver)
+      : layout_(graph, -1), n_(graph.numNodes()), mu_(std::move(mu)) {
+    const LinearSolverType type = detail::resolveLinearSolver(linear_solver, Mode::Linear);
+    for (int group = 0; group < 2; ++group) {
+      const int cols = group == 0 ? 2 : 1;
+      BlockSystem system(4, layout_.num_free, layout_.pairs, cols);
+      const Eigen::MatrixXd g = Eigen::MatrixXd::Zero(8, cols), none = Eigen::MatrixXd::Zero(4, cols);
+      for (int e = 0; e < graph.numEdges(); ++e) {
+        const Edge& edge = graph.edges()[e];
+        detail::addEdgeNormal(system, layout_, e, edge.from, edge.to, edge_normals[e], g, none);
+      }
+      Eigen::Vector4d a(1.0, gnss.lever_arm.x(), gnss.lever_arm.y(), gnss.lever_arm.z());
+      for (const GnssFix& f : fixes) {
+        if (group == 1 && !f.has_altitude) continue;
+        const double w = group == 0 ? 1.0 / (f.sigma_h * f.sigma_h) : 1.0 / (f.sigma_v * f.sigma_v);
+        system.addDiagonal(f.node, w * a * a.transpose());
+        if (group == 0) system.rhs(f.node).col(0) += w * f.enu.x() * a, system.rhs(f.node).col(1) += w * f.enu.y() * a;
+        else system.rhs(f.node).col(0) += w * f.enu.z() * a;
+      }
+      if (group == 1 && !any_altitude) {
+        // Lat/lon only: the first node's altitude and vertical axis come from its input pose
+        // (odometry graphs are gravity aligned in practice): p_0z = 0, M_0's z row = R_0^T e_z.
+        const Eigen::Vector3d up_in_node = graph.nodes()[0].T_world_node.linear().transpose() * Eigen::Vector3d::UnitZ();
+        const double w = 1e6;
+        system.addDiagonal(0, w * Eigen::Matrix4d::Identity());
+        system.rhs(0).col(0).tail<3>() += w * up_in_node;
+      }
+      Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
+      for (int i = 0; i < n_; ++i) {
+        P.bottomRightCorner<3, 3>() = mu_[i] * Eigen::Matrix3d::Identity();
+        system.addDiagonal(i, P);
+      }
+      group_[group].rhs = system.rhs();
+      group_[group].factorization = detail::makeFactorization(type);
+      group_[group].factorization->analyze(layout_.num_free, layout_.pairs, 4);
+      if (!group_[group].factorization->factorize(system))
+        throw std::runtime_error(detail::factorizationFailure("GNSS fusion", group_[group].factorization->error()));
     }
   }
-  return out;
-}
+
+  // Rows per node: p (3) then m_x, m_y, m_z (3 each), as a 4 x 3 block, with the prior centred
+  // on `priors`.
+  std::vector<Eigen::Matrix<double, 4, 3>> solve(const std::vector<Eigen::Matrix3d>& priors) {
+    std::vector<Eigen::Matrix<double, 4, 3>> out(n_, Eigen::Matrix<double, 4, 3>::Zero());
+    for (int group = 0; group < 2; ++group) {
+      Eigen::MatrixXd rhs = group_[group].rhs;
+      for (int i = 0; i < n_; ++i) {
+        const Eigen::Matrix3d RT = priors[i].transpose();  // row l, column c: R(c, l)
+        if (group == 0) rhs.block(4 * i + 1, 0, 3, 2) += mu_[i] * RT.leftCols(2);
+        else rhs.block(4 * i + 1, 0, 3, 1) += mu_[i] * RT.col(2);
+      }
+      const Eigen::MatrixXd X = group_[group].factorization->solve(rhs);
+      for (int i = 0; i < n_; ++i) {
+        if (group == 0) out[i].leftCols(2) = X.block(4 * i, 0, 4, 2);
+        else out[i].col(2) = X.block(4 * i, 0, 4, 1);
+      }
+    }
+    return out;
+  }
+
+ private:
+  AnchoredLayout layout_;
+  int n_;
+  std::vector<double> mu_;
+  struct Group {
+    Eigen::MatrixXd rhs;  // without the prior's centre
+    std::unique_ptr<detail::Factorization> factorization;
+  } group_[2];
+};
 
 }  // namespace
 
@@ -126,8 +148,7 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     // (3) The joint system in ENU with the fixes and a prior tying each frame to its aligned
     // rotation: the prior gives every axis a scale (the rotation rows alone are homogeneous), the
     // fixes and the translation rows correct the drift.
-    std::vector<double> mu = detail::framePull(graph);
-    for (double& v : mu) v *= gnss.frame_prior_weight;
+    const std::vector<double> mu = detail::framePull(graph);
     std::vector<EdgeNormal> edge_normals(graph.numEdges());
     for (int e = 0; e < graph.numEdges(); ++e)
       edge_normals[e] = detail::jointEdgeNormal(graph.edges()[e], detail::rotationRows(graph.edges()[e].information));
@@ -135,10 +156,18 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     // aligned rotations fades (the weight and rounds: docs/benchmarks.md, GNSS).
     std::vector<Eigen::Matrix3d> R2 = R1;
     std::vector<Eigen::Matrix<double, 4, 3>> X2;
-    for (int round = 0; round < gnss.rounds; ++round) {
-      X2 = jointSolve(graph, edge_normals, fixes, gnss, R2, mu, any_altitude, options.linear_solver);
-      R2 = frames(X2);
+    for (const auto& [weight, rounds] : {std::pair{gnss.warm_prior_weight, gnss.warm_rounds},
+                                         std::pair{gnss.frame_prior_weight, gnss.rounds}}) {
+      if (rounds <= 0) continue;
+      std::vector<double> mu_w = mu;
+      for (double& v : mu_w) v *= weight;
+      JointEnuSystem joint(graph, edge_normals, fixes, gnss, std::move(mu_w), any_altitude, options.linear_solver);
+      for (int round = 0; round < rounds; ++round) {
+        X2 = joint.solve(R2);
+        R2 = frames(X2);
+      }
     }
+    if (X2.empty()) throw std::invalid_argument("GNSS fusion needs at least one joint round");
     result.stages.push_back({"gnss: joint solves in ENU with the fixes", watch.lap()});
     std::vector<Eigen::Isometry3d> T(n);
     for (int i = 0; i < n; ++i) T[i] = makeIsometry(R2[i], X2[i].row(0).transpose());

@@ -29,16 +29,19 @@ GnssDrive simulateGnssDrive(const GnssDriveOptions& o) {
     heading += turn * o.step;
     p += o.step * (R * Eigen::Vector3d::UnitX());
   }
+  const bool per_axis = o.sigma_roll_pitch > 0 && o.sigma_yaw > 0;
+  const Eigen::Vector3d sigma_r = per_axis ? Eigen::Vector3d(o.sigma_roll_pitch, o.sigma_roll_pitch, o.sigma_yaw)
+                                           : Eigen::Vector3d::Constant(o.sigma_rotation);
   std::vector<Eigen::Isometry3d> measured;
   for (int k = 0; k + 1 < poses; ++k) {
     Vector6d xi;
     for (int a = 0; a < 3; ++a) xi[a] = o.sigma_translation * n(rng);
-    for (int a = 3; a < 6; ++a) xi[a] = o.sigma_rotation * n(rng);
+    for (int a = 0; a < 3; ++a) xi[3 + a] = sigma_r[a] * n(rng);
     measured.push_back(d.truth_enu[k].inverse() * d.truth_enu[k + 1] * expSE3(xi));
   }
   Matrix6d info = Matrix6d::Zero();
   info.diagonal() << Eigen::Vector3d::Constant(1.0 / (o.sigma_translation * o.sigma_translation)),
-      Eigen::Vector3d::Constant(1.0 / (o.sigma_rotation * o.sigma_rotation));
+      sigma_r.cwiseProduct(sigma_r).cwiseInverse();
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();  // an arbitrary local frame
   d.graph.addNode(0, T);
   for (int k = 1; k < poses; ++k) {

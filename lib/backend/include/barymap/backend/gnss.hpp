@@ -17,11 +17,14 @@
 // Solve: (1) the linear mode in the graph's own frame (anchored at node 0) for its shape and
 // relative frames; (2) a rigid alignment of the antenna positions onto the fixes (yaw only when no
 // fix has an altitude); (3) rounds of the joint system over (p_i, M_i) in ENU with the fixes and a
-// weak prior tying each frame to the last projected rotation: the prior gives every axis a scale
-// (with no anchored node the rotation rows are homogeneous and axes that no translation excites
-// would shrink to nothing), each round re-centres it, the fixes correct the drift. Positions come
-// from the last joint solve, rotations from its frames by SVD. Re-solving positions with the frames
-// fixed would let the strong odometry rows override the weak fixes (measured worse, docs/design.md).
+// prior tying each frame to the last projected rotation: the prior gives every axis a scale (with
+// no anchored node the rotation rows are homogeneous and axes that no translation excites would
+// shrink to nothing). Each round re-centres it on the last projection, a fixed-point iteration of
+// linear solves with one factorisation (only the right-hand side changes): a strong prior,
+// re-centred many times, moves the frames and positions towards the optimum without letting a
+// drifted start hold them (docs/benchmarks.md, GNSS). Positions come from the last joint solve,
+// rotations from its frames. Re-solving positions with the frames fixed would let the strong
+// odometry rows override the weak fixes (measured worse, docs/design.md).
 #pragma once
 
 #include <barymap/backend/solve.hpp>
@@ -32,8 +35,13 @@ namespace barymap {
 
 struct GnssOptions {
   Eigen::Vector3d lever_arm = Eigen::Vector3d::Zero();  // antenna in the node (scanner) frame
-  double frame_prior_weight = 0.00045;                  // times the pull of each node's translation rows
-  int rounds = 3;                                       // joint solves in ENU
+  // The joint solves in ENU: first warm_rounds with a weak frame prior (they move the frames far
+  // from a drifted start quickly), then `rounds` with a strong one (they converge), each weight
+  // times the pull of each node's translation rows; one factorisation for each weight.
+  double warm_prior_weight = 0.00045;
+  int warm_rounds = 10;
+  double frame_prior_weight = 0.05;
+  int rounds = 100;
   int min_fixes = 3;                                    // fewer usable fixes: no GNSS
 };
 

@@ -14,6 +14,9 @@ struct GnssDriveOptions {
   double step = 2.0;               // metres between poses
   double sigma_translation = 0.02; // odometry noise per step (per axis)
   double sigma_rotation = 0.0015;  // radians per step (per axis): about 2 % drift over 2 km
+  // When positive, the rotation noise per step about the body's x and y axes (roll, pitch) and z
+  // (yaw) instead: a road vehicle's odometry drifts mostly in yaw.
+  double sigma_roll_pitch = 0.0, sigma_yaw = 0.0;
   double fix_every = 10.0;         // metres between fixes
   double sigma_h = 1.5, sigma_v = 3.0;
   std::uint32_t seed = 42;
