@@ -14,6 +14,28 @@
 
 using namespace barymap;
 
+// A drive fused linearly and refined: the end-point drift of dead reckoning (per path length), both
+// results, their ENU ATE with no alignment, and the linear solve's time.
+struct Fused {
+  double drift = 0.0, seconds = 0.0, linear_ate = 0.0, refined_ate = 0.0;
+  SolveResult linear, refined;
+};
+
+Fused fuse(const sim::GnssDrive& d, double length) {
+  Fused f;
+  const Eigen::Isometry3d T0 = d.truth_enu[0] * d.graph.nodes()[0].T_world_node.inverse();
+  f.drift = (T0 * d.graph.nodes().back().T_world_node.translation() - d.truth_enu.back().translation()).norm() / length;
+  const Stopwatch watch;
+  f.linear = solveWithGnss(d.graph, d.fixes);
+  f.seconds = watch.elapsed();
+  SolveOptions refine;
+  refine.refine_iterations = 10;
+  f.refined = solveWithGnss(d.graph, d.fixes, refine);
+  f.linear_ate = absoluteTrajectoryError(f.linear.T_world_node, d.truth_enu, false).rmse;
+  f.refined_ate = absoluteTrajectoryError(f.refined.T_world_node, d.truth_enu, false).rmse;
+  return f;
+}
+
 // Drives whose odometry drifts mostly in yaw, as a road vehicle's (issue 15): an edge every metre,
 // translation 0.01 m per axis, yaw 0.09 deg and roll / pitch yaw_over_roll_pitch times less per
 // edge. Prints linear and refined ATE and objective side by side; returns the worst ATE ratio.
@@ -26,21 +48,12 @@ double yawDrives(int drives, double yaw_over_roll_pitch, bool print) {
     o.sigma_translation = 0.01;
     o.sigma_yaw = 0.09 * M_PI / 180;
     o.sigma_roll_pitch = o.sigma_yaw / yaw_over_roll_pitch;
-    const sim::GnssDrive d = sim::simulateGnssDrive(o);
-    const Eigen::Isometry3d T0 = d.truth_enu[0] * d.graph.nodes()[0].T_world_node.inverse();
-    const double drift = (T0 * d.graph.nodes().back().T_world_node.translation() - d.truth_enu.back().translation()).norm();
-    const Stopwatch watch;
-    const SolveResult lin = solveWithGnss(d.graph, d.fixes);
-    const double seconds = watch.elapsed();
-    SolveOptions refine;
-    refine.refine_iterations = 10;
-    const SolveResult ref = solveWithGnss(d.graph, d.fixes, refine);
-    const double a = absoluteTrajectoryError(lin.T_world_node, d.truth_enu, false).rmse;
-    const double b = absoluteTrajectoryError(ref.T_world_node, d.truth_enu, false).rmse;
-    worst = std::max(worst, a / b);
+    const Fused f = fuse(sim::simulateGnssDrive(o), o.length);
+    worst = std::max(worst, f.linear_ate / f.refined_ate);
     if (print)
-      std::printf("%5d %8.1f %11.2f%% %12.3f %12.3f %8.3f %12.1f %12.1f %10.4f\n", s, yaw_over_roll_pitch, 100 * drift / o.length,
-                  a, b, a / b, lin.objective_final, ref.objective_final, seconds);
+      std::printf("%5d %8.1f %11.2f%% %12.3f %12.3f %8.3f %12.1f %12.1f %10.4f\n", s, yaw_over_roll_pitch, 100 * f.drift,
+                  f.linear_ate, f.refined_ate, f.linear_ate / f.refined_ate, f.linear.objective_final,
+                  f.refined.objective_final, f.seconds);
   }
   return worst;
 }
@@ -64,23 +77,15 @@ int main(int argc, char** argv) {
     o.seed = static_cast<std::uint32_t>(s);
     if (const char* r = std::getenv("GNSS_SIGMA_R")) o.sigma_rotation = std::atof(r);
     const sim::GnssDrive d = sim::simulateGnssDrive(o);
-    // Drift of dead reckoning: its end-point error after aligning the first pose, per path length.
-    const Eigen::Isometry3d T0 = d.truth_enu[0] * d.graph.nodes()[0].T_world_node.inverse();
-    const double drift = (T0 * d.graph.nodes().back().T_world_node.translation() - d.truth_enu.back().translation()).norm();
     double fix_rms = 0;
     for (const GnssFix& f : d.fixes) fix_rms += (f.enu - d.truth_enu[f.node].translation()).squaredNorm();
     fix_rms = std::sqrt(fix_rms / d.fixes.size());
-    const Stopwatch watch;
-    const SolveResult lin = solveWithGnss(d.graph, d.fixes);
-    const double seconds = watch.elapsed();
-    SolveOptions refine;
-    refine.refine_iterations = 10;
-    const SolveResult ref = solveWithGnss(d.graph, d.fixes, refine);
+    const Fused fused = fuse(d, o.length);
+    const SolveResult& lin = fused.linear;
     std::vector<GnssFix> planar = d.fixes;
     for (GnssFix& f : planar) f.has_altitude = false;
     const SolveResult flat = solveWithGnss(d.graph, planar);
-    const double a_lin = absoluteTrajectoryError(lin.T_world_node, d.truth_enu, false).rmse;
-    const double a_ref = absoluteTrajectoryError(ref.T_world_node, d.truth_enu, false).rmse;
+    const double a_lin = fused.linear_ate, a_ref = fused.refined_ate;
     // Lat/lon-only: horizontal error only (the altitude is relative).
     double h = 0;
     for (size_t k = 0; k < d.truth_enu.size(); ++k)
@@ -94,8 +99,8 @@ int main(int argc, char** argv) {
     if (std::getenv("GNSS_DEBUG"))
       std::printf("      linear horizontal %.3f vertical %.3f\n", std::sqrt(lh / d.truth_enu.size()), std::sqrt(lv / d.truth_enu.size()));
     sum_linear += a_lin, worst_linear = std::max(worst_linear, a_lin), sum_refined += a_ref;
-    std::printf("%5d %11.2f%% %12.3f %12.3f %12.3f %10.4f %12.3f\n", s, 100 * drift / o.length, fix_rms, a_lin, a_ref,
-                seconds, h);
+    std::printf("%5d %11.2f%% %12.3f %12.3f %12.3f %10.4f %12.3f\n", s, 100 * fused.drift, fix_rms, a_lin, a_ref,
+                fused.seconds, h);
   }
   std::printf("linear: mean %.3f m, worst %.3f m; refined: mean %.3f m\n", sum_linear / drives, worst_linear,
               sum_refined / drives);
