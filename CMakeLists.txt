@@ -37,6 +37,10 @@ find_package(yaml-cpp REQUIRED)
 # PCL is the front end's alone (lib/frontend); its CMake config is slow and noisy, so only the
 # components used are requested.
 find_package(PCL 1.10 REQUIRED COMPONENTS common io filters kdtree search registration)
+# The library links only what it uses (scans are read by barymap's own readers, not pcl_io; a test
+# writes PLY files with pcl_io as an independent writer).
+set(BARYMAP_PCL_LIBRARIES ${PCL_COMMON_LIBRARIES} ${PCL_FILTERS_LIBRARIES} ${PCL_KDTREE_LIBRARIES}
+    ${PCL_SEARCH_LIBRARIES} ${PCL_REGISTRATION_LIBRARIES})
 
 # Warnings are PRIVATE to each of our targets, never pushed onto consumers.
 add_library(barymap_warnings INTERFACE)
@@ -59,6 +63,7 @@ configure_package_config_file(cmake/barymapConfig.cmake.in
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/barymap)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/barymapConfigVersion.cmake
   COMPATIBILITY SameMajorVersion)
+install(FILES config/default.yaml DESTINATION ${CMAKE_INSTALL_DATADIR}/barymap)
 install(FILES
   ${CMAKE_CURRENT_BINARY_DIR}/barymapConfig.cmake
   ${CMAKE_CURRENT_BINARY_DIR}/barymapConfigVersion.cmake

@@ -7,4 +7,7 @@ add_executable(barymap
   simulate_command.cpp
 )
 target_link_libraries(barymap PRIVATE barymap_backend barymap_io barymap_sim barymap_frontend barymap_warnings)
+# Installed, it finds barymap's libraries beside it in the prefix.
+set_target_properties(barymap PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+target_compile_definitions(barymap PRIVATE BARYMAP_VERSION="${PROJECT_VERSION}")
 install(TARGETS barymap EXPORT barymapTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

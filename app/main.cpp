@@ -17,7 +17,7 @@ const char* kUsage =
     "  eval EST GT                  ATE and RPE between two pose files (g2o, TUM, KITTI)\n"
     "  simulate-graph OUT.g2o       a synthetic pose graph with its ground truth\n"
     "\n"
-    "`barymap <command> --help` describes a command's options.\n";
+    "`barymap <command> --help` describes a command's options; `barymap --version` the version.\n";
 }
 
 int main(int argc, char** argv) {
@@ -26,6 +26,10 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   const std::string command = argv[1];
+  if (command == "--version") {
+    std::cout << "barymap " << BARYMAP_VERSION << "\n";
+    return 0;
+  }
   if (command == "map") return barymap::app::runMap(argc, argv);
   if (command == "simulate") return barymap::app::runSimulate(argc, argv);
   if (command == "optimize") return barymap::app::runOptimize(argc, argv);

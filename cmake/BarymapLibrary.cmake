@@ -6,7 +6,8 @@ function(barymap_library module)
   set(target barymap_${module})
   add_library(${target} ${ARG_SOURCES})
   add_library(barymap::${module} ALIAS ${target})
-  set_target_properties(${target} PROPERTIES EXPORT_NAME ${module} OUTPUT_NAME ${target})
+  # Installed, each finds the others beside it.
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${module} OUTPUT_NAME ${target} INSTALL_RPATH "$ORIGIN")
   target_include_directories(${target} PUBLIC
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

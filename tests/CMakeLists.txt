@@ -53,7 +53,7 @@ if(BARYMAP_BUILD_BENCHMARKS)
 endif()
 
 barymap_test(test_frontend_units frontend/test_frontend_units.cpp frontend/test_pipeline_parts.cpp)
-target_link_libraries(test_frontend_units PRIVATE barymap_frontend barymap_sim)
+target_link_libraries(test_frontend_units PRIVATE barymap_frontend barymap_sim ${PCL_IO_LIBRARIES})
 target_compile_definitions(test_frontend_units PRIVATE
   BARYMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")

@@ -13,7 +13,7 @@ barymap_library(frontend
     src/gnss_matching.cpp
     src/mapping.cpp
     src/map_export.cpp
-  PUBLIC_DEPS barymap_backend barymap_io ${PCL_LIBRARIES}
+  PUBLIC_DEPS barymap_backend barymap_io ${BARYMAP_PCL_LIBRARIES}
   PRIVATE_DEPS yaml-cpp)
 target_include_directories(barymap_frontend SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_compile_definitions(barymap_frontend PUBLIC ${PCL_DEFINITIONS})

@@ -1,6 +1,8 @@
-# A downstream project: finds the installed barymap package and links the back end.
+# A downstream project: finds the installed barymap package with nothing else, links the back end,
+# io and the front end, and reads the installed default configuration.
 cmake_minimum_required(VERSION 3.16)
 project(barymap_consumer LANGUAGES CXX)
-find_package(barymap REQUIRED)
+find_package(barymap REQUIRED)  # no components: every dependency of every component
 add_executable(consumer main.cpp)
-target_link_libraries(consumer PRIVATE barymap::backend barymap::io)
+target_link_libraries(consumer PRIVATE barymap::backend barymap::io barymap::frontend)
+target_compile_definitions(consumer PRIVATE BARYMAP_DEFAULT_CONFIG="${barymap_DEFAULT_CONFIG}")

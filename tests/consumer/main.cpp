@@ -2,6 +2,8 @@
 // optimize() as the README shows it), and checks the answer against the truth. Exit code 0 only
 // when the poses are recovered.
 #include <barymap/backend/optimize.hpp>
+#include <barymap/frontend/config.hpp>
+#include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/io/json.hpp>
 
 #include <cmath>
@@ -35,6 +37,13 @@ int main() {
   r.graph.setPoses(r.solve.T_world_node);
   for (int k = 0; k < 8; ++k)
     worst = std::max(worst, (r.graph.nodes()[k].T_world_node.translation() - truth[k].translation()).norm());
+  // The front end from the package: the installed default configuration is the built-in one, and
+  // a keyframe decision works.
+  const barymap::frontend::MappingConfig installed = barymap::frontend::loadMappingConfig(BARYMAP_DEFAULT_CONFIG);
+  if (barymap::frontend::toYaml(installed) != barymap::frontend::toYaml(barymap::frontend::MappingConfig{})) return 1;
+  Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+  step.translation().x() = 1.0;
+  if (!barymap::frontend::isNewKeyframe(step, installed.keyframes)) return 1;
   barymap::io::Json report;
   report["worst_position_error"] = worst;
   std::printf("%s", report.dump().c_str());
