@@ -231,21 +231,6 @@ void Ticket::wait() {
   if (error_) std::rethrow_exception(error_);
 }
 
-WaitOnExit::~WaitOnExit() {
-  for (const std::shared_ptr<Ticket>& t : tickets_)
-    if (t) {
-      try {
-        t->wait();
-      } catch (...) {
-      }
-    }
-}
-
-const std::shared_ptr<Ticket>& WaitOnExit::operator()(const std::shared_ptr<Ticket>& ticket) {
-  tickets_.push_back(ticket);
-  return ticket;
-}
-
 void startHelper() {
   // An empty task: a helper asleep (idle for more than kSpinSeconds) wakes now, before the first
   // real task comes, and is waiting actively by then.

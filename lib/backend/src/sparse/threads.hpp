@@ -21,7 +21,6 @@
 #include <exception>
 #include <functional>
 #include <memory>
-#include <vector>
 
 namespace barymap::detail {
 
@@ -55,21 +54,6 @@ class Ticket {
   std::exception_ptr error_;
 };
 
-// Waits, when it goes out of scope, for the tickets it was given (what they threw is dropped):
-// tasks that use a scope's locals must not outlive it when an exception leaves it. Declare it
-// after those locals.
-class WaitOnExit {
- public:
-  WaitOnExit() = default;
-  WaitOnExit(const WaitOnExit&) = delete;
-  WaitOnExit& operator=(const WaitOnExit&) = delete;
-  ~WaitOnExit();
-  const std::shared_ptr<Ticket>& operator()(const std::shared_ptr<Ticket>& ticket);
-
- private:
-  std::vector<std::shared_ptr<Ticket>> tickets_;
-};
-
 // Starts the helper thread if it is not running, or wakes it if it sleeps (when two threads are
 // allowed): either takes a while, so a solve does this before its first split.
 void startHelper();
@@ -94,18 +78,6 @@ void runBoth(bool concurrently, Task&& task) {
     task(0);
     task(1);
   }
-}
-
-// Runs body(half, begin, end) for half 0 on [0, mid) and half 1 on [mid, n), mid = n / 2, the two
-// concurrently when two threads are allowed and n >= min_parallel. The split is the same either
-// way, so a result combined from the two halves does not depend on the threads. (A body keeps
-// per-half results by `half`: `begin` alone does not tell the halves apart when n < 2.) body
-// must not throw.
-template <class Body>
-void forTwoHalves(int n, int min_parallel, Body&& body) {
-  const int mid = n / 2;
-  runBoth(twoThreads() && n >= min_parallel,
-          [&](int half) { half == 0 ? body(0, 0, mid) : body(1, mid, n); });
 }
 
 // CHOLMOD's own OpenMP regions (Debian builds it with OpenMP) ask for their team size in the code,
