@@ -38,7 +38,13 @@ const char* kHelp =
     "  --gnss FILE         fuse GNSS fixes (CSV time,lat,lon,alt,sigma_h,sigma_v, alt may be\n"
     "                      empty), matched to keyframes by time (gnss.max_gap); the outputs are\n"
     "                      then in the local ENU frame at the first usable fix (georef.yaml)\n"
-    "  --quiet             no progress on stderr\n";
+    "  --allow-degraded    exit 0 even when the run is degraded (see below)\n"
+    "  --quiet             no progress on stderr\n"
+    "\n"
+    "A scan whose registration is not consistent with the motion bounds (motion.*) from any start\n"
+    "is degraded: its pose comes from the motion prior. When more than\n"
+    "registration.max_degraded_share of the scans are degraded, every output is still written but\n"
+    "report.json says \"status\": \"degraded\" with the scan ranges, and the exit code is 3.\n";
 
 double peakMemoryMb() {
   rusage usage{};
@@ -50,7 +56,7 @@ double peakMemoryMb() {
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss"}, {"--quiet", "--help", "-h"});
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss"}, {"--quiet", "--allow-degraded", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one scan folder");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
@@ -98,7 +104,8 @@ int runMap(int argc, char** argv) {
     const double total_seconds = run_clock.elapsed();
 
     if (result.gnss_used) io::writeGeoreference(out.staged("georef.yaml"), georef);
-    io::Json report = frontend::mappingReport(result);
+    io::Json report = frontend::mappingReport(result, config.registration.max_degraded_share);
+    const frontend::MappingStatus status = frontend::mappingStatus(result, config.registration.max_degraded_share);
     if (args.has("--gnss")) {
       report["gnss_lines_skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
       if (result.gnss_used) {
@@ -123,6 +130,18 @@ int runMap(int argc, char** argv) {
     for (size_t k = 0; k < result.scans.size(); ++k)
       if (result.skipped[k])
         std::fprintf(stderr, "warning: skipped %s: %s\n", result.scans[k].name.c_str(), result.skip_reasons[k].c_str());
+    // The registration summary, always: a degraded run must not pass unnoticed.
+    std::string ranges;
+    for (size_t k = 0; k < status.ranges.size() && k < 8; ++k) ranges += (k ? ", " : "") + status.ranges[k];
+    if (status.ranges.size() > 8) ranges += ", ...";
+    if (status.degraded_scans > 0)
+      std::fprintf(stderr, "%s: %d of %zu registered scans degraded or degenerate (%.1f%%, limit %.1f%%): scans %s\n",
+                   status.degraded ? "error" : "warning", status.degraded_scans,
+                   result.scans.size() - static_cast<size_t>(skipped), 100.0 * status.degraded_share,
+                   100.0 * config.registration.max_degraded_share, ranges.c_str());
+    if (status.degraded)
+      std::fprintf(stderr, "error: the map is degraded (report.json: \"status\": \"degraded\")%s\n",
+                   args.has("--allow-degraded") ? "" : "; exit code 3 (--allow-degraded for 0)");
     if (!quiet) {
       std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(),
                   skipped, result.keyframe_scans.size(), tried, accepted);
@@ -131,7 +150,7 @@ int runMap(int argc, char** argv) {
       std::printf("wrote %s/{map.pcd, poses_kitti.txt, trajectory_tum.txt, graph.g2o, report.json, preview.png}\n",
                   out_dir.c_str());
     }
-    return 0;
+    return status.degraded && !args.has("--allow-degraded") ? 3 : 0;
   });
 }
 

@@ -21,15 +21,29 @@ registration:
   transformation_epsilon: 1e-06   # convergence; must be tiny, or GICP stops after a few iterations
   max_source_points: 700          # the source scan is subsampled to at most this many points
   submap_keyframes: 10  # odometry registers against the last N keyframes
-  step_gate: 0.7        # metres; a result farther than this from the constant-velocity guess
-                        # is retried from the previous pose
+  max_correspondence_wide: 5      # metres, the widest first stage, used when the motion prior
+                                  # is uncertain by more than max_correspondence_coarse
+  step_gate: 0.7        # metres; a result farther than this (or than the prior's uncertainty,
+                        # see motion) from the constant-velocity guess is not trusted as it is:
+                        # other starts are tried (zero motion only where zero motion is plausible)
   retry_agreement: 0.5  # fraction of step_gate: a retry that lands this close to the first result
                         # confirms it (the motion changed); otherwise the scan is degraded
-  first_stage_factor: 3 # the second scan (no motion prior yet) starts with a stage at this times
-                        # max_correspondence_coarse
+  min_constraint: 0.05  # a registration whose weakest direction is fixed by a smaller share of
+                        # its matches is degenerate (corridor, featureless road): the motion prior
+                        # decides that direction and the edge is weak along it
+  max_degraded_share: 0.1         # more degraded or degenerate scans than this share: the run's
+                                  # status is "degraded" and `barymap map` exits with 3
   covariance_neighbors: 20        # neighbours for GICP covariances / normals
   ndt_resolution: 1     # metres, NDT cells
   ndt_step_size: 0.1    # metres, NDT line search step
+
+motion:                 # what the carrier can do; bounds the motion prior and judges registration
+  max_speed: 40         # m/s; a faster step is not taken from registration
+  max_acceleration: 6   # m/s^2; after dt seconds the truth may be max_acceleration * dt^2 / 2 from
+                        # the constant-velocity guess
+  max_angular_rate_deg: 180       # deg/s; a faster turn is not taken from registration
+  prior_horizon: 2      # seconds; the velocity is extrapolated over at most this long a gap,
+                        # beyond it the prior widens (stopped or gone on) instead
 
 keyframes:
   min_distance: 0.25    # metres travelled since the last keyframe...
@@ -37,7 +51,10 @@ keyframes:
 
 loop_closure:
   enabled: true
-  search_radius: 5      # metres around the current estimate (drift must stay inside it)
+  search_radius: 5      # metres around the current estimate...
+  radius_per_travel: 0.02         # ...plus this times the travel since the last accepted loop
+                                  # (drift grows with travel); candidates beyond search_radius are
+                                  # registered from their own pose (a revisit of the same place)
   min_travel_gap: 20    # metres travelled between the two keyframes
   max_candidates: 1     # per keyframe, nearest first
   submap_half_window: 3 # target: the candidate and this many keyframes each side

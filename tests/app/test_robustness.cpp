@@ -44,7 +44,9 @@ class Robustness : public ::testing::Test {
     const int status = std::system((std::string(BARYMAP_EXE) + " " + args + " > " + log + " 2>&1").c_str());
     return {WEXITSTATUS(status), slurp(log)};
   }
-  // A small simulated scan sequence: DIR/seq/scans, with times.txt beside the scans folder.
+  // A small simulated scan sequence: DIR/seq/scans, with times.txt beside the scans folder. Its
+  // 12 scans are metres apart, so a map of it is degraded (exit code 3): the tests that map it
+  // check the output folder, and pass --allow-degraded.
   std::string sequence() const {
     const std::string seq = path("seq");
     EXPECT_EQ(std::system((std::string(BARYMAP_EXE) + " simulate " + seq +
@@ -164,7 +166,7 @@ TEST_F(Robustness, ScanFolderLinksTrailingSlashAndOddNames) {
   fs::remove(scans / "000005.pcd");
   std::ofstream(scans / "000005_\xff\xfe.pcd") << "garbage";
   // "DIR/": the times.txt beside DIR is found.
-  const CommandResult r = run("map " + scans.string() + "/ -o " + path("out") + " --quiet");
+  const CommandResult r = run("map " + scans.string() + "/ -o " + path("out") + " --quiet --allow-degraded");
   ASSERT_EQ(r.code, 0) << r.output;
   const std::string report = slurp(path("out/report.json"));
   EXPECT_NE(report.find("\"skipped_entries\": 3"), std::string::npos) << report;
@@ -194,7 +196,7 @@ TEST_F(Robustness, OutputFolderIsLockedCleanedAndNeverTheScanFolder) {
   writeText(path("out/map.pcd.tmp.4242"), "half");
   writeText(path("out/georef.yaml"), "from an older GNSS run");
   writeText(path("out/notes.txt"), "the user's");
-  ASSERT_EQ(run("map " + scans + " -o " + path("out") + " --quiet").code, 0);
+  ASSERT_EQ(run("map " + scans + " -o " + path("out") + " --quiet --allow-degraded").code, 0);
   EXPECT_FALSE(fs::exists(path("out/.staging.4242")));
   EXPECT_FALSE(fs::exists(path("out/map.pcd.tmp.4242")));
   EXPECT_FALSE(fs::exists(path("out/georef.yaml")));
@@ -221,7 +223,7 @@ TEST_F(Robustness, OutputFolderIsLockedCleanedAndNeverTheScanFolder) {
 TEST_F(Robustness, AWriteThatFailsLeavesThePreviousCompleteSet) {
   const std::string seq = sequence();
   const std::string scans = seq + "/scans";
-  ASSERT_EQ(run("map " + scans + " -o " + path("out") + " --quiet").code, 0);
+  ASSERT_EQ(run("map " + scans + " -o " + path("out") + " --quiet --allow-degraded").code, 0);
   const std::string report = slurp(path("out/report.json")), poses = slurp(path("out/poses_kitti.txt"));
   const std::string cmd = "sh -c 'trap \"\" XFSZ; ulimit -f 8; exec " + std::string(BARYMAP_EXE) + " map " + scans +
                           " -o " + path("out") + " --quiet --set map.voxel_size=0.05' > " + path("full.log") + " 2>&1";

@@ -2,6 +2,7 @@
 #include <barymap/frontend/config.hpp>
 #include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/loop_candidates.hpp>
+#include <barymap/frontend/map_export.hpp>
 #include <barymap/frontend/preprocess.hpp>
 #include <barymap/frontend/registration.hpp>
 #include <barymap/frontend/scan_source.hpp>
@@ -33,6 +34,26 @@ fs::path scratch(const std::string& name) {
 TEST(Config, DefaultYamlEqualsTheBuiltInDefaults) {
   const MappingConfig loaded = loadMappingConfig(std::string(BARYMAP_SOURCE_DIR) + "/config/default.yaml");
   EXPECT_EQ(toYaml(loaded), toYaml(MappingConfig{}));
+}
+
+// The run's status counts degraded and degenerate scans over the registered ones (skipped scans
+// do not count, and do not break a range) and names them as ranges.
+TEST(Status, DegradedShareAndRangesByDefinition) {
+  MappingResult r;
+  const int n = 12;
+  r.skipped.assign(n, false);
+  r.degraded.assign(n, false);
+  r.degenerate.assign(n, false);
+  r.skipped[3] = true;
+  r.degraded[2] = r.degraded[4] = true;  // 2, (3 skipped), 4: one range
+  r.degenerate[5] = true;
+  r.degraded[9] = true;
+  const MappingStatus s = mappingStatus(r, 0.3);
+  EXPECT_EQ(s.degraded_scans, 4);
+  EXPECT_NEAR(s.degraded_share, 4.0 / 11.0, 1e-12);
+  EXPECT_TRUE(s.degraded);
+  EXPECT_EQ(s.ranges, (std::vector<std::string>{"2-5", "9"}));
+  EXPECT_FALSE(mappingStatus(r, 0.4).degraded);
 }
 
 TEST(Config, UnknownKeysWrongTypesAndBadValuesNameTheKey) {

@@ -148,6 +148,53 @@ TEST(MappingEndToEnd, BadInputIsAClearError) {
   fs::remove_all(dir);
 }
 
+// The honest outcome: a run either maps within 1 % of its path or ends with exit code 3,
+// "status": "degraded" in the report, the degraded scans named on stderr and every output written;
+// --allow-degraded turns the code into 0. Checked on the two regimes the front end found hard:
+// 20 town scans 7 m apart, and a vehicle drive on open roads with scans every 7 m.
+void expectAccurateOrDegraded(const std::string& name, const std::string& simulate_args) {
+  const fs::path dir = fs::temp_directory_path() / ("barymap_e2e_" + name);
+  fs::remove_all(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " " + simulate_args + " --quiet", dir.string() + ".sim.log"), 0)
+      << slurp(dir.string() + ".sim.log");
+  const int code = run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string() + " --quiet",
+                       dir.string() + ".log");
+  const std::string log = slurp(dir.string() + ".log");
+  for (const char* f : {"map.pcd", "poses_kitti.txt", "trajectory_tum.txt", "graph.g2o", "report.json"})
+    EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string());
+  const auto gt = barymap::io::readTrajectory((dir / "seq" / "ground_truth_kitti.txt").string());
+  double path = 0.0;
+  for (size_t k = 1; k < gt.T_world_pose.size(); ++k)
+    path += (gt.T_world_pose[k].translation() - gt.T_world_pose[k - 1].translation()).norm();
+  const double ate = barymap::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose).rmse;
+  const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
+  ASSERT_TRUE(code == 0 || code == 3) << log;
+  if (code == 0) {
+    EXPECT_LE(ate, 0.01 * path) << "exit 0 but ATE " << ate << " m over " << path << " m\n" << log;
+    EXPECT_EQ(report["status"].as<std::string>(), "ok");
+  } else {
+    EXPECT_EQ(report["status"].as<std::string>(), "degraded");
+    EXPECT_GT(report["degraded_scan_ranges"].size(), 0u);
+    EXPECT_NE(log.find("degraded"), std::string::npos) << log;
+    EXPECT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out2").string() +
+                      " --quiet --allow-degraded",
+                  dir.string() + ".2.log"),
+              0)
+        << slurp(dir.string() + ".2.log");
+  }
+  std::printf("[ %s ] exit %d, ATE %.3f m over %.1f m (%.2f %%)\n", name.c_str(), code, ate, path, 100 * ate / path);
+  fs::remove_all(dir);
+}
+
+TEST(MappingEndToEnd, SparseTownScansMapWithinOnePercentOrSayDegraded) {
+  expectAccurateOrDegraded("sparse20", "--scans 20");
+}
+
+TEST(MappingEndToEnd, KeyframeSpacedDriveMapsWithinOnePercentOrSaysDegraded) {
+  expectAccurateOrDegraded("drive", "--route drive --scans 60 --spacing 7");
+}
+
 TEST(MappingEndToEnd, SharedLivoxSequenceMatchesItsReference) {
   const std::string data = std::string(BARYMAP_SHARED_DIR) + "/data/lidar/fastlivo_hku1_avia";
   if (!fs::exists(data + "/Scans")) GTEST_SKIP() << "shared Livox sequence not found at " << data;

@@ -61,7 +61,7 @@ const Scene& scene() {
 TEST(Odometry, TracksASimulatedDriveToTheTruth) {
   const Scene& s = scene();
   const MappingConfig c;
-  Odometry odometry(c.registration, c.variance);
+  Odometry odometry(c.registration, c.motion, c.variance);
   std::vector<Keyframe> keyframes;
   double true_length = 0.0;
   for (int i = 0; i < 12; ++i) {
@@ -82,7 +82,7 @@ TEST(Odometry, TracksASimulatedDriveToTheTruth) {
 TEST(Odometry, AGapIsPredictedByTheVelocityPerSecond) {
   const Scene& s = scene();
   const MappingConfig c;
-  Odometry odometry(c.registration, c.variance);
+  Odometry odometry(c.registration, c.motion, c.variance);
   std::vector<Keyframe> keyframes;
   for (int i : {0, 1, 2, 3, 5, 7, 8}) {  // scans 4 and 6 lost
     const RegistrationCloud scan = s.scan(i);
@@ -94,12 +94,84 @@ TEST(Odometry, AGapIsPredictedByTheVelocityPerSecond) {
   }
 }
 
+// A long gap (a stop, a dropout) does not turn the last velocity into a long step: beyond
+// motion.prior_horizon the prior widens, zero motion is among the starts, and the scan decides.
+// The old model extrapolated 21 s of a 9.5 m/s velocity (200 m) and took what it found there.
+TEST(Odometry, ALongGapDoesNotExtrapolateTheVelocity) {
+  const Scene& s = scene();
+  const MappingConfig c;
+  Odometry odometry(c.registration, c.motion, c.variance);
+  std::vector<Keyframe> keyframes;
+  const double times[] = {0.0, 0.1, 0.2, 21.2};  // the vehicle moved one step in 21 s
+  for (int i = 0; i < 4; ++i) {
+    const RegistrationCloud scan = s.scan(i);
+    const OdometryStep step = odometry.track(scan, times[i], keyframes);
+    EXPECT_FALSE(step.degraded) << "scan " << i;
+    EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
+    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
+    odometry.submapChanged();
+  }
+}
+
+// Normal-space sampling keeps the points that fix the along-track direction: 40 pole points
+// among 20,000 ground points survive a subsample to 700 (uniform sampling would keep about 1).
+TEST(Registration, SubsamplingKeepsTheFewPointsThatConstrainADirection) {
+  Cloud::Ptr cloud(new Cloud);
+  for (int i = 0; i < 20000; ++i) {
+    PointT p;
+    p.x = static_cast<float>(i % 200) * 0.2f, p.y = static_cast<float>(i / 200) * 0.2f, p.z = 0.0f;
+    cloud->push_back(p);
+  }
+  for (int i = 0; i < 40; ++i) {  // a vertical pole, radius 0.15 m
+    PointT p;
+    const double a = 0.5 * i;
+    p.x = static_cast<float>(20 + 0.15 * std::cos(a)), p.y = static_cast<float>(10 + 0.15 * std::sin(a));
+    p.z = static_cast<float>(0.5 + 0.1 * i);
+    cloud->push_back(p);
+  }
+  const RegistrationCloud sampled = subsampleCloud(prepareCloud(cloud, 20), 700);
+  ASSERT_EQ(sampled.points->size(), 700u);
+  int pole = 0;
+  for (const PointT& p : *sampled.points) pole += p.z > 0.25f;
+  EXPECT_GE(pole, 35);
+}
+
+// Degeneracy: between two parallel walls on flat ground nothing fixes the along-corridor
+// direction, and the registration says so (weakest constraint near 0, direction along x); the
+// simulated town constrains every direction.
+TEST(Registration, DetectsADegenerateCorridor) {
+  Cloud::Ptr corridor(new Cloud);
+  for (int i = 0; i < 200; ++i)
+    for (int j = 0; j < 20; ++j) {
+      PointT p;
+      p.x = static_cast<float>(-20 + 0.2 * i);
+      p.y = static_cast<float>(-2 + 0.2 * j), p.z = -1.5f;
+      corridor->push_back(p);                       // floor
+      p.y = -2.0f, p.z = static_cast<float>(-1.5 + 0.15 * j);
+      corridor->push_back(p);                       // left wall
+      p.y = 2.0f;
+      corridor->push_back(p);                       // right wall
+    }
+  const MappingConfig c;
+  Registration registration(c.registration);
+  const RegistrationCloud cloud = prepareCloud(corridor, c.registration.covariance_neighbors);
+  registration.setTarget(cloud);
+  const RegistrationResult r = registration.align(subsampleCloud(cloud, 700), Eigen::Isometry3d::Identity());
+  EXPECT_LT(r.weakest_constraint, 0.01);
+  EXPECT_GT(std::abs(r.weakest_direction.x()), 0.99);
+
+  const Scene& s = scene();
+  registration.setTarget(s.scan(0));
+  const RegistrationResult town = registration.align(subsampleCloud(s.scan(1), 700), s.truth[1]);
+  EXPECT_GT(town.weakest_constraint, 3 * c.registration.min_constraint);
+}
+
 // After a back-end solve moves the world, the motion model follows: correct() moves its last
 // pose, so the next scan is predicted in the new frame.
 TEST(Odometry, ACorrectionMovesTheTrackingState) {
   const Scene& s = scene();
   const MappingConfig c;
-  Odometry odometry(c.registration, c.variance);
+  Odometry odometry(c.registration, c.motion, c.variance);
   std::vector<Keyframe> keyframes;
   const Eigen::Isometry3d T_new_old = makeIsometry(expSO3(Eigen::Vector3d(0, 0, 0.2)), Eigen::Vector3d(3, -2, 0));
   for (int i = 0; i < 8; ++i) {

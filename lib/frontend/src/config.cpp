@@ -88,16 +88,23 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"registration.transformation_epsilon", field(&MappingConfig::registration, &RegistrationConfig::transformation_epsilon, 0, 1)},
       {"registration.max_source_points", field(&MappingConfig::registration, &RegistrationConfig::max_source_points, 10, 1e7)},
       {"registration.submap_keyframes", field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes, 1, 1000)},
+      {"registration.max_correspondence_wide", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_wide, 1e-3, 1e3)},
       {"registration.step_gate", field(&MappingConfig::registration, &RegistrationConfig::step_gate, 1e-3, 1e4)},
       {"registration.retry_agreement", field(&MappingConfig::registration, &RegistrationConfig::retry_agreement, 1e-3, 1)},
-      {"registration.first_stage_factor", field(&MappingConfig::registration, &RegistrationConfig::first_stage_factor, 1, 100)},
+      {"registration.min_constraint", field(&MappingConfig::registration, &RegistrationConfig::min_constraint, 0, 1)},
+      {"registration.max_degraded_share", field(&MappingConfig::registration, &RegistrationConfig::max_degraded_share, 0, 1)},
       {"registration.covariance_neighbors", field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors, 3, 1000)},
       {"registration.ndt_resolution", field(&MappingConfig::registration, &RegistrationConfig::ndt_resolution, 1e-3, 100)},
       {"registration.ndt_step_size", field(&MappingConfig::registration, &RegistrationConfig::ndt_step_size, 1e-4, 100)},
+      {"motion.max_speed", field(&MappingConfig::motion, &MotionConfig::max_speed, 1e-3, 1e4)},
+      {"motion.max_acceleration", field(&MappingConfig::motion, &MotionConfig::max_acceleration, 1e-3, 1e4)},
+      {"motion.max_angular_rate_deg", field(&MappingConfig::motion, &MotionConfig::max_angular_rate_deg, 1e-3, 1e5)},
+      {"motion.prior_horizon", field(&MappingConfig::motion, &MotionConfig::prior_horizon, 1e-3, 1e4)},
       {"keyframes.min_distance", field(&MappingConfig::keyframes, &KeyframeConfig::min_distance, 0, 1e4)},
       {"keyframes.min_rotation_deg", field(&MappingConfig::keyframes, &KeyframeConfig::min_rotation_deg, 0, 360)},
       {"loop_closure.enabled", field(&MappingConfig::loop_closure, &LoopClosureConfig::enabled)},
       {"loop_closure.search_radius", field(&MappingConfig::loop_closure, &LoopClosureConfig::search_radius, 1e-3, 1e5)},
+      {"loop_closure.radius_per_travel", field(&MappingConfig::loop_closure, &LoopClosureConfig::radius_per_travel, 0, 1)},
       {"loop_closure.min_travel_gap", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_travel_gap, 0, 1e7)},
       {"loop_closure.max_candidates", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_candidates, 0, 1000)},
       {"loop_closure.submap_half_window", field(&MappingConfig::loop_closure, &LoopClosureConfig::submap_half_window, 0, 1000)},
@@ -221,6 +228,9 @@ void validate(const MappingConfig& c) {
   if (c.registration.max_correspondence_fine > c.registration.max_correspondence_coarse)
     throw std::invalid_argument(
         "configuration key 'registration.max_correspondence_fine' must not exceed max_correspondence_coarse");
+  if (c.registration.max_correspondence_coarse > c.registration.max_correspondence_wide)
+    throw std::invalid_argument(
+        "configuration key 'registration.max_correspondence_coarse' must not exceed max_correspondence_wide");
 }
 
 std::string toYaml(const MappingConfig& c) {

@@ -23,7 +23,8 @@ bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool onli
   Stopwatch watch;
   const Keyframe& query = keyframes[q];
   // Once optimised, a candidate farther than a loop may be long cannot pass: it is not tried.
-  const double radius = online ? config_.search_radius
+  const double drift = config_.radius_per_travel * std::max(0.0, query.travelled - last_loop_travelled_);
+  const double radius = online ? config_.search_radius + drift
                                : std::min(config_.search_radius, config_.max_offset + config_.recheck_margin);
   if (index_stale_) {
     index_.clear();
@@ -40,6 +41,7 @@ bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool onli
     attempts.push_back(verify(k, q, distance, keyframes));
     accepted_any = accepted_any || attempts.back().accepted;
   }
+  if (accepted_any) last_loop_travelled_ = std::max(last_loop_travelled_, query.travelled);
   seconds_ += watch.elapsed();
   return accepted_any;
 }
@@ -69,8 +71,17 @@ LoopAttempt LoopCloser::verify(int k, int q, double distance, const std::vector<
   }
   Registration registration(registration_);
   registration.setTarget(target);
+  // Within the fixed radius the estimate is the guess; beyond it (drift) the estimate is too far
+  // off to converge from, so the candidate's own pose is: a revisit of the same place.
+  Eigen::Isometry3d guess = query.T_world;
+  std::vector<double> stages = {registration_.max_correspondence_coarse, registration_.max_correspondence_fine};
+  if (distance > config_.search_radius) {
+    guess = keyframes[k].T_world;
+    guess.linear() = query.T_world.linear();
+    stages.insert(stages.begin(), registration_.max_correspondence_wide);
+  }
   const RegistrationResult r =
-      registration.align(subsampleCloud(query.registration_cloud, config_.max_source_points), query.T_world);
+      registration.align(subsampleCloud(query.registration_cloud, config_.max_source_points), guess, stages);
   const Eigen::Isometry3d T_k_q = keyframes[k].T_world.inverse() * r.T_target_source;
   attempt.fitness = r.fitness;
   attempt.inlier_ratio = r.inlier_ratio;

@@ -96,7 +96,39 @@ void writeMappingOutputs(const std::string& out_dir, const MappingResult& result
   writePreview((dir / "preview.png").string(), result, map, config.map.preview_size);
 }
 
-io::Json mappingReport(const MappingResult& r) {
+namespace {
+io::Json stringArray(const std::vector<std::string>& items) {
+  io::Json a = io::Json::array();
+  for (const std::string& item : items) a.push(item);
+  return a;
+}
+}  // namespace
+
+MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share) {
+  MappingStatus status;
+  int registered = 0, degraded = 0;
+  const auto weak = [&](size_t k) { return r.degraded[k] || (k < r.degenerate.size() && r.degenerate[k]); };
+  for (size_t k = 0; k < r.degraded.size(); ++k) {
+    if (r.skipped[k]) continue;
+    ++registered;
+    degraded += weak(k);
+  }
+  status.degraded_scans = degraded;
+  status.degraded_share = registered ? static_cast<double>(degraded) / registered : 0.0;
+  status.degraded = status.degraded_share > max_degraded_share;
+  // Consecutive degraded scans as "a-b" (or "a"), in input order.
+  for (size_t k = 0; k < r.degraded.size(); ++k) {
+    if (!weak(k)) continue;
+    size_t e = k;
+    while (e + 1 < r.degraded.size() && (weak(e + 1) || r.skipped[e + 1])) ++e;
+    while (e > k && !weak(e)) --e;
+    status.ranges.push_back(e == k ? std::to_string(k) : std::to_string(k) + "-" + std::to_string(e));
+    k = e;
+  }
+  return status;
+}
+
+io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
   io::Json j = io::Json::object();
   int skipped = 0, degraded = 0, accepted = 0;
   for (bool s : r.skipped) skipped += s;
@@ -124,6 +156,29 @@ io::Json mappingReport(const MappingResult& r) {
   j["skipped_entries"] = static_cast<std::int64_t>(r.skipped_entries.size());
   j["keyframes"] = static_cast<std::int64_t>(r.keyframe_scans.size());
   j["degraded_registrations"] = degraded;
+  int degenerate = 0;
+  for (bool d : r.degenerate) degenerate += d;
+  j["degenerate_registrations"] = degenerate;
+  const MappingStatus status = mappingStatus(r, max_degraded_share);
+  j["status"] = status.degraded ? "degraded" : "ok";
+  j["degraded_share"] = status.degraded_share;
+  j["degraded_scan_ranges"] = stringArray(status.ranges);
+  io::Json& per_scan = j["registrations"];
+  per_scan = io::Json::array();
+  for (size_t k = 0; k < r.registrations.size(); ++k) {
+    if (r.skipped[k]) continue;
+    const OdometryStep& step = r.registrations[k];
+    io::Json e;
+    e["scan"] = static_cast<std::int64_t>(k);
+    e["decided_by"] = toString(step.decision);
+    e["fitness"] = step.fitness;
+    e["inlier_ratio"] = step.inlier_ratio;
+    e["prior_radius"] = step.prior_radius;
+    e["weakest_constraint"] = step.weakest_constraint;
+    e["degenerate"] = step.degenerate;
+    e["starts"] = step.starts;
+    per_scan.push(e);
+  }
   io::Json& loops = j["loops"];
   loops["tried"] = static_cast<std::int64_t>(r.loops.size());
   loops["accepted"] = accepted;
@@ -146,12 +201,8 @@ io::Json mappingReport(const MappingResult& r) {
   j["loops_rejected_as_outliers"] = static_cast<std::int64_t>(r.outlier_loop_reasons.size());
   j["gnss_fixes_matched"] = r.gnss_matched;
   j["gnss_fixes_unmatched"] = r.gnss_unmatched;
-  io::Json& unmatched = j["gnss_unmatched"];
-  unmatched = io::Json::array();
-  for (const std::string& u : r.gnss_unmatched_reasons) unmatched.push(u);
-  io::Json& rejected = j["loops_rejected"];
-  rejected = io::Json::array();
-  for (const std::string& u : r.outlier_loop_reasons) rejected.push(u);
+  j["gnss_unmatched"] = stringArray(r.gnss_unmatched_reasons);
+  j["loops_rejected"] = stringArray(r.outlier_loop_reasons);
   j["world_frame"] = r.gnss_used ? "ENU (see georef.yaml)" : "first scan";
   if (r.solves > 0) {
     j["last_solve"] = io::solveReport(r.graph, r.solve_options, r.last_solve);
@@ -159,9 +210,7 @@ io::Json mappingReport(const MappingResult& r) {
   io::Json& stages = j["stage_seconds"];
   stages = io::Json::object();
   for (const auto& [name, seconds] : r.stage_seconds) stages[name] = seconds;
-  io::Json& warnings = j["warnings"];
-  warnings = io::Json::array();
-  for (const std::string& w : r.warnings) warnings.push(w);
+  j["warnings"] = stringArray(r.warnings);
   return j;
 }
 

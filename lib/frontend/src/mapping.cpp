@@ -4,7 +4,6 @@
 #include <barymap/backend/optimize.hpp>
 #include <barymap/backend/timing.hpp>
 #include <barymap/frontend/keyframe_graph.hpp>
-#include <barymap/frontend/odometry.hpp>
 #include <barymap/frontend/preprocess.hpp>
 
 #include <future>
@@ -21,12 +20,14 @@ class Mapper {
       : c_(config),
         out_(out),
         fixes_(fixes),
-        odometry_(config.registration, config.variance),
+        odometry_(config.registration, config.motion, config.variance),
         loops_(config.loop_closure, config.registration, config.variance) {
     const int n = static_cast<int>(out_.scans.size());
     out_.skipped.assign(n, false);
     out_.skip_reasons.assign(n, "");
     out_.degraded.assign(n, false);
+    out_.degenerate.assign(n, false);
+    out_.registrations.assign(n, {});
     out_.solve_options = solveOptions(c_.backend);
   }
 
@@ -38,6 +39,8 @@ class Mapper {
   void addScan(int index, const PreparedScan& scan) {
     const OdometryStep step = odometry_.track(scan.registration, out_.scans[index].time, keyframes_);
     out_.degraded[index] = step.degraded;
+    out_.degenerate[index] = step.degenerate;
+    out_.registrations[index] = step;
     const bool first = keyframes_.empty();
     const Eigen::Isometry3d T_kf_scan =
         first ? Eigen::Isometry3d::Identity() : keyframes_.back().T_world.inverse() * step.T_world_scan;
@@ -81,9 +84,16 @@ class Mapper {
  private:
   void addKeyframe(int scan, const OdometryStep& step, const PreparedScan& prepared) {
     const int k = static_cast<int>(keyframes_.size());
-    if (k > 0)
-      odometry_edges_.push_back({k - 1, k, keyframes_.back().T_world.inverse() * step.T_world_scan,
-                                 edgeInformation(c_.variance, step.fitness, 1.0)});
+    if (k > 0) {
+      Matrix6d information = edgeInformation(c_.variance, step.fitness, 1.0);
+      if (step.degenerate) {
+        // Along the weak direction the edge is as certain as the motion prior, no more.
+        const Eigen::Vector3d d = keyframes_.back().T_world.linear().transpose() * step.weak_direction;
+        const double prior_information = 1.0 / std::max(step.prior_radius * step.prior_radius, 1e-4);
+        information.topLeftCorner<3, 3>() -= (information(0, 0) - std::min(information(0, 0), prior_information)) * d * d.transpose();
+      }
+      odometry_edges_.push_back({k - 1, k, keyframes_.back().T_world.inverse() * step.T_world_scan, information});
+    }
     keyframes_.push_back({scan, step.T_world_scan, prepared.registration, odometry_.travelled()});
     loops_.addKeyframe(k, keyframes_.back());
     out_.keyframe_map_clouds.push_back(prepared.map_cloud);

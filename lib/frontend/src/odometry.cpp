@@ -5,11 +5,32 @@
 #include <barymap/backend/timing.hpp>
 
 #include <algorithm>
+#include <cmath>
 
 namespace barymap::frontend {
 
-Odometry::Odometry(const RegistrationConfig& registration, const VarianceConfig& variance)
-    : config_(registration), variance_(variance), registration_(registration) {}
+namespace {
+constexpr int kErrorHistory = 20;     // registered steps the model's error is estimated from
+constexpr int kMaxStartsPerSide = 2;  // starts along each direction when the prior is wider
+                                      // than one wide stage covers
+
+double translationBetween(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+  return (a.inverse() * b).translation().norm();
+}
+}  // namespace
+
+const char* toString(StepDecision decision) {
+  switch (decision) {
+    case StepDecision::First: return "first";
+    case StepDecision::Scan: return "scan";
+    case StepDecision::Retry: return "retry";
+    case StepDecision::Prior: return "prior";
+  }
+  return "scan";
+}
+
+Odometry::Odometry(const RegistrationConfig& registration, const MotionConfig& motion, const VarianceConfig& variance)
+    : config_(registration), motion_(motion), variance_(variance), registration_(registration) {}
 
 void Odometry::ensureSubmap(const std::vector<Keyframe>& keyframes) {
   if (!submap_dirty_) return;
@@ -23,43 +44,133 @@ void Odometry::ensureSubmap(const std::vector<Keyframe>& keyframes) {
   submap_seconds_ += watch.elapsed();
 }
 
+Odometry::Prior Odometry::predict(double dt) const {
+  if (!has_velocity_) {  // no velocity yet: anywhere the carrier can reach, up to two wide stages
+    const double reach = std::max(config_.max_correspondence_coarse,
+                                  std::min(motion_.max_speed * dt, 2 * config_.max_correspondence_wide));
+    return {last_pose_, reach, std::min(reach, config_.max_correspondence_wide)};
+  }
+  const double tau = std::min(dt, motion_.prior_horizon);
+  // What the carrier can do: accelerate within the horizon; beyond it, it may have stopped or
+  // gone on, so the prior widens by either.
+  const double speed = velocity_.head<3>().norm();
+  double radius = 0.5 * motion_.max_acceleration * tau * tau;
+  if (dt > tau) radius += speed * std::max(tau, dt - tau);
+  radius = std::min(radius, motion_.max_speed * dt);
+  // The model's recent error, 3x the RMS of its prediction errors (KISS-ICP's adaptive
+  // threshold), widens the search, not what is accepted.
+  double model = config_.max_correspondence_coarse;
+  if (!prediction_errors_.empty()) {
+    double sum = 0.0;
+    for (double e : prediction_errors_) sum += e * e;
+    model = 3.0 * std::sqrt(sum / prediction_errors_.size());
+  }
+  return {last_pose_ * expSE3(velocity_ * tau), radius, std::min(model + radius, config_.max_correspondence_wide)};
+}
+
+bool Odometry::consistent(const RegistrationResult& r, const Prior& prior, double dt) const {
+  if (!r.converged) return false;
+  if (translationBetween(prior.guess, r.T_target_source) > std::max(config_.step_gate, prior.radius)) return false;
+  if (dt <= 0) return true;
+  const Eigen::Isometry3d step = last_pose_.inverse() * r.T_target_source;
+  return step.translation().norm() <= motion_.max_speed * dt &&
+         logSO3(step.linear()).norm() * 180.0 / M_PI <= motion_.max_angular_rate_deg * dt;
+}
+
+std::vector<double> Odometry::stages(double first) const {
+  if (first > config_.max_correspondence_coarse)
+    return {first, config_.max_correspondence_coarse, config_.max_correspondence_fine};
+  return {config_.max_correspondence_coarse, config_.max_correspondence_fine};
+}
+
 OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const std::vector<Keyframe>& keyframes) {
   OdometryStep step;
   step.fitness = variance_.min_translation_variance;
   if (!keyframes.empty()) {
-    const double dt = time - last_time_;
-    const Eigen::Isometry3d guess = last_pose_ * expSE3(velocity_ * (dt > 0 ? dt : 0.0));
+    const double dt = std::max(0.0, time - last_time_);
+    const Prior prior = predict(dt);
+    step.prior_radius = prior.radius;
     ensureSubmap(keyframes);
     Stopwatch watch;
     const RegistrationCloud source = subsampleCloud(scan, config_.max_source_points);
-    RegistrationResult r = registration_.align(source, guess, !has_velocity_);
-    const auto distance = [](const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-      return (a.inverse() * b).translation().norm();
-    };
-    const double gate = config_.step_gate;
-    if (has_velocity_ && (!r.converged || distance(guess, r.T_target_source) > gate)) {
-      // The result disagrees with the motion model: retry from the previous pose. Two starts that
-      // converge to the same pose are trusted (the motion changed); otherwise the scan is degraded.
-      const RegistrationResult retry = registration_.align(source, last_pose_);
-      if (retry.converged && distance(guess, retry.T_target_source) <= gate)
-        r = retry;
-      else if (retry.converged && r.converged &&
-               distance(r.T_target_source, retry.T_target_source) <= config_.retry_agreement * gate)
-        r = retry.fitness < r.fitness ? retry : r;
-      else
-        r.converged = false;
+    const std::vector<double> distances = stages(prior.search);
+    RegistrationResult r = registration_.align(source, prior.guess, distances);
+    step.starts = 1;
+    step.decision = StepDecision::Scan;
+    // A prior wider than one wide stage covers says little: every start is tried then, not only
+    // when the first result is inconsistent.
+    const bool wide_prior = prior.radius > config_.max_correspondence_wide;
+    if (wide_prior || !consistent(r, prior, dt)) {
+      // Other starts the prior allows: zero motion where zero motion is within its uncertainty,
+      // and, when one wide stage cannot cover it, starts along the direction of travel.
+      const double gate = std::max(config_.step_gate, prior.radius);
+      std::vector<Eigen::Isometry3d> starts;
+      if (has_velocity_ && translationBetween(prior.guess, last_pose_) <= gate) starts.push_back(last_pose_);
+      if (prior.radius > config_.max_correspondence_wide) {
+        std::vector<Eigen::Vector3d> directions;
+        const Eigen::Vector3d v = velocity_.head<3>();
+        if (has_velocity_ && v.norm() > 1e-3) {
+          directions.push_back(last_pose_.linear() * v.normalized());
+        } else {  // no direction known: the sensor's horizontal axes
+          directions.push_back(last_pose_.linear().col(0));
+          directions.push_back(last_pose_.linear().col(1));
+        }
+        const int per_side = std::min(kMaxStartsPerSide, static_cast<int>(std::ceil(prior.radius / config_.max_correspondence_wide)));
+        for (const Eigen::Vector3d& d : directions)
+          for (int j = 1; j <= per_side; ++j)
+            for (double sign : {1.0, -1.0}) {
+              Eigen::Isometry3d start = prior.guess;
+              start.translation() += sign * j * config_.max_correspondence_wide * d;
+              starts.push_back(start);
+            }
+      }
+      bool found = wide_prior && consistent(r, prior, dt);
+      RegistrationResult best = r;
+      for (const Eigen::Isometry3d& start : starts) {
+        const RegistrationResult retry = registration_.align(source, start, distances);
+        ++step.starts;
+        const bool agrees = retry.converged && r.converged &&
+                            translationBetween(r.T_target_source, retry.T_target_source) <= config_.retry_agreement * gate;
+        if (consistent(retry, prior, dt)) {
+          if (!found || retry.inlier_ratio > best.inlier_ratio) best = retry, found = true;
+        } else if (agrees && !found) {
+          // Two starts converging to the same pose: the motion changed, the scans decide.
+          best = retry.fitness < r.fitness ? retry : r;
+          found = true;
+        }
+      }
+      if (found) {
+        if (best.T_target_source.matrix() != r.T_target_source.matrix()) step.decision = StepDecision::Retry;
+        r = best;
+      } else {
+        step.decision = StepDecision::Prior;
+      }
     }
-    if (r.converged) {
+    if (step.decision != StepDecision::Prior && r.weakest_constraint < config_.min_constraint) {
+      // Degenerate (a corridor, a road without along-track structure): the prior decides the
+      // weak direction, the scan the others.
+      const Eigen::Vector3d d = r.weakest_direction;
+      r.T_target_source.translation() += d * d.dot(prior.guess.translation() - r.T_target_source.translation());
+      step.degenerate = true;
+      step.weak_direction = d;
+    }
+    if (step.decision != StepDecision::Prior) {
       step.T_world_scan = r.T_target_source;
       step.fitness = r.fitness;
+      step.inlier_ratio = r.inlier_ratio;
+      step.weakest_constraint = r.weakest_constraint;
+      if (has_velocity_ && dt <= motion_.prior_horizon) {
+        prediction_errors_.push_back(translationBetween(prior.guess, r.T_target_source));
+        if (static_cast<int>(prediction_errors_.size()) > kErrorHistory) prediction_errors_.pop_front();
+      }
+      if (dt > 0) {
+        velocity_ = logSE3(last_pose_.inverse() * step.T_world_scan) / dt;
+        has_velocity_ = true;
+      }
     } else {
-      step.T_world_scan = guess;
+      step.T_world_scan = prior.guess;
       step.fitness = variance_.degraded_fitness;
       step.degraded = true;
-    }
-    if (dt > 0) {
-      velocity_ = logSE3(last_pose_.inverse() * step.T_world_scan) / dt;
-      has_velocity_ = true;
     }
     registration_seconds_ += watch.elapsed();
   }

@@ -13,6 +13,9 @@
 
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
+#include <cmath>
+
 #include <stdexcept>
 #include <type_traits>
 
@@ -79,14 +82,55 @@ RegistrationCloud transformedCloud(const RegistrationCloud& cloud, const Eigen::
 RegistrationCloud subsampleCloud(const RegistrationCloud& cloud, int max_points) {
   const size_t n = cloud.points->size();
   if (static_cast<int>(n) <= max_points) return cloud;
+  // Normal-space sampling (Rusinkiewicz and Levoy, 2001): equal shares from bins of the surface
+  // normal's direction, so the few points that fix a direction (poles, walls along a road) are not
+  // outvoted by the ground, whose ring pattern pulls towards zero motion.
+  constexpr int kAzimuthBins = 8, kBins = 2 * kAzimuthBins + 1;
+  std::vector<std::vector<size_t>> bins(kBins);
+  const bool have_normals = cloud.covariances && cloud.covariances->size() == n;
+  for (size_t i = 0; i < n; ++i) {
+    int bin = 0;
+    if (have_normals) {
+      // The covariance is I - 0.999 n n^T: n is the column of (I - C) with the largest diagonal.
+      const Eigen::Matrix3d M = Eigen::Matrix3d::Identity() - (*cloud.covariances)[i];
+      int axis = 0;
+      M.diagonal().maxCoeff(&axis);
+      Eigen::Vector3d normal = M.col(axis).normalized();
+      if (normal.z() < 0) normal = -normal;
+      if (normal.z() < 0.9) {
+        const double azimuth = std::atan2(normal.y(), normal.x()) + M_PI;  // 0 .. 2 pi
+        const int a = std::min(kAzimuthBins - 1, static_cast<int>(azimuth / (2 * M_PI) * kAzimuthBins));
+        bin = 1 + a + (normal.z() < 0.4 ? 0 : kAzimuthBins);
+      }
+    }
+    bins[bin].push_back(i);
+  }
+  // Each bin gets an equal share; a bin with fewer points gives the rest to the others.
+  std::vector<size_t> take(kBins, 0);
+  size_t left = static_cast<size_t>(max_points);
+  for (int open = kBins; left > 0 && open > 0;) {
+    const size_t share = std::max<size_t>(1, left / open);
+    open = 0;
+    for (int b = 0; b < kBins && left > 0; ++b) {
+      const size_t more = std::min({share, bins[b].size() - take[b], left});
+      take[b] += more;
+      left -= more;
+      if (take[b] < bins[b].size()) ++open;
+    }
+  }
+  std::vector<size_t> chosen;
+  chosen.reserve(static_cast<size_t>(max_points));
+  for (int b = 0; b < kBins; ++b) {
+    const double stride = take[b] ? static_cast<double>(bins[b].size()) / take[b] : 0.0;
+    for (size_t k = 0; k < take[b]; ++k) chosen.push_back(bins[b][static_cast<size_t>(k * stride)]);
+  }
+  std::sort(chosen.begin(), chosen.end());
   RegistrationCloud out;
-  out.points->reserve(static_cast<size_t>(max_points));
-  out.covariances->reserve(static_cast<size_t>(max_points));
-  const double stride = static_cast<double>(n) / max_points;
-  for (int k = 0; k < max_points; ++k) {
-    const size_t i = static_cast<size_t>(k * stride);
+  out.points->reserve(chosen.size());
+  out.covariances->reserve(chosen.size());
+  for (size_t i : chosen) {
     out.points->push_back((*cloud.points)[i]);
-    out.covariances->push_back((*cloud.covariances)[i]);
+    if (have_normals) out.covariances->push_back((*cloud.covariances)[i]);
   }
   return out;
 }
@@ -98,8 +142,9 @@ void appendCloud(RegistrationCloud& into, const RegistrationCloud& more) {
 
 struct Registration::Impl {
   RegistrationConfig config;
-  bool wide_first_stage = false;
+  std::vector<double> stages;  // of the current align()
   Cloud::ConstPtr target;
+  std::shared_ptr<Covariances> target_covariances;  // for the normals of the constraint below
   // One kd-tree of the target, built once per target and shared by PCL's correspondence search
   // and the fitness below (PCL would otherwise build its own copy, a large share of a run's
   // time). The source's tree is not needed when its covariances are
@@ -128,8 +173,6 @@ struct Registration::Impl {
     reg.setMaximumIterations(config.max_iterations);
     reg.setTransformationEpsilon(config.transformation_epsilon);
     Eigen::Matrix4f T = guess;
-    std::vector<double> stages = {config.max_correspondence_coarse, config.max_correspondence_fine};
-    if (wide_first_stage) stages.insert(stages.begin(), config.first_stage_factor * config.max_correspondence_coarse);
     for (double d : stages) {
       reg.setMaxCorrespondenceDistance(d);
       reg.align(aligned, T);
@@ -154,6 +197,8 @@ void Registration::setTarget(const RegistrationCloud& target_cloud) {
   if (!target || target->size() < 10) throw std::invalid_argument("registration target has too few points");
   impl_->target = target;
   impl_->target_tree->setInputCloud(target);
+  impl_->target_covariances =
+      target_cloud.covariances && target_cloud.covariances->size() == target->size() ? target_cloud.covariances : nullptr;
   const RegistrationMethod m = impl_->config.method;
   if (m == RegistrationMethod::Gicp) {
     impl_->gicp.setInputTarget(target);
@@ -172,10 +217,15 @@ void Registration::setTarget(const RegistrationCloud& target_cloud) {
   }
 }
 
+RegistrationResult Registration::align(const RegistrationCloud& source_cloud, const Eigen::Isometry3d& guess) {
+  return align(source_cloud, guess, {impl_->config.max_correspondence_coarse, impl_->config.max_correspondence_fine});
+}
+
 RegistrationResult Registration::align(const RegistrationCloud& source_cloud, const Eigen::Isometry3d& guess,
-                                       bool uncertain_guess) {
+                                       const std::vector<double>& stages) {
   if (!impl_->target) throw std::logic_error("Registration::align before setTarget");
-  impl_->wide_first_stage = uncertain_guess;
+  if (stages.empty()) throw std::invalid_argument("Registration::align without a correspondence distance");
+  impl_->stages = stages;
   const Cloud::ConstPtr source = source_cloud.points;
   const Eigen::Matrix4f g = guess.matrix().cast<float>();
   RegistrationResult result;
@@ -195,16 +245,26 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
   std::vector<float> dist2(1);
   double sum = 0.0;
   int inliers = 0;
+  // The translation block of the point-to-plane Hessian, sum of n n^T over the matches: its
+  // smallest eigenvalue counts the matches that fix the weakest direction.
+  Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+  const Covariances* normals = impl_->target_covariances.get();
   for (const PointT& p : *source) {
     PointT q = p;
     q.getVector3fMap() = (result.T_target_source.cast<float>() * p.getVector3fMap());
     if (impl_->target_tree->nearestKSearch(q, 1, index, dist2) == 1 && dist2[0] <= max_d2) {
       sum += dist2[0];
       ++inliers;
+      if (normals) H += Eigen::Matrix3d::Identity() - (*normals)[static_cast<size_t>(index[0])];
     }
   }
   result.inlier_ratio = source->empty() ? 0.0 : static_cast<double>(inliers) / source->size();
   result.fitness = inliers ? sum / inliers : std::numeric_limits<double>::infinity();
+  if (normals && inliers > 0) {
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(H);  // I - C = 0.999 n n^T
+    result.weakest_direction = eig.eigenvectors().col(0);
+    result.weakest_constraint = eig.eigenvalues()(0) / 0.999 / inliers;
+  }
   return result;
 }
 

@@ -48,6 +48,22 @@ Eigen::Vector3d roundedRectangle(double L, double W, double r, double s, double&
 }  // namespace
 
 ProceduralWorld::ProceduralWorld(const LidarSimOptions& o) {
+  if (o.route == SimRoute::Drive)
+    buildDriveRoads(o);
+  else
+    buildTownBlock(o);
+}
+
+ProceduralWorld ProceduralWorld::near(const Eigen::Vector3d& c, double radius) const {
+  ProceduralWorld w;
+  for (const Box& b : boxes_)
+    if ((c - c.cwiseMax(b.lo).cwiseMin(b.hi)).norm() <= radius) w.boxes_.push_back(b);
+  for (const Pole& p : poles_)
+    if ((c.head<2>() - p.center).norm() - p.radius <= radius) w.poles_.push_back(p);
+  return w;
+}
+
+void ProceduralWorld::buildTownBlock(const LidarSimOptions& o) {
   std::mt19937 rng(o.seed * 7919u + 1u);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const double L = o.block_length, W = o.block_width;
@@ -88,6 +104,69 @@ ProceduralWorld::ProceduralWorld(const LidarSimOptions& o) {
     const Eigen::Vector2d c = besideRoad(2.5, 3.8);
     const double a = 0.2 + 0.5 * u(rng), h = 0.2 + 0.8 * u(rng);
     boxes_.push_back({Eigen::Vector3d(c.x() - a, c.y() - a, 0), Eigen::Vector3d(c.x() + a, c.y() + a, h), 0.4f});
+  }
+}
+
+namespace {
+constexpr double kDriveCorner = 20.0;  // corner radius of the drive circuit, metres
+
+double roundedPerimeter(double L, double W, double r) { return 2 * (L - 2 * r) + 2 * (W - 2 * r) + 2 * kPi * r; }
+
+// A point `offset` metres left of the route at arc length s (negative: right, the outside).
+Eigen::Vector2d besideRoute(double L, double W, double r, double s, double offset, double& heading) {
+  const Eigen::Vector3d p = roundedRectangle(L, W, r, s, heading);
+  return Eigen::Vector2d(p.x() - offset * std::sin(heading), p.y() + offset * std::cos(heading));
+}
+}  // namespace
+
+void ProceduralWorld::buildDriveRoads(const LidarSimOptions& o) {
+  std::mt19937 rng(o.seed * 7919u + 3u);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double L = o.drive_length, W = o.drive_width, r = kDriveCorner, P = roundedPerimeter(L, W, r);
+  boxes_.push_back({Eigen::Vector3d(-1e4, -1e4, -1.0), Eigen::Vector3d(1e4, 1e4, 0.0), 0.25f});
+  double h = 0.0;
+  // Street lights and signs every 20-60 m, either side.
+  for (double s = 10 * u(rng); s < P; s += 20 + 40 * u(rng)) {
+    const double side = u(rng) < 0.5 ? -1.0 : 1.0;
+    poles_.push_back({besideRoute(L, W, r, s, side * (4 + 2 * u(rng)), h), 0.1 + 0.1 * u(rng), 4 + 4 * u(rng), 0.9f});
+  }
+  // Guard rails on the outside in stretches of 40-160 m, as 4 m pieces (axis-aligned boxes follow
+  // the straights; in the corners they become short posts).
+  for (double s = 50 * u(rng); s < P;) {
+    const double length = 40 + 120 * u(rng);
+    for (double t = s; t < std::min(P, s + length); t += 4.0) {
+      const Eigen::Vector2d c = besideRoute(L, W, r, t, -4.5, h);
+      const double along_x = std::abs(std::cos(h)) > 0.9 ? 2.0 : (std::abs(std::sin(h)) > 0.9 ? 0.05 : 0.3);
+      const double along_y = std::abs(std::sin(h)) > 0.9 ? 2.0 : (std::abs(std::cos(h)) > 0.9 ? 0.05 : 0.3);
+      boxes_.push_back({Eigen::Vector3d(c.x() - along_x, c.y() - along_y, 0.3),
+                        Eigen::Vector3d(c.x() + along_x, c.y() + along_y, 0.8), 0.7f});
+    }
+    s += length + 30 + 170 * u(rng);
+  }
+  // Trees: a trunk and a crown of small boxes (vegetation-like clutter), every 30-100 m.
+  for (double s = 30 * u(rng); s < P; s += 30 + 70 * u(rng)) {
+    const double side = u(rng) < 0.5 ? -1.0 : 1.0;
+    const Eigen::Vector2d c = besideRoute(L, W, r, s, side * (6 + 6 * u(rng)), h);
+    poles_.push_back({c, 0.15 + 0.15 * u(rng), 2.5 + u(rng), 0.5f});
+    const int leaves = 6 + static_cast<int>(7 * u(rng));
+    for (int k = 0; k < leaves; ++k) {
+      const Eigen::Vector3d m(c.x() + 4 * (u(rng) - 0.5), c.y() + 4 * (u(rng) - 0.5), 2.5 + 3 * u(rng));
+      const double a = 0.3 + 0.6 * u(rng);
+      boxes_.push_back({m - Eigen::Vector3d(a, a, a), m + Eigen::Vector3d(a, a, a), 0.35f});
+    }
+  }
+  // Buildings only near the corners (hamlets); the straights between are open road.
+  double corner_start = 0.0;
+  for (int side = 0; side < 4; ++side) {
+    corner_start += side % 2 == 0 ? L - 2 * r : W - 2 * r;
+    const double c0 = corner_start - 60, c1 = corner_start + 0.5 * kPi * r + 60;
+    for (double s = c0; s < c1; s += 12 + 10 * u(rng)) {
+      const double off = -(14 + 8 * u(rng));
+      const Eigen::Vector2d c = besideRoute(L, W, r, s, off, h);
+      const double a = 3 + 4 * u(rng), b = 3 + 4 * u(rng);
+      boxes_.push_back({Eigen::Vector3d(c.x() - a, c.y() - b, 0), Eigen::Vector3d(c.x() + a, c.y() + b, 4 + 11 * u(rng)), 0.55f});
+    }
+    corner_start += 0.5 * kPi * r;
   }
 }
 
@@ -163,7 +242,97 @@ double ProceduralWorld::distanceToSurface(const Eigen::Vector3d& p) const {
   return best;
 }
 
+namespace {
+// The drive: a speed profile along the circuit (cruise, 0.5x in the corners, 1.5 m/s^2 up and
+// 2.5 m/s^2 down, from rest, one stop), then scans by distance or by time.
+SimulatedRoute driveRoute(const LidarSimOptions& o) {
+  const double L = o.drive_length, W = o.drive_width, r = kDriveCorner, P = roundedPerimeter(L, W, r);
+  std::mt19937 rng(o.seed * 31u + 7u);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  // Scan positions along the route (by distance), or the route length (by time).
+  std::vector<double> at_s;
+  const double stop_s = P / 3;
+  if (o.scan_spacing > 0) {
+    double s = 0.0;
+    for (int k = 0; k < o.scans; ++k) {
+      at_s.push_back(s);
+      const double next = s + o.scan_spacing * (0.7 + 0.6 * u(rng));
+      if (o.stop_seconds > 0 && s < stop_s && next >= stop_s && static_cast<int>(at_s.size()) + 1 < o.scans) {
+        at_s.push_back(stop_s);  // the moment the vehicle stops, and 1 m after it moves on
+        s = stop_s + 1.0;
+        ++k;
+      } else {
+        s = next;
+      }
+    }
+  }
+  const double total = (at_s.empty() ? o.laps * P : at_s.back()) + 1.0;
+  const double ds = 0.25;
+  const int n = static_cast<int>(std::ceil(total / ds)) + 1;
+  std::vector<double> v(n);
+  for (int i = 0; i < n; ++i) {
+    const double s = i * ds;
+    // The corners are where the heading turns: compare the heading 30 m ahead and behind.
+    double h0 = 0.0, h1 = 0.0;
+    roundedRectangle(L, W, r, s - 30, h0);
+    roundedRectangle(L, W, r, s + 30, h1);
+    const double turn = std::abs(std::remainder(h1 - h0, 2 * kPi));
+    v[i] = o.speed * (turn > 0.1 ? 0.5 : 1.0);
+    if (o.stop_seconds > 0 && std::abs(s - stop_s) < ds / 2) v[i] = 0.0;
+  }
+  v[0] = 0.0;
+  for (int i = n - 2; i >= 0; --i) v[i] = std::min(v[i], std::sqrt(v[i + 1] * v[i + 1] + 2 * 2.5 * ds));
+  for (int i = 1; i < n; ++i) v[i] = std::min(v[i], std::sqrt(v[i - 1] * v[i - 1] + 2 * 1.5 * ds));
+  std::vector<double> t(n, 0.0);  // time of arrival at s = i * ds, the stop included
+  for (int i = 1; i < n; ++i) {
+    t[i] = t[i - 1] + ds / std::max(0.5 * (v[i] + v[i - 1]), 1e-3);
+    if (o.stop_seconds > 0 && std::abs((i - 1) * ds - stop_s) < ds / 2) t[i] += o.stop_seconds;
+  }
+  const auto time_at = [&](double s) {
+    const double x = std::clamp(s / ds, 0.0, n - 1.0);
+    const int i = std::min(static_cast<int>(x), n - 2);
+    return t[i] + (x - i) * (t[i + 1] - t[i]);
+  };
+  const auto s_at = [&](double time) {
+    const size_t i = static_cast<size_t>(std::upper_bound(t.begin(), t.end(), time) - t.begin());
+    if (i == 0) return 0.0;
+    if (i >= t.size()) return (n - 1) * ds;
+    return ds * (i - 1 + (time - t[i - 1]) / (t[i] - t[i - 1]));
+  };
+  if (at_s.empty())
+    for (int k = 0; k < o.scans; ++k) at_s.push_back(s_at(k / o.scan_rate_hz));
+  SimulatedRoute route;
+  for (double s : at_s) {
+    double heading = 0.0;
+    Eigen::Vector3d p = roundedRectangle(L, W, r, s, heading);
+    const double lateral = 0.3 * std::sin(2 * kPi * s / 80.0);  // lane keeping
+    p.x() -= lateral * std::sin(heading);
+    p.y() += lateral * std::cos(heading);
+    p.z() = o.sensor_height + 1.5 * std::sin(2 * kPi * s / P);  // a gentle hill
+    const double pitch = -std::atan(1.5 * 2 * kPi / P * std::cos(2 * kPi * s / P));
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = (Eigen::AngleAxisd(heading + 0.02 * std::cos(2 * kPi * s / 80.0), Eigen::Vector3d::UnitZ()) *
+                  Eigen::AngleAxisd(pitch + 0.01 * std::sin(s / 9.0), Eigen::Vector3d::UnitY()) *
+                  Eigen::AngleAxisd(0.01 * std::cos(s / 6.0), Eigen::Vector3d::UnitX()))
+                     .toRotationMatrix();
+    T.translation() = p;
+    route.T_world_sensor.push_back(T);
+    route.times.push_back(1700000000.0 + time_at(s));
+  }
+  return route;
+}
+}  // namespace
+
+SimulatedRoute simulatedRoute(const LidarSimOptions& o) {
+  if (o.route == SimRoute::Drive) return driveRoute(o);
+  SimulatedRoute route;
+  route.T_world_sensor = simulatedTrajectory(o);
+  for (int k = 0; k < o.scans; ++k) route.times.push_back(1700000000.0 + k / o.scan_rate_hz);
+  return route;
+}
+
 std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& o) {
+  if (o.route == SimRoute::Drive) return driveRoute(o).T_world_sensor;
   const double r = 5.0;
   const double a = o.block_length - 2 * r, b = o.block_width - 2 * r;
   const double quarter = 0.5 * kPi * r;
@@ -218,26 +387,32 @@ std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& o) {
   return poses;
 }
 
-std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& world, const Eigen::Isometry3d& T_world_sensor,
+std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& full_world, const Eigen::Isometry3d& T_world_sensor,
                                         const LidarSimOptions& o, std::uint32_t seed) {
   std::mt19937 rng(seed);
-  std::normal_distribution<double> noise(0.0, o.range_noise);
+  std::normal_distribution<double> noise;
+  std::uniform_real_distribution<double> u(0.0, 1.0);
   const int azimuths = static_cast<int>(std::round(360.0 / o.azimuth_resolution_deg));
   std::vector<io::PointXYZI> points;
   points.reserve(static_cast<size_t>(azimuths) * o.beams);
   const Eigen::Vector3d origin = T_world_sensor.translation();
   const Eigen::Matrix3d R = T_world_sensor.linear();
+  const ProceduralWorld world = full_world.near(origin, o.max_range);
+  const double blocked = o.blocked_sector_deg * kPi / 180.0;
   for (int b = 0; b < o.beams; ++b) {
     const double elev = (o.vertical_fov_min_deg +
                          (o.vertical_fov_max_deg - o.vertical_fov_min_deg) * b / std::max(1, o.beams - 1)) *
                         kPi / 180.0;
     for (int k = 0; k < azimuths; ++k) {
       const double az = 2 * kPi * k / azimuths;
+      if (blocked > 0 && std::abs(az - kPi) < blocked / 2) continue;
       const Eigen::Vector3d d_sensor(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az), std::sin(elev));
       double s;
       float intensity;
       if (!world.cast(origin, R * d_sensor, o.max_range, s, intensity)) continue;
-      const double range = s + noise(rng);
+      const double sigma = o.range_noise + o.range_noise_per_m * s;
+      const double range = s + noise(rng, std::normal_distribution<double>::param_type(0.0, sigma));
+      if (o.dropout > 0 && u(rng) < o.dropout) continue;
       if (range < 0.5) continue;
       const Eigen::Vector3f p = (range * d_sensor).cast<float>();
       points.push_back({p.x(), p.y(), p.z(), intensity});
@@ -254,7 +429,8 @@ LidarSimSequence simulateLidarSequence(const std::string& out_dir, const LidarSi
   namespace fs = std::filesystem;
   fs::create_directories(fs::path(out_dir) / "scans");
   const ProceduralWorld world(o);
-  const std::vector<Eigen::Isometry3d> T_world = simulatedTrajectory(o);
+  const SimulatedRoute route = simulatedRoute(o);
+  const std::vector<Eigen::Isometry3d>& T_world = route.T_world_sensor;
   LidarSimSequence seq;
   // World = the first scan's frame (as barymap map reports its poses).
   const Eigen::Isometry3d T_first_inv = T_world.front().inverse();
@@ -264,7 +440,7 @@ LidarSimSequence simulateLidarSequence(const std::string& out_dir, const LidarSi
     io::writePcdBinary((fs::path(out_dir) / "scans" / name).string(),
                        simulateScan(world, T_world[k], o, o.seed * 100003u + static_cast<std::uint32_t>(k)));
     seq.T_world_scan.push_back(T_first_inv * T_world[k]);
-    seq.times.push_back(1700000000.0 + k / o.scan_rate_hz);
+    seq.times.push_back(route.times[k]);
     if (k > 0) seq.path_length += (T_world[k].translation() - T_world[k - 1].translation()).norm();
     if (progress) progress(k + 1, o.scans);
   }

@@ -36,15 +36,31 @@ struct RegistrationConfig {
   double transformation_epsilon = 1e-6;
   int max_source_points = 700;         // the source is subsampled to at most this many points
   int submap_keyframes = 10;           // odometry registers against the last N keyframes
-  double step_gate = 0.7;              // metres: a correction to the motion guess beyond this is
-                                       // retried from the previous pose
+  double max_correspondence_wide = 5.0; // metres: the widest first stage, when the motion prior
+                                       // is uncertain by more than max_correspondence_coarse
+  double step_gate = 0.7;              // metres: a result farther than this (or than the prior's
+                                       // uncertainty) from the motion guess is not trusted as it is
   double retry_agreement = 0.5;        // fraction of step_gate: a retry and the first result that
                                        // agree this closely are trusted (the motion changed)
-  double first_stage_factor = 3.0;     // without a motion prior (the second scan), a first stage
-                                       // at this times max_correspondence_coarse
+  double min_constraint = 0.05;        // a registration whose weakest direction is fixed by a
+                                       // smaller share of its matches is degenerate: the motion
+                                       // prior decides that direction
+  double max_degraded_share = 0.1;     // more degraded registrations than this fraction of the
+                                       // scans (degenerate ones included) make the run's status
+                                       // "degraded" (exit code 3)
   int covariance_neighbors = 20;       // GICP
   double ndt_resolution = 1.0;         // NDT cell, metres
   double ndt_step_size = 0.1;          // NDT line search step, metres
+};
+
+// What the sensor's carrier can do: bounds the motion prior and judges a registration's result.
+struct MotionConfig {
+  double max_speed = 40.0;             // m/s: a faster step is not accepted from registration
+  double max_acceleration = 6.0;       // m/s^2: how far the truth may be from the constant-velocity
+                                       // guess after dt seconds (max_acceleration * dt^2 / 2)
+  double max_angular_rate_deg = 180.0; // deg/s: a faster turn is not accepted
+  double prior_horizon = 2.0;          // seconds: the velocity is extrapolated over at most this
+                                       // long a gap; beyond it the prior widens instead
 };
 
 struct KeyframeConfig {
@@ -54,7 +70,10 @@ struct KeyframeConfig {
 
 struct LoopClosureConfig {
   bool enabled = true;
-  double search_radius = 5.0;          // metres, around the current estimate
+  double search_radius = 5.0;          // metres, around the current estimate...
+  double radius_per_travel = 0.02;     // ...plus this times the travel since the last accepted
+                                       // loop (drift grows with it); candidates beyond
+                                       // search_radius are verified from their own pose
   double min_travel_gap = 20.0;        // metres travelled between the two keyframes
   int max_candidates = 1;              // per keyframe, nearest first
   int submap_half_window = 3;          // target: the candidate and this many keyframes each side
@@ -102,6 +121,7 @@ struct MappingConfig {
   InputConfig input;
   PreprocessConfig preprocess;
   RegistrationConfig registration;
+  MotionConfig motion;
   KeyframeConfig keyframes;
   LoopClosureConfig loop_closure;
   VarianceConfig variance;

@@ -1,5 +1,6 @@
 // Front end: loop closure by proximity, verified by registration. Candidates are earlier
-// keyframes within loop_closure.search_radius of a keyframe's estimate and at least
+// keyframes within loop_closure.search_radius (plus radius_per_travel times the travel since the
+// last accepted loop) of a keyframe's estimate and at least
 // min_travel_gap of travel before it (a grid index, loop_candidates.hpp); each is verified by
 // registering the query keyframe against the candidate and its neighbours, and accepted under a
 // fitness, inlier-ratio and offset bound. Accepted loops become keyframe edges.
@@ -46,6 +47,7 @@ class LoopCloser {
 
  private:
   LoopAttempt verify(int k, int q, double distance, const std::vector<Keyframe>& keyframes);
+  double last_loop_travelled_ = 0.0;  // of the query of the last accepted loop
 
   LoopClosureConfig config_;
   RegistrationConfig registration_;

@@ -5,6 +5,7 @@
 #include <barymap/io/json.hpp>
 
 #include <string>
+#include <vector>
 
 namespace barymap::frontend {
 
@@ -16,9 +17,20 @@ Cloud::Ptr assembleMap(const MappingResult& result, double voxel_size);
 void writeMappingOutputs(const std::string& out_dir, const MappingResult& result, const Cloud& map,
                          const MappingConfig& config);
 
-// The report of a run: scans, skipped files (with the reason), keyframes, interpolated and
-// degraded scans, loop candidates tried/accepted/rejected with fitness, back-end solves and the
-// last solve, per-stage seconds.
-io::Json mappingReport(const MappingResult& result);
+// Whether a run can be trusted: degraded when more than `max_degraded_share` of the registered
+// scans were degraded or degenerate (registration.max_degraded_share); those scans as ranges "a-b".
+struct MappingStatus {
+  bool degraded = false;
+  int degraded_scans = 0;
+  double degraded_share = 0.0;
+  std::vector<std::string> ranges;
+};
+MappingStatus mappingStatus(const MappingResult& result, double max_degraded_share);
+
+// The report of a run: its status, scans, skipped files (with the reason), keyframes,
+// interpolated and degraded scans, per-scan registration (who decided the pose, fitness, inlier
+// ratio, the prior's uncertainty, starts tried), loop candidates tried/accepted/rejected with
+// fitness, back-end solves and the last solve, per-stage seconds.
+io::Json mappingReport(const MappingResult& result, double max_degraded_share);
 
 }  // namespace barymap::frontend

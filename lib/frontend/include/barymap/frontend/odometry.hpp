@@ -1,26 +1,49 @@
-// Front end: scan-to-submap odometry. A constant-velocity motion model (a twist per second, so a
-// longer gap is predicted too) gives the guess; the scan is registered against the submap of the
-// last keyframes; a result farther than registration.step_gate from the guess is retried from the
-// previous pose, and a scan neither start registers consistently is degraded (its guess is used).
+// Front end: scan-to-submap odometry. A constant-velocity prior (a twist per second, extrapolated
+// over at most motion.prior_horizon) gives the guess and its uncertainty: the model's recent error
+// plus what the carrier's acceleration can do in the gap. Registration runs coarse to fine from a
+// first correspondence distance that covers that uncertainty. A result is trusted when it is
+// consistent with the motion bounds (within the uncertainty of the guess, below the speed and turn
+// rate limits); otherwise the other plausible starts are tried (zero motion only where zero motion
+// is within the uncertainty), and a scan no start registers consistently is degraded: its guess is
+// used with a weak edge.
 #pragma once
 
 #include <barymap/frontend/config.hpp>
 #include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/registration.hpp>
 
+#include <deque>
 #include <vector>
 
 namespace barymap::frontend {
 
+// Who decided a scan's pose.
+enum class StepDecision {
+  First,       // the first scan defines the world frame
+  Scan,        // registration from the motion guess
+  Retry,       // registration from another start, consistent with the motion bounds
+  Prior,       // degraded: no start registered consistently, the motion guess was used
+};
+const char* toString(StepDecision decision);
+
 struct OdometryStep {
   Eigen::Isometry3d T_world_scan = Eigen::Isometry3d::Identity();
-  double fitness = 0.0;   // of the registration (m^2), or variance.degraded_fitness when degraded
-  bool degraded = false;  // the registration was gated or failed: the motion guess was used
+  double fitness = 0.0;       // of the registration (m^2), or variance.degraded_fitness when degraded
+  double inlier_ratio = 0.0;  // of the registration used (0 when degraded)
+  double prior_radius = 0.0;  // metres: the motion guess's uncertainty (0 for the first scan)
+  double weakest_constraint = 1.0;  // of the registration used (RegistrationResult)
+  int starts = 0;             // registrations tried
+  StepDecision decision = StepDecision::First;
+  bool degraded = false;      // decision == Prior
+  // The registration was degenerate (weakest_constraint below registration.min_constraint): its
+  // translation along weak_direction (world frame) is the motion prior's.
+  bool degenerate = false;
+  Eigen::Vector3d weak_direction = Eigen::Vector3d::UnitX();
 };
 
 class Odometry {
  public:
-  Odometry(const RegistrationConfig& registration, const VarianceConfig& variance);
+  Odometry(const RegistrationConfig& registration, const MotionConfig& motion, const VarianceConfig& variance);
 
   // Tracks a scan taken at `time`. With no keyframe yet the scan defines the world frame
   // (identity); otherwise it is registered against the last registration.submap_keyframes of
@@ -36,13 +59,24 @@ class Odometry {
   double submapSeconds() const { return submap_seconds_; }
 
  private:
+  struct Prior {
+    Eigen::Isometry3d guess;
+    double radius;  // metres: how far the truth may be from the guess, by the motion bounds
+    double search;  // metres: the first correspondence distance: the model's recent error
+                    // added, at most registration.max_correspondence_wide
+  };
+  Prior predict(double dt) const;
+  bool consistent(const RegistrationResult& r, const Prior& prior, double dt) const;
+  std::vector<double> stages(double first) const;  // correspondence distances
   void ensureSubmap(const std::vector<Keyframe>& keyframes);
 
   RegistrationConfig config_;
+  MotionConfig motion_;
   VarianceConfig variance_;
   Registration registration_;
   Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
   Vector6d velocity_ = Vector6d::Zero();  // twist per second, [translation; rotation]
+  std::deque<double> prediction_errors_;  // metres, of the last registered steps
   double last_time_ = 0.0;
   double travelled_ = 0.0;
   bool has_velocity_ = false;

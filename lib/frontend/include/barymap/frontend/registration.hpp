@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 
 #include <memory>
+#include <vector>
 
 namespace barymap::frontend {
 
@@ -31,6 +32,12 @@ struct RegistrationResult {
   double fitness = 0.0;        // mean squared distance of source points with a target point
                                // within the fine correspondence distance (m^2)
   double inlier_ratio = 0.0;   // fraction of source points with such a neighbour
+  // How well the translation is fixed: the share of the matches whose surface normals constrain
+  // its weakest direction (smallest eigenvalue of sum n n^T over the matches, divided by their
+  // number; 1/3 for a scene constraining every direction equally, 0 along a featureless corridor).
+  // Known when the target has covariances (GICP); 1 otherwise.
+  double weakest_constraint = 1.0;
+  Eigen::Vector3d weakest_direction = Eigen::Vector3d::UnitX();  // in the target frame
 };
 
 // One registration component for odometry and loop closure, parameterised by the method
@@ -44,10 +51,12 @@ class Registration {
   Registration& operator=(const Registration&) = delete;
 
   void setTarget(const RegistrationCloud& target);
-  // `uncertain_guess` (no motion prior yet) adds a first stage at first_stage_factor times the
-  // coarse correspondence distance.
+  // Coarse to fine over the configured correspondence distances (coarse, fine).
+  RegistrationResult align(const RegistrationCloud& source, const Eigen::Isometry3d& guess_T_target_source);
+  // The same over the given maximum correspondence distances, in order (metres; the fitness and
+  // inlier ratio are always measured at the fine distance).
   RegistrationResult align(const RegistrationCloud& source, const Eigen::Isometry3d& guess_T_target_source,
-                           bool uncertain_guess = false);
+                           const std::vector<double>& stages);
 
  private:
   struct Impl;

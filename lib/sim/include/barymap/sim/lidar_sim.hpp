@@ -1,5 +1,7 @@
 // Simulation: a rotating multi-beam LiDAR ray-cast in a procedural world along a trajectory with
-// loops, with ground truth, timestamps and GNSS fixes. Deterministic for a seed.
+// loops, with ground truth, timestamps and GNSS fixes. Deterministic for a seed. Two routes: a
+// small town block driven slowly at 10 Hz (the demo), and a vehicle drive on long roads with sparse
+// structure, keyframe-spaced scans, a stop and a revisit (the hard regimes of real drives).
 #pragma once
 
 #include <barymap/io/point_cloud_io.hpp>
@@ -13,7 +15,10 @@
 
 namespace barymap::sim {
 
+enum class SimRoute { Block, Drive };
+
 struct LidarSimOptions {
+  SimRoute route = SimRoute::Block;
   int scans = 150;
   std::uint32_t seed = 42;
   // Sensor.
@@ -23,12 +28,23 @@ struct LidarSimOptions {
   double azimuth_resolution_deg = 0.4;
   double max_range = 80.0;
   double range_noise = 0.02;        // metres, Gaussian
+  double range_noise_per_m = 0.0;   // added to range_noise per metre of range
+  double dropout = 0.0;             // fraction of returns lost
+  double blocked_sector_deg = 0.0;  // azimuth sector behind the sensor (around -x) without returns
   double sensor_height = 1.8;
   // Trajectory: a rounded rectangle around the central block, driven `laps` times.
   double block_length = 24.0;
   double block_width = 16.0;
   int laps = 2;
   double scan_rate_hz = 10.0;       // times.txt spacing
+  // Drive route: a circuit of roads around drive_length x drive_width metres at `speed` m/s,
+  // slower in the corners; scan_spacing > 0 takes one scan every this many metres (+-30 %, so
+  // irregular in time) instead of scan_rate_hz; stop_seconds > 0 stops once, a third of the way.
+  double drive_length = 400.0;
+  double drive_width = 150.0;
+  double speed = 15.0;
+  double scan_spacing = 0.0;
+  double stop_seconds = 0.0;
   // World.
   int poles = 40;
   int boxes = 30;
@@ -72,12 +88,24 @@ class ProceduralWorld {
   };
   const std::vector<Box>& boxes() const { return boxes_; }
   const std::vector<Pole>& poles() const { return poles_; }
+  // The primitives within `radius` of `center`: casting from there hits the same within radius.
+  ProceduralWorld near(const Eigen::Vector3d& center, double radius) const;
 
  private:
+  ProceduralWorld() = default;
+  void buildTownBlock(const LidarSimOptions& options);
+  void buildDriveRoads(const LidarSimOptions& options);
+
   std::vector<Box> boxes_;
   std::vector<Pole> poles_;
 };
 
+// The route's poses (sensor -> simulator world) and the scan times.
+struct SimulatedRoute {
+  std::vector<Eigen::Isometry3d> T_world_sensor;
+  std::vector<double> times;
+};
+SimulatedRoute simulatedRoute(const LidarSimOptions& options);
 std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& options);
 
 std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& world, const Eigen::Isometry3d& T_world_sensor,
