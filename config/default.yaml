@@ -28,6 +28,8 @@ registration:
                         # other starts are tried (zero motion only where zero motion is plausible)
   retry_agreement: 0.5  # fraction of step_gate: a retry that lands this close to the first result
                         # confirms it (the motion changed); otherwise the scan is degraded
+  min_inlier_ratio: 0.5 # a result matching fewer of the scan's points (within
+                        # max_correspondence_fine) is not trusted as it is: other starts are tried
   min_constraint: 0.05  # a registration whose weakest direction is fixed by a smaller share of
                         # its matches is degenerate (corridor, featureless road): the motion prior
                         # decides that direction and the edge is weak along it
@@ -54,15 +56,16 @@ loop_closure:
   search_radius: 5      # metres around the current estimate...
   radius_per_travel: 0.02         # ...plus this times the travel since the last accepted loop
                                   # (drift grows with travel); candidates beyond search_radius are
-                                  # registered from their own pose (a revisit of the same place)
-  min_travel_gap: 20    # metres travelled between the two keyframes
+                                  # registered with a first stage at max_correspondence_wide
+  min_travel_gap: 20    # metres travelled between the two keyframes (at least twice the radius)
   max_candidates: 1     # per keyframe, nearest first
   submap_half_window: 3 # target: the candidate and this many keyframes each side
   max_fitness: 0.05     # m^2: mean squared distance of matched points, to accept
   min_inlier_ratio: 0.3 # fraction of the query's points with a match within
                         # registration.max_correspondence_fine, to accept
-  max_offset: 1.2       # metres: a registered loop longer than this is rejected (scans that far
-                        # apart can register well and still not be the same place)
+  max_offset: 1.2       # metres: a registered loop longer than this (or than 0.6 of the mean
+                        # keyframe spacing) is rejected (scans that far apart can register well
+                        # and still not be the same place)
   max_source_points: 1400         # the query keyframe is subsampled to at most this many points
   min_target_points: 50 # a candidate submap with fewer points is not tried
   every_keyframes: 3    # search from every Nth keyframe

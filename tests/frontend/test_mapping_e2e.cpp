@@ -150,8 +150,8 @@ TEST(MappingEndToEnd, BadInputIsAClearError) {
 
 // The honest outcome: a run either maps within 1 % of its path or ends with exit code 3,
 // "status": "degraded" in the report, the degraded scans named on stderr and every output written;
-// --allow-degraded turns the code into 0. Checked on the two regimes the front end found hard:
-// 20 town scans 7 m apart, and a vehicle drive on open roads with scans every 7 m.
+// --allow-degraded turns the code into 0. Checked on 20 town scans 7 m apart at 10 Hz (70 m/s
+// with 60 degree turns between scans: beyond the motion bounds, so it must say degraded).
 void expectAccurateOrDegraded(const std::string& name, const std::string& simulate_args) {
   const fs::path dir = fs::temp_directory_path() / ("barymap_e2e_" + name);
   fs::remove_all(dir);
@@ -191,8 +191,54 @@ TEST(MappingEndToEnd, SparseTownScansMapWithinOnePercentOrSayDegraded) {
   expectAccurateOrDegraded("sparse20", "--scans 20");
 }
 
-TEST(MappingEndToEnd, KeyframeSpacedDriveMapsWithinOnePercentOrSaysDegraded) {
-  expectAccurateOrDegraded("drive", "--route drive --scans 60 --spacing 7");
+// The hard regimes of vehicle drives, each mapped with the defaults to within 1 % of its path
+// (ATE, SE(3)-aligned) with the median per-scan step error below 5 cm: keyframe-only scans 7 m
+// apart and irregular in time with a 20 s stop; a bare road (rails, poles and trees only); a
+// 16-beam sensor with a blocked sector, range noise growing with range and dropouts; 30 m/s with
+// scans 10 m apart.
+void expectWithinOnePercent(const std::string& name, const std::string& simulate_args) {
+  const fs::path dir = fs::temp_directory_path() / ("barymap_e2e_" + name);
+  fs::remove_all(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " " + simulate_args + " --quiet", dir.string() + ".sim.log"), 0)
+      << slurp(dir.string() + ".sim.log");
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string() + " --quiet",
+                dir.string() + ".log"),
+            0)
+      << slurp(dir.string() + ".log");
+  const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string()).T_world_pose;
+  const auto gt = barymap::io::readTrajectory((dir / "seq" / "ground_truth_kitti.txt").string()).T_world_pose;
+  ASSERT_EQ(est.size(), gt.size());
+  double path = 0.0;
+  std::vector<double> step_errors;
+  for (size_t k = 1; k < gt.size(); ++k) {
+    path += (gt[k].translation() - gt[k - 1].translation()).norm();
+    step_errors.push_back(((gt[k - 1].inverse() * gt[k]).translation() - (est[k - 1].inverse() * est[k]).translation()).norm());
+  }
+  std::sort(step_errors.begin(), step_errors.end());
+  const double median = step_errors[step_errors.size() / 2];
+  const double ate = barymap::absoluteTrajectoryError(est, gt).rmse;
+  EXPECT_LE(ate, 0.01 * path) << "ATE " << ate << " m over " << path << " m";
+  EXPECT_LE(median, 0.05);
+  std::printf("[ %s ] ATE %.3f m over %.1f m (%.2f %%), median step error %.3f m\n", name.c_str(), ate, path,
+              100 * ate / path, median);
+  fs::remove_all(dir);
+}
+
+TEST(MappingEndToEnd, KeyframeOnlyDriveWithAStop) {
+  expectWithinOnePercent("drive_stop", "--route drive --scans 80 --spacing 7 --stop 20");
+}
+
+TEST(MappingEndToEnd, BareRoadOfRailsPolesAndTrees) {
+  expectWithinOnePercent("drive_bare", "--route drive --scans 80 --spacing 7 --roadside 0");
+}
+
+TEST(MappingEndToEnd, SixteenBeamsBlockedSectorNoiseAndDropouts) {
+  expectWithinOnePercent("drive_16", "--route drive --scans 80 --spacing 7 --beams 16 --blocked-sector 90 "
+                                     "--range-noise-per-m 0.001 --dropout 0.1");
+}
+
+TEST(MappingEndToEnd, ThirtyMetresPerSecondScansTenMetresApart) {
+  expectWithinOnePercent("drive_fast", "--route drive --scans 120 --speed 30 --spacing 10");
 }
 
 TEST(MappingEndToEnd, SharedLivoxSequenceMatchesItsReference) {

@@ -32,8 +32,11 @@ bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool onli
       index_.insert(static_cast<int>(k), keyframes[k].T_world.translation(), keyframes[k].travelled);
     index_stale_ = false;
   }
+  // A candidate less than twice the radius behind along the path is the road just driven, not a
+  // revisit.
+  const double gap = std::max(config_.min_travel_gap, 2 * radius);
   const auto candidates =
-      index_.query(query.T_world.translation(), query.travelled, radius, config_.min_travel_gap, config_.max_candidates,
+      index_.query(query.T_world.translation(), query.travelled, radius, gap, config_.max_candidates,
                    [&](int k) { return k >= q || tried_.count({k, q}) > 0; });
   bool accepted_any = false;
   for (const auto& [distance, k] : candidates) {
@@ -54,6 +57,13 @@ std::string fewMatched(double min_ratio) {
 }
 }  // namespace
 
+double LoopCloser::maxOffset(const std::vector<Keyframe>& keyframes) const {
+  // On a revisit the nearest keyframe may be half a keyframe spacing away: with keyframes metres
+  // apart (a vehicle), the bound grows to 0.6 of the mean spacing.
+  const double spacing = keyframes.size() > 1 ? keyframes.back().travelled / (keyframes.size() - 1) : 0.0;
+  return std::max(config_.max_offset, 0.6 * spacing);
+}
+
 LoopAttempt LoopCloser::verify(int k, int q, double distance, const std::vector<Keyframe>& keyframes) {
   const Keyframe& query = keyframes[q];
   LoopAttempt attempt;
@@ -71,17 +81,12 @@ LoopAttempt LoopCloser::verify(int k, int q, double distance, const std::vector<
   }
   Registration registration(registration_);
   registration.setTarget(target);
-  // Within the fixed radius the estimate is the guess; beyond it (drift) the estimate is too far
-  // off to converge from, so the candidate's own pose is: a revisit of the same place.
-  Eigen::Isometry3d guess = query.T_world;
+  // From the query's estimate; beyond the fixed radius (drift) with the wide stage first. Not from
+  // the candidate's own pose: that start made places metres apart register as one.
   std::vector<double> stages = {registration_.max_correspondence_coarse, registration_.max_correspondence_fine};
-  if (distance > config_.search_radius) {
-    guess = keyframes[k].T_world;
-    guess.linear() = query.T_world.linear();
-    stages.insert(stages.begin(), registration_.max_correspondence_wide);
-  }
+  if (distance > config_.search_radius) stages.insert(stages.begin(), registration_.max_correspondence_wide);
   const RegistrationResult r =
-      registration.align(subsampleCloud(query.registration_cloud, config_.max_source_points), guess, stages);
+      registration.align(subsampleCloud(query.registration_cloud, config_.max_source_points), query.T_world, stages);
   const Eigen::Isometry3d T_k_q = keyframes[k].T_world.inverse() * r.T_target_source;
   attempt.fitness = r.fitness;
   attempt.inlier_ratio = r.inlier_ratio;
@@ -89,7 +94,7 @@ LoopAttempt LoopCloser::verify(int k, int q, double distance, const std::vector<
   if (!r.converged) attempt.reason = "registration did not converge";
   else if (r.fitness > config_.max_fitness) attempt.reason = "fitness above loop_closure.max_fitness";
   else if (r.inlier_ratio < config_.min_inlier_ratio) attempt.reason = fewMatched(config_.min_inlier_ratio);
-  else if (attempt.offset > config_.max_offset) attempt.reason = "offset above loop_closure.max_offset";
+  else if (attempt.offset > maxOffset(keyframes)) attempt.reason = "offset above loop_closure.max_offset";
   else {
     attempt.accepted = true;
     loops_.push_back({k, q, T_k_q, edgeInformation(variance_, r.fitness, variance_.loop_variance_factor)});

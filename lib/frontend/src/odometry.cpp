@@ -11,8 +11,10 @@ namespace barymap::frontend {
 
 namespace {
 constexpr int kErrorHistory = 20;     // registered steps the model's error is estimated from
-constexpr int kMaxStartsPerSide = 2;  // starts along each direction when the prior is wider
-                                      // than one wide stage covers
+constexpr double kTurnStartRadians = 1.0 * M_PI / 180;  // a predicted turn beyond this gets
+                                                        // starts with less of it
+constexpr double kTurnStartsDeg[] = {-20.0, -10.0, 10.0, 20.0};  // yaw changes tried on a retry
+constexpr int kMaxStartsPerSide = 2;  // the starts along the travel reach this many wide stages
 
 double translationBetween(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return (a.inverse() * b).translation().norm();
@@ -54,7 +56,9 @@ Odometry::Prior Odometry::predict(double dt) const {
   // What the carrier can do: accelerate within the horizon; beyond it, it may have stopped or
   // gone on, so the prior widens by either.
   const double speed = velocity_.head<3>().norm();
-  double radius = 0.5 * motion_.max_acceleration * tau * tau;
+  // The velocity is the mean over the last step, so it lags by half that step: a * tau *
+  // (tau + last step) / 2, not a * tau^2 / 2.
+  double radius = 0.5 * motion_.max_acceleration * tau * (tau + std::min(velocity_dt_, motion_.prior_horizon));
   if (dt > tau) radius += speed * std::max(tau, dt - tau);
   radius = std::min(radius, motion_.max_speed * dt);
   // The model's recent error, 3x the RMS of its prediction errors (KISS-ICP's adaptive
@@ -69,12 +73,56 @@ Odometry::Prior Odometry::predict(double dt) const {
 }
 
 bool Odometry::consistent(const RegistrationResult& r, const Prior& prior, double dt) const {
-  if (!r.converged) return false;
-  if (translationBetween(prior.guess, r.T_target_source) > std::max(config_.step_gate, prior.radius)) return false;
+  return withinGuess(r, prior) && plausible(r, dt);
+}
+
+bool Odometry::withinGuess(const RegistrationResult& r, const Prior& prior) const {
+  return translationBetween(prior.guess, r.T_target_source) <= std::max(config_.step_gate, prior.radius);
+}
+
+bool Odometry::plausible(const RegistrationResult& r, double dt) const {
+  if (!r.converged || r.inlier_ratio < config_.min_inlier_ratio) return false;
   if (dt <= 0) return true;
   const Eigen::Isometry3d step = last_pose_.inverse() * r.T_target_source;
   return step.translation().norm() <= motion_.max_speed * dt &&
          logSO3(step.linear()).norm() * 180.0 / M_PI <= motion_.max_angular_rate_deg * dt;
+}
+
+std::vector<Eigen::Isometry3d> Odometry::otherStarts(const Prior& prior, double dt) const {
+  std::vector<Eigen::Isometry3d> starts;
+  const double gate = std::max(config_.step_gate, prior.radius);
+  // Zero motion, where zero motion is within the prior's uncertainty (never at speed).
+  if (has_velocity_ && translationBetween(prior.guess, last_pose_) <= gate) starts.push_back(last_pose_);
+  // Shorter and longer steps along the direction of travel (braking, accelerating), spread over
+  // the uncertainty; without a direction, along the sensor's horizontal axes.
+  std::vector<Eigen::Vector3d> directions;
+  const Eigen::Vector3d v = velocity_.head<3>();
+  if (has_velocity_ && v.norm() > 1e-3) {
+    directions.push_back(last_pose_.linear() * v.normalized());
+  } else {
+    directions.push_back(last_pose_.linear().col(0));
+    directions.push_back(last_pose_.linear().col(1));
+  }
+  const double reach = std::min(prior.radius, kMaxStartsPerSide * config_.max_correspondence_wide);
+  for (const Eigen::Vector3d& d : directions)
+    for (double share : {-1.0, -0.5, 0.5, 1.0}) {
+      Eigen::Isometry3d start = prior.guess;
+      start.translation() += share * reach * d;
+      starts.push_back(start);
+    }
+  if (!has_velocity_) return starts;
+  // A turn that began, ended or eased: the predicted step with the yaw (about the sensor's z)
+  // changed; half of the change turns the translation too, as on an arc.
+  const double tau = std::min(dt, motion_.prior_horizon);
+  const Vector6d step = velocity_ * tau;
+  std::vector<double> yaw_changes;
+  for (double deg : kTurnStartsDeg) yaw_changes.push_back(deg * M_PI / 180);
+  if (std::abs(step(5)) > kTurnStartRadians) yaw_changes.insert(yaw_changes.end(), {-step(5), -0.5 * step(5)});
+  for (double yaw : yaw_changes) {
+    const Eigen::Isometry3d half(Eigen::AngleAxisd(0.5 * yaw, Eigen::Vector3d::UnitZ()));
+    starts.push_back(last_pose_ * half * expSE3(step) * half);
+  }
+  return starts;
 }
 
 std::vector<double> Odometry::stages(double first) const {
@@ -101,35 +149,15 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
     // when the first result is inconsistent.
     const bool wide_prior = prior.radius > config_.max_correspondence_wide;
     if (wide_prior || !consistent(r, prior, dt)) {
-      // Other starts the prior allows: zero motion where zero motion is within its uncertainty,
-      // and, when one wide stage cannot cover it, starts along the direction of travel.
       const double gate = std::max(config_.step_gate, prior.radius);
-      std::vector<Eigen::Isometry3d> starts;
-      if (has_velocity_ && translationBetween(prior.guess, last_pose_) <= gate) starts.push_back(last_pose_);
-      if (prior.radius > config_.max_correspondence_wide) {
-        std::vector<Eigen::Vector3d> directions;
-        const Eigen::Vector3d v = velocity_.head<3>();
-        if (has_velocity_ && v.norm() > 1e-3) {
-          directions.push_back(last_pose_.linear() * v.normalized());
-        } else {  // no direction known: the sensor's horizontal axes
-          directions.push_back(last_pose_.linear().col(0));
-          directions.push_back(last_pose_.linear().col(1));
-        }
-        const int per_side = std::min(kMaxStartsPerSide, static_cast<int>(std::ceil(prior.radius / config_.max_correspondence_wide)));
-        for (const Eigen::Vector3d& d : directions)
-          for (int j = 1; j <= per_side; ++j)
-            for (double sign : {1.0, -1.0}) {
-              Eigen::Isometry3d start = prior.guess;
-              start.translation() += sign * j * config_.max_correspondence_wide * d;
-              starts.push_back(start);
-            }
-      }
+      const std::vector<Eigen::Isometry3d> starts = otherStarts(prior, dt);
       bool found = wide_prior && consistent(r, prior, dt);
       RegistrationResult best = r;
       for (const Eigen::Isometry3d& start : starts) {
         const RegistrationResult retry = registration_.align(source, start, distances);
         ++step.starts;
-        const bool agrees = retry.converged && r.converged &&
+        // Agreement waives the distance from the guess, not the overlap or the motion bounds.
+        const bool agrees = plausible(retry, dt) && plausible(r, dt) &&
                             translationBetween(r.T_target_source, retry.T_target_source) <= config_.retry_agreement * gate;
         if (consistent(retry, prior, dt)) {
           if (!found || retry.inlier_ratio > best.inlier_ratio) best = retry, found = true;
@@ -165,6 +193,7 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
       }
       if (dt > 0) {
         velocity_ = logSE3(last_pose_.inverse() * step.T_world_scan) / dt;
+        velocity_dt_ = dt;
         has_velocity_ = true;
       }
     } else {

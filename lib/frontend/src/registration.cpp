@@ -145,6 +145,7 @@ struct Registration::Impl {
   std::vector<double> stages;  // of the current align()
   Cloud::ConstPtr target;
   std::shared_ptr<Covariances> target_covariances;  // for the normals of the constraint below
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // of the target's frame, in the caller's
   // One kd-tree of the target, built once per target and shared by PCL's correspondence search
   // and the fitness below (PCL would otherwise build its own copy, a large share of a run's
   // time). The source's tree is not needed when its covariances are
@@ -193,8 +194,18 @@ Registration::Registration(const RegistrationConfig& config) : impl_(new Impl) {
 Registration::~Registration() = default;
 
 void Registration::setTarget(const RegistrationCloud& target_cloud) {
-  const Cloud::ConstPtr target = target_cloud.points;
-  if (!target || target->size() < 10) throw std::invalid_argument("registration target has too few points");
+  if (!target_cloud.points || target_cloud.points->size() < 10)
+    throw std::invalid_argument("registration target has too few points");
+  // The target is registered in a frame at its centroid: PCL's GICP parameterises rotation about
+  // the origin, and hundreds of metres from it its BFGS line search makes no progress from a guess
+  // a metre off and stops there, reporting convergence.
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const PointT& p : *target_cloud.points) centroid += p.getVector3fMap().cast<double>();
+  centroid /= static_cast<double>(target_cloud.points->size());
+  impl_->origin = centroid;
+  Cloud::Ptr local(new Cloud(*target_cloud.points));
+  for (PointT& p : *local) p.getVector3fMap() = (p.getVector3fMap().cast<double>() - centroid).cast<float>();
+  const Cloud::ConstPtr target = local;
   impl_->target = target;
   impl_->target_tree->setInputCloud(target);
   impl_->target_covariances =
@@ -227,7 +238,8 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
   if (stages.empty()) throw std::invalid_argument("Registration::align without a correspondence distance");
   impl_->stages = stages;
   const Cloud::ConstPtr source = source_cloud.points;
-  const Eigen::Matrix4f g = guess.matrix().cast<float>();
+  const Eigen::Translation3d to_local(-impl_->origin);
+  const Eigen::Matrix4f g = (to_local * guess).matrix().cast<float>();
   RegistrationResult result;
   Eigen::Matrix4f T;
   const RegistrationMethod m = impl_->config.method;
@@ -265,6 +277,7 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
     result.weakest_direction = eig.eigenvectors().col(0);
     result.weakest_constraint = eig.eigenvalues()(0) / 0.999 / inliers;
   }
+  result.T_target_source = to_local.inverse() * result.T_target_source;
   return result;
 }
 

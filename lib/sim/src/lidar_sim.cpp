@@ -155,6 +155,26 @@ void ProceduralWorld::buildDriveRoads(const LidarSimOptions& o) {
       boxes_.push_back({m - Eigen::Vector3d(a, a, a), m + Eigen::Vector3d(a, a, a), 0.35f});
     }
   }
+  // Roadside clutter (bushes every 4-16 m on average, fence posts in stretches), at the density
+  // `roadside`: what real roads have between their poles; 0 leaves the road bare.
+  if (o.roadside > 0) {
+    for (double s = 0; s < P; s += (4 + 12 * u(rng)) / o.roadside) {
+      const double side = u(rng) < 0.5 ? -1.0 : 1.0;
+      const Eigen::Vector2d c = besideRoute(L, W, r, s, side * (5 + 7 * u(rng)), h);
+      const int parts = 2 + static_cast<int>(4 * u(rng));
+      for (int k = 0; k < parts; ++k) {
+        const Eigen::Vector3d m(c.x() + 1.5 * (u(rng) - 0.5), c.y() + 1.5 * (u(rng) - 0.5), 0.2 + 1.0 * u(rng));
+        const double a = 0.2 + 0.5 * u(rng);
+        boxes_.push_back({Eigen::Vector3d(m.x() - a, m.y() - a, 0.0), m + Eigen::Vector3d(a, a, a), 0.3f});
+      }
+    }
+    for (double s = 100 * u(rng); s < P;) {
+      const double length = 50 + 100 * u(rng), side = u(rng) < 0.5 ? -1.0 : 1.0;
+      for (double t = s; t < std::min(P, s + length); t += 3.0)
+        poles_.push_back({besideRoute(L, W, r, t, side * 7.0, h), 0.06, 1.2, 0.6f});
+      s += length + (100 + 200 * u(rng)) / o.roadside;
+    }
+  }
   // Buildings only near the corners (hamlets); the straights between are open road.
   double corner_start = 0.0;
   for (int side = 0; side < 4; ++side) {

@@ -42,6 +42,8 @@ struct RegistrationConfig {
                                        // uncertainty) from the motion guess is not trusted as it is
   double retry_agreement = 0.5;        // fraction of step_gate: a retry and the first result that
                                        // agree this closely are trusted (the motion changed)
+  double min_inlier_ratio = 0.5;       // a result matching fewer of the scan's points (within
+                                       // max_correspondence_fine) is not trusted as it is
   double min_constraint = 0.05;        // a registration whose weakest direction is fixed by a
                                        // smaller share of its matches is degenerate: the motion
                                        // prior decides that direction
@@ -73,7 +75,7 @@ struct LoopClosureConfig {
   double search_radius = 5.0;          // metres, around the current estimate...
   double radius_per_travel = 0.02;     // ...plus this times the travel since the last accepted
                                        // loop (drift grows with it); candidates beyond
-                                       // search_radius are verified from their own pose
+                                       // search_radius get the wide first stage
   double min_travel_gap = 20.0;        // metres travelled between the two keyframes
   int max_candidates = 1;              // per keyframe, nearest first
   int submap_half_window = 3;          // target: the candidate and this many keyframes each side

@@ -47,6 +47,7 @@ class LoopCloser {
 
  private:
   LoopAttempt verify(int k, int q, double distance, const std::vector<Keyframe>& keyframes);
+  double maxOffset(const std::vector<Keyframe>& keyframes) const;  // loop_closure.max_offset, or more
   double last_loop_travelled_ = 0.0;  // of the query of the last accepted loop
 
   LoopClosureConfig config_;

@@ -66,7 +66,13 @@ class Odometry {
                     // added, at most registration.max_correspondence_wide
   };
   Prior predict(double dt) const;
+  // Consistent = within the guess's uncertainty and plausible: enough overlap
+  // (registration.min_inlier_ratio) and within the speed and turn-rate bounds.
   bool consistent(const RegistrationResult& r, const Prior& prior, double dt) const;
+  bool withinGuess(const RegistrationResult& r, const Prior& prior) const;
+  bool plausible(const RegistrationResult& r, double dt) const;
+  // The starts tried when the guess's result is not consistent (or the prior is wide).
+  std::vector<Eigen::Isometry3d> otherStarts(const Prior& prior, double dt) const;
   std::vector<double> stages(double first) const;  // correspondence distances
   void ensureSubmap(const std::vector<Keyframe>& keyframes);
 
@@ -76,6 +82,7 @@ class Odometry {
   Registration registration_;
   Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
   Vector6d velocity_ = Vector6d::Zero();  // twist per second, [translation; rotation]
+  double velocity_dt_ = 0.0;              // seconds the velocity was measured over
   std::deque<double> prediction_errors_;  // metres, of the last registered steps
   double last_time_ = 0.0;
   double travelled_ = 0.0;

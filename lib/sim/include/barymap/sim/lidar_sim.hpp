@@ -45,6 +45,7 @@ struct LidarSimOptions {
   double speed = 15.0;
   double scan_spacing = 0.0;
   double stop_seconds = 0.0;
+  double roadside = 1.0;            // density of roadside clutter (bushes, fences); 0: bare road
   // World.
   int poles = 40;
   int boxes = 30;
