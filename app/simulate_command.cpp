@@ -42,6 +42,8 @@ const char* kHelp =
     "  --spacing M          one scan every M metres (drive; 0: 10 scans/s) [0]\n"
     "  --stop S             stop once for S seconds, a third of the way (drive) [0]\n"
     "  --length M, --width M  size of the drive circuit [400, 150]\n"
+    "  --sweep S            the sensor moves during its sweep of S seconds, points carry\n"
+    "                       their time (PCD field t) (drive) [0]\n"
     "  --roadside F         density of roadside bushes and fences (drive; 0: a bare road\n"
     "                       with only rails, poles and trees) [1]\n"
     "  --gnss-sigma-h M     horizontal GNSS noise [0.5]\n"
@@ -54,7 +56,7 @@ int runSimulate(int argc, char** argv) {
     Args args(argc, argv, 2,
               {"--scans", "--seed", "--beams", "--fov-min", "--fov-max", "--azimuth-res", "--max-range",
                "--range-noise", "--laps", "--gnss-sigma-h", "--gnss-sigma-v", "--route", "--range-noise-per-m",
-               "--dropout", "--blocked-sector", "--speed", "--spacing", "--stop", "--length", "--width", "--roadside"},
+               "--dropout", "--blocked-sector", "--speed", "--spacing", "--stop", "--length", "--width", "--roadside", "--sweep"},
               {"--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one output folder");
     sim::LidarSimOptions o;
@@ -80,6 +82,7 @@ int runSimulate(int argc, char** argv) {
     o.drive_length = args.getDouble("--length", o.drive_length, 50.0, 1e5);
     o.drive_width = args.getDouble("--width", o.drive_width, 50.0, 1e5);
     o.roadside = args.getDouble("--roadside", o.roadside, 0.0, 10.0);
+    o.sweep_seconds = args.getDouble("--sweep", o.sweep_seconds, 0.0, 1.0);
     o.gnss_sigma_h = args.getDouble("--gnss-sigma-h", o.gnss_sigma_h, 1e-3, 1000.0);
     o.gnss_sigma_v = args.getDouble("--gnss-sigma-v", o.gnss_sigma_v, 1e-3, 1000.0);
     if (o.vertical_fov_max_deg <= o.vertical_fov_min_deg) throw UsageError("--fov-max must be above --fov-min");

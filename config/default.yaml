@@ -12,6 +12,9 @@ preprocess:
   outlier_neighbors: 20   # neighbours of each point for it
   outlier_stddev: 2       # points farther than this many standard deviations are removed
   min_points: 20        # a scan with fewer points after preprocessing is skipped (and counted)
+  deskew: true          # scans with per-point time (field t, time, timestamp or offset_time; in s,
+                        # us or ns) are deskewed with the odometry's velocity; a scan's time is
+                        # that of its earliest point
 
 registration:
   method: gicp          # gicp | icp (point-to-point) | plane (point-to-plane ICP) | ndt

@@ -56,6 +56,45 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   EXPECT_FALSE(mappingStatus(r, 0.4).degraded);
 }
 
+// The unit of per-point stamps comes from their spread: a 0.1 s sweep in s, us or ns (absolute
+// or relative) gives the same seconds after the earliest point.
+TEST(ScanTime, RelativeSecondsInAnyUnit) {
+  const std::vector<double> want = {0.0, 0.05, 0.1};
+  for (const std::vector<double>& stamps :
+       {std::vector<double>{1700000000.0, 1700000000.05, 1700000000.1}, std::vector<double>{0.0, 5e4, 1e5},
+        std::vector<double>{1.7e18, 1.7e18 + 5e7, 1.7e18 + 1e8}}) {
+    const std::vector<double> got = relativeSeconds(stamps);
+    ASSERT_EQ(got.size(), 3u);
+    for (size_t k = 0; k < 3; ++k) EXPECT_NEAR(got[k], want[k], 1e-6);
+  }
+  EXPECT_TRUE(relativeSeconds({5.0, 5.0}).empty());  // no spread: nothing to deskew with
+}
+
+// Deskewing undoes the motion during a sweep: points of a static wall seen by a sensor moving at
+// 15 m/s and turning 20 deg/s, each in the sensor frame of its own instant, come back to the
+// wall as seen from the sweep's start.
+TEST(Deskew, UndoesTheMotionDuringASweep) {
+  Vector6d v;
+  v << 15.0, 0.5, 0.0, 0.0, 0.0, 20.0 * M_PI / 180;
+  Cloud cloud, truth;
+  std::vector<double> time;
+  for (int k = 0; k < 200; ++k) {
+    const double t = 0.1 * k / 200;
+    PointT p;  // a wall x = 20 in the start frame, sampled along y
+    p.getVector3fMap() = Eigen::Vector3f(20.0f, -10.0f + 0.1f * k, 1.0f);
+    truth.push_back(p);
+    PointT q = p;  // as measured at time t, from the sensor's pose then
+    q.getVector3fMap() = (expSE3(v * t).inverse() * p.getVector3fMap().cast<double>()).cast<float>();
+    cloud.push_back(q);
+    time.push_back(t);
+  }
+  deskew(cloud, time, v);
+  double worst = 0.0;
+  for (size_t k = 0; k < cloud.size(); ++k)
+    worst = std::max(worst, double((cloud[k].getVector3fMap() - truth[k].getVector3fMap()).norm()));
+  EXPECT_LT(worst, 1e-4);
+}
+
 TEST(Config, UnknownKeysWrongTypesAndBadValuesNameTheKey) {
   const fs::path dir = scratch("config");
   std::ofstream(dir / "a.yaml") << "registration:\n  max_iteration: 3\n";

@@ -17,6 +17,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 namespace {
 
@@ -196,18 +197,20 @@ TEST(MappingEndToEnd, SparseTownScansMapWithinOnePercentOrSayDegraded) {
 // apart and irregular in time with a 20 s stop; a bare road (rails, poles and trees only); a
 // 16-beam sensor with a blocked sector, range noise growing with range and dropouts; 30 m/s with
 // scans 10 m apart.
-void expectWithinOnePercent(const std::string& name, const std::string& simulate_args) {
+double expectWithinOnePercent(const std::string& name, const std::string& simulate_args,
+                              const std::string& map_args = "") {
   const fs::path dir = fs::temp_directory_path() / ("barymap_e2e_" + name);
   fs::remove_all(dir);
-  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " " + simulate_args + " --quiet", dir.string() + ".sim.log"), 0)
+  EXPECT_EQ(run("simulate " + (dir / "seq").string() + " " + simulate_args + " --quiet", dir.string() + ".sim.log"), 0)
       << slurp(dir.string() + ".sim.log");
-  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string() + " --quiet",
+  EXPECT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string() + " --quiet " + map_args,
                 dir.string() + ".log"),
             0)
       << slurp(dir.string() + ".log");
   const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string()).T_world_pose;
   const auto gt = barymap::io::readTrajectory((dir / "seq" / "ground_truth_kitti.txt").string()).T_world_pose;
-  ASSERT_EQ(est.size(), gt.size());
+  EXPECT_EQ(est.size(), gt.size());
+  if (est.size() != gt.size() || gt.size() < 2) return std::numeric_limits<double>::infinity();
   double path = 0.0;
   std::vector<double> step_errors;
   for (size_t k = 1; k < gt.size(); ++k) {
@@ -222,6 +225,7 @@ void expectWithinOnePercent(const std::string& name, const std::string& simulate
   std::printf("[ %s ] ATE %.3f m over %.1f m (%.2f %%), median step error %.3f m\n", name.c_str(), ate, path,
               100 * ate / path, median);
   fs::remove_all(dir);
+  return ate;
 }
 
 TEST(MappingEndToEnd, KeyframeOnlyDriveWithAStop) {
@@ -235,6 +239,15 @@ TEST(MappingEndToEnd, BareRoadOfRailsPolesAndTrees) {
 TEST(MappingEndToEnd, SixteenBeamsBlockedSectorNoiseAndDropouts) {
   expectWithinOnePercent("drive_16", "--route drive --scans 80 --spacing 7 --beams 16 --blocked-sector 90 "
                                      "--range-noise-per-m 0.001 --dropout 0.1");
+}
+
+// Sweeps of 0.1 s at 15 m/s, with per-point time: deskewed (the default) within 1 %, and at most
+// half the error of the same run without deskewing.
+TEST(MappingEndToEnd, MotionDistortedSweepsWithPerPointTime) {
+  const std::string sim = "--route drive --scans 80 --spacing 7 --sweep 0.1";
+  const double deskewed = expectWithinOnePercent("drive_sweep", sim);
+  const double raw = expectWithinOnePercent("drive_sweep_raw", sim, "--set preprocess.deskew=false");
+  EXPECT_LT(deskewed, 0.5 * raw);
 }
 
 TEST(MappingEndToEnd, ThirtyMetresPerSecondScansTenMetresApart) {

@@ -132,8 +132,17 @@ const std::map<std::string, std::function<bool(const std::string&)>>& targets() 
          return yaml.find("nan") == std::string::npos && yaml.find("inf") == std::string::npos;
        }},
       // Scan coordinates may be NaN (PCD/PLY allow it; the mapper drops such points).
-      {"pcd", [](const std::string& path) { return io::readPcd(path).size() >= 0; }},
-      {"ply", [](const std::string& path) { return io::readPly(path).size() >= 0; }},
+      // With a time vector, so the per-point time path is fuzzed too (its length must match).
+      {"pcd", [](const std::string& path) {
+         std::vector<double> time;
+         const size_t n = io::readPcd(path, &time).size();
+         return time.empty() || time.size() == n;
+       }},
+      {"ply", [](const std::string& path) {
+         std::vector<double> time;
+         const size_t n = io::readPly(path, &time).size();
+         return time.empty() || time.size() == n;
+       }},
       {"bin", [](const std::string& path) { return io::readKittiBin(path).size() >= 0; }},
   };
   return t;

@@ -46,6 +46,37 @@ std::string pcdHeader(const std::string& fields, const std::string& size, const 
          "\nDATA " + data + "\n";
 }
 
+// Per-point time, as drivers write it: Ouster's uint32 nanoseconds `t` in a binary PCD, a double
+// `timestamp` in a binary PLY and in an ASCII PCD, barymap's own float64 `t`; values as stored.
+TEST(ScanReaders, PerPointTimeIsReadWhereTheFileHasIt) {
+  const auto pts = samplePoints();
+  std::string b = pcdHeader("x y z intensity t", "4 4 4 4 4", "F F F F U", "1 1 1 1 1", pts.size(), "binary");
+  for (size_t k = 0; k < pts.size(); ++k)
+    put(b, pts[k].x), put(b, pts[k].y), put(b, pts[k].z), put(b, pts[k].intensity), put<std::uint32_t>(b, 2500000u * k);
+  std::vector<double> time;
+  expectSame(parsePcd(b, "ouster.pcd", &time), pts);
+  ASSERT_EQ(time.size(), pts.size());
+  EXPECT_EQ(time[3], 7500000.0);
+  std::string a = pcdHeader("x y z timestamp", "4 4 4 8", "F F F F", "1 1 1 1", 2, "ascii") + "1 2 3 100.05\n4 5 6 100.1\n";
+  parsePcd(a, "a.pcd", &time);
+  EXPECT_EQ(time, (std::vector<double>{100.05, 100.1}));
+  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                    "property float z\nproperty double timestamp\nend_header\n";
+  for (int k = 0; k < 2; ++k) put(ply, 1.0f), put(ply, 2.0f), put(ply, 3.0f), put<double>(ply, 0.25 * k);
+  parsePly(ply, "p.ply", &time);
+  EXPECT_EQ(time, (std::vector<double>{0.0, 0.25}));
+  const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers_time";
+  fs::create_directories(dir);
+  const std::vector<double> written = {0.0, 0.01, 0.02};
+  writePcdBinary((dir / "t.pcd").string(), {pts[0], pts[1], pts[2]}, &written);
+  readScanFile((dir / "t.pcd").string(), &time);
+  EXPECT_EQ(time, written);
+  readPcd((dir / "t.pcd").string());  // without a time vector the field is just skipped
+  parseKittiBin(std::string(16, '\0'), "k.bin", &time);
+  EXPECT_TRUE(time.empty());
+  fs::remove_all(dir);
+}
+
 TEST(ScanReaders, PcdBinaryAsciiAndCompressedGiveTheWrittenPoints) {
   const auto pts = samplePoints();
   const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers";

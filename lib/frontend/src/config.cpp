@@ -80,6 +80,7 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"preprocess.outlier_neighbors", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors, 1, 1000)},
       {"preprocess.outlier_stddev", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_stddev, 1e-2, 100)},
       {"preprocess.min_points", field(&MappingConfig::preprocess, &PreprocessConfig::min_points, 1, 1e7)},
+      {"preprocess.deskew", field(&MappingConfig::preprocess, &PreprocessConfig::deskew)},
       {"registration.method", enumField(&MappingConfig::registration, &RegistrationConfig::method,
                                         &parseRegistrationMethod, &toString)},
       {"registration.max_correspondence_coarse", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_coarse, 1e-3, 1e3)},

@@ -32,15 +32,6 @@ PoseGraph keyframePoseGraph(const std::vector<Keyframe>& keyframes, const std::v
   return g;
 }
 
-namespace {
-Eigen::Isometry3d interpolate(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, double s) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::Quaterniond(a.linear()).slerp(s, Eigen::Quaterniond(b.linear())).toRotationMatrix();
-  T.translation() = (1 - s) * a.translation() + s * b.translation();
-  return T;
-}
-}  // namespace
-
 std::vector<Eigen::Isometry3d> scanPoses(const std::vector<Keyframe>& keyframes,
                                          const std::map<int, ScanAttachment>& attached,
                                          const std::vector<double>& times) {
@@ -63,7 +54,7 @@ std::vector<Eigen::Isometry3d> scanPoses(const std::vector<Keyframe>& keyframes,
     else {
       const double ta = times[a], tb = times[b], t = times[i];
       const double s = tb > ta ? std::clamp((t - ta) / (tb - ta), 0.0, 1.0) : double(i - a) / (b - a);
-      T[i] = interpolate(T[a], T[b], s);
+      T[i] = interpolatePose(T[a], T[b], s);
     }
   }
   return T;

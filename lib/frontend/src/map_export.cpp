@@ -156,6 +156,7 @@ io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
   j["skipped_entries"] = static_cast<std::int64_t>(r.skipped_entries.size());
   j["keyframes"] = static_cast<std::int64_t>(r.keyframe_scans.size());
   j["degraded_registrations"] = degraded;
+  j["deskewed_scans"] = r.deskewed_scans;
   int degenerate = 0;
   for (bool d : r.degenerate) degenerate += d;
   j["degenerate_registrations"] = degenerate;

@@ -31,6 +31,8 @@ class Mapper {
     out_.solve_options = solveOptions(c_.backend);
   }
 
+  Vector6d velocity() const { return odometry_.velocity(); }
+
   void skip(int index, const std::string& why) {
     out_.skipped[index] = true;
     out_.skip_reasons[index] = why;
@@ -175,8 +177,12 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
   int readable = 0;
   std::string first_error;  // file and reason of the first unreadable scan
   // One scan ahead on a second thread: reading and preprocessing overlap registration.
+  // The velocity deskews it: the odometry's latest when the read starts (two scans behind), so
+  // the result does not depend on thread timing.
   auto launch = [&](int i) {
-    return std::async(std::launch::async, [&, i]() { return prepareScan(out.scans[i].path, config); });
+    const Vector6d velocity = mapper.velocity();
+    return std::async(std::launch::async,
+                      [&, i, velocity]() { return prepareScan(out.scans[i].path, config, velocity); });
   };
   std::future<PreparedScan> next = launch(0);
   for (int i = 0; i < n; ++i) {
@@ -185,6 +191,7 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
     out.stage_seconds["read scans (prefetch thread)"] += scan.read_seconds;
     out.stage_seconds["preprocess (prefetch thread)"] += scan.preprocess_seconds;
     out.stage_seconds["covariances (prefetch thread)"] += scan.covariance_seconds;
+    out.deskewed_scans += scan.deskewed;
     if (!scan.ok) {
       mapper.skip(i, scan.error);
       if (first_error.empty()) first_error = out.scans[i].path + ": " + scan.error;

@@ -45,13 +45,26 @@ Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T) {
   return out;
 }
 
-PreparedScan prepareScan(const std::string& path, const MappingConfig& c) {
+void deskew(Cloud& cloud, const std::vector<double>& time, const Vector6d& velocity) {
+  if (time.size() != cloud.size() || velocity.isZero()) return;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Isometry3d T = expSE3(velocity * time[i]);
+    cloud[i].getVector3fMap() = (T * cloud[i].getVector3fMap().cast<double>()).cast<float>();
+  }
+}
+
+PreparedScan prepareScan(const std::string& path, const MappingConfig& c, const Vector6d& velocity) {
   PreparedScan p;
   Stopwatch watch;
   Cloud raw;
-  p.ok = readScan(path, raw, p.error);
+  std::vector<double> time;
+  p.ok = readScan(path, raw, p.error, c.preprocess.deskew ? &time : nullptr);
   p.read_seconds = watch.lap();
   if (!p.ok) return p;
+  if (!time.empty()) {
+    deskew(raw, time, velocity);
+    p.deskewed = true;
+  }
   const Cloud::Ptr cropped = cropRange(raw, c.input.min_range, c.input.max_range);
   Cloud::Ptr reg_cloud = voxelDownsample(*cropped, c.preprocess.voxel_size);
   if (c.preprocess.outlier_removal)

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <cstdint>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -129,11 +130,13 @@ ScanList listScans(const std::string& dir_text) {
   return list;
 }
 
-bool readScan(const std::string& path, Cloud& cloud, std::string& error) {
+bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::vector<double>* time) {
   cloud.clear();
+  if (time) time->clear();
   std::vector<io::PointXYZI> points;
+  std::vector<double> raw_time;
   try {
-    points = io::readScanFile(path);
+    points = io::readScanFile(path, time ? &raw_time : nullptr);
   } catch (const std::exception& e) {
     // The reader's message starts with the path; the caller names the file itself.
     const std::string what = e.what();
@@ -141,14 +144,32 @@ bool readScan(const std::string& path, Cloud& cloud, std::string& error) {
     return false;
   }
   cloud.reserve(points.size());
-  for (const io::PointXYZI& p : points) {
+  std::vector<double> kept_time;
+  for (size_t k = 0; k < points.size(); ++k) {
+    const io::PointXYZI& p = points[k];
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
     PointT q;
     q.x = p.x, q.y = p.y, q.z = p.z, q.intensity = p.intensity;
     cloud.push_back(q);
+    if (!raw_time.empty()) kept_time.push_back(raw_time[k]);
   }
   if (cloud.empty()) { error = "no finite points"; return false; }
+  if (time && !kept_time.empty()) *time = relativeSeconds(kept_time);
   return true;
+}
+
+std::vector<double> relativeSeconds(const std::vector<double>& stamps) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (double t : stamps)
+    if (std::isfinite(t)) lo = std::min(lo, t), hi = std::max(hi, t);
+  if (!(hi > lo)) return {};  // no spread (or no finite value): nothing to deskew with
+  // A sweep lasts well under a second: the unit is the largest of s, us, ns that makes it so.
+  const double span = hi - lo, unit = span <= 1.0 ? 1.0 : span <= 1e6 ? 1e-6 : 1e-9;
+  if (span * unit > 1.0) return {};
+  std::vector<double> out;
+  out.reserve(stamps.size());
+  for (double t : stamps) out.push_back(std::isfinite(t) ? (t - lo) * unit : 0.0);
+  return out;
 }
 
 }  // namespace barymap::frontend

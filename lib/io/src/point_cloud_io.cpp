@@ -9,17 +9,28 @@
 
 namespace barymap::io {
 
-void writePcdBinary(const std::string& path, const std::vector<PointXYZI>& points) {
+void writePcdBinary(const std::string& path, const std::vector<PointXYZI>& points, const std::vector<double>* time) {
+  const bool timed = time && time->size() == points.size();
   writeFileAtomically(
       path,
       [&](std::ostream& os) {
-        os << "# .PCD v0.7 - Point Cloud Data file format\n"
-              "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
+        os << "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n"
+           << (timed ? "FIELDS x y z intensity t\nSIZE 4 4 4 4 8\nTYPE F F F F F\nCOUNT 1 1 1 1 1\n"
+                     : "FIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n")
            << "WIDTH " << points.size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS "
            << points.size() << "\nDATA binary\n";
         static_assert(sizeof(PointXYZI) == 16, "PointXYZI must be packed");
-        os.write(reinterpret_cast<const char*>(points.data()),
-                 static_cast<std::streamsize>(points.size() * sizeof(PointXYZI)));
+        if (!timed) {
+          os.write(reinterpret_cast<const char*>(points.data()),
+                   static_cast<std::streamsize>(points.size() * sizeof(PointXYZI)));
+          return;
+        }
+        std::string row(24, '\0');
+        for (size_t k = 0; k < points.size(); ++k) {
+          std::memcpy(&row[0], &points[k], 16);
+          std::memcpy(&row[16], &(*time)[k], 8);
+          os.write(row.data(), 24);
+        }
       },
       true);
 }

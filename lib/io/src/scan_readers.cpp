@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -164,7 +165,7 @@ Scalar pcdScalar(char type, u64 size, const std::string& name, const std::string
 
 }  // namespace
 
-std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name) {
+std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name, std::vector<double>* time) {
   std::vector<std::string> fields, sizes, types, counts;
   std::string width_text, height_text, points_text, data;
   size_t pos = 0;
@@ -210,6 +211,12 @@ std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& nam
     return nullptr;
   };
   const PcdField *fx = find("x"), *fy = find("y"), *fz = find("z"), *fi = find("intensity");
+  const PcdField* ft = nullptr;  // per-point time, by the names drivers use
+  for (const char* t : kTimeFields)
+    if (!ft) ft = find(t);
+  if (ft && ft->count != 1) fail(name, "PCD field '" + ft->name + "' (per-point time) must have COUNT 1");
+  if (time) time->clear();
+  const bool want_time = time && ft;
   if (!fx || !fy || !fz) fail(name, "PCD has no x, y and z fields");
   for (const PcdField* f : {fx, fy, fz})
     if (f->count != 1 || (f->type != Scalar::F32 && f->type != Scalar::F64))
@@ -235,6 +242,7 @@ std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& nam
       const char* row = bytes.data() + body + k * point_size;
       out[k] = {toFloat(value(row, fx)), toFloat(value(row, fy)), toFloat(value(row, fz)),
                 fi ? toFloat(value(row, fi)) : 0.0f};
+      if (want_time) time->push_back(value(row, ft));
     }
   } else if (data == "binary_compressed") {
     if (available < 8) fail(name, "truncated binary_compressed data");
@@ -255,8 +263,10 @@ std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& nam
       return readScalar(raw.data() + start + k * scalarSize(f->type), f->type, false);
     };
     out.resize(points);
-    for (u64 k = 0; k < points; ++k)
+    for (u64 k = 0; k < points; ++k) {
       out[k] = {toFloat(column(fx, k)), toFloat(column(fy, k)), toFloat(column(fz, k)), fi ? toFloat(column(fi, k)) : 0.0f};
+      if (want_time) time->push_back(column(ft, k));
+    }
   } else if (data == "ascii") {
     // Every value takes at least two bytes (a digit and a separator).
     if (points > available / 2 + 1) fail(name, "truncated: " + std::to_string(points) + " points cannot fit in " +
@@ -271,6 +281,7 @@ std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& nam
                        std::to_string(values_per_point));
       auto at = [&](const PcdField* f) { return asciiNumber(w[f->offset], name, f->type); };
       out.push_back({toFloat(at(fx)), toFloat(at(fy)), toFloat(at(fz)), fi ? toFloat(at(fi)) : 0.0f});
+      if (want_time) time->push_back(at(ft));
     }
     if (out.size() != points)
       fail(name, "truncated: " + std::to_string(out.size()) + " of " + std::to_string(points) + " points");
@@ -309,7 +320,7 @@ Scalar plyScalar(const std::string& t, const std::string& name) {
 
 }  // namespace
 
-std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name) {
+std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name, std::vector<double>* time) {
   size_t pos = 0;
   std::string line;
   if (!nextLine(bytes, pos, line) || line != "ply") fail(name, "not a PLY file (no 'ply' line)");
@@ -334,15 +345,20 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
   if (!ascii && !big && format != "binary_little_endian") fail(name, "PLY format '" + format.substr(0, 32) + "' is unknown");
   const auto vertex = std::find_if(elements.begin(), elements.end(), [](const PlyElement& e) { return e.name == "vertex"; });
   if (vertex == elements.end()) fail(name, "PLY has no vertex element");
-  int ix = -1, iy = -1, iz = -1, ii = -1;
+  int ix = -1, iy = -1, iz = -1, ii = -1, it = -1, it_rank = 99;
   for (size_t k = 0; k < vertex->properties.size(); ++k) {
     const PlyProperty& p = vertex->properties[k];
+    int rank = 0;  // the first of kTimeFields present is the time
+    while (rank < static_cast<int>(std::size(kTimeFields)) && p.name != kTimeFields[rank]) ++rank;
     int* slot = p.name == "x" ? &ix : p.name == "y" ? &iy : p.name == "z" ? &iz : p.name == "intensity" ? &ii : nullptr;
+    if (!slot && rank < it_rank && rank < static_cast<int>(std::size(kTimeFields))) slot = &it, it_rank = rank;
     if (!slot) continue;
     if (p.list) fail(name, "PLY vertex property '" + p.name + "' is a list");
     *slot = static_cast<int>(k);
   }
   if (ix < 0 || iy < 0 || iz < 0) fail(name, "PLY vertex element has no x, y and z");
+  if (time) time->clear();
+  const bool want_time = time && it >= 0;
 
   std::vector<PointXYZI> out;
   std::vector<double> values;  // one record's scalar properties
@@ -370,8 +386,10 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
             values[k] = asciiNumber(w[t++], name, e.properties[k].type);
           }
         }
-        if (is_vertex)
+        if (is_vertex) {
           out.push_back({toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
+          if (want_time) time->push_back(values[it]);
+        }
       }
       if (is_vertex) break;
     }
@@ -414,15 +432,18 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
           pos += scalarSize(p.type);
         }
       }
-      if (is_vertex)
+      if (is_vertex) {
         out.push_back({toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
+        if (want_time) time->push_back(values[it]);
+      }
     }
     if (is_vertex) break;
   }
   return out;
 }
 
-std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name) {
+std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name, std::vector<double>* time) {
+  if (time) time->clear();  // KITTI .bin has no per-point time
   if (bytes.size() % 16 != 0)
     fail(name, "size " + std::to_string(bytes.size()) + " is not a multiple of 16 (x y z intensity float32)");
   std::vector<PointXYZI> out(bytes.size() / 16);
@@ -434,18 +455,20 @@ std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string
   return out;
 }
 
-std::vector<PointXYZI> readPcd(const std::string& path) { return parsePcd(readAll(path), path); }
-std::vector<PointXYZI> readPly(const std::string& path) { return parsePly(readAll(path), path); }
-std::vector<PointXYZI> readKittiBin(const std::string& path) { return parseKittiBin(readAll(path), path); }
+std::vector<PointXYZI> readPcd(const std::string& path, std::vector<double>* time) { return parsePcd(readAll(path), path, time); }
+std::vector<PointXYZI> readPly(const std::string& path, std::vector<double>* time) { return parsePly(readAll(path), path, time); }
+std::vector<PointXYZI> readKittiBin(const std::string& path, std::vector<double>* time) {
+  return parseKittiBin(readAll(path), path, time);
+}
 
-std::vector<PointXYZI> readScanFile(const std::string& path) {
+std::vector<PointXYZI> readScanFile(const std::string& path, std::vector<double>* time) {
   std::string ext;
   const size_t dot = path.find_last_of('.');
   if (dot != std::string::npos && path.find('/', dot) == std::string::npos) ext = path.substr(dot);
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  if (ext == ".pcd") return readPcd(path);
-  if (ext == ".ply") return readPly(path);
-  if (ext == ".bin") return readKittiBin(path);
+  if (ext == ".pcd") return readPcd(path, time);
+  if (ext == ".ply") return readPly(path, time);
+  if (ext == ".bin") return readKittiBin(path, time);
   fail(path, "unknown scan extension '" + ext + "' (expected .pcd, .ply or .bin)");
 }
 

@@ -1,6 +1,7 @@
 // Simulation: procedural world, trajectory with loops, ray casting, GNSS synthesis.
 #include <barymap/sim/lidar_sim.hpp>
 
+#include <barymap/backend/se3.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/trajectory_io.hpp>
 
@@ -322,7 +323,7 @@ SimulatedRoute driveRoute(const LidarSimOptions& o) {
   if (at_s.empty())
     for (int k = 0; k < o.scans; ++k) at_s.push_back(s_at(k / o.scan_rate_hz));
   SimulatedRoute route;
-  for (double s : at_s) {
+  const auto poseAt = [&](double s) {
     double heading = 0.0;
     Eigen::Vector3d p = roundedRectangle(L, W, r, s, heading);
     const double lateral = 0.3 * std::sin(2 * kPi * s / 80.0);  // lane keeping
@@ -336,8 +337,12 @@ SimulatedRoute driveRoute(const LidarSimOptions& o) {
                   Eigen::AngleAxisd(0.01 * std::cos(s / 6.0), Eigen::Vector3d::UnitX()))
                      .toRotationMatrix();
     T.translation() = p;
-    route.T_world_sensor.push_back(T);
+    return T;
+  };
+  for (double s : at_s) {
+    route.T_world_sensor.push_back(poseAt(s));
     route.times.push_back(1700000000.0 + time_at(s));
+    if (o.sweep_seconds > 0) route.T_world_sensor_end.push_back(poseAt(s_at(time_at(s) + o.sweep_seconds)));
   }
   return route;
 }
@@ -408,16 +413,22 @@ std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& o) {
 }
 
 std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& full_world, const Eigen::Isometry3d& T_world_sensor,
-                                        const LidarSimOptions& o, std::uint32_t seed) {
+                                        const LidarSimOptions& o, std::uint32_t seed,
+                                        const Eigen::Isometry3d* T_world_sensor_end, std::vector<double>* time) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise;
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const int azimuths = static_cast<int>(std::round(360.0 / o.azimuth_resolution_deg));
   std::vector<io::PointXYZI> points;
   points.reserve(static_cast<size_t>(azimuths) * o.beams);
-  const Eigen::Vector3d origin = T_world_sensor.translation();
-  const Eigen::Matrix3d R = T_world_sensor.linear();
-  const ProceduralWorld world = full_world.near(origin, o.max_range);
+  if (time) time->clear();
+  const double moved = T_world_sensor_end ? (T_world_sensor_end->translation() - T_world_sensor.translation()).norm() : 0.0;
+  const ProceduralWorld world = full_world.near(T_world_sensor.translation(), o.max_range + moved);
+  // Per azimuth column: the sensor's pose at that instant of the sweep.
+  std::vector<Eigen::Isometry3d> column_pose(static_cast<size_t>(azimuths), T_world_sensor);
+  if (T_world_sensor_end)
+    for (int k = 0; k < azimuths; ++k)
+      column_pose[static_cast<size_t>(k)] = interpolatePose(T_world_sensor, *T_world_sensor_end, double(k) / azimuths);
   const double blocked = o.blocked_sector_deg * kPi / 180.0;
   for (int b = 0; b < o.beams; ++b) {
     const double elev = (o.vertical_fov_min_deg +
@@ -429,13 +440,15 @@ std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& full_world, const
       const Eigen::Vector3d d_sensor(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az), std::sin(elev));
       double s;
       float intensity;
-      if (!world.cast(origin, R * d_sensor, o.max_range, s, intensity)) continue;
+      const Eigen::Isometry3d& T = column_pose[static_cast<size_t>(k)];
+      if (!world.cast(T.translation(), T.linear() * d_sensor, o.max_range, s, intensity)) continue;
       const double sigma = o.range_noise + o.range_noise_per_m * s;
       const double range = s + noise(rng, std::normal_distribution<double>::param_type(0.0, sigma));
       if (o.dropout > 0 && u(rng) < o.dropout) continue;
       if (range < 0.5) continue;
       const Eigen::Vector3f p = (range * d_sensor).cast<float>();
       points.push_back({p.x(), p.y(), p.z(), intensity});
+      if (time) time->push_back(o.sweep_seconds * k / azimuths);
     }
   }
   return points;
@@ -457,8 +470,12 @@ LidarSimSequence simulateLidarSequence(const std::string& out_dir, const LidarSi
   for (int k = 0; k < o.scans; ++k) {
     char name[32];
     std::snprintf(name, sizeof name, "%06d.pcd", k);
-    io::writePcdBinary((fs::path(out_dir) / "scans" / name).string(),
-                       simulateScan(world, T_world[k], o, o.seed * 100003u + static_cast<std::uint32_t>(k)));
+    const bool swept = !route.T_world_sensor_end.empty();
+    std::vector<double> time;
+    const std::vector<io::PointXYZI> points =
+        simulateScan(world, T_world[k], o, o.seed * 100003u + static_cast<std::uint32_t>(k),
+                     swept ? &route.T_world_sensor_end[k] : nullptr, swept ? &time : nullptr);
+    io::writePcdBinary((fs::path(out_dir) / "scans" / name).string(), points, swept ? &time : nullptr);
     seq.T_world_scan.push_back(T_first_inv * T_world[k]);
     seq.times.push_back(route.times[k]);
     if (k > 0) seq.path_length += (T_world[k].translation() - T_world[k - 1].translation()).norm();

@@ -14,6 +14,8 @@ Eigen::Isometry3d expSE3(const Vector6d& xi);
 // Adjoint of T acting on [u; omega] twists.
 Matrix6d adjoint(const Eigen::Isometry3d& T);
 Eigen::Isometry3d makeIsometry(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
+// Between a (s = 0) and b (s = 1): rotation by slerp, translation linear.
+Eigen::Isometry3d interpolatePose(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, double s);
 
 // Residual of one edge at the given poses: Log(T_i_j^-1 * T_world_i^-1 * T_world_j).
 Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i,

@@ -26,6 +26,9 @@ struct PreprocessConfig {
   int outlier_neighbors = 20;
   double outlier_stddev = 2.0;
   int min_points = 20;                 // a scan with fewer points after preprocessing is skipped
+  bool deskew = true;                  // scans with per-point time (a field t, time, timestamp or
+                                       // offset_time; s, us or ns) are deskewed with the odometry's
+                                       // velocity to the time of their earliest point
 };
 
 struct RegistrationConfig {

@@ -36,6 +36,7 @@ struct MappingResult {
   SolveOptions solve_options;                    // of the back-end solves
   SolveResult last_solve;
   int solves = 0;
+  int deskewed_scans = 0;                        // scans with per-point time, deskewed
   int gnss_matched = 0, gnss_unmatched = 0;       // fixes matched to a keyframe / not
   std::vector<std::string> gnss_unmatched_reasons;  // "line N: ..." for each unmatched fix
   std::vector<std::string> outlier_loop_reasons;    // "scan a - scan b: reason", per loop the last

@@ -55,6 +55,8 @@ class Odometry {
   void correct(const Eigen::Isometry3d& T_new_old) { last_pose_ = T_new_old * last_pose_; }
 
   double travelled() const { return travelled_; }  // path length so far, metres
+  // The latest velocity, a twist per second in the sensor frame (zero before the second scan).
+  Vector6d velocity() const { return has_velocity_ ? velocity_ : Vector6d::Zero(); }
   double registrationSeconds() const { return registration_seconds_; }
   double submapSeconds() const { return submap_seconds_; }
 

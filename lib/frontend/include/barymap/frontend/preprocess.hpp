@@ -2,6 +2,7 @@
 // statistical outlier removal, and a scan prepared for registration and for the map.
 #pragma once
 
+#include <barymap/backend/se3.hpp>
 #include <barymap/frontend/config.hpp>
 #include <barymap/frontend/registration.hpp>
 #include <barymap/frontend/scan_source.hpp>
@@ -29,9 +30,17 @@ struct PreparedScan {
   std::string error;               // why not, when !ok
   RegistrationCloud registration;  // the scan's frame
   Cloud::Ptr map_cloud;            // at the map's resolution
+  bool deskewed = false;           // had per-point time and was deskewed
   double read_seconds = 0, preprocess_seconds = 0, covariance_seconds = 0;
 };
 
-PreparedScan prepareScan(const std::string& path, const MappingConfig& config);
+// Moves each point measured `time[i]` seconds into the sweep to where the sensor was at its
+// start, for a sensor moving with `velocity` (a twist per second in its own frame,
+// [translation; rotation]): p' = exp(velocity * time[i]) p.
+void deskew(Cloud& cloud, const std::vector<double>& time, const Vector6d& velocity);
+
+// `velocity` (the odometry's latest) deskews scans with per-point time (preprocess.deskew).
+PreparedScan prepareScan(const std::string& path, const MappingConfig& config,
+                         const Vector6d& velocity = Vector6d::Zero());
 
 }  // namespace barymap::frontend

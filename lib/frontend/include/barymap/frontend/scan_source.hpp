@@ -38,6 +38,11 @@ bool naturalLess(const std::string& a, const std::string& b);
 
 // Reads one scan (x y z, and intensity when present; 0 otherwise). Non-finite points are dropped.
 // Returns false and sets `error` for an unreadable or corrupt file, or one with no points.
-bool readScan(const std::string& path, Cloud& cloud, std::string& error);
+// With `time`, the per-point time of the kept points in seconds after the earliest (empty when
+// the file has none; see relativeSeconds).
+bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::vector<double>* time = nullptr);
+// Per-point stamps as seconds after the earliest, the unit (s, us or ns) judged from their spread:
+// the largest that makes a sweep last at most a second. Empty when they do not spread or cannot.
+std::vector<double> relativeSeconds(const std::vector<double>& stamps);
 
 }  // namespace barymap::frontend

@@ -13,8 +13,10 @@ struct PointXYZI {
   float x = 0, y = 0, z = 0, intensity = 0;
 };
 
-// Binary PCD v0.7, FIELDS x y z intensity (float32), written atomically.
-void writePcdBinary(const std::string& path, const std::vector<PointXYZI>& points);
+// Binary PCD v0.7, FIELDS x y z intensity (float32), written atomically; with `time` (one per
+// point) also a field t (float64, seconds).
+void writePcdBinary(const std::string& path, const std::vector<PointXYZI>& points,
+                    const std::vector<double>* time = nullptr);
 
 // An 8-bit RGB image, row-major, written as PNG (zlib deflate), atomically.
 struct RgbImage {

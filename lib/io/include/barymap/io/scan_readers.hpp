@@ -15,17 +15,21 @@
 namespace barymap::io {
 
 // x y z of every point, and intensity when the file has a field of that name (else 0).
-// Points with non-finite coordinates are kept: the caller decides.
-std::vector<PointXYZI> readPcd(const std::string& path);
-std::vector<PointXYZI> readPly(const std::string& path);
-std::vector<PointXYZI> readKittiBin(const std::string& path);
+// Points with non-finite coordinates are kept: the caller decides. With `time`, the per-point
+// time is returned there as stored (its unit is the caller's to judge) when the file has one of
+// the fields kTimeFields (the first in that order), else `time` is left empty.
+inline constexpr const char* kTimeFields[] = {"t", "time", "timestamp", "offset_time"};
+std::vector<PointXYZI> readPcd(const std::string& path, std::vector<double>* time = nullptr);
+std::vector<PointXYZI> readPly(const std::string& path, std::vector<double>* time = nullptr);
+std::vector<PointXYZI> readKittiBin(const std::string& path, std::vector<double>* time = nullptr);
 
 // The same from bytes already in memory (`name` only for messages): what the fuzz targets call.
-std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name);
-std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name);
-std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name);
+std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name, std::vector<double>* time = nullptr);
+std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name, std::vector<double>* time = nullptr);
+std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name,
+                                     std::vector<double>* time = nullptr);
 
 // By extension (.pcd, .ply, .bin, any case); another extension is an error.
-std::vector<PointXYZI> readScanFile(const std::string& path);
+std::vector<PointXYZI> readScanFile(const std::string& path, std::vector<double>* time = nullptr);
 
 }  // namespace barymap::io

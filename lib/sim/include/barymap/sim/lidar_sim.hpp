@@ -46,6 +46,9 @@ struct LidarSimOptions {
   double scan_spacing = 0.0;
   double stop_seconds = 0.0;
   double roadside = 1.0;            // density of roadside clutter (bushes, fences); 0: bare road
+  double sweep_seconds = 0.0;       // drive: > 0 moves the sensor during its sweep (one turn in
+                                    // this time, from the scan's stamp) and gives every point its
+                                    // time (PCD field t, seconds after the stamp)
   // World.
   int poles = 40;
   int boxes = 30;
@@ -104,12 +107,18 @@ class ProceduralWorld {
 // The route's poses (sensor -> simulator world) and the scan times.
 struct SimulatedRoute {
   std::vector<Eigen::Isometry3d> T_world_sensor;
+  std::vector<Eigen::Isometry3d> T_world_sensor_end;  // at the end of each sweep (sweep_seconds)
   std::vector<double> times;
 };
 SimulatedRoute simulatedRoute(const LidarSimOptions& options);
 std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& options);
 
+// With `T_world_sensor_end` the sensor moves during the sweep (interpolated from T_world_sensor
+// at azimuth 0 to it at the last azimuth), each point in the sensor frame of its own instant, and
+// `time` gets each point's fraction of the sweep times options.sweep_seconds.
 std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& world, const Eigen::Isometry3d& T_world_sensor,
-                                        const LidarSimOptions& options, std::uint32_t seed);
+                                        const LidarSimOptions& options, std::uint32_t seed,
+                                        const Eigen::Isometry3d* T_world_sensor_end = nullptr,
+                                        std::vector<double>* time = nullptr);
 
 }  // namespace barymap::sim
