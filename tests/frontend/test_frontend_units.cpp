@@ -18,6 +18,9 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <cmath>
+#include <tuple>
+#include <set>
 
 namespace barymap::frontend {
 namespace {
@@ -93,6 +96,29 @@ TEST(Deskew, UndoesTheMotionDuringASweep) {
   for (size_t k = 0; k < cloud.size(); ++k)
     worst = std::max(worst, double((cloud[k].getVector3fMap() - truth[k].getVector3fMap()).norm()));
   EXPECT_LT(worst, 1e-4);
+}
+
+// A cloud spanning 3 km x 3 km x 10 m at a 0.1 m leaf (9e10 cells, beyond PCL's 2^31) is still
+// filtered: 2,000 clusters of 4 points, each inside one voxel, give 2,000 points (PCL's grid alone
+// returned all 8,000).
+TEST(Preprocess, VoxelGridFiltersMapsBeyondPclsIndexRange) {
+  Cloud cloud;
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> cell(0, 29999), up(0, 99);
+  for (int c = 0; c < 2000; ++c) {
+    const double x = 0.1 * cell(rng) + 0.05, y = 0.1 * cell(rng) + 0.05, z = 0.1 * up(rng) + 0.05;
+    for (int k = 0; k < 4; ++k) {
+      PointT p;
+      p.x = static_cast<float>(x + 0.01 * (k % 2)), p.y = static_cast<float>(y + 0.01 * (k / 2));
+      p.z = static_cast<float>(z);
+      cloud.push_back(p);
+    }
+  }
+  std::set<std::tuple<int, int, int>> distinct;  // clusters that happened to share a voxel count once
+  for (size_t k = 0; k < cloud.size(); k += 4)
+    distinct.insert({static_cast<int>(std::floor(cloud[k].x / 0.1)), static_cast<int>(std::floor(cloud[k].y / 0.1)),
+                     static_cast<int>(std::floor(cloud[k].z / 0.1))});
+  EXPECT_EQ(voxelDownsample(cloud, 0.1)->size(), distinct.size());
 }
 
 TEST(Config, UnknownKeysWrongTypesAndBadValuesNameTheKey) {

@@ -250,6 +250,31 @@ TEST(MappingEndToEnd, MotionDistortedSweepsWithPerPointTime) {
   EXPECT_LT(deskewed, 0.5 * raw);
 }
 
+// A 3.2 km drive that revisits its first 400 m: within 1 %, and it closes its loop (accepted loops,
+// none between places more than 10 m apart in truth, none left out as outliers).
+TEST(MappingEndToEnd, ThreeKilometreRouteClosesItsLoop) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_km";
+  const std::string seq = (dir / "seq").string();
+  fs::remove_all(dir);
+  ASSERT_EQ(run("simulate " + seq + " --route drive --length 1000 --width 400 --scans 450 --spacing 7 --quiet",
+                dir.string() + ".sim.log"),
+            0);
+  ASSERT_EQ(run("map " + seq + "/scans -o " + (dir / "out").string() + " --quiet", dir.string() + ".log"), 0)
+      << slurp(dir.string() + ".log");
+  const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string()).T_world_pose;
+  const auto gt = barymap::io::readTrajectory(seq + "/ground_truth_kitti.txt").T_world_pose;
+  EXPECT_LE(barymap::absoluteTrajectoryError(est, gt).rmse, 31.0);
+  const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
+  EXPECT_GE(report["loops"]["accepted"].as<int>(), 3);
+  EXPECT_EQ(report["loops_rejected_as_outliers"].as<int>(), 0);
+  for (const auto& attempt : report["loops"]["attempts"]) {
+    if (!attempt["accepted"].as<bool>()) continue;
+    const auto a = attempt["query_scan"].as<size_t>(), b = attempt["candidate_scan"].as<size_t>();
+    EXPECT_LE((gt[a].translation() - gt[b].translation()).norm(), 10.0) << "false loop " << a << "-" << b;
+  }
+  fs::remove_all(dir);
+}
+
 TEST(MappingEndToEnd, ThirtyMetresPerSecondScansTenMetresApart) {
   expectWithinOnePercent("drive_fast", "--route drive --scans 120 --speed 30 --spacing 10");
 }

@@ -9,6 +9,12 @@
 
 namespace barymap::frontend {
 
+namespace {
+// Metres of travel a loop's correction of the estimate is used for: about where the drift since
+// (loop_closure.radius_per_travel of the travel) would reach the fixed search radius.
+constexpr double kCorrectionReach = 250.0;
+}  // namespace
+
 LoopCloser::LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig& registration,
                        const VarianceConfig& variance)
     : config_(loops), registration_(registration), variance_(variance), index_(loops.search_radius) {}
@@ -22,6 +28,13 @@ bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool onli
   if (q % config_.every_keyframes != 0) return false;
   Stopwatch watch;
   const Keyframe& query = keyframes[q];
+  // The last accepted loop says where its query keyframe is; until the graph agrees (its solve may
+  // have left the loop out, uncorroborated), later queries are searched and registered from their
+  // estimate moved by the same correction, so the revisit's next loops can corroborate it.
+  Eigen::Isometry3d estimate = query.T_world;
+  if (online && last_loop_ && query.travelled - last_loop_->travelled <= kCorrectionReach)
+    estimate = keyframes[last_loop_->k].T_world * last_loop_->T_k_q * keyframes[last_loop_->q].T_world.inverse() *
+               query.T_world;
   // Once optimised, a candidate farther than a loop may be long cannot pass: it is not tried.
   const double drift = config_.radius_per_travel * std::max(0.0, query.travelled - last_loop_travelled_);
   const double radius = online ? config_.search_radius + drift
@@ -36,13 +49,16 @@ bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool onli
   // revisit.
   const double gap = std::max(config_.min_travel_gap, 2 * radius);
   const auto candidates =
-      index_.query(query.T_world.translation(), query.travelled, radius, gap, config_.max_candidates,
+      index_.query(estimate.translation(), query.travelled, radius, gap, config_.max_candidates,
                    [&](int k) { return k >= q || tried_.count({k, q}) > 0; });
   bool accepted_any = false;
   for (const auto& [distance, k] : candidates) {
     tried_.insert({k, q});
-    attempts.push_back(verify(k, q, distance, keyframes));
-    accepted_any = accepted_any || attempts.back().accepted;
+    attempts.push_back(verify(k, q, estimate, distance, keyframes));
+    if (attempts.back().accepted) {
+      accepted_any = true;
+      if (online) last_loop_ = LastLoop{k, q, loops_.back().T_a_b, query.travelled};
+    }
   }
   if (accepted_any) last_loop_travelled_ = std::max(last_loop_travelled_, query.travelled);
   seconds_ += watch.elapsed();
@@ -64,7 +80,8 @@ double LoopCloser::maxOffset(const std::vector<Keyframe>& keyframes) const {
   return std::max(config_.max_offset, 0.6 * spacing);
 }
 
-LoopAttempt LoopCloser::verify(int k, int q, double distance, const std::vector<Keyframe>& keyframes) {
+LoopAttempt LoopCloser::verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
+                               const std::vector<Keyframe>& keyframes) {
   const Keyframe& query = keyframes[q];
   LoopAttempt attempt;
   attempt.query_scan = query.scan;
@@ -81,12 +98,22 @@ LoopAttempt LoopCloser::verify(int k, int q, double distance, const std::vector<
   }
   Registration registration(registration_);
   registration.setTarget(target);
-  // From the query's estimate; beyond the fixed radius (drift) with the wide stage first. Not from
-  // the candidate's own pose: that start made places metres apart register as one.
+  // From the query's estimate. Beyond the fixed radius (drift) the wide stage comes first, and a
+  // second start at the candidate's own pose must land on the same pose: along a road with
+  // periodic structure (posts, poles) one start alone registered places 10 m apart as one.
   std::vector<double> stages = {registration_.max_correspondence_coarse, registration_.max_correspondence_fine};
-  if (distance > config_.search_radius) stages.insert(stages.begin(), registration_.max_correspondence_wide);
-  const RegistrationResult r =
-      registration.align(subsampleCloud(query.registration_cloud, config_.max_source_points), query.T_world, stages);
+  const bool far = distance > config_.search_radius;
+  if (far) stages.insert(stages.begin(), registration_.max_correspondence_wide);
+  const RegistrationCloud source = subsampleCloud(query.registration_cloud, config_.max_source_points);
+  const RegistrationResult r = registration.align(source, estimate, stages);
+  bool agree = true;
+  if (far) {
+    Eigen::Isometry3d same_place = keyframes[k].T_world;
+    same_place.linear() = estimate.linear();
+    const RegistrationResult second = registration.align(source, same_place, stages);
+    agree = (r.T_target_source.inverse() * second.T_target_source).translation().norm() <=
+            registration_.retry_agreement * registration_.step_gate;
+  }
   const Eigen::Isometry3d T_k_q = keyframes[k].T_world.inverse() * r.T_target_source;
   attempt.fitness = r.fitness;
   attempt.inlier_ratio = r.inlier_ratio;
@@ -95,6 +122,7 @@ LoopAttempt LoopCloser::verify(int k, int q, double distance, const std::vector<
   else if (r.fitness > config_.max_fitness) attempt.reason = "fitness above loop_closure.max_fitness";
   else if (r.inlier_ratio < config_.min_inlier_ratio) attempt.reason = fewMatched(config_.min_inlier_ratio);
   else if (attempt.offset > maxOffset(keyframes)) attempt.reason = "offset above loop_closure.max_offset";
+  else if (!agree) attempt.reason = "a second start (the candidate's pose) registered elsewhere";
   else {
     attempt.accepted = true;
     loops_.push_back({k, q, T_k_q, edgeInformation(variance_, r.fitness, variance_.loop_variance_factor)});

@@ -7,6 +7,11 @@
 #include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/filters/voxel_grid.h>
 
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <map>
+
 namespace barymap::frontend {
 
 Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range) {
@@ -20,12 +25,39 @@ Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range) {
   return out;
 }
 
-Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf) {
+namespace {
+Cloud::Ptr pclVoxelGrid(const Cloud& cloud, double leaf) {
   Cloud::Ptr out(new Cloud);
   pcl::VoxelGrid<PointT> grid;
   grid.setInputCloud(cloud.makeShared());
   grid.setLeafSize(static_cast<float>(leaf), static_cast<float>(leaf), static_cast<float>(leaf));
   grid.filter(*out);
+  return out;
+}
+}  // namespace
+
+Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf) {
+  // PCL's grid returns its input unfiltered (with a console message) beyond 2^31 voxels, e.g. a
+  // map of a few km at 0.1 m: such clouds are filtered in square tiles whose sides are whole
+  // numbers of voxels. PCL's voxels sit at multiples of the leaf, so the tiles give the same
+  // voxels as one grid would.
+  if (cloud.empty()) return Cloud::Ptr(new Cloud);
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const PointT& p : cloud) {
+    const Eigen::Vector3d q = p.getVector3fMap().cast<double>();
+    lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+  }
+  const Eigen::Vector3d cells = ((hi - lo) / leaf).array().floor() + 1.0;
+  constexpr double kMaxCells = 1 << 30;  // half PCL's limit
+  if (cells.prod() < kMaxCells) return pclVoxelGrid(cloud, leaf);
+  const double side_cells = std::max(1.0, std::floor(std::sqrt(kMaxCells / cells.z())));
+  const double side = side_cells * leaf;
+  std::map<std::pair<std::int64_t, std::int64_t>, Cloud> tiles;
+  for (const PointT& p : cloud)
+    tiles[{static_cast<std::int64_t>(std::floor(p.x / side)), static_cast<std::int64_t>(std::floor(p.y / side))}]
+        .push_back(p);
+  Cloud::Ptr out(new Cloud);
+  for (const auto& [key, tile] : tiles) *out += *pclVoxelGrid(tile, leaf);
   return out;
 }
 

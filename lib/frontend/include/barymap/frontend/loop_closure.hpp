@@ -10,6 +10,7 @@
 #include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/loop_candidates.hpp>
 
+#include <optional>
 #include <set>
 #include <string>
 #include <utility>
@@ -46,7 +47,14 @@ class LoopCloser {
   double seconds() const { return seconds_; }
 
  private:
-  LoopAttempt verify(int k, int q, double distance, const std::vector<Keyframe>& keyframes);
+  LoopAttempt verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
+                     const std::vector<Keyframe>& keyframes);
+  struct LastLoop {
+    int k, q;                  // keyframes of the last loop accepted online
+    Eigen::Isometry3d T_k_q;
+    double travelled;          // of its query
+  };
+  std::optional<LastLoop> last_loop_;
   double maxOffset(const std::vector<Keyframe>& keyframes) const;  // loop_closure.max_offset, or more
   double last_loop_travelled_ = 0.0;  // of the query of the last accepted loop
 

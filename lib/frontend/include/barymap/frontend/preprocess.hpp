@@ -15,7 +15,8 @@ namespace barymap::frontend {
 
 // Keeps points with min_range <= |p| <= max_range.
 Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range);
-// PCL voxel grid (centroid of each voxel, intensity averaged).
+// PCL voxel grid (centroid of each voxel, intensity averaged), by tiles where one grid would
+// exceed PCL's index range (large maps).
 Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf);
 // PCL statistical outlier removal.
 Cloud::Ptr removeOutliers(const Cloud& cloud, int neighbors, double stddev);
