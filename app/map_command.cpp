@@ -20,7 +20,8 @@ namespace {
 const char* kHelp =
     "usage: barymap map SCANS_DIR -o OUT_DIR [options]\n"
     "\n"
-    "Registers the scans of SCANS_DIR (*.pcd, *.ply, KITTI *.bin, natural order) against a\n"
+    "Registers the scans of SCANS_DIR (*.pcd, *.ply, KITTI *.bin, natural order; scans with a\n"
+    "per-point time field t, time, timestamp or offset_time are deskewed) against a\n"
     "keyframe submap with PCL GICP, closes loops by proximity verified by registration, optimises\n"
     "the keyframe graph with the linear back end and writes to OUT_DIR:\n"
     "  map.pcd             merged map, binary PCD with intensity, world = the first scan's frame\n"
