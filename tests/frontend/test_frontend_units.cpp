@@ -46,10 +46,10 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   const int n = 12;
   r.skipped.assign(n, false);
   r.degraded.assign(n, false);
-  r.degenerate.assign(n, false);
+  r.registrations.assign(n, {});
   r.skipped[3] = true;
   r.degraded[2] = r.degraded[4] = true;  // 2, (3 skipped), 4: one range
-  r.degenerate[5] = true;
+  r.registrations[5].degenerate = true;
   r.degraded[9] = true;
   const MappingStatus s = mappingStatus(r, 0.3);
   EXPECT_EQ(s.degraded_scans, 4);

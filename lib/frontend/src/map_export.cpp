@@ -107,7 +107,7 @@ io::Json stringArray(const std::vector<std::string>& items) {
 MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share) {
   MappingStatus status;
   int registered = 0, degraded = 0;
-  const auto weak = [&](size_t k) { return r.degraded[k] || (k < r.degenerate.size() && r.degenerate[k]); };
+  const auto weak = [&](size_t k) { return r.degraded[k] || (k < r.registrations.size() && r.registrations[k].degenerate); };
   for (size_t k = 0; k < r.degraded.size(); ++k) {
     if (r.skipped[k]) continue;
     ++registered;
@@ -158,7 +158,7 @@ io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
   j["degraded_registrations"] = degraded;
   j["deskewed_scans"] = r.deskewed_scans;
   int degenerate = 0;
-  for (bool d : r.degenerate) degenerate += d;
+  for (const OdometryStep& step : r.registrations) degenerate += step.degenerate;
   j["degenerate_registrations"] = degenerate;
   const MappingStatus status = mappingStatus(r, max_degraded_share);
   j["status"] = status.degraded ? "degraded" : "ok";

@@ -26,7 +26,6 @@ class Mapper {
     out_.skipped.assign(n, false);
     out_.skip_reasons.assign(n, "");
     out_.degraded.assign(n, false);
-    out_.degenerate.assign(n, false);
     out_.registrations.assign(n, {});
     out_.solve_options = solveOptions(c_.backend);
   }
@@ -41,7 +40,6 @@ class Mapper {
   void addScan(int index, const PreparedScan& scan) {
     const OdometryStep step = odometry_.track(scan.registration, out_.scans[index].time, keyframes_);
     out_.degraded[index] = step.degraded;
-    out_.degenerate[index] = step.degenerate;
     out_.registrations[index] = step;
     const bool first = keyframes_.empty();
     const Eigen::Isometry3d T_kf_scan =

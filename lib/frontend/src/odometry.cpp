@@ -76,8 +76,10 @@ bool Odometry::consistent(const RegistrationResult& r, const Prior& prior, doubl
   return withinGuess(r, prior) && plausible(r, dt);
 }
 
+double Odometry::gate(const Prior& prior) const { return std::max(config_.step_gate, prior.radius); }
+
 bool Odometry::withinGuess(const RegistrationResult& r, const Prior& prior) const {
-  return translationBetween(prior.guess, r.T_target_source) <= std::max(config_.step_gate, prior.radius);
+  return translationBetween(prior.guess, r.T_target_source) <= gate(prior);
 }
 
 bool Odometry::plausible(const RegistrationResult& r, double dt) const {
@@ -90,9 +92,8 @@ bool Odometry::plausible(const RegistrationResult& r, double dt) const {
 
 std::vector<Eigen::Isometry3d> Odometry::otherStarts(const Prior& prior, double dt) const {
   std::vector<Eigen::Isometry3d> starts;
-  const double gate = std::max(config_.step_gate, prior.radius);
   // Zero motion, where zero motion is within the prior's uncertainty (never at speed).
-  if (has_velocity_ && translationBetween(prior.guess, last_pose_) <= gate) starts.push_back(last_pose_);
+  if (has_velocity_ && translationBetween(prior.guess, last_pose_) <= gate(prior)) starts.push_back(last_pose_);
   // Shorter and longer steps along the direction of travel (braking, accelerating), spread over
   // the uncertainty; without a direction, along the sensor's horizontal axes.
   std::vector<Eigen::Vector3d> directions;
@@ -148,17 +149,18 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
     // A prior wider than one wide stage covers says little: every start is tried then, not only
     // when the first result is inconsistent.
     const bool wide_prior = prior.radius > config_.max_correspondence_wide;
-    if (wide_prior || !consistent(r, prior, dt)) {
-      const double gate = std::max(config_.step_gate, prior.radius);
-      const std::vector<Eigen::Isometry3d> starts = otherStarts(prior, dt);
-      bool found = wide_prior && consistent(r, prior, dt);
+    const bool first_consistent = consistent(r, prior, dt);
+    if (wide_prior || !first_consistent) {
+      const bool first_plausible = plausible(r, dt);
+      bool found = first_consistent;
       RegistrationResult best = r;
-      for (const Eigen::Isometry3d& start : starts) {
+      for (const Eigen::Isometry3d& start : otherStarts(prior, dt)) {
         const RegistrationResult retry = registration_.align(source, start, distances);
         ++step.starts;
         // Agreement waives the distance from the guess, not the overlap or the motion bounds.
-        const bool agrees = plausible(retry, dt) && plausible(r, dt) &&
-                            translationBetween(r.T_target_source, retry.T_target_source) <= config_.retry_agreement * gate;
+        const bool agrees = first_plausible && plausible(retry, dt) &&
+                            translationBetween(r.T_target_source, retry.T_target_source) <=
+                                config_.retry_agreement * gate(prior);
         if (consistent(retry, prior, dt)) {
           if (!found || retry.inlier_ratio > best.inlier_ratio) best = retry, found = true;
         } else if (agrees && !found) {

@@ -27,7 +27,6 @@ struct MappingResult {
   std::vector<std::pair<std::string, std::string>> skipped_entries;  // folder entries with a scan's
                                                  // name that are no file (looping, dangling links)
   std::vector<bool> degraded;                    // registration gated or failed: motion guess used
-  std::vector<bool> degenerate;                  // registration degenerate: prior decided one direction
   std::vector<OdometryStep> registrations;       // per scan: how its pose was decided, fitness
   std::vector<int> keyframe_scans;               // scan index of each keyframe
   PoseGraph graph;                               // vertex ids = keyframe scan indices

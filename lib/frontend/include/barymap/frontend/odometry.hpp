@@ -72,6 +72,7 @@ class Odometry {
   // (registration.min_inlier_ratio) and within the speed and turn-rate bounds.
   bool consistent(const RegistrationResult& r, const Prior& prior, double dt) const;
   bool withinGuess(const RegistrationResult& r, const Prior& prior) const;
+  double gate(const Prior& prior) const;  // the distance from the guess within which a result is taken
   bool plausible(const RegistrationResult& r, double dt) const;
   // The starts tried when the guess's result is not consistent (or the prior is wide).
   std::vector<Eigen::Isometry3d> otherStarts(const Prior& prior, double dt) const;
