@@ -39,13 +39,15 @@ const char* kHelp =
     "  --gnss FILE         fuse GNSS fixes (CSV time,lat,lon,alt,sigma_h,sigma_v, alt may be\n"
     "                      empty), matched to keyframes by time (gnss.max_gap); the outputs are\n"
     "                      then in the local ENU frame at the first usable fix (georef.yaml)\n"
-    "  --allow-degraded    exit 0 even when the run is degraded (see below)\n"
+    "  --allow-degraded    exit 0 even when the run is degraded or partial (see below)\n"
     "  --quiet             no progress on stderr\n"
     "\n"
     "A scan whose registration is not consistent with the motion bounds (motion.*) from any start\n"
     "is degraded: its pose comes from the motion prior. When more than\n"
     "registration.max_degraded_share of the scans are degraded, every output is still written but\n"
-    "report.json says \"status\": \"degraded\" with the scan ranges, and the exit code is 3.\n";
+    "report.json says \"status\": \"degraded\" with the scan ranges, and the exit code is 3.\n"
+    "When input was skipped (an unreadable scan, whose pose is interpolated; a bad GNSS line), the\n"
+    "status is \"partial\", the skipped files are listed, and the exit code is 3 as well.\n";
 
 double peakMemoryMb() {
   rusage usage{};
@@ -106,7 +108,11 @@ int runMap(int argc, char** argv) {
 
     if (result.gnss_used) io::writeGeoreference(out.staged("georef.yaml"), georef);
     io::Json report = frontend::mappingReport(result, config.registration.max_degraded_share);
-    const frontend::MappingStatus status = frontend::mappingStatus(result, config.registration.max_degraded_share);
+    frontend::MappingStatus status = frontend::mappingStatus(result, config.registration.max_degraded_share);
+    // Skipped GNSS lines are skipped input too.
+    status.skipped_inputs += static_cast<int>(gnss_skipped.size());
+    status.partial = status.skipped_inputs > 0;
+    report["status"] = frontend::toString(status);
     if (args.has("--gnss")) {
       report["gnss_lines_skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
       if (result.gnss_used) {
@@ -140,8 +146,11 @@ int runMap(int argc, char** argv) {
                    status.degraded ? "error" : "warning", status.degraded_scans,
                    result.scans.size() - static_cast<size_t>(skipped), 100.0 * status.degraded_share,
                    100.0 * config.registration.max_degraded_share, ranges.c_str());
-    if (status.degraded)
-      std::fprintf(stderr, "error: the map is degraded (report.json: \"status\": \"degraded\")%s\n",
+    const bool trusted = !status.degraded && !status.partial;
+    if (!trusted)
+      std::fprintf(stderr, "error: the map is %s (report.json: \"status\": \"%s\"%s)%s\n", frontend::toString(status),
+                   frontend::toString(status),
+                   status.partial ? (", " + std::to_string(status.skipped_inputs) + " inputs skipped").c_str() : "",
                    args.has("--allow-degraded") ? "" : "; exit code 3 (--allow-degraded for 0)");
     if (!quiet) {
       std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(),
@@ -151,7 +160,7 @@ int runMap(int argc, char** argv) {
       std::printf("wrote %s/{map.pcd, poses_kitti.txt, trajectory_tum.txt, graph.g2o, report.json, preview.png}\n",
                   out_dir.c_str());
     }
-    return status.degraded && !args.has("--allow-degraded") ? 3 : 0;
+    return !trusted && !args.has("--allow-degraded") ? 3 : 0;
   });
 }
 

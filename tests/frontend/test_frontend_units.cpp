@@ -57,6 +57,15 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   EXPECT_TRUE(s.degraded);
   EXPECT_EQ(s.ranges, (std::vector<std::string>{"2-5", "9"}));
   EXPECT_FALSE(mappingStatus(r, 0.4).degraded);
+  // The skipped scan makes the run partial; degraded takes precedence in the one-word status.
+  EXPECT_TRUE(s.partial);
+  EXPECT_EQ(s.skipped_inputs, 1);
+  EXPECT_STREQ(toString(s), "degraded");
+  EXPECT_STREQ(toString(mappingStatus(r, 0.4)), "partial");
+  r.skipped[3] = false;
+  EXPECT_STREQ(toString(mappingStatus(r, 0.4)), "ok");
+  r.skipped_entries.push_back({"000007.pcd", "a link that dangles"});
+  EXPECT_EQ(mappingStatus(r, 0.4).skipped_inputs, 1);
 }
 
 // The unit of per-point stamps comes from their spread: a 0.1 s sweep in s, us or ns (absolute

@@ -39,10 +39,12 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 7 --quiet", dir.string() + ".sim.log"), 0)
       << slurp(dir.string() + ".sim.log");
   std::ofstream(dir / "seq" / "scans" / "000040.pcd") << "corrupted by the test";
-  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string(), dir.string() + ".map.log"), 0)
+  // A skipped scan makes the run partial: every output written, exit code 3.
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string(), dir.string() + ".map.log"), 3)
       << slurp(dir.string() + ".map.log");
   const std::string log = slurp(dir.string() + ".map.log");
   EXPECT_NE(log.find("skipped 000040.pcd"), std::string::npos) << log;
+  EXPECT_NE(log.find("the map is partial"), std::string::npos) << log;
   EXPECT_NE(log.find("scans/s"), std::string::npos) << "progress expected on stderr";
 
   // Poses: one per input scan, against the ground truth.
@@ -60,6 +62,7 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
   const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
   EXPECT_EQ(report["scans"].as<int>(), 150);
   EXPECT_EQ(report["skipped"].as<int>(), 1);
+  EXPECT_EQ(report["status"].as<std::string>(), "partial");
   EXPECT_EQ(report["skipped_files"][0]["file"].as<std::string>(), "000040.pcd");
   EXPECT_GE(report["loops"]["accepted"].as<int>(), 5);
   EXPECT_GT(report["peak_memory_mb"].as<double>(), 0.0);

@@ -113,6 +113,8 @@ MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share) {
     ++registered;
     degraded += weak(k);
   }
+  status.skipped_inputs = static_cast<int>(std::count(r.skipped.begin(), r.skipped.end(), true) + r.skipped_entries.size());
+  status.partial = status.skipped_inputs > 0;
   status.degraded_scans = degraded;
   status.degraded_share = registered ? static_cast<double>(degraded) / registered : 0.0;
   status.degraded = status.degraded_share > max_degraded_share;
@@ -126,6 +128,10 @@ MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share) {
     k = e;
   }
   return status;
+}
+
+const char* toString(const MappingStatus& status) {
+  return status.degraded ? "degraded" : status.partial ? "partial" : "ok";
 }
 
 io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
@@ -161,7 +167,7 @@ io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
   for (const OdometryStep& step : r.registrations) degenerate += step.degenerate;
   j["degenerate_registrations"] = degenerate;
   const MappingStatus status = mappingStatus(r, max_degraded_share);
-  j["status"] = status.degraded ? "degraded" : "ok";
+  j["status"] = toString(status);
   j["degraded_share"] = status.degraded_share;
   j["degraded_scan_ranges"] = stringArray(status.ranges);
   io::Json& per_scan = j["registrations"];

@@ -19,13 +19,19 @@ void writeMappingOutputs(const std::string& out_dir, const MappingResult& result
 
 // Whether a run can be trusted: degraded when more than `max_degraded_share` of the registered
 // scans were degraded or degenerate (registration.max_degraded_share); those scans as ranges "a-b".
+// Partial when part of the input was skipped (unreadable scans, scan-named entries that are not
+// files): the map is built, but not from everything the user gave.
 struct MappingStatus {
   bool degraded = false;
+  bool partial = false;
+  int skipped_inputs = 0;  // skipped scans and entries
   int degraded_scans = 0;
   double degraded_share = 0.0;
   std::vector<std::string> ranges;
 };
 MappingStatus mappingStatus(const MappingResult& result, double max_degraded_share);
+// "degraded", "partial" or "ok", in that order of precedence.
+const char* toString(const MappingStatus& status);
 
 // The report of a run: its status, scans, skipped files (with the reason), keyframes,
 // interpolated and degraded scans, per-scan registration (who decided the pose, fitness, inlier
