@@ -26,7 +26,8 @@ barymap_test(test_io
   io/test_graph_io.cpp
   io/test_trajectory_io.cpp
   io/test_gnss_io.cpp
-  io/test_scan_readers.cpp)
+  io/test_scan_readers.cpp
+  io/test_json.cpp)
 target_link_libraries(test_io PRIVATE barymap_io barymap_sim)
 
 barymap_test(test_app app/test_cli.cpp app/test_robustness.cpp)

@@ -110,6 +110,11 @@ TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOrigin) {
   const YAML::Node georef = YAML::LoadFile((dir / "out" / "georef.yaml").string());
   const barymap::io::Georeference ours{georef["origin"]["lat"].as<double>(), georef["origin"]["lon"].as<double>(),
                                        georef["origin"]["alt"].as<double>()};
+  // The report and georef.yaml give the same origin, to the last bit.
+  const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
+  EXPECT_EQ(report["georef"]["lat"].as<double>(), ours.lat0);
+  EXPECT_EQ(report["georef"]["lon"].as<double>(), ours.lon0);
+  EXPECT_EQ(report["georef"]["alt"].as<double>(), ours.alt0);
   // The simulator's world is ENU at its own origin: compare there, with no alignment.
   barymap::sim::LidarSimOptions o;
   o.seed = 5;
@@ -127,7 +132,6 @@ TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOrigin) {
   // 30 fixes at 0.5 m / 1 m over a 24 x 16 m loop leave ~0.02 rad of tilt and ~0.1 m of offset:
   // 0.3-0.5 m is what the geometry allows (measured 0.48 m).
   EXPECT_LT(ate, 0.6) << "fixes have sigma 0.5 m / 1 m";
-  const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
   EXPECT_EQ(report["gnss_fixes_matched"].as<int>(), 30);
   EXPECT_EQ(report["gnss_fixes_unmatched"].as<int>(), 0);
   std::printf("GNSS-fused map: ATE in the simulator's ENU frame, no alignment: %.3f m\n", ate);

@@ -1,5 +1,6 @@
 // Front end: the one place where the mapping configuration is parsed (yaml-cpp).
 #include <barymap/frontend/config.hpp>
+#include <barymap/io/json.hpp>
 
 #include <yaml-cpp/yaml.h>
 
@@ -23,15 +24,7 @@ struct Field {
   std::function<std::string(const MappingConfig&)> problem = [](const MappingConfig&) { return std::string(); };
 };
 
-// The shortest text that reads back as the same double, so config_used.yaml reproduces a run.
-std::string roundTrip(double v) {
-  char text[32];
-  for (int precision = 6; precision <= 17; ++precision) {
-    std::snprintf(text, sizeof text, "%.*g", precision, v);
-    if (std::strtod(text, nullptr) == v) break;
-  }
-  return text;
-}
+using io::roundTripText;
 
 template <class Section, class V>
 Field field(Section MappingConfig::*section_ptr, V Section::*member) {
@@ -44,7 +37,7 @@ Field field(Section MappingConfig::*section_ptr, V Section::*member) {
       [section_ptr, member](const MappingConfig& c) {
         const auto& v = (c.*section_ptr).*member;
         if constexpr (std::is_same_v<V, bool>) return std::string(v ? "true" : "false");
-        else if constexpr (std::is_floating_point_v<V>) return roundTrip(v);
+        else if constexpr (std::is_floating_point_v<V>) return roundTripText(v);
         else return std::to_string(v);
       }};
 }
@@ -56,7 +49,7 @@ Field field(Section MappingConfig::*section_ptr, V Section::*member, double lo, 
   f.problem = [section_ptr, member, lo, hi](const MappingConfig& c) {
     const double v = static_cast<double>((c.*section_ptr).*member);
     if (v >= lo && v <= hi) return std::string();
-    return "must be from " + roundTrip(lo) + " to " + roundTrip(hi) + ", got " + roundTrip(v);
+    return "must be from " + roundTripText(lo) + " to " + roundTripText(hi) + ", got " + roundTripText(v);
   };
   return f;
 }

@@ -1,6 +1,7 @@
 // I/O: GNSS CSV and georeference (GeographicLib).
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
+#include <barymap/io/json.hpp>
 
 #include "text_parse.hpp"
 
@@ -134,13 +135,14 @@ void writeGeoreference(const std::string& path, const Georeference& g) {
   bool north;
   double e, n;
   g.toUtm(Eigen::Vector3d::Zero(), zone, north, e, n);
-  char buf[512];
-  std::snprintf(buf, sizeof buf,
-                "# The outputs' world frame: local ENU (x east, y north, z up, metres) at this WGS-84 origin.\n"
-                "frame: ENU\norigin:\n  lat: %.10f\n  lon: %.10f\n  alt: %.4f\n"
-                "origin_utm:\n  zone: %d\n  hemisphere: %s\n  easting: %.4f\n  northing: %.4f\n",
-                g.lat0, g.lon0, g.alt0, zone, north ? "north" : "south", e, n);
-  const std::string text = buf;
+  // The origin exactly as used (it reads back as the same doubles); UTM is derived, to 0.1 mm.
+  char utm[160];
+  std::snprintf(utm, sizeof utm, "origin_utm:\n  zone: %d\n  hemisphere: %s\n  easting: %.4f\n  northing: %.4f\n", zone,
+                north ? "north" : "south", e, n);
+  const std::string text =
+      "# The outputs' world frame: local ENU (x east, y north, z up, metres) at this WGS-84 origin.\n"
+      "frame: ENU\norigin:\n  lat: " + roundTripText(g.lat0) + "\n  lon: " + roundTripText(g.lon0) +
+      "\n  alt: " + roundTripText(g.alt0) + "\n" + utm;
   writeFileAtomically(path, [&](std::ostream& os) { os << text; });
 }
 

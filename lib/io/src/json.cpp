@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <stdexcept>
 
 namespace barymap::io {
@@ -95,6 +96,15 @@ void escape(std::string& out, const std::string& s) {
 }
 }  // namespace
 
+std::string roundTripText(double v) {
+  char text[32];
+  for (int precision = 6; precision <= 17; ++precision) {
+    std::snprintf(text, sizeof text, "%.*g", precision, v);
+    if (std::strtod(text, nullptr) == v) break;
+  }
+  return text;
+}
+
 void Json::dumpTo(std::string& out, int indent, int depth) const {
   const std::string pad(static_cast<size_t>(indent * (depth + 1)), ' ');
   const std::string pad_close(static_cast<size_t>(indent * depth), ' ');
@@ -108,9 +118,7 @@ void Json::dumpTo(std::string& out, int indent, int depth) const {
         out += "null";
         break;
       }
-      char buf[32];
-      std::snprintf(buf, sizeof buf, "%.10g", number_);
-      out += buf;
+      out += roundTripText(number_);
       break;
     }
     case Type::String: escape(out, string_); break;

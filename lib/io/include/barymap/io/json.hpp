@@ -10,6 +10,10 @@
 
 namespace barymap::io {
 
+// The shortest decimal text (6 to 17 significant digits) that reads back as the same double: what
+// the report and config_used.yaml write, so a value copied from either reproduces a run.
+std::string roundTripText(double v);
+
 class Json {
  public:
   enum class Type { Null, Bool, Number, Integer, String, Array, Object };
