@@ -1,17 +1,23 @@
 // App: a small command-line parser shared by the subcommands (no algorithm lives in app/).
 #pragma once
 
+#include <barymap/io/suggest.hpp>
+
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace barymap::app {
 
-// A usage error: printed with the subcommand's help, exit code 2.
+using io::suggestion;
+
+// A usage error: printed with the subcommand's usage line, exit code 2.
 class UsageError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -47,7 +53,9 @@ struct Args {
           values[name] = value;
           all[name].push_back(value);
         } else {
-          throw UsageError("unknown option '" + a + "'");
+          std::vector<std::string> known = valued;
+          known.insert(known.end(), flag_names.begin(), flag_names.end());
+          throw UsageError("unknown option '" + name + "'" + suggestion(name, known));
         }
       } else {
         positionals.push_back(a);
@@ -106,8 +114,29 @@ struct Args {
   }
 };
 
+// One of a fixed set of words for `option`: a usage error naming the value, the choices and the
+// nearest one otherwise.
+template <class T>
+T choice(const std::string& option, const std::string& value, const std::vector<std::pair<std::string, T>>& choices) {
+  std::vector<std::string> words;
+  for (const auto& [word, v] : choices) {
+    if (word == value) return v;
+    words.push_back(word);
+  }
+  std::string list;
+  for (size_t k = 0; k < words.size(); ++k) list += (k ? k + 1 == words.size() ? " or " : ", " : "") + words[k];
+  throw UsageError(option + " " + value + ": expected " + list + suggestion(value, words));
+}
+
 // Runs a subcommand body with the shared error policy: --help prints `help` (exit 0), a
-// UsageError prints the message and `help` (exit 2), any other error prints the message (exit 1).
+// UsageError prints the message and where the help is (exit 2), any other error prints the
+// message (exit 1).
+inline std::string usageLine(const std::string& help) {
+  const auto start = help.rfind("usage: ", 0) == 0 ? 7 : 0;
+  const auto end = help.find("\n\n");
+  return help.substr(start, end == std::string::npos ? std::string::npos : end - start);
+}
+
 template <class Body>
 int runCommand(const char* name, const char* help, int argc, char** argv, Body body) {
   for (int k = 2; k < argc; ++k) {
@@ -120,7 +149,8 @@ int runCommand(const char* name, const char* help, int argc, char** argv, Body b
   try {
     return body();
   } catch (const UsageError& e) {
-    std::cerr << "barymap " << name << ": " << e.what() << "\n\n" << help;
+    std::cerr << "barymap " << name << ": " << e.what() << "\n"
+              << "usage: " << usageLine(help) << "; `barymap " << name << " --help` for every option\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "barymap " << name << ": " << e.what() << "\n";

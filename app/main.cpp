@@ -35,6 +35,8 @@ int main(int argc, char** argv) {
   if (command == "optimize") return barymap::app::runOptimize(argc, argv);
   if (command == "eval") return barymap::app::runEval(argc, argv);
   if (command == "simulate-graph") return barymap::app::runSimulateGraph(argc, argv);
-  std::cerr << "barymap: unknown command '" << command << "'\n\n" << kUsage;
+  std::cerr << "barymap: unknown command '" << command << "'"
+            << barymap::app::suggestion(command, {"map", "simulate", "optimize", "eval", "simulate-graph", "--version", "--help"})
+            << "\ncommands: map, simulate, optimize, eval, simulate-graph; `barymap --help` for more\n";
   return 2;
 }

@@ -69,7 +69,14 @@ int runMap(int argc, char** argv) {
       throw UsageError("the output folder is the scan folder '" + scans_dir + "': the next run would read map.pcd as a scan");
     frontend::MappingConfig config;
     if (args.has("--config")) config = frontend::loadMappingConfig(args.get("--config"));
-    for (const std::string& s : args.all["--set"]) frontend::applyOverride(config, s);
+    // A bad --set is a usage error (exit 2); a bad --config file is bad input (exit 1).
+    for (const std::string& s : args.all["--set"]) {
+      try {
+        frontend::applyOverride(config, s);
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(e.what());
+      }
+    }
     const bool quiet = args.has("--quiet");
 
     Stopwatch since_print;

@@ -10,5 +10,6 @@ barymap_library(io
     src/gnss_io.cpp
     src/scan_readers.cpp
     src/output_folder.cpp
+    src/suggest.cpp
   PUBLIC_DEPS barymap_backend
   PRIVATE_DEPS ZLIB::ZLIB GeographicLib::GeographicLib)

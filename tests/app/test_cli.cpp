@@ -193,3 +193,69 @@ TEST_F(Cli, SharedBenchmarkDefaultModeMeetsTheAccuracyBars) {
 }
 
 }  // namespace
+
+namespace {
+
+// A mistyped command, option, choice or configuration key is a short usage error (exit 2) that
+// names it and suggests the nearest spelling, not a page of help.
+TEST_F(Cli, UsageErrorsNameTheMistakeAndSuggestTheNearest) {
+  struct Case {
+    std::string args, expect;
+  };
+  const std::vector<Case> cases = {
+      {"maps x", "unknown command 'maps' (did you mean map?)"},
+      {"mpa x", "(did you mean map?)"},
+      {"optimise x", "(did you mean optimize?)"},
+      {"map x -o " + path("o") + " --qiet", "unknown option '--qiet' (did you mean --quiet?)"},
+      {"map x -o " + path("o") + " --allow-degrade", "(did you mean --allow-degraded?)"},
+      {"map x -o " + path("o") + " --set preprocess.voxl_size=1", "(did you mean preprocess.voxel_size?)"},
+      {"eval a b --align sim", "--align sim: expected se3, sim3 or none (did you mean sim3?)"},
+      {"simulate " + path("s") + " --scans -5", "option --scans must be an integer from 2 to"},
+  };
+  for (const Case& c : cases) {
+    const CommandResult r = run(c.args);
+    EXPECT_EQ(r.code, 2) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.expect), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_LT(std::count(r.output.begin(), r.output.end(), '\n'), 4) << "short, not the whole help\n" << r.output;
+  }
+  // No suggestion for a word that is nothing like a command.
+  const CommandResult far = run("zebra");
+  EXPECT_EQ(far.output.find("did you mean"), std::string::npos) << far.output;
+  const CommandResult version = run("--version");
+  EXPECT_EQ(version.code, 0);
+  EXPECT_EQ(version.output.rfind("barymap ", 0), 0u) << version.output;
+}
+
+// eval --align: sim3 removes a scale that se3 cannot and prints it; none compares as is. Files of
+// unequal length without ids or stamps are refused with what would make them comparable.
+TEST_F(Cli, EvalAlignmentsAndUnequalLengths) {
+  std::ofstream est(path("est.txt")), gt(path("gt.txt")), short_gt(path("short.txt"));
+  for (std::ofstream* f : {&est, &gt, &short_gt}) f->precision(17);
+  for (int k = 0; k < 40; ++k) {
+    const double x = 5.0 * std::cos(0.15 * k), y = 3.0 * std::sin(0.15 * k), z = 0.1 * k;
+    // KITTI rows: identity rotation; the estimate is the truth at half scale.
+    gt << "1 0 0 " << x << " 0 1 0 " << y << " 0 0 1 " << z << "\n";
+    est << "1 0 0 " << 0.5 * x << " 0 1 0 " << 0.5 * y << " 0 0 1 " << 0.5 * z << "\n";
+    if (k < 39) short_gt << "1 0 0 " << x << " 0 1 0 " << y << " 0 0 1 " << z << "\n";
+  }
+  est.close(), gt.close(), short_gt.close();
+  auto ate = [](const std::string& text) {
+    const auto at = text.find("ATE rmse: ");
+    return at == std::string::npos ? -1.0 : std::atof(text.c_str() + at + 10);
+  };
+  const CommandResult se3 = run("eval " + path("est.txt") + " " + path("gt.txt"));
+  const CommandResult sim3 = run("eval " + path("est.txt") + " " + path("gt.txt") + " --align sim3");
+  const CommandResult none = run("eval " + path("est.txt") + " " + path("gt.txt") + " --align none");
+  ASSERT_EQ(sim3.code, 0) << sim3.output;
+  EXPECT_GT(ate(se3.output), 1.0) << se3.output;
+  EXPECT_LT(ate(sim3.output), 1e-6) << sim3.output;
+  EXPECT_NE(sim3.output.find("scale 2.000000"), std::string::npos) << sim3.output;
+  EXPECT_GE(ate(none.output), ate(se3.output)) << none.output;
+  const CommandResult unequal = run("eval " + path("est.txt") + " " + path("short.txt"));
+  EXPECT_EQ(unequal.code, 1);
+  EXPECT_NE(unequal.output.find("40 poses"), std::string::npos) << unequal.output;
+  EXPECT_NE(unequal.output.find("39"), std::string::npos) << unequal.output;
+  EXPECT_NE(unequal.output.find("cannot be matched"), std::string::npos) << unequal.output;
+}
+
+}  // namespace

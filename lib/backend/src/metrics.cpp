@@ -26,8 +26,34 @@ Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from,
   return makeIsometry(R, mt - R * mf);
 }
 
+Similarity alignSimilarity(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to) {
+  Similarity S;
+  const Eigen::Isometry3d rigid = alignRigid(from, to);
+  const Eigen::Matrix3d R = rigid.linear();
+  Eigen::Vector3d mf = Eigen::Vector3d::Zero(), mt = Eigen::Vector3d::Zero();
+  for (size_t k = 0; k < from.size(); ++k) mf += from[k], mt += to[k];
+  mf /= static_cast<double>(from.size());
+  mt /= static_cast<double>(to.size());
+  // The rotation does not depend on the scale; the scale is then linear least squares.
+  double num = 0.0, den = 0.0;
+  for (size_t k = 0; k < from.size(); ++k) {
+    num += (to[k] - mt).dot(R * (from[k] - mf));
+    den += (from[k] - mf).squaredNorm();
+  }
+  if (!(den > 0.0) || !(num > 0.0) || !std::isfinite(num / den))
+    throw std::invalid_argument("alignSimilarity: the positions do not spread (all at one point), no scale to fit");
+  S.scale = num / den;
+  S.T = makeIsometry(R, mt - S.scale * (R * mf));
+  return S;
+}
+
 AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& estimate,
                                       const std::vector<Eigen::Isometry3d>& truth, bool align) {
+  return absoluteTrajectoryError(estimate, truth, align ? Alignment::Rigid : Alignment::None);
+}
+
+AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& estimate,
+                                      const std::vector<Eigen::Isometry3d>& truth, Alignment alignment) {
   if (estimate.size() != truth.size() || estimate.empty())
     throw std::invalid_argument("ATE: trajectories must be non-empty and of equal length (" +
                                 std::to_string(estimate.size()) + " vs " +
@@ -36,10 +62,14 @@ AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& esti
   for (size_t k = 0; k < estimate.size(); ++k)
     pe.push_back(estimate[k].translation()), pt.push_back(truth[k].translation());
   AbsoluteError err;
-  if (align) err.T_truth_estimate = alignRigid(pe, pt);
+  Similarity S;
+  if (alignment == Alignment::Rigid) S.T = alignRigid(pe, pt);
+  if (alignment == Alignment::Similarity) S = alignSimilarity(pe, pt);
+  err.T_truth_estimate = S.T;
+  err.scale = S.scale;
   double sum = 0.0;
   for (size_t k = 0; k < pe.size(); ++k) {
-    const double d = (err.T_truth_estimate * pe[k] - pt[k]).norm();
+    const double d = (S * pe[k] - pt[k]).norm();
     sum += d * d;
     err.max = std::max(err.max, d);
   }

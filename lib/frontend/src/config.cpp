@@ -1,6 +1,7 @@
 // Front end: the one place where the mapping configuration is parsed (yaml-cpp).
 #include <barymap/frontend/config.hpp>
 #include <barymap/io/json.hpp>
+#include <barymap/io/suggest.hpp>
 
 #include <yaml-cpp/yaml.h>
 
@@ -141,7 +142,11 @@ const Field* find(const std::string& key) {
 
 void setKey(MappingConfig& c, const std::string& key, const YAML::Node& value, const std::string& where) {
   const Field* f = find(key);
-  if (!f) throw std::invalid_argument(where + "unknown configuration key '" + key + "'");
+  if (!f) {
+    std::vector<std::string> keys;
+    for (const auto& entry : fields()) keys.push_back(entry.first);
+    throw std::invalid_argument(where + "unknown configuration key '" + key + "'" + io::suggestion(key, keys));
+  }
   if (!value.IsScalar())
     throw std::invalid_argument(where + "configuration key '" + key + "' needs a single value");
   try {

@@ -154,9 +154,11 @@ void matchTrajectories(const Trajectory& a, const Trajectory& b,
     }
   } else {
     if (a.T_world_pose.size() != b.T_world_pose.size())
-      throw std::runtime_error("the pose files have " + std::to_string(a.T_world_pose.size()) +
-                               " and " + std::to_string(b.T_world_pose.size()) +
-                               " poses; without ids or stamps they are matched by order");
+      throw std::runtime_error(
+          "the poses cannot be matched: the first file has " + std::to_string(a.T_world_pose.size()) +
+          " poses, the second " + std::to_string(b.T_world_pose.size()) +
+          ", and without vertex ids (both g2o) or stamps (both TUM) poses are matched line by line, "
+          "which needs equal lengths; give both files ids or stamps");
     matched_a = a.T_world_pose;
     matched_b = b.T_world_pose;
   }

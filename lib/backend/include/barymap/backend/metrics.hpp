@@ -12,15 +12,29 @@ namespace barymap {
 Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from,
                              const std::vector<Eigen::Vector3d>& to);
 
+// The similarity (scale s, rotation R, translation t) minimising sum |s R from_k + t - to_k|^2
+// (Umeyama 1991): for estimates whose scale is unknown or drifts (monocular, scale-free odometry).
+struct Similarity {
+  double scale = 1.0;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();  // R and t
+  Eigen::Vector3d operator*(const Eigen::Vector3d& p) const { return T.linear() * (scale * p) + T.translation(); }
+};
+Similarity alignSimilarity(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to);
+
+enum class Alignment { None, Rigid, Similarity };
+
 struct AbsoluteError {
   double rmse = 0.0;  // metres
   double max = 0.0;
   int count = 0;
   Eigen::Isometry3d T_truth_estimate = Eigen::Isometry3d::Identity();  // the alignment applied
+  double scale = 1.0;                                                    // its scale (Similarity)
 };
 
-// ATE: RMSE of positions after SE(3) alignment of the estimate onto the truth (`align` = false
-// compares them as they are).
+// ATE: RMSE of positions after aligning the estimate onto the truth: SE(3) (the default), Sim(3),
+// or none (compares them as they are; `align` = false).
+AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& estimate,
+                                      const std::vector<Eigen::Isometry3d>& truth, Alignment alignment);
 AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& estimate,
                                       const std::vector<Eigen::Isometry3d>& truth,
                                       bool align = true);
