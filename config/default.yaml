@@ -5,6 +5,7 @@
 input:
   min_range: 1          # metres; closer points are dropped (the vehicle itself)
   max_range: 100        # metres; farther points are dropped
+  bin_fields: 4         # floats per point in .bin scans: 4 (KITTI x y z intensity), 5 (nuScenes, + ring)
 
 preprocess:
   voxel_size: 0.2       # metres; voxel grid before registration

@@ -4,6 +4,8 @@
 #include <barymap/frontend/scan_source.hpp>
 #include <barymap/io/gnss_io.hpp>
 #include <barymap/io/graph_io.hpp>
+#include <barymap/io/point_cloud_io.hpp>
+#include <barymap/io/scan_readers.hpp>
 #include <barymap/io/trajectory_io.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
@@ -150,9 +152,49 @@ TEST(MappingEndToEnd, BadInputIsAClearError) {
   EXPECT_NE(run("map " + (dir / "empty").string() + " -o " + (dir / "out").string(), dir / "c.log"), 0);
   EXPECT_NE(slurp(dir / "c.log").find("could be read"), std::string::npos) << slurp(dir / "c.log");
   EXPECT_NE(slurp(dir / "c.log").find("0.pcd: "), std::string::npos) << slurp(dir / "c.log");  // which, and why
-  EXPECT_EQ(run("map " + (dir / "empty").string() + " -o x --set registration.methd=icp", dir / "d.log"), 1);
+  EXPECT_EQ(run("map " + (dir / "empty").string() + " -o x --set registration.methd=icp", dir / "d.log"), 2);
   EXPECT_NE(slurp(dir / "d.log").find("registration.methd"), std::string::npos) << slurp(dir / "d.log");
   EXPECT_FALSE(fs::exists(dir / "out" / "map.pcd"));
+  fs::remove_all(dir);
+}
+
+// nuScenes-style .bin scans (x y z intensity ring) map to the same poses as PCD scans of the same
+// points with input.bin_fields 5; with the default (4) the run warns that they look like 5 floats
+// per point, although every size divides by 16 too.
+TEST(MappingEndToEnd, FiveFieldBinScansMapLikeTheirPcdAndTheDefaultWarns) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_bin5";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 12 --seed 3 --quiet", dir / "sim.log"), 0);
+  for (const char* folder : {"bin", "pcd"}) {
+    fs::create_directories(dir / folder / "scans");
+    fs::copy_file(dir / "seq" / "times.txt", dir / folder / "times.txt");
+  }
+  for (const auto& entry : fs::directory_iterator(dir / "seq" / "scans")) {
+    auto points = barymap::io::readPcd(entry.path().string());
+    points.resize(points.size() - points.size() % 4);  // so that 20 bytes per point also divide by 16
+    std::ofstream out(dir / "bin" / "scans" / entry.path().filename().replace_extension(".bin"), std::ios::binary);
+    for (size_t k = 0; k < points.size(); ++k) {
+      const float v[5] = {points[k].x, points[k].y, points[k].z, points[k].intensity, static_cast<float>(k % 64)};
+      out.write(reinterpret_cast<const char*>(v), sizeof v);
+    }
+    barymap::io::writePcdBinary((dir / "pcd" / "scans" / entry.path().filename()).string(), points);
+  }
+  const std::string flags = " --quiet --allow-degraded";
+  EXPECT_EQ(run("map " + (dir / "bin" / "scans").string() + " -o " + (dir / "wrong").string() + flags, dir / "wrong.log"), 0);
+  EXPECT_NE(slurp(dir / "wrong.log").find("looks like 5 floats per point"), std::string::npos) << slurp(dir / "wrong.log");
+  ASSERT_EQ(run("map " + (dir / "bin" / "scans").string() + " -o " + (dir / "bin5").string() + flags +
+                    " --set input.bin_fields=5",
+                dir / "bin5.log"),
+            0)
+      << slurp(dir / "bin5.log");
+  EXPECT_EQ(slurp(dir / "bin5.log").find("looks like"), std::string::npos) << slurp(dir / "bin5.log");
+  ASSERT_EQ(run("map " + (dir / "pcd" / "scans").string() + " -o " + (dir / "pcd_out").string() + flags, dir / "pcd.log"), 0);
+  const auto bin = barymap::io::readTrajectory((dir / "bin5" / "poses_kitti.txt").string());
+  const auto pcd = barymap::io::readTrajectory((dir / "pcd_out" / "poses_kitti.txt").string());
+  ASSERT_EQ(bin.T_world_pose.size(), 12u);
+  ASSERT_EQ(pcd.T_world_pose.size(), 12u);
+  EXPECT_LT(barymap::absoluteTrajectoryError(bin.T_world_pose, pcd.T_world_pose, false).max, 1e-9);
   fs::remove_all(dir);
 }
 

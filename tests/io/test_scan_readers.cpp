@@ -171,6 +171,32 @@ TEST(ScanReaders, KittiBinAndExtensions) {
   EXPECT_THROW(readScanFile((dir / "missing.pcd").string()), std::runtime_error);
 }
 
+// nuScenes-style .bin (x y z intensity ring): read with 5 fields; its layout is recognised from
+// the bytes, also when the point count makes the size divide by 16 (40 points: 800 bytes); a size
+// that fits only the other layout is an error naming the key to set.
+TEST(ScanReaders, FiveFieldBinAndItsLayoutGuess) {
+  const auto pts = samplePoints();
+  std::string five, four;
+  for (size_t k = 0; k < pts.size(); ++k) {
+    const auto& p = pts[k];
+    put(five, p.x), put(five, p.y), put(five, p.z), put(five, p.intensity), put(five, static_cast<float>(k % 32));
+    put(four, p.x), put(four, p.y), put(four, p.z), put(four, p.intensity);
+  }
+  ASSERT_EQ(five.size() % 16, 0u);
+  expectSame(parseKittiBin(five, "n.bin", nullptr, 5), pts);
+  EXPECT_EQ(likelyBinFields(five), 5);
+  EXPECT_EQ(likelyBinFields(four), 4);  // 640 bytes also divide by 20, but its fifth values are not rings
+  EXPECT_EQ(likelyBinFields("abc"), 0);
+  const std::string odd = five.substr(0, 20 * 39);  // 780 bytes: 5 floats only
+  try {
+    parseKittiBin(odd, "n.bin");
+    ADD_FAILURE() << "read 780 bytes as 4 floats per point";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("set input.bin_fields to 5"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parseKittiBin(four, "k.bin", nullptr, 6), std::runtime_error);
+}
+
 // The error, or a failure of the test naming the input when it parses or throws something else.
 std::string errorOf(const std::string& bytes, bool ply) {
   try {

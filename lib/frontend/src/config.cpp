@@ -69,6 +69,7 @@ const std::vector<std::pair<std::string, Field>>& fields() {
   static const std::vector<std::pair<std::string, Field>> table = {
       {"input.min_range", field(&MappingConfig::input, &InputConfig::min_range, 0, 1e4)},
       {"input.max_range", field(&MappingConfig::input, &InputConfig::max_range, 1e-3, 1e4)},
+      {"input.bin_fields", field(&MappingConfig::input, &InputConfig::bin_fields, 4, 5)},
       {"preprocess.voxel_size", field(&MappingConfig::preprocess, &PreprocessConfig::voxel_size, 1e-3, 100)},
       {"preprocess.outlier_removal", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_removal)},
       {"preprocess.outlier_neighbors", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors, 1, 1000)},

@@ -5,6 +5,11 @@
 #include <barymap/backend/timing.hpp>
 #include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/preprocess.hpp>
+#include <barymap/io/scan_readers.hpp>
+
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
 
 #include <future>
 #include <stdexcept>
@@ -160,6 +165,27 @@ class Mapper {
   OutlierReport last_outliers_;             // of the last solve, over the keyframe graph's edges
 };
 
+// A 5-float .bin whose point count happens to divide by 4 would read as KITTI garbage without a
+// word: the first .bin scan's bytes say which layout they look like.
+void binLayoutWarning(const ScanList& list, int bin_fields, std::vector<std::string>& warnings) {
+  for (const ScanFile& f : list.files) {
+    std::string ext = std::filesystem::path(f.path).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char ch) { return std::tolower(ch); });
+    if (ext != ".bin") continue;
+    try {
+      const int likely = io::likelyBinFields(io::readScanBytes(f.path));
+      if (likely != 0 && likely != bin_fields)
+        warnings.push_back(f.name + " looks like " + std::to_string(likely) + " floats per point" +
+                           (likely == 5 ? " (x y z intensity ring: every fifth value is a ring number)" : "") +
+                           ", and input.bin_fields is " + std::to_string(bin_fields) + ": set input.bin_fields to " +
+                           std::to_string(likely) + " if the scans look wrong");
+    } catch (const std::exception&) {
+      // Unreadable: the scan itself will be skipped with the reason.
+    }
+    return;
+  }
+}
+
 }  // namespace
 
 MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress,
@@ -170,6 +196,7 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
   out.scans = list.files;
   out.warnings = list.warnings;
   out.skipped_entries = list.skipped_entries;
+  binLayoutWarning(list, config.input.bin_fields, out.warnings);
   Mapper mapper(config, out, fixes);
   const int n = static_cast<int>(out.scans.size());
   int readable = 0;

@@ -90,7 +90,7 @@ PreparedScan prepareScan(const std::string& path, const MappingConfig& c, const 
   Stopwatch watch;
   Cloud raw;
   std::vector<double> time;
-  p.ok = readScan(path, raw, p.error, c.preprocess.deskew ? &time : nullptr);
+  p.ok = readScan(path, raw, p.error, c.preprocess.deskew ? &time : nullptr, c.input.bin_fields);
   p.read_seconds = watch.lap();
   if (!p.ok) return p;
   if (!time.empty()) {

@@ -130,13 +130,13 @@ ScanList listScans(const std::string& dir_text) {
   return list;
 }
 
-bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::vector<double>* time) {
+bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::vector<double>* time, int bin_fields) {
   cloud.clear();
   if (time) time->clear();
   std::vector<io::PointXYZI> points;
   std::vector<double> raw_time;
   try {
-    points = io::readScanFile(path, time ? &raw_time : nullptr);
+    points = io::readScanFile(path, time ? &raw_time : nullptr, bin_fields);
   } catch (const std::exception& e) {
     // The reader's message starts with the path; the caller names the file itself.
     const std::string what = e.what();

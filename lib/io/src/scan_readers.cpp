@@ -442,33 +442,57 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
   return out;
 }
 
-std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name, std::vector<double>* time) {
+int likelyBinFields(const std::string& bytes) {
+  const size_t n5 = bytes.size() / 20;
+  if (!bytes.empty() && bytes.size() % 20 == 0) {
+    bool rings = true;
+    for (size_t k = 0; k < n5 && rings; ++k) {
+      float ring;
+      std::memcpy(&ring, bytes.data() + 20 * k + 16, 4);
+      rings = ring >= 0.0f && ring <= 1023.0f && ring == std::floor(ring);
+    }
+    if (rings) return 5;
+  }
+  return !bytes.empty() && bytes.size() % 16 == 0 ? 4 : 0;
+}
+
+std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name, std::vector<double>* time,
+                                     int fields) {
   if (time) time->clear();  // KITTI .bin has no per-point time
-  if (bytes.size() % 16 != 0)
-    fail(name, "size " + std::to_string(bytes.size()) + " is not a multiple of 16 (x y z intensity float32)");
-  std::vector<PointXYZI> out(bytes.size() / 16);
+  if (fields != 4 && fields != 5) fail(name, "a .bin scan has 4 or 5 floats per point, not " + std::to_string(fields));
+  const size_t record = 4 * static_cast<size_t>(fields);
+  if (bytes.size() % record != 0) {
+    const int other = fields == 4 ? 5 : 4;
+    fail(name, "size " + std::to_string(bytes.size()) + " is not a multiple of " + std::to_string(record) + " (" +
+                   (fields == 4 ? "x y z intensity" : "x y z intensity ring") + " float32)" +
+                   (bytes.size() % (4 * other) == 0 ? "; it fits " + std::to_string(other) +
+                                                          " floats per point: set input.bin_fields to " + std::to_string(other)
+                                                    : ""));
+  }
+  std::vector<PointXYZI> out(bytes.size() / record);
   for (size_t k = 0; k < out.size(); ++k) {
     float v[4];
-    std::memcpy(v, bytes.data() + 16 * k, 16);
+    std::memcpy(v, bytes.data() + record * k, 16);
     out[k] = {v[0], v[1], v[2], v[3]};
   }
   return out;
 }
 
+std::string readScanBytes(const std::string& path) { return readAll(path); }
 std::vector<PointXYZI> readPcd(const std::string& path, std::vector<double>* time) { return parsePcd(readAll(path), path, time); }
 std::vector<PointXYZI> readPly(const std::string& path, std::vector<double>* time) { return parsePly(readAll(path), path, time); }
-std::vector<PointXYZI> readKittiBin(const std::string& path, std::vector<double>* time) {
-  return parseKittiBin(readAll(path), path, time);
+std::vector<PointXYZI> readKittiBin(const std::string& path, std::vector<double>* time, int fields) {
+  return parseKittiBin(readAll(path), path, time, fields);
 }
 
-std::vector<PointXYZI> readScanFile(const std::string& path, std::vector<double>* time) {
+std::vector<PointXYZI> readScanFile(const std::string& path, std::vector<double>* time, int bin_fields) {
   std::string ext;
   const size_t dot = path.find_last_of('.');
   if (dot != std::string::npos && path.find('/', dot) == std::string::npos) ext = path.substr(dot);
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   if (ext == ".pcd") return readPcd(path, time);
   if (ext == ".ply") return readPly(path, time);
-  if (ext == ".bin") return readKittiBin(path, time);
+  if (ext == ".bin") return readKittiBin(path, time, bin_fields);
   fail(path, "unknown scan extension '" + ext + "' (expected .pcd, .ply or .bin)");
 }
 

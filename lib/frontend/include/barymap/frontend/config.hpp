@@ -18,6 +18,8 @@ RegistrationMethod parseRegistrationMethod(const std::string& text);
 struct InputConfig {
   double min_range = 1.0;      // points closer than this (metres) are dropped (the vehicle)
   double max_range = 100.0;    // and farther than this
+  int bin_fields = 4;          // floats per point in .bin scans: 4 (KITTI x y z intensity) or
+                               // 5 (nuScenes x y z intensity ring)
 };
 
 struct PreprocessConfig {

@@ -39,8 +39,9 @@ bool naturalLess(const std::string& a, const std::string& b);
 // Reads one scan (x y z, and intensity when present; 0 otherwise). Non-finite points are dropped.
 // Returns false and sets `error` for an unreadable or corrupt file, or one with no points.
 // With `time`, the per-point time of the kept points in seconds after the earliest (empty when
-// the file has none; see relativeSeconds).
-bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::vector<double>* time = nullptr);
+// the file has none; see relativeSeconds). `bin_fields`: floats per point of a .bin scan (4 or 5).
+bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::vector<double>* time = nullptr,
+              int bin_fields = 4);
 // Per-point stamps as seconds after the earliest, the unit (s, us or ns) judged from their spread:
 // the largest that makes a sweep last at most a second. Empty when they do not spread or cannot.
 std::vector<double> relativeSeconds(const std::vector<double>& stamps);

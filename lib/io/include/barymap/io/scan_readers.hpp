@@ -21,15 +21,22 @@ namespace barymap::io {
 inline constexpr const char* kTimeFields[] = {"t", "time", "timestamp", "offset_time"};
 std::vector<PointXYZI> readPcd(const std::string& path, std::vector<double>* time = nullptr);
 std::vector<PointXYZI> readPly(const std::string& path, std::vector<double>* time = nullptr);
-std::vector<PointXYZI> readKittiBin(const std::string& path, std::vector<double>* time = nullptr);
+// A .bin scan is float32 records of `fields` values: 4 (KITTI: x y z intensity) or 5 (nuScenes:
+// x y z intensity ring; the ring is not used).
+std::vector<PointXYZI> readKittiBin(const std::string& path, std::vector<double>* time = nullptr, int fields = 4);
+// The layout the bytes of a .bin scan look like: 5 when the size fits 5 floats per point and every
+// fifth value is a small whole number (a ring index), else 4 when it fits 4, else 0.
+int likelyBinFields(const std::string& bytes);
 
 // The same from bytes already in memory (`name` only for messages): what the fuzz targets call.
 std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name, std::vector<double>* time = nullptr);
 std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name, std::vector<double>* time = nullptr);
 std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string& name,
-                                     std::vector<double>* time = nullptr);
+                                     std::vector<double>* time = nullptr, int fields = 4);
 
 // By extension (.pcd, .ply, .bin, any case); another extension is an error.
-std::vector<PointXYZI> readScanFile(const std::string& path, std::vector<double>* time = nullptr);
+std::vector<PointXYZI> readScanFile(const std::string& path, std::vector<double>* time = nullptr, int bin_fields = 4);
+// A scan file's bytes (an error naming it when it cannot be read).
+std::string readScanBytes(const std::string& path);
 
 }  // namespace barymap::io
