@@ -25,6 +25,8 @@ const char* kHelp =
     "keyframe submap with PCL GICP, closes loops by proximity verified by registration, optimises\n"
     "the keyframe graph with the linear back end and writes to OUT_DIR:\n"
     "  map.pcd             merged map, binary PCD with intensity, world = the first scan's frame\n"
+    "  map.ply, map.las    the same map as PLY and LAS 1.4 with --set map.format=pcd,ply,las;\n"
+    "                      with --gnss map.las is in UTM (the origin's zone) and carries its CRS\n"
     "  poses_kitti.txt     one 3x4 scan->world pose per input scan, in input order\n"
     "  trajectory_tum.txt  the same as TUM (time x y z qx qy qz qw)\n"
     "  graph.g2o           the optimised keyframe graph (vertex id = scan index)\n"
@@ -39,6 +41,8 @@ const char* kHelp =
     "  --gnss FILE         fuse GNSS fixes (CSV time,lat,lon,alt,sigma_h,sigma_v, alt may be\n"
     "                      empty), matched to keyframes by time (gnss.max_gap); the outputs are\n"
     "                      then in the local ENU frame at the first usable fix (georef.yaml)\n"
+    "  --utm               with --gnss, also trajectory_utm.csv (scan, time, zone, easting,\n"
+    "                      northing, ellipsoidal height)\n"
     "  --allow-degraded    exit 0 even when the run is degraded or partial (see below)\n"
     "  --quiet             no progress on stderr\n"
     "\n"
@@ -59,7 +63,9 @@ double peakMemoryMb() {
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss"}, {"--quiet", "--allow-degraded", "--help", "-h"});
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss"},
+              {"--quiet", "--allow-degraded", "--utm", "--help", "-h"});
+    if (args.has("--utm") && !args.has("--gnss")) throw UsageError("--utm needs --gnss (UTM needs a georeferenced map)");
     if (args.positionals.size() != 1) throw UsageError("expected one scan folder");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
@@ -102,13 +108,17 @@ int runMap(int argc, char** argv) {
       for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
     }
     // Taken before the work: a second run into the same folder is refused at once.
-    io::OutputFolder out(out_dir, {"map.pcd", "poses_kitti.txt", "trajectory_tum.txt", "graph.g2o", "preview.png",
-                                   "config_used.yaml", "georef.yaml", "report.json"});
+    io::OutputFolder out(out_dir, {"map.pcd", "map.ply", "map.las", "poses_kitti.txt", "trajectory_tum.txt",
+                                   "trajectory_utm.csv", "graph.g2o", "preview.png", "config_used.yaml", "georef.yaml",
+                                   "report.json"});
     frontend::MappingResult result = frontend::runMapping(scans_dir, config, progress, fixes);
     Stopwatch stage;
     frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
     result.stage_seconds["map assembly"] += stage.lap();
-    frontend::writeMappingOutputs(out.staging(), result, *map, config);
+    const frontend::MapOutputs written = frontend::writeMappingOutputs(
+        out.staging(), result, *map, config, result.gnss_used ? &georef : nullptr, args.has("--utm"));
+    if (args.has("--utm") && !result.gnss_used)
+      result.warnings.push_back("--utm: the map is not georeferenced (too few GNSS fixes matched): no UTM outputs");
     io::writeFileAtomically(out.staged("config_used.yaml"), [&](std::ostream& os) { os << frontend::toYaml(config); });
     result.stage_seconds["write outputs"] += stage.lap();
     const double total_seconds = run_clock.elapsed();
@@ -130,6 +140,12 @@ int runMap(int argc, char** argv) {
     }
     report["input"] = scans_dir;
     report["map_points"] = static_cast<std::int64_t>(map->size());
+    report["map_files"] = io::Json::array();
+    for (const std::string& f : written.files) report["map_files"].push(f);
+    if (config.map.format.las) {
+      report["las"]["crs"] = written.las_crs;
+      report["las"]["intensity_scale"] = written.las_intensity_scale;
+    }
     report["total_seconds"] = total_seconds;
     report["scans_per_second"] = result.scans.size() / total_seconds;
     report["peak_memory_mb"] = peakMemoryMb();
@@ -164,8 +180,9 @@ int runMap(int argc, char** argv) {
                   skipped, result.keyframe_scans.size(), tried, accepted);
       std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", map->size(), total_seconds,
                   result.scans.size() / total_seconds, peakMemoryMb());
-      std::printf("wrote %s/{map.pcd, poses_kitti.txt, trajectory_tum.txt, graph.g2o, report.json, preview.png}\n",
-                  out_dir.c_str());
+      std::string files;
+      for (const std::string& f : written.files) files += f + ", ";
+      std::printf("wrote %s/{%sreport.json}\n", out_dir.c_str(), files.c_str());
     }
     return !trusted && !args.has("--allow-degraded") ? 3 : 0;
   });

@@ -98,5 +98,7 @@ gnss:                   # used with barymap map --gnss FILE (time,lat,lon,alt,si
   lever_z: 0
 
 map:
-  voxel_size: 0.1       # metres; voxel grid of the merged map.pcd
+  voxel_size: 0.1       # metres; voxel grid of the merged map
   preview_size: 1024    # pixels; preview.png is square
+  format: pcd           # map files: pcd, ply, las, or several comma-separated ("pcd,las"); map.las
+                        # is LAS 1.4 at 1 mm, in UTM with its CRS when the run is georeferenced

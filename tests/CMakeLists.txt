@@ -27,7 +27,8 @@ barymap_test(test_io
   io/test_trajectory_io.cpp
   io/test_gnss_io.cpp
   io/test_scan_readers.cpp
-  io/test_json.cpp)
+  io/test_json.cpp
+  io/test_las.cpp)
 target_link_libraries(test_io PRIVATE barymap_io barymap_sim)
 
 barymap_test(test_app app/test_cli.cpp app/test_robustness.cpp)
@@ -60,7 +61,7 @@ target_compile_definitions(test_frontend_units PRIVATE
   BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 
 barymap_test(test_mapping_e2e frontend/test_mapping_e2e.cpp)
-target_link_libraries(test_mapping_e2e PRIVATE barymap_frontend barymap_sim yaml-cpp)
+target_link_libraries(test_mapping_e2e PRIVATE barymap_frontend barymap_sim yaml-cpp GeographicLib::GeographicLib)
 target_compile_definitions(test_mapping_e2e PRIVATE
   BARYMAP_EXE="$<TARGET_FILE:barymap>"
   BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")

@@ -14,6 +14,6 @@ barymap_library(frontend
     src/mapping.cpp
     src/map_export.cpp
   PUBLIC_DEPS barymap_backend barymap_io ${BARYMAP_PCL_LIBRARIES}
-  PRIVATE_DEPS yaml-cpp)
+  PRIVATE_DEPS yaml-cpp ${PCL_IO_LIBRARIES})
 target_include_directories(barymap_frontend SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_compile_definitions(barymap_frontend PUBLIC ${PCL_DEFINITIONS})

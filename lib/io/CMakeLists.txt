@@ -11,5 +11,6 @@ barymap_library(io
     src/scan_readers.cpp
     src/output_folder.cpp
     src/suggest.cpp
+    src/las_io.cpp
   PUBLIC_DEPS barymap_backend
   PRIVATE_DEPS ZLIB::ZLIB GeographicLib::GeographicLib)

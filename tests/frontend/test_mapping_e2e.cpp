@@ -10,6 +10,10 @@
 #include <barymap/sim/lidar_sim.hpp>
 
 #include <yaml-cpp/yaml.h>
+#include <GeographicLib/LocalCartesian.hpp>
+#include <GeographicLib/UTMUPS.hpp>
+
+#include "../io/las_spec_reader.hpp"
 
 #include <gtest/gtest.h>
 
@@ -20,6 +24,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <sstream>
 
 namespace {
 
@@ -155,6 +160,132 @@ TEST(MappingEndToEnd, BadInputIsAClearError) {
   EXPECT_EQ(run("map " + (dir / "empty").string() + " -o x --set registration.methd=icp", dir / "d.log"), 2);
   EXPECT_NE(slurp(dir / "d.log").find("registration.methd"), std::string::npos) << slurp(dir / "d.log");
   EXPECT_FALSE(fs::exists(dir / "out" / "map.pcd"));
+  fs::remove_all(dir);
+}
+
+// Every map format of one run holds the same points: map.ply (read by barymap's own PLY reader,
+// not PCL's, and by Open3D when it is installed), map.las (read by a reader written from the LAS
+// specification, and by laspy when installed) in UTM with its CRS, within 1 mm of the UTM values
+// of map.pcd's points computed here with GeographicLib from georef.yaml's origin.
+TEST(MappingEndToEnd, MapFormatsPlyAndLasInUtmAgreeWithThePcd) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_formats";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 5 --quiet", dir / "sim.log"), 0);
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string() + " --quiet --utm --gnss " +
+                    (dir / "seq" / "gnss.csv").string() + " --set map.format=las,pcd,ply",
+                dir / "map.log"),
+            0)
+      << slurp(dir / "map.log");
+  const auto pcd = barymap::io::readPcd((dir / "out" / "map.pcd").string());
+  const auto ply = barymap::io::readPly((dir / "out" / "map.ply").string());
+  ASSERT_GT(pcd.size(), 10000u);
+  ASSERT_EQ(ply.size(), pcd.size());
+  for (size_t k = 0; k < pcd.size(); ++k) {
+    ASSERT_EQ(ply[k].x, pcd[k].x) << k;
+    ASSERT_EQ(ply[k].y, pcd[k].y) << k;
+    ASSERT_EQ(ply[k].z, pcd[k].z) << k;
+    ASSERT_EQ(ply[k].intensity, pcd[k].intensity) << k;
+  }
+  const YAML::Node georef = YAML::LoadFile((dir / "out" / "georef.yaml").string());
+  const double lat0 = georef["origin"]["lat"].as<double>(), lon0 = georef["origin"]["lon"].as<double>(),
+               alt0 = georef["origin"]["alt"].as<double>();
+  const GeographicLib::LocalCartesian enu(lat0, lon0, alt0, GeographicLib::Geocentric::WGS84());
+  int zone;
+  bool north;
+  double e0, n0;
+  GeographicLib::UTMUPS::Forward(lat0, lon0, zone, north, e0, n0);
+  const barymap::test::LasFile las = barymap::test::readLasBySpec((dir / "out" / "map.las").string());
+  ASSERT_EQ(las.points.size(), pcd.size());
+  EXPECT_NE(las.wkt.find("AUTHORITY[\"EPSG\",\"" + std::to_string((north ? 32600 : 32700) + zone) + "\"]]"),
+            std::string::npos)
+      << las.wkt;
+  double worst = 0.0, max_intensity = 0.0;
+  for (size_t k = 0; k < pcd.size(); ++k) {
+    double lat, lon, h, e, n, gamma, scale;
+    int z;
+    bool nh;
+    enu.Reverse(pcd[k].x, pcd[k].y, pcd[k].z, lat, lon, h);
+    GeographicLib::UTMUPS::Forward(lat, lon, z, nh, e, n, gamma, scale, zone);
+    worst = std::max(worst, (las.points[k].xyz - Eigen::Vector3d(e, n, h)).cwiseAbs().maxCoeff());
+    max_intensity = std::max<double>(max_intensity, pcd[k].intensity);
+  }
+  EXPECT_LT(worst, 0.001) << "LAS coordinates against UTM of the PCD's points";
+  // Intensity: the report's scale maps the PCD's values onto 16 bits.
+  const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
+  const double intensity_scale = report["las"]["intensity_scale"].as<double>();
+  EXPECT_EQ(report["las"]["crs"].as<std::string>(), "EPSG:" + std::to_string((north ? 32600 : 32700) + zone));
+  for (size_t k = 0; k < pcd.size(); k += 97)
+    EXPECT_NEAR(las.points[k].intensity, pcd[k].intensity * intensity_scale, 0.5 + 1e-9) << k;
+  EXPECT_LE(max_intensity * intensity_scale, 65535.5);
+  // trajectory_utm.csv: one row per scan, in the same zone.
+  std::ifstream csv(dir / "out" / "trajectory_utm.csv");
+  std::string line;
+  int rows = -1;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 150);
+
+  // Independent tools, when this machine has them.
+  const std::string las_path = (dir / "out" / "map.las").string(), ply_path = (dir / "out" / "map.ply").string();
+  const std::string laspy = "python3 -c \"import laspy; f = laspy.read('" + las_path +
+                            "'); print(len(f.points), '%.3f %.3f %.3f' % (f.x[0], f.y[0], f.z[0]))\"";
+  if (std::system("python3 -c 'import laspy' 2>/dev/null") == 0) {
+    ASSERT_EQ(std::system((laspy + " > " + (dir / "laspy.txt").string()).c_str()), 0);
+    std::istringstream got(slurp(dir / "laspy.txt"));
+    size_t count;
+    double x, y, zz;
+    got >> count >> x >> y >> zz;
+    EXPECT_EQ(count, pcd.size());
+    EXPECT_NEAR(x, las.points[0].xyz.x(), 1e-3);
+    EXPECT_NEAR(y, las.points[0].xyz.y(), 1e-3);
+    EXPECT_NEAR(zz, las.points[0].xyz.z(), 1e-3);
+  } else {
+    std::printf("laspy is not installed: map.las checked by the specification reader only\n");
+  }
+  bool open3d = false;
+  for (const char* python : {"python3", "/usr/bin/python3"}) {
+    if (std::system((std::string(python) + " -c 'import open3d' 2>/dev/null").c_str()) != 0) continue;
+    const std::string o3d = std::string(python) + " -c \"import open3d as o; p = o.io.read_point_cloud('" + ply_path +
+                            "'); print(len(p.points), '%.4f' % p.points[0][0])\" > " + (dir / "o3d.txt").string();
+    ASSERT_EQ(std::system(o3d.c_str()), 0);
+    std::istringstream got(slurp(dir / "o3d.txt"));
+    size_t count;
+    double x;
+    got >> count >> x;
+    EXPECT_EQ(count, pcd.size());
+    EXPECT_NEAR(x, pcd[0].x, 1e-4);
+    open3d = true;
+    break;
+  }
+  if (!open3d) std::printf("Open3D is not installed: map.ply checked by barymap's PLY reader only\n");
+  fs::remove_all(dir);
+}
+
+// Without GNSS map.las is in the map's frame (a local CRS): the PCD's points to 1 mm.
+TEST(MappingEndToEnd, LocalLasMatchesThePcd) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_las_local";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 12 --seed 2 --quiet", dir / "sim.log"), 0);
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string() +
+                    " --quiet --allow-degraded --set map.format=pcd,las",
+                dir / "map.log"),
+            0)
+      << slurp(dir / "map.log");
+  EXPECT_FALSE(fs::exists(dir / "out" / "map.ply"));
+  const auto pcd = barymap::io::readPcd((dir / "out" / "map.pcd").string());
+  const barymap::test::LasFile las = barymap::test::readLasBySpec((dir / "out" / "map.las").string());
+  ASSERT_EQ(las.points.size(), pcd.size());
+  double worst = 0.0;
+  for (size_t k = 0; k < pcd.size(); ++k)
+    worst = std::max(worst, (las.points[k].xyz - Eigen::Vector3d(pcd[k].x, pcd[k].y, pcd[k].z)).cwiseAbs().maxCoeff());
+  EXPECT_LT(worst, 0.0005 + 1e-6);
+  EXPECT_EQ(las.wkt.rfind("LOCAL_CS[", 0), 0u) << las.wkt;
+  // A bad format is a usage error naming it.
+  EXPECT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "o2").string() + " --set map.format=pcd,lass",
+                dir / "bad.log"),
+            2);
+  EXPECT_NE(slurp(dir / "bad.log").find("(did you mean las?)"), std::string::npos) << slurp(dir / "bad.log");
   fs::remove_all(dir);
 }
 

@@ -131,6 +131,8 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z, -1e3, 1e3)},
       {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size, 1e-3, 100)},
       {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size, 16, 4096)},
+      {"map.format", Field{[](MappingConfig& c, const YAML::Node& n) { c.map.format = parseMapFormats(n.as<std::string>()); },
+                           [](const MappingConfig& c) { return toString(c.map.format); }}},
   };
   return table;
 }
@@ -178,6 +180,37 @@ RegistrationMethod parseRegistrationMethod(const std::string& text) {
   if (text == "plane") return RegistrationMethod::Plane;
   if (text == "ndt") return RegistrationMethod::Ndt;
   throw std::invalid_argument("must be gicp, icp, plane or ndt, got '" + text + "'");
+}
+
+MapFormats parseMapFormats(const std::string& text) {
+  MapFormats f{false, false, false};
+  std::string word;
+  int count = 0;
+  const auto take = [&]() {
+    const auto first = word.find_first_not_of(' '), last = word.find_last_not_of(' ');
+    const std::string w = first == std::string::npos ? "" : word.substr(first, last - first + 1);
+    bool* slot = w == "pcd" ? &f.pcd : w == "ply" ? &f.ply : w == "las" ? &f.las : nullptr;
+    if (!slot)
+      throw std::invalid_argument("must be pcd, ply or las (several: comma-separated), got '" + text + "'" +
+                                  io::suggestion(w, {"pcd", "ply", "las"}));
+    if (*slot) throw std::invalid_argument("names " + w + " twice in '" + text + "'");
+    *slot = true;
+    ++count;
+    word.clear();
+  };
+  for (char ch : text) {
+    if (ch == ',') take();
+    else word += ch;
+  }
+  take();
+  return f;
+}
+
+std::string toString(const MapFormats& f) {
+  std::string s;
+  for (const auto& [on, name] : {std::pair<bool, const char*>{f.pcd, "pcd"}, {f.ply, "ply"}, {f.las, "las"}})
+    if (on) s += (s.empty() ? "" : ",") + std::string(name);
+  return s;
 }
 
 SolveOptions solveOptions(const BackendConfig& backend) {

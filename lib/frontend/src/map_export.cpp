@@ -2,14 +2,20 @@
 #include <barymap/frontend/map_export.hpp>
 #include <barymap/frontend/preprocess.hpp>
 
+#include <barymap/io/atomic_file.hpp>
 #include <barymap/io/graph_io.hpp>
+#include <barymap/io/las_io.hpp>
 #include <barymap/io/report.hpp>
 #include <barymap/io/point_cloud_io.hpp>
 #include <barymap/io/trajectory_io.hpp>
 
+#include <pcl/io/ply_io.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <stdexcept>
 
 namespace barymap::frontend {
 
@@ -79,21 +85,111 @@ void writePreview(const std::string& path, const MappingResult& result, const Cl
 
 }  // namespace
 
-void writeMappingOutputs(const std::string& out_dir, const MappingResult& result, const Cloud& map,
-                         const MappingConfig& config) {
+double lasIntensityScale(const Cloud& map) {
+  float top = 0.0f;
+  for (const PointT& p : map)
+    if (std::isfinite(p.intensity)) top = std::max(top, p.intensity);
+  if (top <= 1.0f) return 65535.0;
+  if (top <= 255.0f) return 65535.0 / 255.0;
+  if (top <= 65535.0f) return 1.0;
+  return 65535.0 / top;
+}
+
+namespace {
+
+void writeMapLas(const std::string& path, const Cloud& map, const io::Georeference* georef, MapOutputs& out) {
+  out.las_intensity_scale = lasIntensityScale(map);
+  std::vector<io::LasPoint> points(map.size());
+  io::LasOptions options;
+  if (georef) {
+    int zone = 0;
+    bool north = true;
+    double e, n;
+    georef->toUtm(Eigen::Vector3d::Zero(), zone, north, e, n);
+    options.wkt = io::utmWkt(zone, north);
+    out.las_crs = "EPSG:" + std::to_string((north ? 32600 : 32700) + zone);
+    for (size_t k = 0; k < map.size(); ++k) {
+      const Eigen::Vector3d enu = map[k].getVector3fMap().cast<double>();
+      int z;
+      bool nh;
+      double lat, lon, alt;
+      georef->toUtm(enu, z, nh, points[k].xyz.x(), points[k].xyz.y(), zone);
+      georef->toGeodetic(enu, lat, lon, alt);
+      points[k].xyz.z() = alt;  // ellipsoidal height, as the CRS says
+    }
+  } else {
+    options.wkt = io::localWkt("barymap map frame (the first scan's)");
+    out.las_crs = "local";
+    for (size_t k = 0; k < map.size(); ++k) points[k].xyz = map[k].getVector3fMap().cast<double>();
+  }
+  for (size_t k = 0; k < map.size(); ++k) {
+    const double v = std::isfinite(map[k].intensity) ? map[k].intensity * out.las_intensity_scale : 0.0;
+    points[k].intensity = static_cast<std::uint16_t>(std::clamp(std::lround(v), 0L, 65535L));
+  }
+  io::writeLas(path, points, options);
+}
+
+// One row per scan at its optimised pose, in the zone of the origin (as map.las).
+void writeTrajectoryUtm(const std::string& path, const MappingResult& result, const io::Georeference& georef) {
+  int zone = 0;
+  bool north = true;
+  double e0, n0;
+  georef.toUtm(Eigen::Vector3d::Zero(), zone, north, e0, n0);
+  io::writeFileAtomically(path, [&](std::ostream& os) {
+    os << "scan,time,zone,hemisphere,easting,northing,alt\n";
+    char row[200];
+    for (size_t k = 0; k < result.T_world_scan.size(); ++k) {
+      const Eigen::Vector3d enu = result.T_world_scan[k].translation();
+      int z;
+      bool nh;
+      double e, n, lat, lon, alt;
+      georef.toUtm(enu, z, nh, e, n, zone);
+      georef.toGeodetic(enu, lat, lon, alt);
+      std::snprintf(row, sizeof row, "%zu,%.6f,%d,%s,%.4f,%.4f,%.4f\n", k, result.scans[k].time, zone, north ? "N" : "S", e,
+                    n, alt);
+      os << row;
+    }
+  });
+}
+
+}  // namespace
+
+MapOutputs writeMappingOutputs(const std::string& out_dir, const MappingResult& result, const Cloud& map,
+                               const MappingConfig& config, const io::Georeference* georef, bool utm_trajectory) {
   namespace fs = std::filesystem;
   fs::create_directories(out_dir);
   const fs::path dir(out_dir);
-  std::vector<io::PointXYZI> points;
-  points.reserve(map.size());
-  for (const PointT& p : map) points.push_back({p.x, p.y, p.z, p.intensity});
-  io::writePcdBinary((dir / "map.pcd").string(), points);
+  MapOutputs out;
+  const MapFormats& formats = config.map.format;
+  if (formats.pcd) {
+    std::vector<io::PointXYZI> points;
+    points.reserve(map.size());
+    for (const PointT& p : map) points.push_back({p.x, p.y, p.z, p.intensity});
+    io::writePcdBinary((dir / "map.pcd").string(), points);
+    out.files.push_back("map.pcd");
+  }
+  if (formats.ply) {
+    // PCL's binary PLY, without its camera element: x y z intensity, what Open3D and CloudCompare read.
+    if (pcl::PLYWriter().write((dir / "map.ply").string(), map, true, false) != 0)
+      throw std::runtime_error("cannot write '" + (dir / "map.ply").string() + "'");
+    out.files.push_back("map.ply");
+  }
+  if (formats.las) {
+    writeMapLas((dir / "map.las").string(), map, georef, out);
+    out.files.push_back("map.las");
+  }
   io::writeTrajectoryKitti((dir / "poses_kitti.txt").string(), result.T_world_scan);
   std::vector<double> stamps;
   for (const ScanFile& s : result.scans) stamps.push_back(s.time);
   io::writeTrajectoryTum((dir / "trajectory_tum.txt").string(), stamps, result.T_world_scan);
   io::writeGraph((dir / "graph.g2o").string(), result.graph, io::GraphFormat::G2o);
   writePreview((dir / "preview.png").string(), result, map, config.map.preview_size);
+  out.files.insert(out.files.end(), {"poses_kitti.txt", "trajectory_tum.txt", "graph.g2o", "preview.png"});
+  if (utm_trajectory && georef) {
+    writeTrajectoryUtm((dir / "trajectory_utm.csv").string(), result, *georef);
+    out.files.push_back("trajectory_utm.csv");
+  }
+  return out;
 }
 
 namespace {

@@ -106,10 +106,12 @@ void Georeference::toGeodetic(const Eigen::Vector3d& enu, double& lat, double& l
   lc.Reverse(enu.x(), enu.y(), enu.z(), lat, lon, alt);
 }
 
-void Georeference::toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, double& easting, double& northing) const {
-  double lat, lon, alt;
+void Georeference::toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, double& easting, double& northing,
+                         int force_zone) const {
+  double lat, lon, alt, gamma, k;
   toGeodetic(enu, lat, lon, alt);
-  GeographicLib::UTMUPS::Forward(lat, lon, zone, north, easting, northing);
+  GeographicLib::UTMUPS::Forward(lat, lon, zone, north, easting, northing, gamma, k,
+                                 force_zone > 0 ? force_zone : GeographicLib::UTMUPS::STANDARD);
 }
 
 std::string geodeticProblem(double lat, double lon, double alt) {

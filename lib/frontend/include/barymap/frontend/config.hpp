@@ -119,9 +119,21 @@ struct GnssConfig {
   double lever_x = 0.0, lever_y = 0.0, lever_z = 0.0;  // antenna in the scanner frame, metres
 };
 
+// The map files written (map.format, one or more of pcd, ply, las, comma-separated).
+struct MapFormats {
+  bool pcd = true;   // map.pcd: float32 x y z intensity, the map's frame
+  bool ply = false;  // map.ply: binary, the same points (PCL's writer)
+  bool las = false;  // map.las: LAS 1.4, mm integers; UTM with its CRS when georeferenced
+  bool operator==(const MapFormats& o) const { return pcd == o.pcd && ply == o.ply && las == o.las; }
+};
+// Parses "pcd", "las,pcd", "pcd, ply, las" (order and spaces free, at least one, no repeats).
+MapFormats parseMapFormats(const std::string& text);
+std::string toString(const MapFormats& formats);
+
 struct MapConfig {
   double voxel_size = 0.1;             // voxel grid of the merged map, metres
   int preview_size = 1024;             // preview.png width and height, pixels
+  MapFormats format;
 };
 
 struct MappingConfig {

@@ -34,8 +34,10 @@ struct Georeference {
   double lat0 = 0, lon0 = 0, alt0 = 0;
   Eigen::Vector3d toEnu(double lat, double lon, double alt) const;
   void toGeodetic(const Eigen::Vector3d& enu, double& lat, double& lon, double& alt) const;
-  // UTM zone, hemisphere, easting, northing of an ENU point.
-  void toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, double& easting, double& northing) const;
+  // UTM zone, hemisphere, easting, northing of an ENU point: in its own zone, or in `force_zone`
+  // (1-60) when given, so that a map across a zone boundary stays in one coordinate system.
+  void toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, double& easting, double& northing,
+             int force_zone = 0) const;
 };
 
 // What is wrong with a geodetic position (latitude outside [-90, 90] degrees, longitude outside
