@@ -191,8 +191,16 @@ void binLayoutWarning(const ScanList& list, int bin_fields, std::vector<std::str
 MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress,
                          const std::vector<TimedFix>& fixes) {
   validate(config);
+  const FolderScanSource source(scans_dir, config.input.bin_fields);
+  return runMapping(source, config, progress, fixes);
+}
+
+MappingResult runMapping(const ScanSource& source, const MappingConfig& config, const Progress& progress,
+                         const std::vector<TimedFix>& fixes) {
+  validate(config);
   MappingResult out;
-  ScanList list = listScans(scans_dir);
+  const ScanList& list = source.scans();
+  if (list.files.empty()) throw std::runtime_error("no scans in " + source.description());
   out.scans = list.files;
   out.warnings = list.warnings;
   out.skipped_entries = list.skipped_entries;
@@ -207,7 +215,7 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
   auto launch = [&](int i) {
     const Vector6d velocity = mapper.velocity();
     return std::async(std::launch::async,
-                      [&, i, velocity]() { return prepareScan(out.scans[i].path, config, velocity); });
+                      [&, i, velocity]() { return prepareScan(source, static_cast<size_t>(i), config, velocity); });
   };
   std::future<PreparedScan> next = launch(0);
   for (int i = 0; i < n; ++i) {
@@ -219,7 +227,7 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
     out.deskewed_scans += scan.deskewed;
     if (!scan.ok) {
       mapper.skip(i, scan.error);
-      if (first_error.empty()) first_error = out.scans[i].path + ": " + scan.error;
+      if (first_error.empty()) first_error = out.scans[i].name + ": " + scan.error;
     } else {
       ++readable;
       mapper.addScan(i, scan);
@@ -227,8 +235,8 @@ MappingResult runMapping(const std::string& scans_dir, const MappingConfig& conf
     if (progress) progress(i + 1, n);
   }
   if (readable == 0)
-    throw std::runtime_error("none of the " + std::to_string(n) + " scans in '" + scans_dir +
-                             "' could be read (the first: " + first_error + ")");
+    throw std::runtime_error("none of the " + std::to_string(n) + " scans in " + source.description() +
+                             " could be read (the first: " + first_error + ")");
   mapper.finish();
   return out;
 }

@@ -85,12 +85,17 @@ void deskew(Cloud& cloud, const std::vector<double>& time, const Vector6d& veloc
   }
 }
 
-PreparedScan prepareScan(const std::string& path, const MappingConfig& c, const Vector6d& velocity) {
+PreparedScan prepareScan(const ScanSource& source, size_t index, const MappingConfig& c, const Vector6d& velocity) {
   PreparedScan p;
   Stopwatch watch;
   Cloud raw;
   std::vector<double> time;
-  p.ok = readScan(path, raw, p.error, c.preprocess.deskew ? &time : nullptr, c.input.bin_fields);
+  try {
+    p.ok = source.read(index, raw, p.error, c.preprocess.deskew ? &time : nullptr);
+  } catch (const std::exception& e) {
+    p.ok = false;  // a container that fails on one message: that scan is skipped, with the reason
+    p.error = e.what();
+  }
   p.read_seconds = watch.lap();
   if (!p.ok) return p;
   if (!time.empty()) {

@@ -143,7 +143,15 @@ bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::ve
     error = what.rfind(path + ": ", 0) == 0 ? what.substr(path.size() + 2) : what;
     return false;
   }
+  return toScan(points, raw_time, cloud, error, time);
+}
+
+bool toScan(const std::vector<io::PointXYZI>& points, const std::vector<double>& raw_time, Cloud& cloud,
+            std::string& error, std::vector<double>* time) {
+  cloud.clear();
+  if (time) time->clear();
   cloud.reserve(points.size());
+  const bool timed = time && raw_time.size() == points.size();
   std::vector<double> kept_time;
   for (size_t k = 0; k < points.size(); ++k) {
     const io::PointXYZI& p = points[k];
@@ -151,11 +159,21 @@ bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::ve
     PointT q;
     q.x = p.x, q.y = p.y, q.z = p.z, q.intensity = p.intensity;
     cloud.push_back(q);
-    if (!raw_time.empty()) kept_time.push_back(raw_time[k]);
+    if (timed) kept_time.push_back(raw_time[k]);
   }
-  if (cloud.empty()) { error = "no finite points"; return false; }
-  if (time && !kept_time.empty()) *time = relativeSeconds(kept_time);
+  if (cloud.empty()) {
+    error = "no finite points";
+    return false;
+  }
+  if (timed && !kept_time.empty()) *time = relativeSeconds(kept_time);
   return true;
+}
+
+FolderScanSource::FolderScanSource(const std::string& dir, int bin_fields)
+    : dir_(dir), bin_fields_(bin_fields), list_(listScans(dir)) {}
+
+bool FolderScanSource::read(size_t index, Cloud& cloud, std::string& error, std::vector<double>* time) const {
+  return readScan(list_.files.at(index).path, cloud, error, time, bin_fields_);
 }
 
 std::vector<double> relativeSeconds(const std::vector<double>& stamps) {

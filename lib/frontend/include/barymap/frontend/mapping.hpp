@@ -50,6 +50,9 @@ using Progress = std::function<void(int, int)>;
 
 // Runs the pipeline; throws std::runtime_error when no scan is readable. With fixes, the final
 // solve is the GNSS fusion and every output is in their ENU frame (else the first scan's frame).
+MappingResult runMapping(const ScanSource& source, const MappingConfig& config, const Progress& progress = {},
+                         const std::vector<TimedFix>& fixes = {});
+// The scans of a folder (FolderScanSource with input.bin_fields).
 MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config,
                          const Progress& progress = {}, const std::vector<TimedFix>& fixes = {});
 

@@ -40,8 +40,9 @@ struct PreparedScan {
 // [translation; rotation]): p' = exp(velocity * time[i]) p.
 void deskew(Cloud& cloud, const std::vector<double>& time, const Vector6d& velocity);
 
-// `velocity` (the odometry's latest) deskews scans with per-point time (preprocess.deskew).
-PreparedScan prepareScan(const std::string& path, const MappingConfig& config,
+// Scan `index` of `source`, read and preprocessed; `velocity` (the odometry's latest) deskews
+// scans with per-point time (preprocess.deskew).
+PreparedScan prepareScan(const ScanSource& source, size_t index, const MappingConfig& config,
                          const Vector6d& velocity = Vector6d::Zero());
 
 }  // namespace barymap::frontend

@@ -1,5 +1,8 @@
-// Front end: the scans of a folder (PCD, PLY, KITTI .bin), in natural order, with timestamps.
+// Front end: where scans come from: a ScanSource (a folder of PCD, PLY or KITTI .bin files in
+// natural order with timestamps; a ROS bag topic or an MRPT rawlog in the optional components).
 #pragma once
+
+#include <barymap/io/point_cloud_io.hpp>
 
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
@@ -13,8 +16,8 @@ using PointT = pcl::PointXYZI;
 using Cloud = pcl::PointCloud<PointT>;
 
 struct ScanFile {
-  std::string path;
-  std::string name;    // file name
+  std::string path;    // the file (empty for a scan inside a container)
+  std::string name;    // file name, or how the container names the scan
   double time = 0.0;   // seconds
 };
 
@@ -32,6 +35,37 @@ struct ScanList {
 // when the folder is missing or holds no scan file. Links that loop or dangle are skipped (and,
 // when they have a scan's name, listed in skipped_entries).
 ScanList listScans(const std::string& dir);
+
+// A sequence of scans to map. read() is called from one thread at a time (the prefetch thread),
+// for each index once, in order.
+class ScanSource {
+ public:
+  virtual ~ScanSource() = default;
+  virtual const ScanList& scans() const = 0;
+  // Scan `index` as readScan() gives it: false and `error` for one that cannot be used.
+  virtual bool read(size_t index, Cloud& cloud, std::string& error, std::vector<double>* time) const = 0;
+  // What the scans come from, for messages: "'DIR'", "topic /points of 'DRIVE.bag'".
+  virtual std::string description() const = 0;
+};
+
+// The scans of a folder (listScans), read by barymap's checked readers.
+class FolderScanSource : public ScanSource {
+ public:
+  FolderScanSource(const std::string& dir, int bin_fields = 4);
+  const ScanList& scans() const override { return list_; }
+  bool read(size_t index, Cloud& cloud, std::string& error, std::vector<double>* time) const override;
+  std::string description() const override { return "'" + dir_ + "'"; }
+
+ private:
+  std::string dir_;
+  int bin_fields_;
+  ScanList list_;
+};
+
+// Decoded points (and raw per-point stamps, any unit, or empty) as a scan: non-finite points
+// dropped, stamps as relativeSeconds(). False and `error` when no finite point is left.
+bool toScan(const std::vector<io::PointXYZI>& points, const std::vector<double>& raw_time, Cloud& cloud,
+            std::string& error, std::vector<double>* time);
 
 // Natural order of two names: digit runs compare as numbers.
 bool naturalLess(const std::string& a, const std::string& b);
