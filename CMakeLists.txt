@@ -33,6 +33,12 @@ find_package(Threads REQUIRED)
 find_package(LAPACK REQUIRED)  # dense kernels of the block Cholesky (CHOLMOD needs them too)
 find_package(ZLIB REQUIRED)
 find_package(GeographicLib REQUIRED)
+# Optional integrations, on when their Debian packages are installed (.ci/setup installs them).
+find_package(RosbagStorage QUIET)
+option(BARYMAP_WITH_ROSBAG "Read ROS 1 bags (needs librosbag-storage-dev, libsensor-msgs-dev)" ${RosbagStorage_FOUND})
+if(BARYMAP_WITH_ROSBAG AND NOT RosbagStorage_FOUND)
+  message(FATAL_ERROR "BARYMAP_WITH_ROSBAG: librosbag-storage-dev and libsensor-msgs-dev were not found")
+endif()
 find_package(yaml-cpp REQUIRED)
 # PCL is the front end's alone (lib/frontend); its CMake config is slow and noisy, so only the
 # components used are requested.

@@ -7,6 +7,10 @@ add_executable(barymap
   simulate_command.cpp
 )
 target_link_libraries(barymap PRIVATE barymap_backend barymap_io barymap_sim barymap_frontend barymap_warnings)
+if(BARYMAP_WITH_ROSBAG)
+  target_link_libraries(barymap PRIVATE barymap_rosbag)
+  target_compile_definitions(barymap PRIVATE BARYMAP_WITH_ROSBAG)
+endif()
 # Installed, it finds barymap's libraries beside it in the prefix.
 set_target_properties(barymap PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_compile_definitions(barymap PRIVATE BARYMAP_VERSION="${PROJECT_VERSION}")

@@ -7,21 +7,28 @@
 #include <barymap/io/gnss_io.hpp>
 #include <barymap/io/output_folder.hpp>
 #include <barymap/io/report.hpp>
+#ifdef BARYMAP_WITH_ROSBAG
+#include <barymap/rosbag/bag_source.hpp>
+#endif
 
 #include <sys/resource.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 
 namespace barymap::app {
 
 namespace {
 const char* kHelp =
-    "usage: barymap map SCANS_DIR -o OUT_DIR [options]\n"
+    "usage: barymap map SCANS_DIR|DRIVE.bag -o OUT_DIR [options]\n"
     "\n"
-    "Registers the scans of SCANS_DIR (*.pcd, *.ply, KITTI *.bin, natural order; scans with a\n"
-    "per-point time field t, time, timestamp or offset_time are deskewed) against a\n"
+    "Registers the scans of SCANS_DIR (*.pcd, *.ply, KITTI *.bin, natural order) or the\n"
+    "sensor_msgs/PointCloud2 messages of a ROS 1 bag (scans with a per-point time field t, time,\n"
+    "timestamp or offset_time are deskewed) against a\n"
     "keyframe submap with PCL GICP, closes loops by proximity verified by registration, optimises\n"
     "the keyframe graph with the linear back end and writes to OUT_DIR:\n"
     "  map.pcd             merged map, binary PCD with intensity, world = the first scan's frame\n"
@@ -41,7 +48,9 @@ const char* kHelp =
     "  --gnss FILE         fuse GNSS fixes (CSV time,lat,lon,alt,sigma_h,sigma_v, alt may be\n"
     "                      empty), matched to keyframes by time (gnss.max_gap); the outputs are\n"
     "                      then in the local ENU frame at the first usable fix (georef.yaml)\n"
-    "  --utm               with --gnss, also trajectory_utm.csv (scan, time, zone, easting,\n"
+    "  --topic TOPIC       the bag's PointCloud2 topic (needed when it has several)\n"
+    "  --gnss-topic TOPIC  fuse the bag's sensor_msgs/NavSatFix fixes instead of a CSV\n"
+    "  --utm               with GNSS, also trajectory_utm.csv (scan, time, zone, easting,\n"
     "                      northing, ellipsoidal height)\n"
     "  --allow-degraded    exit 0 even when the run is degraded or partial (see below)\n"
     "  --quiet             no progress on stderr\n"
@@ -60,13 +69,59 @@ double peakMemoryMb() {
 }
 }  // namespace
 
+bool hasExtension(const std::string& path, const char* ext) {
+  std::string e = std::filesystem::path(path).extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
+  return e == ext;
+}
+
+// The scans to map: a folder, or a ROS 1 bag's PointCloud2 topic.
+std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const Args& args,
+                                                const frontend::MappingConfig& config) {
+  const bool bag = hasExtension(input, ".bag") && !std::filesystem::is_directory(input);
+  if (!bag && args.has("--topic")) throw UsageError("--topic is for ROS bags; '" + input + "' is not a .bag file");
+  if (!bag && args.has("--gnss-topic")) throw UsageError("--gnss-topic is for ROS bags; '" + input + "' is not a .bag file");
+  if (bag) {
+#ifdef BARYMAP_WITH_ROSBAG
+    try {
+      return std::make_unique<rosbag::BagScanSource>(input, args.get("--topic"));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());  // the topic: the message names the ones that exist
+    }
+#else
+    throw std::runtime_error("'" + input + "' is a ROS bag, and this barymap was built without ROS bag support "
+                             "(install librosbag-storage-dev and libsensor-msgs-dev, then rebuild)");
+#endif
+  }
+  return std::make_unique<frontend::FolderScanSource>(input, config.input.bin_fields);
+}
+
+// GNSS fixes from the CSV (--gnss) or a bag's NavSatFix topic (--gnss-topic).
+io::GnssFile readFixes(const std::string& input, const Args& args, std::vector<std::string>& warnings) {
+  if (args.has("--gnss")) return io::readGnssCsv(args.get("--gnss"), "time");
+#ifdef BARYMAP_WITH_ROSBAG
+  try {
+    rosbag::BagFixes bag = rosbag::readBagFixes(input, args.get("--gnss-topic"));
+    warnings.insert(warnings.end(), bag.warnings.begin(), bag.warnings.end());
+    return bag.file;
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+#else
+  (void)input, (void)warnings;
+  throw std::runtime_error("--gnss-topic needs ROS bag support, which this barymap was built without");
+#endif
+}
+
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss"},
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss", "--topic", "--gnss-topic"},
               {"--quiet", "--allow-degraded", "--utm", "--help", "-h"});
-    if (args.has("--utm") && !args.has("--gnss")) throw UsageError("--utm needs --gnss (UTM needs a georeferenced map)");
-    if (args.positionals.size() != 1) throw UsageError("expected one scan folder");
+    const bool with_gnss = args.has("--gnss") || args.has("--gnss-topic");
+    if (args.has("--gnss") && args.has("--gnss-topic")) throw UsageError("--gnss and --gnss-topic: give one source of fixes");
+    if (args.has("--utm") && !with_gnss) throw UsageError("--utm needs --gnss or --gnss-topic (UTM needs a georeferenced map)");
+    if (args.positionals.size() != 1) throw UsageError("expected one input: a scan folder or a .bag file");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
     const std::string scans_dir = args.positionals[0];
@@ -100,8 +155,10 @@ int runMap(int argc, char** argv) {
     std::vector<frontend::TimedFix> fixes;
     io::Georeference georef;
     std::vector<std::string> gnss_skipped;
-    if (args.has("--gnss")) {
-      const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "time");
+    const std::unique_ptr<frontend::ScanSource> source = openInput(scans_dir, args, config);
+    std::vector<std::string> input_warnings;
+    if (with_gnss) {
+      const io::GnssFile file = readFixes(scans_dir, args, input_warnings);
       gnss_skipped = file.skipped;
       for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
       if (!file.fixes.empty()) georef = io::originAt(file.fixes.front());
@@ -111,7 +168,8 @@ int runMap(int argc, char** argv) {
     io::OutputFolder out(out_dir, {"map.pcd", "map.ply", "map.las", "poses_kitti.txt", "trajectory_tum.txt",
                                    "trajectory_utm.csv", "graph.g2o", "preview.png", "config_used.yaml", "georef.yaml",
                                    "report.json"});
-    frontend::MappingResult result = frontend::runMapping(scans_dir, config, progress, fixes);
+    frontend::MappingResult result = frontend::runMapping(*source, config, progress, fixes);
+    result.warnings.insert(result.warnings.begin(), input_warnings.begin(), input_warnings.end());
     Stopwatch stage;
     frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
     result.stage_seconds["map assembly"] += stage.lap();
@@ -130,7 +188,7 @@ int runMap(int argc, char** argv) {
     status.skipped_inputs += static_cast<int>(gnss_skipped.size());
     status.partial = status.skipped_inputs > 0;
     report["status"] = frontend::toString(status);
-    if (args.has("--gnss")) {
+    if (with_gnss) {
       report["gnss_lines_skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
       if (result.gnss_used) {
         report["georef"]["lat"] = georef.lat0;

@@ -7,3 +7,7 @@ add_subdirectory(io)
 add_subdirectory(frontend)
 #   sim/      synthetic data with known truth: pose graphs, LiDAR scans, GNSS
 add_subdirectory(sim)
+#   rosbag/   optional: ROS 1 bags (PointCloud2 scans, NavSatFix fixes), when rosbag_storage is found
+if(BARYMAP_WITH_ROSBAG)
+  add_subdirectory(rosbag)
+endif()

@@ -67,6 +67,13 @@ target_compile_definitions(test_mapping_e2e PRIVATE
   BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 add_dependencies(test_mapping_e2e barymap)
 
+if(BARYMAP_WITH_ROSBAG)
+  barymap_test(test_rosbag rosbag/test_rosbag.cpp)
+  target_link_libraries(test_rosbag PRIVATE barymap_rosbag Rosbag::storage yaml-cpp)
+  target_compile_definitions(test_rosbag PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
+  add_dependencies(test_rosbag barymap)
+endif()
+
 # Fuzzing every reader with a mutation driver of our own: the regression corpus (every input that
 # once crashed, hung or lied) replayed on every run, and a short mutation campaign with a fixed
 # seed. Longer campaigns: build/tests/fuzz_readers mutate --cases N --seed S.

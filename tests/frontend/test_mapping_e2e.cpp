@@ -15,6 +15,8 @@
 
 #include "../io/las_spec_reader.hpp"
 
+#include "../support/run_barymap.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -30,15 +32,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int run(const std::string& args, const fs::path& log) {
-  const std::string cmd = std::string(BARYMAP_EXE) + " " + args + " > " + log.string() + " 2>&1";
-  return WEXITSTATUS(std::system(cmd.c_str()));
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
+using barymap::test::run;
+using barymap::test::slurp;
 
 TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
   const fs::path dir = fs::temp_directory_path() / "barymap_e2e_sim";

@@ -1,0 +1,201 @@
+// ROS 1 bags end to end: a simulated sequence written as a bag with rosbag_storage itself
+// (PointCloud2 with per-point time where the scans have it, NavSatFix from the GNSS CSV) maps to
+// the same poses as the folder it was made from; topic errors name the topics that exist.
+#include <barymap/backend/metrics.hpp>
+#include <barymap/io/scan_readers.hpp>
+#include <barymap/io/trajectory_io.hpp>
+#include <barymap/rosbag/bag_source.hpp>
+
+#include <rosbag/bag.h>
+#include <sensor_msgs/NavSatFix.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <yaml-cpp/yaml.h>
+
+#include "../support/run_barymap.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+using barymap::test::run;
+using barymap::test::slurp;
+
+ros::Time stamp(double seconds) {
+  auto whole = static_cast<std::uint32_t>(std::floor(seconds));
+  auto nsec = std::llround((seconds - whole) * 1e9);
+  if (nsec >= 1000000000) ++whole, nsec -= 1000000000;
+  return ros::Time(whole, static_cast<std::uint32_t>(nsec));
+}
+
+sensor_msgs::PointField field(const std::string& name, std::uint32_t offset, std::uint8_t type) {
+  sensor_msgs::PointField f;
+  f.name = name, f.offset = offset, f.datatype = type, f.count = 1;
+  return f;
+}
+
+// The folder of a simulated sequence as a bag: /points (the scans, x y z intensity float32 and t
+// float64 when they have per-point time), /fix (NavSatFix from gnss.csv), and /decoy (another
+// PointCloud2 topic, one message) when `decoy`.
+void writeBag(const fs::path& seq, const fs::path& bag_path, bool decoy) {
+  std::vector<double> times;
+  std::ifstream times_file(seq / "times.txt");
+  for (double t; times_file >> t;) times.push_back(t);
+  std::vector<fs::path> scans;
+  for (const auto& e : fs::directory_iterator(seq / "scans")) scans.push_back(e.path());
+  std::sort(scans.begin(), scans.end());
+  ASSERT_EQ(scans.size(), times.size());
+  rosbag::Bag bag(bag_path.string(), rosbag::bagmode::Write);
+  for (size_t k = 0; k < scans.size(); ++k) {
+    std::vector<double> t;
+    const auto points = barymap::io::readPcd(scans[k].string(), &t);
+    sensor_msgs::PointCloud2 m;
+    m.header.stamp = stamp(times[k]);
+    m.header.frame_id = "lidar";
+    m.height = 1, m.width = static_cast<std::uint32_t>(points.size());
+    m.fields = {field("x", 0, sensor_msgs::PointField::FLOAT32), field("y", 4, sensor_msgs::PointField::FLOAT32),
+                field("z", 8, sensor_msgs::PointField::FLOAT32), field("intensity", 12, sensor_msgs::PointField::FLOAT32)};
+    m.point_step = 16;
+    if (!t.empty()) m.fields.push_back(field("t", 16, sensor_msgs::PointField::FLOAT64)), m.point_step = 24;
+    m.row_step = m.point_step * m.width;
+    m.is_dense = false;
+    m.data.resize(m.row_step);
+    for (size_t i = 0; i < points.size(); ++i) {
+      std::memcpy(&m.data[i * m.point_step], &points[i], 16);
+      if (!t.empty()) std::memcpy(&m.data[i * m.point_step + 16], &t[i], 8);
+    }
+    bag.write("/points", m.header.stamp, m);
+    if (decoy && k == 0) bag.write("/decoy", m.header.stamp, m);
+  }
+  std::ifstream csv(seq / "gnss.csv");
+  std::string line;
+  std::getline(csv, line);  // header
+  while (std::getline(csv, line)) {
+    std::replace(line.begin(), line.end(), ',', ' ');
+    std::istringstream in(line);
+    double t, lat, lon, alt, sh, sv;
+    in >> t >> lat >> lon >> alt >> sh >> sv;
+    sensor_msgs::NavSatFix fix;
+    fix.header.stamp = stamp(t);
+    fix.status.status = sensor_msgs::NavSatStatus::STATUS_FIX;
+    fix.latitude = lat, fix.longitude = lon, fix.altitude = alt;
+    fix.position_covariance = {sh * sh, 0, 0, 0, sh * sh, 0, 0, 0, sv * sv};
+    fix.position_covariance_type = sensor_msgs::NavSatFix::COVARIANCE_TYPE_DIAGONAL_KNOWN;
+    bag.write("/fix", fix.header.stamp, fix);
+  }
+}
+
+double maxPoseDifference(const fs::path& a, const fs::path& b) {
+  const auto pa = barymap::io::readTrajectory(a.string()), pb = barymap::io::readTrajectory(b.string());
+  EXPECT_EQ(pa.T_world_pose.size(), pb.T_world_pose.size());
+  if (pa.T_world_pose.size() != pb.T_world_pose.size() || pa.T_world_pose.empty()) return 1e9;
+  return barymap::absoluteTrajectoryError(pa.T_world_pose, pb.T_world_pose, false).max;
+}
+
+TEST(RosBag, MapsToTheSamePosesAsTheFolderAndNavSatFixStandsInForTheCsv) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag_town";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 9 --quiet", dir / "sim.log"), 0);
+  writeBag(dir / "seq", dir / "seq.bag", true);
+  const std::string bag = (dir / "seq.bag").string();
+
+  // Two PointCloud2 topics: --topic is needed, and every error names the topics there are.
+  EXPECT_EQ(run("map " + bag + " -o " + (dir / "x").string(), dir / "two.log"), 2);
+  EXPECT_NE(slurp(dir / "two.log").find("several sensor_msgs/PointCloud2 topics (/decoy (1), /points (150))"),
+            std::string::npos)
+      << slurp(dir / "two.log");
+  EXPECT_EQ(run("map " + bag + " -o " + (dir / "x").string() + " --topic /pionts", dir / "typo.log"), 2);
+  EXPECT_NE(slurp(dir / "typo.log").find("/points (150)"), std::string::npos) << slurp(dir / "typo.log");
+  EXPECT_FALSE(fs::exists(dir / "x" / "report.json"));
+
+  ASSERT_EQ(run("map " + bag + " --topic /points -o " + (dir / "bag_out").string() + " --quiet --gnss-topic /fix",
+                dir / "bag.log"),
+            0)
+      << slurp(dir / "bag.log");
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "dir_out").string() + " --quiet --gnss " +
+                    (dir / "seq" / "gnss.csv").string(),
+                dir / "dir.log"),
+            0)
+      << slurp(dir / "dir.log");
+  EXPECT_LT(maxPoseDifference(dir / "bag_out" / "poses_kitti.txt", dir / "dir_out" / "poses_kitti.txt"), 1e-9);
+  const YAML::Node a = YAML::LoadFile((dir / "bag_out" / "georef.yaml").string());
+  const YAML::Node b = YAML::LoadFile((dir / "dir_out" / "georef.yaml").string());
+  EXPECT_EQ(a["origin"]["lat"].as<double>(), b["origin"]["lat"].as<double>());
+  const YAML::Node report = YAML::LoadFile((dir / "bag_out" / "report.json").string());
+  EXPECT_EQ(report["scans"].as<int>(), 150);
+  EXPECT_EQ(report["gnss_fixes_matched"].as<int>(), YAML::LoadFile((dir / "dir_out" / "report.json").string())["gnss_fixes_matched"].as<int>());
+
+  // The library: topics and their types.
+  const auto topics = barymap::rosbag::bagTopics(bag);
+  ASSERT_EQ(topics.size(), 3u);
+  EXPECT_EQ(topics[2].name, "/points");
+  EXPECT_EQ(topics[2].type, "sensor_msgs/PointCloud2");
+  EXPECT_EQ(topics[2].messages, 150u);
+  EXPECT_THROW(barymap::rosbag::BagScanSource((dir / "seq" / "times.txt").string()), std::runtime_error);
+  fs::remove_all(dir);
+}
+
+// Per-point time travels in the PointCloud2 (field t): the bag's scans are deskewed as the
+// folder's are, to the same poses.
+TEST(RosBag, PerPointTimeIsReadAndDeskews) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag_sweep";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --route drive --scans 30 --spacing 7 --sweep 0.1 --quiet",
+                dir / "sim.log"),
+            0);
+  writeBag(dir / "seq", dir / "seq.bag", false);
+  ASSERT_EQ(run("map " + (dir / "seq.bag").string() + " -o " + (dir / "bag_out").string() + " --quiet --allow-degraded",
+                dir / "bag.log"),
+            0)
+      << slurp(dir / "bag.log");
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "dir_out").string() + " --quiet --allow-degraded",
+                dir / "dir.log"),
+            0);
+  const YAML::Node report = YAML::LoadFile((dir / "bag_out" / "report.json").string());
+  EXPECT_EQ(report["deskewed_scans"].as<int>(), 30);
+  EXPECT_LT(maxPoseDifference(dir / "bag_out" / "poses_kitti.txt", dir / "dir_out" / "poses_kitti.txt"), 1e-9);
+  fs::remove_all(dir);
+}
+
+// A message whose layout does not fit its data is a skipped scan with the reason, not a crash.
+TEST(RosBag, MalformedCloudIsSkippedWithTheReason) {
+  const fs::path path = fs::temp_directory_path() / "barymap_rosbag_bad.bag";
+  {
+    rosbag::Bag bag(path.string(), rosbag::bagmode::Write);
+    sensor_msgs::PointCloud2 m;
+    m.header.stamp = ros::Time(10, 0);
+    m.height = 1, m.width = 1000, m.point_step = 12, m.row_step = 12000;
+    m.fields = {field("x", 0, 7), field("y", 4, 7), field("z", 8, 7)};
+    m.data.resize(600);  // 50 points' worth
+    bag.write("/cloud", m.header.stamp, m);
+    m.fields[2] = field("z", 10, 7);  // runs past the point step
+    m.data.resize(12000);
+    bag.write("/cloud", m.header.stamp, m);
+    m.fields = {field("x", 0, 7), field("y", 4, 7)};  // no z
+    bag.write("/cloud", m.header.stamp, m);
+  }
+  const barymap::rosbag::BagScanSource source(path.string());
+  ASSERT_EQ(source.scans().files.size(), 3u);
+  barymap::frontend::Cloud cloud;
+  std::string error;
+  EXPECT_FALSE(source.read(0, cloud, error, nullptr));
+  EXPECT_NE(error.find("shorter than its layout"), std::string::npos) << error;
+  EXPECT_FALSE(source.read(1, cloud, error, nullptr));
+  EXPECT_NE(error.find("does not fit the point step"), std::string::npos) << error;
+  EXPECT_FALSE(source.read(2, cloud, error, nullptr));
+  EXPECT_NE(error.find("no x, y and z"), std::string::npos) << error;
+  EXPECT_EQ(source.scans().files[0].time, 10.0);
+  fs::remove(path);
+}
+
+}  // namespace
