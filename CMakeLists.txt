@@ -39,6 +39,17 @@ option(BARYMAP_WITH_ROSBAG "Read ROS 1 bags (needs librosbag-storage-dev, libsen
 if(BARYMAP_WITH_ROSBAG AND NOT RosbagStorage_FOUND)
   message(FATAL_ERROR "BARYMAP_WITH_ROSBAG: librosbag-storage-dev and libsensor-msgs-dev were not found")
 endif()
+find_package(mrpt-maps QUIET)
+find_package(mrpt-graphs QUIET)
+if(mrpt-maps_FOUND AND mrpt-graphs_FOUND)
+  set(_barymap_mrpt_found ON)
+else()
+  set(_barymap_mrpt_found OFF)
+endif()
+option(BARYMAP_WITH_MRPT "MRPT integration: rawlogs, simple maps, graphs (needs libmrpt-dev 2.5)" ${_barymap_mrpt_found})
+if(BARYMAP_WITH_MRPT AND NOT _barymap_mrpt_found)
+  message(FATAL_ERROR "BARYMAP_WITH_MRPT: MRPT (libmrpt-dev) was not found")
+endif()
 find_package(yaml-cpp REQUIRED)
 # PCL is the front end's alone (lib/frontend); its CMake config is slow and noisy, so only the
 # components used are requested.

@@ -10,6 +10,9 @@
 #ifdef BARYMAP_WITH_ROSBAG
 #include <barymap/rosbag/bag_source.hpp>
 #endif
+#ifdef BARYMAP_WITH_MRPT
+#include <barymap/mrpt/rawlog_source.hpp>
+#endif
 
 #include <sys/resource.h>
 
@@ -24,11 +27,12 @@ namespace barymap::app {
 
 namespace {
 const char* kHelp =
-    "usage: barymap map SCANS_DIR|DRIVE.bag -o OUT_DIR [options]\n"
+    "usage: barymap map SCANS_DIR|DRIVE.bag|DATASET.rawlog -o OUT_DIR [options]\n"
     "\n"
-    "Registers the scans of SCANS_DIR (*.pcd, *.ply, KITTI *.bin, natural order) or the\n"
-    "sensor_msgs/PointCloud2 messages of a ROS 1 bag (scans with a per-point time field t, time,\n"
-    "timestamp or offset_time are deskewed) against a\n"
+    "Registers the scans of SCANS_DIR (*.pcd, *.ply, KITTI *.bin, natural order), the\n"
+    "sensor_msgs/PointCloud2 messages of a ROS 1 bag or the 3D observations of an MRPT rawlog\n"
+    "(CObservationPointCloud, CObservationVelodyneScan, CObservation3DRangeScan; scans with\n"
+    "per-point time are deskewed) against a\n"
     "keyframe submap with PCL GICP, closes loops by proximity verified by registration, optimises\n"
     "the keyframe graph with the linear back end and writes to OUT_DIR:\n"
     "  map.pcd             merged map, binary PCD with intensity, world = the first scan's frame\n"
@@ -50,6 +54,9 @@ const char* kHelp =
     "                      then in the local ENU frame at the first usable fix (georef.yaml)\n"
     "  --topic TOPIC       the bag's PointCloud2 topic (needed when it has several)\n"
     "  --gnss-topic TOPIC  fuse the bag's sensor_msgs/NavSatFix fixes instead of a CSV\n"
+    "  --sensor-label L    the rawlog's 3D sensor (needed when it has several)\n"
+    "  --simplemap         also map.simplemap: the keyframes at their optimised poses with their\n"
+    "                      clouds, an mrpt::maps::CSimpleMap (MRPT, MOLA)\n"
     "  --utm               with GNSS, also trajectory_utm.csv (scan, time, zone, easting,\n"
     "                      northing, ellipsoidal height)\n"
     "  --allow-degraded    exit 0 even when the run is degraded or partial (see below)\n"
@@ -75,12 +82,28 @@ bool hasExtension(const std::string& path, const char* ext) {
   return e == ext;
 }
 
-// The scans to map: a folder, or a ROS 1 bag's PointCloud2 topic.
+// The scans to map: a folder, a ROS 1 bag's PointCloud2 topic or an MRPT rawlog's 3D sensor.
 std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const Args& args,
                                                 const frontend::MappingConfig& config) {
-  const bool bag = hasExtension(input, ".bag") && !std::filesystem::is_directory(input);
+  const bool file = !std::filesystem::is_directory(input);
+  const bool bag = file && hasExtension(input, ".bag");
+  const bool rawlog = file && hasExtension(input, ".rawlog");
   if (!bag && args.has("--topic")) throw UsageError("--topic is for ROS bags; '" + input + "' is not a .bag file");
   if (!bag && args.has("--gnss-topic")) throw UsageError("--gnss-topic is for ROS bags; '" + input + "' is not a .bag file");
+  if (!rawlog && args.has("--sensor-label"))
+    throw UsageError("--sensor-label is for MRPT rawlogs; '" + input + "' is not a .rawlog file");
+  if (rawlog) {
+#ifdef BARYMAP_WITH_MRPT
+    try {
+      return std::make_unique<mrpt::RawlogScanSource>(input, args.get("--sensor-label"));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());  // the label: the message names the sensors there are
+    }
+#else
+    throw std::runtime_error("'" + input + "' is an MRPT rawlog, and this barymap was built without MRPT "
+                             "(install libmrpt-dev, then rebuild)");
+#endif
+  }
   if (bag) {
 #ifdef BARYMAP_WITH_ROSBAG
     try {
@@ -116,12 +139,15 @@ io::GnssFile readFixes(const std::string& input, const Args& args, std::vector<s
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss", "--topic", "--gnss-topic"},
-              {"--quiet", "--allow-degraded", "--utm", "--help", "-h"});
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss", "--topic", "--gnss-topic", "--sensor-label"},
+              {"--quiet", "--allow-degraded", "--utm", "--simplemap", "--help", "-h"});
+#ifndef BARYMAP_WITH_MRPT
+    if (args.has("--simplemap")) throw UsageError("--simplemap needs MRPT, which this barymap was built without");
+#endif
     const bool with_gnss = args.has("--gnss") || args.has("--gnss-topic");
     if (args.has("--gnss") && args.has("--gnss-topic")) throw UsageError("--gnss and --gnss-topic: give one source of fixes");
     if (args.has("--utm") && !with_gnss) throw UsageError("--utm needs --gnss or --gnss-topic (UTM needs a georeferenced map)");
-    if (args.positionals.size() != 1) throw UsageError("expected one input: a scan folder or a .bag file");
+    if (args.positionals.size() != 1) throw UsageError("expected one input: a scan folder, a .bag or a .rawlog file");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
     const std::string scans_dir = args.positionals[0];
@@ -166,15 +192,21 @@ int runMap(int argc, char** argv) {
     }
     // Taken before the work: a second run into the same folder is refused at once.
     io::OutputFolder out(out_dir, {"map.pcd", "map.ply", "map.las", "poses_kitti.txt", "trajectory_tum.txt",
-                                   "trajectory_utm.csv", "graph.g2o", "preview.png", "config_used.yaml", "georef.yaml",
-                                   "report.json"});
+                                   "trajectory_utm.csv", "graph.g2o", "preview.png", "map.simplemap", "config_used.yaml",
+                                   "georef.yaml", "report.json"});
     frontend::MappingResult result = frontend::runMapping(*source, config, progress, fixes);
     result.warnings.insert(result.warnings.begin(), input_warnings.begin(), input_warnings.end());
     Stopwatch stage;
     frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
     result.stage_seconds["map assembly"] += stage.lap();
-    const frontend::MapOutputs written = frontend::writeMappingOutputs(
+    frontend::MapOutputs written = frontend::writeMappingOutputs(
         out.staging(), result, *map, config, result.gnss_used ? &georef : nullptr, args.has("--utm"));
+#ifdef BARYMAP_WITH_MRPT
+    if (args.has("--simplemap")) {
+      mrpt::writeSimpleMap(out.staged("map.simplemap"), result);
+      written.files.push_back("map.simplemap");
+    }
+#endif
     if (args.has("--utm") && !result.gnss_used)
       result.warnings.push_back("--utm: the map is not georeferenced (too few GNSS fixes matched): no UTM outputs");
     io::writeFileAtomically(out.staged("config_used.yaml"), [&](std::ostream& os) { os << frontend::toYaml(config); });

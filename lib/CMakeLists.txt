@@ -11,3 +11,7 @@ add_subdirectory(sim)
 if(BARYMAP_WITH_ROSBAG)
   add_subdirectory(rosbag)
 endif()
+#   mrpt/     optional: MRPT 2.5 rawlogs in, simple maps out, poses and graphs both ways
+if(BARYMAP_WITH_MRPT)
+  add_subdirectory(mrpt)
+endif()

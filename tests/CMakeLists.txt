@@ -47,6 +47,7 @@ add_test(NAME find_package_consumer
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
     -DGENERATOR=${CMAKE_GENERATOR}
     -DSANITIZE=${BARYMAP_SANITIZE}
+    -DWITH_MRPT=${BARYMAP_WITH_MRPT}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(find_package_consumer PROPERTIES TIMEOUT 600)
 
@@ -72,6 +73,13 @@ if(BARYMAP_WITH_ROSBAG)
   target_link_libraries(test_rosbag PRIVATE barymap_rosbag Rosbag::storage yaml-cpp)
   target_compile_definitions(test_rosbag PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
   add_dependencies(test_rosbag barymap)
+endif()
+
+if(BARYMAP_WITH_MRPT)
+  barymap_test(test_mrpt mrpt/test_mrpt.cpp)
+  target_link_libraries(test_mrpt PRIVATE barymap_mrpt barymap_sim mrpt::maps mrpt::obs yaml-cpp)
+  target_compile_definitions(test_mrpt PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
+  add_dependencies(test_mrpt barymap)
 endif()
 
 # Fuzzing every reader with a mutation driver of our own: the regression corpus (every input that

@@ -6,3 +6,10 @@ find_package(barymap REQUIRED)  # no components: every dependency of every compo
 add_executable(consumer main.cpp)
 target_link_libraries(consumer PRIVATE barymap::backend barymap::io barymap::frontend)
 target_compile_definitions(consumer PRIVATE BARYMAP_DEFAULT_CONFIG="${barymap_DEFAULT_CONFIG}")
+
+# The optional MRPT component, when the package has it: a graph handed over from MRPT.
+find_package(barymap QUIET COMPONENTS mrpt)
+if(barymap_mrpt_FOUND)
+  add_executable(consumer_mrpt main_mrpt.cpp)
+  target_link_libraries(consumer_mrpt PRIVATE barymap::mrpt)
+endif()

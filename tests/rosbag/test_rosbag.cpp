@@ -12,6 +12,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "../support/run_barymap.hpp"
+#include "../support/sequence.hpp"
 
 #include <gtest/gtest.h>
 
@@ -28,6 +29,7 @@ namespace fs = std::filesystem;
 
 using barymap::test::run;
 using barymap::test::slurp;
+using barymap::test::maxPoseDifference;
 
 ros::Time stamp(double seconds) {
   auto whole = static_cast<std::uint32_t>(std::floor(seconds));
@@ -46,12 +48,9 @@ sensor_msgs::PointField field(const std::string& name, std::uint32_t offset, std
 // float64 when they have per-point time), /fix (NavSatFix from gnss.csv), and /decoy (another
 // PointCloud2 topic, one message) when `decoy`.
 void writeBag(const fs::path& seq, const fs::path& bag_path, bool decoy) {
-  std::vector<double> times;
-  std::ifstream times_file(seq / "times.txt");
-  for (double t; times_file >> t;) times.push_back(t);
-  std::vector<fs::path> scans;
-  for (const auto& e : fs::directory_iterator(seq / "scans")) scans.push_back(e.path());
-  std::sort(scans.begin(), scans.end());
+  const barymap::test::SequenceFiles files = barymap::test::sequenceFiles(seq);
+  const std::vector<fs::path>& scans = files.scans;
+  const std::vector<double>& times = files.times;
   ASSERT_EQ(scans.size(), times.size());
   rosbag::Bag bag(bag_path.string(), rosbag::bagmode::Write);
   for (size_t k = 0; k < scans.size(); ++k) {
@@ -93,12 +92,6 @@ void writeBag(const fs::path& seq, const fs::path& bag_path, bool decoy) {
   }
 }
 
-double maxPoseDifference(const fs::path& a, const fs::path& b) {
-  const auto pa = barymap::io::readTrajectory(a.string()), pb = barymap::io::readTrajectory(b.string());
-  EXPECT_EQ(pa.T_world_pose.size(), pb.T_world_pose.size());
-  if (pa.T_world_pose.size() != pb.T_world_pose.size() || pa.T_world_pose.empty()) return 1e9;
-  return barymap::absoluteTrajectoryError(pa.T_world_pose, pb.T_world_pose, false).max;
-}
 
 TEST(RosBag, MapsToTheSamePosesAsTheFolderAndNavSatFixStandsInForTheCsv) {
   const fs::path dir = fs::temp_directory_path() / "barymap_rosbag_town";
