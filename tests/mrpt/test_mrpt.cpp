@@ -16,7 +16,9 @@
 #include <mrpt/maps/CPointsMapXYZI.h>
 #include <mrpt/maps/CSimpleMap.h>
 #include <mrpt/obs/CActionCollection.h>
+#include <mrpt/obs/CObservation3DRangeScan.h>
 #include <mrpt/obs/CObservationOdometry.h>
+#include <mrpt/obs/CObservationVelodyneScan.h>
 #include <mrpt/obs/CObservationPointCloud.h>
 #include <mrpt/obs/CSensoryFrame.h>
 #include <mrpt/serialization/CArchive.h>
@@ -28,6 +30,8 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -158,6 +162,82 @@ TEST(Mrpt, SensoryFrameRawlogReadsAsBareObservations) {
     EXPECT_EQ(frames.scans().files[k].time, files.times[k]);
   }
   fs::remove_all(dir);
+}
+
+// A VLP-16 sweep of raw packets inside a 10 m sphere, on a mast 1.5 m up (sensorPose), and a
+// depth camera facing a wall 4 m away: read from a rawlog as points in the vehicle frame by MRPT's
+// own unprojection, the Velodyne with per-point time across its packets.
+TEST(Mrpt, VelodynePacketsAndDepthImagesBecomePoints) {
+  const fs::path path = fs::temp_directory_path() / "barymap_mrpt_sensors.rawlog";
+  const int packets = 75;  // 0.1 s of a VLP-16 at 10 Hz, about 270 degrees
+  {
+    mrpt::io::CFileGZOutputStream file(path.string());
+    auto out = mrpt::serialization::archiveFrom(file);
+    mrpt::obs::CObservationVelodyneScan velodyne;
+    velodyne.sensorLabel = "vlp16";
+    velodyne.timestamp = mrpt::Clock::fromDouble(1700000000.0);
+    velodyne.sensorPose = mrpt::poses::CPose3D(0, 0, 1.5, 0, 0, 0);
+    velodyne.calibration = mrpt::obs::VelodyneCalibration::LoadDefaultCalibration("VLP16");
+    ASSERT_FALSE(velodyne.calibration.empty());
+    for (int k = 0; k < packets; ++k) {
+      std::array<std::uint8_t, 1206> raw{};
+      for (int b = 0; b < 12; ++b) {
+        std::uint8_t* block = raw.data() + 100 * b;
+        const std::uint16_t header = 0xEEFF, rotation = static_cast<std::uint16_t>((k * 12 + b) * 40 % 36000);
+        std::memcpy(block, &header, 2);
+        std::memcpy(block + 2, &rotation, 2);
+        for (int l = 0; l < 32; ++l) {
+          const std::uint16_t distance = 5000;  // 2 mm units: 10 m
+          std::memcpy(block + 4 + 3 * l, &distance, 2);
+          block[4 + 3 * l + 2] = static_cast<std::uint8_t>(10 + l);
+        }
+      }
+      const std::uint32_t gps = static_cast<std::uint32_t>(k * 1330);  // microseconds past the hour
+      std::memcpy(raw.data() + 1200, &gps, 4);
+      raw[1204] = 0x37;  // strongest return
+      raw[1205] = 0x22;  // VLP-16
+      mrpt::obs::CObservationVelodyneScan::TVelodyneRawPacket packet;
+      std::memcpy(&packet, raw.data(), sizeof packet);
+      velodyne.scan_packets.push_back(packet);
+    }
+    out << velodyne;
+    mrpt::obs::CObservation3DRangeScan depth;
+    depth.sensorLabel = "depth";
+    depth.timestamp = mrpt::Clock::fromDouble(1700000000.5);
+    depth.hasRangeImage = true;
+    depth.range_is_depth = true;
+    depth.rangeUnits = 0.001f;
+    depth.rangeImage_setSize(48, 64);
+    depth.rangeImage.fill(4000);  // 4 m depth everywhere
+    depth.cameraParams.ncols = 64, depth.cameraParams.nrows = 48;
+    depth.cameraParams.fx(50), depth.cameraParams.fy(50), depth.cameraParams.cx(32), depth.cameraParams.cy(24);
+    depth.sensorPose = mrpt::poses::CPose3D(0.2, 0, 1.0, 0, 0, 0);
+    out << depth;
+  }
+  const barymap::mrpt::RawlogScanSource velodyne(path.string(), "vlp16");
+  ASSERT_EQ(velodyne.scans().files.size(), 1u);
+  barymap::frontend::Cloud cloud;
+  std::string error;
+  std::vector<double> time;
+  ASSERT_TRUE(velodyne.read(0, cloud, error, &time)) << error;
+  EXPECT_GE(cloud.size(), static_cast<size_t>(packets * 12 * 16));  // a firing of 16 lasers per block at least
+  double worst = 0.0;
+  for (const auto& p : cloud) worst = std::max(worst, std::abs(std::hypot(p.x, p.y, p.z - 1.5) - 10.0));
+  EXPECT_LT(worst, 0.1) << "every return 10 m from the sensor, 1.5 m above the vehicle frame";
+  ASSERT_EQ(time.size(), cloud.size());
+  const auto [lo, hi] = std::minmax_element(time.begin(), time.end());
+  EXPECT_EQ(*lo, 0.0);
+  EXPECT_NEAR(*hi, (packets - 1) * 1.33e-3, 2e-3) << "the packets span the sweep";
+
+  const barymap::mrpt::RawlogScanSource depth(path.string(), "depth");
+  ASSERT_TRUE(depth.read(0, cloud, error, nullptr)) << error;
+  EXPECT_EQ(cloud.size(), 48u * 64u);
+  // MRPT's camera frame looks along +x of the vehicle once sensorPose is applied: a wall at x = 4.2.
+  double wall = 0.0;
+  for (const auto& p : cloud) wall = std::max(wall, std::abs(p.x - 4.2));
+  EXPECT_LT(wall, 1e-3);
+  EXPECT_EQ(depth.scans().files[0].time, 1700000000.5);
+  fs::remove(path);
 }
 
 // Graphs both ways: poses and ids kept; the information converted so that MRPT's own chi2 of
