@@ -160,6 +160,43 @@ TEST(RosBag, PerPointTimeIsReadAndDeskews) {
   fs::remove_all(dir);
 }
 
+// NavSatFix: no fix and impossible coordinates are skipped with where and why; an unknown
+// covariance takes the defaults, with one warning; a wrong topic names the NavSatFix topics.
+TEST(RosBag, NavSatFixStatusCovarianceAndTopicErrors) {
+  const fs::path path = fs::temp_directory_path() / "barymap_rosbag_fixes.bag";
+  {
+    rosbag::Bag bag(path.string(), rosbag::bagmode::Write);
+    for (int k = 0; k < 5; ++k) {
+      sensor_msgs::NavSatFix fix;
+      fix.header.stamp = ros::Time(100 + k, 0);
+      fix.status.status = k == 1 ? sensor_msgs::NavSatStatus::STATUS_NO_FIX : sensor_msgs::NavSatStatus::STATUS_FIX;
+      fix.latitude = k == 2 ? 95.0 : 22.3, fix.longitude = 114.2, fix.altitude = 10;
+      fix.position_covariance = {4, 0, 0, 0, 9, 0, 0, 0, 16};
+      fix.position_covariance_type = k == 4 ? sensor_msgs::NavSatFix::COVARIANCE_TYPE_UNKNOWN
+                                            : sensor_msgs::NavSatFix::COVARIANCE_TYPE_DIAGONAL_KNOWN;
+      bag.write("/gps", fix.header.stamp, fix);
+    }
+  }
+  const barymap::rosbag::BagFixes fixes = barymap::rosbag::readBagFixes(path.string(), "/gps", 2.5, 5.0);
+  ASSERT_EQ(fixes.file.fixes.size(), 3u);
+  ASSERT_EQ(fixes.file.skipped.size(), 2u);
+  EXPECT_NE(fixes.file.skipped[0].find("/gps[1]: status NO_FIX"), std::string::npos) << fixes.file.skipped[0];
+  EXPECT_NE(fixes.file.skipped[1].find("/gps[2]: latitude"), std::string::npos) << fixes.file.skipped[1];
+  EXPECT_EQ(fixes.file.fixes[0].time, 100.0);
+  EXPECT_NEAR(fixes.file.fixes[0].sigma_h, std::sqrt(6.5), 1e-12);  // the mean of 4 and 9
+  EXPECT_NEAR(fixes.file.fixes[0].sigma_v, 4.0, 1e-12);
+  EXPECT_EQ(fixes.file.fixes[2].sigma_h, 2.5);
+  ASSERT_EQ(fixes.warnings.size(), 1u);
+  EXPECT_NE(fixes.warnings[0].find("1 fixes of /gps have no covariance"), std::string::npos) << fixes.warnings[0];
+  try {
+    barymap::rosbag::readBagFixes(path.string(), "/fix");
+    ADD_FAILURE() << "a missing topic was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("/gps (5)"), std::string::npos) << e.what();
+  }
+  fs::remove(path);
+}
+
 // A message whose layout does not fit its data is a skipped scan with the reason, not a crash.
 TEST(RosBag, MalformedCloudIsSkippedWithTheReason) {
   const fs::path path = fs::temp_directory_path() / "barymap_rosbag_bad.bag";
