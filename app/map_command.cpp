@@ -48,6 +48,9 @@ const char* kHelp =
     "options:\n"
     "  -o, --output DIR    output folder (created; files are replaced atomically)\n"
     "  --config FILE       YAML configuration (see config/default.yaml for every key)\n"
+    "  --preset NAME       vehicle (road vehicles: turns of at most 60 deg/s, a keyframe every\n"
+    "                      metre) or handheld (walking or jogging: at most 3 m/s); the defaults fit any\n"
+    "                      carrier up to 40 m/s; --config and --set apply on top\n"
     "  --set KEY=VALUE     override one key, e.g. --set registration.method=icp (repeatable)\n"
     "  --gnss FILE         fuse GNSS fixes (CSV time,lat,lon,alt,sigma_h,sigma_v, alt may be\n"
     "                      empty), matched to keyframes by time (gnss.max_gap); the outputs are\n"
@@ -139,7 +142,8 @@ io::GnssFile readFixes(const std::string& input, const Args& args, std::vector<s
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--set", "--gnss", "--topic", "--gnss-topic", "--sensor-label"},
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--preset", "--set", "--gnss", "--topic", "--gnss-topic",
+               "--sensor-label"},
               {"--quiet", "--allow-degraded", "--utm", "--simplemap", "--help", "-h"});
 #ifndef BARYMAP_WITH_MRPT
     if (args.has("--simplemap")) throw UsageError("--simplemap needs MRPT, which this barymap was built without");
@@ -155,7 +159,15 @@ int runMap(int argc, char** argv) {
     if (std::filesystem::exists(out_dir) && std::filesystem::equivalent(out_dir, scans_dir, ec))
       throw UsageError("the output folder is the scan folder '" + scans_dir + "': the next run would read map.pcd as a scan");
     frontend::MappingConfig config;
-    if (args.has("--config")) config = frontend::loadMappingConfig(args.get("--config"));
+    // Defaults, then the preset, then the file, then --set: the later wins.
+    if (args.has("--preset")) {
+      try {
+        frontend::applyPreset(config, args.get("--preset"));
+      } catch (const std::invalid_argument& e) {
+        throw UsageError(std::string("--preset: ") + e.what());
+      }
+    }
+    if (args.has("--config")) config = frontend::loadMappingConfig(args.get("--config"), config);
     // A bad --set is a usage error (exit 2); a bad --config file is bad input (exit 1).
     for (const std::string& s : args.all["--set"]) {
       try {

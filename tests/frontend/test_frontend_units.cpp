@@ -130,6 +130,42 @@ TEST(Preprocess, VoxelGridFiltersMapsBeyondPclsIndexRange) {
   EXPECT_EQ(voxelDownsample(cloud, 0.1)->size(), distinct.size());
 }
 
+// Presets change only the keys they name, to valid values; an unknown one names the choices.
+TEST(Config, PresetsSetTheirKeysAndNothingElse) {
+  const MappingConfig defaults;
+  for (const std::string& name : presetNames()) {
+    MappingConfig c;
+    applyPreset(c, name);
+    validate(c);
+    // Undoing the preset's keys with the defaults' values gives the defaults back exactly.
+    MappingConfig undone = c;
+    for (const std::string& assignment : presetOverrides(name)) {
+      const std::string key = assignment.substr(0, assignment.find('='));
+      const std::string yaml = toYaml(defaults);
+      const std::string leaf = key.substr(key.find('.') + 1) + ": ";
+      const auto section = yaml.find(key.substr(0, key.find('.')) + ":\n");
+      const auto at = yaml.find("\n  " + leaf, section);
+      ASSERT_NE(at, std::string::npos) << key;
+      const auto end = yaml.find('\n', at + 1);
+      applyOverride(undone, key + "=" + yaml.substr(at + 3 + leaf.size(), end - at - 3 - leaf.size()));
+    }
+    EXPECT_EQ(toYaml(undone), toYaml(defaults)) << name;
+  }
+  MappingConfig handheld;
+  applyPreset(handheld, "handheld");
+  EXPECT_EQ(handheld.motion.max_speed, 3.0);
+  MappingConfig vehicle;
+  applyPreset(vehicle, "vehicle");
+  EXPECT_EQ(vehicle.motion.max_angular_rate_deg, 60.0);
+  EXPECT_EQ(vehicle.keyframes.min_distance, 1.0);
+  try {
+    applyPreset(vehicle, "vehicel");
+    ADD_FAILURE() << "an unknown preset was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("(did you mean vehicle?)"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Config, UnknownKeysWrongTypesAndBadValuesNameTheKey) {
   const fs::path dir = scratch("config");
   std::ofstream(dir / "a.yaml") << "registration:\n  max_iteration: 3\n";

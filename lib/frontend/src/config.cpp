@@ -213,6 +213,36 @@ std::string toString(const MapFormats& f) {
   return s;
 }
 
+namespace {
+// Physical bounds of each carrier, not fits to a sequence (docs/design.md, "Presets").
+const std::vector<std::pair<std::string, std::vector<std::string>>>& presets() {
+  static const std::vector<std::pair<std::string, std::vector<std::string>>> table = {
+      {"vehicle",
+       {"motion.max_speed=40", "motion.max_acceleration=6", "motion.max_angular_rate_deg=60",
+        "motion.prior_horizon=2", "keyframes.min_distance=1"}},
+      {"handheld", {"motion.max_speed=3", "motion.max_acceleration=6", "motion.max_angular_rate_deg=180"}},
+  };
+  return table;
+}
+}  // namespace
+
+std::vector<std::string> presetNames() {
+  std::vector<std::string> names;
+  for (const auto& [name, overrides] : presets()) names.push_back(name);
+  return names;
+}
+
+std::vector<std::string> presetOverrides(const std::string& name) {
+  for (const auto& [preset, overrides] : presets())
+    if (preset == name) return overrides;
+  throw std::invalid_argument("unknown preset '" + name + "' (expected vehicle or handheld)" +
+                              io::suggestion(name, presetNames()));
+}
+
+void applyPreset(MappingConfig& config, const std::string& name) {
+  for (const std::string& assignment : presetOverrides(name)) applyOverride(config, assignment);
+}
+
 SolveOptions solveOptions(const BackendConfig& backend) {
   SolveOptions options;
   options.mode = backend.mode;

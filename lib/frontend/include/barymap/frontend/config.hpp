@@ -5,6 +5,7 @@
 #include <barymap/backend/solve_options.hpp>
 
 #include <string>
+#include <vector>
 
 namespace barymap::frontend {
 
@@ -156,6 +157,12 @@ MappingConfig loadMappingConfig(const std::string& path, MappingConfig base = {}
 void applyOverride(MappingConfig& config, const std::string& assignment);
 // Checks ranges; throws std::invalid_argument naming the key.
 void validate(const MappingConfig& config);
+// What a carrier can do, as overrides of the defaults (which fit any carrier up to 40 m/s):
+// "vehicle" (road vehicles: turns of at most 60 deg/s, a keyframe every metre) or "handheld"
+// (walking or jogging: at most 3 m/s). presetOverrides() lists them as "key=value".
+std::vector<std::string> presetNames();
+std::vector<std::string> presetOverrides(const std::string& name);
+void applyPreset(MappingConfig& config, const std::string& name);
 // The configuration as YAML (written next to the outputs, and the source of config/default.yaml).
 std::string toYaml(const MappingConfig& config);
 // The back end's options from the backend section.
