@@ -1,5 +1,6 @@
 barymap_library(backend
   SOURCES
+    src/cores.cpp
     src/pose_graph.cpp
     src/se3.cpp
     src/metrics.cpp

@@ -1,6 +1,8 @@
 // Back end (internal): thread settings of the factorisations (see threads.hpp).
 #include "threads.hpp"
 
+#include <barymap/backend/cores.hpp>
+
 #include <dlfcn.h>
 
 #include <pthread.h>
@@ -36,19 +38,9 @@ bool twoThreads() {
   static const bool allowed = [] {
     const char* v = std::getenv("BARYMAP_THREADS");
     const int threads = v ? std::max(1, std::atoi(v)) : 2;
-    // The CPUs this process may run on (a container's or taskset's), not the machine's: the
-    // helper waits actively, and on one CPU it would take turns with the thread it helps.
-    int cpus = static_cast<int>(std::thread::hardware_concurrency());
-#if defined(__linux__)
-    cpu_set_t mask;
-    if (sched_getaffinity(0, sizeof mask, &mask) == 0) cpus = CPU_COUNT(&mask);
-    // A cgroup v2 CPU quota below two CPUs (a container run with --cpus=1) counts as one.
-    if (std::FILE* f = std::fopen("/sys/fs/cgroup/cpu.max", "r")) {
-      double quota = 0.0, period = 0.0;
-      if (std::fscanf(f, "%lf %lf", &quota, &period) == 2 && period > 0.0 && quota < 2.0 * period) cpus = 1;
-      std::fclose(f);
-    }
-#endif
+    // The CPUs this process may use: the helper waits actively, and on one CPU it would take
+    // turns with the thread it helps.
+    const int cpus = availableCores();
     return threads >= 2 && cpus >= 2;
   }();
   return allowed;
