@@ -70,7 +70,11 @@ const char* kHelp =
     "registration.max_degraded_share of the scans are degraded, every output is still written but\n"
     "report.json says \"status\": \"degraded\" with the scan ranges, and the exit code is 3.\n"
     "When input was skipped (an unreadable scan, whose pose is interpolated; a bad GNSS line), the\n"
-    "status is \"partial\", the skipped files are listed, and the exit code is 3 as well.\n";
+    "status is \"partial\", the skipped files are listed, and the exit code is 3 as well.\n"
+    "\n"
+    "Long sequences: --set scale.chunk_scans=100 tracks chunks of 100 scans on scale.workers threads\n"
+    "(default: every core), joined where they meet, then searches loops and solves once; the poses do\n"
+    "not depend on the number of workers (a folder only: bags and rawlogs are read in one pass).\n";
 
 double peakMemoryMb() {
   rusage usage{};

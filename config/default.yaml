@@ -102,3 +102,8 @@ map:
   preview_size: 1024    # pixels; preview.png is square
   format: pcd           # map files: pcd, ply, las, or several comma-separated ("pcd,las"); map.las
                         # is LAS 1.4 at 1 mm, in UTM with its CRS when the run is georeferenced
+
+scale:                  # chunked mapping: odometry of chunks of scans on several threads
+  chunk_scans: 0        # scans per chunk; 0: one pass over the whole sequence
+  chunk_overlap: 10     # scans before each chunk its odometry runs over first (not kept)
+  workers: 0            # chunks tracked at once; 0: the available cores

@@ -68,6 +68,11 @@ target_compile_definitions(test_mapping_e2e PRIVATE
   BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 add_dependencies(test_mapping_e2e barymap)
 
+barymap_test(test_chunked_mapping frontend/test_chunked_mapping.cpp)
+target_link_libraries(test_chunked_mapping PRIVATE barymap_frontend yaml-cpp)
+target_compile_definitions(test_chunked_mapping PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
+add_dependencies(test_chunked_mapping barymap)
+
 if(BARYMAP_WITH_ROSBAG)
   barymap_test(test_rosbag rosbag/test_rosbag.cpp)
   target_link_libraries(test_rosbag PRIVATE barymap_rosbag Rosbag::storage yaml-cpp)

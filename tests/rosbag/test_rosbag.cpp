@@ -147,7 +147,9 @@ TEST(RosBag, PerPointTimeIsReadAndDeskews) {
                 dir / "sim.log"),
             0);
   writeBag(dir / "seq", dir / "seq.bag", false);
-  ASSERT_EQ(run("map " + (dir / "seq.bag").string() + " -o " + (dir / "bag_out").string() + " --quiet --allow-degraded",
+  // A bag is read in order: chunks are not used, with a warning, and the run is the one pass.
+  ASSERT_EQ(run("map " + (dir / "seq.bag").string() + " -o " + (dir / "bag_out").string() +
+                    " --quiet --allow-degraded --set scale.chunk_scans=20",
                 dir / "bag.log"),
             0)
       << slurp(dir / "bag.log");
@@ -156,6 +158,10 @@ TEST(RosBag, PerPointTimeIsReadAndDeskews) {
             0);
   const YAML::Node report = YAML::LoadFile((dir / "bag_out" / "report.json").string());
   EXPECT_EQ(report["deskewed_scans"].as<int>(), 30);
+  EXPECT_EQ(report["chunks"].as<int>(), 1);
+  bool warned = false;
+  for (const auto& w : report["warnings"]) warned |= w.as<std::string>().find("scale.chunk_scans is not used") == 0;
+  EXPECT_TRUE(warned);
   EXPECT_LT(maxPoseDifference(dir / "bag_out" / "poses_kitti.txt", dir / "dir_out" / "poses_kitti.txt"), 1e-9);
   fs::remove_all(dir);
 }

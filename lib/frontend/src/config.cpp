@@ -133,6 +133,9 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size, 16, 4096)},
       {"map.format", Field{[](MappingConfig& c, const YAML::Node& n) { c.map.format = parseMapFormats(n.as<std::string>()); },
                            [](const MappingConfig& c) { return toString(c.map.format); }}},
+      {"scale.chunk_scans", field(&MappingConfig::scale, &ScaleConfig::chunk_scans, 0, 1e9)},
+      {"scale.chunk_overlap", field(&MappingConfig::scale, &ScaleConfig::chunk_overlap, 1, 1e6)},
+      {"scale.workers", field(&MappingConfig::scale, &ScaleConfig::workers, 0, 1024)},
   };
   return table;
 }
@@ -295,6 +298,9 @@ void validate(const MappingConfig& c) {
   if (c.registration.max_correspondence_coarse > c.registration.max_correspondence_wide)
     throw std::invalid_argument(
         "configuration key 'registration.max_correspondence_coarse' must not exceed max_correspondence_wide");
+  if (c.scale.chunk_scans != 0 && c.scale.chunk_scans < 2 * c.scale.chunk_overlap)
+    throw std::invalid_argument("configuration key 'scale.chunk_scans' must be 0 (no chunks) or at least twice "
+                                "scale.chunk_overlap, got " + std::to_string(c.scale.chunk_scans));
 }
 
 std::string toYaml(const MappingConfig& c) {

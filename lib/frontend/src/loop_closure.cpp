@@ -5,7 +5,9 @@
 #include <barymap/frontend/registration.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
+#include <thread>
 
 namespace barymap::frontend {
 
@@ -23,46 +25,104 @@ void LoopCloser::addKeyframe(int k, const Keyframe& keyframe) {
   if (!index_stale_) index_.insert(k, keyframe.T_world.translation(), keyframe.travelled);
 }
 
-bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool online,
-                        std::vector<LoopAttempt>& attempts) {
-  if (q % config_.every_keyframes != 0) return false;
-  Stopwatch watch;
+void LoopCloser::refreshIndex(const std::vector<Keyframe>& keyframes) {
+  if (!index_stale_) return;
+  index_.clear();
+  for (size_t k = 0; k < keyframes.size(); ++k)
+    index_.insert(static_cast<int>(k), keyframes[k].T_world.translation(), keyframes[k].travelled);
+  index_stale_ = false;
+}
+
+LoopCloser::Plan LoopCloser::plan(int q, const std::vector<Keyframe>& keyframes, bool online) const {
+  Plan p;
+  p.q = q;
+  if (q % config_.every_keyframes != 0) return p;
   const Keyframe& query = keyframes[q];
   // The last accepted loop says where its query keyframe is; until the graph agrees (its solve may
   // have left the loop out, uncorroborated), later queries are searched and registered from their
   // estimate moved by the same correction, so the revisit's next loops can corroborate it.
-  Eigen::Isometry3d estimate = query.T_world;
+  p.estimate = query.T_world;
   if (online && last_loop_ && query.travelled - last_loop_->travelled <= kCorrectionReach)
-    estimate = keyframes[last_loop_->k].T_world * last_loop_->T_k_q * keyframes[last_loop_->q].T_world.inverse() *
-               query.T_world;
+    p.estimate = keyframes[last_loop_->k].T_world * last_loop_->T_k_q * keyframes[last_loop_->q].T_world.inverse() *
+                 query.T_world;
   // Once optimised, a candidate farther than a loop may be long cannot pass: it is not tried.
   const double drift = config_.radius_per_travel * std::max(0.0, query.travelled - last_loop_travelled_);
   const double radius = online ? config_.search_radius + drift
                                : std::min(config_.search_radius, config_.max_offset + config_.recheck_margin);
-  if (index_stale_) {
-    index_.clear();
-    for (size_t k = 0; k < keyframes.size(); ++k)
-      index_.insert(static_cast<int>(k), keyframes[k].T_world.translation(), keyframes[k].travelled);
-    index_stale_ = false;
-  }
   // A candidate less than twice the radius behind along the path is the road just driven, not a
   // revisit.
   const double gap = std::max(config_.min_travel_gap, 2 * radius);
-  const auto candidates =
-      index_.query(estimate.translation(), query.travelled, radius, gap, config_.max_candidates,
-                   [&](int k) { return k >= q || tried_.count({k, q}) > 0; });
+  p.candidates = index_.query(p.estimate.translation(), query.travelled, radius, gap, config_.max_candidates,
+                              [&](int k) { return k >= q || tried_.count({k, q}) > 0; });
+  return p;
+}
+
+bool LoopCloser::commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, double travelled,
+                        std::vector<LoopAttempt>& attempts) {
   bool accepted_any = false;
-  for (const auto& [distance, k] : candidates) {
-    tried_.insert({k, q});
-    attempts.push_back(verify(k, q, estimate, distance, keyframes));
-    if (attempts.back().accepted) {
-      accepted_any = true;
-      if (online) last_loop_ = LastLoop{k, q, loops_.back().T_a_b, query.travelled};
+  for (size_t c = 0; c < plan.candidates.size(); ++c) {
+    const Verdict& v = verdicts[c];
+    tried_.insert({plan.candidates[c].second, plan.q});
+    attempts.push_back(v.attempt);
+    if (!v.attempt.accepted) continue;
+    loops_.push_back(v.edge);
+    accepted_any = true;
+    if (online) last_loop_ = LastLoop{v.edge.kf_a, plan.q, v.edge.T_a_b, travelled};
+  }
+  if (accepted_any) last_loop_travelled_ = std::max(last_loop_travelled_, travelled);
+  return accepted_any;
+}
+
+bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool online,
+                        std::vector<LoopAttempt>& attempts) {
+  Stopwatch watch;
+  refreshIndex(keyframes);
+  const Plan p = plan(q, keyframes, online);
+  std::vector<Verdict> verdicts;
+  for (const auto& [distance, k] : p.candidates)
+    verdicts.push_back(verify(k, q, p.estimate, distance, keyframes, online ? q : static_cast<int>(keyframes.size()) - 1));
+  const bool accepted = commit(p, verdicts, online, keyframes[q].travelled, attempts);
+  seconds_ += watch.elapsed();
+  return accepted;
+}
+
+size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes,
+                                 bool online, bool stop_at_loop, int threads, std::vector<LoopAttempt>& attempts) {
+  Stopwatch watch;
+  refreshIndex(keyframes);
+  std::vector<Plan> plans;
+  std::vector<std::pair<size_t, size_t>> jobs;  // (plan, candidate)
+  for (int q : queries) {
+    plans.push_back(plan(q, keyframes, online));
+    for (size_t c = 0; c < plans.back().candidates.size(); ++c) jobs.emplace_back(plans.size() - 1, c);
+  }
+  std::vector<std::vector<Verdict>> verdicts(plans.size());
+  for (size_t i = 0; i < plans.size(); ++i) verdicts[i].resize(plans[i].candidates.size());
+  std::atomic<size_t> next{0};
+  const auto work = [&]() {
+    for (size_t j = next++; j < jobs.size(); j = next++) {
+      const Plan& p = plans[jobs[j].first];
+      const auto& [distance, k] = p.candidates[jobs[j].second];
+      verdicts[jobs[j].first][jobs[j].second] =
+          verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1);
+    }
+  };
+  {
+    std::vector<std::thread> helpers;
+    for (int t = 1; t < std::min<int>(threads, static_cast<int>(jobs.size())); ++t) helpers.emplace_back(work);
+    work();
+    for (std::thread& t : helpers) t.join();
+  }
+  size_t done = 0;
+  for (; done < plans.size(); ++done) {
+    const bool accepted = commit(plans[done], verdicts[done], online, keyframes[plans[done].q].travelled, attempts);
+    if (accepted && stop_at_loop) {
+      ++done;
+      break;
     }
   }
-  if (accepted_any) last_loop_travelled_ = std::max(last_loop_travelled_, query.travelled);
   seconds_ += watch.elapsed();
-  return accepted_any;
+  return done;
 }
 
 namespace {
@@ -73,17 +133,18 @@ std::string fewMatched(double min_ratio) {
 }
 }  // namespace
 
-double LoopCloser::maxOffset(const std::vector<Keyframe>& keyframes) const {
+double LoopCloser::maxOffset(const std::vector<Keyframe>& keyframes, int last) const {
   // On a revisit the nearest keyframe may be half a keyframe spacing away: with keyframes metres
-  // apart (a vehicle), the bound grows to 0.6 of the mean spacing.
-  const double spacing = keyframes.size() > 1 ? keyframes.back().travelled / (keyframes.size() - 1) : 0.0;
+  // apart (a vehicle), the bound grows to 0.6 of the mean spacing (of the keyframes up to `last`).
+  const double spacing = last > 0 ? keyframes[last].travelled / last : 0.0;
   return std::max(config_.max_offset, 0.6 * spacing);
 }
 
-LoopAttempt LoopCloser::verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
-                               const std::vector<Keyframe>& keyframes) {
+LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
+                                       const std::vector<Keyframe>& keyframes, int last) const {
   const Keyframe& query = keyframes[q];
-  LoopAttempt attempt;
+  Verdict verdict;
+  LoopAttempt& attempt = verdict.attempt;
   attempt.query_scan = query.scan;
   attempt.candidate_scan = keyframes[k].scan;
   attempt.distance = distance;
@@ -94,7 +155,7 @@ LoopAttempt LoopCloser::verify(int k, int q, const Eigen::Isometry3d& estimate, 
       appendCloud(target, transformedCloud(keyframes[m].registration_cloud, keyframes[m].T_world));
   if (static_cast<int>(target.points->size()) < config_.min_target_points) {
     attempt.reason = "target submap too small";
-    return attempt;
+    return verdict;
   }
   Registration registration(registration_);
   registration.setTarget(target);
@@ -121,13 +182,13 @@ LoopAttempt LoopCloser::verify(int k, int q, const Eigen::Isometry3d& estimate, 
   if (!r.converged) attempt.reason = "registration did not converge";
   else if (r.fitness > config_.max_fitness) attempt.reason = "fitness above loop_closure.max_fitness";
   else if (r.inlier_ratio < config_.min_inlier_ratio) attempt.reason = fewMatched(config_.min_inlier_ratio);
-  else if (attempt.offset > maxOffset(keyframes)) attempt.reason = "offset above loop_closure.max_offset";
+  else if (attempt.offset > maxOffset(keyframes, last)) attempt.reason = "offset above loop_closure.max_offset";
   else if (!agree) attempt.reason = "a second start (the candidate's pose) registered elsewhere";
   else {
     attempt.accepted = true;
-    loops_.push_back({k, q, T_k_q, edgeInformation(variance_, r.fitness, variance_.loop_variance_factor)});
+    verdict.edge = {k, q, T_k_q, edgeInformation(variance_, r.fitness, variance_.loop_variance_factor)};
   }
-  return attempt;
+  return verdict;
 }
 
 }  // namespace barymap::frontend

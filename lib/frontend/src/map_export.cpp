@@ -259,6 +259,8 @@ io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
   j["keyframes"] = static_cast<std::int64_t>(r.keyframe_scans.size());
   j["degraded_registrations"] = degraded;
   j["deskewed_scans"] = r.deskewed_scans;
+  j["chunks"] = r.chunks;
+  j["chunk_workers"] = r.chunk_workers;
   int degenerate = 0;
   for (const OdometryStep& step : r.registrations) degenerate += step.degenerate;
   j["degenerate_registrations"] = degenerate;

@@ -1,6 +1,7 @@
 // Front end: the mapping pipeline, composed of its parts (see mapping.hpp).
 #include <barymap/frontend/mapping.hpp>
 
+#include <barymap/backend/cores.hpp>
 #include <barymap/backend/optimize.hpp>
 #include <barymap/backend/timing.hpp>
 #include <barymap/frontend/keyframe_graph.hpp>
@@ -11,8 +12,12 @@
 #include <cctype>
 #include <filesystem>
 
+#include <atomic>
+#include <exception>
 #include <future>
+#include <mutex>
 #include <stdexcept>
+#include <thread>
 
 namespace barymap::frontend {
 
@@ -26,7 +31,8 @@ class Mapper {
         out_(out),
         fixes_(fixes),
         odometry_(config.registration, config.motion, config.variance),
-        loops_(config.loop_closure, config.registration, config.variance) {
+        loops_(config.loop_closure, config.registration, config.variance),
+        threads_(config.scale.workers > 0 ? config.scale.workers : availableCores()) {
     const int n = static_cast<int>(out_.scans.size());
     out_.skipped.assign(n, false);
     out_.skip_reasons.assign(n, "");
@@ -42,26 +48,63 @@ class Mapper {
     out_.skip_reasons[index] = why;
   }
 
+  // The first scan added at or after each of these indices becomes a keyframe (a chunk's ends).
+  void forceKeyframes(std::vector<int> from) { force_from_ = std::move(from); }
+  bool forcedAll() const { return force_from_.empty(); }
+
   void addScan(int index, const PreparedScan& scan) {
     const OdometryStep step = odometry_.track(scan.registration, out_.scans[index].time, keyframes_);
     out_.degraded[index] = step.degraded;
     out_.registrations[index] = step;
     const bool first = keyframes_.empty();
+    bool forced = false;
+    while (!force_from_.empty() && index >= force_from_.front()) force_from_.erase(force_from_.begin()), forced = true;
     const Eigen::Isometry3d T_kf_scan =
         first ? Eigen::Isometry3d::Identity() : keyframes_.back().T_world.inverse() * step.T_world_scan;
-    if (first || isNewKeyframe(T_kf_scan, c_.keyframes))
+    if (first || forced || isNewKeyframe(T_kf_scan, c_.keyframes))
       addKeyframe(index, step, scan);
     else
       attached_[index] = {static_cast<int>(keyframes_.size()) - 1, T_kf_scan};
+  }
+
+  const std::vector<Keyframe>& keyframes() const { return keyframes_; }
+  const std::vector<KeyframeEdge>& odometryEdges() const { return odometry_edges_; }
+  const std::map<int, ScanAttachment>& attached() const { return attached_; }
+
+  // Keyframes tracked elsewhere (chunks, joined): their loops are searched in keyframe order, as
+  // the sequential run searches them while tracking, each accepted one followed by a solve.
+  void adopt(std::vector<Keyframe> keyframes, std::vector<KeyframeEdge> edges, std::map<int, ScanAttachment> attached) {
+    keyframes_ = std::move(keyframes);
+    odometry_edges_ = std::move(edges);
+    attached_ = std::move(attached);
+    for (size_t k = 0; k < keyframes_.size(); ++k) loops_.addKeyframe(static_cast<int>(k), keyframes_[k]);
+    if (!c_.loop_closure.enabled) return;
+    // A batch of queries is registered at once; the search stops after a query with a loop, and
+    // the queries after it wait for the solve, so the result is the one query by query.
+    std::vector<int> queries;
+    for (size_t k = 0; k < keyframes_.size(); k += c_.loop_closure.every_keyframes) queries.push_back(static_cast<int>(k));
+    for (size_t i = 0; i < queries.size();) {
+      const std::vector<int> batch(queries.begin() + i, queries.begin() + std::min(queries.size(), i + static_cast<size_t>(threads_)));
+      const size_t before = loops_.loops().size();
+      i += loops_.searchInOrder(batch, keyframes_, true, true, threads_, out_.loops);
+      if (loops_.loops().size() > before) optimise(false);
+    }
+  }
+
+  void addStageSeconds(MappingResult& out) const {
+    out.stage_seconds["odometry registration"] += odometry_.registrationSeconds();
+    out.stage_seconds["submap"] += odometry_.submapSeconds();
   }
 
   void finish() {
     if (keyframes_.empty()) throw std::runtime_error("no scan could be read and registered");
     if (c_.loop_closure.enabled && c_.loop_closure.recheck_after_optimise) {
       // With the drift closed, earlier keyframes may now lie within the search radius.
+      std::vector<int> queries;
+      for (size_t k = 0; k < keyframes_.size(); k += c_.loop_closure.every_keyframes) queries.push_back(static_cast<int>(k));
       for (int pass = 0; pass < c_.loop_closure.recheck_passes; ++pass) {
         const size_t before = loops_.loops().size();
-        for (size_t k = 0; k < keyframes_.size(); ++k) loops_.search(static_cast<int>(k), keyframes_, false, out_.loops);
+        loops_.searchInOrder(queries, keyframes_, false, false, threads_, out_.loops);
         if (loops_.loops().size() == before) break;
         optimise(false);
       }
@@ -81,8 +124,7 @@ class Mapper {
     if (static_cast<int>(last_outliers_.verdicts.size()) == out_.graph.numEdges() && last_outliers_.rejected > 0)
       out_.graph = withoutRejectedEdges(out_.graph, last_outliers_);
     for (const Keyframe& kf : keyframes_) out_.keyframe_scans.push_back(kf.scan);
-    out_.stage_seconds["odometry registration"] += odometry_.registrationSeconds();
-    out_.stage_seconds["submap"] += odometry_.submapSeconds();
+    addStageSeconds(out_);
     out_.stage_seconds["loop closure"] += loops_.seconds();
   }
 
@@ -162,6 +204,8 @@ class Mapper {
   std::vector<Keyframe> keyframes_;
   std::vector<KeyframeEdge> odometry_edges_;
   std::map<int, ScanAttachment> attached_;  // scans that are not keyframes
+  std::vector<int> force_from_;
+  int threads_;                             // loop registrations at once (rechecks, chunked runs)
   OutlierReport last_outliers_;             // of the last solve, over the keyframe graph's edges
 };
 
@@ -186,6 +230,161 @@ void binLayoutWarning(const ScanList& list, int bin_fields, std::vector<std::str
   }
 }
 
+// What reading a range of scans met: the readable ones and the first that was not.
+struct ReadCount {
+  int readable = 0;
+  std::string first_error;  // file and reason of the first unreadable scan
+  int last = -1;            // the last scan tracked
+};
+
+// Reads, prepares and tracks scans from `begin` until the end or until the mapper has made
+// every keyframe it was told to force. `counted(i)`: scan i is this run's own (progress,
+// counts); the others are a chunk's warm-up.
+ReadCount trackScans(const ScanSource& source, const MappingConfig& config, Mapper& mapper, MappingResult& out,
+                     int begin, bool stop_when_forced, const std::function<bool(int)>& counted,
+                     const std::function<void()>& scan_done) {
+  const int n = static_cast<int>(out.scans.size());
+  ReadCount count;
+  // One scan ahead on a second thread: reading and preprocessing overlap registration.
+  // The velocity deskews it: the odometry's latest when the read starts (two scans behind), so
+  // the result does not depend on thread timing.
+  auto launch = [&](int i) {
+    const Vector6d velocity = mapper.velocity();
+    return std::async(std::launch::async,
+                      [&, i, velocity]() { return prepareScan(source, static_cast<size_t>(i), config, velocity); });
+  };
+  std::future<PreparedScan> next = launch(begin);
+  for (int i = begin; i < n; ++i) {
+    PreparedScan scan = next.get();
+    if (i + 1 < n) next = launch(i + 1);
+    out.stage_seconds["read scans (prefetch thread)"] += scan.read_seconds;
+    out.stage_seconds["preprocess (prefetch thread)"] += scan.preprocess_seconds;
+    out.stage_seconds["covariances (prefetch thread)"] += scan.covariance_seconds;
+    const bool own = counted(i);
+    if (own) out.deskewed_scans += scan.deskewed;
+    if (!scan.ok) {
+      mapper.skip(i, scan.error);
+      if (own && count.first_error.empty()) count.first_error = out.scans[i].name + ": " + scan.error;
+    } else {
+      count.readable += own;
+      mapper.addScan(i, scan);
+    }
+    count.last = i;
+    if (own && scan_done) scan_done();
+    if (stop_when_forced && mapper.forcedAll()) break;
+  }
+  return count;
+}
+
+// A chunk of the sequence: its odometry starts at `begin` (warm-up), keeps its keyframes from
+// the first at or after `own` and ends with a keyframe at the first readable scan at or after
+// `end`, which the next chunk starts from.
+struct Chunk {
+  int begin = 0, own = 0, end = 0;
+};
+
+struct ChunkTrack {
+  MappingResult part;  // the per-scan records of the scans it tracked, its keyframes' clouds
+  std::vector<Keyframe> keyframes;
+  std::vector<KeyframeEdge> edges;
+  std::map<int, ScanAttachment> attached;
+  ReadCount count;
+  bool ended = false;  // it made its end keyframe (else it ran to the last scan)
+};
+
+std::vector<Chunk> cutChunks(int n, const ScaleConfig& scale) {
+  std::vector<Chunk> chunks;
+  for (int own = 0; own < n; own += scale.chunk_scans) {
+    // A short remainder joins the chunk before it.
+    const int end = n - own < scale.chunk_scans * 3 / 2 ? n : own + scale.chunk_scans;
+    chunks.push_back({std::max(0, own - scale.chunk_overlap), own, end});
+    if (end == n) break;
+  }
+  return chunks;
+}
+
+ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, const Chunk& chunk,
+                      const std::function<void()>& scan_done) {
+  ChunkTrack t;
+  t.part.scans = source.scans().files;
+  const int n = static_cast<int>(t.part.scans.size());
+  MappingConfig odometry_only = config;
+  odometry_only.loop_closure.enabled = false;
+  const std::vector<TimedFix> no_fixes;
+  Mapper mapper(odometry_only, t.part, no_fixes);
+  std::vector<int> force = {chunk.own};
+  if (chunk.end < n) force.push_back(chunk.end);
+  mapper.forceKeyframes(force);
+  t.count = trackScans(source, config, mapper, t.part, chunk.begin, chunk.end < n,
+                       [&](int i) { return i >= chunk.own && i < chunk.end; }, scan_done);
+  t.ended = chunk.end < n && mapper.forcedAll();
+  mapper.addStageSeconds(t.part);
+  t.keyframes = mapper.keyframes();
+  t.edges = mapper.odometryEdges();
+  t.attached = mapper.attached();
+  return t;
+}
+
+// Joins the chunks' tracks into one trajectory in the first chunk's frame: each chunk is moved
+// onto the keyframe it shares with the one before (that chunk's end keyframe, registered by its
+// odometry), and the records of the scans each one owns are copied into `out`.
+void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector<Keyframe>& keyframes,
+                std::vector<KeyframeEdge>& edges, std::map<int, ScanAttachment>& attached) {
+  int shared = -1;  // global index of the previous chunk's end keyframe
+  int own_from = 0;  // the first scan the next chunk owns
+  for (size_t j = 0; j < tracks.size(); ++j) {
+    ChunkTrack& t = tracks[j];
+    for (int i = own_from; i <= t.count.last; ++i) {
+      out.skipped[i] = t.part.skipped[i];
+      out.skip_reasons[i] = t.part.skip_reasons[i];
+      out.degraded[i] = t.part.degraded[i];
+      out.registrations[i] = t.part.registrations[i];
+    }
+    for (const auto& [name, seconds] : t.part.stage_seconds) out.stage_seconds[name] += seconds;
+    out.deskewed_scans += t.part.deskewed_scans;
+    // The chunk's first kept keyframe: the one it shares with the chunk before, or its first own.
+    const int first_scan = shared >= 0 ? keyframes[shared].scan : own_from;
+    int first = 0;
+    while (first < static_cast<int>(t.keyframes.size()) && t.keyframes[first].scan < first_scan) ++first;
+    if (first == static_cast<int>(t.keyframes.size())) {
+      if (shared >= 0)
+        throw std::runtime_error("chunk " + std::to_string(j + 1) + " lost track of the scan that joins it to chunk " +
+                                 std::to_string(j) + ": map without scale.chunk_scans");
+      own_from = t.count.last + 1;
+      continue;
+    }
+    Eigen::Isometry3d T_global_local = Eigen::Isometry3d::Identity();
+    double travel_offset = 0.0;
+    std::vector<int> global(t.keyframes.size(), -1);
+    if (shared >= 0) {
+      if (t.keyframes[first].scan != keyframes[shared].scan)
+        throw std::runtime_error("chunks " + std::to_string(j) + " and " + std::to_string(j + 1) +
+                                 " do not start and end at the same scan (" + out.scans[keyframes[shared].scan].name +
+                                 ", " + out.scans[t.keyframes[first].scan].name +
+                                 "): map without scale.chunk_scans");
+      T_global_local = keyframes[shared].T_world * t.keyframes[first].T_world.inverse();
+      travel_offset = keyframes[shared].travelled - t.keyframes[first].travelled;
+      global[first] = shared;
+    }
+    for (size_t k = first; k < t.keyframes.size(); ++k) {
+      if (global[k] >= 0) continue;
+      Keyframe kf = t.keyframes[k];
+      kf.T_world = T_global_local * kf.T_world;
+      kf.travelled += travel_offset;
+      global[k] = static_cast<int>(keyframes.size());
+      keyframes.push_back(std::move(kf));
+      out.keyframe_map_clouds.push_back(t.part.keyframe_map_clouds[k]);
+    }
+    for (const KeyframeEdge& e : t.edges)
+      if (e.kf_a >= first) edges.push_back({global[e.kf_a], global[e.kf_b], e.T_a_b, e.information});
+    for (const auto& [scan, a] : t.attached)
+      if (scan > t.keyframes[first].scan && scan <= t.count.last) attached[scan] = {global[a.keyframe], a.T_kf_scan};
+    shared = t.ended ? global.back() : -1;
+    own_from = t.count.last + 1;
+    t.part = MappingResult();  // its clouds are the map's now
+  }
+}
+
 }  // namespace
 
 MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress,
@@ -207,36 +406,64 @@ MappingResult runMapping(const ScanSource& source, const MappingConfig& config, 
   binLayoutWarning(list, config.input.bin_fields, out.warnings);
   Mapper mapper(config, out, fixes);
   const int n = static_cast<int>(out.scans.size());
-  int readable = 0;
-  std::string first_error;  // file and reason of the first unreadable scan
-  // One scan ahead on a second thread: reading and preprocessing overlap registration.
-  // The velocity deskews it: the odometry's latest when the read starts (two scans behind), so
-  // the result does not depend on thread timing.
-  auto launch = [&](int i) {
-    const Vector6d velocity = mapper.velocity();
-    return std::async(std::launch::async,
-                      [&, i, velocity]() { return prepareScan(source, static_cast<size_t>(i), config, velocity); });
-  };
-  std::future<PreparedScan> next = launch(0);
-  for (int i = 0; i < n; ++i) {
-    PreparedScan scan = next.get();
-    if (i + 1 < n) next = launch(i + 1);
-    out.stage_seconds["read scans (prefetch thread)"] += scan.read_seconds;
-    out.stage_seconds["preprocess (prefetch thread)"] += scan.preprocess_seconds;
-    out.stage_seconds["covariances (prefetch thread)"] += scan.covariance_seconds;
-    out.deskewed_scans += scan.deskewed;
-    if (!scan.ok) {
-      mapper.skip(i, scan.error);
-      if (first_error.empty()) first_error = out.scans[i].name + ": " + scan.error;
-    } else {
-      ++readable;
-      mapper.addScan(i, scan);
-    }
-    if (progress) progress(i + 1, n);
+  std::vector<Chunk> chunks = config.scale.chunk_scans > 0 ? cutChunks(n, config.scale) : std::vector<Chunk>{};
+  if (chunks.size() > 1 && !source.randomAccess()) {
+    out.warnings.push_back("scale.chunk_scans is not used: the scans of " + source.description() +
+                           " are read in order, one pass");
+    chunks.clear();
   }
-  if (readable == 0)
+  std::mutex progress_mutex;
+  int done = 0;
+  const auto scan_done = [&]() {
+    if (!progress) return;
+    std::lock_guard<std::mutex> lock(progress_mutex);
+    progress(++done, n);
+  };
+  ReadCount count;
+  if (chunks.size() <= 1) {
+    count = trackScans(source, config, mapper, out, 0, false, [](int) { return true; }, scan_done);
+  } else {
+    // Chunks are tracked on `workers` threads, each chunk by one, in any order; joined in order.
+    std::vector<ChunkTrack> tracks(chunks.size());
+    std::vector<std::exception_ptr> errors(chunks.size());
+    std::atomic<size_t> next{0};
+    const int workers = std::min<int>(static_cast<int>(chunks.size()),
+                                      config.scale.workers > 0 ? config.scale.workers : availableCores());
+    Stopwatch watch;
+    {
+      std::vector<std::thread> pool;
+      for (int w = 0; w < workers; ++w)
+        pool.emplace_back([&]() {
+          for (size_t j = next++; j < chunks.size(); j = next++) {
+            try {
+              tracks[j] = trackChunk(source, config, chunks[j], scan_done);
+            } catch (...) {
+              errors[j] = std::current_exception();
+            }
+          }
+        });
+      for (std::thread& t : pool) t.join();
+    }
+    for (const std::exception_ptr& e : errors)
+      if (e) std::rethrow_exception(e);
+    for (const ChunkTrack& t : tracks) {
+      count.readable += t.count.readable;
+      if (count.first_error.empty()) count.first_error = t.count.first_error;
+    }
+    out.stage_seconds["chunked odometry (wall)"] = watch.elapsed();
+    out.chunks = static_cast<int>(chunks.size());
+    out.chunk_workers = workers;
+    if (count.readable > 0) {
+      std::vector<Keyframe> keyframes;
+      std::vector<KeyframeEdge> edges;
+      std::map<int, ScanAttachment> attached;
+      joinChunks(tracks, out, keyframes, edges, attached);
+      mapper.adopt(std::move(keyframes), std::move(edges), std::move(attached));
+    }
+  }
+  if (count.readable == 0)
     throw std::runtime_error("none of the " + std::to_string(n) + " scans in " + source.description() +
-                             " could be read (the first: " + first_error + ")");
+                             " could be read (the first: " + count.first_error + ")");
   mapper.finish();
   return out;
 }

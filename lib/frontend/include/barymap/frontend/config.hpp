@@ -137,6 +137,15 @@ struct MapConfig {
   MapFormats format;
 };
 
+// Chunked mapping: the sequence cut into chunks of consecutive scans whose odometry runs
+// independently, on several threads, before one loop search and solve over the whole.
+struct ScaleConfig {
+  int chunk_scans = 0;                 // scans per chunk; 0: one pass over the whole sequence
+  int chunk_overlap = 10;              // scans before a chunk that its odometry runs over first
+                                       // (velocity and submap), not kept
+  int workers = 0;                     // chunks tracked at once; 0: the available cores
+};
+
 struct MappingConfig {
   InputConfig input;
   PreprocessConfig preprocess;
@@ -148,6 +157,7 @@ struct MappingConfig {
   BackendConfig backend;
   GnssConfig gnss;
   MapConfig map;
+  ScaleConfig scale;
 };
 
 // Reads a YAML file over the defaults. Unknown keys and values of the wrong type are errors that

@@ -42,20 +42,42 @@ class LoopCloser {
   // once, appending every attempt. `online`: q's estimate may have drifted, so the full radius;
   // otherwise (optimised poses) only as far as a loop may be long. True when one was accepted.
   bool search(int q, const std::vector<Keyframe>& keyframes, bool online, std::vector<LoopAttempt>& attempts);
+  // The same for queries[0..], in order, their registrations on `threads` threads. With
+  // `stop_at_loop` it stops after the first query with an accepted loop (the caller solves before
+  // the next), so the result is the one search() by search() gives. Returns the queries done.
+  size_t searchInOrder(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes, bool online,
+                       bool stop_at_loop, int threads, std::vector<LoopAttempt>& attempts);
 
   const std::vector<KeyframeEdge>& loops() const { return loops_; }
   double seconds() const { return seconds_; }
 
  private:
-  LoopAttempt verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
-                     const std::vector<Keyframe>& keyframes);
+  // A query's candidates, from the state before it.
+  struct Plan {
+    int q = 0;
+    Eigen::Isometry3d estimate = Eigen::Isometry3d::Identity();
+    std::vector<std::pair<double, int>> candidates;  // (distance, keyframe)
+  };
+  struct Verdict {
+    LoopAttempt attempt;
+    KeyframeEdge edge;  // when accepted
+  };
+  void refreshIndex(const std::vector<Keyframe>& keyframes);
+  Plan plan(int q, const std::vector<Keyframe>& keyframes, bool online) const;
+  // `last`: the newest keyframe the search may know of (q online; later keyframes, as in a
+  // chunked run's search, do not count). Thread safe.
+  Verdict verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
+                 const std::vector<Keyframe>& keyframes, int last) const;
+  // Records the verdicts of a plan's candidates; true when one was accepted.
+  bool commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, double travelled,
+              std::vector<LoopAttempt>& attempts);
   struct LastLoop {
     int k, q;                  // keyframes of the last loop accepted online
     Eigen::Isometry3d T_k_q;
     double travelled;          // of its query
   };
   std::optional<LastLoop> last_loop_;
-  double maxOffset(const std::vector<Keyframe>& keyframes) const;  // loop_closure.max_offset, or more
+  double maxOffset(const std::vector<Keyframe>& keyframes, int last) const;  // loop_closure.max_offset, or more
   double last_loop_travelled_ = 0.0;  // of the query of the last accepted loop
 
   LoopClosureConfig config_;

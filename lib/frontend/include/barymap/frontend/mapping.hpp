@@ -2,7 +2,10 @@
 // one ahead on a second thread, tracked by the odometry (odometry.hpp), made keyframes
 // (keyframe_graph.hpp), searched for loops (loop_closure.hpp); the keyframe graph is solved by the
 // back end after each accepted loop and at the end (with GNSS fixes matched by time,
-// gnss_matching.hpp); every scan then gets its pose.
+// gnss_matching.hpp); every scan then gets its pose. With scale.chunk_scans the odometry of
+// chunks of the sequence runs on several threads first, each chunk from its own frame; the chunks
+// are joined at the keyframe each shares with the next, and the loops are then searched in
+// keyframe order as the one-pass run searches them.
 #pragma once
 
 #include <barymap/backend/solve.hpp>
@@ -35,6 +38,7 @@ struct MappingResult {
   SolveOptions solve_options;                    // of the back-end solves
   SolveResult last_solve;
   int solves = 0;
+  int chunks = 1, chunk_workers = 1;             // scale.chunk_scans: chunks tracked, threads
   int deskewed_scans = 0;                        // scans with per-point time, deskewed
   int gnss_matched = 0, gnss_unmatched = 0;       // fixes matched to a keyframe / not
   std::vector<std::string> gnss_unmatched_reasons;  // "line N: ..." for each unmatched fix

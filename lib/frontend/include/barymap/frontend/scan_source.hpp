@@ -37,11 +37,13 @@ struct ScanList {
 ScanList listScans(const std::string& dir);
 
 // A sequence of scans to map. read() is called from one thread at a time (the prefetch thread),
-// for each index once, in order.
+// for each index once, in order; unless randomAccess(): then from several threads at once, in
+// any order, an index perhaps twice (chunked mapping).
 class ScanSource {
  public:
   virtual ~ScanSource() = default;
   virtual const ScanList& scans() const = 0;
+  virtual bool randomAccess() const { return false; }
   // Scan `index` as readScan() gives it: false and `error` for one that cannot be used.
   virtual bool read(size_t index, Cloud& cloud, std::string& error, std::vector<double>* time) const = 0;
   // What the scans come from, for messages: "'DIR'", "topic /points of 'DRIVE.bag'".
@@ -53,6 +55,7 @@ class FolderScanSource : public ScanSource {
  public:
   FolderScanSource(const std::string& dir, int bin_fields = 4);
   const ScanList& scans() const override { return list_; }
+  bool randomAccess() const override { return true; }
   bool read(size_t index, Cloud& cloud, std::string& error, std::vector<double>* time) const override;
   std::string description() const override { return "'" + dir_ + "'"; }
 

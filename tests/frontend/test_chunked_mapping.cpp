@@ -1,0 +1,117 @@
+// Front end, end to end: chunked mapping (scale.chunk_scans) against the simulator's ground truth,
+// against the one-pass run of the same scans, and with any number of threads.
+#include <barymap/backend/metrics.hpp>
+#include <barymap/frontend/config.hpp>
+#include <barymap/io/graph_io.hpp>
+#include <barymap/io/trajectory_io.hpp>
+
+#include <yaml-cpp/yaml.h>
+
+#include "../support/run_barymap.hpp"
+#include "../support/sequence.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+using barymap::test::maxPoseDifference;
+using barymap::test::run;
+using barymap::test::slurp;
+
+double ateAgainstTruth(const fs::path& out, const fs::path& seq) {
+  const auto est = barymap::io::readTrajectory((out / "poses_kitti.txt").string()).T_world_pose;
+  const auto gt = barymap::io::readTrajectory((seq / "ground_truth_kitti.txt").string()).T_world_pose;
+  EXPECT_EQ(est.size(), gt.size());
+  if (est.size() != gt.size()) return 1e9;
+  return barymap::absoluteTrajectoryError(est, gt).rmse;
+}
+
+int mapScans(const fs::path& seq, const fs::path& out, const std::string& args) {
+  return run("map " + (seq / "scans").string() + " -o " + out.string() + " --quiet " + args, out.string() + ".log");
+}
+
+// Two laps of 60 scans in three chunks of 40: the second lap's loops join the third chunk to the
+// first. As accurate as the one-pass run, and the same poses on one thread as on two.
+TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_chunked_laps";
+  fs::remove_all(dir);
+  const fs::path seq = dir / "seq";
+  ASSERT_EQ(run("simulate " + seq.string() + " --scans 120 --seed 11 --quiet", dir.string() + ".sim.log"), 0)
+      << slurp(dir.string() + ".sim.log");
+  ASSERT_EQ(mapScans(seq, dir / "one_pass", ""), 0) << slurp((dir / "one_pass").string() + ".log");
+  const std::string chunked = "--set scale.chunk_scans=40 --set scale.chunk_overlap=10";
+  ASSERT_EQ(mapScans(seq, dir / "two", chunked + " --set scale.workers=2"), 0) << slurp((dir / "two").string() + ".log");
+  ASSERT_EQ(mapScans(seq, dir / "one", chunked + " --set scale.workers=1"), 0) << slurp((dir / "one").string() + ".log");
+
+  const double one_pass = ateAgainstTruth(dir / "one_pass", seq), two = ateAgainstTruth(dir / "two", seq);
+  EXPECT_LT(two, 0.05);  // a path of ~100 m
+  EXPECT_LE(two, std::max(1.1 * one_pass, one_pass + 0.005)) << "chunked " << two << " m, one pass " << one_pass << " m";
+  EXPECT_LT(maxPoseDifference(dir / "one" / "poses_kitti.txt", dir / "two" / "poses_kitti.txt"), 1e-9);
+
+  const YAML::Node report = YAML::LoadFile((dir / "two" / "report.json").string());
+  EXPECT_EQ(report["chunks"].as<int>(), 3);
+  EXPECT_EQ(report["chunk_workers"].as<int>(), 2);
+  EXPECT_EQ(report["status"].as<std::string>(), "ok");
+  EXPECT_EQ(report["scans"].as<int>(), 120);
+  // A loop from the second lap's last chunk back to the first chunk, true within 2 m.
+  const auto gt = barymap::io::readTrajectory((seq / "ground_truth_kitti.txt").string()).T_world_pose;
+  int across = 0;
+  for (const auto& attempt : report["loops"]["attempts"]) {
+    if (!attempt["accepted"].as<bool>()) continue;
+    const auto q = attempt["query_scan"].as<size_t>(), c = attempt["candidate_scan"].as<size_t>();
+    EXPECT_LE((gt[q].translation() - gt[c].translation()).norm(), 2.0) << "false loop " << q << "-" << c;
+    across += q >= 80 && c < 40;
+  }
+  EXPECT_GE(across, 1);
+  // The solved graph is one chain through the chunks' joins: keyframes - 1 odometry edges.
+  const barymap::io::LoadedGraph graph = barymap::io::readGraph((dir / "two" / "graph.g2o").string());
+  EXPECT_EQ(graph.graph.numNodes(), report["keyframes"].as<int>());
+  EXPECT_EQ(graph.graph.numEdges(), report["keyframes"].as<int>() - 1 + report["loops"]["accepted"].as<int>() -
+                                        report["loops_rejected_as_outliers"].as<int>());
+  fs::remove_all(dir);
+}
+
+// The scans where the second chunk starts cannot be read: the chunks join at the next readable
+// one, the skipped scans are reported once with their reason, and the run is partial.
+TEST(ChunkedMapping, UnreadableScansWhereAChunkStarts) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_chunked_boundary";
+  fs::remove_all(dir);
+  const fs::path seq = dir / "seq";
+  ASSERT_EQ(run("simulate " + seq.string() + " --scans 60 --laps 1 --seed 5 --quiet", dir.string() + ".sim.log"), 0)
+      << slurp(dir.string() + ".sim.log");
+  for (const char* name : {"000030.pcd", "000031.pcd"}) std::ofstream(seq / "scans" / name) << "corrupted by the test";
+  ASSERT_EQ(mapScans(seq, dir / "out", "--set scale.chunk_scans=30 --set scale.chunk_overlap=5 --set scale.workers=2"), 3)
+      << slurp((dir / "out").string() + ".log");
+  EXPECT_LT(ateAgainstTruth(dir / "out", seq), 0.05);  // a path of ~70 m
+  const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string()).T_world_pose;
+  const auto gt = barymap::io::readTrajectory((seq / "ground_truth_kitti.txt").string()).T_world_pose;
+  // The skipped scans' poses are interpolated between their neighbours'.
+  EXPECT_LT((est[30].translation() - gt[30].translation()).norm(), 0.3);
+  const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
+  EXPECT_EQ(report["chunks"].as<int>(), 2);
+  EXPECT_EQ(report["status"].as<std::string>(), "partial");
+  ASSERT_EQ(report["skipped"].as<int>(), 2);
+  EXPECT_EQ(report["skipped_files"][0]["file"].as<std::string>(), "000030.pcd");
+  EXPECT_EQ(report["skipped_files"][1]["file"].as<std::string>(), "000031.pcd");
+  EXPECT_EQ(report["registrations"].size(), 58u);  // one per readable scan, warm-up not counted twice
+  fs::remove_all(dir);
+}
+
+TEST(ChunkedMapping, ChunksShorterThanTwiceTheOverlapAreRefused) {
+  barymap::frontend::MappingConfig config;
+  EXPECT_NO_THROW(barymap::frontend::applyOverride(config, "scale.chunk_scans=20"));
+  try {
+    barymap::frontend::applyOverride(config, "scale.chunk_scans=15");
+    FAIL() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("scale.chunk_scans"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
