@@ -17,6 +17,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <random>
 #include <cmath>
 #include <tuple>
@@ -128,6 +129,58 @@ TEST(Preprocess, VoxelGridFiltersMapsBeyondPclsIndexRange) {
     distinct.insert({static_cast<int>(std::floor(cloud[k].x / 0.1)), static_cast<int>(std::floor(cloud[k].y / 0.1)),
                      static_cast<int>(std::floor(cloud[k].z / 0.1))});
   EXPECT_EQ(voxelDownsample(cloud, 0.1)->size(), distinct.size());
+}
+
+// The map's grid, fed keyframe by keyframe (each moved by its pose), gives what PCL's grid gives
+// for the union of the moved clouds: the same voxels, centroids and mean intensities. Beyond PCL's
+// index range (2^31 voxels) it keeps filtering: a 6 km square at 0.1 m.
+TEST(Preprocess, VoxelAccumulatorEqualsOneGridOverTheUnion) {
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> coord(-20.0f, 20.0f), value(0.0f, 255.0f);
+  VoxelAccumulator grid(0.25);
+  Cloud all;
+  for (int k = 0; k < 5; ++k) {
+    Cloud part;
+    for (int i = 0; i < 4000; ++i) {
+      PointT p;
+      p.x = coord(rng), p.y = coord(rng), p.z = 0.1f * coord(rng), p.intensity = value(rng);
+      part.push_back(p);
+    }
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translate(Eigen::Vector3d(3.0 * k, -1.0 * k, 0.5));
+    T.rotate(Eigen::AngleAxisd(0.3 * k, Eigen::Vector3d::UnitZ()));
+    grid.add(part, T);
+    all += *transformed(part, T);
+  }
+  const Cloud::Ptr ours = grid.cloud(), pcl_grid = voxelDownsample(all, 0.25);
+  ASSERT_EQ(ours->size(), pcl_grid->size());
+  ASSERT_EQ(grid.voxels(), ours->size());
+  const auto key = [](const PointT& p) {
+    return std::make_tuple(static_cast<int>(std::floor(p.x / 0.25)), static_cast<int>(std::floor(p.y / 0.25)),
+                           static_cast<int>(std::floor(p.z / 0.25)));
+  };
+  std::map<std::tuple<int, int, int>, PointT> expected;
+  for (const PointT& p : *pcl_grid) expected[key(p)] = p;
+  for (const PointT& p : *ours) {
+    const auto it = expected.find(key(p));
+    ASSERT_NE(it, expected.end());
+    EXPECT_NEAR(p.x, it->second.x, 1e-4);
+    EXPECT_NEAR(p.y, it->second.y, 1e-4);
+    EXPECT_NEAR(p.z, it->second.z, 1e-4);
+    EXPECT_NEAR(p.intensity, it->second.intensity, 1e-2);
+  }
+
+  VoxelAccumulator wide(0.1);
+  Cloud corners;
+  for (double x : {0.05, 6000.05})
+    for (double y : {0.05, 6000.05})
+      for (int k = 0; k < 3; ++k) {
+        PointT p;
+        p.x = static_cast<float>(x + 0.01 * k), p.y = static_cast<float>(y), p.z = 0.05f;
+        corners.push_back(p);
+      }
+  wide.add(corners);
+  EXPECT_EQ(wide.cloud()->size(), 4u);  // 3 points per corner, one voxel each
 }
 
 // Presets change only the keys they name, to valid values; an unknown one names the choices.

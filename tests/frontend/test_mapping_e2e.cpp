@@ -26,7 +26,9 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <set>
 #include <sstream>
+#include <tuple>
 
 namespace {
 
@@ -447,6 +449,21 @@ TEST(MappingEndToEnd, ThreeKilometreRouteClosesItsLoop) {
     const auto a = attempt["query_scan"].as<size_t>(), b = attempt["candidate_scan"].as<size_t>();
     EXPECT_LE((gt[a].translation() - gt[b].translation()).norm(), 10.0) << "false loop " << a << "-" << b;
   }
+  // The map spans ~1000 x 400 m: more 0.1 m voxels than PCL's grid can index (2^31), and it is
+  // filtered all the same: one point per voxel, each inside its voxel.
+  barymap::frontend::Cloud map;
+  std::string error;
+  ASSERT_TRUE(barymap::frontend::readScan((dir / "out" / "map.pcd").string(), map, error)) << error;
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
+  std::set<std::tuple<long, long, long>> voxels;
+  for (const auto& p : map) {
+    lo = lo.cwiseMin(p.getVector3fMap()), hi = hi.cwiseMax(p.getVector3fMap());
+    voxels.insert({std::lround(std::floor(p.x / 0.1)), std::lround(std::floor(p.y / 0.1)), std::lround(std::floor(p.z / 0.1))});
+  }
+  const Eigen::Vector3d cells = ((hi - lo).cast<double>() / 0.1).array() + 1.0;
+  EXPECT_GT(cells.prod(), 2147483648.0);
+  EXPECT_GT(map.size(), 100000u);
+  EXPECT_GE(static_cast<double>(voxels.size()), 0.999 * static_cast<double>(map.size()));
   fs::remove_all(dir);
 }
 

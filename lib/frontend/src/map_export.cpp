@@ -20,12 +20,11 @@
 namespace barymap::frontend {
 
 Cloud::Ptr assembleMap(const MappingResult& result, double voxel_size) {
-  Cloud merged;
-  for (size_t k = 0; k < result.keyframe_scans.size(); ++k) {
-    const Eigen::Isometry3d& T = result.T_world_scan[static_cast<size_t>(result.keyframe_scans[k])];
-    merged += *transformed(*result.keyframe_map_clouds[k], T);
-  }
-  return voxelDownsample(merged, voxel_size);
+  // Keyframe by keyframe into one grid: the merged points are never held at once.
+  VoxelAccumulator grid(voxel_size);
+  for (size_t k = 0; k < result.keyframe_scans.size(); ++k)
+    grid.add(*result.keyframe_map_clouds[k], result.T_world_scan[static_cast<size_t>(result.keyframe_scans[k])]);
+  return grid.cloud();
 }
 
 namespace {

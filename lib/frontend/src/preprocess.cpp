@@ -7,10 +7,13 @@
 #include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/filters/voxel_grid.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <stdexcept>
+#include <string>
 
 namespace barymap::frontend {
 
@@ -58,6 +61,74 @@ Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf) {
         .push_back(p);
   Cloud::Ptr out(new Cloud);
   for (const auto& [key, tile] : tiles) *out += *pclVoxelGrid(tile, leaf);
+  return out;
+}
+
+VoxelAccumulator::VoxelAccumulator(double leaf) : leaf_(leaf) {}
+
+namespace {
+// Voxel indices packed 21 bits per axis around zero: +-2^20 voxels, +-105 km at 0.1 m; the
+// range check keeps the key from ever being 0.
+constexpr std::int64_t kAxisHalf = 1 << 20;
+std::uint64_t voxelKey(const Eigen::Vector3d& v) {
+  return static_cast<std::uint64_t>(static_cast<std::int64_t>(v.z()) + kAxisHalf) << 42 |
+         static_cast<std::uint64_t>(static_cast<std::int64_t>(v.y()) + kAxisHalf) << 21 |
+         static_cast<std::uint64_t>(static_cast<std::int64_t>(v.x()) + kAxisHalf);
+}
+}  // namespace
+
+VoxelAccumulator::Slot& VoxelAccumulator::slot(std::uint64_t key) {
+  if (2 * (used_ + 1) > slots_.size()) {  // at most half full
+    std::vector<Slot> old(std::max<size_t>(1024, 2 * slots_.size()));
+    old.swap(slots_);
+    used_ = 0;
+    for (const Slot& s : old)
+      if (s.key) slot(s.key) = s;
+  }
+  // splitmix64's finaliser: neighbouring voxels land in unrelated slots.
+  std::uint64_t h = (key ^ (key >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  h = (h ^ (h >> 27)) * 0x94d049bb133111ebULL;
+  const size_t mask = slots_.size() - 1;
+  for (size_t i = (h ^ (h >> 31)) & mask;; i = (i + 1) & mask) {
+    if (slots_[i].key == key) return slots_[i];
+    if (slots_[i].key == 0) {
+      ++used_;
+      slots_[i].key = key;
+      return slots_[i];
+    }
+  }
+}
+
+void VoxelAccumulator::add(const Cloud& cloud, const Eigen::Isometry3d& T) {
+  const double inv = 1.0 / leaf_;
+  for (const PointT& p : cloud) {
+    const Eigen::Vector3d q = T * p.getVector3fMap().cast<double>();
+    if (!q.allFinite()) continue;
+    const Eigen::Vector3d v = (q * inv).array().floor();
+    if ((v.array().abs() >= static_cast<double>(kAxisHalf)).any())
+      throw std::runtime_error("a map point lies more than 2^20 voxels from the origin (map.voxel_size " +
+                               std::to_string(leaf_) + " m): set a larger map.voxel_size");
+    Slot& s = slot(voxelKey(v));
+    s.x += q.x(), s.y += q.y(), s.z += q.z(), s.intensity += p.intensity, ++s.count;
+  }
+}
+
+Cloud::Ptr VoxelAccumulator::cloud() const {
+  // Sorted keys are z, then y, then x (the packing's order).
+  std::vector<const Slot*> order;
+  order.reserve(used_);
+  for (const Slot& s : slots_)
+    if (s.key) order.push_back(&s);
+  std::sort(order.begin(), order.end(), [](const Slot* a, const Slot* b) { return a->key < b->key; });
+  Cloud::Ptr out(new Cloud);
+  out->reserve(order.size());
+  for (const Slot* s : order) {
+    const double n = static_cast<double>(s->count);
+    PointT p;
+    p.x = static_cast<float>(s->x / n), p.y = static_cast<float>(s->y / n), p.z = static_cast<float>(s->z / n);
+    p.intensity = static_cast<float>(s->intensity / n);
+    out->push_back(p);
+  }
   return out;
 }
 

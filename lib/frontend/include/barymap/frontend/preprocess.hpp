@@ -9,7 +9,9 @@
 
 #include <Eigen/Geometry>
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 namespace barymap::frontend {
 
@@ -18,6 +20,29 @@ Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range);
 // PCL voxel grid (centroid of each voxel, intensity averaged), by tiles where one grid would
 // exceed PCL's index range (large maps).
 Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf);
+// A voxel grid that takes clouds one at a time: the centroid (and mean intensity) of every point
+// added to each voxel, as voxelDownsample() of their union gives it, in memory that grows with
+// the occupied voxels, not the points (a map of many keyframes). Voxels sit at multiples of the
+// leaf, as PCL's do; the result is ordered by voxel (z, then y, then x).
+class VoxelAccumulator {
+ public:
+  explicit VoxelAccumulator(double leaf);
+  void add(const Cloud& cloud, const Eigen::Isometry3d& T = Eigen::Isometry3d::Identity());
+  size_t voxels() const { return used_; }
+  Cloud::Ptr cloud() const;
+
+ private:
+  struct Slot {
+    std::uint64_t key = 0;  // 21 bits per axis, offset so that 0 is no voxel
+    float intensity = 0;
+    std::uint32_t count = 0;
+    double x = 0, y = 0, z = 0;
+  };
+  Slot& slot(std::uint64_t key);  // open addressing, linear probing
+  double leaf_;
+  std::vector<Slot> slots_;
+  size_t used_ = 0;
+};
 // PCL statistical outlier removal.
 Cloud::Ptr removeOutliers(const Cloud& cloud, int neighbors, double stddev);
 // Applies T to every point.
