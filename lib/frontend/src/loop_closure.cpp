@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
+#include <exception>
 #include <thread>
 
 namespace barymap::frontend {
@@ -99,12 +100,17 @@ size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vec
   std::vector<std::vector<Verdict>> verdicts(plans.size());
   for (size_t i = 0; i < plans.size(); ++i) verdicts[i].resize(plans[i].candidates.size());
   std::atomic<size_t> next{0};
+  std::vector<std::exception_ptr> errors(jobs.size());  // rethrown here, not lost in a helper
   const auto work = [&]() {
     for (size_t j = next++; j < jobs.size(); j = next++) {
       const Plan& p = plans[jobs[j].first];
       const auto& [distance, k] = p.candidates[jobs[j].second];
-      verdicts[jobs[j].first][jobs[j].second] =
-          verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1);
+      try {
+        verdicts[jobs[j].first][jobs[j].second] =
+            verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1);
+      } catch (...) {
+        errors[j] = std::current_exception();
+      }
     }
   };
   {
@@ -113,6 +119,8 @@ size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vec
     work();
     for (std::thread& t : helpers) t.join();
   }
+  for (const std::exception_ptr& e : errors)
+    if (e) std::rethrow_exception(e);
   size_t done = 0;
   for (; done < plans.size(); ++done) {
     const bool accepted = commit(plans[done], verdicts[done], online, keyframes[plans[done].q].travelled, attempts);
