@@ -76,15 +76,9 @@ bool LoopCloser::commit(const Plan& plan, const std::vector<Verdict>& verdicts, 
 
 bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool online,
                         std::vector<LoopAttempt>& attempts) {
-  Stopwatch watch;
-  refreshIndex(keyframes);
-  const Plan p = plan(q, keyframes, online);
-  std::vector<Verdict> verdicts;
-  for (const auto& [distance, k] : p.candidates)
-    verdicts.push_back(verify(k, q, p.estimate, distance, keyframes, online ? q : static_cast<int>(keyframes.size()) - 1));
-  const bool accepted = commit(p, verdicts, online, keyframes[q].travelled, attempts);
-  seconds_ += watch.elapsed();
-  return accepted;
+  const size_t before = loops_.size();
+  searchInOrder({q}, keyframes, online, true, 1, attempts);
+  return loops_.size() > before;
 }
 
 size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes,

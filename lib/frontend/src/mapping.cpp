@@ -81,8 +81,7 @@ class Mapper {
     if (!c_.loop_closure.enabled) return;
     // A batch of queries is registered at once; the search stops after a query with a loop, and
     // the queries after it wait for the solve, so the result is the one query by query.
-    std::vector<int> queries;
-    for (size_t k = 0; k < keyframes_.size(); k += c_.loop_closure.every_keyframes) queries.push_back(static_cast<int>(k));
+    const std::vector<int> queries = loopQueries();
     for (size_t i = 0; i < queries.size();) {
       const std::vector<int> batch(queries.begin() + i, queries.begin() + std::min(queries.size(), i + static_cast<size_t>(threads_)));
       const size_t before = loops_.loops().size();
@@ -100,8 +99,7 @@ class Mapper {
     if (keyframes_.empty()) throw std::runtime_error("no scan could be read and registered");
     if (c_.loop_closure.enabled && c_.loop_closure.recheck_after_optimise) {
       // With the drift closed, earlier keyframes may now lie within the search radius.
-      std::vector<int> queries;
-      for (size_t k = 0; k < keyframes_.size(); k += c_.loop_closure.every_keyframes) queries.push_back(static_cast<int>(k));
+      const std::vector<int> queries = loopQueries();
       for (int pass = 0; pass < c_.loop_closure.recheck_passes; ++pass) {
         const size_t before = loops_.loops().size();
         loops_.searchInOrder(queries, keyframes_, false, false, threads_, out_.loops);
@@ -129,6 +127,13 @@ class Mapper {
   }
 
  private:
+  // The keyframes loops are searched from (every loop_closure.every_keyframes-th), in order.
+  std::vector<int> loopQueries() const {
+    std::vector<int> queries;
+    for (size_t k = 0; k < keyframes_.size(); k += c_.loop_closure.every_keyframes) queries.push_back(static_cast<int>(k));
+    return queries;
+  }
+
   void addKeyframe(int scan, const OdometryStep& step, const PreparedScan& prepared) {
     const int k = static_cast<int>(keyframes_.size());
     if (k > 0) {
