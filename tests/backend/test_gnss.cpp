@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 namespace barymap {
 namespace {
 
@@ -47,6 +49,52 @@ TEST(Gnss, LatLonOnlyFixesGiveTheHorizontalTrajectory) {
   for (size_t k = 0; k < d.truth_enu.size(); ++k)
     h += (r.T_world_node[k].translation() - d.truth_enu[k].translation()).head<2>().squaredNorm();
   EXPECT_LT(std::sqrt(h / d.truth_enu.size()), 1.2);
+}
+
+// Odometry that drifts in yaw as a road vehicle's (an edge every metre, yaw noise 18x roll and
+// pitch): the linear fusion ends near the optimum (refinement to convergence) in both the ATE
+// against the truth and the objective, with no nonlinear iteration.
+TEST(Gnss, YawDriftingOdometryEndsNearTheOptimum) {
+  for (std::uint32_t seed : {101u, 102u, 103u}) {
+    sim::GnssDriveOptions o;
+    o.seed = seed;
+    o.step = 1.0;
+    o.sigma_translation = 0.01;
+    o.sigma_yaw = 0.09 * M_PI / 180;
+    o.sigma_roll_pitch = o.sigma_yaw / 18;
+    const sim::GnssDrive d = sim::simulateGnssDrive(o);
+    const SolveResult linear = solveWithGnss(d.graph, d.fixes);
+    ASSERT_EQ(linear.status, SolveStatus::Ok) << linear.message;
+    EXPECT_EQ(linear.refine_iterations_done, 0);
+    SolveOptions refine;
+    refine.refine_iterations = 20;
+    const SolveResult optimum = solveWithGnss(d.graph, d.fixes, refine);
+    ASSERT_TRUE(optimum.refine_converged) << optimum.message;
+    const double ate = absoluteTrajectoryError(linear.T_world_node, d.truth_enu, false).rmse;
+    const double ate_optimum = absoluteTrajectoryError(optimum.T_world_node, d.truth_enu, false).rmse;
+    EXPECT_LT(ate, 1.1 * ate_optimum) << "seed " << seed;
+    EXPECT_LT(linear.objective_final, 2.0 * optimum.objective_final) << "seed " << seed;
+  }
+}
+
+// A fix measures the antenna, at the lever arm in the node's frame: told the lever arm, the fusion
+// gives the node positions it gives when the fixes are at the nodes (same noise); not told, it is
+// off by about the arm.
+TEST(Gnss, LeverArmOfTheAntennaIsTakenOut) {
+  sim::GnssDriveOptions o;
+  o.seed = 6;
+  const sim::GnssDrive d = sim::simulateGnssDrive(o);
+  GnssOptions arm;
+  arm.lever_arm = Eigen::Vector3d(0.8, -0.3, 1.6);
+  std::vector<GnssFix> at_antenna = d.fixes;
+  for (GnssFix& f : at_antenna) f.enu += d.truth_enu[f.node].linear() * arm.lever_arm;
+  const double at_nodes = absoluteTrajectoryError(solveWithGnss(d.graph, d.fixes).T_world_node, d.truth_enu, false).rmse;
+  const SolveResult told = solveWithGnss(d.graph, at_antenna, {}, arm);
+  ASSERT_EQ(told.status, SolveStatus::Ok) << told.message;
+  const double with_arm = absoluteTrajectoryError(told.T_world_node, d.truth_enu, false).rmse;
+  const double without_arm = absoluteTrajectoryError(solveWithGnss(d.graph, at_antenna).T_world_node, d.truth_enu, false).rmse;
+  EXPECT_NEAR(with_arm, at_nodes, 0.02);
+  EXPECT_GT(without_arm, at_nodes + 0.5);
 }
 
 TEST(Gnss, TooFewFixesIsAnError) {

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <utility>
 
 using namespace barymap;
 
@@ -38,9 +39,10 @@ Fused fuse(const sim::GnssDrive& d, double length) {
 
 // Drives whose odometry drifts mostly in yaw, as a road vehicle's (issue 15): an edge every metre,
 // translation 0.01 m per axis, yaw 0.09 deg and roll / pitch yaw_over_roll_pitch times less per
-// edge. Prints linear and refined ATE and objective side by side; returns the worst ATE ratio.
-double yawDrives(int drives, double yaw_over_roll_pitch, bool print) {
-  double worst = 0;
+// edge. Prints linear and refined ATE and objective side by side, and the objective of the joint
+// solve alone (no up-axis and position stages); returns the worst ATE and objective ratios.
+std::pair<double, double> yawDrives(int drives, double yaw_over_roll_pitch, bool print) {
+  double worst_ate = 0, worst_objective = 0;
   for (int s = 1; s <= drives; ++s) {
     sim::GnssDriveOptions o;
     o.seed = static_cast<std::uint32_t>(100 + s);
@@ -48,24 +50,35 @@ double yawDrives(int drives, double yaw_over_roll_pitch, bool print) {
     o.sigma_translation = 0.01;
     o.sigma_yaw = 0.09 * M_PI / 180;
     o.sigma_roll_pitch = o.sigma_yaw / yaw_over_roll_pitch;
-    const Fused f = fuse(sim::simulateGnssDrive(o), o.length);
-    worst = std::max(worst, f.linear_ate / f.refined_ate);
-    if (print)
-      std::printf("%5d %8.1f %11.2f%% %12.3f %12.3f %8.3f %12.1f %12.1f %10.4f\n", s, yaw_over_roll_pitch, 100 * f.drift,
-                  f.linear_ate, f.refined_ate, f.linear_ate / f.refined_ate, f.linear.objective_final,
-                  f.refined.objective_final, f.seconds);
+    const sim::GnssDrive d = sim::simulateGnssDrive(o);
+    const Fused f = fuse(d, o.length);
+    const double objective_ratio = f.linear.objective_final / f.refined.objective_final;
+    worst_ate = std::max(worst_ate, f.linear_ate / f.refined_ate);
+    worst_objective = std::max(worst_objective, objective_ratio);
+    if (print) {
+      GnssOptions joint_only;
+      joint_only.tilt_prior_weight = 0;
+      const SolveResult joint = solveWithGnss(d.graph, d.fixes, {}, joint_only);
+      std::printf("%5d %8.1f %11.2f%% %12.3f %12.3f %8.3f %12.1f %12.1f %8.2f %10.1f %10.4f\n", s, yaw_over_roll_pitch,
+                  100 * f.drift, f.linear_ate, f.refined_ate, f.linear_ate / f.refined_ate, f.linear.objective_final,
+                  f.refined.objective_final, objective_ratio, joint.objective_final, f.seconds);
+    }
   }
-  return worst;
+  return {worst_ate, worst_objective};
 }
 
 int main(int argc, char** argv) {
   if (argc > 1 && std::string(argv[1]) == "yaw") {
     const int drives = argc > 2 ? std::atoi(argv[2]) : 3;
-    std::printf("%5s %8s %12s %12s %12s %8s %12s %12s %10s\n", "drive", "yaw/rp", "drift %", "linear ATE", "refined ATE",
-                "ratio", "linear obj", "refined obj", "linear s");
+    std::printf("%5s %8s %12s %12s %12s %8s %12s %12s %8s %10s %10s\n", "drive", "yaw/rp", "drift %", "linear ATE",
+                "refined ATE", "ratio", "linear obj", "refined obj", "ratio", "joint obj", "linear s");
     yawDrives(drives, 18.0, true);
-    std::printf("sweep of yaw / roll-pitch noise (worst ATE ratio linear / refined over %d drives):\n", drives);
-    for (const double r : {1.0, 3.0, 10.0, 18.0, 30.0}) std::printf("  %5.1f: %.3f\n", r, yawDrives(drives, r, false));
+    std::printf("sweep of yaw / roll-pitch noise (worst ratios linear / refined over %d drives: ATE, objective):\n",
+                drives);
+    for (const double r : {1.0, 3.0, 10.0, 18.0, 30.0}) {
+      const auto [ate, objective] = yawDrives(drives, r, false);
+      std::printf("  %5.1f: %.3f %.2f\n", r, ate, objective);
+    }
     return 0;
   }
   const int drives = argc > 1 ? std::atoi(argv[1]) : 10;

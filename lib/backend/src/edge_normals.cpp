@@ -71,4 +71,20 @@ std::vector<double> framePull(const PoseGraph& graph) {
   return pull;
 }
 
+void addRotatedPositionRows(const PoseGraph& graph, const AnchoredLayout& layout,
+                            const std::vector<Eigen::Matrix3d>& R, BlockSystem& system) {
+  const Eigen::Vector3d x_anchor = Eigen::Vector3d::Zero();
+  Eigen::Matrix<double, 6, 6> G;
+  Eigen::Matrix<double, 6, 1> g;
+  for (int e = 0; e < graph.numEdges(); ++e) {
+    const Edge& edge = graph.edges()[e];
+    const Eigen::Matrix3d& Ri = R[edge.from];
+    const Eigen::Vector3d d = Ri * edge.T_from_to.translation();
+    const Eigen::Matrix3d W = Ri * edge.information.topLeftCorner<3, 3>() * Ri.transpose();
+    G << W, -W, -W, W;
+    g << -W * d, W * d;
+    addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+  }
+}
+
 }  // namespace barymap::detail

@@ -4,6 +4,8 @@
 
 #include <barymap/backend/pose_graph.hpp>
 
+#include "anchored_layout.hpp"
+
 #include <vector>
 
 namespace barymap::detail {
@@ -37,5 +39,11 @@ Eigen::Matrix<double, 8, 8> jointEdgeNormal(const Edge& edge, const Eigen::Matri
 // Per node, the pull its translation rows exert on its free frame: sum over its edges of
 // tau |t_ij|^2 (tau the mean translation information). The frame priors are weighed relative to it.
 std::vector<double> framePull(const PoseGraph& graph);
+
+// The translation rows p_j - p_i = R_i t_ij with the frames R fixed, weighted R_i Omega_t R_i^T
+// (the linear mode's stage 3 when Omega_t is anisotropic, and the GNSS fusion's positions), added
+// to a system of 3 x 3 blocks with one right-hand side (an anchor, if any, at the origin).
+void addRotatedPositionRows(const PoseGraph& graph, const AnchoredLayout& layout,
+                            const std::vector<Eigen::Matrix3d>& R, BlockSystem& system);
 
 }  // namespace barymap::detail

@@ -96,6 +96,64 @@ class JointEnuSystem {
   } group_[2];
 };
 
+// Stage (4): the ENU node's up axis seen from each node, g_i = R_i^T e_z, from the rotation rows
+// of that one direction, g_j = R_ij^T g_i (equations (2)-(4) minus (1) for a virtual node on the
+// ENU node's z axis, M_G = I), weighted by the edge's rotation information across g_j,
+// Q = [g_j]x^T Omega_R [g_j]x at the joint solve's g_j, with a prior g_i = g_i^joint of weight
+// mu_i. The up axis does not change with heading, so the fixes' hold on heading is untouched.
+std::vector<Eigen::Vector3d> solveUpAxes(const PoseGraph& graph, const AnchoredLayout& layout,
+                                         const std::vector<Eigen::Vector3d>& g0, const std::vector<double>& mu,
+                                         detail::Factorization& factorization) {
+  const int n = graph.numNodes();
+  BlockSystem system(3, layout.num_free, layout.pairs, 1);
+  const Eigen::Matrix<double, 6, 1> none = Eigen::Matrix<double, 6, 1>::Zero();
+  const Eigen::Vector3d x_anchor = Eigen::Vector3d::Zero();
+  Eigen::Matrix<double, 6, 6> G;
+  for (int e = 0; e < graph.numEdges(); ++e) {
+    const Edge& edge = graph.edges()[e];
+    const Eigen::Matrix3d A = edge.T_from_to.linear().transpose();
+    const Eigen::Matrix3d omega = 0.5 * (edge.information.bottomRightCorner<3, 3>() +
+                                         edge.information.bottomRightCorner<3, 3>().transpose());
+    const Eigen::Matrix3d S = skew(g0[edge.to]);
+    const Eigen::Matrix3d Q = S.transpose() * omega * S;
+    G << A.transpose() * Q * A, -A.transpose() * Q, -Q * A, Q;
+    detail::addEdgeNormal(system, layout, e, edge.from, edge.to, G, none, x_anchor);
+  }
+  for (int i = 0; i < n; ++i) {
+    system.addDiagonal(i, mu[i] * Eigen::Matrix3d::Identity());
+    system.rhs(i) += mu[i] * g0[i];
+  }
+  const Eigen::MatrixXd X = detail::factorAndSolve(factorization, system, "GNSS fusion (up axes)");
+  std::vector<Eigen::Vector3d> g(n);
+  for (int i = 0; i < n; ++i) g[i] = X.block<3, 1>(3 * i, 0);
+  return g;
+}
+
+// Stage (5): positions with the frames fixed, the edges' translation rows (stage 3 of the linear
+// mode) and the fixes p_i = g_i - R_i l. Lat/lon only: the first node keeps its altitude `z0`.
+std::vector<Eigen::Vector3d> solvePositions(const PoseGraph& graph, const AnchoredLayout& layout,
+                                            const std::vector<Eigen::Matrix3d>& R,
+                                            const std::vector<GnssFix>& fixes, const Eigen::Vector3d& lever_arm,
+                                            bool any_altitude, double z0, detail::Factorization& factorization) {
+  BlockSystem system(3, layout.num_free, layout.pairs, 1);
+  detail::addRotatedPositionRows(graph, layout, R, system);
+  for (const GnssFix& f : fixes) {
+    const double wh = 1.0 / (f.sigma_h * f.sigma_h), wv = f.has_altitude ? 1.0 / (f.sigma_v * f.sigma_v) : 0.0;
+    const Eigen::Vector3d w(wh, wh, wv);
+    system.addDiagonal(f.node, Eigen::Matrix3d(w.asDiagonal()));
+    system.rhs(f.node) += w.cwiseProduct(f.enu - R[f.node] * lever_arm);
+  }
+  if (!any_altitude) {
+    const double w = 1e6;
+    system.addDiagonal(0, Eigen::Matrix3d(Eigen::Vector3d(0, 0, w).asDiagonal()));
+    system.rhs(0)(2, 0) += w * z0;
+  }
+  const Eigen::MatrixXd X = detail::factorAndSolve(factorization, system, "GNSS fusion (positions)");
+  std::vector<Eigen::Vector3d> p(graph.numNodes());
+  for (int i = 0; i < graph.numNodes(); ++i) p[i] = X.block<3, 1>(3 * i, 0);
+  return p;
+}
+
 }  // namespace
 
 SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const SolveOptions& options,
@@ -169,8 +227,33 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     }
     if (X2.empty()) throw std::invalid_argument("GNSS fusion needs at least one joint round");
     result.stages.push_back({"gnss: joint solves in ENU with the fixes", watch.lap()});
+    std::vector<Eigen::Vector3d> p(n);
+    for (int i = 0; i < n; ++i) p[i] = X2[i].row(0).transpose();
+    if (gnss.tilt_prior_weight > 0) {
+      // (4) Roll and pitch from the odometry's rotation rows of the up axis: the joint solve's
+      // free frames take them from translation rows, which a drive's odometry knows far less well
+      // than its tilt (docs/benchmarks.md, GNSS). Each frame is turned about a horizontal axis onto
+      // its new up, so its heading stays the joint solve's.
+      const AnchoredLayout free_layout(graph, -1);
+      const std::unique_ptr<detail::Factorization> factorization =
+          detail::makeFactorization(detail::resolveLinearSolver(options.linear_solver, Mode::Linear));
+      factorization->analyze(free_layout.num_free, free_layout.pairs, 3);
+      std::vector<Eigen::Vector3d> g0(n);
+      std::vector<double> mu_up = mu;
+      for (int i = 0; i < n; ++i) g0[i] = R2[i].transpose() * Eigen::Vector3d::UnitZ(), mu_up[i] *= gnss.tilt_prior_weight;
+      const std::vector<Eigen::Vector3d> g = solveUpAxes(graph, free_layout, g0, mu_up, *factorization);
+      for (int i = 0; i < n; ++i) {
+        const Eigen::Vector3d up = R2[i] * g[i];
+        if (up.norm() > 0.5) R2[i] = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R2[i];
+      }
+      result.stages.push_back({"gnss: up axes (roll, pitch)", watch.lap()});
+      // (5) Positions with those frames and the fixes: the joint solve's positions follow its
+      // free frames, not these.
+      p = solvePositions(graph, free_layout, R2, fixes, gnss.lever_arm, any_altitude, p[0].z(), *factorization);
+      result.stages.push_back({"gnss: positions with the frames fixed", watch.lap()});
+    }
     std::vector<Eigen::Isometry3d> T(n);
-    for (int i = 0; i < n; ++i) T[i] = makeIsometry(R2[i], X2[i].row(0).transpose());
+    for (int i = 0; i < n; ++i) T[i] = makeIsometry(R2[i], p[i]);
     result.objective_initial = objective(graph, graph.poses());
     result.objective_linear = objective(graph, T);
     result.objective_final = result.objective_linear;

@@ -81,24 +81,6 @@ Eigen::MatrixXd laplacianRhs(const PoseGraph& graph, const AnchoredLayout& layou
   return rhs;
 }
 
-// Stage 3's full system when the translation information is anisotropic: 3n, weights
-// R_i Omega_t R_i^T.
-void assembleRotatedPositions(const PoseGraph& graph, const AnchoredLayout& layout,
-                              const std::vector<Eigen::Matrix3d>& R, BlockSystem& system) {
-  const Eigen::Vector3d x_anchor = Eigen::Vector3d::Zero();
-  Eigen::Matrix<double, 6, 6> G;
-  Eigen::Matrix<double, 6, 1> g;
-  for (int e = 0; e < graph.numEdges(); ++e) {
-    const Edge& edge = graph.edges()[e];
-    const Eigen::Matrix3d& Ri = R[edge.from];
-    const Eigen::Vector3d d = Ri * edge.T_from_to.translation();
-    const Eigen::Matrix3d W = Ri * edge.information.topLeftCorner<3, 3>() * Ri.transpose();
-    G << W, -W, -W, W;
-    g << -W * d, W * d;
-    addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
-  }
-}
-
 }  // namespace
 
 StageSolution solveLinear(const PoseGraph& graph, int anchor, const SolveOptions& options,
@@ -181,7 +163,7 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, const SolveOptions
     X = laplacian->solve(laplacianRhs(graph, layout, R2));
   } else {
     BlockSystem system3(3, layout.num_free, layout.pairs, 1);
-    assembleRotatedPositions(graph, layout, R2, system3);
+    addRotatedPositionRows(graph, layout, R2, system3);
     X = factorAndSolve(*factorization, system3, "linear mode, stage 3 (positions)");
   }
   StageSolution out;

@@ -22,9 +22,12 @@
 // shrink to nothing). Each round re-centres it on the last projection, a fixed-point iteration of
 // linear solves with one factorisation (only the right-hand side changes): a strong prior,
 // re-centred many times, moves the frames and positions towards the optimum without letting a
-// drifted start hold them (docs/benchmarks.md, GNSS). Positions come from the last joint solve,
-// rotations from its frames. Re-solving positions with the frames fixed would let the strong
-// odometry rows override the weak fixes (measured worse, docs/design.md).
+// drifted start hold them (docs/benchmarks.md, GNSS). (4) The joint solve's free frames take
+// roll and pitch from translation rows, which odometry knows far less well than its tilt: the up
+// axis seen from each node, g_i = R_i^T e_z, is solved from the rotation rows of that one
+// direction (a virtual node on the ENU node's z axis) with a prior on the joint solve's, and each
+// frame is turned onto it about a horizontal axis (its heading stays). (5) Positions with those
+// frames fixed and the fixes (the linear mode's stage 3 plus the fix rows).
 #pragma once
 
 #include <barymap/backend/solve.hpp>
@@ -42,6 +45,10 @@ struct GnssOptions {
   int warm_rounds = 10;
   double frame_prior_weight = 0.05;
   int rounds = 100;
+  // Then roll and pitch from the odometry (the up axis seen from each node) with a prior on the
+  // joint solve's, this weight times the pull of each node's translation rows, and positions with
+  // those frames and the fixes. 0: the joint solve's poses are the result.
+  double tilt_prior_weight = 1.0;
   int min_fixes = 3;                                    // fewer usable fixes: no GNSS
 };
 
