@@ -143,7 +143,10 @@ const std::map<std::string, std::function<bool(const std::string&)>>& targets() 
          const size_t n = io::readPly(path, &time).size();
          return time.empty() || time.size() == n;
        }},
-      {"bin", [](const std::string& path) { return io::readKittiBin(path).size() >= 0; }},
+      // Every 16 bytes are one point (a size that is not a multiple is refused).
+      {"bin", [](const std::string& path) {
+         return io::readKittiBin(path).size() * 16 == static_cast<size_t>(std::filesystem::file_size(path));
+       }},
   };
   return t;
 }
