@@ -162,6 +162,8 @@ int runOptimize(int argc, char** argv);
 int runEval(int argc, char** argv);
 int runSimulateGraph(int argc, char** argv);
 int runMap(int argc, char** argv);
+int runMapChunk(int argc, char** argv);
+int runMerge(int argc, char** argv);
 int runSimulate(int argc, char** argv);
 
 }  // namespace barymap::app

@@ -12,6 +12,9 @@ const char* kUsage =
     "\n"
     "commands:\n"
     "  map SCANS_DIR -o OUT_DIR     build an optimised map from a folder of scans\n"
+    "  map-chunk SCANS_DIR --range A:B -o FRAG_DIR\n"
+    "                               track one chunk of a sequence into a fragment\n"
+    "  merge FRAG_DIR... -o OUT_DIR map from the fragments of a sequence\n"
     "  simulate OUT_DIR             simulate a LiDAR sequence with ground truth and GNSS\n"
     "  optimize IN.g2o -o OUT.g2o   optimise a 3D pose graph (g2o or TORO)\n"
     "  eval EST GT                  ATE and RPE between two pose files (g2o, TUM, KITTI)\n"
@@ -31,12 +34,14 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (command == "map") return barymap::app::runMap(argc, argv);
+  if (command == "map-chunk") return barymap::app::runMapChunk(argc, argv);
+  if (command == "merge") return barymap::app::runMerge(argc, argv);
   if (command == "simulate") return barymap::app::runSimulate(argc, argv);
   if (command == "optimize") return barymap::app::runOptimize(argc, argv);
   if (command == "eval") return barymap::app::runEval(argc, argv);
   if (command == "simulate-graph") return barymap::app::runSimulateGraph(argc, argv);
   std::cerr << "barymap: unknown command '" << command << "'"
-            << barymap::app::suggestion(command, {"map", "simulate", "optimize", "eval", "simulate-graph", "--version", "--help"})
-            << "\ncommands: map, simulate, optimize, eval, simulate-graph; `barymap --help` for more\n";
+            << barymap::app::suggestion(command, {"map", "map-chunk", "merge", "simulate", "optimize", "eval", "simulate-graph", "--version", "--help"})
+            << "\ncommands: map, map-chunk, merge, simulate, optimize, eval, simulate-graph; `barymap --help` for more\n";
   return 2;
 }

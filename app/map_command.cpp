@@ -1,7 +1,9 @@
-// App: `barymap map`: a folder of scans to an optimised map.
+// App: `barymap map`: a folder of scans to an optimised map; `barymap map-chunk` and `barymap merge`:
+// the same in pieces, for many processes or machines.
 #include "cli.hpp"
 
 #include <barymap/backend/timing.hpp>
+#include <barymap/frontend/fragment.hpp>
 #include <barymap/frontend/map_export.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
@@ -74,7 +76,8 @@ const char* kHelp =
     "\n"
     "Long sequences: --set scale.chunk_scans=100 tracks chunks of 100 scans on scale.workers threads\n"
     "(default: every core), joined where they meet, then searches loops and solves once; the poses do\n"
-    "not depend on the number of workers (a folder only: bags and rawlogs are read in one pass).\n";
+    "not depend on the number of workers (a folder only: bags and rawlogs are read in one pass).\n"
+    "`barymap map-chunk` and `barymap merge` do the same in separate processes or on other machines.\n";
 
 double peakMemoryMb() {
   rusage usage{};
@@ -143,6 +146,138 @@ io::GnssFile readFixes(const std::string& input, const Args& args, std::vector<s
 #endif
 }
 
+// The configuration: defaults, then --preset, then --config, then --set (the later wins).
+frontend::MappingConfig configFromArgs(const Args& args) {
+  frontend::MappingConfig config;
+  if (args.has("--preset")) {
+    try {
+      frontend::applyPreset(config, args.get("--preset"));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--preset: ") + e.what());
+    }
+  }
+  if (args.has("--config")) config = frontend::loadMappingConfig(args.get("--config"), config);
+  // A bad --set is a usage error (exit 2); a bad --config file is bad input (exit 1).
+  const auto sets = args.all.find("--set");
+  for (const std::string& s : sets == args.all.end() ? std::vector<std::string>{} : sets->second) {
+    try {
+      frontend::applyOverride(config, s);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
+  return config;
+}
+
+// Progress on stderr at most every 2 s: "[TAG] done/total scans (..%), rate, ETA".
+frontend::Progress progressPrinter(bool quiet, const Stopwatch& run_clock, const std::string& tag) {
+  if (quiet) return {};
+  auto since_print = std::make_shared<Stopwatch>();
+  auto printed = std::make_shared<bool>(false);
+  return [&run_clock, since_print, printed, tag](int done, int total) {
+    if (done != total && *printed && since_print->elapsed() < 2.0) return;
+    *printed = true;
+    since_print->lap();
+    const double elapsed = run_clock.elapsed();
+    const double rate = done / std::max(elapsed, 1e-9);
+    std::fprintf(stderr, "[%s] %d/%d scans (%.0f%%), %.1f scans/s, ETA %.0f s\n", tag.c_str(), done, total,
+                 100.0 * done / total, rate, (total - done) / std::max(rate, 1e-9));
+  };
+}
+
+const std::vector<std::string> kMapOutputs = {"map.pcd", "map.ply", "map.las", "poses_kitti.txt", "trajectory_tum.txt",
+                                              "trajectory_utm.csv", "graph.g2o", "preview.png", "map.simplemap",
+                                              "config_used.yaml", "georef.yaml", "report.json"};
+
+// Writes every output of a mapping run (map, poses, graph, report...) into `out`, prints the
+// warnings and the summary, and returns the exit code (3 for a degraded or partial map).
+// `georef`: the ENU origin when fixes were given (null without GNSS).
+int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const frontend::MappingConfig& config,
+              const io::Georeference* georef, const std::vector<std::string>& gnss_skipped, const std::string& input,
+              const std::string& out_dir, const Args& args, const Stopwatch& run_clock) {
+  const bool quiet = args.has("--quiet");
+  Stopwatch stage;
+  frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
+  result.stage_seconds["map assembly"] += stage.lap();
+  frontend::MapOutputs written = frontend::writeMappingOutputs(
+      out.staging(), result, *map, config, result.gnss_used ? georef : nullptr, args.has("--utm"));
+#ifdef BARYMAP_WITH_MRPT
+  if (args.has("--simplemap")) {
+    mrpt::writeSimpleMap(out.staged("map.simplemap"), result);
+    written.files.push_back("map.simplemap");
+  }
+#endif
+  if (args.has("--utm") && !result.gnss_used)
+    result.warnings.push_back("--utm: the map is not georeferenced (too few GNSS fixes matched): no UTM outputs");
+  io::writeFileAtomically(out.staged("config_used.yaml"), [&](std::ostream& os) { os << frontend::toYaml(config); });
+  result.stage_seconds["write outputs"] += stage.lap();
+  const double total_seconds = run_clock.elapsed();
+  const bool with_gnss = georef != nullptr;
+
+  if (result.gnss_used) io::writeGeoreference(out.staged("georef.yaml"), *georef);
+  io::Json report = frontend::mappingReport(result, config.registration.max_degraded_share);
+  frontend::MappingStatus status = frontend::mappingStatus(result, config.registration.max_degraded_share);
+  // Skipped GNSS lines are skipped input too.
+  status.skipped_inputs += static_cast<int>(gnss_skipped.size());
+  status.partial = status.skipped_inputs > 0;
+  report["status"] = frontend::toString(status);
+  if (with_gnss) {
+    report["gnss_lines_skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
+    if (result.gnss_used) {
+      report["georef"]["lat"] = georef->lat0;
+      report["georef"]["lon"] = georef->lon0;
+      report["georef"]["alt"] = georef->alt0;
+    }
+  }
+  report["input"] = input;
+  report["map_points"] = static_cast<std::int64_t>(map->size());
+  report["map_files"] = io::Json::array();
+  for (const std::string& f : written.files) report["map_files"].push(f);
+  if (config.map.format.las) {
+    report["las"]["crs"] = written.las_crs;
+    report["las"]["intensity_scale"] = written.las_intensity_scale;
+  }
+  report["total_seconds"] = total_seconds;
+  report["scans_per_second"] = result.scans.size() / total_seconds;
+  report["peak_memory_mb"] = peakMemoryMb();
+  const std::string text = report.dump();
+  io::writeFileAtomically(out.staged("report.json"), [&](std::ostream& os) { os << text; });
+  out.commit("report.json");
+
+  int skipped = 0, accepted = 0, tried = static_cast<int>(result.loops.size());
+  for (bool s : result.skipped) skipped += s;
+  for (const auto& l : result.loops) accepted += l.accepted;
+  for (const std::string& w : result.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  for (size_t k = 0; k < result.scans.size(); ++k)
+    if (result.skipped[k])
+      std::fprintf(stderr, "warning: skipped %s: %s\n", result.scans[k].name.c_str(), result.skip_reasons[k].c_str());
+  // The registration summary, always: a degraded run must not pass unnoticed.
+  std::string ranges;
+  for (size_t k = 0; k < status.ranges.size() && k < 8; ++k) ranges += (k ? ", " : "") + status.ranges[k];
+  if (status.ranges.size() > 8) ranges += ", ...";
+  if (status.degraded_scans > 0)
+    std::fprintf(stderr, "%s: %d of %zu registered scans degraded or degenerate (%.1f%%, limit %.1f%%): scans %s\n",
+                 status.degraded ? "error" : "warning", status.degraded_scans,
+                 result.scans.size() - static_cast<size_t>(skipped), 100.0 * status.degraded_share,
+                 100.0 * config.registration.max_degraded_share, ranges.c_str());
+  const bool trusted = !status.degraded && !status.partial;
+  if (!trusted)
+    std::fprintf(stderr, "error: the map is %s (report.json: \"status\": \"%s\"%s)%s\n", frontend::toString(status),
+                 frontend::toString(status),
+                 status.partial ? (", " + std::to_string(status.skipped_inputs) + " inputs skipped").c_str() : "",
+                 args.has("--allow-degraded") ? "" : "; exit code 3 (--allow-degraded for 0)");
+  if (!quiet) {
+    std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(),
+                skipped, result.keyframe_scans.size(), tried, accepted);
+    std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", map->size(), total_seconds,
+                result.scans.size() / total_seconds, peakMemoryMb());
+    std::string files;
+    for (const std::string& f : written.files) files += f + ", ";
+    std::printf("wrote %s/{%sreport.json}\n", out_dir.c_str(), files.c_str());
+  }
+  return !trusted && !args.has("--allow-degraded") ? 3 : 0;
+}
+
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
@@ -162,38 +297,10 @@ int runMap(int argc, char** argv) {
     std::error_code ec;
     if (std::filesystem::exists(out_dir) && std::filesystem::equivalent(out_dir, scans_dir, ec))
       throw UsageError("the output folder is the scan folder '" + scans_dir + "': the next run would read map.pcd as a scan");
-    frontend::MappingConfig config;
-    // Defaults, then the preset, then the file, then --set: the later wins.
-    if (args.has("--preset")) {
-      try {
-        frontend::applyPreset(config, args.get("--preset"));
-      } catch (const std::invalid_argument& e) {
-        throw UsageError(std::string("--preset: ") + e.what());
-      }
-    }
-    if (args.has("--config")) config = frontend::loadMappingConfig(args.get("--config"), config);
-    // A bad --set is a usage error (exit 2); a bad --config file is bad input (exit 1).
-    for (const std::string& s : args.all["--set"]) {
-      try {
-        frontend::applyOverride(config, s);
-      } catch (const std::invalid_argument& e) {
-        throw UsageError(e.what());
-      }
-    }
+    const frontend::MappingConfig config = configFromArgs(args);
     const bool quiet = args.has("--quiet");
 
-    Stopwatch since_print;
-    bool printed = false;
-    const frontend::Progress progress = [&](int done, int total) {
-      if (quiet) return;
-      if (done != total && printed && since_print.elapsed() < 2.0) return;
-      printed = true;
-      since_print.lap();
-      const double elapsed = run_clock.elapsed();
-      const double rate = done / std::max(elapsed, 1e-9);
-      std::fprintf(stderr, "[map] %d/%d scans (%.0f%%), %.1f scans/s, ETA %.0f s\n", done, total,
-                   100.0 * done / total, rate, (total - done) / std::max(rate, 1e-9));
-    };
+    const frontend::Progress progress = progressPrinter(quiet, run_clock, "map");
     std::vector<frontend::TimedFix> fixes;
     io::Georeference georef;
     std::vector<std::string> gnss_skipped;
@@ -207,90 +314,112 @@ int runMap(int argc, char** argv) {
       for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
     }
     // Taken before the work: a second run into the same folder is refused at once.
-    io::OutputFolder out(out_dir, {"map.pcd", "map.ply", "map.las", "poses_kitti.txt", "trajectory_tum.txt",
-                                   "trajectory_utm.csv", "graph.g2o", "preview.png", "map.simplemap", "config_used.yaml",
-                                   "georef.yaml", "report.json"});
+    io::OutputFolder out(out_dir, kMapOutputs);
     frontend::MappingResult result = frontend::runMapping(*source, config, progress, fixes);
     result.warnings.insert(result.warnings.begin(), input_warnings.begin(), input_warnings.end());
-    Stopwatch stage;
-    frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
-    result.stage_seconds["map assembly"] += stage.lap();
-    frontend::MapOutputs written = frontend::writeMappingOutputs(
-        out.staging(), result, *map, config, result.gnss_used ? &georef : nullptr, args.has("--utm"));
-#ifdef BARYMAP_WITH_MRPT
-    if (args.has("--simplemap")) {
-      mrpt::writeSimpleMap(out.staged("map.simplemap"), result);
-      written.files.push_back("map.simplemap");
-    }
-#endif
-    if (args.has("--utm") && !result.gnss_used)
-      result.warnings.push_back("--utm: the map is not georeferenced (too few GNSS fixes matched): no UTM outputs");
-    io::writeFileAtomically(out.staged("config_used.yaml"), [&](std::ostream& os) { os << frontend::toYaml(config); });
-    result.stage_seconds["write outputs"] += stage.lap();
-    const double total_seconds = run_clock.elapsed();
+    return finishRun(out, result, config, with_gnss ? &georef : nullptr, gnss_skipped, scans_dir, out_dir, args, run_clock);
+  });
+}
 
-    if (result.gnss_used) io::writeGeoreference(out.staged("georef.yaml"), georef);
-    io::Json report = frontend::mappingReport(result, config.registration.max_degraded_share);
-    frontend::MappingStatus status = frontend::mappingStatus(result, config.registration.max_degraded_share);
-    // Skipped GNSS lines are skipped input too.
-    status.skipped_inputs += static_cast<int>(gnss_skipped.size());
-    status.partial = status.skipped_inputs > 0;
-    report["status"] = frontend::toString(status);
-    if (with_gnss) {
-      report["gnss_lines_skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
-      if (result.gnss_used) {
-        report["georef"]["lat"] = georef.lat0;
-        report["georef"]["lon"] = georef.lon0;
-        report["georef"]["alt"] = georef.alt0;
-      }
-    }
-    report["input"] = scans_dir;
-    report["map_points"] = static_cast<std::int64_t>(map->size());
-    report["map_files"] = io::Json::array();
-    for (const std::string& f : written.files) report["map_files"].push(f);
-    if (config.map.format.las) {
-      report["las"]["crs"] = written.las_crs;
-      report["las"]["intensity_scale"] = written.las_intensity_scale;
-    }
-    report["total_seconds"] = total_seconds;
-    report["scans_per_second"] = result.scans.size() / total_seconds;
-    report["peak_memory_mb"] = peakMemoryMb();
-    const std::string text = report.dump();
-    io::writeFileAtomically(out.staged("report.json"), [&](std::ostream& os) { os << text; });
-    out.commit("report.json");
+namespace {
+const char* kChunkHelp =
+    "usage: barymap map-chunk SCANS_DIR --range A:B -o FRAGMENT_DIR [options]\n"
+    "\n"
+    "Tracks scans A to B-1 of SCANS_DIR (0-based, in the order barymap map reads them) as one chunk\n"
+    "of a chunked `barymap map` does (its odometry starts scale.chunk_overlap scans before A and\n"
+    "runs on to the first keyframe at or after B) and writes a fragment: keyframe clouds, local\n"
+    "poses, odometry edges, per-scan records, config_used.yaml and manifest.yaml (sizes and\n"
+    "checksums, written last). `barymap merge` maps from the fragments of consecutive ranges.\n"
+    "\n"
+    "options:\n"
+    "  --range A:B         the scans this fragment owns (B may be 'end')\n"
+    "  -o, --output DIR    the fragment folder (created; replaced only once complete)\n"
+    "  --config, --preset, --set   as for barymap map (every fragment of a map needs the same)\n"
+    "  --quiet             no progress on stderr\n";
 
-    int skipped = 0, accepted = 0, tried = static_cast<int>(result.loops.size());
-    for (bool s : result.skipped) skipped += s;
-    for (const auto& l : result.loops) accepted += l.accepted;
-    for (const std::string& w : result.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
-    for (size_t k = 0; k < result.scans.size(); ++k)
-      if (result.skipped[k])
-        std::fprintf(stderr, "warning: skipped %s: %s\n", result.scans[k].name.c_str(), result.skip_reasons[k].c_str());
-    // The registration summary, always: a degraded run must not pass unnoticed.
-    std::string ranges;
-    for (size_t k = 0; k < status.ranges.size() && k < 8; ++k) ranges += (k ? ", " : "") + status.ranges[k];
-    if (status.ranges.size() > 8) ranges += ", ...";
-    if (status.degraded_scans > 0)
-      std::fprintf(stderr, "%s: %d of %zu registered scans degraded or degenerate (%.1f%%, limit %.1f%%): scans %s\n",
-                   status.degraded ? "error" : "warning", status.degraded_scans,
-                   result.scans.size() - static_cast<size_t>(skipped), 100.0 * status.degraded_share,
-                   100.0 * config.registration.max_degraded_share, ranges.c_str());
-    const bool trusted = !status.degraded && !status.partial;
-    if (!trusted)
-      std::fprintf(stderr, "error: the map is %s (report.json: \"status\": \"%s\"%s)%s\n", frontend::toString(status),
-                   frontend::toString(status),
-                   status.partial ? (", " + std::to_string(status.skipped_inputs) + " inputs skipped").c_str() : "",
-                   args.has("--allow-degraded") ? "" : "; exit code 3 (--allow-degraded for 0)");
-    if (!quiet) {
-      std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(),
-                  skipped, result.keyframe_scans.size(), tried, accepted);
-      std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", map->size(), total_seconds,
-                  result.scans.size() / total_seconds, peakMemoryMb());
-      std::string files;
-      for (const std::string& f : written.files) files += f + ", ";
-      std::printf("wrote %s/{%sreport.json}\n", out_dir.c_str(), files.c_str());
+const char* kMergeHelp =
+    "usage: barymap merge FRAGMENT_DIR... -o OUT_DIR [--gnss FIXES.csv] [--allow-degraded] [--quiet]\n"
+    "\n"
+    "Joins the fragments of one sequence (barymap map-chunk, any order) where they meet, searches\n"
+    "loops over the whole sequence, solves and writes every output of barymap map to OUT_DIR.\n"
+    "A fragment that is missing, incomplete or damaged, made from another scan list or with another\n"
+    "configuration is an error naming it. The configuration is the fragments'.\n"
+    "\n"
+    "options:\n"
+    "  -o, --output DIR    output folder\n"
+    "  --gnss FILE         fuse GNSS fixes (as for barymap map)\n"
+    "  --utm               with --gnss, also trajectory_utm.csv\n"
+    "  --allow-degraded    exit 0 even when the map is degraded or partial\n"
+    "  --quiet             no summary on stdout\n";
+
+int parseScanIndex(const std::string& text, int n, const std::string& what) {
+  if (text == "end") return n;
+  size_t used = 0;
+  int v = -1;
+  try {
+    v = std::stoi(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != text.size() || v < 0) throw UsageError("--range: " + what + " '" + text + "' is not a scan index");
+  return v;
+}
+}  // namespace
+
+int runMapChunk(int argc, char** argv) {
+  return runCommand("map-chunk", kChunkHelp, argc, argv, [&]() -> int {
+    const Stopwatch run_clock;
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--preset", "--set", "--range"}, {"--quiet", "--help", "-h"});
+    if (args.positionals.size() != 1) throw UsageError("expected one input: a scan folder");
+    const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
+    if (out_dir.empty()) throw UsageError("a fragment folder is required (-o FRAGMENT_DIR)");
+    if (!args.has("--range")) throw UsageError("--range A:B is required (the scans this fragment owns)");
+    const std::string scans_dir = args.positionals[0];
+    if (!std::filesystem::is_directory(scans_dir))
+      throw UsageError("'" + scans_dir + "' is not a folder: fragments are made from a folder of scans");
+    const frontend::MappingConfig config = configFromArgs(args);
+    const frontend::FolderScanSource source(scans_dir, config.input.bin_fields);
+    const int n = static_cast<int>(source.scans().files.size());
+    const std::string range = args.get("--range");
+    const size_t colon = range.find(':');
+    if (colon == std::string::npos) throw UsageError("--range '" + range + "' is not A:B");
+    const int own = parseScanIndex(range.substr(0, colon), n, "start");
+    const int end = parseScanIndex(range.substr(colon + 1), n, "end");
+    if (own >= end || end > n)
+      throw UsageError("--range " + range + ": not a range within the " + std::to_string(n) + " scans of '" + scans_dir +
+                       "' (0:" + std::to_string(n) + ")");
+    frontend::writeFragment(source, config, own, end, out_dir, progressPrinter(args.has("--quiet"), run_clock, "map-chunk"));
+    if (!args.has("--quiet"))
+      std::printf("wrote fragment %s (scans %d:%d of %d) in %.1f s\n", out_dir.c_str(), own, end, n, run_clock.elapsed());
+    return 0;
+  });
+}
+
+int runMerge(int argc, char** argv) {
+  return runCommand("merge", kMergeHelp, argc, argv, [&]() -> int {
+    const Stopwatch run_clock;
+    Args args(argc, argv, 2, {"-o", "--output", "--gnss"}, {"--quiet", "--allow-degraded", "--utm", "--help", "-h"});
+    if (args.positionals.empty()) throw UsageError("expected the fragment folders to merge");
+    const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
+    if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
+    if (args.has("--utm") && !args.has("--gnss")) throw UsageError("--utm needs --gnss (UTM needs a georeferenced map)");
+    std::vector<frontend::TimedFix> fixes;
+    io::Georeference georef;
+    std::vector<std::string> gnss_skipped;
+    if (args.has("--gnss")) {
+      const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "time");
+      gnss_skipped = file.skipped;
+      for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
+      if (!file.fixes.empty()) georef = io::originAt(file.fixes.front());
+      for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
     }
-    return !trusted && !args.has("--allow-degraded") ? 3 : 0;
+    io::OutputFolder out(out_dir, kMapOutputs);
+    frontend::MappingConfig config;
+    frontend::MappingResult result = frontend::mergeFragments(args.positionals, config, fixes);
+    std::string input;
+    for (const std::string& p : args.positionals) input += (input.empty() ? "" : " ") + p;
+    return finishRun(out, result, config, args.has("--gnss") ? &georef : nullptr, gnss_skipped, input, out_dir, args,
+                     run_clock);
   });
 }
 

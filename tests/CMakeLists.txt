@@ -73,6 +73,11 @@ target_link_libraries(test_chunked_mapping PRIVATE barymap_frontend yaml-cpp)
 target_compile_definitions(test_chunked_mapping PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
 add_dependencies(test_chunked_mapping barymap)
 
+barymap_test(test_fragments frontend/test_fragments.cpp)
+target_link_libraries(test_fragments PRIVATE barymap_frontend yaml-cpp)
+target_compile_definitions(test_fragments PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
+add_dependencies(test_fragments barymap)
+
 if(BARYMAP_WITH_ROSBAG)
   barymap_test(test_rosbag rosbag/test_rosbag.cpp)
   target_link_libraries(test_rosbag PRIVATE barymap_rosbag Rosbag::storage yaml-cpp)

@@ -12,6 +12,7 @@ barymap_library(frontend
     src/loop_closure.cpp
     src/gnss_matching.cpp
     src/mapping.cpp
+    src/fragment.cpp
     src/map_export.cpp
   PUBLIC_DEPS barymap_backend barymap_io ${BARYMAP_PCL_LIBRARIES}
   PRIVATE_DEPS yaml-cpp ${PCL_IO_LIBRARIES})

@@ -8,6 +8,8 @@
 #include <barymap/frontend/preprocess.hpp>
 #include <barymap/io/scan_readers.hpp>
 
+#include "chunks.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
@@ -235,13 +237,6 @@ void binLayoutWarning(const ScanList& list, int bin_fields, std::vector<std::str
   }
 }
 
-// What reading a range of scans met: the readable ones and the first that was not.
-struct ReadCount {
-  int readable = 0;
-  std::string first_error;  // file and reason of the first unreadable scan
-  int last = -1;            // the last scan tracked
-};
-
 // Reads, prepares and tracks scans from `begin` until the end or until the mapper has made
 // every keyframe it was told to force. `counted(i)`: scan i is this run's own (progress,
 // counts); the others are a chunk's warm-up.
@@ -281,22 +276,6 @@ ReadCount trackScans(const ScanSource& source, const MappingConfig& config, Mapp
   return count;
 }
 
-// A chunk of the sequence: its odometry starts at `begin` (warm-up), keeps its keyframes from
-// the first at or after `own` and ends with a keyframe at the first readable scan at or after
-// `end`, which the next chunk starts from.
-struct Chunk {
-  int begin = 0, own = 0, end = 0;
-};
-
-struct ChunkTrack {
-  MappingResult part;  // the per-scan records of the scans it tracked, its keyframes' clouds
-  std::vector<Keyframe> keyframes;
-  std::vector<KeyframeEdge> edges;
-  std::map<int, ScanAttachment> attached;
-  ReadCount count;
-  bool ended = false;  // it made its end keyframe (else it ran to the last scan)
-};
-
 std::vector<Chunk> cutChunks(int n, const ScaleConfig& scale) {
   std::vector<Chunk> chunks;
   for (int own = 0; own < n; own += scale.chunk_scans) {
@@ -307,6 +286,10 @@ std::vector<Chunk> cutChunks(int n, const ScaleConfig& scale) {
   }
   return chunks;
 }
+
+}  // namespace
+
+namespace detail {
 
 ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, const Chunk& chunk,
                       const std::function<void()>& scan_done) {
@@ -390,7 +373,29 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector
   }
 }
 
-}  // namespace
+MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, const MappingConfig& config,
+                        const std::vector<TimedFix>& fixes, const std::string& input) {
+  Mapper mapper(config, out, fixes);
+  int readable = 0;
+  std::string first_error;
+  for (const ChunkTrack& t : tracks) {
+    readable += t.count.readable;
+    if (first_error.empty()) first_error = t.count.first_error;
+  }
+  out.chunks = static_cast<int>(tracks.size());
+  if (readable == 0)
+    throw std::runtime_error("none of the " + std::to_string(out.scans.size()) + " scans in " + input +
+                             " could be read (the first: " + first_error + ")");
+  std::vector<Keyframe> keyframes;
+  std::vector<KeyframeEdge> edges;
+  std::map<int, ScanAttachment> attached;
+  joinChunks(tracks, out, keyframes, edges, attached);
+  mapper.adopt(std::move(keyframes), std::move(edges), std::move(attached));
+  mapper.finish();
+  return out;
+}
+
+}  // namespace detail
 
 MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress,
                          const std::vector<TimedFix>& fixes) {
@@ -409,7 +414,6 @@ MappingResult runMapping(const ScanSource& source, const MappingConfig& config, 
   out.warnings = list.warnings;
   out.skipped_entries = list.skipped_entries;
   binLayoutWarning(list, config.input.bin_fields, out.warnings);
-  Mapper mapper(config, out, fixes);
   const int n = static_cast<int>(out.scans.size());
   std::vector<Chunk> chunks = config.scale.chunk_scans > 0 ? cutChunks(n, config.scale) : std::vector<Chunk>{};
   if (chunks.size() > 1 && !source.randomAccess()) {
@@ -424,53 +428,41 @@ MappingResult runMapping(const ScanSource& source, const MappingConfig& config, 
     std::lock_guard<std::mutex> lock(progress_mutex);
     progress(++done, n);
   };
-  ReadCount count;
   if (chunks.size() <= 1) {
-    count = trackScans(source, config, mapper, out, 0, false, [](int) { return true; }, scan_done);
-  } else {
-    // Chunks are tracked on `workers` threads, each chunk by one, in any order; joined in order.
-    std::vector<ChunkTrack> tracks(chunks.size());
-    std::vector<std::exception_ptr> errors(chunks.size());
-    std::atomic<size_t> next{0};
-    const int workers = std::min<int>(static_cast<int>(chunks.size()),
-                                      config.scale.workers > 0 ? config.scale.workers : availableCores());
-    Stopwatch watch;
-    {
-      std::vector<std::thread> pool;
-      for (int w = 0; w < workers; ++w)
-        pool.emplace_back([&]() {
-          for (size_t j = next++; j < chunks.size(); j = next++) {
-            try {
-              tracks[j] = trackChunk(source, config, chunks[j], scan_done);
-            } catch (...) {
-              errors[j] = std::current_exception();
-            }
-          }
-        });
-      for (std::thread& t : pool) t.join();
-    }
-    for (const std::exception_ptr& e : errors)
-      if (e) std::rethrow_exception(e);
-    for (const ChunkTrack& t : tracks) {
-      count.readable += t.count.readable;
-      if (count.first_error.empty()) count.first_error = t.count.first_error;
-    }
-    out.stage_seconds["chunked odometry (wall)"] = watch.elapsed();
-    out.chunks = static_cast<int>(chunks.size());
-    out.chunk_workers = workers;
-    if (count.readable > 0) {
-      std::vector<Keyframe> keyframes;
-      std::vector<KeyframeEdge> edges;
-      std::map<int, ScanAttachment> attached;
-      joinChunks(tracks, out, keyframes, edges, attached);
-      mapper.adopt(std::move(keyframes), std::move(edges), std::move(attached));
-    }
+    Mapper mapper(config, out, fixes);
+    const ReadCount count = trackScans(source, config, mapper, out, 0, false, [](int) { return true; }, scan_done);
+    if (count.readable == 0)
+      throw std::runtime_error("none of the " + std::to_string(n) + " scans in " + source.description() +
+                               " could be read (the first: " + count.first_error + ")");
+    mapper.finish();
+    return out;
   }
-  if (count.readable == 0)
-    throw std::runtime_error("none of the " + std::to_string(n) + " scans in " + source.description() +
-                             " could be read (the first: " + count.first_error + ")");
-  mapper.finish();
-  return out;
+  // Chunks are tracked on `workers` threads, each chunk by one, in any order; joined in order.
+  std::vector<ChunkTrack> tracks(chunks.size());
+  std::vector<std::exception_ptr> errors(chunks.size());
+  std::atomic<size_t> next{0};
+  const int workers = std::min<int>(static_cast<int>(chunks.size()),
+                                    config.scale.workers > 0 ? config.scale.workers : availableCores());
+  Stopwatch watch;
+  {
+    std::vector<std::thread> pool;
+    for (int w = 0; w < workers; ++w)
+      pool.emplace_back([&]() {
+        for (size_t j = next++; j < chunks.size(); j = next++) {
+          try {
+            tracks[j] = detail::trackChunk(source, config, chunks[j], scan_done);
+          } catch (...) {
+            errors[j] = std::current_exception();
+          }
+        }
+      });
+    for (std::thread& t : pool) t.join();
+  }
+  for (const std::exception_ptr& e : errors)
+    if (e) std::rethrow_exception(e);
+  out.stage_seconds["chunked odometry (wall)"] = watch.elapsed();
+  out.chunk_workers = workers;
+  return detail::mapTracks(tracks, std::move(out), config, fixes, source.description());
 }
 
 }  // namespace barymap::frontend

@@ -1,0 +1,149 @@
+// Front end, end to end: fragments (barymap map-chunk) merged (barymap merge) against the chunked
+// run of the same scans in one process, and every way a set of fragments can be wrong.
+#include <yaml-cpp/yaml.h>
+
+#include "../support/run_barymap.hpp"
+#include "../support/sequence.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+using barymap::test::maxPoseDifference;
+using barymap::test::run;
+using barymap::test::slurp;
+
+// A simulated sequence of 90 scans (two laps) in `dir`, and the barymap commands on it. ctest runs
+// tests in parallel processes: each test has a folder of its own.
+struct Workspace {
+  fs::path dir;
+  explicit Workspace(const std::string& name) : dir(fs::temp_directory_path() / name) {
+    fs::remove_all(dir);
+    EXPECT_EQ(run("simulate " + seq().string() + " --scans 90 --seed 11 --quiet", dir.string() + ".sim.log"), 0)
+        << slurp(dir.string() + ".sim.log");
+  }
+  ~Workspace() { fs::remove_all(dir); }
+  fs::path seq() const { return dir / "seq"; }
+  fs::path fragment(const std::string& range) const { return dir / ("frag_" + range.substr(0, range.find(':'))); }
+  int chunk(const std::string& range, const fs::path& out, const std::string& args = "") const {
+    return run("map-chunk " + (seq() / "scans").string() + " --range " + range + " -o " + out.string() + " --quiet " +
+                   args,
+               out.string() + ".log");
+  }
+  // Merges the fragments into `out`; the log holds what it printed.
+  int merge(const std::vector<fs::path>& fragments, const fs::path& out) const {
+    std::string list;
+    for (const fs::path& f : fragments) list += f.string() + " ";
+    return run("merge " + list + "-o " + out.string() + " --quiet", out.string() + ".log");
+  }
+  std::string log(const fs::path& out) const { return slurp(out.string() + ".log"); }
+};
+
+// The fragments of the chunks `map --set scale.chunk_scans=30` cuts, given in any order, merge to
+// its poses and its map, bit for bit, loops across the fragments included; a set of fragments
+// that is wrong in any way is refused, naming the fragment. (One test: the fragments are made once.)
+TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
+  const Workspace w("barymap_fragments");
+  const fs::path& d = w.dir;
+  for (const char* range : {"0:30", "30:60", "60:end"})
+    ASSERT_EQ(w.chunk(range, w.fragment(range)), 0) << w.log(w.fragment(range));
+  ASSERT_EQ(run("map " + (w.seq() / "scans").string() + " -o " + (d / "chunked").string() +
+                    " --quiet --set scale.chunk_scans=30 --set scale.workers=2",
+                d.string() + ".chunked.log"),
+            0)
+      << slurp(d.string() + ".chunked.log");
+  ASSERT_EQ(w.merge({w.fragment("60"), w.fragment("0"), w.fragment("30")}, d / "merged"), 0)
+      << slurp((d / "merged").string() + ".log");
+  EXPECT_EQ(maxPoseDifference(d / "chunked" / "poses_kitti.txt", d / "merged" / "poses_kitti.txt"), 0.0);
+  EXPECT_EQ(slurp(d / "chunked" / "map.pcd"), slurp(d / "merged" / "map.pcd"));
+  const YAML::Node report = YAML::LoadFile((d / "merged" / "report.json").string());
+  EXPECT_EQ(report["chunks"].as<int>(), 3);
+  EXPECT_EQ(report["scans"].as<int>(), 90);
+  EXPECT_EQ(report["status"].as<std::string>(), "ok");
+  int across = 0;
+  for (const auto& attempt : report["loops"]["attempts"])
+    across += attempt["accepted"].as<bool>() && attempt["query_scan"].as<int>() >= 60 && attempt["candidate_scan"].as<int>() < 30;
+  EXPECT_GE(across, 1) << "no loop from the last fragment back to the first";
+  // A fragment says what it is.
+  const YAML::Node manifest = YAML::LoadFile((w.fragment("30") / "manifest.yaml").string());
+  EXPECT_EQ(manifest["owns"][0].as<int>(), 30);
+  EXPECT_EQ(manifest["owns"][1].as<int>(), 60);
+  EXPECT_EQ(manifest["tracked"][0].as<int>(), 20);  // scale.chunk_overlap = 10 scans of warm-up
+
+  // A missing or repeated fragment.
+  ASSERT_EQ(w.merge({w.fragment("0"), w.fragment("60")}, d / "gap"), 1);
+  EXPECT_NE(slurp((d / "gap").string() + ".log").find("no fragment owns scans 30:60"), std::string::npos)
+      << slurp((d / "gap").string() + ".log");
+  ASSERT_EQ(w.merge({w.fragment("0"), w.fragment("30")}, d / "short"), 1);
+  EXPECT_NE(slurp((d / "short").string() + ".log").find("no fragment owns scans 60:90"), std::string::npos);
+  ASSERT_EQ(w.merge({w.fragment("0"), w.fragment("30"), w.fragment("30"), w.fragment("60")}, d / "twice"), 1);
+  EXPECT_NE(slurp((d / "twice").string() + ".log").find("overlap"), std::string::npos)
+      << slurp((d / "twice").string() + ".log");
+  EXPECT_FALSE(fs::exists(d / "twice" / "map.pcd"));
+
+  // An incomplete or damaged fragment: copies of the second.
+  const auto broken = [&](const std::string& name, const std::function<void(const fs::path&)>& damage) {
+    const fs::path copy = d / name;
+    fs::remove_all(copy);
+    fs::copy(w.fragment("30"), copy);
+    damage(copy);
+    EXPECT_EQ(w.merge({w.fragment("0"), copy, w.fragment("60")}, d / (name + "_out")), 1);
+    return slurp((d / (name + "_out")).string() + ".log");
+  };
+  std::string log = broken("truncated", [](const fs::path& f) {
+    fs::resize_file(f / "clouds.bin", fs::file_size(f / "clouds.bin") - 100);
+  });
+  EXPECT_NE(log.find("truncated"), std::string::npos) << log;
+  EXPECT_NE(log.find("clouds.bin is "), std::string::npos) << log;
+  log = broken("flipped", [](const fs::path& f) {
+    std::fstream io(f / "track.bin", std::ios::in | std::ios::out | std::ios::binary);
+    io.seekg(200);
+    char c;
+    io.get(c);
+    io.seekp(200);
+    io.put(static_cast<char>(c ^ 0x40));
+  });
+  EXPECT_NE(log.find("track.bin does not match its checksum"), std::string::npos) << log;
+  log = broken("unfinished", [](const fs::path& f) { fs::remove(f / "manifest.yaml"); });
+  EXPECT_NE(log.find("unfinished' has no manifest.yaml"), std::string::npos) << log;
+
+  // A fragment of another configuration or sequence (short ranges: the checks come first).
+  const fs::path other_config = d / "other_config";
+  ASSERT_EQ(w.chunk("30:32", other_config, "--set preprocess.voxel_size=0.3"), 0) << slurp(other_config.string() + ".log");
+  ASSERT_EQ(w.merge({w.fragment("0"), other_config}, d / "config_out"), 1);
+  log = slurp((d / "config_out").string() + ".log");
+  EXPECT_NE(log.find("another configuration"), std::string::npos) << log;
+  EXPECT_NE(log.find("voxel_size: 0.3"), std::string::npos) << log;
+
+  const fs::path other_seq = d / "other_seq";
+  ASSERT_EQ(run("simulate " + other_seq.string() + " --scans 12 --seed 4 --quiet", other_seq.string() + ".log"), 0);
+  const fs::path other = d / "other_frag";
+  ASSERT_EQ(run("map-chunk " + (other_seq / "scans").string() + " --range 0:end -o " + other.string() + " --quiet",
+                other.string() + ".log"),
+            0)
+      << slurp(other.string() + ".log");
+  ASSERT_EQ(w.merge({w.fragment("0"), other}, d / "seq_out"), 1);
+  EXPECT_NE(slurp((d / "seq_out").string() + ".log").find("another scan list"), std::string::npos)
+      << slurp((d / "seq_out").string() + ".log");
+}
+
+TEST(Fragments, RangesOutsideTheSequenceAreUsageErrors) {
+  const Workspace w("barymap_fragments_ranges");
+  const fs::path out = w.dir / "bad_range";
+  EXPECT_EQ(w.chunk("40:30", out, ""), 2);
+  EXPECT_EQ(w.chunk("0:91", out, ""), 2);
+  EXPECT_NE(slurp(out.string() + ".log").find("(0:90)"), std::string::npos) << slurp(out.string() + ".log");
+  EXPECT_EQ(w.chunk("a:30", out, ""), 2);
+  EXPECT_EQ(run("map-chunk " + (w.seq() / "scans").string() + " -o " + out.string(), out.string() + ".log"), 2);
+  EXPECT_FALSE(fs::exists(out / "manifest.yaml"));
+}
+
+}  // namespace
