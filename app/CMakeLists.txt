@@ -19,3 +19,5 @@ endif()
 set_target_properties(barymap PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_compile_definitions(barymap PRIVATE BARYMAP_VERSION="${PROJECT_VERSION}")
 install(TARGETS barymap EXPORT barymapTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The Dask runner (Python, needs Dask's distributed): chunks of a map on a cluster.
+install(PROGRAMS barymap_dask.py DESTINATION ${CMAKE_INSTALL_BINDIR} RENAME barymap-dask)

@@ -324,6 +324,7 @@ int runMap(int argc, char** argv) {
 namespace {
 const char* kChunkHelp =
     "usage: barymap map-chunk SCANS_DIR --range A:B -o FRAGMENT_DIR [options]\n"
+    "       barymap map-chunk SCANS_DIR --plan --set scale.chunk_scans=N [options]\n"
     "\n"
     "Tracks scans A to B-1 of SCANS_DIR (0-based, in the order barymap map reads them) as one chunk\n"
     "of a chunked `barymap map` does (its odometry starts scale.chunk_overlap scans before A and\n"
@@ -333,6 +334,8 @@ const char* kChunkHelp =
     "\n"
     "options:\n"
     "  --range A:B         the scans this fragment owns (B may be 'end')\n"
+    "  --plan              print the ranges `barymap map` cuts the sequence into with\n"
+    "                      scale.chunk_scans, one A:B per line (their fragments merge to its result)\n"
     "  -o, --output DIR    the fragment folder (created; replaced only once complete)\n"
     "  --config, --preset, --set   as for barymap map (every fragment of a map needs the same)\n"
     "  --quiet             no progress on stderr\n";
@@ -369,17 +372,24 @@ int parseScanIndex(const std::string& text, int n, const std::string& what) {
 int runMapChunk(int argc, char** argv) {
   return runCommand("map-chunk", kChunkHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--preset", "--set", "--range"}, {"--quiet", "--help", "-h"});
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--preset", "--set", "--range"},
+              {"--plan", "--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one input: a scan folder");
-    const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
-    if (out_dir.empty()) throw UsageError("a fragment folder is required (-o FRAGMENT_DIR)");
-    if (!args.has("--range")) throw UsageError("--range A:B is required (the scans this fragment owns)");
     const std::string scans_dir = args.positionals[0];
     if (!std::filesystem::is_directory(scans_dir))
       throw UsageError("'" + scans_dir + "' is not a folder: fragments are made from a folder of scans");
     const frontend::MappingConfig config = configFromArgs(args);
     const frontend::FolderScanSource source(scans_dir, config.input.bin_fields);
     const int n = static_cast<int>(source.scans().files.size());
+    if (args.has("--plan")) {
+      if (config.scale.chunk_scans <= 0) throw UsageError("--plan needs scale.chunk_scans (--set scale.chunk_scans=N)");
+      if (n == 0) throw std::runtime_error("no scans in '" + scans_dir + "'");
+      for (const auto& [own, end] : frontend::chunkRanges(n, config.scale)) std::printf("%d:%d\n", own, end);
+      return 0;
+    }
+    const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
+    if (out_dir.empty()) throw UsageError("a fragment folder is required (-o FRAGMENT_DIR)");
+    if (!args.has("--range")) throw UsageError("--range A:B is required (the scans this fragment owns)");
     const std::string range = args.get("--range");
     const size_t colon = range.find(':');
     if (colon == std::string::npos) throw UsageError("--range '" + range + "' is not A:B");

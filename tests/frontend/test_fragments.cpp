@@ -144,6 +144,13 @@ TEST(Fragments, RangesOutsideTheSequenceAreUsageErrors) {
   EXPECT_EQ(w.chunk("a:30", out, ""), 2);
   EXPECT_EQ(run("map-chunk " + (w.seq() / "scans").string() + " -o " + out.string(), out.string() + ".log"), 2);
   EXPECT_FALSE(fs::exists(out / "manifest.yaml"));
+  // --plan prints the cut `map` makes: a remainder under one and a half chunks joins the last.
+  const fs::path plan = w.dir / "plan";
+  ASSERT_EQ(run("map-chunk " + (w.seq() / "scans").string() + " --plan --set scale.chunk_scans=30", plan), 0);
+  EXPECT_EQ(slurp(plan), "0:30\n30:60\n60:90\n");
+  ASSERT_EQ(run("map-chunk " + (w.seq() / "scans").string() + " --plan --set scale.chunk_scans=40", plan), 0);
+  EXPECT_EQ(slurp(plan), "0:40\n40:90\n");
+  EXPECT_EQ(run("map-chunk " + (w.seq() / "scans").string() + " --plan", plan), 2);
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <barymap/backend/cores.hpp>
 #include <barymap/backend/optimize.hpp>
 #include <barymap/backend/timing.hpp>
+#include <barymap/frontend/fragment.hpp>
 #include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/preprocess.hpp>
 #include <barymap/io/scan_readers.hpp>
@@ -396,6 +397,13 @@ MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, cons
 }
 
 }  // namespace detail
+
+std::vector<std::pair<int, int>> chunkRanges(int n, const ScaleConfig& scale) {
+  if (scale.chunk_scans <= 0) throw std::invalid_argument("scale.chunk_scans is 0: the sequence is not cut into chunks");
+  std::vector<std::pair<int, int>> ranges;
+  for (const Chunk& c : cutChunks(n, scale)) ranges.emplace_back(c.own, c.end);
+  return ranges;
+}
 
 MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress,
                          const std::vector<TimedFix>& fixes) {

@@ -1,0 +1,131 @@
+#!/usr/bin/env python3
+"""barymap-dask: a chunked `barymap map` whose chunks run on a Dask cluster.
+
+The sequence is cut as `barymap map --set scale.chunk_scans=N` cuts it (`barymap map-chunk
+--plan`); each chunk is one `barymap map-chunk` task on a worker, writing its fragment under
+--fragments (a path every worker and this process see); `barymap merge` then runs here. The
+result is the chunked `barymap map` run's. A chunk whose task fails is retried (--retries) and one
+whose worker is lost is run again by the scheduler; a fragment appears only once complete, and
+each chunk's fragment is merged exactly once.
+
+    barymap-dask SCANS -o OUT --chunk-scans 200                       # a local cluster
+    barymap-dask SCANS -o OUT --chunk-scans 200 --scheduler tcp://HOST:8786
+"""
+import argparse
+import ctypes
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+
+def _die_with_parent():
+    # PR_SET_PDEATHSIG: map-chunk is killed with the worker that started it, so a lost worker
+    # leaves no writer behind holding the fragment folder (the retry takes its lock).
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+
+
+def run_chunk(barymap, scans, scan_range, fragment, options):
+    """One chunk on a worker: `barymap map-chunk`; returns where it ran."""
+    # Which worker process runs it, for operators (and the tests, which kill one mid-run).
+    with open(fragment + ".worker", "w") as f:
+        f.write(f"{socket.gethostname()} {os.getpid()}\n")
+    cmd = [barymap, "map-chunk", scans, "--range", scan_range, "-o", fragment, "--quiet", *options]
+    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
+    if proc.returncode != 0:
+        raise RuntimeError(f"barymap map-chunk --range {scan_range} exited {proc.returncode}: {proc.stderr.strip()}")
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def plan(barymap, scans, options):
+    proc = subprocess.run([barymap, "map-chunk", scans, "--plan", *options], capture_output=True, text=True)
+    if proc.returncode != 0:
+        sys.exit(f"barymap-dask: {proc.stderr.strip()}")
+    return proc.stdout.split()
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="barymap-dask", description=__doc__.split("\n\n")[0])
+    p.add_argument("scans", help="the scan folder (the same path on every worker)")
+    p.add_argument("-o", "--output", required=True, help="output folder of the merged map")
+    p.add_argument("--chunk-scans", type=int, required=True, help="scans per chunk (scale.chunk_scans)")
+    p.add_argument("--fragments", help="folder of the fragments, seen by every worker (default OUTPUT/fragments)")
+    p.add_argument("--scheduler", help="tcp://HOST:PORT of a running Dask scheduler (default: a local cluster)")
+    p.add_argument("--scheduler-file", help="a Dask scheduler file instead of --scheduler")
+    p.add_argument("--workers", type=int, default=0, help="local cluster: worker processes (default: the cores)")
+    p.add_argument("--barymap", default=shutil.which("barymap") or "barymap", help="the barymap executable")
+    p.add_argument("--config", help="YAML configuration, as for barymap map")
+    p.add_argument("--preset", help="as for barymap map")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="as for barymap map (repeatable)")
+    p.add_argument("--gnss", help="GNSS fixes for the merge")
+    p.add_argument("--retries", type=int, default=2, help="times a failed chunk is run again (default 2)")
+    p.add_argument("--allow-degraded", action="store_true", help="passed to barymap merge")
+    a = p.parse_args(argv)
+
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        sys.exit("barymap-dask: Dask's distributed is not installed (apt-get install python3-distributed, "
+                 "or pip install distributed)")
+
+    scans = os.path.abspath(a.scans)
+    barymap = os.path.abspath(a.barymap) if os.path.sep in a.barymap else a.barymap
+    options = []
+    if a.config:
+        options += ["--config", os.path.abspath(a.config)]
+    if a.preset:
+        options += ["--preset", a.preset]
+    for s in a.set:
+        options += ["--set", s]
+    options += ["--set", f"scale.chunk_scans={a.chunk_scans}"]
+    ranges = plan(barymap, scans, options)
+    fragments = os.path.abspath(a.fragments or os.path.join(a.output, "fragments"))
+    os.makedirs(fragments, exist_ok=True)
+    folder = {r: os.path.join(fragments, "scans_" + r.replace(":", "_")) for r in ranges}
+
+    cluster = None
+    if a.scheduler:
+        client = Client(a.scheduler)
+    elif a.scheduler_file:
+        client = Client(scheduler_file=a.scheduler_file)
+    else:
+        cluster = LocalCluster(n_workers=a.workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    print(f"barymap-dask: {len(ranges)} chunks of {scans} on {client.scheduler.address}", file=sys.stderr)
+    started = time.monotonic()
+    try:
+        # One task per chunk, keyed by its range: resubmitting a range is the same task, never a second.
+        futures = {client.submit(run_chunk, barymap, scans, r, folder[r], options, key=f"barymap-chunk-{r}",
+                                 pure=False, retries=a.retries): r for r in ranges}
+        failed = []
+        done = 0
+        for future in as_completed(futures):
+            r = futures[future]
+            try:
+                where = future.result()
+                done += 1
+                print(f"barymap-dask: chunk {r} done on {where} ({done}/{len(ranges)}, "
+                      f"{time.monotonic() - started:.1f} s)", file=sys.stderr)
+            except Exception as e:  # the task's own error, after its retries
+                failed.append(r)
+                print(f"barymap-dask: chunk {r} failed: {e}", file=sys.stderr)
+        if failed:
+            sys.exit(f"barymap-dask: {len(failed)} chunks failed ({', '.join(failed)}); nothing merged")
+    finally:
+        client.close()
+        if cluster:
+            cluster.close()
+    merge = [barymap, "merge", *[folder[r] for r in ranges], "-o", a.output]
+    if a.gnss:
+        merge += ["--gnss", a.gnss]
+    if a.allow_degraded:
+        merge += ["--allow-degraded"]
+    return subprocess.run(merge).returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main())

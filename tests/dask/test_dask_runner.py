@@ -1,0 +1,117 @@
+#!/usr/bin/env python3
+"""Test: barymap-dask on a real Dask scheduler and two worker processes on loopback. One worker
+is killed while it runs a chunk; the chunk is run again on the other, and the merged map equals
+the chunked `barymap map` run's (poses and map.pcd, byte for byte).
+
+usage: test_dask_runner.py BARYMAP_EXE DRIVER   (exit 77: Dask is not installed, skipped)
+"""
+import glob
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def fail(msg):
+    print("FAIL: " + msg, file=sys.stderr)
+    sys.exit(1)
+
+
+def wait_for(path_glob, seconds, what):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        found = glob.glob(path_glob)
+        if found:
+            return found
+        time.sleep(0.1)
+    fail(f"no {what} after {seconds} s")
+
+
+def main():
+    barymap, driver = sys.argv[1], sys.argv[2]
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        print("SKIPPED: Dask's distributed is not installed (apt-get install python3-distributed)")
+        return 77
+    work = tempfile.mkdtemp(prefix="barymap_dask_")
+    procs = []
+    try:
+        seq = os.path.join(work, "seq")
+        subprocess.run([barymap, "simulate", seq, "--scans", "90", "--seed", "11", "--quiet"], check=True)
+        scans = os.path.join(seq, "scans")
+        chunk = ["--set", "scale.chunk_scans=30"]
+        subprocess.run([barymap, "map", scans, "-o", os.path.join(work, "local"), "--quiet", *chunk], check=True)
+
+        sched_file = os.path.join(work, "scheduler.json")
+        log = open(os.path.join(work, "cluster.log"), "w")
+        py = sys.executable
+        procs.append(subprocess.Popen([py, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
+                                       "0", "--no-dashboard", "--scheduler-file", sched_file], stdout=log, stderr=log))
+        wait_for(sched_file, 60, "scheduler file")
+        workers = {}
+        for name in ("a", "b"):
+            p = subprocess.Popen([py, "-m", "distributed.cli.dask_worker", "--scheduler-file", sched_file,
+                                  "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", name,
+                                  "--host", "127.0.0.1"], stdout=log, stderr=log)
+            procs.append(p)
+            workers[p.pid] = p
+        time.sleep(3)  # both connected before the chunks are handed out
+
+        fragments = os.path.join(work, "fragments")
+        out = os.path.join(work, "dask")
+        run_log = os.path.join(work, "driver.log")
+        with open(run_log, "w") as dl:
+            driver_proc = subprocess.Popen([py, driver, scans, "-o", out, "--chunk-scans", "30", "--fragments",
+                                            fragments, "--scheduler-file", sched_file, "--barymap", barymap],
+                                           stdout=dl, stderr=dl)
+            procs.append(driver_proc)
+            marker = wait_for(os.path.join(fragments, "*.worker"), 120, "chunk started on a worker")[0]
+            time.sleep(2)  # the chunk's map-chunk is running
+            host_pid = open(marker).read().split()
+            victim = int(host_pid[1])
+            if victim not in workers:
+                fail(f"the chunk ran in process {victim}, not in one of the workers {list(workers)}")
+            os.kill(victim, signal.SIGKILL)
+            killed_chunk = os.path.basename(marker)[: -len(".worker")]
+            print(f"killed worker {victim} while it ran {killed_chunk}")
+            code = driver_proc.wait(timeout=600)
+        text = open(run_log).read()
+        print(text)
+        if code != 0:
+            fail(f"barymap-dask exited {code}")
+        survivor = [pid for pid in workers if pid != victim][0]
+        if text.count("done on") != 3:
+            fail("expected three chunks done")
+        done_lines = [line for line in text.splitlines() if "done on" in line]
+        chunk_range = killed_chunk[len("scans_"):].replace("_", ":")
+        if not any(f"chunk {chunk_range} done on" in line and f":{survivor} " in line for line in done_lines):
+            fail(f"chunk {chunk_range} was not finished by the surviving worker {survivor}")
+        # One complete fragment per chunk, no staging left behind, merged once: the chunked run's result.
+        frags = sorted(d for d in glob.glob(os.path.join(fragments, "scans_*")) if os.path.isdir(d))
+        if len(frags) != 3:
+            fail(f"expected 3 fragments, found {frags}")
+        for d in frags:
+            if not os.path.isfile(os.path.join(d, "manifest.yaml")):
+                fail(f"{d} has no manifest")
+            if glob.glob(os.path.join(d, ".staging.*")):
+                fail(f"{d} still holds a staging folder")
+        for name in ("poses_kitti.txt", "map.pcd"):
+            with open(os.path.join(work, "local", name), "rb") as f1, open(os.path.join(out, name), "rb") as f2:
+                if f1.read() != f2.read():
+                    fail(f"{name} of the Dask run differs from the local chunked run's")
+        print("OK: the Dask run with a worker killed mid-chunk equals the local chunked run")
+        return 0
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
