@@ -107,3 +107,5 @@ scale:                  # chunked mapping: odometry of chunks of scans on severa
   chunk_scans: 0        # scans per chunk; 0: one pass over the whole sequence
   chunk_overlap: 10     # scans before each chunk its odometry runs over first (not kept)
   workers: 0            # chunks tracked at once; 0: the available cores
+  spill_map_clouds: true  # keyframe map clouds wait in a temporary file ($TMPDIR, else /tmp; removed
+                        # at exit) until the map is assembled, instead of in memory

@@ -11,6 +11,7 @@ barymap_library(frontend
     src/loop_candidates.cpp
     src/loop_closure.cpp
     src/gnss_matching.cpp
+    src/keyframe_clouds.cpp
     src/mapping.cpp
     src/fragment.cpp
     src/map_export.cpp

@@ -2,6 +2,7 @@
 // odometry and loop closure on simulated scans (the simulator's poses), GNSS matching against a
 // brute-force search, per-scan poses and edge information against their definitions.
 #include <barymap/frontend/gnss_matching.hpp>
+#include <barymap/frontend/keyframe_clouds.hpp>
 #include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/loop_closure.hpp>
 #include <barymap/frontend/odometry.hpp>
@@ -313,6 +314,42 @@ TEST(KeyframeGraph, EdgeInformationAndTheGraphOfKeyframes) {
   EXPECT_EQ(g.edges()[0].kind, EdgeKind::Odometry);
   EXPECT_EQ(g.edges()[2].from, 0);
   EXPECT_EQ(g.edges()[2].to, 2);
+}
+
+// Spilled clouds come back bit for bit, from a store that took them over from another without
+// reading them (a chunk's clouds joining the run's), and the store's memory holds no points.
+TEST(KeyframeClouds, SpilledCloudsReadBackBitForBit) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-50.f, 50.f);
+  std::vector<Cloud::Ptr> clouds;
+  for (int k = 0; k < 5; ++k) {
+    Cloud::Ptr c(new Cloud);
+    for (int i = 0; i < 1000 * (k + 1); ++i) {
+      PointT p;
+      p.x = u(rng), p.y = u(rng), p.z = u(rng), p.intensity = u(rng);
+      c->push_back(p);
+    }
+    clouds.push_back(c);
+  }
+  KeyframeClouds chunk, run, memory;
+  chunk.spill();
+  run.spill();
+  for (const Cloud::Ptr& c : clouds) chunk.push_back(c), memory.push_back(c);
+  for (size_t k = 0; k < chunk.size(); ++k) run.append(chunk, k);
+  chunk = KeyframeClouds();  // the chunk's store is gone; its file lives on with the entries
+  ASSERT_EQ(run.size(), clouds.size());
+  for (size_t k = 0; k < clouds.size(); ++k) {
+    const Cloud::Ptr back = run[k];
+    EXPECT_NE(back.get(), clouds[k].get());  // read back, not the cloud that was added
+    ASSERT_EQ(back->size(), clouds[k]->size());
+    for (size_t i = 0; i < back->size(); ++i) {
+      EXPECT_EQ(back->points[i].x, clouds[k]->points[i].x);
+      EXPECT_EQ(back->points[i].y, clouds[k]->points[i].y);
+      EXPECT_EQ(back->points[i].z, clouds[k]->points[i].z);
+      EXPECT_EQ(back->points[i].intensity, clouds[k]->points[i].intensity);
+    }
+    EXPECT_EQ(memory[k].get(), clouds[k].get());  // not spilled: the same cloud
+  }
 }
 
 }  // namespace

@@ -136,6 +136,7 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"scale.chunk_scans", field(&MappingConfig::scale, &ScaleConfig::chunk_scans, 0, 1e9)},
       {"scale.chunk_overlap", field(&MappingConfig::scale, &ScaleConfig::chunk_overlap, 1, 1e6)},
       {"scale.workers", field(&MappingConfig::scale, &ScaleConfig::workers, 0, 1024)},
+      {"scale.spill_map_clouds", field(&MappingConfig::scale, &ScaleConfig::spill_map_clouds)},
   };
   return table;
 }

@@ -290,6 +290,7 @@ Fragment readFragment(const std::string& dir) {
     t.attached[scan] = a;
   }
 
+  if (loadMappingConfig((fs::path(dir) / "config_used.yaml").string()).scale.spill_map_clouds) part.keyframe_map_clouds.spill();
   Reader c((fs::path(dir) / "clouds.bin").string(), kCloudMagic);
   if (c.getCount(n) != t.keyframes.size()) c.fail("holds another number of keyframes than track.bin");
   for (Keyframe& kf : t.keyframes) {

@@ -42,6 +42,7 @@ class Mapper {
     out_.degraded.assign(n, false);
     out_.registrations.assign(n, {});
     out_.solve_options = solveOptions(c_.backend);
+    if (c_.scale.spill_map_clouds) out_.keyframe_map_clouds.spill();
   }
 
   Vector6d velocity() const { return odometry_.velocity(); }
@@ -362,7 +363,7 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector
       kf.travelled += travel_offset;
       global[k] = static_cast<int>(keyframes.size());
       keyframes.push_back(std::move(kf));
-      out.keyframe_map_clouds.push_back(t.part.keyframe_map_clouds[k]);
+      out.keyframe_map_clouds.append(t.part.keyframe_map_clouds, k);
     }
     for (const KeyframeEdge& e : t.edges)
       if (e.kf_a >= first) edges.push_back({global[e.kf_a], global[e.kf_b], e.T_a_b, e.information});

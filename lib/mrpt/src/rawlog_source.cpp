@@ -257,7 +257,8 @@ void writeSimpleMap(const std::string& path, const frontend::MappingResult& resu
     pose->cov.setZero();  // the back end gives no marginal covariances
     auto obs = ::mrpt::obs::CObservationPointCloud::Create();
     auto points = ::mrpt::maps::CPointsMapXYZI::Create();
-    const frontend::Cloud& cloud = *result.keyframe_map_clouds[k];
+    const frontend::Cloud::Ptr cloud_ptr = result.keyframe_map_clouds[k];  // read back if spilled
+    const frontend::Cloud& cloud = *cloud_ptr;
     points->reserve(cloud.size());
     for (size_t i = 0; i < cloud.size(); ++i) {
       points->insertPointFast(cloud[i].x, cloud[i].y, cloud[i].z);

@@ -144,6 +144,7 @@ struct ScaleConfig {
   int chunk_overlap = 10;              // scans before a chunk that its odometry runs over first
                                        // (velocity and submap), not kept
   int workers = 0;                     // chunks tracked at once; 0: the available cores
+  bool spill_map_clouds = true;        // keyframe map clouds wait in a temporary file, not in memory
 };
 
 struct MappingConfig {

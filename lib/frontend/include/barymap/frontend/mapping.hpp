@@ -11,6 +11,7 @@
 #include <barymap/backend/solve.hpp>
 #include <barymap/frontend/config.hpp>
 #include <barymap/frontend/gnss_matching.hpp>
+#include <barymap/frontend/keyframe_clouds.hpp>
 #include <barymap/frontend/loop_closure.hpp>
 #include <barymap/frontend/odometry.hpp>
 #include <barymap/frontend/scan_source.hpp>
@@ -34,7 +35,7 @@ struct MappingResult {
   std::vector<int> keyframe_scans;               // scan index of each keyframe
   PoseGraph graph;                               // vertex ids = keyframe scan indices
   std::vector<LoopAttempt> loops;
-  std::vector<Cloud::Ptr> keyframe_map_clouds;   // map-resolution clouds, keyframe frame
+  KeyframeClouds keyframe_map_clouds;            // map-resolution clouds, keyframe frame
   SolveOptions solve_options;                    // of the back-end solves
   SolveResult last_solve;
   int solves = 0;
