@@ -225,13 +225,21 @@ TEST_F(Robustness, AWriteThatFailsLeavesThePreviousCompleteSet) {
   const std::string scans = seq + "/scans";
   ASSERT_EQ(run("map " + scans + " -o " + path("out") + " --quiet --allow-degraded").code, 0);
   const std::string report = slurp(path("out/report.json")), poses = slurp(path("out/poses_kitti.txt"));
-  const std::string cmd = "sh -c 'trap \"\" XFSZ; ulimit -f 8; exec " + std::string(BARYMAP_EXE) + " map " + scans +
-                          " -o " + path("out") + " --quiet --set map.voxel_size=0.05' > " + path("full.log") + " 2>&1";
-  const int status = std::system(cmd.c_str());
-  EXPECT_NE(WEXITSTATUS(status), 0) << slurp(path("full.log"));
+  // The map clouds kept in memory, so that it is the outputs' write that fails.
+  const auto limited = [&](const std::string& args) {
+    const std::string cmd = "sh -c 'trap \"\" XFSZ; ulimit -f 8; exec " + std::string(BARYMAP_EXE) + " map " + scans +
+                            " -o " + path("out") + " --quiet " + args + "' > " + path("full.log") + " 2>&1";
+    return WEXITSTATUS(std::system(cmd.c_str()));
+  };
+  EXPECT_NE(limited("--set map.voxel_size=0.05 --set scale.spill_map_clouds=false"), 0) << slurp(path("full.log"));
   EXPECT_NE(slurp(path("full.log")).find("failed"), std::string::npos) << slurp(path("full.log"));
   EXPECT_EQ(slurp(path("out/report.json")), report);
   EXPECT_EQ(slurp(path("out/poses_kitti.txt")), poses);
+  // Spilled, the temporary file's write fails first: a clear error, and the set is still intact.
+  EXPECT_EQ(limited("--set map.voxel_size=0.05"), 1) << slurp(path("full.log"));
+  EXPECT_NE(slurp(path("full.log")).find("writing a keyframe cloud to the temporary file failed"), std::string::npos)
+      << slurp(path("full.log"));
+  EXPECT_EQ(slurp(path("out/report.json")), report);
   for (const auto& e : fs::directory_iterator(path("out"))) {
     const std::string name = e.path().filename().string();
     EXPECT_EQ(name.rfind(".staging.", 0), std::string::npos) << name;

@@ -35,7 +35,7 @@ class KeyframeClouds::File {
       const ssize_t n = ::pwrite(fd_, static_cast<const char*>(data) + done, bytes - done, static_cast<off_t>(at + done));
       if (n <= 0) {
         if (n < 0 && errno == EINTR) continue;
-        throw std::runtime_error(std::string("cannot spill a keyframe cloud to the temporary folder (") +
+        throw std::runtime_error(std::string("writing a keyframe cloud to the temporary file failed (") +
                                  std::strerror(errno) + "): free space, set TMPDIR, or scale.spill_map_clouds=false");
       }
       done += static_cast<std::uint64_t>(n);
