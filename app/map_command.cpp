@@ -146,6 +146,18 @@ io::GnssFile readFixes(const std::string& input, const Args& args, std::vector<s
 #endif
 }
 
+// The fixes of a GNSS file in the ENU frame at its first usable fix (`georef`), each skipped line
+// reported on stderr and kept in `skipped`.
+std::vector<frontend::TimedFix> enuFixes(const io::GnssFile& file, io::Georeference& georef,
+                                         std::vector<std::string>& skipped) {
+  skipped = file.skipped;
+  for (const std::string& w : skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
+  if (!file.fixes.empty()) georef = io::originAt(file.fixes.front());
+  std::vector<frontend::TimedFix> fixes;
+  for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
+  return fixes;
+}
+
 // The configuration: defaults, then --preset, then --config, then --set (the later wins).
 frontend::MappingConfig configFromArgs(const Args& args) {
   frontend::MappingConfig config;
@@ -306,13 +318,7 @@ int runMap(int argc, char** argv) {
     std::vector<std::string> gnss_skipped;
     const std::unique_ptr<frontend::ScanSource> source = openInput(scans_dir, args, config);
     std::vector<std::string> input_warnings;
-    if (with_gnss) {
-      const io::GnssFile file = readFixes(scans_dir, args, input_warnings);
-      gnss_skipped = file.skipped;
-      for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
-      if (!file.fixes.empty()) georef = io::originAt(file.fixes.front());
-      for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
-    }
+    if (with_gnss) fixes = enuFixes(readFixes(scans_dir, args, input_warnings), georef, gnss_skipped);
     // Taken before the work: a second run into the same folder is refused at once.
     io::OutputFolder out(out_dir, kMapOutputs);
     frontend::MappingResult result = frontend::runMapping(*source, config, progress, fixes);
@@ -416,13 +422,7 @@ int runMerge(int argc, char** argv) {
     std::vector<frontend::TimedFix> fixes;
     io::Georeference georef;
     std::vector<std::string> gnss_skipped;
-    if (args.has("--gnss")) {
-      const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "time");
-      gnss_skipped = file.skipped;
-      for (const std::string& w : gnss_skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
-      if (!file.fixes.empty()) georef = io::originAt(file.fixes.front());
-      for (const io::GeodeticFix& f : file.fixes) fixes.push_back({f.time, f.line, io::toEnuFix(f, georef)});
-    }
+    if (args.has("--gnss")) fixes = enuFixes(io::readGnssCsv(args.get("--gnss"), "time"), georef, gnss_skipped);
     io::OutputFolder out(out_dir, kMapOutputs);
     frontend::MappingConfig config;
     frontend::MappingResult result = frontend::mergeFragments(args.positionals, config, fixes);
