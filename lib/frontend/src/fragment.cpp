@@ -199,6 +199,8 @@ Fragment readFragment(const std::string& dir) {
   Fragment f;
   f.dir = dir;
   const std::string name = "fragment '" + dir + "'";
+  if (!fs::is_directory(dir))
+    throw std::runtime_error(name + (fs::exists(dir) ? " is not a folder" : " does not exist"));
   const fs::path manifest_path = fs::path(dir) / "manifest.yaml";
   if (!fs::is_regular_file(manifest_path))
     throw std::runtime_error(name + " has no manifest.yaml: not a fragment, or one that was never finished");
