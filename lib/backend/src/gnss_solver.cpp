@@ -9,6 +9,8 @@
 #include "sparse/factorization.hpp"
 #include "stages.hpp"
 
+#include <algorithm>
+
 namespace barymap {
 
 namespace {
@@ -156,6 +158,17 @@ std::vector<Eigen::Vector3d> solvePositions(const PoseGraph& graph, const Anchor
 
 }  // namespace
 
+Eigen::Isometry3d alignToFixes(const std::vector<Eigen::Vector3d>& antenna, const std::vector<GnssFix>& fixes) {
+  const bool any_altitude = std::any_of(fixes.begin(), fixes.end(), [](const GnssFix& f) { return f.has_altitude; });
+  std::vector<Eigen::Vector3d> to;
+  for (const GnssFix& f : fixes) to.push_back(f.enu);
+  if (any_altitude) return alignRigid(antenna, to);
+  std::vector<Eigen::Vector3d> from = antenna;
+  for (auto& v : from) v.z() = 0;
+  for (auto& v : to) v.z() = 0;
+  return alignRigid(from, to);  // planar points: the best rotation is about z
+}
+
 SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const SolveOptions& options,
                           const GnssOptions& gnss) {
   SolveResult result;
@@ -186,20 +199,9 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     result.stages.push_back({"gnss: linear solve in the graph's frame", watch.lap()});
     // (2) Rigid alignment of the antenna positions onto the fixes (yaw and horizontal offset only
     // when no fix has an altitude: the graph's vertical is then taken as up).
-    std::vector<Eigen::Vector3d> from, to;
-    for (const GnssFix& f : fixes) {
-      from.push_back(local.T_anchor_node[f.node] * gnss.lever_arm);
-      to.push_back(f.enu);
-    }
-    Eigen::Isometry3d T_enu_local = Eigen::Isometry3d::Identity();
-    if (any_altitude) {
-      T_enu_local = alignRigid(from, to);
-    } else {
-      std::vector<Eigen::Vector3d> from2 = from, to2 = to;
-      for (auto& v : from2) v.z() = 0;
-      for (auto& v : to2) v.z() = 0;
-      T_enu_local = alignRigid(from2, to2);  // planar points: the best rotation is about z
-    }
+    std::vector<Eigen::Vector3d> antenna;
+    for (const GnssFix& f : fixes) antenna.push_back(local.T_anchor_node[f.node] * gnss.lever_arm);
+    const Eigen::Isometry3d T_enu_local = alignToFixes(antenna, fixes);
     std::vector<Eigen::Matrix3d> R1(n);
     for (int i = 0; i < n; ++i) R1[i] = T_enu_local.linear() * local.T_anchor_node[i].linear();
     result.stages.push_back({"gnss: alignment to the fixes", watch.lap()});

@@ -52,6 +52,10 @@ struct GnssOptions {
   int min_fixes = 3;                                    // fewer usable fixes: no GNSS
 };
 
+// The rigid transform of antenna positions (antenna[k] of fixes[k]) onto their fixes: in 3D when a
+// fix has an altitude, else yaw and horizontal offset only (the positions' vertical taken as up).
+Eigen::Isometry3d alignToFixes(const std::vector<Eigen::Vector3d>& antenna, const std::vector<GnssFix>& fixes);
+
 // Solves the graph in the ENU frame of the fixes (poses T_enu_node by index). Refinement
 // (options.refine_iterations) adds the fixes as unary factors. Fails (status Failed) when fewer
 // than min_fixes fixes are given.
