@@ -38,6 +38,8 @@ const char* kHelp =
     "  --dropout F          fraction of returns lost [0]\n"
     "  --blocked-sector DEG azimuth sector behind the sensor without returns [0]\n"
     "  --laps N             laps of the route (block, or drive without --spacing) [2]\n"
+    "  --drive K            another drive of the same town (block): starts elsewhere, every other\n"
+    "                       one the other way round, its own noise, K hours later [0]\n"
     "  --speed M/S          cruise speed (drive) [15]\n"
     "  --spacing M          one scan every M metres (drive; 0: 10 scans/s) [0]\n"
     "  --stop S             stop once for S seconds, a third of the way (drive) [0]\n"
@@ -56,7 +58,8 @@ int runSimulate(int argc, char** argv) {
     Args args(argc, argv, 2,
               {"--scans", "--seed", "--beams", "--fov-min", "--fov-max", "--azimuth-res", "--max-range",
                "--range-noise", "--laps", "--gnss-sigma-h", "--gnss-sigma-v", "--route", "--range-noise-per-m",
-               "--dropout", "--blocked-sector", "--speed", "--spacing", "--stop", "--length", "--width", "--roadside", "--sweep"},
+               "--dropout", "--blocked-sector", "--speed", "--spacing", "--stop", "--length", "--width", "--roadside", "--sweep",
+               "--drive"},
               {"--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one output folder");
     sim::LidarSimOptions o;
@@ -69,10 +72,12 @@ int runSimulate(int argc, char** argv) {
     o.max_range = args.getDouble("--max-range", o.max_range, 1.0, 10000.0);
     o.range_noise = args.getDouble("--range-noise", o.range_noise, 0.0, 10.0);
     o.laps = static_cast<int>(args.getInt("--laps", o.laps, 1, 1000));
+    o.drive = static_cast<std::uint32_t>(args.getInt("--drive", 0, 0, 1000));
     const std::string route = args.get("--route", "block");
     if (route != "block" && route != "drive")
       throw UsageError("--route must be block or drive, got '" + route + "'");
     o.route = route == "drive" ? sim::SimRoute::Drive : sim::SimRoute::Block;
+    if (o.drive > 0 && o.route != sim::SimRoute::Block) throw UsageError("--drive is for the block route");
     o.range_noise_per_m = args.getDouble("--range-noise-per-m", o.range_noise_per_m, 0.0, 1.0);
     o.dropout = args.getDouble("--dropout", o.dropout, 0.0, 0.99);
     o.blocked_sector_deg = args.getDouble("--blocked-sector", o.blocked_sector_deg, 0.0, 270.0);

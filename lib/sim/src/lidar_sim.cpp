@@ -352,7 +352,7 @@ SimulatedRoute simulatedRoute(const LidarSimOptions& o) {
   if (o.route == SimRoute::Drive) return driveRoute(o);
   SimulatedRoute route;
   route.T_world_sensor = simulatedTrajectory(o);
-  for (int k = 0; k < o.scans; ++k) route.times.push_back(1700000000.0 + k / o.scan_rate_hz);
+  for (int k = 0; k < o.scans; ++k) route.times.push_back(1700000000.0 + 3600.0 * o.drive + k / o.scan_rate_hz);
   return route;
 }
 
@@ -363,11 +363,15 @@ std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& o) {
   const double quarter = 0.5 * kPi * r;
   const double perimeter = 2 * a + 2 * b + 4 * quarter;
   const double total = perimeter * o.laps;
+  // Another drive of the same block starts elsewhere on it, every other one the other way round.
+  const double start = std::fmod(0.37 * o.drive, 1.0) * perimeter, direction = o.drive % 2 ? -1.0 : 1.0;
+  const auto place = [&](double s) { return start + direction * s; };
   // Scans are evenly spaced in time; the vehicle slows down smoothly for the corners, as a real one
   // would.
   // Speed factor: 0.6 in the corners, ramping linearly to 1 over 5 m before and after them.
   auto speed = [&](double s) {
-    s = std::fmod(s, perimeter);
+    s = std::fmod(place(s), perimeter);
+    if (s < 0) s += perimeter;
     const double seg[8] = {a, quarter, b, quarter, a, quarter, b, quarter};
     double start = 0.0, nearest = 1e9;
     for (int k = 0; k < 8; ++k) {
@@ -393,7 +397,8 @@ std::vector<Eigen::Isometry3d> simulatedTrajectory(const LidarSimOptions& o) {
     const double frac = i < static_cast<size_t>(table) ? (t - time_at[i]) / (time_at[i + 1] - time_at[i]) : 0.0;
     const double s = total * (static_cast<double>(i) + frac) / table;
     double heading = 0.0;
-    Eigen::Vector3d p = roundedRectangle(o.block_length, o.block_width, r, s, heading);
+    Eigen::Vector3d p = roundedRectangle(o.block_length, o.block_width, r, place(s), heading);
+    if (direction < 0) heading += kPi;
     // A lateral weave, different on each lap, and gentle roll/pitch from the road.
     const double lap = std::floor(s / perimeter);
     const double lateral = 0.6 * std::sin(2 * kPi * s / 23.0 + lap);
@@ -473,7 +478,7 @@ LidarSimSequence simulateLidarSequence(const std::string& out_dir, const LidarSi
     const bool swept = !route.T_world_sensor_end.empty();
     std::vector<double> time;
     const std::vector<io::PointXYZI> points =
-        simulateScan(world, T_world[k], o, o.seed * 100003u + static_cast<std::uint32_t>(k),
+        simulateScan(world, T_world[k], o, (o.seed + 7919u * o.drive) * 100003u + static_cast<std::uint32_t>(k),
                      swept ? &route.T_world_sensor_end[k] : nullptr, swept ? &time : nullptr);
     io::writePcdBinary((fs::path(out_dir) / "scans" / name).string(), points, swept ? &time : nullptr);
     seq.T_world_scan.push_back(T_first_inv * T_world[k]);
@@ -491,7 +496,7 @@ LidarSimSequence simulateLidarSequence(const std::string& out_dir, const LidarSi
   });
   // GNSS: the simulator's own world frame (not the first scan's) is ENU at the origin.
   GeographicLib::LocalCartesian enu(o.origin_lat, o.origin_lon, o.origin_alt);
-  std::mt19937 rng(o.seed + 99u);
+  std::mt19937 rng(o.seed + 99u + 1013u * o.drive);
   std::normal_distribution<double> n(0.0, 1.0);
   io::writeFileAtomically((fs::path(out_dir) / "gnss.csv").string(), [&](std::ostream& os) {
     os << "time,lat,lon,alt,sigma_h,sigma_v\n";

@@ -36,6 +36,10 @@ struct LidarSimOptions {
   double block_length = 24.0;
   double block_width = 16.0;
   int laps = 2;
+  // Another drive of the same town (block route; the world is the seed's): > 0 starts at another
+  // point of the block, odd ones drive it the other way round, with their own noise, each an hour
+  // after the one before.
+  std::uint32_t drive = 0;
   double scan_rate_hz = 10.0;       // times.txt spacing
   // Drive route: a circuit of roads around drive_length x drive_width metres at `speed` m/s,
   // slower in the corners; scan_spacing > 0 takes one scan every this many metres (+-30 %, so
