@@ -6,20 +6,28 @@
 
 namespace barymap::frontend {
 
-FixMatches matchFixes(const std::vector<TimedFix>& fixes, const std::vector<double>& times, double max_gap) {
+FixMatches matchFixes(const std::vector<TimedFix>& fixes, const std::vector<double>& all_times, double max_gap,
+                      const std::vector<int>& drives) {
   FixMatches out;
   for (const TimedFix& t : fixes) {
-    const auto it = std::lower_bound(times.begin(), times.end(), t.time);
+    // The keyframes of the fix's drive: [begin, end) of the list.
+    auto begin = all_times.begin(), end = all_times.end();
+    if (!drives.empty()) {
+      const auto range = std::equal_range(drives.begin(), drives.end(), t.drive);
+      begin = all_times.begin() + (range.first - drives.begin());
+      end = all_times.begin() + (range.second - drives.begin());
+    }
+    const auto it = std::lower_bound(begin, end, t.time);
     int best = -1;
     double gap = max_gap;
-    for (auto c : {it, it == times.begin() ? it : it - 1}) {
-      if (c == times.end()) continue;
+    for (auto c : {it, it == begin ? it : it - 1}) {
+      if (c == end) continue;
       const double d = std::abs(*c - t.time);
-      if (d <= gap) gap = d, best = static_cast<int>(c - times.begin());
+      if (d <= gap) gap = d, best = static_cast<int>(c - all_times.begin());
     }
     if (best < 0) {
       ++out.unmatched;
-      const bool outside = times.empty() || t.time < times.front() - max_gap || t.time > times.back() + max_gap;
+      const bool outside = begin == end || t.time < *begin - max_gap || t.time > *(end - 1) + max_gap;
       out.unmatched_reasons.push_back("line " + std::to_string(t.line) +
                                       (outside ? ": time outside the scans' time range"
                                                : ": no keyframe within gnss.max_gap"));

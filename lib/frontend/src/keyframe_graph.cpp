@@ -34,7 +34,7 @@ PoseGraph keyframePoseGraph(const std::vector<Keyframe>& keyframes, const std::v
 
 std::vector<Eigen::Isometry3d> scanPoses(const std::vector<Keyframe>& keyframes,
                                          const std::map<int, ScanAttachment>& attached,
-                                         const std::vector<double>& times) {
+                                         const std::vector<double>& times, const std::vector<int>& drive_of_scan) {
   const int n = static_cast<int>(times.size());
   std::vector<Eigen::Isometry3d> T(n, Eigen::Isometry3d::Identity());
   std::vector<bool> known(n, false);
@@ -45,9 +45,12 @@ std::vector<Eigen::Isometry3d> scanPoses(const std::vector<Keyframe>& keyframes,
   }
   for (int i = 0; i < n; ++i) {
     if (known[i]) continue;
+    const auto other = [&](int j) { return !drive_of_scan.empty() && drive_of_scan[j] != drive_of_scan[i]; };
     int a = i - 1, b = i + 1;
-    while (a >= 0 && !known[a]) --a;
-    while (b < n && !known[b]) ++b;
+    while (a >= 0 && !known[a] && !other(a)) --a;
+    while (b < n && !known[b] && !other(b)) ++b;
+    if (a >= 0 && other(a)) a = -1;
+    if (b < n && other(b)) b = n;
     if (a < 0 && b >= n) continue;
     if (a < 0) T[i] = T[b];
     else if (b >= n) T[i] = T[a];

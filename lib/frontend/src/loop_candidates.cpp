@@ -16,8 +16,8 @@ std::int64_t LoopCandidateIndex::key(const Eigen::Vector3d& p, int dx, int dy, i
   return (c(p.x(), dx) << 42) | (c(p.y(), dy) << 21) | c(p.z(), dz);
 }
 
-void LoopCandidateIndex::insert(int keyframe, const Eigen::Vector3d& position, double travelled) {
-  cells_[key(position, 0, 0, 0)].push_back({keyframe, position, travelled});
+void LoopCandidateIndex::insert(int keyframe, const Eigen::Vector3d& position, double travelled, int drive) {
+  cells_[key(position, 0, 0, 0)].push_back({keyframe, position, travelled, drive});
 }
 
 }  // namespace barymap::frontend

@@ -23,14 +23,15 @@ LoopCloser::LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig&
     : config_(loops), registration_(registration), variance_(variance), index_(loops.search_radius) {}
 
 void LoopCloser::addKeyframe(int k, const Keyframe& keyframe) {
-  if (!index_stale_) index_.insert(k, keyframe.T_world.translation(), keyframe.travelled);
+  if (!index_stale_) index_.insert(k, keyframe.T_world.translation(), keyframe.travelled, keyframe.drive);
+  drive_first_.emplace(keyframe.drive, k);
 }
 
 void LoopCloser::refreshIndex(const std::vector<Keyframe>& keyframes) {
   if (!index_stale_) return;
   index_.clear();
   for (size_t k = 0; k < keyframes.size(); ++k)
-    index_.insert(static_cast<int>(k), keyframes[k].T_world.translation(), keyframes[k].travelled);
+    index_.insert(static_cast<int>(k), keyframes[k].T_world.translation(), keyframes[k].travelled, keyframes[k].drive);
   index_stale_ = false;
 }
 
@@ -43,22 +44,25 @@ LoopCloser::Plan LoopCloser::plan(int q, const std::vector<Keyframe>& keyframes,
   // have left the loop out, uncorroborated), later queries are searched and registered from their
   // estimate moved by the same correction, so the revisit's next loops can corroborate it.
   p.estimate = query.T_world;
-  if (online && last_loop_ && query.travelled - last_loop_->travelled <= kCorrectionReach)
+  if (online && last_loop_ && keyframes[last_loop_->q].drive == query.drive &&
+      query.travelled - last_loop_->travelled <= kCorrectionReach)
     p.estimate = keyframes[last_loop_->k].T_world * last_loop_->T_k_q * keyframes[last_loop_->q].T_world.inverse() *
                  query.T_world;
   // Once optimised, a candidate farther than a loop may be long cannot pass: it is not tried.
-  const double drift = config_.radius_per_travel * std::max(0.0, query.travelled - last_loop_travelled_);
+  const auto since = last_loop_travelled_.find(query.drive);
+  const double drift = config_.radius_per_travel *
+                       std::max(0.0, query.travelled - (since == last_loop_travelled_.end() ? 0.0 : since->second));
   const double radius = online ? config_.search_radius + drift
                                : std::min(config_.search_radius, config_.max_offset + config_.recheck_margin);
   // A candidate less than twice the radius behind along the path is the road just driven, not a
   // revisit.
   const double gap = std::max(config_.min_travel_gap, 2 * radius);
   p.candidates = index_.query(p.estimate.translation(), query.travelled, radius, gap, config_.max_candidates,
-                              [&](int k) { return k >= q || tried_.count({k, q}) > 0; });
+                              [&](int k) { return k >= q || tried_.count({k, q}) > 0; }, query.drive);
   return p;
 }
 
-bool LoopCloser::commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, double travelled,
+bool LoopCloser::commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, const Keyframe& query,
                         std::vector<LoopAttempt>& attempts) {
   bool accepted_any = false;
   for (size_t c = 0; c < plan.candidates.size(); ++c) {
@@ -68,9 +72,12 @@ bool LoopCloser::commit(const Plan& plan, const std::vector<Verdict>& verdicts, 
     if (!v.attempt.accepted) continue;
     loops_.push_back(v.edge);
     accepted_any = true;
-    if (online) last_loop_ = LastLoop{v.edge.kf_a, plan.q, v.edge.T_a_b, travelled};
+    if (online) last_loop_ = LastLoop{v.edge.kf_a, plan.q, v.edge.T_a_b, query.travelled};
   }
-  if (accepted_any) last_loop_travelled_ = std::max(last_loop_travelled_, travelled);
+  if (accepted_any) {
+    double& since = last_loop_travelled_[query.drive];
+    since = std::max(since, query.travelled);
+  }
   return accepted_any;
 }
 
@@ -117,7 +124,7 @@ size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vec
     if (e) std::rethrow_exception(e);
   size_t done = 0;
   for (; done < plans.size(); ++done) {
-    const bool accepted = commit(plans[done], verdicts[done], online, keyframes[plans[done].q].travelled, attempts);
+    const bool accepted = commit(plans[done], verdicts[done], online, keyframes[plans[done].q], attempts);
     if (accepted && stop_at_loop) {
       ++done;
       break;
@@ -138,7 +145,8 @@ std::string fewMatched(double min_ratio) {
 double LoopCloser::maxOffset(const std::vector<Keyframe>& keyframes, int last) const {
   // On a revisit the nearest keyframe may be half a keyframe spacing away: with keyframes metres
   // apart (a vehicle), the bound grows to 0.6 of the mean spacing (of the keyframes up to `last`).
-  const double spacing = last > 0 ? keyframes[last].travelled / last : 0.0;
+  const int first = drive_first_.count(keyframes[last].drive) ? drive_first_.at(keyframes[last].drive) : 0;
+  const double spacing = last > first ? keyframes[last].travelled / (last - first) : 0.0;
   return std::max(config_.max_offset, 0.6 * spacing);
 }
 
@@ -150,10 +158,12 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
   attempt.query_scan = query.scan;
   attempt.candidate_scan = keyframes[k].scan;
   attempt.distance = distance;
-  // The target: the candidate and its neighbours, but none within the travel gap of the query.
+  // The target: the candidate and its neighbours on its drive, but none within the travel gap of
+  // the query.
   RegistrationCloud target;
   for (int m = std::max(0, k - config_.submap_half_window); m <= std::min(q - 1, k + config_.submap_half_window); ++m)
-    if (query.travelled - keyframes[m].travelled >= config_.min_travel_gap)
+    if (keyframes[m].drive == keyframes[k].drive &&
+        (keyframes[m].drive != query.drive || query.travelled - keyframes[m].travelled >= config_.min_travel_gap))
       appendCloud(target, transformedCloud(keyframes[m].registration_cloud, keyframes[m].T_world));
   if (static_cast<int>(target.points->size()) < config_.min_target_points) {
     attempt.reason = "target submap too small";

@@ -18,6 +18,7 @@ struct Keyframe {
   Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
   RegistrationCloud registration_cloud;                // voxelised with covariances, keyframe frame
   double travelled = 0.0;                              // path length at this keyframe, metres
+  int drive = 0;  // the recording it is from (a merge of several drives); travelled is within it
 };
 
 // An edge between keyframes kf_a and kf_b (indices into the keyframe list).
@@ -47,9 +48,10 @@ struct ScanAttachment {
 
 // The pose of every scan (`times.size()` of them): keyframes at their poses, attached scans by
 // their keyframe, the others (unreadable) interpolated in time between their known neighbours
-// (slerp and linear), or held at the nearest known one at the ends.
+// (slerp and linear), or held at the nearest known one at the ends; neighbours only of the
+// same drive when `drive_of_scan` is given.
 std::vector<Eigen::Isometry3d> scanPoses(const std::vector<Keyframe>& keyframes,
                                          const std::map<int, ScanAttachment>& attached,
-                                         const std::vector<double>& times);
+                                         const std::vector<double>& times, const std::vector<int>& drive_of_scan = {});
 
 }  // namespace barymap::frontend

@@ -17,13 +17,14 @@ class LoopCandidateIndex {
  public:
   explicit LoopCandidateIndex(double cell_size);
   void clear();
-  void insert(int keyframe, const Eigen::Vector3d& position, double travelled);
+  // `drive`: the recording the keyframe is from; travelled distances compare within one.
+  void insert(int keyframe, const Eigen::Vector3d& position, double travelled, int drive = 0);
   // Keyframes within `radius` of `position` whose travelled distance is at most
-  // `travelled - min_travel_gap`, nearest first, at most `max_count`, excluding those for which
-  // `skip(keyframe)` is true.
+  // `travelled - min_travel_gap` or that are from another drive than `drive`, nearest first, at
+  // most `max_count`, excluding those for which `skip(keyframe)` is true.
   template <class Skip>
   std::vector<std::pair<double, int>> query(const Eigen::Vector3d& position, double travelled, double radius,
-                                            double min_travel_gap, int max_count, Skip skip) const;
+                                            double min_travel_gap, int max_count, Skip skip, int drive = 0) const;
   std::vector<std::pair<double, int>> query(const Eigen::Vector3d& position, double travelled, double radius,
                                             double min_travel_gap, int max_count) const {
     return query(position, travelled, radius, min_travel_gap, max_count, [](int) { return false; });
@@ -34,6 +35,7 @@ class LoopCandidateIndex {
     int keyframe;
     Eigen::Vector3d position;
     double travelled;
+    int drive;
   };
   std::int64_t key(const Eigen::Vector3d& p, int dx, int dy, int dz) const;
   double cell_;
@@ -43,7 +45,7 @@ class LoopCandidateIndex {
 template <class Skip>
 std::vector<std::pair<double, int>> LoopCandidateIndex::query(const Eigen::Vector3d& position, double travelled,
                                                               double radius, double min_travel_gap, int max_count,
-                                                              Skip skip) const {
+                                                              Skip skip, int drive) const {
   std::vector<std::pair<double, int>> found;
   const int reach = static_cast<int>(std::ceil(radius / cell_));
   for (int dx = -reach; dx <= reach; ++dx)
@@ -52,7 +54,7 @@ std::vector<std::pair<double, int>> LoopCandidateIndex::query(const Eigen::Vecto
         const auto it = cells_.find(key(position, dx, dy, dz));
         if (it == cells_.end()) continue;
         for (const Entry& e : it->second) {
-          if (travelled - e.travelled < min_travel_gap) continue;
+          if (e.drive == drive && travelled - e.travelled < min_travel_gap) continue;
           const double d = (e.position - position).norm();
           if (d <= radius && !skip(e.keyframe)) found.emplace_back(d, e.keyframe);
         }

@@ -1,7 +1,7 @@
 // Front end: loop closure by proximity, verified by registration. Candidates are earlier
 // keyframes within loop_closure.search_radius (plus radius_per_travel times the travel since the
 // last accepted loop) of a keyframe's estimate and at least
-// min_travel_gap of travel before it (a grid index, loop_candidates.hpp); each is verified by
+// min_travel_gap of travel before it, or of another drive (a grid index, loop_candidates.hpp); each is verified by
 // registering the query keyframe against the candidate and its neighbours, and accepted under a
 // fitness, inlier-ratio and offset bound. Accepted loops become keyframe edges.
 #pragma once
@@ -10,6 +10,7 @@
 #include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/loop_candidates.hpp>
 
+#include <map>
 #include <optional>
 #include <set>
 #include <string>
@@ -69,7 +70,7 @@ class LoopCloser {
   Verdict verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
                  const std::vector<Keyframe>& keyframes, int last) const;
   // Records the verdicts of a plan's candidates; true when one was accepted.
-  bool commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, double travelled,
+  bool commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, const Keyframe& query,
               std::vector<LoopAttempt>& attempts);
   struct LastLoop {
     int k, q;                  // keyframes of the last loop accepted online
@@ -78,7 +79,8 @@ class LoopCloser {
   };
   std::optional<LastLoop> last_loop_;
   double maxOffset(const std::vector<Keyframe>& keyframes, int last) const;  // loop_closure.max_offset, or more
-  double last_loop_travelled_ = 0.0;  // of the query of the last accepted loop
+  std::map<int, double> last_loop_travelled_;  // per drive, of the query of its last accepted loop
+  std::map<int, int> drive_first_;              // per drive, its first keyframe
 
   LoopClosureConfig config_;
   RegistrationConfig registration_;
