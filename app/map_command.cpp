@@ -344,6 +344,8 @@ const char* kChunkHelp =
     "                      scale.chunk_scans, one A:B per line (their fragments merge to its result)\n"
     "  -o, --output DIR    the fragment folder (created; replaced only once complete)\n"
     "  --config, --preset, --set   as for barymap map (every fragment of a map needs the same)\n"
+    "  --gnss FILE         GNSS fixes (as for barymap map): those in the scans' time this fragment\n"
+    "                      owns go with it; the merge georeferences the map and places each drive\n"
     "  --quiet             no progress on stderr\n";
 
 const char* kMergeHelp =
@@ -351,12 +353,20 @@ const char* kMergeHelp =
     "\n"
     "Joins the fragments of one sequence (barymap map-chunk, any order) where they meet, searches\n"
     "loops over the whole sequence, solves and writes every output of barymap map to OUT_DIR.\n"
-    "A fragment that is missing, incomplete or damaged, made from another scan list or with another\n"
-    "configuration is an error naming it. The configuration is the fragments'.\n"
+    "Fragments of several scan folders are several drives (numbered in the order their first\n"
+    "fragment is given): each is joined in its own frame, placed by the GNSS fixes its fragments\n"
+    "carry (map-chunk --gnss) or by --transform, loops are searched between the drives too, and\n"
+    "one map is solved; scans are named driveN/SCAN in the outputs.\n"
+    "A fragment that is missing, incomplete or damaged, or made with another configuration is an\n"
+    "error naming it. The configuration is the fragments'.\n"
     "\n"
     "options:\n"
     "  -o, --output DIR    output folder\n"
-    "  --gnss FILE         fuse GNSS fixes (as for barymap map)\n"
+    "  --gnss FILE         fuse GNSS fixes (as for barymap map; one drive)\n"
+    "  --transform FRAGMENT_DIR=X,Y,Z,ROLL,PITCH,YAW\n"
+    "                      without GNSS: where the first scan of that fragment's drive is in the\n"
+    "                      map (the first drive's first scan frame; metres, degrees, yaw-pitch-\n"
+    "                      roll about z, y, x); repeat for each drive after the first\n"
     "  --utm               with --gnss, also trajectory_utm.csv\n"
     "  --allow-degraded    exit 0 even when the map is degraded or partial\n"
     "  --quiet             no summary on stdout\n";
@@ -375,10 +385,38 @@ int parseScanIndex(const std::string& text, int n, const std::string& what) {
 }
 }  // namespace
 
+// FRAGMENT_DIR=X,Y,Z,ROLL,PITCH,YAW (metres, degrees) of --transform.
+std::pair<std::string, Eigen::Isometry3d> parseTransform(const std::string& text) {
+  const size_t eq = text.rfind('=');
+  const std::string usage = "--transform '" + text + "': expected FRAGMENT_DIR=X,Y,Z,ROLL,PITCH,YAW";
+  if (eq == std::string::npos || eq == 0) throw UsageError(usage);
+  std::vector<double> v;
+  std::stringstream ss(text.substr(eq + 1));
+  for (std::string item; std::getline(ss, item, ',');) {
+    size_t used = 0;
+    double x = 0;
+    try {
+      x = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size() || !std::isfinite(x)) throw UsageError(usage + " ('" + item + "' is no number)");
+    v.push_back(x);
+  }
+  if (v.size() != 6) throw UsageError(usage + " (" + std::to_string(v.size()) + " numbers)");
+  const double deg = M_PI / 180.0;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(v[5] * deg, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(v[4] * deg, Eigen::Vector3d::UnitY()) *
+                Eigen::AngleAxisd(v[3] * deg, Eigen::Vector3d::UnitX()))
+                   .toRotationMatrix();
+  T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  return {text.substr(0, eq), T};
+}
+
 int runMapChunk(int argc, char** argv) {
   return runCommand("map-chunk", kChunkHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--preset", "--set", "--range"},
+    Args args(argc, argv, 2, {"-o", "--output", "--config", "--preset", "--set", "--range", "--gnss"},
               {"--plan", "--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one input: a scan folder");
     const std::string scans_dir = args.positionals[0];
@@ -404,7 +442,15 @@ int runMapChunk(int argc, char** argv) {
     if (own >= end || end > n)
       throw UsageError("--range " + range + ": not a range within the " + std::to_string(n) + " scans of '" + scans_dir +
                        "' (0:" + std::to_string(n) + ")");
-    frontend::writeFragment(source, config, own, end, out_dir, progressPrinter(args.has("--quiet"), run_clock, "map-chunk"));
+    std::vector<io::GeodeticFix> fixes;
+    if (args.has("--gnss")) {
+      const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "time");
+      for (const std::string& w : file.skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
+      if (file.fixes.empty()) throw std::runtime_error("no usable GNSS fix in '" + args.get("--gnss") + "'");
+      fixes = file.fixes;
+    }
+    frontend::writeFragment(source, config, own, end, out_dir, progressPrinter(args.has("--quiet"), run_clock, "map-chunk"),
+                            fixes);
     if (!args.has("--quiet"))
       std::printf("wrote fragment %s (scans %d:%d of %d) in %.1f s\n", out_dir.c_str(), own, end, n, run_clock.elapsed());
     return 0;
@@ -414,22 +460,29 @@ int runMapChunk(int argc, char** argv) {
 int runMerge(int argc, char** argv) {
   return runCommand("merge", kMergeHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--gnss"}, {"--quiet", "--allow-degraded", "--utm", "--help", "-h"});
+    Args args(argc, argv, 2, {"-o", "--output", "--gnss", "--transform"},
+              {"--quiet", "--allow-degraded", "--utm", "--help", "-h"});
     if (args.positionals.empty()) throw UsageError("expected the fragment folders to merge");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
-    if (args.has("--utm") && !args.has("--gnss")) throw UsageError("--utm needs --gnss (UTM needs a georeferenced map)");
-    std::vector<frontend::TimedFix> fixes;
-    io::Georeference georef;
+    frontend::MergeInputs inputs;
     std::vector<std::string> gnss_skipped;
-    if (args.has("--gnss")) fixes = enuFixes(io::readGnssCsv(args.get("--gnss"), "time"), georef, gnss_skipped);
+    if (args.has("--gnss")) inputs.fixes = enuFixes(io::readGnssCsv(args.get("--gnss"), "time"), inputs.georef, gnss_skipped);
+    const auto transforms = args.all.find("--transform");
+    for (const std::string& t : transforms == args.all.end() ? std::vector<std::string>{} : transforms->second)
+      if (!inputs.transforms.insert(parseTransform(t)).second) throw UsageError("--transform given twice: '" + t + "'");
     io::OutputFolder out(out_dir, kMapOutputs);
     frontend::MappingConfig config;
-    frontend::MappingResult result = frontend::mergeFragments(args.positionals, config, fixes);
+    frontend::MappingResult result;
+    try {
+      result = frontend::mergeFragments(args.positionals, config, inputs);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
     std::string input;
     for (const std::string& p : args.positionals) input += (input.empty() ? "" : " ") + p;
-    return finishRun(out, result, config, args.has("--gnss") ? &georef : nullptr, gnss_skipped, input, out_dir, args,
-                     run_clock);
+    return finishRun(out, result, config, inputs.georeferenced ? &inputs.georef : nullptr, gnss_skipped, input, out_dir,
+                     args, run_clock);
   });
 }
 

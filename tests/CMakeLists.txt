@@ -78,6 +78,11 @@ target_link_libraries(test_fragments PRIVATE barymap_frontend yaml-cpp)
 target_compile_definitions(test_fragments PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
 add_dependencies(test_fragments barymap)
 
+barymap_test(test_multi_drive frontend/test_multi_drive.cpp)
+target_link_libraries(test_multi_drive PRIVATE barymap_frontend barymap_sim yaml-cpp)
+target_compile_definitions(test_multi_drive PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
+add_dependencies(test_multi_drive barymap)
+
 # The Dask runner against a real scheduler and two workers (Debian's python3-distributed is for
 # Debian's interpreter; skipped, exit 77, where Dask is missing).
 find_program(BARYMAP_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)

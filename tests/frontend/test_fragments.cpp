@@ -130,9 +130,10 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
                 other.string() + ".log"),
             0)
       << slurp(other.string() + ".log");
+  // Another scan list is another drive (test_multi_drive.cpp): this one's own scans are incomplete.
   ASSERT_EQ(w.merge({w.fragment("0"), other}, d / "seq_out"), 1);
-  EXPECT_NE(slurp((d / "seq_out").string() + ".log").find("another scan list"), std::string::npos)
-      << slurp((d / "seq_out").string() + ".log");
+  log = slurp((d / "seq_out").string() + ".log");
+  EXPECT_NE(log.find("no fragment owns scans 30:90 (of 0:90, drive 1"), std::string::npos) << log;
 }
 
 TEST(Fragments, RangesOutsideTheSequenceAreUsageErrors) {

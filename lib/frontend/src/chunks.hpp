@@ -47,6 +47,19 @@ ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, con
 MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, const MappingConfig& config,
                         const std::vector<TimedFix>& fixes, const std::string& input);
 
+// Where a drive of a merge is put before its loops to the others are searched: by a given
+// transform (its first scan's frame in the first drive's), else onto its GNSS fixes (ENU).
+struct DrivePlacement {
+  bool given = false;
+  Eigen::Isometry3d T_world_drive = Eigen::Isometry3d::Identity();
+};
+
+// Several drives' chunk tracks (each drive's in order, consecutive): each drive joined in its own
+// frame and placed, then loops searched over all keyframes (so between drives too) and solved.
+// `out.scans` holds the drives' scans one after the other, `out.drives` where each starts.
+MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std::vector<DrivePlacement>& placements,
+                        MappingResult out, const MappingConfig& config, const std::vector<TimedFix>& fixes);
+
 }  // namespace detail
 
 }  // namespace barymap::frontend

@@ -7,6 +7,7 @@
 //                     covariances, in the keyframe's frame
 //   graph.g2o         the local keyframe graph, for inspection (not read back)
 //   config_used.yaml  the configuration it was tracked with
+//   gnss.bin          (map-chunk --gnss) the GNSS fixes in the time it owns, geodetic, exact
 #include <barymap/frontend/fragment.hpp>
 
 #include <barymap/backend/timing.hpp>
@@ -20,6 +21,7 @@
 
 #include <algorithm>
 #include <cinttypes>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -37,6 +39,7 @@ namespace fs = std::filesystem;
 constexpr const char* kFormat = "barymap-fragment 1";
 constexpr char kTrackMagic[8] = {'B', 'M', 'T', 'R', 'A', 'C', 'K', '1'};
 constexpr char kCloudMagic[8] = {'B', 'M', 'C', 'L', 'O', 'U', 'D', '1'};
+constexpr char kGnssMagic[8] = {'B', 'M', 'G', 'N', 'S', 'S', 'F', '1'};
 
 std::uint64_t fnv1a(const char* data, size_t size, std::uint64_t h = 1469598103934665603ull) {
   for (size_t i = 0; i < size; ++i) h = (h ^ static_cast<unsigned char>(data[i])) * 1099511628211ull;
@@ -193,7 +196,23 @@ struct Fragment {
   ChunkTrack track;
   ScanList list;
   std::string config_text;  // config_used.yaml
+  std::string input;        // the scans it was made from
+  bool has_gnss = false;
+  std::vector<io::GeodeticFix> fixes;  // gnss.bin
 };
+
+// Verifies one file of a fragment against its manifest entry.
+void checkFile(const std::string& name, const fs::path& p, const YAML::Node& entry) {
+  const std::string file = p.filename().string();
+  if (!entry) throw std::runtime_error(name + ": manifest.yaml does not list " + file);
+  if (!fs::is_regular_file(p)) throw std::runtime_error(name + ": " + file + " is missing");
+  const auto bytes = entry["bytes"].as<std::uint64_t>();
+  if (fs::file_size(p) != bytes)
+    throw std::runtime_error(name + ": " + file + " is " + std::to_string(fs::file_size(p)) + " bytes, the manifest says " +
+                             std::to_string(bytes) + " (truncated or replaced)");
+  if (hex(fileChecksum(p.string())) != entry["fnv1a64"].as<std::string>())
+    throw std::runtime_error(name + ": " + file + " does not match its checksum in the manifest (damaged or replaced)");
+}
 
 Fragment readFragment(const std::string& dir) {
   Fragment f;
@@ -212,18 +231,21 @@ Fragment readFragment(const std::string& dir) {
   }
   if (!m["format"] || m["format"].as<std::string>() != kFormat)
     throw std::runtime_error(name + ": manifest.yaml is not a '" + kFormat + "' manifest");
-  for (const std::string& file : kFiles) {
-    const fs::path p = fs::path(dir) / file;
-    const YAML::Node entry = m["files"][file];
-    if (!entry) throw std::runtime_error(name + ": manifest.yaml does not list " + file);
-    if (!fs::is_regular_file(p)) throw std::runtime_error(name + ": " + file + " is missing");
-    const auto bytes = entry["bytes"].as<std::uint64_t>();
-    if (fs::file_size(p) != bytes)
-      throw std::runtime_error(name + ": " + file + " is " + std::to_string(fs::file_size(p)) + " bytes, the manifest says " +
-                               std::to_string(bytes) + " (truncated or replaced)");
-    if (hex(fileChecksum(p.string())) != entry["fnv1a64"].as<std::string>())
-      throw std::runtime_error(name + ": " + file + " does not match its checksum in the manifest (damaged or replaced)");
+  for (const std::string& file : kFiles) checkFile(name, fs::path(dir) / file, m["files"][file]);
+  f.has_gnss = static_cast<bool>(m["files"]["gnss.bin"]);
+  if (f.has_gnss) {
+    const fs::path p = fs::path(dir) / "gnss.bin";
+    checkFile(name, p, m["files"]["gnss.bin"]);
+    Reader g(p.string(), kGnssMagic);
+    f.fixes.resize(g.getCount(size_t(1) << 28));
+    for (io::GeodeticFix& x : f.fixes) {
+      x.time = g.get<double>(), x.lat = g.get<double>(), x.lon = g.get<double>(), x.alt = g.get<double>();
+      x.has_altitude = g.get<std::uint8_t>() != 0;
+      x.sigma_h = g.get<double>(), x.sigma_v = g.get<double>();
+      x.line = g.get<std::int32_t>();
+    }
   }
+  f.input = m["input"] ? m["input"].as<std::string>() : dir;
   f.scan_list = m["scan_list"].as<std::string>();
   f.config = m["config"].as<std::string>();
   {
@@ -308,7 +330,7 @@ Fragment readFragment(const std::string& dir) {
 }  // namespace
 
 void writeFragment(const ScanSource& source, const MappingConfig& config, int own, int end, const std::string& dir,
-                   const Progress& progress) {
+                   const Progress& progress, const std::vector<io::GeodeticFix>& fixes) {
   validate(config);
   const ScanList& list = source.scans();
   const int n = static_cast<int>(list.files.size());
@@ -320,7 +342,7 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
   if (!source.randomAccess())
     throw std::invalid_argument(source.description() + " is read in order: fragments need a folder of scans");
   // Taken before the work: a second writer into the same folder is refused at once.
-  io::OutputFolder out(dir, {"manifest.yaml", "track.bin", "clouds.bin", "graph.g2o", "config_used.yaml"});
+  io::OutputFolder out(dir, {"manifest.yaml", "track.bin", "clouds.bin", "graph.g2o", "config_used.yaml", "gnss.bin"});
   const Chunk chunk{std::max(0, own - config.scale.chunk_overlap), own, end};
   int done = 0;
   ChunkTrack t = detail::trackChunk(source, config, chunk, [&]() {
@@ -374,6 +396,26 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
     if (!os.flush()) throw std::runtime_error("cannot write " + out.staged("clouds.bin"));
   }
   io::writeGraph(out.staged("graph.g2o"), keyframePoseGraph(t.keyframes, t.edges, {}), io::GraphFormat::G2o);
+  std::vector<std::string> files = kFiles;
+  if (!fixes.empty()) {
+    // The fixes in the time this fragment owns (the first and last fragments own all before and
+    // after), so that the fragments of a drive hold each fix once.
+    const double from = own == 0 ? -HUGE_VAL : list.files[own].time;
+    const double to = end == n ? HUGE_VAL : list.files[end].time;
+    std::vector<io::GeodeticFix> owned;
+    for (const io::GeodeticFix& x : fixes)
+      if (x.time >= from && x.time < to) owned.push_back(x);
+    std::ofstream os(out.staged("gnss.bin"), std::ios::binary);
+    Writer w(os);
+    os.write(kGnssMagic, 8);
+    w.put<std::uint64_t>(owned.size());
+    for (const io::GeodeticFix& x : owned) {
+      w.put(x.time), w.put(x.lat), w.put(x.lon), w.put(x.alt), w.put<std::uint8_t>(x.has_altitude);
+      w.put(x.sigma_h), w.put(x.sigma_v), w.put<std::int32_t>(x.line);
+    }
+    if (!os.flush()) throw std::runtime_error("cannot write " + out.staged("gnss.bin"));
+    files.push_back("gnss.bin");
+  }
   {
     std::ofstream os(out.staged("config_used.yaml"));
     os << toYaml(config);
@@ -391,7 +433,7 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
   m << YAML::Key << "keyframes" << YAML::Value << t.keyframes.size();
   m << YAML::Key << "readable_scans" << YAML::Value << t.count.readable;
   m << YAML::Key << "files" << YAML::Value << YAML::BeginMap;
-  for (const std::string& file : kFiles) {
+  for (const std::string& file : files) {
     const std::string p = out.staged(file);
     m << YAML::Key << file << YAML::Value << YAML::Flow << YAML::BeginMap;
     m << YAML::Key << "bytes" << YAML::Value << static_cast<std::uint64_t>(fs::file_size(p));
@@ -407,19 +449,36 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
   out.commit("manifest.yaml");
 }
 
-MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig& config,
-                             const std::vector<TimedFix>& fixes) {
-  if (dirs.empty()) throw std::invalid_argument("no fragments to merge");
-  std::vector<Fragment> fragments;
-  for (const std::string& d : dirs) fragments.push_back(readFragment(d));
-  std::sort(fragments.begin(), fragments.end(),
-            [](const Fragment& a, const Fragment& b) { return a.chunk.own < b.chunk.own; });
-  const Fragment& first = fragments.front();
+namespace {
+
+// The fragments of one drive in scan order, checked to own consecutive ranges covering it.
+void checkCoverage(const std::vector<Fragment>& fragments, const std::string& drive) {
+  const int n = static_cast<int>(fragments.front().list.files.size());
+  int expected = 0;
   for (const Fragment& f : fragments) {
-    if (f.scan_list != first.scan_list || f.list.files.size() != first.list.files.size())
-      throw std::runtime_error("fragment '" + f.dir + "' was made from another scan list than '" + first.dir +
-                               "' (" + std::to_string(f.list.files.size()) + " and " +
-                               std::to_string(first.list.files.size()) + " scans)");
+    if (f.chunk.own > expected)
+      throw std::runtime_error("no fragment owns scans " + std::to_string(expected) + ":" + std::to_string(f.chunk.own) +
+                               " (of 0:" + std::to_string(n) + drive + "): a fragment is missing");
+    if (f.chunk.own < expected)
+      throw std::runtime_error("fragment '" + f.dir + "' owns scans " + std::to_string(f.chunk.own) + ":" +
+                               std::to_string(f.chunk.end) + ", which overlap the fragment before it (up to " +
+                               std::to_string(expected) + "): a fragment given twice, or cut otherwise");
+    expected = f.chunk.end;
+  }
+  if (expected != n)
+    throw std::runtime_error("no fragment owns scans " + std::to_string(expected) + ":" + std::to_string(n) +
+                             " (of 0:" + std::to_string(n) + drive + "): a fragment is missing");
+}
+
+}  // namespace
+
+MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig& config, MergeInputs& inputs) {
+  if (dirs.empty()) throw std::invalid_argument("no fragments to merge");
+  // Drives in the order their first fragment is given; a drive's fragments in scan order.
+  std::vector<std::vector<Fragment>> drives;
+  for (const std::string& d : dirs) {
+    Fragment f = readFragment(d);
+    const Fragment& first = drives.empty() ? f : drives.front().front();
     if (f.config != first.config) {
       // Name the first setting that differs.
       std::istringstream a(first.config_text), b(f.config_text);
@@ -429,32 +488,99 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
       throw std::runtime_error("fragment '" + f.dir + "' was made with another configuration than '" + first.dir +
                                "' (first difference: '" + lb + "' against '" + la + "')");
     }
+    auto same = std::find_if(drives.begin(), drives.end(),
+                             [&](const std::vector<Fragment>& v) { return v.front().scan_list == f.scan_list; });
+    if (same != drives.end()) {
+      same->push_back(std::move(f));
+    } else {
+      drives.emplace_back();
+      drives.back().push_back(std::move(f));
+    }
   }
-  const int n = static_cast<int>(first.list.files.size());
-  int expected = 0;
-  for (const Fragment& f : fragments) {
-    if (f.chunk.own > expected)
-      throw std::runtime_error("no fragment owns scans " + std::to_string(expected) + ":" + std::to_string(f.chunk.own) +
-                               " (of 0:" + std::to_string(n) + "): a fragment is missing");
-    if (f.chunk.own < expected)
-      throw std::runtime_error("fragment '" + f.dir + "' owns scans " + std::to_string(f.chunk.own) + ":" +
-                               std::to_string(f.chunk.end) + ", which overlap the fragment before it (up to " +
-                               std::to_string(expected) + "): a fragment given twice, or cut otherwise");
-    expected = f.chunk.end;
+  const bool several = drives.size() > 1;
+  for (size_t d = 0; d < drives.size(); ++d) {
+    std::sort(drives[d].begin(), drives[d].end(),
+              [](const Fragment& a, const Fragment& b) { return a.chunk.own < b.chunk.own; });
+    checkCoverage(drives[d], several ? ", drive " + std::to_string(d + 1) + " (" + drives[d].front().input + ")" : "");
   }
-  if (expected != n)
-    throw std::runtime_error("no fragment owns scans " + std::to_string(expected) + ":" + std::to_string(n) +
-                             " (of 0:" + std::to_string(n) + "): a fragment is missing");
-  config = loadMappingConfig((fs::path(first.dir) / "config_used.yaml").string());
+  config = loadMappingConfig((fs::path(drives.front().front().dir) / "config_used.yaml").string());
+
+  // GNSS: from the file (one drive), else from the fragments, in ENU at the first drive's first fix.
+  const bool carried = std::any_of(drives.begin(), drives.end(), [](const std::vector<Fragment>& v) {
+    return std::any_of(v.begin(), v.end(), [](const Fragment& f) { return f.has_gnss; });
+  });
+  if (!inputs.fixes.empty() && several)
+    throw std::invalid_argument("--gnss gives the fixes of one drive, and the fragments are of " +
+                                std::to_string(drives.size()) +
+                                " drives: give each drive its fixes with map-chunk --gnss");
+  std::vector<TimedFix> fixes = inputs.fixes;
+  if (fixes.empty() && carried) {
+    std::vector<io::GeodeticFix> first;
+    for (const Fragment& f : drives.front()) first.insert(first.end(), f.fixes.begin(), f.fixes.end());
+    if (first.empty()) throw std::runtime_error("drive 1 (" + drives.front().front().input + ") carries no GNSS fixes");
+    inputs.georef = io::originAt(*std::min_element(first.begin(), first.end(), [](const auto& a, const auto& b) {
+      return a.time < b.time;
+    }));
+    inputs.georeferenced = true;
+    for (size_t d = 0; d < drives.size(); ++d)
+      for (const Fragment& f : drives[d])
+        for (const io::GeodeticFix& x : f.fixes)
+          fixes.push_back({x.time, x.line, io::toEnuFix(x, inputs.georef), static_cast<int>(d)});
+  }
+  if (!inputs.fixes.empty()) inputs.georeferenced = true;
+
   MappingResult out;
-  out.scans = first.list.files;
-  out.warnings = first.list.warnings;
-  out.skipped_entries = first.list.skipped_entries;
-  std::vector<ChunkTrack> tracks;
-  for (Fragment& f : fragments) tracks.push_back(std::move(f.track));
-  fragments.clear();
   out.chunk_workers = 0;  // tracked elsewhere
-  return detail::mapTracks(tracks, std::move(out), config, fixes, "the fragments");
+  if (!several) {
+    const Fragment& first = drives.front().front();
+    out.scans = first.list.files;
+    out.warnings = first.list.warnings;
+    out.skipped_entries = first.list.skipped_entries;
+    std::vector<ChunkTrack> tracks;
+    for (Fragment& f : drives.front()) tracks.push_back(std::move(f.track));
+    drives.clear();
+    return detail::mapTracks(tracks, std::move(out), config, fixes, "the fragments");
+  }
+  // Several drives: placed by GNSS when the fragments carry it, else by a given transform each
+  // (the first drive's frame is the map's unless it is given one too).
+  std::vector<detail::DrivePlacement> placements(drives.size());
+  for (const auto& [dir, T] : inputs.transforms) {
+    size_t d = 0;
+    while (d < drives.size() && std::none_of(drives[d].begin(), drives[d].end(), [&](const Fragment& f) { return f.dir == dir; }))
+      ++d;
+    if (d == drives.size()) throw std::invalid_argument("--transform names '" + dir + "', which is not a fragment given");
+    if (placements[d].given) throw std::invalid_argument("--transform given twice for drive " + std::to_string(d + 1));
+    if (carried) throw std::invalid_argument("--transform: the fragments carry GNSS fixes, which place every drive");
+    placements[d] = {true, T};
+  }
+  placements.front().given = true;
+  std::vector<std::vector<ChunkTrack>> tracks(drives.size());
+  for (size_t d = 0; d < drives.size(); ++d) {
+    const Fragment& first = drives[d].front();
+    if (!carried && !placements[d].given)
+      throw std::invalid_argument("drive " + std::to_string(d + 1) + " (" + first.input + ", fragment '" + first.dir +
+                                  "') has no GNSS fixes and no --transform: nothing places it beside drive 1");
+    if (carried && std::none_of(drives[d].begin(), drives[d].end(), [](const Fragment& f) { return f.has_gnss; }))
+      throw std::runtime_error("drive " + std::to_string(d + 1) + " (" + first.input +
+                               ") carries no GNSS fixes, and the other drives are placed by theirs: make its "
+                               "fragments with map-chunk --gnss");
+    if (carried) placements[d].given = false;
+    DriveSpan span;
+    span.input = first.input;
+    span.first_scan = static_cast<int>(out.scans.size());
+    span.scans = static_cast<int>(first.list.files.size());
+    out.drives.push_back(span);
+    const std::string prefix = "drive" + std::to_string(d + 1) + "/";
+    for (ScanFile file : first.list.files) {
+      file.name = prefix + file.name;
+      out.scans.push_back(file);
+    }
+    for (const std::string& w : first.list.warnings) out.warnings.push_back(prefix + w);
+    for (const auto& [entry, why] : first.list.skipped_entries) out.skipped_entries.emplace_back(prefix + entry, why);
+    for (Fragment& f : drives[d]) tracks[d].push_back(std::move(f.track));
+  }
+  drives.clear();
+  return detail::mapDrives(tracks, placements, std::move(out), config, fixes);
 }
 
 }  // namespace barymap::frontend

@@ -260,6 +260,20 @@ io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
   j["deskewed_scans"] = r.deskewed_scans;
   j["chunks"] = r.chunks;
   j["chunk_workers"] = r.chunk_workers;
+  if (!r.drives.empty()) {
+    io::Json& drives = j["drives"];
+    drives = io::Json::array();
+    for (const DriveSpan& d : r.drives) {
+      io::Json e;
+      e["input"] = d.input;
+      e["first_scan"] = d.first_scan;
+      e["scans"] = d.scans;
+      e["keyframes"] = d.keyframes;
+      e["placed_by"] = d.placed_by;
+      e["loops_to_other_drives"] = d.loops_to_others;
+      drives.push(e);
+    }
+  }
   int degenerate = 0;
   for (const OdometryStep& step : r.registrations) degenerate += step.degenerate;
   j["degenerate_registrations"] = degenerate;

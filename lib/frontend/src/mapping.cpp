@@ -2,6 +2,7 @@
 #include <barymap/frontend/mapping.hpp>
 
 #include <barymap/backend/cores.hpp>
+#include <barymap/backend/gnss.hpp>
 #include <barymap/backend/optimize.hpp>
 #include <barymap/backend/timing.hpp>
 #include <barymap/frontend/fragment.hpp>
@@ -114,7 +115,9 @@ class Mapper {
     optimise(true);
     std::vector<double> times;
     for (const ScanFile& s : out_.scans) times.push_back(s.time);
-    out_.T_world_scan = scanPoses(keyframes_, attached_, times);
+    std::vector<int> drive_of_scan;
+    for (size_t d = 0; d < out_.drives.size(); ++d) drive_of_scan.resize(drive_of_scan.size() + out_.drives[d].scans, static_cast<int>(d));
+    out_.T_world_scan = scanPoses(keyframes_, attached_, times, drive_of_scan);
     // World = the first scan's frame (the first readable scan anchors the graph already), or ENU.
     const Eigen::Isometry3d T_first_inv = out_.T_world_scan[0].inverse();
     if (!out_.gnss_used && !T_first_inv.matrix().isIdentity(1e-12)) {
@@ -168,8 +171,9 @@ class Mapper {
     std::vector<GnssFix> fixes;
     if (final_solve && !fixes_.empty()) {
       std::vector<double> times;
-      for (const Keyframe& kf : keyframes_) times.push_back(out_.scans[kf.scan].time);
-      FixMatches matches = matchFixes(fixes_, times, c_.gnss.max_gap);
+      std::vector<int> drives;
+      for (const Keyframe& kf : keyframes_) times.push_back(out_.scans[kf.scan].time), drives.push_back(kf.drive);
+      FixMatches matches = matchFixes(fixes_, times, c_.gnss.max_gap, drives);
       out_.gnss_matched = static_cast<int>(matches.fixes.size());
       out_.gnss_unmatched = matches.unmatched;
       out_.gnss_unmatched_reasons = std::move(matches.unmatched_reasons);
@@ -317,23 +321,25 @@ ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, con
 
 // Joins the chunks' tracks into one trajectory in the first chunk's frame: each chunk is moved
 // onto the keyframe it shares with the one before (that chunk's end keyframe, registered by its
-// odometry), and the records of the scans each one owns are copied into `out`.
+// odometry), and the records of the scans each one owns are copied into `out`. The tracks are
+// of one drive whose scans start at `scan_offset` in `out` (a merge of several drives).
 void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector<Keyframe>& keyframes,
-                std::vector<KeyframeEdge>& edges, std::map<int, ScanAttachment>& attached) {
+                std::vector<KeyframeEdge>& edges, std::map<int, ScanAttachment>& attached, int scan_offset = 0,
+                int drive = 0) {
   int shared = -1;  // global index of the previous chunk's end keyframe
-  int own_from = 0;  // the first scan the next chunk owns
+  int own_from = 0;  // the first scan the next chunk owns (of the drive)
   for (size_t j = 0; j < tracks.size(); ++j) {
     ChunkTrack& t = tracks[j];
     for (int i = own_from; i <= t.count.last; ++i) {
-      out.skipped[i] = t.part.skipped[i];
-      out.skip_reasons[i] = t.part.skip_reasons[i];
-      out.degraded[i] = t.part.degraded[i];
-      out.registrations[i] = t.part.registrations[i];
+      out.skipped[scan_offset + i] = t.part.skipped[i];
+      out.skip_reasons[scan_offset + i] = t.part.skip_reasons[i];
+      out.degraded[scan_offset + i] = t.part.degraded[i];
+      out.registrations[scan_offset + i] = t.part.registrations[i];
     }
     for (const auto& [name, seconds] : t.part.stage_seconds) out.stage_seconds[name] += seconds;
     out.deskewed_scans += t.part.deskewed_scans;
     // The chunk's first kept keyframe: the one it shares with the chunk before, or its first own.
-    const int first_scan = shared >= 0 ? keyframes[shared].scan : own_from;
+    const int first_scan = shared >= 0 ? keyframes[shared].scan - scan_offset : own_from;
     int first = 0;
     while (first < static_cast<int>(t.keyframes.size()) && t.keyframes[first].scan < first_scan) ++first;
     if (first == static_cast<int>(t.keyframes.size())) {
@@ -347,10 +353,10 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector
     double travel_offset = 0.0;
     std::vector<int> global(t.keyframes.size(), -1);
     if (shared >= 0) {
-      if (t.keyframes[first].scan != keyframes[shared].scan)
+      if (t.keyframes[first].scan != keyframes[shared].scan - scan_offset)
         throw std::runtime_error("chunks " + std::to_string(j) + " and " + std::to_string(j + 1) +
                                  " do not start and end at the same scan (" + out.scans[keyframes[shared].scan].name +
-                                 ", " + out.scans[t.keyframes[first].scan].name +
+                                 ", " + out.scans[scan_offset + t.keyframes[first].scan].name +
                                  "): map without scale.chunk_scans");
       T_global_local = keyframes[shared].T_world * t.keyframes[first].T_world.inverse();
       travel_offset = keyframes[shared].travelled - t.keyframes[first].travelled;
@@ -361,6 +367,8 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector
       Keyframe kf = t.keyframes[k];
       kf.T_world = T_global_local * kf.T_world;
       kf.travelled += travel_offset;
+      kf.scan += scan_offset;
+      kf.drive = drive;
       global[k] = static_cast<int>(keyframes.size());
       keyframes.push_back(std::move(kf));
       out.keyframe_map_clouds.append(t.part.keyframe_map_clouds, k);
@@ -368,7 +376,8 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector
     for (const KeyframeEdge& e : t.edges)
       if (e.kf_a >= first) edges.push_back({global[e.kf_a], global[e.kf_b], e.T_a_b, e.information});
     for (const auto& [scan, a] : t.attached)
-      if (scan > t.keyframes[first].scan && scan <= t.count.last) attached[scan] = {global[a.keyframe], a.T_kf_scan};
+      if (scan > t.keyframes[first].scan && scan <= t.count.last)
+        attached[scan_offset + scan] = {global[a.keyframe], a.T_kf_scan};
     shared = t.ended ? global.back() : -1;
     own_from = t.count.last + 1;
     t.part = MappingResult();  // its clouds are the map's now
@@ -394,6 +403,84 @@ MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, cons
   joinChunks(tracks, out, keyframes, edges, attached);
   mapper.adopt(std::move(keyframes), std::move(edges), std::move(attached));
   mapper.finish();
+  return out;
+}
+
+namespace {
+
+constexpr double kPlacementTranslationInformation = 1e-4;  // 1 / (100 m)^2
+constexpr double kPlacementRotationInformation = 1e-2;     // 1 / (10 rad)^2
+
+// Drive d's keyframes [k0, end) onto its GNSS fixes: the rigid transform from its frame to ENU.
+Eigen::Isometry3d placeOnFixes(const std::vector<Keyframe>& keyframes, size_t k0, int d, const MappingResult& out,
+                               const MappingConfig& config, const std::vector<TimedFix>& fixes) {
+  std::vector<double> times;
+  for (size_t k = k0; k < keyframes.size(); ++k) times.push_back(out.scans[keyframes[k].scan].time);
+  const FixMatches matches = matchFixes(fixes, times, config.gnss.max_gap, std::vector<int>(times.size(), d));
+  const Eigen::Vector3d lever(config.gnss.lever_x, config.gnss.lever_y, config.gnss.lever_z);
+  std::vector<Eigen::Vector3d> antenna;
+  for (const GnssFix& f : matches.fixes) antenna.push_back(keyframes[k0 + f.node].T_world * lever);
+  if (antenna.size() < 3)
+    throw std::runtime_error("drive " + std::to_string(d + 1) + " (" + out.drives[d].input + ") has " +
+                             std::to_string(antenna.size()) +
+                             " GNSS fixes matched to its keyframes: at least 3 place it beside the other drives "
+                             "(map-chunk --gnss), or give it a --transform without GNSS");
+  return alignToFixes(antenna, matches.fixes);
+}
+
+}  // namespace
+
+MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std::vector<DrivePlacement>& placements,
+                        MappingResult out, const MappingConfig& config, const std::vector<TimedFix>& fixes) {
+  Mapper mapper(config, out, fixes);
+  std::vector<Keyframe> keyframes;
+  std::vector<KeyframeEdge> edges;
+  std::map<int, ScanAttachment> attached;
+  out.chunks = 0;
+  for (size_t d = 0; d < drives.size(); ++d) {
+    DriveSpan& span = out.drives[d];
+    int readable = 0;
+    std::string first_error;
+    for (const ChunkTrack& t : drives[d]) {
+      readable += t.count.readable;
+      if (first_error.empty()) first_error = t.count.first_error;
+    }
+    if (readable == 0)
+      throw std::runtime_error("none of the " + std::to_string(span.scans) + " scans of drive " + std::to_string(d + 1) +
+                               " (" + span.input + ") could be read (the first: " + first_error + ")");
+    out.chunks += static_cast<int>(drives[d].size());
+    const size_t k0 = keyframes.size();
+    joinChunks(drives[d], out, keyframes, edges, attached, span.first_scan, static_cast<int>(d));
+    span.keyframes = static_cast<int>(keyframes.size() - k0);
+    span.placed_by = placements[d].given ? "transform" : "gnss";
+    const Eigen::Isometry3d T = placements[d].given
+                                    ? placements[d].T_world_drive
+                                    : placeOnFixes(keyframes, k0, static_cast<int>(d), out, config, fixes);
+    for (size_t k = k0; k < keyframes.size(); ++k) keyframes[k].T_world = T * keyframes[k].T_world;
+    // Until a loop joins them, only this edge ties the drive to the first: as weak as a gauge (the
+    // graph stays connected for the solves between loops), so loops and fixes decide.
+    if (d > 0) {
+      Matrix6d weak = Matrix6d::Identity();
+      weak.topLeftCorner<3, 3>() *= kPlacementTranslationInformation;
+      weak.bottomRightCorner<3, 3>() *= kPlacementRotationInformation;
+      edges.push_back({0, static_cast<int>(k0), keyframes[0].T_world.inverse() * keyframes[k0].T_world, weak});
+    }
+  }
+  mapper.adopt(std::move(keyframes), std::move(edges), std::move(attached));
+  mapper.finish();
+  const auto drive_of = [&](int scan) {
+    int d = 0;
+    while (d + 1 < static_cast<int>(out.drives.size()) && scan >= out.drives[d + 1].first_scan) ++d;
+    return d;
+  };
+  for (const LoopAttempt& a : out.loops)
+    if (a.accepted && drive_of(a.query_scan) != drive_of(a.candidate_scan))
+      ++out.drives[drive_of(a.query_scan)].loops_to_others, ++out.drives[drive_of(a.candidate_scan)].loops_to_others;
+  for (size_t d = 0; d < out.drives.size(); ++d)
+    if (out.drives[d].loops_to_others == 0)
+      out.warnings.push_back("drive " + std::to_string(d + 1) + " (" + out.drives[d].input +
+                             ") shares no loop with the other drives: it is placed by its " +
+                             (out.drives[d].placed_by == "gnss" ? "GNSS fixes" : "--transform") + " alone");
   return out;
 }
 

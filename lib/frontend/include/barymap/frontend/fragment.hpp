@@ -7,7 +7,9 @@
 #pragma once
 
 #include <barymap/frontend/mapping.hpp>
+#include <barymap/io/gnss_io.hpp>
 
+#include <map>
 #include <string>
 #include <utility>
 #include <vector>
@@ -22,16 +24,33 @@ std::vector<std::pair<int, int>> chunkRanges(int n, const ScaleConfig& scale);
 // Tracks the scans [own, end) of `source` (its odometry starting scale.chunk_overlap scans
 // before `own` and running on to a keyframe at the first readable scan at or after `end`) and
 // writes the fragment to `dir`: staged, then moved in with the manifest last, so a fragment
-// that is there is complete. Throws std::invalid_argument for a range outside the sequence.
+// that is there is complete. `fixes` (a GNSS file's): those in the time the fragment owns go
+// with it, so that a merge of several drives can place each one. Throws std::invalid_argument for
+// a range outside the sequence.
 void writeFragment(const ScanSource& source, const MappingConfig& config, int own, int end, const std::string& dir,
-                   const Progress& progress = {});
+                   const Progress& progress = {}, const std::vector<io::GeodeticFix>& fixes = {});
 
-// Maps from the fragments of one sequence, given in any order: checks that each is complete
-// (sizes and checksums), that all were made from the same scan list with the same
-// configuration (scale.* aside) and that they own consecutive ranges covering the sequence,
-// naming the fragment otherwise (std::runtime_error); then joins them, searches loops and solves
-// as a chunked `barymap map` does. `config` receives the fragments' configuration.
-MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig& config,
-                             const std::vector<TimedFix>& fixes = {});
+// What a merge is given besides the fragments.
+struct MergeInputs {
+  // GNSS fixes from a file (merge --gnss) in the ENU frame of `georef`, for a merge of one drive;
+  // without them, the fixes the fragments carry (map-chunk --gnss) are used, in the ENU frame at
+  // the first drive's first fix, which is then written to `georef`.
+  std::vector<TimedFix> fixes;
+  io::Georeference georef;
+  bool georeferenced = false;  // fixes given, or found in the fragments (out)
+  // Fragment folder -> where its drive's first scan frame is in the map's frame (the first
+  // drive's first scan), for drives without GNSS.
+  std::map<std::string, Eigen::Isometry3d> transforms;
+};
+
+// Maps from fragments given in any order: checks that each is complete (sizes and checksums) and
+// that all were made with the same configuration (scale.* aside), naming the fragment otherwise
+// (std::runtime_error). Fragments made from one scan list are one drive; a drive's fragments must
+// own consecutive ranges covering its sequence. One drive is joined, searched for loops and
+// solved as a chunked `barymap map` does. Several (numbered in the order their first fragment is
+// given) are each joined in their own frame, placed (by GNSS, or by a given transform), searched
+// for loops over all keyframes (between drives too) and solved as one map; their scans follow one
+// another in the result, named driveN/SCAN. `config` receives the fragments' configuration.
+MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig& config, MergeInputs& inputs);
 
 }  // namespace barymap::frontend

@@ -23,6 +23,15 @@
 
 namespace barymap::frontend {
 
+// One recording of a merge of several (barymap merge): where its scans are in the result.
+struct DriveSpan {
+  std::string input;          // the scans it was made from (a fragment's input)
+  int first_scan = 0, scans = 0;
+  int keyframes = 0;
+  std::string placed_by;      // "gnss" or "transform": how it was put beside the others
+  int loops_to_others = 0;    // accepted loops to keyframes of other drives
+};
+
 struct MappingResult {
   std::vector<ScanFile> scans;                   // every input scan, in order
   std::vector<Eigen::Isometry3d> T_world_scan;   // one per input scan, world = first scan's frame
@@ -46,6 +55,7 @@ struct MappingResult {
   std::vector<std::string> outlier_loop_reasons;    // "scan a - scan b: reason", per loop the last
                                                     // solve left out as an outlier
   bool gnss_used = false;                         // the outputs are in ENU
+  std::vector<DriveSpan> drives;                  // a merge of several drives (else empty)
   std::map<std::string, double> stage_seconds;
   std::vector<std::string> warnings;
 };
