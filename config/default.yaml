@@ -109,3 +109,5 @@ scale:                  # chunked mapping: odometry of chunks of scans on severa
   workers: 0            # chunks tracked at once; 0: the available cores
   spill_map_clouds: true  # keyframe map clouds wait in a temporary file ($TMPDIR, else /tmp; removed
                         # at exit) until the map is assembled, instead of in memory
+  spill_registration_clouds: true  # so do the registration clouds of the keyframes behind the
+                        # odometry's submap; the loop search reads them back

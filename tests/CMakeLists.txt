@@ -57,6 +57,7 @@ endif()
 
 barymap_test(test_frontend_units frontend/test_frontend_units.cpp frontend/test_pipeline_parts.cpp)
 target_link_libraries(test_frontend_units PRIVATE barymap_frontend barymap_sim ${PCL_IO_LIBRARIES})
+target_include_directories(test_frontend_units PRIVATE ${PROJECT_SOURCE_DIR}/lib/frontend/src)
 target_compile_definitions(test_frontend_units PRIVATE
   BARYMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   BARYMAP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")

@@ -12,6 +12,7 @@ barymap_library(frontend
     src/loop_closure.cpp
     src/gnss_matching.cpp
     src/keyframe_clouds.cpp
+    src/spill_file.cpp
     src/mapping.cpp
     src/fragment.cpp
     src/map_export.cpp

@@ -231,7 +231,8 @@ TEST_F(Robustness, AWriteThatFailsLeavesThePreviousCompleteSet) {
                             " -o " + path("out") + " --quiet " + args + "' > " + path("full.log") + " 2>&1";
     return WEXITSTATUS(std::system(cmd.c_str()));
   };
-  EXPECT_NE(limited("--set map.voxel_size=0.05 --set scale.spill_map_clouds=false"), 0) << slurp(path("full.log"));
+  EXPECT_NE(limited("--set map.voxel_size=0.05 --set scale.spill_map_clouds=false --set scale.spill_registration_clouds=false"), 0)
+      << slurp(path("full.log"));
   EXPECT_NE(slurp(path("full.log")).find("failed"), std::string::npos) << slurp(path("full.log"));
   EXPECT_EQ(slurp(path("out/report.json")), report);
   EXPECT_EQ(slurp(path("out/poses_kitti.txt")), poses);

@@ -53,6 +53,16 @@ TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
   EXPECT_LT(two, 0.05);  // a path of ~100 m
   EXPECT_LE(two, std::max(1.1 * one_pass, one_pass + 0.005)) << "chunked " << two << " m, one pass " << one_pass << " m";
   EXPECT_LT(maxPoseDifference(dir / "one" / "poses_kitti.txt", dir / "two" / "poses_kitti.txt"), 1e-9);
+  // Keyframe clouds spilled to a temporary file (the default) or kept in memory: the same run.
+  const std::string in_memory = " --set scale.spill_map_clouds=false --set scale.spill_registration_clouds=false";
+  ASSERT_EQ(mapScans(seq, dir / "one_pass_memory", in_memory), 0) << slurp((dir / "one_pass_memory").string() + ".log");
+  ASSERT_EQ(mapScans(seq, dir / "two_memory", chunked + " --set scale.workers=2" + in_memory), 0)
+      << slurp((dir / "two_memory").string() + ".log");
+  for (const char* run : {"one_pass", "two"}) {
+    EXPECT_EQ(maxPoseDifference(dir / run / "poses_kitti.txt", dir / (std::string(run) + "_memory") / "poses_kitti.txt"), 0.0)
+        << run;
+    EXPECT_EQ(slurp(dir / run / "map.pcd"), slurp(dir / (std::string(run) + "_memory") / "map.pcd")) << run;
+  }
 
   const YAML::Node report = YAML::LoadFile((dir / "two" / "report.json").string());
   EXPECT_EQ(report["chunks"].as<int>(), 3);

@@ -11,6 +11,8 @@
 #include <barymap/backend/se3.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
+#include "spill_file.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -350,6 +352,39 @@ TEST(KeyframeClouds, SpilledCloudsReadBackBitForBit) {
     }
     EXPECT_EQ(memory[k].get(), clouds[k].get());  // not spilled: the same cloud
   }
+}
+
+// A keyframe's registration cloud spilled comes back bit for bit, from a copy of the keyframe
+// too (a chunk's keyframes joining the run's), and the keyframe then holds no points.
+TEST(Keyframe, SpilledRegistrationCloudReadsBackBitForBit) {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> u(-50.f, 50.f);
+  Cloud::Ptr points(new Cloud);
+  for (int i = 0; i < 3000; ++i) {
+    PointT p;
+    p.x = u(rng), p.y = u(rng), p.z = u(rng), p.intensity = u(rng);
+    points->push_back(p);
+  }
+  const RegistrationCloud original = prepareCloud(points, 10);
+  auto file = std::make_shared<detail::SpillFile>("scale.spill_registration_clouds");
+  Keyframe first, kf;
+  first.registration_cloud = prepareCloud(points, 5);  // another cloud before it in the file
+  first.spillCloud(file);
+  kf.registration_cloud = original;
+  kf.spillCloud(file);
+  EXPECT_FALSE(kf.registration_cloud.points);
+  kf.spillCloud(file);  // a second spill is a no-op
+  const Keyframe copy = kf;
+  kf = Keyframe();
+  const RegistrationCloud back = copy.cloud();
+  ASSERT_EQ(back.points->size(), original.points->size());
+  ASSERT_EQ(back.covariances->size(), original.covariances->size());
+  for (size_t i = 0; i < back.points->size(); ++i) {
+    EXPECT_EQ(back.points->points[i].x, original.points->points[i].x);
+    EXPECT_EQ(back.points->points[i].intensity, original.points->points[i].intensity);
+    EXPECT_EQ((*back.covariances)[i], (*original.covariances)[i]);
+  }
+  EXPECT_EQ(first.cloud().points->size(), points->size());
 }
 
 }  // namespace

@@ -137,6 +137,7 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"scale.chunk_overlap", field(&MappingConfig::scale, &ScaleConfig::chunk_overlap, 1, 1e6)},
       {"scale.workers", field(&MappingConfig::scale, &ScaleConfig::workers, 0, 1024)},
       {"scale.spill_map_clouds", field(&MappingConfig::scale, &ScaleConfig::spill_map_clouds)},
+      {"scale.spill_registration_clouds", field(&MappingConfig::scale, &ScaleConfig::spill_registration_clouds)},
   };
   return table;
 }

@@ -18,6 +18,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "chunks.hpp"
+#include "spill_file.hpp"
 
 #include <algorithm>
 #include <cinttypes>
@@ -314,7 +315,12 @@ Fragment readFragment(const std::string& dir) {
     t.attached[scan] = a;
   }
 
-  if (loadMappingConfig((fs::path(dir) / "config_used.yaml").string()).scale.spill_map_clouds) part.keyframe_map_clouds.spill();
+  // Spilled as they are read (as the run that made them did), so a merge holds no more of them.
+  const ScaleConfig scale = loadMappingConfig((fs::path(dir) / "config_used.yaml").string()).scale;
+  if (scale.spill_map_clouds) part.keyframe_map_clouds.spill();
+  const auto spill = scale.spill_registration_clouds
+                         ? std::make_shared<detail::SpillFile>("scale.spill_registration_clouds")
+                         : nullptr;
   Reader c((fs::path(dir) / "clouds.bin").string(), kCloudMagic);
   if (c.getCount(n) != t.keyframes.size()) c.fail("holds another number of keyframes than track.bin");
   for (Keyframe& kf : t.keyframes) {
@@ -323,6 +329,7 @@ Fragment readFragment(const std::string& dir) {
     auto covariances = std::make_shared<Covariances>(kf.registration_cloud.points->size());
     for (Eigen::Matrix3d& C : *covariances) C = c.get<Eigen::Matrix3d>();
     kf.registration_cloud.covariances = covariances;
+    if (spill) kf.spillCloud(spill);
   }
   return f;
 }
@@ -390,8 +397,9 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
     w.put<std::uint64_t>(t.keyframes.size());
     for (size_t k = 0; k < t.keyframes.size(); ++k) {
       putCloud(w, *t.part.keyframe_map_clouds[k]);
-      putCloud(w, *t.keyframes[k].registration_cloud.points);
-      for (const Eigen::Matrix3d& C : *t.keyframes[k].registration_cloud.covariances) w.put(C);
+      const RegistrationCloud cloud = t.keyframes[k].cloud();
+      putCloud(w, *cloud.points);
+      for (const Eigen::Matrix3d& C : *cloud.covariances) w.put(C);
     }
     if (!os.flush()) throw std::runtime_error("cannot write " + out.staged("clouds.bin"));
   }

@@ -1,12 +1,39 @@
 // Front end: keyframes, their edges and the per-scan poses.
 #include <barymap/frontend/keyframe_graph.hpp>
 
+#include "spill_file.hpp"
+
+#include <stdexcept>
+
 #include <barymap/backend/se3.hpp>
 
 #include <algorithm>
 #include <cmath>
 
 namespace barymap::frontend {
+
+RegistrationCloud Keyframe::cloud() const {
+  if (registration_cloud.points) return registration_cloud;
+  RegistrationCloud c;
+  c.points->resize(spill_points);
+  c.covariances->resize(spill_points);
+  spill_file->read(c.points->points.data(), spill_points * sizeof(PointT), spill_offset);
+  spill_file->read(c.covariances->data(), spill_points * sizeof(Eigen::Matrix3d), spill_offset + spill_points * sizeof(PointT));
+  return c;
+}
+
+void Keyframe::spillCloud(const std::shared_ptr<detail::SpillFile>& file) {
+  if (!registration_cloud.points) return;
+  // Points and covariances as they are in memory (PointT is a padded POD): read back bit for bit.
+  const std::uint64_t n = registration_cloud.points->size();
+  if (registration_cloud.covariances->size() != n) throw std::logic_error("a registration cloud without its covariances");
+  spill_offset = file->append(registration_cloud.points->points.data(), n * sizeof(PointT));
+  file->append(registration_cloud.covariances->data(), n * sizeof(Eigen::Matrix3d));
+  spill_points = n;
+  spill_file = file;
+  registration_cloud.points.reset();
+  registration_cloud.covariances.reset();
+}
 
 bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfig& config) {
   const double angle_deg = logSO3(T_keyframe_scan.linear()).norm() * 180.0 / M_PI;

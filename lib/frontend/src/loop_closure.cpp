@@ -164,7 +164,7 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
   for (int m = std::max(0, k - config_.submap_half_window); m <= std::min(q - 1, k + config_.submap_half_window); ++m)
     if (keyframes[m].drive == keyframes[k].drive &&
         (keyframes[m].drive != query.drive || query.travelled - keyframes[m].travelled >= config_.min_travel_gap))
-      appendCloud(target, transformedCloud(keyframes[m].registration_cloud, keyframes[m].T_world));
+      appendCloud(target, transformedCloud(keyframes[m].cloud(), keyframes[m].T_world));
   if (static_cast<int>(target.points->size()) < config_.min_target_points) {
     attempt.reason = "target submap too small";
     return verdict;
@@ -177,7 +177,7 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
   std::vector<double> stages = {registration_.max_correspondence_coarse, registration_.max_correspondence_fine};
   const bool far = distance > config_.search_radius;
   if (far) stages.insert(stages.begin(), registration_.max_correspondence_wide);
-  const RegistrationCloud source = subsampleCloud(query.registration_cloud, config_.max_source_points);
+  const RegistrationCloud source = subsampleCloud(query.cloud(), config_.max_source_points);
   const RegistrationResult r = registration.align(source, estimate, stages);
   bool agree = true;
   if (far) {

@@ -11,6 +11,7 @@
 #include <barymap/io/scan_readers.hpp>
 
 #include "chunks.hpp"
+#include "spill_file.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -82,6 +83,7 @@ class Mapper {
     keyframes_ = std::move(keyframes);
     odometry_edges_ = std::move(edges);
     attached_ = std::move(attached);
+    spillBehindSubmap();
     for (size_t k = 0; k < keyframes_.size(); ++k) loops_.addKeyframe(static_cast<int>(k), keyframes_[k]);
     if (!c_.loop_closure.enabled) return;
     // A batch of queries is registered at once; the search stops after a query with a loop, and
@@ -153,11 +155,26 @@ class Mapper {
       }
       odometry_edges_.push_back({k - 1, k, keyframes_.back().T_world.inverse() * step.T_world_scan, information});
     }
-    keyframes_.push_back({scan, step.T_world_scan, prepared.registration, odometry_.travelled()});
+    Keyframe keyframe;
+    keyframe.scan = scan;
+    keyframe.T_world = step.T_world_scan;
+    keyframe.registration_cloud = prepared.registration;
+    keyframe.travelled = odometry_.travelled();
+    keyframes_.push_back(std::move(keyframe));
     loops_.addKeyframe(k, keyframes_.back());
     out_.keyframe_map_clouds.push_back(prepared.map_cloud);
     odometry_.submapChanged();
     if (c_.loop_closure.enabled && loops_.search(k, keyframes_, true, out_.loops)) optimise(false);
+    spillBehindSubmap();
+  }
+
+  // The registration clouds of the keyframes behind the odometry's submap wait in a temporary file
+  // (the loop search reads them back): memory then holds a submap's worth, not the map's.
+  void spillBehindSubmap() {
+    const size_t keep = static_cast<size_t>(c_.registration.submap_keyframes) + 1;
+    if (!c_.scale.spill_registration_clouds || keyframes_.size() <= keep) return;
+    if (!registration_spill_) registration_spill_ = std::make_shared<detail::SpillFile>("scale.spill_registration_clouds");
+    for (; spilled_upto_ < keyframes_.size() - keep; ++spilled_upto_) keyframes_[spilled_upto_].spillCloud(registration_spill_);
   }
 
   // Solves the keyframe graph and moves the keyframes (and the tracking state) to the result.
@@ -220,6 +237,8 @@ class Mapper {
   std::vector<int> force_from_;
   int threads_;                             // loop registrations at once (rechecks, chunked runs)
   OutlierReport last_outliers_;             // of the last solve, over the keyframe graph's edges
+  std::shared_ptr<detail::SpillFile> registration_spill_;
+  size_t spilled_upto_ = 0;                 // keyframes before it have their registration cloud spilled
 };
 
 // A 5-float .bin whose point count happens to divide by 4 would read as KITTI garbage without a

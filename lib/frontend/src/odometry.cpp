@@ -40,7 +40,7 @@ void Odometry::ensureSubmap(const std::vector<Keyframe>& keyframes) {
   RegistrationCloud submap;
   const int n = static_cast<int>(keyframes.size());
   for (int k = std::max(0, n - config_.submap_keyframes); k < n; ++k)
-    appendCloud(submap, transformedCloud(keyframes[k].registration_cloud, keyframes[k].T_world));
+    appendCloud(submap, transformedCloud(keyframes[k].cloud(), keyframes[k].T_world));
   registration_.setTarget(submap);
   submap_dirty_ = false;
   submap_seconds_ += watch.elapsed();

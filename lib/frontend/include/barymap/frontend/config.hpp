@@ -145,6 +145,8 @@ struct ScaleConfig {
                                        // (velocity and submap), not kept
   int workers = 0;                     // chunks tracked at once; 0: the available cores
   bool spill_map_clouds = true;        // keyframe map clouds wait in a temporary file, not in memory
+  bool spill_registration_clouds = true;  // so do the registration clouds of keyframes behind the
+                                          // odometry's submap (read back for loop closure)
 };
 
 struct MappingConfig {

@@ -12,6 +12,10 @@
 
 namespace barymap::frontend {
 
+namespace detail {
+class SpillFile;
+}
+
 class KeyframeClouds {
  public:
   // Spills every cloud added from now on.
@@ -25,14 +29,13 @@ class KeyframeClouds {
   bool empty() const { return entries_.empty(); }
 
  private:
-  class File;
   struct Entry {
-    Cloud::Ptr cloud;             // in memory, or null when spilled
-    std::shared_ptr<File> file;   // where it was spilled
+    Cloud::Ptr cloud;                     // in memory, or null when spilled
+    std::shared_ptr<detail::SpillFile> file;  // where it was spilled
     std::uint64_t offset = 0, points = 0;
   };
   std::vector<Entry> entries_;
-  std::shared_ptr<File> spill_;
+  std::shared_ptr<detail::SpillFile> spill_;
 };
 
 }  // namespace barymap::frontend

@@ -8,17 +8,34 @@
 
 #include <Eigen/Geometry>
 
+#include <cstdint>
 #include <map>
+#include <memory>
 #include <vector>
 
 namespace barymap::frontend {
 
+namespace detail {
+class SpillFile;
+}
+
 struct Keyframe {
   int scan = 0;                                        // index of its scan in the input
   Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
-  RegistrationCloud registration_cloud;                // voxelised with covariances, keyframe frame
+  RegistrationCloud registration_cloud;                // voxelised with covariances, keyframe frame;
+                                                       // null once spilled: read it with cloud()
   double travelled = 0.0;                              // path length at this keyframe, metres
   int drive = 0;  // the recording it is from (a merge of several drives); travelled is within it
+
+  // Where the registration cloud waits once spilled (scale.spill_registration_clouds).
+  std::shared_ptr<const detail::SpillFile> spill_file = nullptr;
+  std::uint64_t spill_offset = 0, spill_points = 0;
+
+  // The registration cloud: in memory, or read back bit for bit (thread safe; throws
+  // std::runtime_error if it cannot be).
+  RegistrationCloud cloud() const;
+  // Moves the registration cloud to the end of `file` (once; a spilled one stays where it is).
+  void spillCloud(const std::shared_ptr<detail::SpillFile>& file);
 };
 
 // An edge between keyframes kf_a and kf_b (indices into the keyframe list).
