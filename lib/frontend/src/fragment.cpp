@@ -197,6 +197,7 @@ struct Fragment {
   ChunkTrack track;
   ScanList list;
   std::string config_text;  // config_used.yaml
+  MappingConfig config_used;  // parsed
   std::string input;        // the scans it was made from
   bool has_gnss = false;
   std::vector<io::GeodeticFix> fixes;  // gnss.bin
@@ -316,7 +317,8 @@ Fragment readFragment(const std::string& dir) {
   }
 
   // Spilled as they are read (as the run that made them did), so a merge holds no more of them.
-  const ScaleConfig scale = loadMappingConfig((fs::path(dir) / "config_used.yaml").string()).scale;
+  f.config_used = loadMappingConfig((fs::path(dir) / "config_used.yaml").string());
+  const ScaleConfig& scale = f.config_used.scale;
   if (scale.spill_map_clouds) part.keyframe_map_clouds.spill();
   const auto spill = scale.spill_registration_clouds
                          ? std::make_shared<detail::SpillFile>("scale.spill_registration_clouds")
@@ -511,7 +513,7 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
               [](const Fragment& a, const Fragment& b) { return a.chunk.own < b.chunk.own; });
     checkCoverage(drives[d], several ? ", drive " + std::to_string(d + 1) + " (" + drives[d].front().input + ")" : "");
   }
-  config = loadMappingConfig((fs::path(drives.front().front().dir) / "config_used.yaml").string());
+  config = drives.front().front().config_used;
 
   // GNSS: from the file (one drive), else from the fragments, in ENU at the first drive's first fix.
   const bool carried = std::any_of(drives.begin(), drives.end(), [](const std::vector<Fragment>& v) {
@@ -561,18 +563,17 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
     if (carried) throw std::invalid_argument("--transform: the fragments carry GNSS fixes, which place every drive");
     placements[d] = {true, T};
   }
-  placements.front().given = true;
   std::vector<std::vector<ChunkTrack>> tracks(drives.size());
   for (size_t d = 0; d < drives.size(); ++d) {
     const Fragment& first = drives[d].front();
-    if (!carried && !placements[d].given)
+    if (!carried && !placements[d].given && d > 0)
       throw std::invalid_argument("drive " + std::to_string(d + 1) + " (" + first.input + ", fragment '" + first.dir +
                                   "') has no GNSS fixes and no --transform: nothing places it beside drive 1");
     if (carried && std::none_of(drives[d].begin(), drives[d].end(), [](const Fragment& f) { return f.has_gnss; }))
       throw std::runtime_error("drive " + std::to_string(d + 1) + " (" + first.input +
                                ") carries no GNSS fixes, and the other drives are placed by theirs: make its "
                                "fragments with map-chunk --gnss");
-    if (carried) placements[d].given = false;
+    if (!carried && d == 0) placements[0].given = true;  // the map's frame, unless given one
     DriveSpan span;
     span.input = first.input;
     span.first_scan = static_cast<int>(out.scans.size());
