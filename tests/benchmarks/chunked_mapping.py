@@ -38,8 +38,9 @@ def cpu_name():
     return f"{model}, {width}, {os.cpu_count()} CPUs"
 
 
-def run_map(barymap, scans, out, sets):
-    args = [barymap, "map", scans, "-o", out, "--quiet", "--allow-degraded"]
+def run_map(barymap, scans, out, sets, allow_degraded=True):
+    """allow_degraded=False: builds before --allow-degraded (issue 11); their exit 3 is a result too."""
+    args = [barymap, "map", scans, "-o", out, "--quiet"] + (["--allow-degraded"] if allow_degraded else [])
     for s in sets:
         args += ["--set", s]
     start = time.monotonic()
@@ -48,7 +49,7 @@ def run_map(barymap, scans, out, sets):
     wall = time.monotonic() - start
     stderr = proc.stderr.read().decode()
     proc.stderr.close()
-    if os.waitstatus_to_exitcode(status) != 0:
+    if os.waitstatus_to_exitcode(status) not in ((0,) if allow_degraded else (0, 3)):
         sys.exit(f"barymap map failed ({' '.join(args)}):\n{stderr}")
     return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0 / 1024.0
 

@@ -37,7 +37,8 @@ int mapScans(const fs::path& seq, const fs::path& out, const std::string& args) 
 }
 
 // Two laps of 60 scans in three chunks of 40: the second lap's loops join the third chunk to the
-// first. As accurate as the one-pass run, and the same poses on one thread as on two.
+// first. As accurate as the one-pass run, and the same poses on one thread as on two, chunked
+// or not.
 TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
   const fs::path dir = fs::temp_directory_path() / "barymap_chunked_laps";
   fs::remove_all(dir);
@@ -58,6 +59,12 @@ TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
   ASSERT_EQ(mapScans(seq, dir / "one_pass_memory", in_memory), 0) << slurp((dir / "one_pass_memory").string() + ".log");
   ASSERT_EQ(mapScans(seq, dir / "two_memory", chunked + " --set scale.workers=2" + in_memory), 0)
       << slurp((dir / "two_memory").string() + ".log");
+  // The one pass searches each keyframe's loops beside the next scans' tracking on a second
+  // thread (default scale.workers: the machine's cores); on one thread the same run.
+  ASSERT_EQ(mapScans(seq, dir / "one_pass_one_thread", "--set scale.workers=1"), 0)
+      << slurp((dir / "one_pass_one_thread").string() + ".log");
+  EXPECT_EQ(maxPoseDifference(dir / "one_pass" / "poses_kitti.txt", dir / "one_pass_one_thread" / "poses_kitti.txt"), 0.0);
+  EXPECT_EQ(slurp(dir / "one_pass" / "map.pcd"), slurp(dir / "one_pass_one_thread" / "map.pcd"));
   for (const char* run : {"one_pass", "two"}) {
     EXPECT_EQ(maxPoseDifference(dir / run / "poses_kitti.txt", dir / (std::string(run) + "_memory") / "poses_kitti.txt"), 0.0)
         << run;

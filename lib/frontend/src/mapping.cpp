@@ -21,6 +21,7 @@
 #include <exception>
 #include <future>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 
@@ -73,7 +74,10 @@ class Mapper {
       attached_[index] = {static_cast<int>(keyframes_.size()) - 1, T_kf_scan};
   }
 
-  const std::vector<Keyframe>& keyframes() const { return keyframes_; }
+  const std::vector<Keyframe>& keyframes() {
+    settleLoopSearch();
+    return keyframes_;
+  }
   const std::vector<KeyframeEdge>& odometryEdges() const { return odometry_edges_; }
   const std::map<int, ScanAttachment>& attached() const { return attached_; }
 
@@ -103,6 +107,7 @@ class Mapper {
   }
 
   void finish() {
+    settleLoopSearch();
     if (keyframes_.empty()) throw std::runtime_error("no scan could be read and registered");
     if (c_.loop_closure.enabled && c_.loop_closure.recheck_after_optimise) {
       // With the drift closed, earlier keyframes may now lie within the search radius.
@@ -145,6 +150,7 @@ class Mapper {
 
   void addKeyframe(int scan, const OdometryStep& step, const PreparedScan& prepared) {
     const int k = static_cast<int>(keyframes_.size());
+    std::optional<KeyframeEdge> edge;
     if (k > 0) {
       Matrix6d information = edgeInformation(c_.variance, step.fitness, 1.0);
       if (step.degenerate) {
@@ -153,19 +159,37 @@ class Mapper {
         const double prior_information = 1.0 / std::max(step.prior_radius * step.prior_radius, 1e-4);
         information.topLeftCorner<3, 3>() -= (information(0, 0) - std::min(information(0, 0), prior_information)) * d * d.transpose();
       }
-      odometry_edges_.push_back({k - 1, k, keyframes_.back().T_world.inverse() * step.T_world_scan, information});
+      edge = KeyframeEdge{k - 1, k, keyframes_.back().T_world.inverse() * step.T_world_scan, information};
     }
+    // The previous keyframe's loop search is settled first: its solve moves the new keyframe too.
+    const Eigen::Isometry3d T_new_old = settleLoopSearch();
+    if (edge) odometry_edges_.push_back(*edge);
     Keyframe keyframe;
     keyframe.scan = scan;
-    keyframe.T_world = step.T_world_scan;
+    keyframe.T_world = T_new_old * step.T_world_scan;
     keyframe.registration_cloud = prepared.registration;
     keyframe.travelled = odometry_.travelled();
     keyframes_.push_back(std::move(keyframe));
     loops_.addKeyframe(k, keyframes_.back());
     out_.keyframe_map_clouds.push_back(prepared.map_cloud);
     odometry_.submapChanged();
-    if (c_.loop_closure.enabled && loops_.search(k, keyframes_, true, out_.loops)) optimise(false);
     spillBehindSubmap();
+    if (c_.loop_closure.enabled) launchLoopSearch(k);
+  }
+
+  // A keyframe's loop search runs beside the tracking of the scans after it (on the second core)
+  // and is settled when the next keyframe is made: the search reads only the keyframes, which do
+  // not change until then, so the result is the same on one thread (deferred) or two.
+  void launchLoopSearch(int k) {
+    const auto search = [this, k]() { return loops_.search(k, keyframes_, true, out_.loops); };
+    pending_search_ = std::async(threads_ > 1 ? std::launch::async : std::launch::deferred, search);
+  }
+
+  // Waits for the pending loop search and solves when it accepted a loop; returns the solve's
+  // correction of the newest keyframe (identity without one).
+  Eigen::Isometry3d settleLoopSearch() {
+    if (!pending_search_.valid() || !pending_search_.get()) return Eigen::Isometry3d::Identity();
+    return optimise(false);
   }
 
   // The registration clouds of the keyframes behind the odometry's submap wait in a temporary file
@@ -177,9 +201,11 @@ class Mapper {
     for (; spilled_upto_ < keyframes_.size() - keep; ++spilled_upto_) keyframes_[spilled_upto_].spillCloud(registration_spill_);
   }
 
-  // Solves the keyframe graph and moves the keyframes (and the tracking state) to the result.
-  void optimise(bool final_solve) {
-    if (keyframes_.size() < 2) return;
+  // Solves the keyframe graph and moves the keyframes (and the tracking state) to the result;
+  // returns the correction of the newest keyframe.
+  Eigen::Isometry3d optimise(bool final_solve) {
+    Eigen::Isometry3d T_new_old = Eigen::Isometry3d::Identity();
+    if (keyframes_.size() < 2) return T_new_old;
     Stopwatch watch;
     OptimizeOptions options;
     options.solve = out_.solve_options;
@@ -217,13 +243,15 @@ class Mapper {
       out_.warnings.push_back("back-end solve failed: " + r.solve.message);
     } else {
       // The tracking state moves with the last keyframe's correction.
-      odometry_.correct(r.solve.T_world_node.back() * keyframes_.back().T_world.inverse());
+      T_new_old = r.solve.T_world_node.back() * keyframes_.back().T_world.inverse();
+      odometry_.correct(T_new_old);
       for (size_t k = 0; k < keyframes_.size(); ++k) keyframes_[k].T_world = r.solve.T_world_node[k];
       odometry_.submapChanged();
       loops_.keyframesMoved();
       out_.last_solve = std::move(r.solve);
     }
     out_.stage_seconds["back end"] += watch.elapsed();
+    return T_new_old;
   }
 
   const MappingConfig& c_;
@@ -239,6 +267,7 @@ class Mapper {
   OutlierReport last_outliers_;             // of the last solve, over the keyframe graph's edges
   std::shared_ptr<detail::SpillFile> registration_spill_;
   size_t spilled_upto_ = 0;                 // keyframes before it have their registration cloud spilled
+  std::future<bool> pending_search_;        // last: destroyed (waited for) before what it reads
 };
 
 // A 5-float .bin whose point count happens to divide by 4 would read as KITTI garbage without a
