@@ -79,7 +79,7 @@ loop_closure:
   recheck_margin: 0.5   # metres: once optimised, candidates within max_offset + this are tried
 
 variance:
-  translation_scale: 1            # translation variance = fitness * this (m^2)...
+  translation_scale: 10           # translation variance = fitness * this / matched points (m^2)...
   min_translation_variance: 0.0001  # ...but at least this
   rotation_per_translation: 0.04  # rotation variance = translation variance * this (rad^2/m^2)
   loop_variance_factor: 2         # loop edges count this much less than odometry

@@ -102,7 +102,7 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
   fs::remove_all(dir);
 }
 
-TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOrigin) {
+TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOriginAndKeepsItsShape) {
   const fs::path dir = fs::temp_directory_path() / "barymap_e2e_gnss";
   fs::remove_all(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 5 --quiet", dir.string() + ".sim.log"), 0);
@@ -134,11 +134,23 @@ TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOrigin) {
   }
   const double ate = std::sqrt(sum / truth.size());
   // 30 fixes at 0.5 m / 1 m over a 24 x 16 m loop leave ~0.02 rad of tilt and ~0.1 m of offset:
-  // 0.3-0.5 m is what the geometry allows (measured 0.48 m).
+  // 0.3-0.5 m is what the geometry allows (measured 0.45 m).
   EXPECT_LT(ate, 0.6) << "fixes have sigma 0.5 m / 1 m";
   EXPECT_EQ(report["gnss_fixes_matched"].as<int>(), 30);
   EXPECT_EQ(report["gnss_fixes_unmatched"].as<int>(), 0);
   std::printf("GNSS-fused map: ATE in the simulator's ENU frame, no alignment: %.3f m\n", ate);
+  // The fixes place the map; they must not bend it. Its shape (ATE after an SE(3) alignment)
+  // stays near the map made without them, whose odometry is far better than 0.5 m fixes locally.
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "no_gnss").string() + " --quiet",
+                dir.string() + ".map.log"),
+            0)
+      << slurp(dir.string() + ".map.log");
+  const auto gt = barymap::io::readTrajectory((dir / "seq" / "ground_truth_kitti.txt").string()).T_world_pose;
+  const auto no_gnss = barymap::io::readTrajectory((dir / "no_gnss" / "poses_kitti.txt").string()).T_world_pose;
+  const double shape = barymap::absoluteTrajectoryError(est.T_world_pose, gt).rmse;
+  const double shape_without = barymap::absoluteTrajectoryError(no_gnss, gt).rmse;
+  EXPECT_LT(shape, 2 * shape_without + 0.01) << "with the fixes " << shape << " m, without " << shape_without << " m";
+  std::printf("shape (SE(3)-aligned ATE): with the fixes %.4f m, without %.4f m\n", shape, shape_without);
   fs::remove_all(dir);
 }
 

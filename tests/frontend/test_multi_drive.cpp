@@ -163,14 +163,14 @@ TEST(MultiDrive, TwoDrivesOfOneTownWithGnssMergeIntoOneMapWhoseDrivesAgree) {
   EXPECT_TRUE(fs::exists(out / "georef.yaml"));
   const std::vector<Eigen::Isometry3d> poses = mergedPoses(out);
   ASSERT_EQ(poses.size(), static_cast<size_t>(2 * kScans));
-  // Both drives against the truth at once. The fixes (0.5 m) bend each drive's shape by
-  // decimetres (one drive mapped alone with its fixes: ATE 0.22 m here; without them 0.015 m), so
-  // the bound is the GNSS fusion's, not the placement's.
+  // Both drives against the truth at once: the fixes (0.5 m) place the drives, the odometry and
+  // the loops keep their shape (one drive mapped alone, with its fixes or without: 0.026 m /
+  // 0.013 m; 0.23 m with the fixes when the edges were weighed by the fitness alone).
   const double ate = jointAte(poses);
   const Agreement g = agreement(town, poses);
   std::printf("two drives placed by GNSS: joint ATE %.4f m, map-to-map median %.4f m over %.0f %% of drive 1's points\n",
               ate, g.median, 100 * g.overlap);
-  EXPECT_LT(ate, 0.2);
+  EXPECT_LT(ate, 0.05);
   EXPECT_LT(g.median, 0.1);
   EXPECT_GT(g.overlap, 0.5);
   EXPECT_EQ(slurp(out.string() + ".log").find("shares no loop"), std::string::npos);

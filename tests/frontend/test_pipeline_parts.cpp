@@ -296,13 +296,15 @@ TEST(KeyframeGraph, ScanPosesFromKeyframesAttachmentsAndInterpolation) {
 
 TEST(KeyframeGraph, EdgeInformationAndTheGraphOfKeyframes) {
   VarianceConfig v;
-  const Matrix6d info = edgeInformation(v, 0.01, 2.0);
-  const double st2 = 2.0 * std::max(v.min_translation_variance, v.translation_scale * 0.01);
+  const Matrix6d info = edgeInformation(v, 0.01, 20, 2.0);
+  const double st2 = 2.0 * std::max(v.min_translation_variance, v.translation_scale * 0.01 / 20);
   for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(info(k, k), 1.0 / st2);
   for (int k = 3; k < 6; ++k) EXPECT_DOUBLE_EQ(info(k, k), 1.0 / (st2 * v.rotation_per_translation));
   EXPECT_EQ((info - Matrix6d(info.diagonal().asDiagonal())).norm(), 0.0);
   // A fitness below the floor: the floor.
-  EXPECT_DOUBLE_EQ(edgeInformation(v, 1e-9, 1.0)(0, 0), 1.0 / v.min_translation_variance);
+  EXPECT_DOUBLE_EQ(edgeInformation(v, 1e-9, 20, 1.0)(0, 0), 1.0 / v.min_translation_variance);
+  // Ten times the matches: a tenth of the variance.
+  EXPECT_DOUBLE_EQ(edgeInformation(v, 0.2, 200, 1.0)(0, 0), 10 * edgeInformation(v, 0.2, 20, 1.0)(0, 0));
 
   std::vector<Keyframe> keyframes(3);
   for (int k = 0; k < 3; ++k) keyframes[k].scan = 10 * k + 3, keyframes[k].T_world.translation() = Eigen::Vector3d(k, 0, 0);

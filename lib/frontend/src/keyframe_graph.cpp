@@ -40,8 +40,10 @@ bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfi
   return T_keyframe_scan.translation().norm() >= config.min_distance || angle_deg >= config.min_rotation_deg;
 }
 
-Matrix6d edgeInformation(const VarianceConfig& v, double fitness, double factor) {
-  const double st2 = factor * std::max(v.min_translation_variance, v.translation_scale * fitness);
+Matrix6d edgeInformation(const VarianceConfig& v, double fitness, int matches, double factor) {
+  // The fitness is the matches' mean squared distance; the pose is fixed by all of them, so its
+  // variance is that over their number (translation_scale: how many neighbours share one error).
+  const double st2 = factor * std::max(v.min_translation_variance, v.translation_scale * fitness / std::max(1, matches));
   const double sr2 = st2 * v.rotation_per_translation;
   Matrix6d info = Matrix6d::Zero();
   info.diagonal() << 1 / st2, 1 / st2, 1 / st2, 1 / sr2, 1 / sr2, 1 / sr2;

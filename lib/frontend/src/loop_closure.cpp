@@ -198,7 +198,7 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
   else if (!agree) attempt.reason = "a second start (the candidate's pose) registered elsewhere";
   else {
     attempt.accepted = true;
-    verdict.edge = {k, q, T_k_q, edgeInformation(variance_, r.fitness, variance_.loop_variance_factor)};
+    verdict.edge = {k, q, T_k_q, edgeInformation(variance_, r.fitness, r.matches, variance_.loop_variance_factor)};
   }
   return verdict;
 }

@@ -152,7 +152,7 @@ class Mapper {
     const int k = static_cast<int>(keyframes_.size());
     std::optional<KeyframeEdge> edge;
     if (k > 0) {
-      Matrix6d information = edgeInformation(c_.variance, step.fitness, 1.0);
+      Matrix6d information = edgeInformation(c_.variance, step.fitness, step.matches, 1.0);
       if (step.degenerate) {
         // Along the weak direction the edge is as certain as the motion prior, no more.
         const Eigen::Vector3d d = keyframes_.back().T_world.linear().transpose() * step.weak_direction;

@@ -188,6 +188,7 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
       step.T_world_scan = r.T_target_source;
       step.fitness = r.fitness;
       step.inlier_ratio = r.inlier_ratio;
+      step.matches = r.matches;
       step.weakest_constraint = r.weakest_constraint;
       if (has_velocity_ && dt <= motion_.prior_horizon) {
         prediction_errors_.push_back(translationBetween(prior.guess, r.T_target_source));

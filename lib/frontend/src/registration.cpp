@@ -271,6 +271,7 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
     }
   }
   result.inlier_ratio = source->empty() ? 0.0 : static_cast<double>(inliers) / source->size();
+  result.matches = inliers;
   result.fitness = inliers ? sum / inliers : std::numeric_limits<double>::infinity();
   if (normals && inliers > 0) {
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(H);  // I - C = 0.999 n n^T

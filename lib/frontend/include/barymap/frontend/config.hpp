@@ -98,14 +98,14 @@ struct LoopClosureConfig {
 };
 
 struct VarianceConfig {
-  // Edge information from registration: translation variance = fitness * translation_scale
-  // (floored at min_translation_variance), rotation variance = translation variance *
-  // rotation_per_translation (rad^2 per m^2).
-  double translation_scale = 1.0;
+  // Edge information from registration: translation variance = fitness * translation_scale /
+  // matched points (floored at min_translation_variance), rotation variance = translation
+  // variance * rotation_per_translation (rad^2 per m^2).
+  double translation_scale = 10.0;
   double min_translation_variance = 1e-4;
   double rotation_per_translation = 0.04;
   double loop_variance_factor = 2.0;   // loops count this much less than odometry
-  double degraded_fitness = 0.5;       // m^2: the fitness given to a degraded scan's edge (weak)
+  double degraded_fitness = 0.5;       // m^2: the fitness given to a degraded scan's edge (weak: one match)
 };
 
 struct BackendConfig {

@@ -48,10 +48,10 @@ struct KeyframeEdge {
 // True when a scan at T_keyframe_scan from the last keyframe has moved or turned enough.
 bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfig& config);
 
-// The information of an edge from its registration fitness (m^2): translation variance
-// factor * max(min_translation_variance, translation_scale * fitness), rotation variance that
-// times rotation_per_translation.
-Matrix6d edgeInformation(const VarianceConfig& variance, double fitness, double factor);
+// The information of an edge from its registration's fitness (m^2) over `matches` points:
+// translation variance factor * max(min_translation_variance, translation_scale * fitness /
+// matches), rotation variance that times rotation_per_translation.
+Matrix6d edgeInformation(const VarianceConfig& variance, double fitness, int matches, double factor);
 
 // The keyframe graph: one vertex per keyframe (id = its scan index), odometry then loop edges.
 PoseGraph keyframePoseGraph(const std::vector<Keyframe>& keyframes, const std::vector<KeyframeEdge>& odometry,

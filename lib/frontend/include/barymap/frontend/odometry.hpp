@@ -30,6 +30,7 @@ struct OdometryStep {
   Eigen::Isometry3d T_world_scan = Eigen::Isometry3d::Identity();
   double fitness = 0.0;       // of the registration (m^2), or variance.degraded_fitness when degraded
   double inlier_ratio = 0.0;  // of the registration used (0 when degraded)
+  int matches = 0;            // of the registration used (0 when degraded)
   double prior_radius = 0.0;  // metres: the motion guess's uncertainty (0 for the first scan)
   double weakest_constraint = 1.0;  // of the registration used (RegistrationResult)
   int starts = 0;             // registrations tried
