@@ -37,7 +37,6 @@ def main():
         if not sep or not os.access(path, os.X_OK):
             sys.exit(f"expected NAME=PATH of an executable barymap, got '{b}'")
         builds.append((name, path))
-    scans = len([f for f in os.listdir(a.scans) if not f.startswith(".")]) if os.path.isdir(a.scans) else 0
     print(f"CPU: {cpu_name()}")
     print(f"{'build':<12} {'round':>5} {'wall s':>8} {'CPU s':>8} {'peak GB':>8} {'scans/s':>8} {'ATE m':>9} {'loops':>5}")
     rates = {name: [] for name, _ in builds}
@@ -50,7 +49,7 @@ def main():
                 wall, cpu, peak = run_map(path, a.scans, out, a.set, allow_degraded=False)
                 with open(os.path.join(out, "report.json")) as f:
                     report = json.load(f)
-                rate = report.get("scans", scans) / wall
+                rate = report["scans"] / wall
                 rates[name].append(rate)
                 print(f"{name:<12} {r + 1:>5} {wall:8.2f} {cpu:8.2f} {peak:8.2f} {rate:8.2f} "
                       f"{ate(builds[-1][1], out, a.reference):9.4f} {report['loops']['accepted']:>5}", flush=True)
