@@ -6,6 +6,7 @@ barymap_library(frontend
     src/scan_source.cpp
     src/preprocess.cpp
     src/registration.cpp
+    src/parallel_gicp.cpp
     src/odometry.cpp
     src/keyframe_graph.cpp
     src/loop_candidates.cpp

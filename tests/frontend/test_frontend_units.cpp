@@ -11,7 +11,11 @@
 #include <barymap/io/point_cloud_io.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
+#include "parallel_gicp.hpp"
+#include "../support/simulated_scan.hpp"
+
 #include <pcl/io/ply_io.h>
+#include <pcl/registration/gicp.h>
 
 #include <gtest/gtest.h>
 
@@ -392,15 +396,7 @@ TEST(Registration, SimulatedPairFromDisturbedStartsInBothDirections) {
   const Eigen::Isometry3d T_world_a = trajectory[20];
   Eigen::Isometry3d T_world_b = T_world_a * makeIsometry(expSO3(Eigen::Vector3d(0, 0, 6 * M_PI / 180)),
                                                          Eigen::Vector3d(1.2, 0.1, 0.0));
-  auto prepare = [&](const Eigen::Isometry3d& T, std::uint32_t seed) {
-    Cloud::Ptr cloud(new Cloud);
-    for (const auto& p : sim::simulateScan(world, T, o, seed)) {
-      PointT q;
-      q.x = p.x, q.y = p.y, q.z = p.z, q.intensity = p.intensity;
-      cloud->push_back(q);
-    }
-    return prepareCloud(voxelDownsample(*cropRange(*cloud, 1.0, 100.0), 0.2), 20);
-  };
+  auto prepare = [&](const Eigen::Isometry3d& T, std::uint32_t seed) { return test::simulatedScan(world, o, T, seed); };
   const RegistrationCloud a = prepare(T_world_a, 1), b = prepare(T_world_b, 2);
   const Eigen::Isometry3d T_a_b = T_world_a.inverse() * T_world_b;
   RegistrationConfig config;
@@ -427,6 +423,71 @@ TEST(Registration, SimulatedPairFromDisturbedStartsInBothDirections) {
       }
     }
   }
+}
+
+// The GICP that shares its per-point work with the helper thread is PCL's own to the bit: the same
+// transformation, iterations and convergence as pcl::GeneralizedIterativeClosestPoint, set up alike,
+// from starts near and far, on one thread and on two.
+TEST(Registration, SharedGicpIsPclsGicpToTheBit) {
+  sim::LidarSimOptions o;
+  o.beams = 32;
+  const sim::ProceduralWorld world(o);
+  const auto trajectory = sim::simulatedTrajectory(o);
+  auto prepare = [&](const Eigen::Isometry3d& T, std::uint32_t seed) { return test::simulatedScan(world, o, T, seed); };
+  const Eigen::Isometry3d T_world_a = trajectory[20];
+  const Eigen::Isometry3d T_world_b =
+      T_world_a * makeIsometry(expSO3(Eigen::Vector3d(0, 0, 6 * M_PI / 180)), Eigen::Vector3d(1.2, 0.1, 0.0));
+  const RegistrationCloud target = prepare(T_world_a, 1), full = prepare(T_world_b, 2);
+  const Eigen::Isometry3d truth = T_world_a.inverse() * T_world_b;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  pcl::search::KdTree<PointT>::Ptr tree(new pcl::search::KdTree<PointT>), none(new pcl::search::KdTree<PointT>);
+  tree->setInputCloud(target.points);
+  auto setUp = [&](auto& gicp, const RegistrationCloud& source) {
+    gicp.setCorrespondenceRandomness(20);
+    gicp.setMaximumIterations(50);
+    gicp.setTransformationEpsilon(1e-6);
+    gicp.setInputTarget(target.points);
+    gicp.setSearchMethodTarget(tree, true);
+    gicp.setTargetCovariances(target.covariances);
+    gicp.setInputSource(source.points);
+    gicp.setSourceCovariances(source.covariances);
+    gicp.setSearchMethodSource(none, true);
+  };
+  int compared = 0, accurate = 0;
+  for (const RegistrationCloud& source : {subsampleCloud(full, 700), full}) {
+    ASSERT_GT(source.points->size(), 600u);
+    for (int trial = 0; trial < 4; ++trial) {
+      const double far = trial == 3 ? 4.0 : 1.0;
+      const Eigen::Isometry3d start =
+          truth * makeIsometry(expSO3(Eigen::Vector3d(0.02 * u(rng), 0.02 * u(rng), 0.1 * far * u(rng))),
+                               Eigen::Vector3d(0.5 * far * u(rng), 0.5 * far * u(rng), 0.1 * u(rng)));
+      for (const double distance : {1.5, 0.5}) {
+        pcl::GeneralizedIterativeClosestPoint<PointT, PointT> pcl_gicp;
+        setUp(pcl_gicp, source);
+        pcl_gicp.setMaxCorrespondenceDistance(distance);
+        Cloud aligned;
+        pcl_gicp.align(aligned, start.matrix().cast<float>());
+        for (const bool two : {false, true}) {
+          detail::ParallelGicp shared;
+          setUp(shared, source);
+          shared.setTwoThreads(two);
+          shared.setMaxCorrespondenceDistance(distance);
+          shared.align(aligned, start.matrix().cast<float>());
+          EXPECT_EQ(shared.hasConverged(), pcl_gicp.hasConverged());
+          for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c)
+              ASSERT_EQ(shared.getFinalTransformation()(r, c), pcl_gicp.getFinalTransformation()(r, c))
+                  << "entry " << r << "," << c << " two threads " << two << " trial " << trial;
+          ++compared;
+        }
+        const Eigen::Isometry3d result(pcl_gicp.getFinalTransformation().cast<double>());
+        if ((truth.inverse() * result).translation().norm() < 0.05) ++accurate;
+      }
+    }
+  }
+  EXPECT_EQ(compared, 32);
+  EXPECT_GE(accurate, 8);  // the comparison is of registrations that work, not only of failures
 }
 
 // Real pairs with reference transforms (read from ../shared, never committed).

@@ -12,6 +12,7 @@
 #include <barymap/sim/lidar_sim.hpp>
 
 #include "spill_file.hpp"
+#include "../support/simulated_scan.hpp"
 
 #include <gtest/gtest.h>
 
@@ -21,19 +22,7 @@
 namespace barymap::frontend {
 namespace {
 
-// A simulated scan at T_world_sensor, preprocessed as the pipeline does.
-RegistrationCloud simulatedScan(const sim::ProceduralWorld& world, const sim::LidarSimOptions& o,
-                                const Eigen::Isometry3d& T_world_sensor, std::uint32_t seed) {
-  Cloud::Ptr cloud(new Cloud);
-  for (const auto& p : sim::simulateScan(world, T_world_sensor, o, seed)) {
-    PointT q;
-    q.x = p.x, q.y = p.y, q.z = p.z, q.intensity = p.intensity;
-    cloud->push_back(q);
-  }
-  const MappingConfig c;
-  return prepareCloud(voxelDownsample(*cropRange(*cloud, c.input.min_range, c.input.max_range), c.preprocess.voxel_size),
-                      c.registration.covariance_neighbors);
-}
+using test::simulatedScan;
 
 double translationError(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return (a.inverse() * b).translation().norm();

@@ -1,6 +1,8 @@
 // The CPUs this process may use (see cores.hpp).
 #include <barymap/backend/cores.hpp>
 
+#include "sparse/threads.hpp"
+
 #include <sched.h>
 
 #include <algorithm>
@@ -22,6 +24,10 @@ int availableCores() {
   }
 #endif
   return std::max(1, cpus);
+}
+
+void runInTwo(bool concurrently, const std::function<void(int)>& part) {
+  detail::runBoth(concurrently && detail::twoThreads(), part);
 }
 
 }  // namespace barymap

@@ -101,6 +101,8 @@ size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vec
   std::vector<std::vector<Verdict>> verdicts(plans.size());
   for (size_t i = 0; i < plans.size(); ++i) verdicts[i].resize(plans[i].candidates.size());
   std::atomic<size_t> next{0};
+  const int workers = std::max(1, std::min<int>(threads, static_cast<int>(jobs.size())));
+  const int registration_threads = workers == 1 ? registration_threads_ : 1;
   std::vector<std::exception_ptr> errors(jobs.size());  // rethrown here, not lost in a helper
   const auto work = [&]() {
     for (size_t j = next++; j < jobs.size(); j = next++) {
@@ -108,7 +110,8 @@ size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vec
       const auto& [distance, k] = p.candidates[jobs[j].second];
       try {
         verdicts[jobs[j].first][jobs[j].second] =
-            verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1);
+            verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1,
+                   registration_threads);
       } catch (...) {
         errors[j] = std::current_exception();
       }
@@ -116,7 +119,7 @@ size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vec
   };
   {
     std::vector<std::thread> helpers;
-    for (int t = 1; t < std::min<int>(threads, static_cast<int>(jobs.size())); ++t) helpers.emplace_back(work);
+    for (int t = 1; t < workers; ++t) helpers.emplace_back(work);
     work();
     for (std::thread& t : helpers) t.join();
   }
@@ -151,7 +154,7 @@ double LoopCloser::maxOffset(const std::vector<Keyframe>& keyframes, int last) c
 }
 
 LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
-                                       const std::vector<Keyframe>& keyframes, int last) const {
+                                       const std::vector<Keyframe>& keyframes, int last, int threads) const {
   const Keyframe& query = keyframes[q];
   Verdict verdict;
   LoopAttempt& attempt = verdict.attempt;
@@ -170,6 +173,7 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
     return verdict;
   }
   Registration registration(registration_);
+  registration.setThreads(threads);
   registration.setTarget(target);
   // From the query's estimate. Beyond the fixed radius (drift) the wide stage comes first, and a
   // second start at the candidate's own pose must land on the same pose: along a road with

@@ -46,7 +46,12 @@ class Mapper {
     out_.registrations.assign(n, {});
     out_.solve_options = solveOptions(c_.backend);
     if (c_.scale.spill_map_clouds) out_.keyframe_map_clouds.spill();
+    odometry_.setThreads(threads_);
+    loops_.setRegistrationThreads(threads_);
   }
+
+  // A chunk's mapper shares the cores with the other chunks' (one thread each).
+  void setOdometryThreads(int threads) { odometry_.setThreads(threads); }
 
   Vector6d velocity() const { return odometry_.velocity(); }
 
@@ -354,6 +359,7 @@ ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, con
   odometry_only.loop_closure.enabled = false;
   const std::vector<TimedFix> no_fixes;
   Mapper mapper(odometry_only, t.part, no_fixes);
+  mapper.setOdometryThreads(1);
   std::vector<int> force = {chunk.own};
   if (chunk.end < n) force.push_back(chunk.end);
   mapper.forceKeyframes(force);

@@ -1,7 +1,12 @@
 // Front end: registration with PCL (GICP by default; ICP, point-to-plane ICP and NDT selectable).
-// GICP is a subclass of pcl::IterativeClosestPoint, so the default is still PCL ICP.
+// GICP is a subclass of pcl::IterativeClosestPoint, so the default is still PCL ICP (PCL's GICP
+// with its per-point work shared by two threads: parallel_gicp.hpp).
 #include <barymap/frontend/registration.hpp>
 #include <barymap/frontend/preprocess.hpp>
+
+#include <barymap/backend/cores.hpp>
+
+#include "parallel_gicp.hpp"
 
 #include <pcl/features/normal_3d.h>
 #include <pcl/kdtree/kdtree_flann.h>
@@ -152,7 +157,8 @@ struct Registration::Impl {
   // given, so an unbuilt one is handed to PCL then.
   pcl::search::KdTree<PointT>::Ptr target_tree{new pcl::search::KdTree<PointT>};
   pcl::search::KdTree<PointT>::Ptr no_source_tree{new pcl::search::KdTree<PointT>};
-  pcl::GeneralizedIterativeClosestPoint<PointT, PointT> gicp;
+  detail::ParallelGicp gicp;
+  bool two_threads = false;
   pcl::IterativeClosestPoint<PointT, PointT> icp;
   pcl::IterativeClosestPointWithNormals<NormalPoint, NormalPoint> plane;
   pcl::NormalDistributionsTransform<PointT, PointT> ndt;
@@ -163,7 +169,7 @@ struct Registration::Impl {
                            const std::shared_ptr<Covariances>& source_covariances = {}) {
     std::remove_const_t<typename SourcePtr::element_type> aligned;
     reg.setInputSource(source);
-    if constexpr (std::is_same_v<Reg, pcl::GeneralizedIterativeClosestPoint<PointT, PointT>>) {
+    if constexpr (std::is_same_v<Reg, detail::ParallelGicp>) {
       if (source_covariances && source_covariances->size() == source->size()) {
         reg.setSourceCovariances(source_covariances);
         reg.setSearchMethodSource(no_source_tree, true);
@@ -192,6 +198,11 @@ Registration::Registration(const RegistrationConfig& config) : impl_(new Impl) {
 }
 
 Registration::~Registration() = default;
+
+void Registration::setThreads(int threads) {
+  impl_->two_threads = threads > 1;
+  impl_->gicp.setTwoThreads(impl_->two_threads);
+}
 
 void Registration::setTarget(const RegistrationCloud& target_cloud) {
   if (!target_cloud.points || target_cloud.points->size() < 10)
@@ -253,22 +264,35 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
   result.T_target_source.linear() = q.normalized().toRotationMatrix();
   // Fitness over the fine correspondence distance, with the reused target tree.
   const double max_d2 = impl_->config.max_correspondence_fine * impl_->config.max_correspondence_fine;
-  std::vector<int> index(1);
-  std::vector<float> dist2(1);
+  // Each source point's nearest target point, on two threads into its own slot; then the sums in
+  // point order, so the figures do not depend on the threads.
+  const Eigen::Isometry3f moved = result.T_target_source.cast<float>();
+  const size_t n = source->size();
+  std::vector<int> nearest(n);
+  std::vector<float> nearest_d2(n);
+  runInTwo(impl_->two_threads && n >= 256, [&](int half) {
+    std::vector<int> index(1);
+    std::vector<float> dist2(1);
+    const size_t end = half == 0 ? n / 2 : n;
+    for (size_t i = half == 0 ? 0 : n / 2; i < end; ++i) {
+      PointT q = (*source)[i];
+      q.getVector3fMap() = moved * q.getVector3fMap();
+      const bool found = impl_->target_tree->nearestKSearch(q, 1, index, dist2) == 1 && dist2[0] <= max_d2;
+      nearest[i] = found ? index[0] : -1;
+      nearest_d2[i] = found ? dist2[0] : 0.0f;
+    }
+  });
   double sum = 0.0;
   int inliers = 0;
   // The translation block of the point-to-plane Hessian, sum of n n^T over the matches: its
   // smallest eigenvalue counts the matches that fix the weakest direction.
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
   const Covariances* normals = impl_->target_covariances.get();
-  for (const PointT& p : *source) {
-    PointT q = p;
-    q.getVector3fMap() = (result.T_target_source.cast<float>() * p.getVector3fMap());
-    if (impl_->target_tree->nearestKSearch(q, 1, index, dist2) == 1 && dist2[0] <= max_d2) {
-      sum += dist2[0];
-      ++inliers;
-      if (normals) H += Eigen::Matrix3d::Identity() - (*normals)[static_cast<size_t>(index[0])];
-    }
+  for (size_t i = 0; i < n; ++i) {
+    if (nearest[i] < 0) continue;
+    sum += nearest_d2[i];
+    ++inliers;
+    if (normals) H += Eigen::Matrix3d::Identity() - (*normals)[static_cast<size_t>(nearest[i])];
   }
   result.inlier_ratio = source->empty() ? 0.0 : static_cast<double>(inliers) / source->size();
   result.matches = inliers;

@@ -1,5 +1,7 @@
-// The CPUs this process may use, for the sizes of thread pools.
+// The CPUs this process may use, for the sizes of thread pools, and the process's helper thread.
 #pragma once
+
+#include <functional>
 
 namespace barymap {
 
@@ -7,5 +9,12 @@ namespace barymap {
 // machine's), at most the whole CPUs of a cgroup v2 quota (a container run with --cpus=1.5: 1);
 // at least 1.
 int availableCores();
+
+// Runs part(0) and part(1) and returns when both have run: part(1) on the helper thread the back
+// end's factorisations use when `concurrently` and a second CPU is there (BARYMAP_THREADS not 1),
+// on the calling thread when the helper has not started it by the time part(0) is done (a busy
+// helper delays nothing); else one after the other. For work of a few hundred microseconds and
+// more (the hand-over costs about one). part must not throw.
+void runInTwo(bool concurrently, const std::function<void(int)>& part);
 
 }  // namespace barymap

@@ -37,6 +37,9 @@ class LoopCloser {
 
   // Keyframe k was appended to the keyframe list.
   void addKeyframe(int k, const Keyframe& keyframe);
+  // Registrations verified one at a time share their per-point work with the helper thread when
+  // this is more than 1 (Registration::setThreads; the result is the same).
+  void setRegistrationThreads(int threads) { registration_threads_ = threads; }
   // The keyframes moved (a back-end solve): the index is rebuilt before the next search.
   void keyframesMoved() { index_stale_ = true; }
   // Tries the candidates of keyframe q (every loop_closure.every_keyframes-th only), each pair
@@ -68,7 +71,7 @@ class LoopCloser {
   // `last`: the newest keyframe the search may know of (q online; later keyframes, as in a
   // chunked run's search, do not count). Thread safe.
   Verdict verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
-                 const std::vector<Keyframe>& keyframes, int last) const;
+                 const std::vector<Keyframe>& keyframes, int last, int threads) const;
   // Records the verdicts of a plan's candidates; true when one was accepted.
   bool commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, const Keyframe& query,
               std::vector<LoopAttempt>& attempts);
@@ -78,6 +81,7 @@ class LoopCloser {
     double travelled;          // of its query
   };
   std::optional<LastLoop> last_loop_;
+  int registration_threads_ = 1;
   double maxOffset(const std::vector<Keyframe>& keyframes, int last) const;  // loop_closure.max_offset, or more
   std::map<int, double> last_loop_travelled_;  // per drive, of the query of its last accepted loop
   std::map<int, int> drive_first_;              // per drive, its first keyframe
