@@ -180,7 +180,12 @@ class Helper {
       for (int i = 0; !posted; ++i) {
         BARYMAP_PAUSE();
         posted = posted_.load(std::memory_order_acquire) != seen;
-        if ((i & 63) == 63 && std::chrono::steady_clock::now() > until) break;
+        if ((i & 63) == 63) {
+          if (std::chrono::steady_clock::now() > until) break;
+          // A thread ready on this CPU (the mapper's prefetch, its loop search) runs meanwhile;
+          // with none the call returns at once. A late helper delays nothing (Ticket::wait).
+          std::this_thread::yield();
+        }
       }
       if (posted) continue;
       std::unique_lock<std::mutex> lock(mutex_);
