@@ -12,10 +12,11 @@
 
 namespace barymap::frontend::detail {
 
-namespace {
-// Below a few hundred points handing half to the helper costs more than it saves.
-constexpr std::size_t kMinShared = 256;
-}  // namespace
+void forHalves(bool two, std::size_t n, const std::function<void(std::size_t begin, std::size_t end)>& part) {
+  // Below a few hundred points handing half to the helper costs more than it saves.
+  constexpr std::size_t kMinShared = 256;
+  runInTwo(two && n >= kMinShared, [&](int half) { half == 0 ? part(0, n / 2) : part(n / 2, n); });
+}
 
 // The GICP cost (Segal et al., eq. 2), the mean of d^T M d over the correspondences with M the
 // inverse of R C_source R^T + C_target, and its gradient in PCL's parameters (translation, then
@@ -38,9 +39,8 @@ struct ParallelGicp::Cost : BFGSDummyFunctor<double, 6> {
     Matrix4 T = gicp.base_transformation_;
     gicp.applyState(T, x);
     const std::size_t m = source_indices.size();
-    runInTwo(gicp.two_threads_ && m >= kMinShared, [&](int half) {
-      const std::size_t end = half == 0 ? m / 2 : m;
-      for (std::size_t i = half == 0 ? 0 : m / 2; i < end; ++i) {
+    forHalves(gicp.two_threads_, m, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t i = begin; i < end; ++i) {
         const auto p_source = source[static_cast<std::size_t>(source_indices[i])].getVector4fMap();
         const auto p_target = target[static_cast<std::size_t>(target_indices[i])].getVector4fMap();
         const Eigen::Vector4f moved(T * p_source);
@@ -148,7 +148,6 @@ void ParallelGicp::computeTransformation(PointCloudSource& output, const Matrix4
   pcl::transformPointCloud(output, output, guess);
   std::vector<int> match(n);
   pcl::Indices source_indices, target_indices;
-  const bool two = two_threads_ && n >= kMinShared;
   while (!converged_) {
     // R of the current estimate, summed in PCL's order.
     Eigen::Matrix4d current = Eigen::Matrix4d::Zero();
@@ -159,11 +158,10 @@ void ParallelGicp::computeTransformation(PointCloudSource& output, const Matrix4
     const Matrix4 T = transformation_;
     // Each source point's nearest target point within the correspondence distance, and the
     // inverse of the combined covariance R C_source R^T + C_target (Segal et al., eq. 2).
-    runInTwo(two, [&](int half) {
+    forHalves(two_threads_, n, [&](std::size_t begin, std::size_t end) {
       pcl::Indices nearest(1);
       std::vector<float> d2(1);
-      const std::size_t end = half == 0 ? n / 2 : n;
-      for (std::size_t i = half == 0 ? 0 : n / 2; i < end; ++i) {
+      for (std::size_t i = begin; i < end; ++i) {
         PointT query = output[i];
         query.getVector4fMap() = T * query.getVector4fMap();
         match[i] = -1;

@@ -6,7 +6,14 @@
 
 #include <pcl/registration/gicp.h>
 
+#include <cstddef>
+#include <functional>
+
 namespace barymap::frontend::detail {
+
+// Runs part(begin, end) over the first and the second half of [0, n), the second on the helper
+// thread when `two` and n is large enough to be worth the hand-over (barymap::runInTwo).
+void forHalves(bool two, std::size_t n, const std::function<void(std::size_t begin, std::size_t end)>& part);
 
 // pcl::GeneralizedIterativeClosestPoint, the same iterations and BFGS in the same arithmetic, but
 // the per-point work, each iteration's nearest-neighbour search and each cost and gradient the

@@ -4,8 +4,6 @@
 #include <barymap/frontend/registration.hpp>
 #include <barymap/frontend/preprocess.hpp>
 
-#include <barymap/backend/cores.hpp>
-
 #include "parallel_gicp.hpp"
 
 #include <pcl/features/normal_3d.h>
@@ -270,11 +268,10 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
   const size_t n = source->size();
   std::vector<int> nearest(n);
   std::vector<float> nearest_d2(n);
-  runInTwo(impl_->two_threads && n >= 256, [&](int half) {
+  detail::forHalves(impl_->two_threads, n, [&](size_t begin, size_t end) {
     std::vector<int> index(1);
     std::vector<float> dist2(1);
-    const size_t end = half == 0 ? n / 2 : n;
-    for (size_t i = half == 0 ? 0 : n / 2; i < end; ++i) {
+    for (size_t i = begin; i < end; ++i) {
       PointT q = (*source)[i];
       q.getVector3fMap() = moved * q.getVector3fMap();
       const bool found = impl_->target_tree->nearestKSearch(q, 1, index, dist2) == 1 && dist2[0] <= max_d2;
