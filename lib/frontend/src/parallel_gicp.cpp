@@ -30,12 +30,27 @@ struct ParallelGicp::Cost : BFGSDummyFunctor<double, 6> {
   const pcl::Indices& target_indices;
   std::vector<double> squared;        // d^T M d of each correspondence
   std::vector<Eigen::Vector3d> Md;    // M d of each
+  std::vector<Eigen::Vector3d> p_base;  // each source point moved by the base transformation
+  // The state the terms are of: PCL's line search asks for the cost, then the gradient, at the
+  // same state, and the next direction starts where the last one ended.
+  Vector6d terms_of;
+  bool have_terms = false;
 
   Cost(const ParallelGicp& g, const PointCloudSource& s, const pcl::Indices& si, const PointCloudTarget& t,
        const pcl::Indices& ti)
-      : gicp(g), source(s), source_indices(si), target(t), target_indices(ti), squared(si.size()), Md(si.size()) {}
+      : gicp(g), source(s), source_indices(si), target(t), target_indices(ti), squared(si.size()), Md(si.size()) {
+    const Matrix4 base = gicp.base_transformation_;
+    p_base.reserve(si.size());
+    for (const int i : si) {
+      const Eigen::Vector4f p(base * source[static_cast<std::size_t>(i)].getVector4fMap());
+      p_base.emplace_back(p[0], p[1], p[2]);
+    }
+  }
 
   void terms(const Vector6d& x) {
+    if (have_terms && x == terms_of) return;
+    terms_of = x;
+    have_terms = true;
     Matrix4 T = gicp.base_transformation_;
     gicp.applyState(T, x);
     const std::size_t m = source_indices.size();
@@ -60,13 +75,10 @@ struct ParallelGicp::Cost : BFGSDummyFunctor<double, 6> {
   void gradient(const Vector6d& x, Vector6d& g) const {
     g.setZero();
     Eigen::Matrix3d dCost_dR_T = Eigen::Matrix3d::Zero();
-    const Matrix4 base = gicp.base_transformation_;
     const std::size_t m = source_indices.size();
     for (std::size_t i = 0; i < m; ++i) {
       g.head<3>() += Md[i];
-      const Eigen::Vector4f p_base(base * source[static_cast<std::size_t>(source_indices[i])].getVector4fMap());
-      const Eigen::Vector3d p_base_source(p_base[0], p_base[1], p_base[2]);
-      dCost_dR_T += p_base_source * Md[i].transpose();
+      dCost_dR_T += p_base[i] * Md[i].transpose();
     }
     const int n = static_cast<int>(m);
     g.head<3>() *= double(2.0 / n);
