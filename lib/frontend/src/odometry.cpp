@@ -37,10 +37,23 @@ Odometry::Odometry(const RegistrationConfig& registration, const MotionConfig& m
 void Odometry::ensureSubmap(const std::vector<Keyframe>& keyframes) {
   if (!submap_dirty_) return;
   Stopwatch watch;
-  RegistrationCloud submap;
   const int n = static_cast<int>(keyframes.size());
-  for (int k = std::max(0, n - config_.submap_keyframes); k < n; ++k)
-    appendCloud(submap, transformedCloud(keyframes[k].cloud(), keyframes[k].T_world));
+  std::vector<PlacedCloud> placed;
+  std::size_t points = 0;
+  for (int k = std::max(0, n - config_.submap_keyframes); k < n; ++k) {
+    const RegistrationCloud cloud = keyframes[k].cloud();
+    const Eigen::Matrix4d& T = keyframes[k].T_world.matrix();
+    const auto same = [&](const PlacedCloud& p) { return p.source == cloud.points && p.T_world == T; };
+    const auto it = std::find_if(placed_.begin(), placed_.end(), same);
+    placed.push_back(it != placed_.end() ? std::move(*it)
+                                         : PlacedCloud{cloud.points, T, transformedCloud(cloud, keyframes[k].T_world)});
+    points += placed.back().cloud.points->size();
+  }
+  placed_ = std::move(placed);
+  RegistrationCloud submap;
+  submap.points->reserve(points);
+  submap.covariances->reserve(points);
+  for (const PlacedCloud& p : placed_) appendCloud(submap, p.cloud);
   registration_.setTarget(submap);
   submap_dirty_ = false;
   submap_seconds_ += watch.elapsed();

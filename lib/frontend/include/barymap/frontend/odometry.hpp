@@ -86,6 +86,13 @@ class Odometry {
   MotionConfig motion_;
   VarianceConfig variance_;
   Registration registration_;
+  // The submap's keyframe clouds moved into the world, reused while a keyframe keeps its pose.
+  struct PlacedCloud {
+    Cloud::ConstPtr source;  // the keyframe's cloud it was moved from (held: no other can take its address)
+    Eigen::Matrix4d T_world;
+    RegistrationCloud cloud;
+  };
+  std::vector<PlacedCloud> placed_;
   Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
   Vector6d velocity_ = Vector6d::Zero();  // twist per second, [translation; rotation]
   double velocity_dt_ = 0.0;              // seconds the velocity was measured over
