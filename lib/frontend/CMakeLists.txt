@@ -1,5 +1,7 @@
 # The front end owns PCL. Sources in data-path order: configuration, scan input, preprocessing,
 # registration, odometry, keyframes, loop closure, GNSS matching, the pipeline, map export.
+# FLANN's index (flann_kdtree.cpp) serialises with LZ4, which FLANN's CMake target does not carry.
+find_library(BARYMAP_LZ4_LIBRARY lz4 REQUIRED)
 barymap_library(frontend
   SOURCES
     src/config.cpp
@@ -7,6 +9,7 @@ barymap_library(frontend
     src/preprocess.cpp
     src/registration.cpp
     src/parallel_gicp.cpp
+    src/flann_kdtree.cpp
     src/odometry.cpp
     src/keyframe_graph.cpp
     src/loop_candidates.cpp
@@ -18,6 +21,6 @@ barymap_library(frontend
     src/fragment.cpp
     src/map_export.cpp
   PUBLIC_DEPS barymap_backend barymap_io ${BARYMAP_PCL_LIBRARIES}
-  PRIVATE_DEPS yaml-cpp ${PCL_IO_LIBRARIES})
+  PRIVATE_DEPS yaml-cpp ${PCL_IO_LIBRARIES} ${BARYMAP_LZ4_LIBRARY})
 target_include_directories(barymap_frontend SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_compile_definitions(barymap_frontend PUBLIC ${PCL_DEFINITIONS})

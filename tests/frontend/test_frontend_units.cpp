@@ -11,10 +11,12 @@
 #include <barymap/io/point_cloud_io.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
+#include "flann_kdtree.hpp"
 #include "parallel_gicp.hpp"
 #include "../support/simulated_scan.hpp"
 
 #include <pcl/io/ply_io.h>
+#include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/registration/gicp.h>
 
 #include <gtest/gtest.h>
@@ -425,9 +427,57 @@ TEST(Registration, SimulatedPairFromDisturbedStartsInBothDirections) {
   }
 }
 
+// The kd-tree searched through FLANN directly finds what pcl::KdTreeFLANN finds, to the bit: the
+// same neighbours in the same order at the same squared distances, k = 1 and k = 20 and within a
+// radius, over a whole cloud and over a subset of it, with points that are not finite skipped.
+TEST(Registration, FlannKdTreeFindsPclsNeighboursToTheBit) {
+  sim::LidarSimOptions o;
+  const sim::ProceduralWorld world(o);
+  Cloud::Ptr cloud(new Cloud(*test::simulatedScan(world, o, sim::simulatedTrajectory(o)[10], 1).points));
+  ASSERT_GT(cloud->size(), 3000u);
+  PointT nan;
+  nan.x = nan.y = nan.z = std::numeric_limits<float>::quiet_NaN();
+  for (size_t i = 0; i < cloud->size(); i += 97) cloud->points.insert(cloud->points.begin() + i, nan);
+  cloud->width = static_cast<std::uint32_t>(cloud->size());
+  pcl::IndicesPtr every_third(new pcl::Indices);
+  for (size_t i = 0; i < cloud->size(); i += 3) every_third->push_back(static_cast<int>(i));
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.0f, 0.3f);
+  std::vector<PointT> queries;
+  for (size_t i = 1; i < cloud->size(); i += 7) {
+    if (!std::isfinite((*cloud)[i].x)) continue;
+    PointT q = (*cloud)[i];
+    if (queries.size() % 5 == 0) q.x += 40.0f;  // far from every point
+    else if (queries.size() % 5 != 1) q.x += noise(rng), q.y += noise(rng), q.z += noise(rng);  // else on a point
+    queries.push_back(q);
+  }
+  int on_a_point = 0;
+  for (const pcl::IndicesConstPtr& indices : {pcl::IndicesConstPtr(), pcl::IndicesConstPtr(every_third)}) {
+    pcl::KdTreeFLANN<PointT> theirs;
+    theirs.setInputCloud(cloud, indices);
+    detail::FlannKdTree ours;
+    ours.setInputCloud(cloud, indices);
+    pcl::Indices a, b;
+    std::vector<float> da, db;
+    for (const PointT& q : queries) {
+      for (const int k : {1, 20}) {
+        ASSERT_EQ(ours.nearestKSearch(q, k, a, da), theirs.nearestKSearch(q, k, b, db));
+        ASSERT_EQ(a, b);
+        ASSERT_EQ(da, db);
+      }
+      ours.nearestKSearch(q, 1, a, da);
+      on_a_point += da[0] == 0.0f;
+      ASSERT_EQ(ours.radiusSearch(q, 0.6, a, da), theirs.radiusSearch(q, 0.6, b, db));
+      ASSERT_EQ(a, b);
+      ASSERT_EQ(da, db);
+    }
+  }
+  EXPECT_GT(on_a_point, static_cast<int>(queries.size() / 5));  // a query on a point finds it
+}
+
 // The GICP that shares its per-point work with the helper thread is PCL's own to the bit: the same
 // transformation, iterations and convergence as pcl::GeneralizedIterativeClosestPoint, set up alike,
-// from starts near and far, on one thread and on two.
+// from starts near and far, on one thread and on two, searching the target with its own kd-tree.
 TEST(Registration, SharedGicpIsPclsGicpToTheBit) {
   sim::LidarSimOptions o;
   o.beams = 32;
@@ -443,12 +493,17 @@ TEST(Registration, SharedGicpIsPclsGicpToTheBit) {
   std::uniform_real_distribution<double> u(-1, 1);
   pcl::search::KdTree<PointT>::Ptr tree(new pcl::search::KdTree<PointT>), none(new pcl::search::KdTree<PointT>);
   tree->setInputCloud(target.points);
+  detail::FlannKdTree::Ptr flann_tree(new detail::FlannKdTree);
+  flann_tree->setInputCloud(target.points);
   auto setUp = [&](auto& gicp, const RegistrationCloud& source) {
     gicp.setCorrespondenceRandomness(20);
     gicp.setMaximumIterations(50);
     gicp.setTransformationEpsilon(1e-6);
     gicp.setInputTarget(target.points);
-    gicp.setSearchMethodTarget(tree, true);
+    if constexpr (std::is_same_v<std::decay_t<decltype(gicp)>, detail::ParallelGicp>)
+      gicp.setSearchMethodTarget(flann_tree, true);
+    else
+      gicp.setSearchMethodTarget(tree, true);
     gicp.setTargetCovariances(target.covariances);
     gicp.setInputSource(source.points);
     gicp.setSourceCovariances(source.covariances);

@@ -4,6 +4,7 @@
 #include <barymap/frontend/registration.hpp>
 #include <barymap/frontend/preprocess.hpp>
 
+#include "flann_kdtree.hpp"
 #include "parallel_gicp.hpp"
 
 #include <pcl/features/normal_3d.h>
@@ -49,7 +50,7 @@ RegistrationCloud prepareCloud(const Cloud::Ptr& points, int neighbors) {
   out.points = points;
   out.covariances->resize(points->size());
   if (points->empty()) return out;
-  pcl::KdTreeFLANN<PointT> tree;
+  detail::FlannKdTree tree;
   tree.setInputCloud(points);
   const int k = std::min<int>(neighbors, static_cast<int>(points->size()));
   std::vector<int> index(static_cast<size_t>(k));
@@ -153,7 +154,7 @@ struct Registration::Impl {
   // and the fitness below (PCL would otherwise build its own copy, a large share of a run's
   // time). The source's tree is not needed when its covariances are
   // given, so an unbuilt one is handed to PCL then.
-  pcl::search::KdTree<PointT>::Ptr target_tree{new pcl::search::KdTree<PointT>};
+  detail::FlannKdTree::Ptr target_tree{new detail::FlannKdTree};
   pcl::search::KdTree<PointT>::Ptr no_source_tree{new pcl::search::KdTree<PointT>};
   detail::ParallelGicp gicp;
   bool two_threads = false;
