@@ -83,9 +83,10 @@ void setBlasThreads(int threads) {
 
 namespace {
 
-// How long the helper waits actively for its next task before it sleeps. A linear-mode solve's
-// splits follow each other within a millisecond; a longer wait only burns the core after it.
-constexpr double kSpinSeconds = 0.002;
+// How long the helper waits actively for its next task before it sleeps. A solve's splits and a
+// registration's steps follow each other within tens of microseconds; a longer wait takes the
+// core from the mapper's other threads between registrations.
+constexpr double kSpinSeconds = 0.0002;
 
 class Helper {
  public:
