@@ -8,7 +8,6 @@
 #include "parallel_gicp.hpp"
 
 #include <pcl/features/normal_3d.h>
-#include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/search/kdtree.h>
 #include <pcl/registration/gicp.h>
 #include <pcl/registration/icp.h>
