@@ -107,6 +107,15 @@ TEST_F(Cli, BadInputGivesAClearErrorAndNonZeroExit) {
   r = run("optimize " + path("split.g2o") + " -o " + path("o.g2o") + " --anchor 77");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.output.find("77"), std::string::npos);
+
+  // A --config that is not there, or is a folder, says which, before any scan is read.
+  fs::create_directories(path("scans"));
+  r = run("map " + path("scans") + " -o " + path("m") + " --config " + path("nothere.yaml"));
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("nothere.yaml' does not exist"), std::string::npos) << r.output;
+  r = run("map " + path("scans") + " -o " + path("m") + " --config " + path("scans"));
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("scans' is a folder"), std::string::npos) << r.output;
 }
 
 TEST_F(Cli, GnssFusionPutsTheGraphInEnuAndWritesTheGeoreference) {

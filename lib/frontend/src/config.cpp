@@ -7,6 +7,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <sstream>
@@ -258,6 +259,9 @@ SolveOptions solveOptions(const BackendConfig& backend) {
 }
 
 MappingConfig loadMappingConfig(const std::string& path, MappingConfig config) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw std::invalid_argument("configuration file '" + path + "' does not exist");
+  if (std::filesystem::is_directory(path, ec)) throw std::invalid_argument("configuration file '" + path + "' is a folder");
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
