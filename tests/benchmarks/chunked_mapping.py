@@ -9,8 +9,8 @@ once) and `barymap merge`, as barymap-dask does on one machine; its wall time in
 
 Prints, per configuration and round: wall seconds, CPU seconds (user + system), peak memory,
 ATE against the reference (`barymap eval`, SE(3)-aligned), loops accepted and the run's status;
-then the wall-time ratio of each chunked configuration to the one pass, per round. The CPU is
-named first: an absolute time holds only for its machine.
+then the wall-time ratio of each chunked configuration to the one pass (default workers, and one
+worker), per round. The CPU is named first: an absolute time holds only for its machine.
 """
 import argparse
 import json
@@ -106,13 +106,15 @@ def main():
     p.add_argument("--barymap", default=os.path.join(os.path.dirname(__file__), "../../build/app/barymap"))
     p.add_argument("--set", action="append", default=[], help="more --set KEY=VALUE for every run")
     a = p.parse_args()
-    configs = [("one pass", ["scale.chunk_scans=0"])]
+    # The one pass with one worker is issue 14's "sequential run" (one thread tracking and
+    # registering; the default one pass shares registration with a second thread).
+    configs = [("one pass", ["scale.chunk_scans=0"]), ("one pass, 1 worker", ["scale.chunk_scans=0", "scale.workers=1"])]
     for c in a.chunks.split(","):
         configs.append((f"chunks of {c}", [f"scale.chunk_scans={c}", f"scale.workers={a.workers}"]))
     for c in filter(None, a.fragments.split(",")):
         configs.append((f"fragments of {c}", int(c)))
     print(f"CPU: {cpu_name()}")
-    print(f"{'configuration':<18} {'round':>5} {'wall s':>8} {'CPU s':>8} {'peak GB':>8} {'ATE m':>9} "
+    print(f"{'configuration':<20} {'round':>5} {'wall s':>8} {'CPU s':>8} {'peak GB':>8} {'ATE m':>9} "
           f"{'loops':>5} {'chunks':>6} status")
     walls = {name: [] for name, _ in configs}
     work = tempfile.mkdtemp(prefix="barymap_chunk_bench_")
@@ -128,14 +130,14 @@ def main():
                 with open(os.path.join(out, "report.json")) as f:
                     report = json.load(f)
                 walls[name].append(wall)
-                print(f"{name:<18} {r + 1:>5} {wall:8.2f} {cpu:8.2f} {peak:8.2f} {ate(a.barymap, out, a.reference):9.4f} "
+                print(f"{name:<20} {r + 1:>5} {wall:8.2f} {cpu:8.2f} {peak:8.2f} {ate(a.barymap, out, a.reference):9.4f} "
                       f"{report['loops']['accepted']:>5} {report['chunks']:>6} {report['status']}", flush=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    base = walls["one pass"]
-    for name, _ in configs[1:]:
-        ratios = ", ".join(f"{w / b:.2f}" for w, b in zip(walls[name], base))
-        print(f"{name}: wall time / one pass = {ratios}")
+    for reference in ("one pass", "one pass, 1 worker"):
+        for name, _ in configs[2:]:
+            ratios = ", ".join(f"{w / b:.2f}" for w, b in zip(walls[name], walls[reference]))
+            print(f"{name}: wall time / {reference} = {ratios}")
 
 
 if __name__ == "__main__":
