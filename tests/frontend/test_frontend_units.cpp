@@ -428,8 +428,8 @@ TEST(Registration, SimulatedPairFromDisturbedStartsInBothDirections) {
 }
 
 // The kd-tree searched through FLANN directly finds what pcl::KdTreeFLANN finds, to the bit: the
-// same neighbours in the same order at the same squared distances, k = 1 and k = 20 and within a
-// radius, over a whole cloud and over a subset of it, with points that are not finite skipped.
+// same neighbours in the same order at the same squared distances, for k = 1, 20 and 300 and
+// within a radius, over a whole cloud and over a subset of it, with points not finite skipped.
 TEST(Registration, FlannKdTreeFindsPclsNeighboursToTheBit) {
   sim::LidarSimOptions o;
   const sim::ProceduralWorld world(o);
@@ -460,7 +460,7 @@ TEST(Registration, FlannKdTreeFindsPclsNeighboursToTheBit) {
     pcl::Indices a, b;
     std::vector<float> da, db;
     for (const PointT& q : queries) {
-      for (const int k : {1, 20}) {
+      for (const int k : {1, 20, 300}) {  // 300: beyond the size where FLANN keeps a heap
         ASSERT_EQ(ours.nearestKSearch(q, k, a, da), theirs.nearestKSearch(q, k, b, db));
         ASSERT_EQ(a, b);
         ASSERT_EQ(da, db);

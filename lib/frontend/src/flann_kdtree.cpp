@@ -47,16 +47,23 @@ int FlannKdTree::nearestKSearch(const PointT& point, int k, pcl::Indices& k_indi
   k_indices.resize(static_cast<std::size_t>(std::max(k, 0)));
   k_sqr_distances.resize(k_indices.size());
   if (k <= 0) return 0;
-  // FLANN's result set for a k-nearest search of up to 250 neighbours, one per thread and k.
-  thread_local std::unique_ptr<flann::KNNSimpleResultSet<float>> result;
-  thread_local int result_k = 0;
-  if (!result || result_k != k) result = std::make_unique<flann::KNNSimpleResultSet<float>>(k), result_k = k;
-  result->clear();
   const float query[3] = {point.x, point.y, point.z};
-  index_->findNeighbors(*result, query, flann::SearchParams(-1, 0.0f));
+  const flann::SearchParams exact(-1, 0.0f);  // pcl's: every leaf that can hold a nearer point
   thread_local std::vector<size_t> found;
   found.resize(static_cast<std::size_t>(k));
-  result->copy(found.data(), k_sqr_distances.data(), static_cast<size_t>(k), true);
+  if (k <= KNN_HEAP_THRESHOLD) {
+    // The result set FLANN's knnSearch uses up to that many neighbours, kept per thread and k.
+    thread_local std::unique_ptr<flann::KNNSimpleResultSet<float>> result;
+    thread_local int result_k = 0;
+    if (!result || result_k != k) result = std::make_unique<flann::KNNSimpleResultSet<float>>(k), result_k = k;
+    result->clear();
+    index_->findNeighbors(*result, query, exact);
+    result->copy(found.data(), k_sqr_distances.data(), static_cast<size_t>(k), true);
+  } else {
+    flann::KNNResultSet2<float> result(static_cast<size_t>(k));  // and beyond it
+    index_->findNeighbors(result, query, exact);
+    result.copy(found.data(), k_sqr_distances.data(), static_cast<size_t>(k), true);
+  }
   for (int i = 0; i < k; ++i) k_indices[i] = cloud_index_[found[i]];
   return k;
 }

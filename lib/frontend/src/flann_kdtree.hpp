@@ -12,8 +12,8 @@ namespace barymap::frontend::detail {
 
 // The tree pcl::KdTreeFLANN builds (FLANN's single kd-tree of the finite points' x, y, z, 15 points
 // a leaf), searched by FLANN's own search, so the neighbours are pcl's to the bit. pcl's
-// nearestKSearch opens an OpenMP region and allocates four times for every query, which cost a
-// tenth of a mapping run; this one does neither. Handed to PCL's registrations as their search.
+// nearestKSearch opens an OpenMP region and allocates four times for every query, more than a
+// single-point search costs; this one does neither. Handed to PCL's registrations as their search.
 class FlannKdTree : public pcl::search::KdTree<PointT> {
  public:
   using Ptr = std::shared_ptr<FlannKdTree>;
