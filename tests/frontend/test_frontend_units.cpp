@@ -495,15 +495,12 @@ TEST(Registration, SharedGicpIsPclsGicpToTheBit) {
   tree->setInputCloud(target.points);
   detail::FlannKdTree::Ptr flann_tree(new detail::FlannKdTree);
   flann_tree->setInputCloud(target.points);
-  auto setUp = [&](auto& gicp, const RegistrationCloud& source) {
+  auto setUp = [&](auto& gicp, const RegistrationCloud& source, const pcl::search::KdTree<PointT>::Ptr& search) {
     gicp.setCorrespondenceRandomness(20);
     gicp.setMaximumIterations(50);
     gicp.setTransformationEpsilon(1e-6);
     gicp.setInputTarget(target.points);
-    if constexpr (std::is_same_v<std::decay_t<decltype(gicp)>, detail::ParallelGicp>)
-      gicp.setSearchMethodTarget(flann_tree, true);
-    else
-      gicp.setSearchMethodTarget(tree, true);
+    gicp.setSearchMethodTarget(search, true);
     gicp.setTargetCovariances(target.covariances);
     gicp.setInputSource(source.points);
     gicp.setSourceCovariances(source.covariances);
@@ -519,13 +516,13 @@ TEST(Registration, SharedGicpIsPclsGicpToTheBit) {
                                Eigen::Vector3d(0.5 * far * u(rng), 0.5 * far * u(rng), 0.1 * u(rng)));
       for (const double distance : {1.5, 0.5}) {
         pcl::GeneralizedIterativeClosestPoint<PointT, PointT> pcl_gicp;
-        setUp(pcl_gicp, source);
+        setUp(pcl_gicp, source, tree);
         pcl_gicp.setMaxCorrespondenceDistance(distance);
         Cloud aligned;
         pcl_gicp.align(aligned, start.matrix().cast<float>());
         for (const bool two : {false, true}) {
           detail::ParallelGicp shared;
-          setUp(shared, source);
+          setUp(shared, source, flann_tree);
           shared.setTwoThreads(two);
           shared.setMaxCorrespondenceDistance(distance);
           shared.align(aligned, start.matrix().cast<float>());

@@ -73,12 +73,12 @@ int FlannKdTree::radiusSearch(const PointT& point, double radius, pcl::Indices& 
   k_indices.clear();
   k_sqr_distances.clear();
   if (!index_) return 0;
-  const float query[3] = {point.x, point.y, point.z};
+  float query[3] = {point.x, point.y, point.z};  // FLANN's batch search takes a mutable matrix
   flann::SearchParams params(-1, 0.0f, sorted_results_);
   if (max_nn > 0) params.max_neighbors = static_cast<int>(max_nn);
   std::vector<std::vector<size_t>> found;
   std::vector<std::vector<float>> distances;
-  index_->radiusSearch(flann::Matrix<float>(const_cast<float*>(query), 1, 3), found, distances,
+  index_->radiusSearch(flann::Matrix<float>(query, 1, 3), found, distances,
                        static_cast<float>(radius * radius), params);
   for (std::size_t i = 0; i < found[0].size(); ++i) k_indices.push_back(cloud_index_[found[0][i]]);
   k_sqr_distances = std::move(distances[0]);
