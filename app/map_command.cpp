@@ -276,7 +276,9 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   if (!trusted)
     std::fprintf(stderr, "error: the map is %s (report.json: \"status\": \"%s\"%s)%s\n", frontend::toString(status),
                  frontend::toString(status),
-                 status.partial ? (", " + std::to_string(status.skipped_inputs) + " inputs skipped").c_str() : "",
+                 status.partial ? (", " + std::to_string(status.skipped_inputs) +
+                                   (status.skipped_inputs == 1 ? " input skipped" : " inputs skipped")).c_str()
+                                : "",
                  args.has("--allow-degraded") ? "" : "; exit code 3 (--allow-degraded for 0)");
   if (!quiet) {
     std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(),
