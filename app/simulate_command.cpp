@@ -20,7 +20,8 @@ const char* kHelp =
     "Routes: `block` (default) drives a rounded rectangle around a town block (buildings, parked\n"
     "boxes, poles, clutter) several laps at 10 scans/s; `drive` is a vehicle on a circuit of long\n"
     "roads (--length x --width m) with guard rails, poles and trees, buildings only near the\n"
-    "corners, starting from rest and slowing for the corners; with --spacing it keeps one scan\n"
+    "corners, starting from rest (or at --start-speed, as a recording cut from a longer one) and\n"
+    "slowing for the corners; with --spacing it keeps one scan\n"
     "every that many metres (+-30 %, irregular in time), and the drive revisits its start once the\n"
     "scans cover more than the circuit.\n"
     "\n"
@@ -41,6 +42,7 @@ const char* kHelp =
     "  --drive K            another drive of the same town (block): starts elsewhere, every other\n"
     "                       one the other way round, its own noise, K hours later [0]\n"
     "  --speed M/S          cruise speed (drive) [15]\n"
+    "  --start-speed M/S    speed at the first scan (drive; 0: from rest) [0]\n"
     "  --spacing M          one scan every M metres (drive; 0: 10 scans/s) [0]\n"
     "  --stop S             stop once for S seconds, a third of the way (drive) [0]\n"
     "  --length M, --width M  size of the drive circuit [400, 150]\n"
@@ -59,7 +61,7 @@ int runSimulate(int argc, char** argv) {
               {"--scans", "--seed", "--beams", "--fov-min", "--fov-max", "--azimuth-res", "--max-range",
                "--range-noise", "--laps", "--gnss-sigma-h", "--gnss-sigma-v", "--route", "--range-noise-per-m",
                "--dropout", "--blocked-sector", "--speed", "--spacing", "--stop", "--length", "--width", "--roadside", "--sweep",
-               "--drive"},
+               "--drive", "--start-speed"},
               {"--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one output folder");
     sim::LidarSimOptions o;
@@ -82,6 +84,8 @@ int runSimulate(int argc, char** argv) {
     o.dropout = args.getDouble("--dropout", o.dropout, 0.0, 0.99);
     o.blocked_sector_deg = args.getDouble("--blocked-sector", o.blocked_sector_deg, 0.0, 270.0);
     o.speed = args.getDouble("--speed", o.speed, 0.1, 100.0);
+    o.start_speed = args.getDouble("--start-speed", o.start_speed, 0.0, 100.0);
+    if (o.start_speed > 0 && o.route != sim::SimRoute::Drive) throw UsageError("--start-speed is for the drive route");
     o.scan_spacing = args.getDouble("--spacing", o.scan_spacing, 0.0, 1000.0);
     o.stop_seconds = args.getDouble("--stop", o.stop_seconds, 0.0, 3600.0);
     o.drive_length = args.getDouble("--length", o.drive_length, 50.0, 1e5);

@@ -265,7 +265,7 @@ double ProceduralWorld::distanceToSurface(const Eigen::Vector3d& p) const {
 
 namespace {
 // The drive: a speed profile along the circuit (cruise, 0.5x in the corners, 1.5 m/s^2 up and
-// 2.5 m/s^2 down, from rest, one stop), then scans by distance or by time.
+// 2.5 m/s^2 down, from rest or options.start_speed, one stop), then scans by distance or by time.
 SimulatedRoute driveRoute(const LidarSimOptions& o) {
   const double L = o.drive_length, W = o.drive_width, r = kDriveCorner, P = roundedPerimeter(L, W, r);
   std::mt19937 rng(o.seed * 31u + 7u);
@@ -301,7 +301,7 @@ SimulatedRoute driveRoute(const LidarSimOptions& o) {
     v[i] = o.speed * (turn > 0.1 ? 0.5 : 1.0);
     if (o.stop_seconds > 0 && std::abs(s - stop_s) < ds / 2) v[i] = 0.0;
   }
-  v[0] = 0.0;
+  v[0] = std::min(v[0], o.start_speed);
   for (int i = n - 2; i >= 0; --i) v[i] = std::min(v[i], std::sqrt(v[i + 1] * v[i + 1] + 2 * 2.5 * ds));
   for (int i = 1; i < n; ++i) v[i] = std::min(v[i], std::sqrt(v[i - 1] * v[i - 1] + 2 * 1.5 * ds));
   std::vector<double> t(n, 0.0);  // time of arrival at s = i * ds, the stop included

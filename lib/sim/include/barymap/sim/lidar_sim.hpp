@@ -47,6 +47,8 @@ struct LidarSimOptions {
   double drive_length = 400.0;
   double drive_width = 150.0;
   double speed = 15.0;
+  double start_speed = 0.0;         // m/s at the first scan (at most the first stretch's speed):
+                                    // a recording cut from a longer one starts moving
   double scan_spacing = 0.0;
   double stop_seconds = 0.0;
   double roadside = 1.0;            // density of roadside clutter (bushes, fences); 0: bare road
