@@ -70,7 +70,7 @@ def main():
                                            stdout=dl, stderr=dl)
             procs.append(driver_proc)
             marker = wait_for(os.path.join(fragments, "*.worker"), 120, "chunk started on a worker")[0]
-            time.sleep(2)  # the chunk's map-chunk is running
+            time.sleep(0.5)  # the chunk's map-chunk is running (a 30-scan chunk takes about 2 s)
             host_pid = open(marker).read().split()
             victim = int(host_pid[1])
             if victim not in workers:
