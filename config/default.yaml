@@ -32,8 +32,10 @@ registration:
                         # other starts are tried (zero motion only where zero motion is plausible)
   retry_agreement: 0.5  # fraction of step_gate: a retry that lands this close to the first result
                         # confirms it (the motion changed); otherwise the scan is degraded
-  min_inlier_ratio: 0.5 # a result matching fewer of the scan's points (within
-                        # max_correspondence_fine) is not trusted as it is: other starts are tried
+  min_inlier_ratio: 0.2 # a result matching fewer of the scan's points (within
+                        # max_correspondence_fine) is never trusted as it is: other starts are tried
+  min_inlier_share: 0.55  # ...nor one matching fewer than this share of the median ratio of the
+                        # last registered scans (the sensor's density and overlap set what is good)
   min_constraint: 0.05  # a registration whose weakest direction is fixed by a smaller share of
                         # its matches is degenerate (corridor, featureless road): the motion prior
                         # decides that direction and the edge is weak along it

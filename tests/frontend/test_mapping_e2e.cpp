@@ -505,4 +505,36 @@ TEST(MappingEndToEnd, SharedLivoxSequenceMatchesItsReference) {
   fs::remove_all(out);
 }
 
+// The shared Ouster car drive (FAST-LIO keyframes metres and seconds apart): every step is
+// tracked with the defaults (before the overlap followed the recent matches, the first step's
+// 0.35 inlier ratio failed a fixed 0.5 and 330 of 331 scans were degraded, exit 3). Scored on
+// the stretches where its reference is trustworthy (its SOURCES.md); about 15 of their steps
+// are disputed by the scans themselves (docs/benchmarks.md), hence the bound on the median.
+TEST(MappingEndToEnd, SharedOusterDriveTracksEveryStep) {
+  const std::string data = std::string(BARYMAP_SHARED_DIR) + "/data/lidar/mulran_riverside02_os1";
+  if (!fs::exists(data + "/Scans")) GTEST_SKIP() << "shared Ouster drive not found at " << data;
+  const fs::path out = fs::temp_directory_path() / "barymap_e2e_ouster";
+  fs::remove_all(out);
+  ASSERT_EQ(run("map " + data + "/Scans -o " + out.string() + " --quiet", out.string() + ".log"), 0)
+      << slurp(out.string() + ".log");
+  const auto est = barymap::io::readTrajectory((out / "poses_kitti.txt").string());
+  const auto ref = barymap::io::readTrajectory(data + "/optimized_poses.txt");
+  ASSERT_EQ(est.T_world_pose.size(), 331u);
+  std::vector<double> errors;
+  for (const auto& [lo, hi] : {std::pair{37, 65}, std::pair{92, 110}, std::pair{122, 220}})
+    for (int a = lo; a < hi; ++a) {
+      const Eigen::Isometry3d d_ref = ref.T_world_pose[a].inverse() * ref.T_world_pose[a + 1];
+      const Eigen::Isometry3d d_est = est.T_world_pose[a].inverse() * est.T_world_pose[a + 1];
+      errors.push_back((d_ref.inverse() * d_est).translation().norm());
+    }
+  ASSERT_EQ(errors.size(), 144u);
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LE(errors[errors.size() / 2], 0.10);
+  EXPECT_LE(std::count_if(errors.begin(), errors.end(), [](double e) { return e > 1.0; }), 30);
+  const YAML::Node report = YAML::LoadFile((out / "report.json").string());
+  EXPECT_EQ(report["status"].as<std::string>(), "ok");
+  EXPECT_GE(report["keyframes"].as<int>(), 300);
+  fs::remove_all(out);
+}
+
 }  // namespace

@@ -16,6 +16,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -103,6 +104,93 @@ TEST(Odometry, ALongGapDoesNotExtrapolateTheVelocity) {
     keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
     odometry.submapChanged();
   }
+}
+
+// A scan no start registers (here: points of nowhere) is degraded and tracking goes on: the
+// next scans are predicted from the last registered one over the whole gap and register to the
+// truth.
+TEST(Odometry, AScanNoStartRegistersDoesNotEndTracking) {
+  const Scene& s = scene();
+  const MappingConfig c;
+  Odometry odometry(c.registration, c.motion, c.variance);
+  std::vector<Keyframe> keyframes;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-30.0f, 30.0f);
+  RegistrationCloud nowhere;
+  for (int k = 0; k < 2000; ++k) {
+    PointT p;
+    p.x = u(rng), p.y = u(rng), p.z = 0.1f * u(rng), p.intensity = 0.0f;
+    nowhere.points->push_back(p);
+  }
+  nowhere = prepareCloud(nowhere.points, c.registration.covariance_neighbors);
+  for (int i = 0; i < 10; ++i) {
+    const bool lost = i == 4 || i == 5;
+    const RegistrationCloud scan = lost ? nowhere : s.scan(i);
+    const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
+    EXPECT_EQ(step.degraded, lost) << "scan " << i;
+    if (lost) continue;
+    EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
+    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
+    odometry.submapChanged();
+  }
+}
+
+// The overlap a result needs follows the recent matches: min_inlier_share of the median inlier
+// ratio of the registered scans (the last 20), never below min_inlier_ratio.
+TEST(Odometry, TheOverlapNeededFollowsTheRecentMatches) {
+  const Scene& s = scene();
+  const MappingConfig c;
+  Odometry odometry(c.registration, c.motion, c.variance);
+  EXPECT_EQ(odometry.minInlierRatio(), c.registration.min_inlier_ratio);
+  std::vector<Keyframe> keyframes;
+  std::vector<double> ratios;
+  for (int i = 0; i < 8; ++i) {
+    const RegistrationCloud scan = s.scan(i);
+    const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
+    if (i > 0) ratios.push_back(step.inlier_ratio);
+    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
+    odometry.submapChanged();
+  }
+  std::sort(ratios.begin(), ratios.end());
+  const double median = ratios[ratios.size() / 2];
+  ASSERT_GT(median, 0.5);
+  EXPECT_DOUBLE_EQ(odometry.minInlierRatio(), std::max(c.registration.min_inlier_ratio,
+                                                       c.registration.min_inlier_share * median));
+}
+
+// A step whose speed jumps and jumps back at once is marked: scan 7 stamped 0.06 s early makes
+// step 6-7 2.5x as fast as the others and 7-8 0.6x. Both are degenerate (speed_jump), the pose
+// is still the registered one, and no other step is marked.
+TEST(Odometry, ASpeedThatJumpsAndJumpsBackIsMarked) {
+  const Scene& s = scene();
+  const MappingConfig c;
+  Odometry odometry(c.registration, c.motion, c.variance);
+  std::vector<Keyframe> keyframes;
+  for (int i = 0; i < 12; ++i) {
+    const RegistrationCloud scan = s.scan(i);
+    const OdometryStep step = odometry.track(scan, i == 7 ? 0.64 : 0.1 * i, keyframes);
+    EXPECT_FALSE(step.degraded) << "scan " << i;
+    EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
+    EXPECT_EQ(step.speed_jump, i == 8) << "scan " << i;
+    EXPECT_EQ(step.previous_speed_jump, i == 8) << "scan " << i;
+    EXPECT_EQ(step.degenerate, i == 8) << "scan " << i;
+    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
+    odometry.submapChanged();
+  }
+}
+
+// The simulator's drive starts from rest, or moving (a recording cut from a longer one): the
+// first step of a 10 Hz drive at start_speed 6 m/s is 0.6 m, from rest a few centimetres.
+TEST(Simulator, ADriveStartsFromRestOrAtItsStartSpeed) {
+  sim::LidarSimOptions o;
+  o.route = sim::SimRoute::Drive;
+  o.scans = 3;
+  const auto from_rest = sim::simulatedTrajectory(o);
+  EXPECT_LT(translationError(from_rest[0], from_rest[1]), 0.05);
+  o.start_speed = 6.0;
+  const auto moving = sim::simulatedTrajectory(o);
+  EXPECT_NEAR(translationError(moving[0], moving[1]), 0.6, 0.02);
+  EXPECT_NEAR(translationError(moving[1], moving[2]), 0.6, 0.04);
 }
 
 // Normal-space sampling keeps the points that fix the along-track direction: 40 pole points

@@ -89,6 +89,7 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"registration.step_gate", field(&MappingConfig::registration, &RegistrationConfig::step_gate, 1e-3, 1e4)},
       {"registration.retry_agreement", field(&MappingConfig::registration, &RegistrationConfig::retry_agreement, 1e-3, 1)},
       {"registration.min_inlier_ratio", field(&MappingConfig::registration, &RegistrationConfig::min_inlier_ratio, 0, 1)},
+      {"registration.min_inlier_share", field(&MappingConfig::registration, &RegistrationConfig::min_inlier_share, 0, 1)},
       {"registration.min_constraint", field(&MappingConfig::registration, &RegistrationConfig::min_constraint, 0, 1)},
       {"registration.max_degraded_share", field(&MappingConfig::registration, &RegistrationConfig::max_degraded_share, 0, 1)},
       {"registration.covariance_neighbors", field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors, 3, 1000)},

@@ -37,8 +37,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kFormat = "barymap-fragment 1";
-constexpr char kTrackMagic[8] = {'B', 'M', 'T', 'R', 'A', 'C', 'K', '1'};
+// 2: a step's matches, ambiguity and speed jump.
+constexpr const char* kFormat = "barymap-fragment 2";
+constexpr char kTrackMagic[8] = {'B', 'M', 'T', 'R', 'A', 'C', 'K', '2'};
 constexpr char kCloudMagic[8] = {'B', 'M', 'C', 'L', 'O', 'U', 'D', '1'};
 constexpr char kGnssMagic[8] = {'B', 'M', 'G', 'N', 'S', 'S', 'F', '1'};
 
@@ -170,6 +171,7 @@ void putStep(Writer& w, const OdometryStep& s) {
   w.put(s.fitness), w.put(s.inlier_ratio), w.put(s.prior_radius), w.put(s.weakest_constraint);
   w.put<std::int32_t>(s.starts), w.put<std::int32_t>(static_cast<int>(s.decision));
   w.put<std::uint8_t>(s.degraded), w.put<std::uint8_t>(s.degenerate);
+  w.put<std::uint8_t>(s.ambiguous), w.put<std::uint8_t>(s.speed_jump), w.put<std::int32_t>(s.matches);
   w.put(s.weak_direction);
 }
 
@@ -183,6 +185,8 @@ OdometryStep getStep(Reader& r) {
   if (decision < 0 || decision > static_cast<int>(StepDecision::Prior)) r.fail("holds an unknown step decision");
   s.decision = static_cast<StepDecision>(decision);
   s.degraded = r.get<std::uint8_t>() != 0, s.degenerate = r.get<std::uint8_t>() != 0;
+  s.ambiguous = r.get<std::uint8_t>() != 0, s.speed_jump = r.get<std::uint8_t>() != 0;
+  s.matches = r.get<std::int32_t>();
   s.weak_direction = r.get<Eigen::Vector3d>();
   return s;
 }

@@ -294,6 +294,8 @@ io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
     e["prior_radius"] = step.prior_radius;
     e["weakest_constraint"] = step.weakest_constraint;
     e["degenerate"] = step.degenerate;
+    e["ambiguous"] = step.ambiguous;
+    e["speed_jump"] = step.speed_jump;
     e["starts"] = step.starts;
     per_scan.push(e);
   }

@@ -68,6 +68,11 @@ class Mapper {
     const OdometryStep step = odometry_.track(scan.registration, out_.scans[index].time, keyframes_);
     out_.degraded[index] = step.degraded;
     out_.registrations[index] = step;
+    if (step.previous_speed_jump && last_registered_ >= 0) {
+      OdometryStep& previous = out_.registrations[last_registered_];
+      previous.speed_jump = previous.degenerate = true;
+    }
+    if (!step.degraded) last_registered_ = index;
     const bool first = keyframes_.empty();
     bool forced = false;
     while (!force_from_.empty() && index >= force_from_.front()) force_from_.erase(force_from_.begin()), forced = true;
@@ -268,6 +273,7 @@ class Mapper {
   std::vector<KeyframeEdge> odometry_edges_;
   std::map<int, ScanAttachment> attached_;  // scans that are not keyframes
   std::vector<int> force_from_;
+  int last_registered_ = -1;                // the last scan odometry registered (not degraded)
   int threads_;                             // loop registrations at once (rechecks, chunked runs)
   OutlierReport last_outliers_;             // of the last solve, over the keyframe graph's edges
   std::shared_ptr<detail::SpillFile> registration_spill_;

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 
 namespace barymap::frontend {
 
@@ -15,6 +16,13 @@ constexpr double kTurnStartRadians = 1.0 * M_PI / 180;  // a predicted turn beyo
                                                         // starts with less of it
 constexpr double kTurnStartsDeg[] = {-20.0, -10.0, 10.0, 20.0};  // yaw changes tried on a retry
 constexpr int kMaxStartsPerSide = 2;  // the starts along the travel reach this many wide stages
+constexpr int kMinInlierHistory = 3;  // registered steps before the inlier ratio is judged by them
+constexpr int kSpeedMemory = 5;       // registered steps whose median speed picks among aliases
+constexpr double kAliasInlierMargin = 0.1;  // an alias matching within this share of the result's
+                                            // inlier ratio is as good as the result
+constexpr int kMinAccelerationHistory = 5;  // speed changes seen before a jump is judged by them
+constexpr double kSpeedJumpFactor = 4.0;    // a jump: a change of speed beyond this many RMS of
+                                            // the recent changes
 
 double translationBetween(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return (a.inverse() * b).translation().norm();
@@ -95,20 +103,32 @@ bool Odometry::withinGuess(const RegistrationResult& r, const Prior& prior) cons
   return translationBetween(prior.guess, r.T_target_source) <= gate(prior);
 }
 
+double Odometry::minInlierRatio() const {
+  if (static_cast<int>(inlier_ratios_.size()) < kMinInlierHistory) return config_.min_inlier_ratio;
+  std::vector<double> ratios(inlier_ratios_.begin(), inlier_ratios_.end());
+  std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
+  return std::max(config_.min_inlier_ratio, config_.min_inlier_share * ratios[ratios.size() / 2]);
+}
+
 bool Odometry::plausible(const RegistrationResult& r, double dt) const {
-  if (!r.converged || r.inlier_ratio < config_.min_inlier_ratio) return false;
+  if (!r.converged || r.inlier_ratio < minInlierRatio()) return false;
   if (dt <= 0) return true;
   const Eigen::Isometry3d step = last_pose_.inverse() * r.T_target_source;
-  return step.translation().norm() <= motion_.max_speed * dt &&
+  const double length = step.translation().norm();
+  return length <= motion_.max_speed * dt &&
          logSO3(step.linear()).norm() * 180.0 / M_PI <= motion_.max_angular_rate_deg * dt;
 }
 
-std::vector<Eigen::Isometry3d> Odometry::otherStarts(const Prior& prior, double dt) const {
-  std::vector<Eigen::Isometry3d> starts;
-  // Zero motion, where zero motion is within the prior's uncertainty (never at speed).
-  if (has_velocity_ && translationBetween(prior.guess, last_pose_) <= gate(prior)) starts.push_back(last_pose_);
-  // Shorter and longer steps along the direction of travel (braking, accelerating), spread over
-  // the uncertainty; without a direction, along the sensor's horizontal axes.
+double Odometry::rememberedSpeed() const {
+  std::vector<double> speeds;
+  for (const SpeedSample& s : speeds_) speeds.push_back(s.speed);
+  std::nth_element(speeds.begin(), speeds.begin() + speeds.size() / 2, speeds.end());
+  return speeds[speeds.size() / 2];
+}
+
+std::vector<Eigen::Isometry3d> Odometry::alongTravel(const Prior& prior, std::initializer_list<double> shares) const {
+  // Along the direction of travel, spread over the uncertainty; without a direction, along the
+  // sensor's horizontal axes.
   std::vector<Eigen::Vector3d> directions;
   const Eigen::Vector3d v = velocity_.head<3>();
   if (has_velocity_ && v.norm() > 1e-3) {
@@ -118,12 +138,22 @@ std::vector<Eigen::Isometry3d> Odometry::otherStarts(const Prior& prior, double 
     directions.push_back(last_pose_.linear().col(1));
   }
   const double reach = std::min(prior.radius, kMaxStartsPerSide * config_.max_correspondence_wide);
+  std::vector<Eigen::Isometry3d> starts;
   for (const Eigen::Vector3d& d : directions)
-    for (double share : {-1.0, -0.5, 0.5, 1.0}) {
+    for (double share : shares) {
       Eigen::Isometry3d start = prior.guess;
       start.translation() += share * reach * d;
       starts.push_back(start);
     }
+  return starts;
+}
+
+std::vector<Eigen::Isometry3d> Odometry::otherStarts(const Prior& prior, double dt) const {
+  std::vector<Eigen::Isometry3d> starts;
+  // Zero motion, where zero motion is within the prior's uncertainty (never at speed).
+  if (has_velocity_ && translationBetween(prior.guess, last_pose_) <= gate(prior)) starts.push_back(last_pose_);
+  // Shorter and longer steps along the direction of travel (braking, accelerating).
+  for (const Eigen::Isometry3d& start : alongTravel(prior, {-1.0, -0.5, 0.5, 1.0})) starts.push_back(start);
   if (!has_velocity_) return starts;
   // A turn that began, ended or eased: the predicted step with the yaw (about the sensor's z)
   // changed; half of the change turns the translation too, as on an arc.
@@ -145,6 +175,69 @@ std::vector<double> Odometry::stages(double first) const {
   return {config_.max_correspondence_coarse, config_.max_correspondence_fine};
 }
 
+Odometry::Choice Odometry::registerScan(const RegistrationCloud& source, const Prior& prior, double dt) {
+  const std::vector<double> distances = stages(prior.search);
+  Choice c;
+  c.result = registration_.align(source, prior.guess, distances);
+  c.starts = 1;
+  c.decision = StepDecision::Scan;
+  c.tried.push_back(c.result);
+  // A prior wider than one wide stage covers says little: every start is tried then, not only
+  // when the first result is inconsistent.
+  const bool wide_prior = prior.radius > config_.max_correspondence_wide;
+  const bool first_consistent = consistent(c.result, prior, dt);
+  if (!wide_prior && first_consistent) return c;
+  const bool first_plausible = plausible(c.result, dt);
+  bool found = first_consistent;
+  RegistrationResult best = c.result;
+  for (const Eigen::Isometry3d& start : otherStarts(prior, dt)) {
+    const RegistrationResult retry = registration_.align(source, start, distances);
+    ++c.starts;
+    c.tried.push_back(retry);
+    // Agreement waives the distance from the guess, not the overlap or the motion bounds.
+    const bool agrees = first_plausible && plausible(retry, dt) &&
+                        translationBetween(c.result.T_target_source, retry.T_target_source) <=
+                            config_.retry_agreement * gate(prior);
+    if (consistent(retry, prior, dt)) {
+      if (!found || retry.inlier_ratio > best.inlier_ratio) best = retry, found = true;
+    } else if (agrees && !found) {
+      // Two starts converging to the same pose: the motion changed, the scans decide.
+      best = retry.fitness < c.result.fitness ? retry : c.result;
+      found = true;
+    }
+  }
+  if (!found) {
+    c.decision = StepDecision::Prior;
+    return c;
+  }
+  if (best.T_target_source.matrix() != c.result.T_target_source.matrix()) c.decision = StepDecision::Retry;
+  c.result = best;
+  return c;
+}
+
+bool Odometry::resolveAmbiguity(Choice& c, const Prior& prior, double dt) const {
+  // Another consistent result farther than the step gate that matches about as well: the scans
+  // do not tell the two apart, the motion does, and the step is degenerate along the line between
+  // them. The motion: the speed a result implies against the median of the carrier's recent
+  // speeds (several steps, so that one wrong step does not decide: a car does not go from 12 to
+  // 1 m/s in half a second), or the distance from the guess before there are any.
+  const auto misfit = [&](const RegistrationResult& x) {
+    if (speeds_.empty() || dt <= 0) return translationBetween(prior.guess, x.T_target_source);
+    return std::abs(translationBetween(last_pose_, x.T_target_source) - rememberedSpeed() * dt);
+  };
+  const RegistrationResult* alias = nullptr;
+  for (const RegistrationResult& other : c.tried)
+    if (translationBetween(other.T_target_source, c.result.T_target_source) > config_.step_gate &&
+        other.inlier_ratio >= c.result.inlier_ratio - kAliasInlierMargin && consistent(other, prior, dt) &&
+        (!alias || misfit(other) < misfit(*alias)))
+      alias = &other;
+  if (!alias) return false;
+  const Eigen::Vector3d between = alias->T_target_source.translation() - c.result.T_target_source.translation();
+  if (misfit(*alias) < misfit(c.result)) c.result = *alias, c.decision = StepDecision::Retry;
+  c.weak_direction = between.normalized();
+  return true;
+}
+
 OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const std::vector<Keyframe>& keyframes) {
   OdometryStep step;
   step.fitness = variance_.min_translation_variance;
@@ -154,42 +247,16 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
     step.prior_radius = prior.radius;
     ensureSubmap(keyframes);
     Stopwatch watch;
-    const RegistrationCloud source = subsampleCloud(scan, config_.max_source_points);
-    const std::vector<double> distances = stages(prior.search);
-    RegistrationResult r = registration_.align(source, prior.guess, distances);
-    step.starts = 1;
-    step.decision = StepDecision::Scan;
-    // A prior wider than one wide stage covers says little: every start is tried then, not only
-    // when the first result is inconsistent.
-    const bool wide_prior = prior.radius > config_.max_correspondence_wide;
-    const bool first_consistent = consistent(r, prior, dt);
-    if (wide_prior || !first_consistent) {
-      const bool first_plausible = plausible(r, dt);
-      bool found = first_consistent;
-      RegistrationResult best = r;
-      for (const Eigen::Isometry3d& start : otherStarts(prior, dt)) {
-        const RegistrationResult retry = registration_.align(source, start, distances);
-        ++step.starts;
-        // Agreement waives the distance from the guess, not the overlap or the motion bounds.
-        const bool agrees = first_plausible && plausible(retry, dt) &&
-                            translationBetween(r.T_target_source, retry.T_target_source) <=
-                                config_.retry_agreement * gate(prior);
-        if (consistent(retry, prior, dt)) {
-          if (!found || retry.inlier_ratio > best.inlier_ratio) best = retry, found = true;
-        } else if (agrees && !found) {
-          // Two starts converging to the same pose: the motion changed, the scans decide.
-          best = retry.fitness < r.fitness ? retry : r;
-          found = true;
-        }
-      }
-      if (found) {
-        if (best.T_target_source.matrix() != r.T_target_source.matrix()) step.decision = StepDecision::Retry;
-        r = best;
-      } else {
-        step.decision = StepDecision::Prior;
-      }
-    }
-    if (step.decision != StepDecision::Prior && r.weakest_constraint < config_.min_constraint) {
+    Choice c = registerScan(subsampleCloud(scan, config_.max_source_points), prior, dt);
+    step.starts = c.starts;
+    step.decision = c.decision;
+    RegistrationResult& r = c.result;
+    if (step.decision != StepDecision::Prior && resolveAmbiguity(c, prior, dt)) {
+      step.decision = c.decision;
+      step.degenerate = true;
+      step.ambiguous = true;
+      step.weak_direction = c.weak_direction;
+    } else if (step.decision != StepDecision::Prior && r.weakest_constraint < config_.min_constraint) {
       // Degenerate (a corridor, a road without along-track structure): the prior decides the
       // weak direction, the scan the others.
       const Eigen::Vector3d d = r.weakest_direction;
@@ -203,14 +270,12 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
       step.inlier_ratio = r.inlier_ratio;
       step.matches = r.matches;
       step.weakest_constraint = r.weakest_constraint;
-      if (has_velocity_ && dt <= motion_.prior_horizon) {
-        prediction_errors_.push_back(translationBetween(prior.guess, r.T_target_source));
-        if (static_cast<int>(prediction_errors_.size()) > kErrorHistory) prediction_errors_.pop_front();
-      }
-      if (dt > 0) {
-        velocity_ = logSE3(last_pose_.inverse() * step.T_world_scan) / dt;
-        velocity_dt_ = dt;
-        has_velocity_ = true;
+      if (remember(r, prior, dt)) {
+        step.speed_jump = step.previous_speed_jump = true;
+        if (!step.degenerate) {
+          step.degenerate = true;
+          step.weak_direction = (r.T_target_source.translation() - last_pose_.translation()).normalized();
+        }
       }
     } else {
       step.T_world_scan = prior.guess;
@@ -219,10 +284,53 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
     }
     registration_seconds_ += watch.elapsed();
   }
-  travelled_ += (step.T_world_scan.translation() - last_pose_.translation()).norm();  // 0 for the first scan
-  last_pose_ = step.T_world_scan;
-  last_time_ = time;
+  travelled_ += (step.T_world_scan.translation() - reported_pose_.translation()).norm();  // 0 for the first scan
+  reported_pose_ = step.T_world_scan;
+  if (!step.degraded) {
+    last_pose_ = step.T_world_scan;
+    last_time_ = time;
+  }
   return step;
+}
+
+bool Odometry::remember(const RegistrationResult& r, const Prior& prior, double dt) {
+  if (has_velocity_ && dt <= motion_.prior_horizon) {
+    prediction_errors_.push_back(translationBetween(prior.guess, r.T_target_source));
+    if (static_cast<int>(prediction_errors_.size()) > kErrorHistory) prediction_errors_.pop_front();
+  }
+  inlier_ratios_.push_back(r.inlier_ratio);
+  if (static_cast<int>(inlier_ratios_.size()) > kErrorHistory) inlier_ratios_.pop_front();
+  if (dt <= 0) return false;
+  velocity_ = logSE3(last_pose_.inverse() * r.T_target_source) / dt;
+  velocity_dt_ = dt;
+  has_velocity_ = true;
+  const SpeedSample sample{last_time_ + 0.5 * dt, velocity_.head<3>().norm()};
+  // The change of speed against the recent changes (their RMS, measurement noise included). A
+  // speed that jumps and jumps back at once is an alias the scans could not tell from the truth
+  // (a walker does not step 3 m in half a second and 0.3 m in the next); a change that lasts is
+  // the carrier's. Jumps stay out of the history they are judged by.
+  double jump = 0.0;
+  if (!speeds_.empty() && sample.time > speeds_.back().time) {
+    const double change = (sample.speed - speeds_.back().speed) / (sample.time - speeds_.back().time);
+    double sum = 0.0;
+    for (double a : accelerations_) sum += a * a;
+    if (static_cast<int>(accelerations_.size()) >= kMinAccelerationHistory &&
+        std::abs(change) > kSpeedJumpFactor * std::sqrt(sum / accelerations_.size()))
+      jump = change;
+    else
+      accelerations_.push_back(change);
+    if (static_cast<int>(accelerations_.size()) > kErrorHistory) accelerations_.pop_front();
+  }
+  const bool spike = jump * last_jump_ < 0;
+  last_jump_ = spike ? 0.0 : jump;
+  if (std::abs(last_jump_) > motion_.max_acceleration && sample.speed > 1e-9) {
+    // A jump beyond what the carrier can do (a late time stamp, an alias) does not set the next
+    // guess: its direction does, at the remembered speed, until the next step confirms or undoes it.
+    velocity_.head<3>() *= rememberedSpeed() / sample.speed;
+  }
+  speeds_.push_back(sample);
+  if (static_cast<int>(speeds_.size()) > kSpeedMemory) speeds_.pop_front();
+  return spike;
 }
 
 }  // namespace barymap::frontend

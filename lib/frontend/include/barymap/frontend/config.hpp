@@ -48,8 +48,11 @@ struct RegistrationConfig {
                                        // uncertainty) from the motion guess is not trusted as it is
   double retry_agreement = 0.5;        // fraction of step_gate: a retry and the first result that
                                        // agree this closely are trusted (the motion changed)
-  double min_inlier_ratio = 0.5;       // a result matching fewer of the scan's points (within
-                                       // max_correspondence_fine) is not trusted as it is
+  double min_inlier_ratio = 0.2;       // a result matching fewer of the scan's points (within
+                                       // max_correspondence_fine) is never trusted as it is...
+  double min_inlier_share = 0.55;      // ...nor one matching fewer than this share of the median
+                                       // ratio of the last registered scans (the sensor's own
+                                       // density and overlap set what a good match is)
   double min_constraint = 0.05;        // a registration whose weakest direction is fixed by a
                                        // smaller share of its matches is degenerate: the motion
                                        // prior decides that direction

@@ -2,10 +2,12 @@
 // over at most motion.prior_horizon) gives the guess and its uncertainty: the model's recent error
 // plus what the carrier's acceleration can do in the gap. Registration runs coarse to fine from a
 // first correspondence distance that covers that uncertainty. A result is trusted when it is
-// consistent with the motion bounds (within the uncertainty of the guess, below the speed and turn
-// rate limits); otherwise the other plausible starts are tried (zero motion only where zero motion
-// is within the uncertainty), and a scan no start registers consistently is degraded: its guess is
-// used with a weak edge.
+// consistent with the motion (within the uncertainty of the guess, below the speed and turn rate
+// limits, at a speed reachable from the recent speeds) and matches about as well as the recent
+// scans did; otherwise the other plausible starts are tried (zero motion only where zero motion is
+// within the uncertainty), and a scan no start registers consistently is degraded: its guess is
+// used with a weak edge, and the next scan is predicted from the last registered one, its
+// uncertainty grown by the whole gap since.
 #pragma once
 
 #include <barymap/frontend/config.hpp>
@@ -13,6 +15,7 @@
 #include <barymap/frontend/registration.hpp>
 
 #include <deque>
+#include <initializer_list>
 #include <vector>
 
 namespace barymap::frontend {
@@ -39,6 +42,15 @@ struct OdometryStep {
   // The registration was degenerate (weakest_constraint below registration.min_constraint): its
   // translation along weak_direction (world frame) is the motion prior's.
   bool degenerate = false;
+  // Degenerate because starts converged to places farther apart than registration.step_gate that
+  // match as well (an alias along a repetitive road): the one nearer the motion guess is used.
+  bool ambiguous = false;
+  // Degenerate because its speed and the previous registered step's jumped far beyond the recent
+  // changes, one up and one down (a walker at 0.5 m/s does not step 3 m in half a second and
+  // 0.3 m in the next): the scans matched, the motion does not confirm it. With
+  // previous_speed_jump the step before is one of the two (the mapper marks its record).
+  bool speed_jump = false;
+  bool previous_speed_jump = false;
   Eigen::Vector3d weak_direction = Eigen::Vector3d::UnitX();
 };
 
@@ -55,9 +67,15 @@ class Odometry {
   // Keyframes were added or moved: the submap is rebuilt before the next registration.
   void submapChanged() { submap_dirty_ = true; }
   // The back end moved the trajectory: T_new_old maps the last pose's old world to the new one.
-  void correct(const Eigen::Isometry3d& T_new_old) { last_pose_ = T_new_old * last_pose_; }
+  void correct(const Eigen::Isometry3d& T_new_old) {
+    last_pose_ = T_new_old * last_pose_;
+    reported_pose_ = T_new_old * reported_pose_;
+  }
 
   double travelled() const { return travelled_; }  // path length so far, metres
+  // The inlier ratio below which a result is not trusted as it is: registration.min_inlier_share
+  // of the recent registrations' median, at least registration.min_inlier_ratio.
+  double minInlierRatio() const;
   // The latest velocity, a twist per second in the sensor frame (zero before the second scan).
   Vector6d velocity() const { return has_velocity_ ? velocity_ : Vector6d::Zero(); }
   double registrationSeconds() const { return registration_seconds_; }
@@ -77,6 +95,24 @@ class Odometry {
   bool withinGuess(const RegistrationResult& r, const Prior& prior) const;
   double gate(const Prior& prior) const;  // the distance from the guess within which a result is taken
   bool plausible(const RegistrationResult& r, double dt) const;
+  double rememberedSpeed() const;  // the median speed of the last registered steps (m/s; some needed)
+  // What registration made of a scan: the result chosen, by whom, and every start's result.
+  struct Choice {
+    RegistrationResult result;
+    StepDecision decision = StepDecision::Scan;
+    int starts = 0;
+    std::vector<RegistrationResult> tried;
+    Eigen::Vector3d weak_direction = Eigen::Vector3d::UnitX();  // set by resolveAmbiguity
+  };
+  Choice registerScan(const RegistrationCloud& source, const Prior& prior, double dt);
+  // Another start's consistent result, farther than the step gate, matching as well: the one
+  // nearer the guess is kept and the step marked ambiguous (returns true).
+  bool resolveAmbiguity(Choice& choice, const Prior& prior, double dt) const;
+  // A registered step: the model's error, the inlier ratio, the velocity and speed it learns.
+  // Returns whether it and the step before jumped in speed, up and down (OdometryStep::speed_jump).
+  bool remember(const RegistrationResult& r, const Prior& prior, double dt);
+  // The prior's guess moved along the direction of travel by these shares of its uncertainty.
+  std::vector<Eigen::Isometry3d> alongTravel(const Prior& prior, std::initializer_list<double> shares) const;
   // The starts tried when the guess's result is not consistent (or the prior is wide).
   std::vector<Eigen::Isometry3d> otherStarts(const Prior& prior, double dt) const;
   std::vector<double> stages(double first) const;  // correspondence distances
@@ -93,11 +129,22 @@ class Odometry {
     RegistrationCloud cloud;
   };
   std::vector<PlacedCloud> placed_;
+  // The last registered scan: predictions start from it, over the whole gap since (degraded
+  // scans between do not move it).
   Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
+  double last_time_ = 0.0;
+  Eigen::Isometry3d reported_pose_ = Eigen::Isometry3d::Identity();  // the last scan's, degraded or not
   Vector6d velocity_ = Vector6d::Zero();  // twist per second, [translation; rotation]
   double velocity_dt_ = 0.0;              // seconds the velocity was measured over
   std::deque<double> prediction_errors_;  // metres, of the last registered steps
-  double last_time_ = 0.0;
+  std::deque<double> inlier_ratios_;      // of the last registered steps
+  struct SpeedSample {
+    double time;   // the middle of the step, seconds
+    double speed;  // its mean speed, m/s
+  };
+  std::deque<SpeedSample> speeds_;        // of the last registered steps
+  std::deque<double> accelerations_;      // m/s^2: the changes of speed between them, jumps left out
+  double last_jump_ = 0.0;                // m/s^2: the last step's jump in speed (0: none)
   double travelled_ = 0.0;
   bool has_velocity_ = false;
   bool submap_dirty_ = true;
