@@ -251,7 +251,7 @@ def raw_drive(a, work):
     kept = list(range(len(truth)))
     points = len(read_pcd_xyz(os.path.join(scans, sorted(os.listdir(scans))[len(kept) // 2])))
     print(f"simulated raw drive: {len(kept)} scans of 64 beams at 10 Hz, ~{points} points each")
-    out = os.path.join(a.keep or work, "raw64")
+    out = os.path.join(a.keep or work, "raw64_map")
     shutil.rmtree(out, ignore_errors=True)
     r = run_barymap(a.barymap, scans, kept, out, a.set)
     if r is not None:

@@ -215,6 +215,26 @@ Odometry::Choice Odometry::registerScan(const RegistrationCloud& source, const P
   return c;
 }
 
+void Odometry::testRememberedSpeed(const RegistrationCloud& source, const Prior& prior, double dt, Choice& c) {
+  // A change of speed beyond what the carrier can do (a car from 16 m/s to 3 m/s in a step, the
+  // alias a repetitive road offers after a gap) is a hypothesis to test: a start at the remembered
+  // speed in the result's direction, and resolveAmbiguity chooses between them by that speed.
+  if (speeds_.empty() || dt <= 0) return;
+  const Eigen::Vector3d travel = c.result.T_target_source.translation() - last_pose_.translation();
+  const double speed = travel.norm() / dt;
+  const double since = last_time_ + 0.5 * dt - speeds_.back().time;
+  const double remembered = rememberedSpeed();
+  if (since <= 0 || std::abs(speed - speeds_.back().speed) / since <= motion_.max_acceleration ||
+      std::abs(speed - remembered) / since <= motion_.max_acceleration)
+    return;
+  const Eigen::Vector3d direction = travel.norm() > 1e-6 ? Eigen::Vector3d(travel.normalized())
+                                                         : Eigen::Vector3d(last_pose_.linear() * velocity_.head<3>().normalized());
+  Eigen::Isometry3d start = c.result.T_target_source;
+  start.translation() = last_pose_.translation() + direction * remembered * dt;
+  c.tried.push_back(registration_.align(source, start, stages(prior.search)));
+  ++c.starts;
+}
+
 bool Odometry::resolveAmbiguity(Choice& c, const Prior& prior, double dt) const {
   // Another consistent result farther than the step gate that matches about as well: the scans
   // do not tell the two apart, the motion does, and the step is degenerate along the line between
@@ -247,7 +267,9 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
     step.prior_radius = prior.radius;
     ensureSubmap(keyframes);
     Stopwatch watch;
-    Choice c = registerScan(subsampleCloud(scan, config_.max_source_points), prior, dt);
+    const RegistrationCloud source = subsampleCloud(scan, config_.max_source_points);
+    Choice c = registerScan(source, prior, dt);
+    if (c.decision != StepDecision::Prior) testRememberedSpeed(source, prior, dt, c);
     step.starts = c.starts;
     step.decision = c.decision;
     RegistrationResult& r = c.result;

@@ -105,6 +105,9 @@ class Odometry {
     Eigen::Vector3d weak_direction = Eigen::Vector3d::UnitX();  // set by resolveAmbiguity
   };
   Choice registerScan(const RegistrationCloud& source, const Prior& prior, double dt);
+  // A result whose change of speed is beyond motion.max_acceleration: one more start, at the
+  // remembered speed, for resolveAmbiguity to weigh.
+  void testRememberedSpeed(const RegistrationCloud& source, const Prior& prior, double dt, Choice& choice);
   // Another start's consistent result, farther than the step gate, matching as well: the one
   // nearer the guess is kept and the step marked ambiguous (returns true).
   bool resolveAmbiguity(Choice& choice, const Prior& prior, double dt) const;
