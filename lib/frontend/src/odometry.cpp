@@ -227,8 +227,9 @@ void Odometry::testRememberedSpeed(const RegistrationCloud& source, const Prior&
   if (since <= 0 || std::abs(speed - speeds_.back().speed) / since <= motion_.max_acceleration ||
       std::abs(speed - remembered) / since <= motion_.max_acceleration)
     return;
-  const Eigen::Vector3d direction = travel.norm() > 1e-6 ? Eigen::Vector3d(travel.normalized())
-                                                         : Eigen::Vector3d(last_pose_.linear() * velocity_.head<3>().normalized());
+  const Eigen::Vector3d direction = travel.norm() > 1e-6
+                                        ? Eigen::Vector3d(travel.normalized())
+                                        : Eigen::Vector3d(last_pose_.linear() * velocity_.head<3>().normalized());
   Eigen::Isometry3d start = c.result.T_target_source;
   start.translation() = last_pose_.translation() + direction * remembered * dt;
   c.tried.push_back(registration_.align(source, start, stages(prior.search)));
