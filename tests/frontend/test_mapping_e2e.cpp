@@ -421,6 +421,12 @@ TEST(MappingEndToEnd, KeyframeOnlyDriveWithAStop) {
   expectWithinOnePercent("drive_stop", "--route drive --scans 80 --spacing 7 --stop 20");
 }
 
+// A recording cut from a longer drive: the first scan is already at 15 m/s, keyframes 7 m apart,
+// and the first step has no velocity to predict from.
+TEST(MappingEndToEnd, KeyframeOnlyDriveRecordedAtSpeed) {
+  expectWithinOnePercent("drive_moving", "--route drive --scans 80 --spacing 7 --start-speed 15");
+}
+
 TEST(MappingEndToEnd, BareRoadOfRailsPolesAndTrees) {
   expectWithinOnePercent("drive_bare", "--route drive --scans 80 --spacing 7 --roadside 0");
 }
