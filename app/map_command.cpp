@@ -268,10 +268,14 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   for (size_t k = 0; k < status.ranges.size() && k < 8; ++k) ranges += (k ? ", " : "") + status.ranges[k];
   if (status.ranges.size() > 8) ranges += ", ...";
   if (status.degraded_scans > 0)
-    std::fprintf(stderr, "%s: %d of %zu registered scans degraded or degenerate (%.1f%%, limit %.1f%%): scans %s\n",
+    std::fprintf(stderr,
+                 "%s: %d of %zu registered scans degraded or degenerate (%.1f%%, limit %.1f%%): scans %s\n"
+                 "  no start registered %d, two places matched alike %d, speed jumped and back %d, a direction "
+                 "open %d\n",
                  status.degraded ? "error" : "warning", status.degraded_scans,
                  result.scans.size() - static_cast<size_t>(skipped), 100.0 * status.degraded_share,
-                 100.0 * config.registration.max_degraded_share, ranges.c_str());
+                 100.0 * config.registration.max_degraded_share, ranges.c_str(), status.unregistered,
+                 status.ambiguous, status.speed_jumps, status.open_direction);
   const bool trusted = !status.degraded && !status.partial;
   if (!trusted)
     std::fprintf(stderr, "error: the map is %s (report.json: \"status\": \"%s\"%s)%s\n", frontend::toString(status),

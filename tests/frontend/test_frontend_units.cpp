@@ -58,21 +58,28 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   r.degraded[2] = r.degraded[4] = true;  // 2, (3 skipped), 4: one range
   r.registrations[5].degenerate = true;
   r.degraded[9] = true;
+  r.registrations[10].degenerate = r.registrations[10].ambiguous = true;
+  r.registrations[11].degenerate = r.registrations[11].speed_jump = true;
+  r.registrations[11].ambiguous = false;
   const MappingStatus s = mappingStatus(r, 0.3);
-  EXPECT_EQ(s.degraded_scans, 4);
-  EXPECT_NEAR(s.degraded_share, 4.0 / 11.0, 1e-12);
+  EXPECT_EQ(s.degraded_scans, 6);
+  EXPECT_EQ(s.unregistered, 3);  // 2, 4, 9
+  EXPECT_EQ(s.ambiguous, 1);     // 10
+  EXPECT_EQ(s.speed_jumps, 1);   // 11
+  EXPECT_EQ(s.open_direction, 1);  // 5
+  EXPECT_NEAR(s.degraded_share, 6.0 / 11.0, 1e-12);
   EXPECT_TRUE(s.degraded);
-  EXPECT_EQ(s.ranges, (std::vector<std::string>{"2-5", "9"}));
-  EXPECT_FALSE(mappingStatus(r, 0.4).degraded);
+  EXPECT_EQ(s.ranges, (std::vector<std::string>{"2-5", "9-11"}));
+  EXPECT_FALSE(mappingStatus(r, 0.6).degraded);
   // The skipped scan makes the run partial; degraded takes precedence in the one-word status.
   EXPECT_TRUE(s.partial);
   EXPECT_EQ(s.skipped_inputs, 1);
   EXPECT_STREQ(toString(s), "degraded");
-  EXPECT_STREQ(toString(mappingStatus(r, 0.4)), "partial");
+  EXPECT_STREQ(toString(mappingStatus(r, 0.6)), "partial");
   r.skipped[3] = false;
-  EXPECT_STREQ(toString(mappingStatus(r, 0.4)), "ok");
+  EXPECT_STREQ(toString(mappingStatus(r, 0.6)), "ok");
   r.skipped_entries.push_back({"000007.pcd", "a link that dangles"});
-  EXPECT_EQ(mappingStatus(r, 0.4).skipped_inputs, 1);
+  EXPECT_EQ(mappingStatus(r, 0.6).skipped_inputs, 1);
 }
 
 // The unit of per-point stamps comes from their spread: a 0.1 s sweep in s, us or ns (absolute

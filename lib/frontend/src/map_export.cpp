@@ -206,7 +206,13 @@ MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share) {
   for (size_t k = 0; k < r.degraded.size(); ++k) {
     if (r.skipped[k]) continue;
     ++registered;
-    degraded += weak(k);
+    if (!weak(k)) continue;
+    ++degraded;
+    const OdometryStep* step = k < r.registrations.size() ? &r.registrations[k] : nullptr;
+    if (r.degraded[k]) ++status.unregistered;
+    else if (step->ambiguous) ++status.ambiguous;
+    else if (step->speed_jump) ++status.speed_jumps;
+    else ++status.open_direction;
   }
   status.skipped_inputs = static_cast<int>(std::count(r.skipped.begin(), r.skipped.end(), true) + r.skipped_entries.size());
   status.partial = status.skipped_inputs > 0;
@@ -281,6 +287,11 @@ io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
   j["status"] = toString(status);
   j["degraded_share"] = status.degraded_share;
   j["degraded_scan_ranges"] = stringArray(status.ranges);
+  io::Json& causes = j["degraded_causes"];
+  causes["no_start_registered"] = status.unregistered;
+  causes["two_places_alike"] = status.ambiguous;
+  causes["speed_jumped_and_back"] = status.speed_jumps;
+  causes["a_direction_open"] = status.open_direction;
   io::Json& per_scan = j["registrations"];
   per_scan = io::Json::array();
   for (size_t k = 0; k < r.registrations.size(); ++k) {

@@ -39,7 +39,12 @@ struct MappingStatus {
   bool degraded = false;
   bool partial = false;
   int skipped_inputs = 0;  // skipped scans and entries
-  int degraded_scans = 0;
+  int degraded_scans = 0;  // degraded or degenerate, by cause (each scan counted once, first
+                           // cause that applies):
+  int unregistered = 0;    // degraded: no start registered consistently
+  int ambiguous = 0;       // two places matched alike (OdometryStep::ambiguous)
+  int speed_jumps = 0;     // a speed that jumped and jumped back (OdometryStep::speed_jump)
+  int open_direction = 0;  // the geometry left a direction open (degenerate otherwise)
   double degraded_share = 0.0;
   std::vector<std::string> ranges;
 };
