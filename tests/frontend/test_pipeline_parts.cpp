@@ -49,6 +49,13 @@ const Scene& scene() {
   return s;
 }
 
+// Every tracked scan becomes a keyframe of the next scans' submap.
+void addKeyframe(std::vector<Keyframe>& keyframes, Odometry& odometry, int i, const OdometryStep& step,
+                 const RegistrationCloud& scan) {
+  keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
+  odometry.submapChanged();
+}
+
 // Odometry tracks a stretch of the simulated drive (every scan a keyframe) to centimetres of the
 // simulator's poses, with no scan degraded, and its path length is the true one.
 TEST(Odometry, TracksASimulatedDriveToTheTruth) {
@@ -64,8 +71,7 @@ TEST(Odometry, TracksASimulatedDriveToTheTruth) {
     EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
     EXPECT_LT(logSO3((step.T_world_scan.inverse() * s.truth[i]).linear()).norm(), 0.5 * M_PI / 180) << "scan " << i;
     if (i > 0) true_length += (s.truth[i].translation() - s.truth[i - 1].translation()).norm();
-    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
-    odometry.submapChanged();
+    addKeyframe(keyframes, odometry, i, step, scan);
   }
   EXPECT_NEAR(odometry.travelled(), true_length, 0.02 * true_length);
 }
@@ -82,8 +88,7 @@ TEST(Odometry, AGapIsPredictedByTheVelocityPerSecond) {
     const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
     EXPECT_FALSE(step.degraded) << "scan " << i;
     EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
-    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
-    odometry.submapChanged();
+    addKeyframe(keyframes, odometry, i, step, scan);
   }
 }
 
@@ -101,8 +106,7 @@ TEST(Odometry, ALongGapDoesNotExtrapolateTheVelocity) {
     const OdometryStep step = odometry.track(scan, times[i], keyframes);
     EXPECT_FALSE(step.degraded) << "scan " << i;
     EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
-    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
-    odometry.submapChanged();
+    addKeyframe(keyframes, odometry, i, step, scan);
   }
 }
 
@@ -130,8 +134,7 @@ TEST(Odometry, AScanNoStartRegistersDoesNotEndTracking) {
     EXPECT_EQ(step.degraded, lost) << "scan " << i;
     if (lost) continue;
     EXPECT_LT(translationError(step.T_world_scan, s.truth[i]), 0.05) << "scan " << i;
-    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
-    odometry.submapChanged();
+    addKeyframe(keyframes, odometry, i, step, scan);
   }
 }
 
@@ -148,8 +151,7 @@ TEST(Odometry, TheOverlapNeededFollowsTheRecentMatches) {
     const RegistrationCloud scan = s.scan(i);
     const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
     if (i > 0) ratios.push_back(step.inlier_ratio);
-    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
-    odometry.submapChanged();
+    addKeyframe(keyframes, odometry, i, step, scan);
   }
   std::sort(ratios.begin(), ratios.end());
   const double median = ratios[ratios.size() / 2];
@@ -174,8 +176,7 @@ TEST(Odometry, ASpeedThatJumpsAndJumpsBackIsMarked) {
     EXPECT_EQ(step.speed_jump, i == 8) << "scan " << i;
     EXPECT_EQ(step.previous_speed_jump, i == 8) << "scan " << i;
     EXPECT_EQ(step.degenerate, i == 8) << "scan " << i;
-    keyframes.push_back({i, step.T_world_scan, scan, odometry.travelled()});
-    odometry.submapChanged();
+    addKeyframe(keyframes, odometry, i, step, scan);
   }
 }
 

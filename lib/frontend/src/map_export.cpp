@@ -208,10 +208,9 @@ MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share) {
     ++registered;
     if (!weak(k)) continue;
     ++degraded;
-    const OdometryStep* step = k < r.registrations.size() ? &r.registrations[k] : nullptr;
     if (r.degraded[k]) ++status.unregistered;
-    else if (step->ambiguous) ++status.ambiguous;
-    else if (step->speed_jump) ++status.speed_jumps;
+    else if (r.registrations[k].ambiguous) ++status.ambiguous;  // weak(k): k has a registration
+    else if (r.registrations[k].speed_jump) ++status.speed_jumps;
     else ++status.open_direction;
   }
   status.skipped_inputs = static_cast<int>(std::count(r.skipped.begin(), r.skipped.end(), true) + r.skipped_entries.size());

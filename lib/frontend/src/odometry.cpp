@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <deque>
 #include <initializer_list>
 
 namespace barymap::frontend {
@@ -26,6 +27,24 @@ constexpr double kSpeedJumpFactor = 4.0;    // a jump: a change of speed beyond 
 
 double translationBetween(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return (a.inverse() * b).translation().norm();
+}
+
+// The histories below keep their last `size` values.
+template <class T>
+void keepLast(std::deque<T>& history, const T& value, int size) {
+  history.push_back(value);
+  if (static_cast<int>(history.size()) > size) history.pop_front();
+}
+
+double rms(const std::deque<double>& values) {
+  double sum = 0.0;
+  for (double v : values) sum += v * v;
+  return std::sqrt(sum / values.size());
+}
+
+double median(std::vector<double> values) {
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
 }
 }  // namespace
 
@@ -85,11 +104,7 @@ Odometry::Prior Odometry::predict(double dt) const {
   // The model's recent error, 3x the RMS of its prediction errors (KISS-ICP's adaptive
   // threshold), widens the search, not what is accepted.
   double model = config_.max_correspondence_coarse;
-  if (!prediction_errors_.empty()) {
-    double sum = 0.0;
-    for (double e : prediction_errors_) sum += e * e;
-    model = 3.0 * std::sqrt(sum / prediction_errors_.size());
-  }
+  if (!prediction_errors_.empty()) model = 3.0 * rms(prediction_errors_);
   return {last_pose_ * expSE3(velocity_ * tau), radius, std::min(model + radius, config_.max_correspondence_wide)};
 }
 
@@ -105,9 +120,8 @@ bool Odometry::withinGuess(const RegistrationResult& r, const Prior& prior) cons
 
 double Odometry::minInlierRatio() const {
   if (static_cast<int>(inlier_ratios_.size()) < kMinInlierHistory) return config_.min_inlier_ratio;
-  std::vector<double> ratios(inlier_ratios_.begin(), inlier_ratios_.end());
-  std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
-  return std::max(config_.min_inlier_ratio, config_.min_inlier_share * ratios[ratios.size() / 2]);
+  return std::max(config_.min_inlier_ratio,
+                  config_.min_inlier_share * median({inlier_ratios_.begin(), inlier_ratios_.end()}));
 }
 
 bool Odometry::plausible(const RegistrationResult& r, double dt) const {
@@ -122,8 +136,7 @@ bool Odometry::plausible(const RegistrationResult& r, double dt) const {
 double Odometry::rememberedSpeed() const {
   std::vector<double> speeds;
   for (const SpeedSample& s : speeds_) speeds.push_back(s.speed);
-  std::nth_element(speeds.begin(), speeds.begin() + speeds.size() / 2, speeds.end());
-  return speeds[speeds.size() / 2];
+  return median(std::move(speeds));
 }
 
 std::vector<Eigen::Isometry3d> Odometry::alongTravel(const Prior& prior, std::initializer_list<double> shares) const {
@@ -242,9 +255,11 @@ bool Odometry::resolveAmbiguity(Choice& c, const Prior& prior, double dt) const 
   // them. The motion: the speed a result implies against the median of the carrier's recent
   // speeds (several steps, so that one wrong step does not decide: a car does not go from 12 to
   // 1 m/s in half a second), or the distance from the guess before there are any.
+  const bool by_speed = !speeds_.empty() && dt > 0;
+  const double expected_step = by_speed ? rememberedSpeed() * dt : 0.0;
   const auto misfit = [&](const RegistrationResult& x) {
-    if (speeds_.empty() || dt <= 0) return translationBetween(prior.guess, x.T_target_source);
-    return std::abs(translationBetween(last_pose_, x.T_target_source) - rememberedSpeed() * dt);
+    if (!by_speed) return translationBetween(prior.guess, x.T_target_source);
+    return std::abs(translationBetween(last_pose_, x.T_target_source) - expected_step);
   };
   const RegistrationResult* alias = nullptr;
   for (const RegistrationResult& other : c.tried)
@@ -317,12 +332,9 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
 }
 
 bool Odometry::remember(const RegistrationResult& r, const Prior& prior, double dt) {
-  if (has_velocity_ && dt <= motion_.prior_horizon) {
-    prediction_errors_.push_back(translationBetween(prior.guess, r.T_target_source));
-    if (static_cast<int>(prediction_errors_.size()) > kErrorHistory) prediction_errors_.pop_front();
-  }
-  inlier_ratios_.push_back(r.inlier_ratio);
-  if (static_cast<int>(inlier_ratios_.size()) > kErrorHistory) inlier_ratios_.pop_front();
+  if (has_velocity_ && dt <= motion_.prior_horizon)
+    keepLast(prediction_errors_, translationBetween(prior.guess, r.T_target_source), kErrorHistory);
+  keepLast(inlier_ratios_, r.inlier_ratio, kErrorHistory);
   if (dt <= 0) return false;
   velocity_ = logSE3(last_pose_.inverse() * r.T_target_source) / dt;
   velocity_dt_ = dt;
@@ -335,14 +347,11 @@ bool Odometry::remember(const RegistrationResult& r, const Prior& prior, double 
   double jump = 0.0;
   if (!speeds_.empty() && sample.time > speeds_.back().time) {
     const double change = (sample.speed - speeds_.back().speed) / (sample.time - speeds_.back().time);
-    double sum = 0.0;
-    for (double a : accelerations_) sum += a * a;
     if (static_cast<int>(accelerations_.size()) >= kMinAccelerationHistory &&
-        std::abs(change) > kSpeedJumpFactor * std::sqrt(sum / accelerations_.size()))
+        std::abs(change) > kSpeedJumpFactor * rms(accelerations_))
       jump = change;
     else
-      accelerations_.push_back(change);
-    if (static_cast<int>(accelerations_.size()) > kErrorHistory) accelerations_.pop_front();
+      keepLast(accelerations_, change, kErrorHistory);
   }
   const bool spike = jump * last_jump_ < 0;
   last_jump_ = spike ? 0.0 : jump;
@@ -351,8 +360,7 @@ bool Odometry::remember(const RegistrationResult& r, const Prior& prior, double 
     // guess: its direction does, at the remembered speed, until the next step confirms or undoes it.
     velocity_.head<3>() *= rememberedSpeed() / sample.speed;
   }
-  speeds_.push_back(sample);
-  if (static_cast<int>(speeds_.size()) > kSpeedMemory) speeds_.pop_front();
+  keepLast(speeds_, sample, kSpeedMemory);
   return spike;
 }
 
