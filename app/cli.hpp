@@ -28,8 +28,8 @@ class UsageError : public std::runtime_error {
 // UsageError naming it.
 struct Args {
   std::vector<std::string> positionals;
-  std::map<std::string, std::string> values;             // the last value of each option
-  std::map<std::string, std::vector<std::string>> all;   // every value, in order (repeatable)
+  std::map<std::string, std::string> values;            // the last value of each option
+  std::map<std::string, std::vector<std::string>> all;  // every value, in order (repeatable)
   std::map<std::string, bool> flags;
 
   Args(int argc, char** argv, int first, const std::vector<std::string>& valued,

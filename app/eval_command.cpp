@@ -30,9 +30,8 @@ int runEval(int argc, char** argv) {
     const std::string align = args.has("--no-align") ? "none" : args.get("--align", "se3");
     if (args.has("--no-align") && args.has("--align") && args.get("--align") != "none")
       throw UsageError("--no-align and --align " + args.get("--align") + " contradict each other");
-    const Alignment alignment = choice<Alignment>("--align", align, {{"se3", Alignment::Rigid},
-                                                                    {"sim3", Alignment::Similarity},
-                                                                    {"none", Alignment::None}});
+    const Alignment alignment = choice<Alignment>(
+        "--align", align, {{"se3", Alignment::Rigid}, {"sim3", Alignment::Similarity}, {"none", Alignment::None}});
     const io::Trajectory est = io::readTrajectory(args.positionals[0]);
     const io::Trajectory gt = io::readTrajectory(args.positionals[1]);
     std::vector<Eigen::Isometry3d> a, b;
@@ -45,8 +44,8 @@ int runEval(int argc, char** argv) {
     else
       std::printf("ATE rmse: %.6f m (max %.6f m)%s\n", ate.rmse, ate.max,
                   alignment == Alignment::None ? ", no alignment" : ", SE(3)-aligned");
-    std::printf("RPE (consecutive): translation rmse %.6f m, rotation rmse %.6f deg\n",
-                rpe.translation_rmse, rpe.rotation_rmse_deg);
+    std::printf("RPE (consecutive): translation rmse %.6f m, rotation rmse %.6f deg\n", rpe.translation_rmse,
+                rpe.rotation_rmse_deg);
     return 0;
   });
 }

@@ -40,8 +40,10 @@ int main(int argc, char** argv) {
   if (command == "optimize") return barymap::app::runOptimize(argc, argv);
   if (command == "eval") return barymap::app::runEval(argc, argv);
   if (command == "simulate-graph") return barymap::app::runSimulateGraph(argc, argv);
-  std::cerr << "barymap: unknown command '" << command << "'"
-            << barymap::app::suggestion(command, {"map", "map-chunk", "merge", "simulate", "optimize", "eval", "simulate-graph", "--version", "--help"})
-            << "\ncommands: map, map-chunk, merge, simulate, optimize, eval, simulate-graph; `barymap --help` for more\n";
+  std::cerr
+      << "barymap: unknown command '" << command << "'"
+      << barymap::app::suggestion(command, {"map", "map-chunk", "merge", "simulate", "optimize", "eval",
+                                            "simulate-graph", "--version", "--help"})
+      << "\ncommands: map, map-chunk, merge, simulate, optimize, eval, simulate-graph; `barymap --help` for more\n";
   return 2;
 }

@@ -99,7 +99,8 @@ std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const 
   const bool bag = file && hasExtension(input, ".bag");
   const bool rawlog = file && hasExtension(input, ".rawlog");
   if (!bag && args.has("--topic")) throw UsageError("--topic is for ROS bags; '" + input + "' is not a .bag file");
-  if (!bag && args.has("--gnss-topic")) throw UsageError("--gnss-topic is for ROS bags; '" + input + "' is not a .bag file");
+  if (!bag && args.has("--gnss-topic"))
+    throw UsageError("--gnss-topic is for ROS bags; '" + input + "' is not a .bag file");
   if (!rawlog && args.has("--sensor-label"))
     throw UsageError("--sensor-label is for MRPT rawlogs; '" + input + "' is not a .rawlog file");
   if (rawlog) {
@@ -110,7 +111,8 @@ std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const 
       throw UsageError(e.what());  // the label: the message names the sensors there are
     }
 #else
-    throw std::runtime_error("'" + input + "' is an MRPT rawlog, and this barymap was built without MRPT "
+    throw std::runtime_error("'" + input +
+                             "' is an MRPT rawlog, and this barymap was built without MRPT "
                              "(install libmrpt-dev, then rebuild)");
 #endif
   }
@@ -122,7 +124,8 @@ std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const 
       throw UsageError(e.what());  // the topic: the message names the ones that exist
     }
 #else
-    throw std::runtime_error("'" + input + "' is a ROS bag, and this barymap was built without ROS bag support "
+    throw std::runtime_error("'" + input +
+                             "' is a ROS bag, and this barymap was built without ROS bag support "
                              "(install librosbag-storage-dev and libsensor-msgs-dev, then rebuild)");
 #endif
   }
@@ -197,9 +200,9 @@ frontend::Progress progressPrinter(bool quiet, const Stopwatch& run_clock, const
   };
 }
 
-const std::vector<std::string> kMapOutputs = {"map.pcd", "map.ply", "map.las", "poses_kitti.txt", "trajectory_tum.txt",
-                                              "trajectory_utm.csv", "graph.g2o", "preview.png", "map.simplemap",
-                                              "config_used.yaml", "georef.yaml", "report.json"};
+const std::vector<std::string> kMapOutputs = {
+    "map.pcd",   "map.ply",     "map.las",       "poses_kitti.txt",  "trajectory_tum.txt", "trajectory_utm.csv",
+    "graph.g2o", "preview.png", "map.simplemap", "config_used.yaml", "georef.yaml",        "report.json"};
 
 // Writes every output of a mapping run (map, poses, graph, report...) into `out`, prints the
 // warnings and the summary, and returns the exit code (3 for a degraded or partial map).
@@ -211,8 +214,8 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   Stopwatch stage;
   frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
   result.stage_seconds["map assembly"] += stage.lap();
-  frontend::MapOutputs written = frontend::writeMappingOutputs(
-      out.staging(), result, *map, config, result.gnss_used ? georef : nullptr, args.has("--utm"));
+  frontend::MapOutputs written = frontend::writeMappingOutputs(out.staging(), result, *map, config,
+                                                               result.gnss_used ? georef : nullptr, args.has("--utm"));
 #ifdef BARYMAP_WITH_MRPT
   if (args.has("--simplemap")) {
     mrpt::writeSimpleMap(out.staged("map.simplemap"), result);
@@ -274,19 +277,20 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
                  "open %d\n",
                  status.degraded ? "error" : "warning", status.degraded_scans,
                  result.scans.size() - static_cast<size_t>(skipped), 100.0 * status.degraded_share,
-                 100.0 * config.registration.max_degraded_share, ranges.c_str(), status.unregistered,
-                 status.ambiguous, status.speed_jumps, status.open_direction);
+                 100.0 * config.registration.max_degraded_share, ranges.c_str(), status.unregistered, status.ambiguous,
+                 status.speed_jumps, status.open_direction);
   const bool trusted = !status.degraded && !status.partial;
   if (!trusted)
     std::fprintf(stderr, "error: the map is %s (report.json: \"status\": \"%s\"%s)%s\n", frontend::toString(status),
                  frontend::toString(status),
                  status.partial ? (", " + std::to_string(status.skipped_inputs) +
-                                   (status.skipped_inputs == 1 ? " input skipped" : " inputs skipped")).c_str()
+                                   (status.skipped_inputs == 1 ? " input skipped" : " inputs skipped"))
+                                      .c_str()
                                 : "",
                  args.has("--allow-degraded") ? "" : "; exit code 3 (--allow-degraded for 0)");
   if (!quiet) {
-    std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(),
-                skipped, result.keyframe_scans.size(), tried, accepted);
+    std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(), skipped,
+                result.keyframe_scans.size(), tried, accepted);
     std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", map->size(), total_seconds,
                 result.scans.size() / total_seconds, peakMemoryMb());
     std::string files;
@@ -299,22 +303,26 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
 int runMap(int argc, char** argv) {
   return runCommand("map", kHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--config", "--preset", "--set", "--gnss", "--topic", "--gnss-topic",
-               "--sensor-label"},
-              {"--quiet", "--allow-degraded", "--utm", "--simplemap", "--help", "-h"});
+    Args args(
+        argc, argv, 2,
+        {"-o", "--output", "--config", "--preset", "--set", "--gnss", "--topic", "--gnss-topic", "--sensor-label"},
+        {"--quiet", "--allow-degraded", "--utm", "--simplemap", "--help", "-h"});
 #ifndef BARYMAP_WITH_MRPT
     if (args.has("--simplemap")) throw UsageError("--simplemap needs MRPT, which this barymap was built without");
 #endif
     const bool with_gnss = args.has("--gnss") || args.has("--gnss-topic");
-    if (args.has("--gnss") && args.has("--gnss-topic")) throw UsageError("--gnss and --gnss-topic: give one source of fixes");
-    if (args.has("--utm") && !with_gnss) throw UsageError("--utm needs --gnss or --gnss-topic (UTM needs a georeferenced map)");
+    if (args.has("--gnss") && args.has("--gnss-topic"))
+      throw UsageError("--gnss and --gnss-topic: give one source of fixes");
+    if (args.has("--utm") && !with_gnss)
+      throw UsageError("--utm needs --gnss or --gnss-topic (UTM needs a georeferenced map)");
     if (args.positionals.size() != 1) throw UsageError("expected one input: a scan folder, a .bag or a .rawlog file");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
     const std::string scans_dir = args.positionals[0];
     std::error_code ec;
     if (std::filesystem::exists(out_dir) && std::filesystem::equivalent(out_dir, scans_dir, ec))
-      throw UsageError("the output folder is the scan folder '" + scans_dir + "': the next run would read map.pcd as a scan");
+      throw UsageError("the output folder is the scan folder '" + scans_dir +
+                       "': the next run would read map.pcd as a scan");
     const frontend::MappingConfig config = configFromArgs(args);
     const bool quiet = args.has("--quiet");
 
@@ -329,7 +337,8 @@ int runMap(int argc, char** argv) {
     io::OutputFolder out(out_dir, kMapOutputs);
     frontend::MappingResult result = frontend::runMapping(*source, config, progress, fixes);
     result.warnings.insert(result.warnings.begin(), input_warnings.begin(), input_warnings.end());
-    return finishRun(out, result, config, with_gnss ? &georef : nullptr, gnss_skipped, scans_dir, out_dir, args, run_clock);
+    return finishRun(out, result, config, with_gnss ? &georef : nullptr, gnss_skipped, scans_dir, out_dir, args,
+                     run_clock);
   });
 }
 
@@ -406,13 +415,15 @@ std::pair<std::string, Eigen::Isometry3d> parseTransform(const std::string& text
     } catch (const std::exception&) {
       used = 0;
     }
-    if (used == 0 || used != item.size() || !std::isfinite(x)) throw UsageError(usage + " ('" + item + "' is no number)");
+    if (used == 0 || used != item.size() || !std::isfinite(x))
+      throw UsageError(usage + " ('" + item + "' is no number)");
     v.push_back(x);
   }
   if (v.size() != 6) throw UsageError(usage + " (" + std::to_string(v.size()) + " numbers)");
   const double deg = M_PI / 180.0;
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = (Eigen::AngleAxisd(v[5] * deg, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(v[4] * deg, Eigen::Vector3d::UnitY()) *
+  T.linear() = (Eigen::AngleAxisd(v[5] * deg, Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(v[4] * deg, Eigen::Vector3d::UnitY()) *
                 Eigen::AngleAxisd(v[3] * deg, Eigen::Vector3d::UnitX()))
                    .toRotationMatrix();
   T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
@@ -446,8 +457,8 @@ int runMapChunk(int argc, char** argv) {
     const int own = parseScanIndex(range.substr(0, colon), n, "start");
     const int end = parseScanIndex(range.substr(colon + 1), n, "end");
     if (own >= end || end > n)
-      throw UsageError("--range " + range + ": not a range within the " + std::to_string(n) + " scans of '" + scans_dir +
-                       "' (0:" + std::to_string(n) + ")");
+      throw UsageError("--range " + range + ": not a range within the " + std::to_string(n) + " scans of '" +
+                       scans_dir + "' (0:" + std::to_string(n) + ")");
     std::vector<io::GeodeticFix> fixes;
     if (args.has("--gnss")) {
       const io::GnssFile file = io::readGnssCsv(args.get("--gnss"), "time");
@@ -455,10 +466,11 @@ int runMapChunk(int argc, char** argv) {
       if (file.fixes.empty()) throw std::runtime_error("no usable GNSS fix in '" + args.get("--gnss") + "'");
       fixes = file.fixes;
     }
-    frontend::writeFragment(source, config, own, end, out_dir, progressPrinter(args.has("--quiet"), run_clock, "map-chunk"),
-                            fixes);
+    frontend::writeFragment(source, config, own, end, out_dir,
+                            progressPrinter(args.has("--quiet"), run_clock, "map-chunk"), fixes);
     if (!args.has("--quiet"))
-      std::printf("wrote fragment %s (scans %d:%d of %d) in %.1f s\n", out_dir.c_str(), own, end, n, run_clock.elapsed());
+      std::printf("wrote fragment %s (scans %d:%d of %d) in %.1f s\n", out_dir.c_str(), own, end, n,
+                  run_clock.elapsed());
     return 0;
   });
 }
@@ -473,7 +485,8 @@ int runMerge(int argc, char** argv) {
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
     frontend::MergeInputs inputs;
     std::vector<std::string> gnss_skipped;
-    if (args.has("--gnss")) inputs.fixes = enuFixes(io::readGnssCsv(args.get("--gnss"), "time"), inputs.georef, gnss_skipped);
+    if (args.has("--gnss"))
+      inputs.fixes = enuFixes(io::readGnssCsv(args.get("--gnss"), "time"), inputs.georef, gnss_skipped);
     const auto transforms = args.all.find("--transform");
     for (const std::string& t : transforms == args.all.end() ? std::vector<std::string>{} : transforms->second)
       if (!inputs.transforms.insert(parseTransform(t)).second) throw UsageError("--transform given twice: '" + t + "'");

@@ -82,8 +82,10 @@ Options parseOptions(int argc, char** argv) {
   auto same = [&](const std::string& a, const std::string& b) {
     return fs::weakly_canonical(a, ec) == fs::weakly_canonical(b, ec);
   };
-  if (!o.report.empty() && same(o.report, o.output)) throw UsageError("--report and -o name the same file '" + o.output + "'");
-  if (!o.report.empty() && same(o.report, o.input)) throw UsageError("--report names the input graph '" + o.input + "'");
+  if (!o.report.empty() && same(o.report, o.output))
+    throw UsageError("--report and -o name the same file '" + o.output + "'");
+  if (!o.report.empty() && same(o.report, o.input))
+    throw UsageError("--report names the input graph '" + o.input + "'");
   SolveOptions& solve = o.optimize.solve;
   try {
     solve.mode = parseMode(args.get("--mode", "linear"));
@@ -120,7 +122,8 @@ Fixes readFixes(const Options& o, const PoseGraph& graph) {
   std::vector<io::GeodeticFix> usable;
   for (const io::GeodeticFix& f : file.fixes) {
     if (!graph.hasId(f.vertex))
-      out.skipped.push_back(o.gnss_file + ":" + std::to_string(f.line) + ": unknown vertex id " + std::to_string(f.vertex));
+      out.skipped.push_back(o.gnss_file + ":" + std::to_string(f.line) + ": unknown vertex id " +
+                            std::to_string(f.vertex));
     else
       usable.push_back(f);
   }
@@ -224,14 +227,15 @@ int runOptimize(int argc, char** argv) {
       o.optimize.solve.anchor_index = graph.indexOf(*o.anchor_id);
     }
     if (!o.quiet) {
-      std::printf("read %s: %d vertices, %d edges (%.3f s)\n", o.input.c_str(), graph.numNodes(),
-                  graph.numEdges(), parse_seconds);
+      std::printf("read %s: %d vertices, %d edges (%.3f s)\n", o.input.c_str(), graph.numNodes(), graph.numEdges(),
+                  parse_seconds);
       const size_t shown = std::min<size_t>(loaded.warnings.size(), 10);
       for (size_t k = 0; k < shown; ++k) std::printf("warning: %s\n", loaded.warnings[k].c_str());
       if (loaded.warnings.size() > shown)
-        std::printf("warning: ... and %zu more (%d information matrices repaired, %d quaternions "
-                    "normalised)\n",
-                    loaded.warnings.size() - shown, loaded.repaired_information, loaded.normalised_quaternions);
+        std::printf(
+            "warning: ... and %zu more (%d information matrices repaired, %d quaternions "
+            "normalised)\n",
+            loaded.warnings.size() - shown, loaded.repaired_information, loaded.normalised_quaternions);
     }
     watch.lap();
     const Fixes fixes = o.gnss_file.empty() ? Fixes{} : readFixes(o, graph);
@@ -244,8 +248,8 @@ int runOptimize(int argc, char** argv) {
       return 1;
     }
     if (o.optimize.reject_outliers && !o.quiet)
-      std::printf("outlier rejection: %d of %d edges rejected (%.4f s)\n", result.outliers.rejected,
-                  graph.numEdges(), result.outliers.seconds);
+      std::printf("outlier rejection: %d of %d edges rejected (%.4f s)\n", result.outliers.rejected, graph.numEdges(),
+                  result.outliers.seconds);
     if (!o.quiet) printSolve(o, result.graph, result.solve, solve_seconds);
     if (!result.solve.message.empty()) std::fprintf(stderr, "warning: %s\n", result.solve.message.c_str());
 

@@ -58,10 +58,30 @@ const char* kHelp =
 int runSimulate(int argc, char** argv) {
   return runCommand("simulate", kHelp, argc, argv, [&]() -> int {
     Args args(argc, argv, 2,
-              {"--scans", "--seed", "--beams", "--fov-min", "--fov-max", "--azimuth-res", "--max-range",
-               "--range-noise", "--laps", "--gnss-sigma-h", "--gnss-sigma-v", "--route", "--range-noise-per-m",
-               "--dropout", "--blocked-sector", "--speed", "--spacing", "--stop", "--length", "--width", "--roadside", "--sweep",
-               "--drive", "--start-speed"},
+              {"--scans",
+               "--seed",
+               "--beams",
+               "--fov-min",
+               "--fov-max",
+               "--azimuth-res",
+               "--max-range",
+               "--range-noise",
+               "--laps",
+               "--gnss-sigma-h",
+               "--gnss-sigma-v",
+               "--route",
+               "--range-noise-per-m",
+               "--dropout",
+               "--blocked-sector",
+               "--speed",
+               "--spacing",
+               "--stop",
+               "--length",
+               "--width",
+               "--roadside",
+               "--sweep",
+               "--drive",
+               "--start-speed"},
               {"--quiet", "--help", "-h"});
     if (args.positionals.size() != 1) throw UsageError("expected one output folder");
     sim::LidarSimOptions o;
@@ -76,8 +96,7 @@ int runSimulate(int argc, char** argv) {
     o.laps = static_cast<int>(args.getInt("--laps", o.laps, 1, 1000));
     o.drive = static_cast<std::uint32_t>(args.getInt("--drive", 0, 0, 1000));
     const std::string route = args.get("--route", "block");
-    if (route != "block" && route != "drive")
-      throw UsageError("--route must be block or drive, got '" + route + "'");
+    if (route != "block" && route != "drive") throw UsageError("--route must be block or drive, got '" + route + "'");
     o.route = route == "drive" ? sim::SimRoute::Drive : sim::SimRoute::Block;
     if (o.drive > 0 && o.route != sim::SimRoute::Block) throw UsageError("--drive is for the block route");
     o.range_noise_per_m = args.getDouble("--range-noise-per-m", o.range_noise_per_m, 0.0, 1.0);

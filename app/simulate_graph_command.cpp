@@ -68,8 +68,8 @@ int runSimulateGraph(int argc, char** argv) {
     sim::PoseGraphSimOptions o;
     o.num_poses = static_cast<int>(args.getInt("--poses", 2000, 2, 10000000));
     o.laps = static_cast<int>(args.getInt("--laps", 3, 1, 1000));
-    o.lap_radius = args.has("--radius") ? args.getDouble("--radius", 0.0, 1e-3, 1e6)
-                                        : o.num_poses / (2.0 * M_PI * o.laps);
+    o.lap_radius =
+        args.has("--radius") ? args.getDouble("--radius", 0.0, 1e-3, 1e6) : o.num_poses / (2.0 * M_PI * o.laps);
     o.loop_radius = std::max(2.0, 0.05 * o.lap_radius);
     o.sigma_translation = args.getDouble("--sigma-t", 0.05, 0.0, 100.0);
     o.sigma_rotation = args.getDouble("--sigma-r", 0.01, 0.0, 3.0);
@@ -81,8 +81,8 @@ int runSimulateGraph(int argc, char** argv) {
       truth.setPoses(simulated.truth);
       io::writeGraph(args.get("--truth"), truth, io::GraphFormat::G2o);
     }
-    std::printf("wrote %s: %d poses, %d odometry and %d loop edges\n", args.positionals[0].c_str(),
-                o.num_poses, simulated.odometry_edges, simulated.loop_edges);
+    std::printf("wrote %s: %d poses, %d odometry and %d loop edges\n", args.positionals[0].c_str(), o.num_poses,
+                simulated.odometry_edges, simulated.loop_edges);
     return 0;
   });
 }

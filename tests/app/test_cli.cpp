@@ -1,6 +1,6 @@
 // App: `barymap optimize` and `barymap eval` end to end, as a user runs them.
-#include <barymap/io/graph_io.hpp>
 #include <barymap/backend/pose_graph.hpp>
+#include <barymap/io/graph_io.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
 
 #include <gtest/gtest.h>
@@ -20,9 +20,7 @@ struct CommandResult {
   std::string output;  // stdout + stderr
 };
 
-std::string testName() {
-  return ::testing::UnitTest::GetInstance()->current_test_info()->name();
-}
+std::string testName() { return ::testing::UnitTest::GetInstance()->current_test_info()->name(); }
 
 CommandResult run(const std::string& args) {
   const fs::path out = fs::temp_directory_path() / ("barymap_cli_out_" + testName() + ".txt");
@@ -57,7 +55,8 @@ TEST_F(Cli, OptimizeWritesGraphAndReportAndEvalMeasuresTheGain) {
   truth.setPoses(sim.truth);
   barymap::io::writeGraph(path("truth.g2o"), truth, barymap::io::GraphFormat::G2o);
 
-  const CommandResult opt = run("optimize " + path("in.g2o") + " -o " + path("out.g2o") + " --report " + path("r.json"));
+  const CommandResult opt =
+      run("optimize " + path("in.g2o") + " -o " + path("out.g2o") + " --report " + path("r.json"));
   ASSERT_EQ(opt.code, 0) << opt.output;
   EXPECT_NE(opt.output.find("objective 0.5*chi2"), std::string::npos);
   EXPECT_NE(opt.output.find("stage 1"), std::string::npos);

@@ -50,7 +50,8 @@ class Robustness : public ::testing::Test {
   std::string sequence() const {
     const std::string seq = path("seq");
     EXPECT_EQ(std::system((std::string(BARYMAP_EXE) + " simulate " + seq +
-                           " --scans 12 --beams 8 --azimuth-res 1 > /dev/null 2>&1").c_str()),
+                           " --scans 12 --beams 8 --azimuth-res 1 > /dev/null 2>&1")
+                              .c_str()),
               0);
     return seq;
   }
@@ -63,7 +64,8 @@ void writeText(const std::string& file, const std::string& text) { std::ofstream
 std::string chain(const std::string& t, const std::string& extra = "") {
   const std::string info = " 1 0 0 0 0 0 1 0 0 0 0 1 0 0 0 1 0 0 1 0 1";
   return "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 1\nVERTEX_SE3:QUAT 2 2 0 0 0 0 0 1\n"
-         "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1" + info + "\nEDGE_SE3:QUAT 1 2 " + t + " 0 0 0 0 0 1" + info + "\n" + extra;
+         "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1" +
+         info + "\nEDGE_SE3:QUAT 1 2 " + t + " 0 0 0 0 0 1" + info + "\n" + extra;
 }
 
 TEST_F(Robustness, GeodeticOriginOutOfRangeIsAUsageError) {
@@ -231,7 +233,10 @@ TEST_F(Robustness, AWriteThatFailsLeavesThePreviousCompleteSet) {
                             " -o " + path("out") + " --quiet " + args + "' > " + path("full.log") + " 2>&1";
     return WEXITSTATUS(std::system(cmd.c_str()));
   };
-  EXPECT_NE(limited("--set map.voxel_size=0.05 --set scale.spill_map_clouds=false --set scale.spill_registration_clouds=false"), 0)
+  EXPECT_NE(
+      limited(
+          "--set map.voxel_size=0.05 --set scale.spill_map_clouds=false --set scale.spill_registration_clouds=false"),
+      0)
       << slurp(path("full.log"));
   EXPECT_NE(slurp(path("full.log")).find("failed"), std::string::npos) << slurp(path("full.log"));
   EXPECT_EQ(slurp(path("out/report.json")), report);

@@ -1,6 +1,6 @@
 // Back end: signed volumes and barycentric coefficients against closed forms and invariances.
-#include "paper/barycentric.hpp"
 #include <barymap/backend/se3.hpp>
+#include "paper/barycentric.hpp"
 
 #include <gtest/gtest.h>
 
@@ -39,8 +39,8 @@ TEST(Barycentric, GeneralRoutineMatchesClosedFormOnReferenceTetrahedron) {
 TEST(Barycentric, CoordinatesReproduceThePointOnRandomTetrahedra) {
   std::mt19937 rng(7);
   for (int k = 0; k < 200; ++k) {
-    const Eigen::Vector3d v0 = randomVector(rng, 5), v1 = randomVector(rng, 5),
-                          v2 = randomVector(rng, 5), v3 = randomVector(rng, 5);
+    const Eigen::Vector3d v0 = randomVector(rng, 5), v1 = randomVector(rng, 5), v2 = randomVector(rng, 5),
+                          v3 = randomVector(rng, 5);
     if (std::abs(signedVolume(v0, v1, v2, v3)) < 1e-2) continue;
     const Eigen::Vector3d q = randomVector(rng, 10);
     const Eigen::Vector4d w = barycentricCoordinates(q, v0, v1, v2, v3);
@@ -67,8 +67,7 @@ TEST(Barycentric, CoordinatesInvariantUnderRotationTranslationAndScaling) {
 
 TEST(Barycentric, DegenerateTetrahedronIsRejected) {
   const Eigen::Vector3d o(0, 0, 0), x(1, 0, 0), y(0, 1, 0), xy(1, 1, 0);
-  EXPECT_THROW(barycentricCoordinates(Eigen::Vector3d(0.3, 0.2, 0.1), o, x, y, xy),
-               std::invalid_argument);
+  EXPECT_THROW(barycentricCoordinates(Eigen::Vector3d(0.3, 0.2, 0.1), o, x, y, xy), std::invalid_argument);
 }
 
 TEST(Barycentric, EightEdgeEquationsHoldForTrueFramesOfAnyScale) {

@@ -44,8 +44,7 @@ std::vector<std::pair<int, int>> randomPattern(int n, int components, int extra,
 
 // Fills the system with a random symmetric positive definite matrix on its pattern (sums of
 // J^T J over the pairs plus a diagonal shift) and random right-hand sides; returns it dense.
-Eigen::MatrixXd fillRandom(BlockSystem& system, const std::vector<std::pair<int, int>>& pairs,
-                           std::mt19937& rng) {
+Eigen::MatrixXd fillRandom(BlockSystem& system, const std::vector<std::pair<int, int>>& pairs, std::mt19937& rng) {
   const int B = system.blockSize(), n = system.numBlocks();
   std::normal_distribution<double> g;
   auto random = [&](int r, int c) {
@@ -146,7 +145,8 @@ TEST(BlockCholesky, TasksCoverTheEliminationTreeOnce) {
   // children; the solve's row slots point into the task's own list of top rows.
   std::mt19937 rng(5);
   std::vector<std::vector<std::pair<int, int>>> patterns = {tubePattern(3000, 3), tubePattern(600, 3)};
-  for (int trial = 0; trial < 6; ++trial) patterns.push_back(randomPattern(50 + 97 * trial, 1 + trial % 3, 80 * trial, rng));
+  for (int trial = 0; trial < 6; ++trial)
+    patterns.push_back(randomPattern(50 + 97 * trial, 1 + trial % 3, 80 * trial, rng));
   for (const auto& pairs : patterns) {
     int n = 0;
     for (const auto& [a, b] : pairs) n = std::max(n, std::max(a, b) + 1);
@@ -182,7 +182,8 @@ TEST(BlockCholesky, TasksCoverTheEliminationTreeOnce) {
       ASSERT_EQ(task_of[tasks[t].root], static_cast<int>(t));
       ASSERT_EQ(tasks[t].num_children, children[t]);
     }
-    for (int s = 0; s < static_cast<int>(sns.size()); ++s) ASSERT_GE(task_of[s], 0) << "supernode " << s << " in no task";
+    for (int s = 0; s < static_cast<int>(sns.size()); ++s)
+      ASSERT_GE(task_of[s], 0) << "supernode " << s << " in no task";
     for (int t = 0; t < sym.numSubtreeTasks(); ++t) {
       const int first = sym.taskTopStart()[t], count = sym.taskTopStart()[t + 1] - first;
       std::set<int> listed(sym.taskTopRows().begin() + first, sym.taskTopRows().begin() + first + count);
@@ -284,7 +285,8 @@ TEST(Factorization, BothTypesMatchDenseCholeskyThroughTheInterface) {
     BlockSystem reference(2, n, pairs, 2);
     const Eigen::MatrixXd dense = fillRandom(reference, pairs, rng);
     const std::unique_ptr<barymap::detail::Factorization> later = f->sharingAnalysis();
-    later->factorizeLater(2, [&](BlockSystem& s) { s.values() = reference.values(); }, "later");
+    later->factorizeLater(
+        2, [&](BlockSystem& s) { s.values() = reference.values(); }, "later");
     const Eigen::MatrixXd x = later->solve(reference.rhs());
     EXPECT_LT((x - dense.llt().solve(reference.rhs())).norm(), 1e-9 * (1.0 + x.norm())) << toString(type);
   }
@@ -297,9 +299,12 @@ TEST(Factorization, AFailedLaterFactorisationThrowsOnSolveWithItsName) {
     const std::unique_ptr<barymap::detail::Factorization> f = barymap::detail::makeFactorization(type);
     f->analyze(4, pairs, 2);  // block 3 is never constrained
     try {
-      f->factorizeLater(2, [](BlockSystem& s) {
-        for (int i = 0; i < 3; ++i) s.addDiagonal(i, Eigen::Matrix2d::Identity());
-      }, "stage X");
+      f->factorizeLater(
+          2,
+          [](BlockSystem& s) {
+            for (int i = 0; i < 3; ++i) s.addDiagonal(i, Eigen::Matrix2d::Identity());
+          },
+          "stage X");
       f->solve(Eigen::MatrixXd::Zero(8, 1));
       ADD_FAILURE() << toString(type) << ": no error";
     } catch (const std::runtime_error& e) {

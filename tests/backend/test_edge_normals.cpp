@@ -4,8 +4,8 @@
 
 #include <barymap/backend/se3.hpp>
 
-#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
+#include <Eigen/Eigenvalues>
 
 #include <algorithm>
 #include <random>
@@ -43,17 +43,17 @@ TEST(RotationRows, WeightMatrixMatchesTheEigenDefinition) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   // Eigenvalue triples: isotropic, mildly and strongly anisotropic (one eigenvalue above the sum
   // of the others: its weight is floored), singular, and one slightly negative.
-  const std::vector<Eigen::Vector3d> spectra = {
-      {400, 400, 400}, {400, 400, 99},   {1, 2, 3},       {1e4, 1, 1},
-      {2e9, 1, 2},     {5, 5, 0},        {10, 3, -1e-9},  {1e-6, 2e-6, 1.5e-6}};
+  const std::vector<Eigen::Vector3d> spectra = {{400, 400, 400}, {400, 400, 99}, {1, 2, 3},      {1e4, 1, 1},
+                                                {2e9, 1, 2},     {5, 5, 0},      {10, 3, -1e-9}, {1e-6, 2e-6, 1.5e-6}};
   for (const Eigen::Vector3d& lambda : spectra) {
     for (int trial = 0; trial < 20; ++trial) {
       const Eigen::Matrix3d V = randomRotation(rng);
       const Eigen::Matrix3d omega = V * lambda.asDiagonal() * V.transpose();
       const Eigen::Matrix3d expected = weightByDefinition(omega);
       const Eigen::Matrix3d W = rotationRows(informationWithRotationPart(omega)).W;
-      EXPECT_LE((W - expected).norm(), 1e-9 * expected.norm())
-          << "eigenvalues " << lambda.transpose() << "\nW\n" << W << "\nexpected\n" << expected;
+      EXPECT_LE((W - expected).norm(), 1e-9 * expected.norm()) << "eigenvalues " << lambda.transpose() << "\nW\n"
+                                                               << W << "\nexpected\n"
+                                                               << expected;
     }
   }
 }
@@ -65,7 +65,8 @@ TEST(RotationRows, NormalBlockReproducesTheRotationInformationToFirstOrder) {
   std::normal_distribution<double> n;
   for (int trial = 0; trial < 50; ++trial) {
     const Eigen::Matrix3d V = randomRotation(rng);
-    const Eigen::Vector3d lambda(1.0 + 9.0 * std::abs(n(rng)), 1.0 + 9.0 * std::abs(n(rng)), 1.0 + 9.0 * std::abs(n(rng)));
+    const Eigen::Vector3d lambda(1.0 + 9.0 * std::abs(n(rng)), 1.0 + 9.0 * std::abs(n(rng)),
+                                 1.0 + 9.0 * std::abs(n(rng)));
     const Eigen::Matrix3d omega = V * lambda.asDiagonal() * V.transpose();
     if (2.0 * lambda.maxCoeff() >= lambda.sum()) continue;  // a floored weight: not exact
     const RotationRows rows = rotationRows(informationWithRotationPart(omega));

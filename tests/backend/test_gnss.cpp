@@ -33,7 +33,8 @@ TEST(Gnss, FusedErrorFarBelowBothOdometryAndFixes) {
     // Refinement reaches at least as good.
     SolveOptions refine;
     refine.refine_iterations = 10;
-    const double refined = absoluteTrajectoryError(solveWithGnss(d.graph, d.fixes, refine).T_world_node, d.truth_enu, false).rmse;
+    const double refined =
+        absoluteTrajectoryError(solveWithGnss(d.graph, d.fixes, refine).T_world_node, d.truth_enu, false).rmse;
     EXPECT_LT(refined, fused * 1.02);
   }
 }
@@ -88,11 +89,13 @@ TEST(Gnss, LeverArmOfTheAntennaIsTakenOut) {
   arm.lever_arm = Eigen::Vector3d(0.8, -0.3, 1.6);
   std::vector<GnssFix> at_antenna = d.fixes;
   for (GnssFix& f : at_antenna) f.enu += d.truth_enu[f.node].linear() * arm.lever_arm;
-  const double at_nodes = absoluteTrajectoryError(solveWithGnss(d.graph, d.fixes).T_world_node, d.truth_enu, false).rmse;
+  const double at_nodes =
+      absoluteTrajectoryError(solveWithGnss(d.graph, d.fixes).T_world_node, d.truth_enu, false).rmse;
   const SolveResult told = solveWithGnss(d.graph, at_antenna, {}, arm);
   ASSERT_EQ(told.status, SolveStatus::Ok) << told.message;
   const double with_arm = absoluteTrajectoryError(told.T_world_node, d.truth_enu, false).rmse;
-  const double without_arm = absoluteTrajectoryError(solveWithGnss(d.graph, at_antenna).T_world_node, d.truth_enu, false).rmse;
+  const double without_arm =
+      absoluteTrajectoryError(solveWithGnss(d.graph, at_antenna).T_world_node, d.truth_enu, false).rmse;
   EXPECT_NEAR(with_arm, at_nodes, 0.02);
   EXPECT_GT(without_arm, at_nodes + 0.5);
 }

@@ -52,7 +52,8 @@ TEST(Metrics, SimilarityAlignmentRecoversScale) {
   const AbsoluteError noisy = absoluteTrajectoryError(scaled, truth, Alignment::Similarity);
   for (double f : {0.99, 0.999, 1.001, 1.01}) {
     std::vector<Eigen::Vector3d> from, to;
-    for (size_t k = 0; k < scaled.size(); ++k) from.push_back(scaled[k].translation()), to.push_back(truth[k].translation());
+    for (size_t k = 0; k < scaled.size(); ++k)
+      from.push_back(scaled[k].translation()), to.push_back(truth[k].translation());
     Similarity other = alignSimilarity(from, to);
     other.scale *= f;
     // Re-fit the translation for the changed scale (the centroids must still coincide).

@@ -45,7 +45,8 @@ TEST(Optimize, BlockCholeskyAndCholmodGiveTheSameSolutionInEveryMode) {
     const SolveResult a = solve(s.graph, block), b = solve(s.graph, cholmod);
     ASSERT_EQ(a.status, SolveStatus::Ok) << a.message;
     ASSERT_EQ(b.status, SolveStatus::Ok) << b.message;
-    EXPECT_LT(maxPositionGap(a.T_world_node, b.T_world_node), c.tolerance) << toString(c.mode) << " refine " << c.refine;
+    EXPECT_LT(maxPositionGap(a.T_world_node, b.T_world_node), c.tolerance)
+        << toString(c.mode) << " refine " << c.refine;
     EXPECT_NEAR(a.objective_final, b.objective_final, 1e-6 * a.objective_final) << toString(c.mode);
     // And both are the solution, not just equal: far below dead reckoning in the default mode.
     if (c.mode == Mode::Linear) {
@@ -138,8 +139,7 @@ TEST(Optimize, ExtremeInformationNeverMakesTheLinearResultWorseThanItsInput) {
   EXPECT_GT(r.objective_linear, 10.0 * r.objective_initial) << "the case must bite";
   EXPECT_LE(r.objective_final, r.objective_initial);
   EXPECT_NE(r.message.find("input poses are kept"), std::string::npos) << r.message;
-  for (int i = 0; i < g.numNodes(); ++i)
-    EXPECT_TRUE(r.T_world_node[i].isApprox(g.nodes()[i].T_world_node, 1e-9)) << i;
+  for (int i = 0; i < g.numNodes(); ++i) EXPECT_TRUE(r.T_world_node[i].isApprox(g.nodes()[i].T_world_node, 1e-9)) << i;
   const SolveResult refined = solve(g, refine);
   EXPECT_LE(refined.objective_final, r.objective_initial * (1 + 1e-9));
   // The paper mode is reported as published, whatever it gives.

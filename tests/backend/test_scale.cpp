@@ -1,7 +1,7 @@
 // Back end: the cubic, the quartic and the map scale rho.
-#include "paper/scale.hpp"
 #include <barymap/backend/solve.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
+#include "paper/scale.hpp"
 
 #include <gtest/gtest.h>
 

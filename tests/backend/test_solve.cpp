@@ -1,15 +1,15 @@
 // Back end: every mode against independent truth (noise-free graphs are solved exactly; noisy
 // ones far better than dead reckoning), frames, anchors and bad graphs.
-#include "frames.hpp"
 #include <barymap/backend/metrics.hpp>
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
+#include "frames.hpp"
 
+#include <gtest/gtest.h>
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
-#include <gtest/gtest.h>
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -181,8 +181,7 @@ TEST(Solve, AnchorKeepsItsInputPoseAndIdsNeedNotBeContiguous) {
   const auto sim = sim::simulatePoseGraph(o);
   // Same graph with ids 1000, 1003, 1006, ... and an arbitrary input frame.
   PoseGraph g;
-  const Eigen::Isometry3d T_frame = makeIsometry(expSO3(Eigen::Vector3d(0.3, -1.2, 2.0)),
-                                                 Eigen::Vector3d(100, -50, 7));
+  const Eigen::Isometry3d T_frame = makeIsometry(expSO3(Eigen::Vector3d(0.3, -1.2, 2.0)), Eigen::Vector3d(100, -50, 7));
   for (const Node& n : sim.graph.nodes()) g.addNode(1000 + 3 * n.id, T_frame * sim.truth[n.id]);
   for (const Edge& e : sim.graph.edges())
     g.addEdge(1000 + 3 * e.from, 1000 + 3 * e.to, e.T_from_to, e.information, e.kind);
@@ -314,9 +313,9 @@ TEST(Frames, ProjectionIsTheNearestRotationForEveryKindOfMatrix) {
     for (int i = 0; i < 9; ++i) noise(i) = g(rng);
     const double scales[] = {1e-3, 0.05, 0.5, 3.0};
     Eigen::Matrix3d M = (0.2 + k % 5) * R0 + scales[k % 4] * noise;
-    if (k % 9 == 0) M.col(0) = -M.col(0);                    // a reflection
-    if (k % 11 == 0) M.col(2) = 1e-9 * M.col(1);              // nearly singular
-    if (k % 13 == 0) M.row(1).setZero();                      // singular
+    if (k % 9 == 0) M.col(0) = -M.col(0);         // a reflection
+    if (k % 11 == 0) M.col(2) = 1e-9 * M.col(1);  // nearly singular
+    if (k % 13 == 0) M.row(1).setZero();          // singular
     const Eigen::Matrix3d R = projectToRotation(M);
     EXPECT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).norm(), 1e-12) << k;
     EXPECT_NEAR(R.determinant(), 1.0, 1e-12) << k;

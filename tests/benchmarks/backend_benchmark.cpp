@@ -9,9 +9,9 @@
 //     time on a line, then the median: what tests/benchmarks/gtsam_side_by_side.py --in-process
 //     compares with GTSAM's runs, which also share one process.
 #include <barymap/backend/metrics.hpp>
-#include <barymap/backend/timing.hpp>
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
+#include <barymap/backend/timing.hpp>
 #include <barymap/io/graph_io.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
 
@@ -44,7 +44,10 @@ struct Row {
 
 void print(const Row& r, double ceres_seconds) {
   std::printf("%-26s %-26s %10.4f s %16.6f", r.graph.c_str(), r.method.c_str(), r.seconds, r.objective);
-  if (r.ate >= 0) std::printf("  ATE %8.4f m", r.ate); else std::printf("  %14s", "");
+  if (r.ate >= 0)
+    std::printf("  ATE %8.4f m", r.ate);
+  else
+    std::printf("  %14s", "");
   if (ceres_seconds > 0) std::printf("  ceres/this %7.1fx", ceres_seconds / r.seconds);
   if (r.peak_mb >= 0) std::printf("  peak %7.0f MB", r.peak_mb);
   std::printf("\n");
@@ -150,7 +153,7 @@ void benchmarkGraph(const std::string& name, const PoseGraph& g, const std::vect
   print(input, 0.0);
   if (ceres_row) print(*ceres_row, 0.0);
   for (const Method& method : {Method{Mode::Linear, 0, 1}, Method{Mode::Linear, 0, 3}, Method{Mode::Linear, 10, 1},
-                                Method{Mode::Paper, 0, 1}}) {
+                               Method{Mode::Paper, 0, 1}}) {
     if (method.mode == Mode::Paper && g.numNodes() > 200000) continue;  // same system as linear's stage 2
     if (method.rounds > 1 && g.numNodes() > 200000) continue;
     const Row r = isolated ? runIsolated(name, g, method, truth) : runMode(name, g, method, truth);
@@ -179,8 +182,8 @@ int repeatSolves(const std::string& path, int runs, int refine) {
   }
   std::vector<double> sorted = seconds;
   std::sort(sorted.begin(), sorted.end());
-  std::printf("median %.6f s (min %.6f, max %.6f, %d runs)\n", sorted[sorted.size() / 2], sorted.front(),
-              sorted.back(), runs);
+  std::printf("median %.6f s (min %.6f, max %.6f, %d runs)\n", sorted[sorted.size() / 2], sorted.front(), sorted.back(),
+              runs);
   return 0;
 }
 
@@ -192,15 +195,18 @@ int main(int argc, char** argv) {
   std::vector<int> sizes = {1000, 10000, 100000};
   int ceres_max_nodes = 20000;
   for (int k = 1; k < argc; ++k) {
-    if (!std::strcmp(argv[k], "--with-1m")) sizes.push_back(1000000);
+    if (!std::strcmp(argv[k], "--with-1m"))
+      sizes.push_back(1000000);
     else if (!std::strcmp(argv[k], "--sizes") && k + 1 < argc) {
       sizes.clear();
       std::stringstream ss(argv[++k]);
       for (std::string s; std::getline(ss, s, ',');) sizes.push_back(std::stoi(s));
-    } else if (!std::strcmp(argv[k], "--ceres-max-nodes") && k + 1 < argc) ceres_max_nodes = std::stoi(argv[++k]);
+    } else if (!std::strcmp(argv[k], "--ceres-max-nodes") && k + 1 < argc)
+      ceres_max_nodes = std::stoi(argv[++k]);
     else {
-      std::fprintf(stderr, "usage: backend_benchmark [--sizes N,N,...] [--with-1m] [--ceres-max-nodes N]\n"
-                           "       backend_benchmark --repeat GRAPH.g2o N [--refine R]\n");
+      std::fprintf(stderr,
+                   "usage: backend_benchmark [--sizes N,N,...] [--with-1m] [--ceres-max-nodes N]\n"
+                   "       backend_benchmark --repeat GRAPH.g2o N [--refine R]\n");
       return 2;
     }
   }
@@ -228,8 +234,7 @@ int main(int argc, char** argv) {
     o.sigma_translation = 0.02;
     const Stopwatch watch;
     const sim::SimulatedPoseGraph s = sim::simulatePoseGraph(o);
-    std::printf("generated %d poses, %d loop edges (%.2f s)\n", n, s.loop_edges,
-                watch.elapsed());
+    std::printf("generated %d poses, %d loop edges (%.2f s)\n", n, s.loop_edges, watch.elapsed());
     benchmarkGraph("generated " + std::to_string(n), s.graph, &s.truth, true, ceres_max_nodes);
   }
   return 0;

@@ -48,8 +48,8 @@ CeresOutcome solveWithCeres(const PoseGraph& graph, int anchor_index) {
   for (const Edge& e : graph.edges()) {
     auto* cost = new ceres::AutoDiffCostFunction<RelativePoseError, 6, 3, 4, 3, 4>(
         new RelativePoseError(e.T_from_to, e.information));
-    problem.AddResidualBlock(cost, nullptr, p[e.from].data(), q[e.from].coeffs().data(),
-                             p[e.to].data(), q[e.to].coeffs().data());
+    problem.AddResidualBlock(cost, nullptr, p[e.from].data(), q[e.from].coeffs().data(), p[e.to].data(),
+                             q[e.to].coeffs().data());
     problem.SetManifold(q[e.from].coeffs().data(), quaternion_manifold);
     problem.SetManifold(q[e.to].coeffs().data(), quaternion_manifold);
   }

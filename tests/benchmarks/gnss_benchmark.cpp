@@ -110,7 +110,8 @@ int main(int argc, char** argv) {
       lh += e.head<2>().squaredNorm(), lv += e.z() * e.z();
     }
     if (std::getenv("GNSS_DEBUG"))
-      std::printf("      linear horizontal %.3f vertical %.3f\n", std::sqrt(lh / d.truth_enu.size()), std::sqrt(lv / d.truth_enu.size()));
+      std::printf("      linear horizontal %.3f vertical %.3f\n", std::sqrt(lh / d.truth_enu.size()),
+                  std::sqrt(lv / d.truth_enu.size()));
     sum_linear += a_lin, worst_linear = std::max(worst_linear, a_lin), sum_refined += a_ref;
     std::printf("%5d %11.2f%% %12.3f %12.3f %12.3f %10.4f %12.3f\n", s, 100 * fused.drift, fix_rms, a_lin, a_ref,
                 fused.seconds, h);

@@ -1,15 +1,15 @@
 // Benchmark: outlier rejection on the shared graphs with 10 % of the loop edges replaced by false
-// loops (`outlier_benchmark [fraction] [seeds]`). Prints, per graph and seed: false loops dropped, true edges dropped, rejection time next to
-// the solve time, and (sphere2500) the ATE against a solve with exactly the false loops removed.
+// loops (`outlier_benchmark [fraction] [seeds]`). Prints, per graph and seed: false loops dropped, true edges dropped,
+// rejection time next to the solve time, and (sphere2500) the ATE against a solve with exactly the false loops removed.
 #include <barymap/backend/metrics.hpp>
-#include <barymap/backend/timing.hpp>
 #include <barymap/backend/outliers.hpp>
 #include <barymap/backend/solve.hpp>
+#include <barymap/backend/timing.hpp>
 #include <barymap/io/graph_io.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
 
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <set>
 
@@ -43,8 +43,8 @@ int main(int argc, char** argv) {
       if (std::getenv("OUTLIER_DEBUG"))
         for (int e : false_edges)
           if (!r.verdicts[e].rejected)
-            std::printf("  kept false edge %d (%d-%d): %d alternatives, %d agree\n", e, g.edges()[e].from, g.edges()[e].to,
-                        r.verdicts[e].alternatives, r.verdicts[e].agreeing);
+            std::printf("  kept false edge %d (%d-%d): %d alternatives, %d agree\n", e, g.edges()[e].from,
+                        g.edges()[e].to, r.verdicts[e].alternatives, r.verdicts[e].agreeing);
       const Stopwatch watch;
       const SolveResult solved = solve(withoutRejectedEdges(g, r));
       const double solve_seconds = watch.elapsed();
@@ -58,8 +58,8 @@ int main(int argc, char** argv) {
         ate_clean = absoluteTrajectoryError(reference.T_world_node, truth).rmse;
       }
       std::printf("%-20s %4u %8zu %11.1f%% %11.2f%% %10.4f %10.4f %12.4f %12.4f%s\n", file, seed, false_edges.size(),
-                  100.0 * false_dropped / false_edges.size(), 100.0 * true_dropped / (g.numEdges() - false_edges.size()),
-                  r.seconds, solve_seconds, ate, ate_clean,
+                  100.0 * false_dropped / false_edges.size(),
+                  100.0 * true_dropped / (g.numEdges() - false_edges.size()), r.seconds, solve_seconds, ate, ate_clean,
                   solved.status == SolveStatus::Failed ? ("  solve failed: " + solved.message).c_str() : "");
     }
   }

@@ -47,12 +47,15 @@ TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
       << slurp(dir.string() + ".sim.log");
   ASSERT_EQ(mapScans(seq, dir / "one_pass", ""), 0) << slurp((dir / "one_pass").string() + ".log");
   const std::string chunked = "--set scale.chunk_scans=40 --set scale.chunk_overlap=10";
-  ASSERT_EQ(mapScans(seq, dir / "two", chunked + " --set scale.workers=2"), 0) << slurp((dir / "two").string() + ".log");
-  ASSERT_EQ(mapScans(seq, dir / "one", chunked + " --set scale.workers=1"), 0) << slurp((dir / "one").string() + ".log");
+  ASSERT_EQ(mapScans(seq, dir / "two", chunked + " --set scale.workers=2"), 0)
+      << slurp((dir / "two").string() + ".log");
+  ASSERT_EQ(mapScans(seq, dir / "one", chunked + " --set scale.workers=1"), 0)
+      << slurp((dir / "one").string() + ".log");
 
   const double one_pass = ateAgainstTruth(dir / "one_pass", seq), two = ateAgainstTruth(dir / "two", seq);
   EXPECT_LT(two, 0.05);  // a path of ~100 m
-  EXPECT_LE(two, std::max(1.1 * one_pass, one_pass + 0.005)) << "chunked " << two << " m, one pass " << one_pass << " m";
+  EXPECT_LE(two, std::max(1.1 * one_pass, one_pass + 0.005))
+      << "chunked " << two << " m, one pass " << one_pass << " m";
   EXPECT_LT(maxPoseDifference(dir / "one" / "poses_kitti.txt", dir / "two" / "poses_kitti.txt"), 1e-9);
   // Keyframe clouds spilled to a temporary file (the default) or kept in memory: the same run.
   const std::string in_memory = " --set scale.spill_map_clouds=false --set scale.spill_registration_clouds=false";
@@ -63,10 +66,12 @@ TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
   // thread (default scale.workers: the machine's cores); on one thread the same run.
   ASSERT_EQ(mapScans(seq, dir / "one_pass_one_thread", "--set scale.workers=1"), 0)
       << slurp((dir / "one_pass_one_thread").string() + ".log");
-  EXPECT_EQ(maxPoseDifference(dir / "one_pass" / "poses_kitti.txt", dir / "one_pass_one_thread" / "poses_kitti.txt"), 0.0);
+  EXPECT_EQ(maxPoseDifference(dir / "one_pass" / "poses_kitti.txt", dir / "one_pass_one_thread" / "poses_kitti.txt"),
+            0.0);
   EXPECT_EQ(slurp(dir / "one_pass" / "map.pcd"), slurp(dir / "one_pass_one_thread" / "map.pcd"));
   for (const char* run : {"one_pass", "two"}) {
-    EXPECT_EQ(maxPoseDifference(dir / run / "poses_kitti.txt", dir / (std::string(run) + "_memory") / "poses_kitti.txt"), 0.0)
+    EXPECT_EQ(
+        maxPoseDifference(dir / run / "poses_kitti.txt", dir / (std::string(run) + "_memory") / "poses_kitti.txt"), 0.0)
         << run;
     EXPECT_EQ(slurp(dir / run / "map.pcd"), slurp(dir / (std::string(run) + "_memory") / "map.pcd")) << run;
   }
@@ -103,7 +108,8 @@ TEST(ChunkedMapping, UnreadableScansWhereAChunkStarts) {
   ASSERT_EQ(run("simulate " + seq.string() + " --scans 60 --laps 1 --seed 5 --quiet", dir.string() + ".sim.log"), 0)
       << slurp(dir.string() + ".sim.log");
   for (const char* name : {"000030.pcd", "000031.pcd"}) std::ofstream(seq / "scans" / name) << "corrupted by the test";
-  ASSERT_EQ(mapScans(seq, dir / "out", "--set scale.chunk_scans=30 --set scale.chunk_overlap=5 --set scale.workers=2"), 3)
+  ASSERT_EQ(mapScans(seq, dir / "out", "--set scale.chunk_scans=30 --set scale.chunk_overlap=5 --set scale.workers=2"),
+            3)
       << slurp((dir / "out").string() + ".log");
   EXPECT_LT(ateAgainstTruth(dir / "out", seq), 0.05);  // a path of ~70 m
   const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string()).T_world_pose;

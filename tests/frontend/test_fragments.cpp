@@ -34,9 +34,9 @@ struct Workspace {
   fs::path seq() const { return dir / "seq"; }
   fs::path fragment(const std::string& range) const { return dir / ("frag_" + range.substr(0, range.find(':'))); }
   int chunk(const std::string& range, const fs::path& out, const std::string& args = "") const {
-    return run("map-chunk " + (seq() / "scans").string() + " --range " + range + " -o " + out.string() + " --quiet " +
-                   args,
-               out.string() + ".log");
+    return run(
+        "map-chunk " + (seq() / "scans").string() + " --range " + range + " -o " + out.string() + " --quiet " + args,
+        out.string() + ".log");
   }
   // Merges the fragments into `out`; the log holds what it printed.
   int merge(const std::vector<fs::path>& fragments, const fs::path& out) const {
@@ -70,7 +70,8 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
   EXPECT_EQ(report["status"].as<std::string>(), "ok");
   int across = 0;
   for (const auto& attempt : report["loops"]["attempts"])
-    across += attempt["accepted"].as<bool>() && attempt["query_scan"].as<int>() >= 60 && attempt["candidate_scan"].as<int>() < 30;
+    across += attempt["accepted"].as<bool>() && attempt["query_scan"].as<int>() >= 60 &&
+              attempt["candidate_scan"].as<int>() < 30;
   EXPECT_GE(across, 1) << "no loop from the last fragment back to the first";
   // A fragment says what it is.
   const YAML::Node manifest = YAML::LoadFile((w.fragment("30") / "manifest.yaml").string());
@@ -98,9 +99,8 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
     EXPECT_EQ(w.merge({w.fragment("0"), copy, w.fragment("60")}, d / (name + "_out")), 1);
     return slurp((d / (name + "_out")).string() + ".log");
   };
-  std::string log = broken("truncated", [](const fs::path& f) {
-    fs::resize_file(f / "clouds.bin", fs::file_size(f / "clouds.bin") - 100);
-  });
+  std::string log = broken(
+      "truncated", [](const fs::path& f) { fs::resize_file(f / "clouds.bin", fs::file_size(f / "clouds.bin") - 100); });
   EXPECT_NE(log.find("truncated"), std::string::npos) << log;
   EXPECT_NE(log.find("clouds.bin is "), std::string::npos) << log;
   log = broken("flipped", [](const fs::path& f) {
@@ -117,7 +117,8 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
 
   // A fragment of another configuration or sequence (short ranges: the checks come first).
   const fs::path other_config = d / "other_config";
-  ASSERT_EQ(w.chunk("30:32", other_config, "--set preprocess.voxel_size=0.3"), 0) << slurp(other_config.string() + ".log");
+  ASSERT_EQ(w.chunk("30:32", other_config, "--set preprocess.voxel_size=0.3"), 0)
+      << slurp(other_config.string() + ".log");
   ASSERT_EQ(w.merge({w.fragment("0"), other_config}, d / "config_out"), 1);
   log = slurp((d / "config_out").string() + ".log");
   EXPECT_NE(log.find("another configuration"), std::string::npos) << log;

@@ -11,9 +11,9 @@
 #include <barymap/io/point_cloud_io.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
+#include "../support/simulated_scan.hpp"
 #include "flann_kdtree.hpp"
 #include "parallel_gicp.hpp"
-#include "../support/simulated_scan.hpp"
 
 #include <pcl/io/ply_io.h>
 #include <pcl/kdtree/kdtree_flann.h>
@@ -21,13 +21,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <random>
-#include <cmath>
-#include <tuple>
 #include <set>
+#include <tuple>
 
 namespace barymap::frontend {
 namespace {
@@ -63,9 +63,9 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   r.registrations[11].ambiguous = false;
   const MappingStatus s = mappingStatus(r, 0.3);
   EXPECT_EQ(s.degraded_scans, 6);
-  EXPECT_EQ(s.unregistered, 3);  // 2, 4, 9
-  EXPECT_EQ(s.ambiguous, 1);     // 10
-  EXPECT_EQ(s.speed_jumps, 1);   // 11
+  EXPECT_EQ(s.unregistered, 3);    // 2, 4, 9
+  EXPECT_EQ(s.ambiguous, 1);       // 10
+  EXPECT_EQ(s.speed_jumps, 1);     // 11
   EXPECT_EQ(s.open_direction, 1);  // 5
   EXPECT_NEAR(s.degraded_share, 6.0 / 11.0, 1e-12);
   EXPECT_TRUE(s.degraded);
@@ -403,8 +403,8 @@ TEST(Registration, SimulatedPairFromDisturbedStartsInBothDirections) {
   const sim::ProceduralWorld world(o);
   const auto trajectory = sim::simulatedTrajectory(o);
   const Eigen::Isometry3d T_world_a = trajectory[20];
-  Eigen::Isometry3d T_world_b = T_world_a * makeIsometry(expSO3(Eigen::Vector3d(0, 0, 6 * M_PI / 180)),
-                                                         Eigen::Vector3d(1.2, 0.1, 0.0));
+  Eigen::Isometry3d T_world_b =
+      T_world_a * makeIsometry(expSO3(Eigen::Vector3d(0, 0, 6 * M_PI / 180)), Eigen::Vector3d(1.2, 0.1, 0.0));
   auto prepare = [&](const Eigen::Isometry3d& T, std::uint32_t seed) { return test::simulatedScan(world, o, T, seed); };
   const RegistrationCloud a = prepare(T_world_a, 1), b = prepare(T_world_b, 2);
   const Eigen::Isometry3d T_a_b = T_world_a.inverse() * T_world_b;
@@ -454,8 +454,10 @@ TEST(Registration, FlannKdTreeFindsPclsNeighboursToTheBit) {
   for (size_t i = 1; i < cloud->size(); i += 7) {
     if (!std::isfinite((*cloud)[i].x)) continue;
     PointT q = (*cloud)[i];
-    if (queries.size() % 5 == 0) q.x += 40.0f;  // far from every point
-    else if (queries.size() % 5 != 1) q.x += noise(rng), q.y += noise(rng), q.z += noise(rng);  // else on a point
+    if (queries.size() % 5 == 0)
+      q.x += 40.0f;  // far from every point
+    else if (queries.size() % 5 != 1)
+      q.x += noise(rng), q.y += noise(rng), q.z += noise(rng);  // else on a point
     queries.push_back(q);
   }
   int on_a_point = 0;

@@ -44,7 +44,8 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
       << slurp(dir.string() + ".sim.log");
   std::ofstream(dir / "seq" / "scans" / "000040.pcd") << "corrupted by the test";
   // A skipped scan makes the run partial: every output written, exit code 3.
-  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string(), dir.string() + ".map.log"), 3)
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string(), dir.string() + ".map.log"),
+            3)
       << slurp(dir.string() + ".map.log");
   const std::string log = slurp(dir.string() + ".map.log");
   EXPECT_NE(log.find("skipped 000040.pcd"), std::string::npos) << log;
@@ -98,7 +99,8 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
   EXPECT_LT(distances[distances.size() * 95 / 100], 0.20);
 
   EXPECT_EQ(slurp(dir / "out" / "preview.png").substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
-  for (const char* f : {"trajectory_tum.txt", "graph.g2o", "config_used.yaml"}) EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  for (const char* f : {"trajectory_tum.txt", "graph.g2o", "config_used.yaml"})
+    EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
   fs::remove_all(dir);
 }
 
@@ -291,9 +293,10 @@ TEST(MappingEndToEnd, LocalLasMatchesThePcd) {
   EXPECT_LT(worst, 0.0005 + 1e-6);
   EXPECT_EQ(las.wkt.rfind("LOCAL_CS[", 0), 0u) << las.wkt;
   // A bad format is a usage error naming it.
-  EXPECT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "o2").string() + " --set map.format=pcd,lass",
-                dir / "bad.log"),
-            2);
+  EXPECT_EQ(
+      run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "o2").string() + " --set map.format=pcd,lass",
+          dir / "bad.log"),
+      2);
   EXPECT_NE(slurp(dir / "bad.log").find("(did you mean las?)"), std::string::npos) << slurp(dir / "bad.log");
   fs::remove_all(dir);
 }
@@ -321,15 +324,18 @@ TEST(MappingEndToEnd, FiveFieldBinScansMapLikeTheirPcdAndTheDefaultWarns) {
     barymap::io::writePcdBinary((dir / "pcd" / "scans" / entry.path().filename()).string(), points);
   }
   const std::string flags = " --quiet --allow-degraded";
-  EXPECT_EQ(run("map " + (dir / "bin" / "scans").string() + " -o " + (dir / "wrong").string() + flags, dir / "wrong.log"), 0);
-  EXPECT_NE(slurp(dir / "wrong.log").find("looks like 5 floats per point"), std::string::npos) << slurp(dir / "wrong.log");
+  EXPECT_EQ(
+      run("map " + (dir / "bin" / "scans").string() + " -o " + (dir / "wrong").string() + flags, dir / "wrong.log"), 0);
+  EXPECT_NE(slurp(dir / "wrong.log").find("looks like 5 floats per point"), std::string::npos)
+      << slurp(dir / "wrong.log");
   ASSERT_EQ(run("map " + (dir / "bin" / "scans").string() + " -o " + (dir / "bin5").string() + flags +
                     " --set input.bin_fields=5",
                 dir / "bin5.log"),
             0)
       << slurp(dir / "bin5.log");
   EXPECT_EQ(slurp(dir / "bin5.log").find("looks like"), std::string::npos) << slurp(dir / "bin5.log");
-  ASSERT_EQ(run("map " + (dir / "pcd" / "scans").string() + " -o " + (dir / "pcd_out").string() + flags, dir / "pcd.log"), 0);
+  ASSERT_EQ(
+      run("map " + (dir / "pcd" / "scans").string() + " -o " + (dir / "pcd_out").string() + flags, dir / "pcd.log"), 0);
   const auto bin = barymap::io::readTrajectory((dir / "bin5" / "poses_kitti.txt").string());
   const auto pcd = barymap::io::readTrajectory((dir / "pcd_out" / "poses_kitti.txt").string());
   ASSERT_EQ(bin.T_world_pose.size(), 12u);
@@ -367,10 +373,10 @@ void expectAccurateOrDegraded(const std::string& name, const std::string& simula
     EXPECT_EQ(report["status"].as<std::string>(), "degraded");
     EXPECT_GT(report["degraded_scan_ranges"].size(), 0u);
     EXPECT_NE(log.find("degraded"), std::string::npos) << log;
-    EXPECT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out2").string() +
-                      " --quiet --allow-degraded",
-                  dir.string() + ".2.log"),
-              0)
+    EXPECT_EQ(
+        run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out2").string() + " --quiet --allow-degraded",
+            dir.string() + ".2.log"),
+        0)
         << slurp(dir.string() + ".2.log");
   }
   std::printf("[ %s ] exit %d, ATE %.3f m over %.1f m (%.2f %%)\n", name.c_str(), code, ate, path, 100 * ate / path);
@@ -404,7 +410,8 @@ double expectWithinOnePercent(const std::string& name, const std::string& simula
   std::vector<double> step_errors;
   for (size_t k = 1; k < gt.size(); ++k) {
     path += (gt[k].translation() - gt[k - 1].translation()).norm();
-    step_errors.push_back(((gt[k - 1].inverse() * gt[k]).translation() - (est[k - 1].inverse() * est[k]).translation()).norm());
+    step_errors.push_back(
+        ((gt[k - 1].inverse() * gt[k]).translation() - (est[k - 1].inverse() * est[k]).translation()).norm());
   }
   std::sort(step_errors.begin(), step_errors.end());
   const double median = step_errors[step_errors.size() / 2];
@@ -432,8 +439,9 @@ TEST(MappingEndToEnd, BareRoadOfRailsPolesAndTrees) {
 }
 
 TEST(MappingEndToEnd, SixteenBeamsBlockedSectorNoiseAndDropouts) {
-  expectWithinOnePercent("drive_16", "--route drive --scans 80 --spacing 7 --beams 16 --blocked-sector 90 "
-                                     "--range-noise-per-m 0.001 --dropout 0.1");
+  expectWithinOnePercent("drive_16",
+                         "--route drive --scans 80 --spacing 7 --beams 16 --blocked-sector 90 "
+                         "--range-noise-per-m 0.001 --dropout 0.1");
 }
 
 // Sweeps of 0.1 s at 15 m/s, with per-point time: deskewed (the default) within 1 %, and at most
@@ -476,7 +484,8 @@ TEST(MappingEndToEnd, ThreeKilometreRouteClosesItsLoop) {
   std::set<std::tuple<long, long, long>> voxels;
   for (const auto& p : map) {
     lo = lo.cwiseMin(p.getVector3fMap()), hi = hi.cwiseMax(p.getVector3fMap());
-    voxels.insert({std::lround(std::floor(p.x / 0.1)), std::lround(std::floor(p.y / 0.1)), std::lround(std::floor(p.z / 0.1))});
+    voxels.insert(
+        {std::lround(std::floor(p.x / 0.1)), std::lround(std::floor(p.y / 0.1)), std::lround(std::floor(p.z / 0.1))});
   }
   const Eigen::Vector3d cells = ((hi - lo).cast<double>() / 0.1).array() + 1.0;
   EXPECT_GT(cells.prod(), 2147483648.0);

@@ -47,8 +47,8 @@ struct Town {
   explicit Town(const std::string& name) : dir(fs::temp_directory_path() / name) {
     fs::remove_all(dir);
     for (int d = 0; d < 2; ++d)
-      EXPECT_EQ(run("simulate " + seq(d).string() + " --scans " + std::to_string(kScans) + " --laps 1 --seed 11 --drive " +
-                        std::to_string(d) + " --quiet",
+      EXPECT_EQ(run("simulate " + seq(d).string() + " --scans " + std::to_string(kScans) +
+                        " --laps 1 --seed 11 --drive " + std::to_string(d) + " --quiet",
                     dir.string() + ".sim.log"),
                 0)
           << slurp(dir.string() + ".sim.log");
@@ -83,12 +83,13 @@ Eigen::Isometry3d trueDrive1InDrive0() {
 
 // The scans of drive d (every `step`-th, every `thin`-th point) placed by the merged poses.
 pcl::PointCloud<pcl::PointXYZ>::Ptr driveCloud(const Town& town, int d, const std::vector<Eigen::Isometry3d>& poses,
-                                                int step, int thin) {
+                                               int step, int thin) {
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
   const barymap::test::SequenceFiles files = barymap::test::sequenceFiles(town.seq(d));
   for (int k = 0; k < kScans; k += step) {
     const Eigen::Isometry3d& T = poses[static_cast<size_t>(d * kScans + k)];
-    const std::vector<barymap::io::PointXYZI> points = barymap::io::readPcd(files.scans[static_cast<size_t>(k)].string());
+    const std::vector<barymap::io::PointXYZI> points =
+        barymap::io::readPcd(files.scans[static_cast<size_t>(k)].string());
     for (size_t i = 0; i < points.size(); i += static_cast<size_t>(thin)) {
       const Eigen::Vector3d p = T * Eigen::Vector3d(points[i].x, points[i].y, points[i].z);
       cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())));
@@ -168,8 +169,9 @@ TEST(MultiDrive, TwoDrivesOfOneTownWithGnssMergeIntoOneMapWhoseDrivesAgree) {
   // 0.013 m; 0.23 m with the fixes when the edges were weighed by the fitness alone).
   const double ate = jointAte(poses);
   const Agreement g = agreement(town, poses);
-  std::printf("two drives placed by GNSS: joint ATE %.4f m, map-to-map median %.4f m over %.0f %% of drive 1's points\n",
-              ate, g.median, 100 * g.overlap);
+  std::printf(
+      "two drives placed by GNSS: joint ATE %.4f m, map-to-map median %.4f m over %.0f %% of drive 1's points\n", ate,
+      g.median, 100 * g.overlap);
   EXPECT_LT(ate, 0.05);
   EXPECT_LT(g.median, 0.1);
   EXPECT_GT(g.overlap, 0.5);
@@ -202,8 +204,9 @@ TEST(MultiDrive, WithoutGnssAGivenTransformPlacesTheDriveAndTheLoopsCorrectIt) {
   const double ate = jointAte(poses);
   EXPECT_LT(ate, 0.05);
   const Agreement g = agreement(town, poses);
-  std::printf("two drives placed by a transform 1 m / 4 deg off: joint ATE %.4f m, map-to-map median %.4f m over %.0f %%\n",
-              ate, g.median, 100 * g.overlap);
+  std::printf(
+      "two drives placed by a transform 1 m / 4 deg off: joint ATE %.4f m, map-to-map median %.4f m over %.0f %%\n",
+      ate, g.median, 100 * g.overlap);
   EXPECT_LT(g.median, 0.1);
 
   // Nothing places drive 2: a usage error naming it.

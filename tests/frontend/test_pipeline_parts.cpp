@@ -11,8 +11,8 @@
 #include <barymap/backend/se3.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
-#include "spill_file.hpp"
 #include "../support/simulated_scan.hpp"
+#include "spill_file.hpp"
 
 #include <gtest/gtest.h>
 
@@ -156,8 +156,8 @@ TEST(Odometry, TheOverlapNeededFollowsTheRecentMatches) {
   std::sort(ratios.begin(), ratios.end());
   const double median = ratios[ratios.size() / 2];
   ASSERT_GT(median, 0.5);
-  EXPECT_DOUBLE_EQ(odometry.minInlierRatio(), std::max(c.registration.min_inlier_ratio,
-                                                       c.registration.min_inlier_share * median));
+  EXPECT_DOUBLE_EQ(odometry.minInlierRatio(),
+                   std::max(c.registration.min_inlier_ratio, c.registration.min_inlier_share * median));
 }
 
 // A step whose speed jumps and jumps back at once is marked: scan 7 stamped 0.06 s early makes
@@ -227,11 +227,11 @@ TEST(Registration, DetectsADegenerateCorridor) {
       PointT p;
       p.x = static_cast<float>(-20 + 0.2 * i);
       p.y = static_cast<float>(-2 + 0.2 * j), p.z = -1.5f;
-      corridor->push_back(p);                       // floor
+      corridor->push_back(p);  // floor
       p.y = -2.0f, p.z = static_cast<float>(-1.5 + 0.15 * j);
-      corridor->push_back(p);                       // left wall
+      corridor->push_back(p);  // left wall
       p.y = 2.0f;
-      corridor->push_back(p);                       // right wall
+      corridor->push_back(p);  // right wall
     }
   const MappingConfig c;
   Registration registration(c.registration);
@@ -277,14 +277,16 @@ TEST(LoopCloser, AcceptsARevisitWithTheTrueTransformAndTriesAPairOnce) {
   const int half = n / 2;  // two laps
   MappingConfig c;
   LoopCloser closer(c.loop_closure, c.registration, c.variance);
-  const Eigen::Isometry3d drift = makeIsometry(expSO3(Eigen::Vector3d(0, 0, 3 * M_PI / 180)), Eigen::Vector3d(0.6, -0.5, 0.1));
+  const Eigen::Isometry3d drift =
+      makeIsometry(expSO3(Eigen::Vector3d(0, 0, 3 * M_PI / 180)), Eigen::Vector3d(0.6, -0.5, 0.1));
   std::vector<Keyframe> keyframes;
   double travelled = 0.0;
   const int k0 = 12, q = half + k0;  // the same place on both laps
   for (int i = 0; i <= q; ++i) {
     if (i > 0) travelled += (s.truth[i].translation() - s.truth[i - 1].translation()).norm();
     const bool needed = std::abs(i - k0) <= c.loop_closure.submap_half_window || i == q;
-    keyframes.push_back({i, i >= half ? drift * s.truth[i] : s.truth[i], needed ? s.scan(i) : RegistrationCloud{}, travelled});
+    keyframes.push_back(
+        {i, i >= half ? drift * s.truth[i] : s.truth[i], needed ? s.scan(i) : RegistrationCloud{}, travelled});
     closer.addKeyframe(i, keyframes.back());
   }
   ASSERT_EQ(q % c.loop_closure.every_keyframes, 0);
@@ -328,7 +330,8 @@ TEST(GnssMatching, NearestKeyframeInTimeAsABruteForceSearch) {
   for (const TimedFix& f : fixes) {
     int best = -1;
     for (size_t k = 0; k < times.size(); ++k)
-      if (std::abs(times[k] - f.time) <= max_gap && (best < 0 || std::abs(times[k] - f.time) < std::abs(times[best] - f.time)))
+      if (std::abs(times[k] - f.time) <= max_gap &&
+          (best < 0 || std::abs(times[k] - f.time) < std::abs(times[best] - f.time)))
         best = static_cast<int>(k);
     if (best < 0) continue;
     ++matched;
@@ -343,7 +346,8 @@ TEST(GnssMatching, NearestKeyframeInTimeAsABruteForceSearch) {
   int outside = 0;
   for (const TimedFix& f : fixes) outside += f.time < times.front() - max_gap || f.time > times.back() + max_gap;
   int said_outside = 0;
-  for (const std::string& r : m.unmatched_reasons) said_outside += r.find("outside the scans' time range") != std::string::npos;
+  for (const std::string& r : m.unmatched_reasons)
+    said_outside += r.find("outside the scans' time range") != std::string::npos;
   EXPECT_EQ(said_outside, outside);
   EXPECT_GT(outside, 0);
   EXPECT_GT(m.unmatched, outside);  // gaps between keyframes too
@@ -385,7 +389,8 @@ TEST(KeyframeGraph, EdgeInformationAndTheGraphOfKeyframes) {
   EXPECT_DOUBLE_EQ(edgeInformation(v, 0.2, 200, 1.0)(0, 0), 10 * edgeInformation(v, 0.2, 20, 1.0)(0, 0));
 
   std::vector<Keyframe> keyframes(3);
-  for (int k = 0; k < 3; ++k) keyframes[k].scan = 10 * k + 3, keyframes[k].T_world.translation() = Eigen::Vector3d(k, 0, 0);
+  for (int k = 0; k < 3; ++k)
+    keyframes[k].scan = 10 * k + 3, keyframes[k].T_world.translation() = Eigen::Vector3d(k, 0, 0);
   const std::vector<KeyframeEdge> odometry = {{0, 1, keyframes[1].T_world, info}, {1, 2, keyframes[1].T_world, info}};
   const std::vector<KeyframeEdge> loops = {{0, 2, keyframes[2].T_world, info}};
   const PoseGraph g = keyframePoseGraph(keyframes, odometry, loops);

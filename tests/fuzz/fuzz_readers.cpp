@@ -24,8 +24,8 @@
 
 #include <algorithm>
 #include <array>
-#include <cctype>
 #include <atomic>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -133,18 +133,21 @@ const std::map<std::string, std::function<bool(const std::string&)>>& targets() 
        }},
       // Scan coordinates may be NaN (PCD/PLY allow it; the mapper drops such points).
       // With a time vector, so the per-point time path is fuzzed too (its length must match).
-      {"pcd", [](const std::string& path) {
+      {"pcd",
+       [](const std::string& path) {
          std::vector<double> time;
          const size_t n = io::readPcd(path, &time).size();
          return time.empty() || time.size() == n;
        }},
-      {"ply", [](const std::string& path) {
+      {"ply",
+       [](const std::string& path) {
          std::vector<double> time;
          const size_t n = io::readPly(path, &time).size();
          return time.empty() || time.size() == n;
        }},
       // Every 16 bytes are one point (a size that is not a multiple is refused).
-      {"bin", [](const std::string& path) {
+      {"bin",
+       [](const std::string& path) {
          return io::readKittiBin(path).size() * 16 == static_cast<size_t>(std::filesystem::file_size(path));
        }},
   };
@@ -186,8 +189,10 @@ CaseResult runCase(const std::string& target, const std::string& path) {
   close(fds[0]);
   int status = 0;
   waitpid(child, &status, 0);
-  if (WIFSIGNALED(status)) r.outcome = WTERMSIG(status) == SIGALRM ? kHang : kCrash;
-  else if (got != static_cast<ssize_t>(sizeof r)) r.outcome = kCrash;
+  if (WIFSIGNALED(status))
+    r.outcome = WTERMSIG(status) == SIGALRM ? kHang : kCrash;
+  else if (got != static_cast<ssize_t>(sizeof r))
+    r.outcome = kCrash;
   return r;
 }
 
@@ -257,17 +262,42 @@ std::vector<std::string> writeSeeds(const fs::path& dir, const std::string& targ
 // ---- mutations: bytes flipped, replaced, inserted, deleted; truncation; lines duplicated,
 // dropped or swapped; number tokens replaced by extreme values.
 std::string mutate(std::string s, std::mt19937& rng) {
-  static const char* extreme[] = {"0",    "-1",  "1e308", "-1e308", "nan", "inf", "-inf", "4294967297",
-                                  "18446744073709551616", "9223372036854775807", "-9223372036854775808",
-                                  "1e-320", "0x10", "1.5", "99999999999999999999", "", "-0", "1e154", "2147483648"};
+  static const char* extreme[] = {"0",
+                                  "-1",
+                                  "1e308",
+                                  "-1e308",
+                                  "nan",
+                                  "inf",
+                                  "-inf",
+                                  "4294967297",
+                                  "18446744073709551616",
+                                  "9223372036854775807",
+                                  "-9223372036854775808",
+                                  "1e-320",
+                                  "0x10",
+                                  "1.5",
+                                  "99999999999999999999",
+                                  "",
+                                  "-0",
+                                  "1e154",
+                                  "2147483648"};
   auto pick = [&](size_t n) { return n == 0 ? size_t{0} : std::uniform_int_distribution<size_t>(0, n - 1)(rng); };
   const int rounds = 1 + static_cast<int>(pick(3));
   for (int r = 0; r < rounds; ++r) {
     switch (pick(8)) {
-      case 0: if (!s.empty()) s[pick(s.size())] ^= static_cast<char>(1 << pick(8)); break;
-      case 1: if (!s.empty()) s[pick(s.size())] = static_cast<char>(pick(256)); break;
+      case 0:
+        if (!s.empty()) s[pick(s.size())] ^= static_cast<char>(1 << pick(8));
+        break;
+      case 1:
+        if (!s.empty()) s[pick(s.size())] = static_cast<char>(pick(256));
+        break;
       case 2: s.insert(pick(s.size() + 1), std::string(1 + pick(8), static_cast<char>(pick(256)))); break;
-      case 3: if (!s.empty()) { const size_t a = pick(s.size()); s.erase(a, 1 + pick(std::min<size_t>(64, s.size() - a))); } break;
+      case 3:
+        if (!s.empty()) {
+          const size_t a = pick(s.size());
+          s.erase(a, 1 + pick(std::min<size_t>(64, s.size() - a)));
+        }
+        break;
       case 4: s.resize(pick(s.size() + 1)); break;
       case 5: {  // a line duplicated, dropped or swapped with the next
         std::vector<std::string> lines;
@@ -276,9 +306,12 @@ std::string mutate(std::string s, std::mt19937& rng) {
         if (lines.size() < 2) break;
         const size_t k = pick(lines.size() - 1);
         const size_t how = pick(3);
-        if (how == 0) lines.insert(lines.begin() + k, lines[k]);
-        else if (how == 1) lines.erase(lines.begin() + k);
-        else std::swap(lines[k], lines[k + 1]);
+        if (how == 0)
+          lines.insert(lines.begin() + k, lines[k]);
+        else if (how == 1)
+          lines.erase(lines.begin() + k);
+        else
+          std::swap(lines[k], lines[k + 1]);
         s.clear();
         for (const std::string& l : lines) s += l + "\n";
         break;
@@ -288,7 +321,9 @@ std::string mutate(std::string s, std::mt19937& rng) {
         for (size_t i = 0; i < s.size();) {
           if (std::isdigit(static_cast<unsigned char>(s[i])) || s[i] == '-' || s[i] == '.') {
             size_t j = i;
-            while (j < s.size() && (std::isalnum(static_cast<unsigned char>(s[j])) || s[j] == '-' || s[j] == '.' || s[j] == '+')) ++j;
+            while (j < s.size() &&
+                   (std::isalnum(static_cast<unsigned char>(s[j])) || s[j] == '-' || s[j] == '.' || s[j] == '+'))
+              ++j;
             tokens.emplace_back(i, j - i);
             i = j;
           } else {
@@ -362,10 +397,14 @@ int main(int argc, char** argv) {
     std::string only, keep;
     for (int k = 2; k + 1 < argc; k += 2) {
       const std::string a = argv[k];
-      if (a == "--cases") cases = std::atoll(argv[k + 1]);
-      else if (a == "--seed") seed = static_cast<unsigned>(std::atoll(argv[k + 1]));
-      else if (a == "--target") only = argv[k + 1];
-      else if (a == "--keep") keep = argv[k + 1];
+      if (a == "--cases")
+        cases = std::atoll(argv[k + 1]);
+      else if (a == "--seed")
+        seed = static_cast<unsigned>(std::atoll(argv[k + 1]));
+      else if (a == "--target")
+        only = argv[k + 1];
+      else if (a == "--keep")
+        keep = argv[k + 1];
     }
     const fs::path work = fs::temp_directory_path() / ("barymap_fuzz_" + std::to_string(getpid()));
     Tally tally;
@@ -385,8 +424,10 @@ int main(int argc, char** argv) {
         tally.add(target, "case " + std::to_string(c) + " (seed " + std::to_string(seed) + ")", r);
         if (r.outcome >= kCrash && !keep.empty()) {
           fs::create_directories(fs::path(keep) / target);
-          fs::copy_file(path, fs::path(keep) / target / ("seed" + std::to_string(seed) + "_case" + std::to_string(c) +
-                                                            fs::path(seeds[k]).extension().string()),
+          fs::copy_file(path,
+                        fs::path(keep) / target /
+                            ("seed" + std::to_string(seed) + "_case" + std::to_string(c) +
+                             fs::path(seeds[k]).extension().string()),
                         fs::copy_options::overwrite_existing);
         }
       }
@@ -394,6 +435,7 @@ int main(int argc, char** argv) {
     fs::remove_all(work);
     return tally.print();
   }
-  std::fprintf(stderr, "usage: fuzz_readers replay CORPUS_DIR | mutate [--cases N] [--seed S] [--target T] [--keep DIR]\n");
+  std::fprintf(stderr,
+               "usage: fuzz_readers replay CORPUS_DIR | mutate [--cases N] [--seed S] [--target T] [--keep DIR]\n");
   return 2;
 }

@@ -66,11 +66,13 @@ inline LasFile readLasBySpec(const std::string& path) {
     const std::string user(b.data() + pos + 2, strnlen(b.data() + pos + 2, 16));
     const auto record = at<std::uint16_t>(b, pos + 18);
     const auto length = at<std::uint16_t>(b, pos + 20);
-    if (user == "LASF_Projection" && record == 2112) f.wkt = std::string(b.data() + pos + 54, strnlen(b.data() + pos + 54, length));
+    if (user == "LASF_Projection" && record == 2112)
+      f.wkt = std::string(b.data() + pos + 54, strnlen(b.data() + pos + 54, length));
     pos += 54 + length;
   }
-  if (pos != point_offset) throw std::runtime_error("LAS: VLRs end at " + std::to_string(pos) + ", points start at " +
-                                                    std::to_string(point_offset));
+  if (pos != point_offset)
+    throw std::runtime_error("LAS: VLRs end at " + std::to_string(pos) + ", points start at " +
+                             std::to_string(point_offset));
   if (f.point_format != 6) throw std::runtime_error("this reader knows PDRF 6 only");
   for (std::uint64_t k = 0; k < f.point_count; ++k) {
     const size_t r = point_offset + k * f.record_length;

@@ -22,8 +22,8 @@ Eigen::Vector3d ecef(double lat_deg, double lon_deg, double h) {
 Eigen::Vector3d enuByHand(double lat0, double lon0, double h0, double lat, double lon, double h) {
   const double phi = lat0 * M_PI / 180, lam = lon0 * M_PI / 180;
   Eigen::Matrix3d R;
-  R << -std::sin(lam), std::cos(lam), 0, -std::sin(phi) * std::cos(lam), -std::sin(phi) * std::sin(lam),
-      std::cos(phi), std::cos(phi) * std::cos(lam), std::cos(phi) * std::sin(lam), std::sin(phi);
+  R << -std::sin(lam), std::cos(lam), 0, -std::sin(phi) * std::cos(lam), -std::sin(phi) * std::sin(lam), std::cos(phi),
+      std::cos(phi) * std::cos(lam), std::cos(phi) * std::sin(lam), std::sin(phi);
   return R * (ecef(lat, lon, h) - ecef(lat0, lon0, h0));
 }
 
@@ -59,11 +59,11 @@ TEST(GnssCsv, BadLinesAreSkippedWithTheirLineNumbers) {
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "f.csv") << "vertex,lat,lon,alt,sigma_h,sigma_v\n"
                                   "0,22.3,114.2,20,1.5,3\n"
-                                  "1,95.0,114.2,20,1.5,3\n"       // impossible latitude
-                                  "2,22.3,114.2,20,-1,3\n"        // non-positive sigma
-                                  "3,nan,114.2,20,1.5,3\n"        // NaN
-                                  "4,22.3,114.2,,1.5,3\n"         // no altitude: kept, planar
-                                  "5,22.3,114.2,20,1.5\n";        // missing field
+                                  "1,95.0,114.2,20,1.5,3\n"  // impossible latitude
+                                  "2,22.3,114.2,20,-1,3\n"   // non-positive sigma
+                                  "3,nan,114.2,20,1.5,3\n"   // NaN
+                                  "4,22.3,114.2,,1.5,3\n"    // no altitude: kept, planar
+                                  "5,22.3,114.2,20,1.5\n";   // missing field
   const GnssFile f = readGnssCsv((dir / "f.csv").string(), "vertex");
   ASSERT_EQ(f.fixes.size(), 2u);
   EXPECT_EQ(f.fixes[0].vertex, 0);

@@ -3,8 +3,8 @@
 #include <barymap/io/graph_io.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
 
-#include <Eigen/Cholesky>
 #include <gtest/gtest.h>
+#include <Eigen/Cholesky>
 
 #include <cstdio>
 #include <filesystem>
@@ -69,18 +69,21 @@ TEST_F(GraphIo, G2oRoundTripKeepsFullPrecisionIdsAndInformation) {
     EXPECT_TRUE(back.warnings.empty());
     for (int k = 0; k < g.numNodes(); ++k) {
       EXPECT_EQ(back.graph.nodes()[k].id, g.nodes()[k].id);
-      EXPECT_LT((back.graph.nodes()[k].T_world_node.matrix() - g.nodes()[k].T_world_node.matrix()).norm(), 1e-13);  // a few ULPs through quaternions or Euler angles; float32 would be 1e-7
+      EXPECT_LT((back.graph.nodes()[k].T_world_node.matrix() - g.nodes()[k].T_world_node.matrix()).norm(),
+                1e-13);  // a few ULPs through quaternions or Euler angles; float32 would be 1e-7
     }
     for (int k = 0; k < g.numEdges(); ++k) {
       EXPECT_EQ(back.graph.edges()[k].from, g.edges()[k].from);
-      EXPECT_LT((back.graph.edges()[k].T_from_to.matrix() - g.edges()[k].T_from_to.matrix()).norm(), 1e-13);  // a few ULPs through quaternions or Euler angles; float32 would be 1e-7
+      EXPECT_LT((back.graph.edges()[k].T_from_to.matrix() - g.edges()[k].T_from_to.matrix()).norm(),
+                1e-13);  // a few ULPs through quaternions or Euler angles; float32 would be 1e-7
       EXPECT_EQ(back.graph.edges()[k].information, g.edges()[k].information);
     }
   }
 }
 
 TEST_F(GraphIo, ToroEdgeWithoutInformationGetsIdentity) {
-  const std::string path = write("t.graph", "VERTEX3 0 0 0 0 0 0 0\nVERTEX3 4 1 0 0 0 0 0.5\nEDGE3 0 4 1 0 0 0 0 0.5\n");
+  const std::string path =
+      write("t.graph", "VERTEX3 0 0 0 0 0 0 0\nVERTEX3 4 1 0 0 0 0 0.5\nEDGE3 0 4 1 0 0 0 0 0.5\n");
   const LoadedGraph g = readGraph(path);
   EXPECT_EQ(g.format, GraphFormat::Toro);
   ASSERT_EQ(g.graph.numEdges(), 1);
@@ -91,16 +94,21 @@ TEST_F(GraphIo, ToroEdgeWithoutInformationGetsIdentity) {
 TEST_F(GraphIo, MalformedInputNamesFileAndLine) {
   EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0\n").find("bad.g2o:2:"), std::string::npos);
   EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0\n").find("truncated"), std::string::npos);
-  EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 nan 0 0 0 0 0 1\n").find("non-finite"), std::string::npos);
+  EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 nan 0 0 0 0 0 1\n").find("non-finite"),
+            std::string::npos);
   EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0 0 0 0 inf\n").find(":2:"), std::string::npos);
   EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 x 0 0 0 1\n").find("'x'"), std::string::npos);
-  EXPECT_NE(errorOf(std::string(kVertex0) + kVertex1 + "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 0 0\n").find(":3:"), std::string::npos);
+  EXPECT_NE(errorOf(std::string(kVertex0) + kVertex1 + "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 0 0\n").find(":3:"),
+            std::string::npos);
 }
 
 TEST_F(GraphIo, StructuralErrorsAreRejectedWithTheLine) {
   EXPECT_NE(errorOf(std::string(kVertex0) + kVertex0).find("bad.g2o:2: duplicate vertex id 0"), std::string::npos);
-  EXPECT_NE(errorOf(std::string(kVertex0) + "EDGE_SE3:QUAT 0 5 1 0 0 0 0 0 1" + kInfo).find(":2: edge refers to unknown vertex id 5"), std::string::npos);
-  EXPECT_NE(errorOf(std::string(kVertex0) + "EDGE_SE3:QUAT 0 0 1 0 0 0 0 0 1" + kInfo).find(":2: self-loop"), std::string::npos);
+  EXPECT_NE(errorOf(std::string(kVertex0) + "EDGE_SE3:QUAT 0 5 1 0 0 0 0 0 1" + kInfo)
+                .find(":2: edge refers to unknown vertex id 5"),
+            std::string::npos);
+  EXPECT_NE(errorOf(std::string(kVertex0) + "EDGE_SE3:QUAT 0 0 1 0 0 0 0 0 1" + kInfo).find(":2: self-loop"),
+            std::string::npos);
   EXPECT_NE(errorOf("# only a comment\n").find("no vertices"), std::string::npos);
   EXPECT_NE(errorOf("").find("no vertices"), std::string::npos);
   EXPECT_NE(errorOf("VERTEX_SE2 0 0 0 0\n").find(":1: unsupported record 'VERTEX_SE2'"), std::string::npos);
@@ -113,17 +121,23 @@ TEST_F(GraphIo, QuaternionsSlightlyOffAreNormalisedAndFarOffRejected) {
   ASSERT_EQ(g.warnings.size(), 1u);
   EXPECT_NE(g.warnings[0].find("q.g2o:2:"), std::string::npos);
   EXPECT_NEAR(g.graph.nodes()[1].T_world_node.linear().determinant(), 1.0, 1e-14);
-  EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0 0 0 0 2\n").find("too far from 1"), std::string::npos);
-  EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0 0 0 0 0\n").find("too far from 1"), std::string::npos);
+  EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0 0 0 0 2\n").find("too far from 1"),
+            std::string::npos);
+  EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0 0 0 0 0\n").find("too far from 1"),
+            std::string::npos);
 }
 
 TEST_F(GraphIo, IndefiniteInformationIsRepairedWithAWarningAndZeroIsRejected) {
-  const std::string path = write("i.g2o", std::string(kVertex0) + kVertex1 +
-      "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 2 0 0 0 0 1 0 0 0 0 1 0 0 0 1 0 0 1 0 1\n");
+  const std::string path =
+      write("i.g2o", std::string(kVertex0) + kVertex1 +
+                         "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 2 0 0 0 0 1 0 0 0 0 1 0 0 0 1 0 0 1 0 1\n");
   const LoadedGraph g = readGraph(path);
   EXPECT_EQ(g.repaired_information, 1);
   EXPECT_EQ(g.graph.edges()[0].information.llt().info(), Eigen::Success);
-  EXPECT_NE(errorOf(std::string(kVertex0) + kVertex1 + "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0\n").find(":3: unusable information"), std::string::npos);
+  EXPECT_NE(errorOf(std::string(kVertex0) + kVertex1 +
+                    "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0\n")
+                .find(":3: unusable information"),
+            std::string::npos);
 }
 
 TEST_F(GraphIo, MissingFileIsAClearError) {
@@ -142,10 +156,11 @@ TEST_F(GraphIo, MissingFileIsAClearError) {
 
 TEST_F(GraphIo, AtomicWriteLeavesTheOldFileOnFailureAndNoTemporaries) {
   const std::string path = write("keep.txt", "old contents\n");
-  EXPECT_THROW(writeFileAtomically(path, [](std::ostream& os) {
-                 os << "half a file";
-                 throw std::runtime_error("interrupted");
-               }),
+  EXPECT_THROW(writeFileAtomically(path,
+                                   [](std::ostream& os) {
+                                     os << "half a file";
+                                     throw std::runtime_error("interrupted");
+                                   }),
                std::runtime_error);
   std::ifstream in(path);
   std::string line;

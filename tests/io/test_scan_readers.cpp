@@ -57,11 +57,13 @@ TEST(ScanReaders, PerPointTimeIsReadWhereTheFileHasIt) {
   expectSame(parsePcd(b, "ouster.pcd", &time), pts);
   ASSERT_EQ(time.size(), pts.size());
   EXPECT_EQ(time[3], 7500000.0);
-  std::string a = pcdHeader("x y z timestamp", "4 4 4 8", "F F F F", "1 1 1 1", 2, "ascii") + "1 2 3 100.05\n4 5 6 100.1\n";
+  std::string a =
+      pcdHeader("x y z timestamp", "4 4 4 8", "F F F F", "1 1 1 1", 2, "ascii") + "1 2 3 100.05\n4 5 6 100.1\n";
   parsePcd(a, "a.pcd", &time);
   EXPECT_EQ(time, (std::vector<double>{100.05, 100.1}));
-  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
-                    "property float z\nproperty double timestamp\nend_header\n";
+  std::string ply =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+      "property float z\nproperty double timestamp\nend_header\n";
   for (int k = 0; k < 2; ++k) put(ply, 1.0f), put(ply, 2.0f), put(ply, 3.0f), put<double>(ply, 0.25 * k);
   parsePly(ply, "p.ply", &time);
   EXPECT_EQ(time, (std::vector<double>{0.0, 0.25}));
@@ -86,7 +88,9 @@ TEST(ScanReaders, PcdBinaryAsciiAndCompressedGiveTheWrittenPoints) {
   expectSame(readPcd((dir / "a.pcd").string()), pts);
   // Binary with a double z, an extra rgb field between and the intensity as uint16.
   std::string b = pcdHeader("x y rgb z intensity", "4 4 4 8 2", "F F U F U", "1 1 1 1 1", pts.size(), "binary");
-  for (const auto& p : pts) put(b, p.x), put(b, p.y), put<std::uint32_t>(b, 0xffffff), put<double>(b, p.z), put<std::uint16_t>(b, static_cast<std::uint16_t>(p.intensity));
+  for (const auto& p : pts)
+    put(b, p.x), put(b, p.y), put<std::uint32_t>(b, 0xffffff), put<double>(b, p.z),
+        put<std::uint16_t>(b, static_cast<std::uint16_t>(p.intensity));
   expectSame(parsePcd(b, "b.pcd"), pts);
   // ASCII, with a field of count 3 before x.
   std::string a = pcdHeader("normal x y z intensity", "4 4 4 4 4", "F F F F F", "3 1 1 1 1", pts.size(), "ascii");
@@ -129,8 +133,10 @@ TEST(ScanReaders, PlyAsciiAndBothEndiansWithListsAndOtherElements) {
   const auto pts = samplePoints();
   for (const std::string format : {"ascii", "binary_little_endian", "binary_big_endian"}) {
     const bool big = format == "binary_big_endian";
-    std::string s = "ply\nformat " + format + " 1.0\ncomment test\nelement camera 2\nproperty list uchar int ids\n"
-                    "element vertex " + std::to_string(pts.size()) +
+    std::string s = "ply\nformat " + format +
+                    " 1.0\ncomment test\nelement camera 2\nproperty list uchar int ids\n"
+                    "element vertex " +
+                    std::to_string(pts.size()) +
                     "\nproperty double x\nproperty float y\nproperty list uchar int idx\nproperty float z\n"
                     "property uchar intensity\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
     if (format == "ascii") {
@@ -221,18 +227,31 @@ TEST(ScanReaders, HostileHeadersAreCleanErrors) {
   };
   const Case cases[] = {
       // Issue 12, cases 1-4.
-      {true, "ply\nformat binary_little_endian 1.0\nelement vertex 4294967297\nproperty float x\nproperty float y\n"
-             "property float z\nend_header\n" + std::string(24, '\0'), "truncated"},
-      {true, "ply\nformat ascii 1.0\nelement vertex 1\nproperty list uchar int x\nproperty float y\nproperty float z\n"
-             "end_header\n2 5 6 1 2\n", "is a list"},
-      {false, "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 4611686018427387904\n"
-              "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n" + std::string(16, '\0'), "COUNT"},
-      {false, "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4611686018427387904 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
-              "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n1 2 3 4\n", "SIZE"},
+      {true,
+       "ply\nformat binary_little_endian 1.0\nelement vertex 4294967297\nproperty float x\nproperty float y\n"
+       "property float z\nend_header\n" +
+           std::string(24, '\0'),
+       "truncated"},
+      {true,
+       "ply\nformat ascii 1.0\nelement vertex 1\nproperty list uchar int x\nproperty float y\nproperty float z\n"
+       "end_header\n2 5 6 1 2\n",
+       "is a list"},
+      {false,
+       "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 4611686018427387904\n"
+       "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n" +
+           std::string(16, '\0'),
+       "COUNT"},
+      {false,
+       "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4611686018427387904 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
+       "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n1 2 3 4\n",
+       "SIZE"},
       {false, "VERSION 0.7\n" + ok3 + "COUNT 1 1 1\nWIDTH 134217728\nHEIGHT 1\nPOINTS 134217728\nDATA ascii\n1 2 3\n",
        "truncated"},
-      {true, "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
-             "property float z\nend_header\n" + std::string(12, 'x'), ""},  // parses: no points
+      {true,
+       "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+       "property float z\nend_header\n" +
+           std::string(12, 'x'),
+       ""},  // parses: no points
       // Their kin: overflowing products, wrong counts, bad types, lies about compression.
       {false, "VERSION 0.7\n" + ok3 + "WIDTH 4294967296\nHEIGHT 4294967296\nDATA binary\n", "overflows"},
       {false, "VERSION 0.7\n" + ok3 + "WIDTH 18446744073709551616\nHEIGHT 1\nDATA binary\n", "out of range"},
@@ -242,7 +261,8 @@ TEST(ScanReaders, HostileHeadersAreCleanErrors) {
       {false, "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 3\nTYPE F F F\nWIDTH 1\nDATA binary\n", "supported"},
       {false, "VERSION 0.7\nFIELDS a b c\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nDATA binary\n", "no x, y and z"},
       {false, "VERSION 0.7\n" + ok3 + "WIDTH 1\nDATA binary\n1234", "truncated"},
-      {false, "VERSION 0.7\n" + ok3 + "WIDTH 1000000\nDATA binary_compressed\n" + sizes(16, 12000000) + std::string(16, '\0'),
+      {false,
+       "VERSION 0.7\n" + ok3 + "WIDTH 1000000\nDATA binary_compressed\n" + sizes(16, 12000000) + std::string(16, '\0'),
        "impossible compression"},
       {false, "VERSION 0.7\n" + ok3 + "WIDTH 1\nDATA binary_compressed\n" + sizes(4, 12) + std::string("\x1f\0\0\0", 4),
        "corrupt LZF"},
@@ -250,13 +270,19 @@ TEST(ScanReaders, HostileHeadersAreCleanErrors) {
       {false, "VERSION 0.7\n" + ok3 + "WIDTH 1\nDATA lzma\n", "not ascii, binary"},
       {false, "hello\n", "not a PCD header"},
       {false, "", "no PCD header"},
-      {true, "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
-             "property float z\nproperty list uint int idx\nend_header\n" + std::string(12, '\0') + "\xff\xff\xff\x7f",
+      {true,
+       "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+       "property float z\nproperty list uint int idx\nend_header\n" +
+           std::string(12, '\0') + "\xff\xff\xff\x7f",
        "does not fit"},
-      {true, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
-             "end_header\n1 2\n", "too few values"},
-      {true, "ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\nproperty float z\n"
-             "end_header\n1 2 3\n", "cannot fit"},
+      {true,
+       "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+       "end_header\n1 2\n",
+       "too few values"},
+      {true,
+       "ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\nproperty float z\n"
+       "end_header\n1 2 3\n",
+       "cannot fit"},
       {true, "ply\nformat ascii 1.0\nelement vertex 1\nproperty half x\nend_header\n", "unknown"},
       {true, "ply\nformat binary_little_endian 1.0\nelement face 1\nend_header\n", "no vertex element"},
       {true, "ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\n", "end_header"},

@@ -20,8 +20,8 @@ TEST(TrajectoryIo, KittiAndTumRoundTripAndMatchByStampAndOrder) {
   std::vector<Eigen::Isometry3d> poses;
   std::vector<double> stamps;
   for (int k = 0; k < 20; ++k) {
-    poses.push_back(makeIsometry(expSO3(Eigen::Vector3d(0.01 * k, -0.02 * k, 0.3 * k)),
-                                 Eigen::Vector3d(k, 2 * k, -0.5 * k)));
+    poses.push_back(
+        makeIsometry(expSO3(Eigen::Vector3d(0.01 * k, -0.02 * k, 0.3 * k)), Eigen::Vector3d(k, 2 * k, -0.5 * k)));
     stamps.push_back(1700000000.123456 + 0.1 * k);
   }
   writeTrajectoryKitti((dir / "p.txt").string(), poses);

@@ -18,8 +18,8 @@
 #include <mrpt/obs/CActionCollection.h>
 #include <mrpt/obs/CObservation3DRangeScan.h>
 #include <mrpt/obs/CObservationOdometry.h>
-#include <mrpt/obs/CObservationVelodyneScan.h>
 #include <mrpt/obs/CObservationPointCloud.h>
+#include <mrpt/obs/CObservationVelodyneScan.h>
 #include <mrpt/obs/CSensoryFrame.h>
 #include <mrpt/serialization/CArchive.h>
 #include <mrpt/system/datetime.h>
@@ -39,9 +39,9 @@
 namespace {
 
 namespace fs = std::filesystem;
+using barymap::test::maxPoseDifference;
 using barymap::test::run;
 using barymap::test::slurp;
-using barymap::test::maxPoseDifference;
 
 // A simulated sequence's scans as CObservationPointCloud ("lidar", CPointsMapXYZI) at their times,
 // with odometry observations between them; in sensory frames (with empty action collections, the
@@ -85,7 +85,6 @@ void writeRawlog(const fs::path& seq, const fs::path& path, bool frames, bool de
   }
 }
 
-
 TEST(Mrpt, RawlogMapsToTheFolderPosesAndTheSimpleMapLoadsInMrpt) {
   const fs::path dir = fs::temp_directory_path() / "barymap_mrpt_rawlog";
   fs::remove_all(dir);
@@ -96,8 +95,10 @@ TEST(Mrpt, RawlogMapsToTheFolderPosesAndTheSimpleMapLoadsInMrpt) {
 
   // Two 3D sensors: --sensor-label is needed, and the errors list the sensors with their classes.
   EXPECT_EQ(run("map " + rawlog + " -o " + (dir / "x").string(), dir / "two.log"), 2);
-  EXPECT_NE(slurp(dir / "two.log").find("lidar [CObservationPointCloud, 150]"), std::string::npos) << slurp(dir / "two.log");
-  EXPECT_NE(slurp(dir / "two.log").find("other [CObservationPointCloud, 1]"), std::string::npos) << slurp(dir / "two.log");
+  EXPECT_NE(slurp(dir / "two.log").find("lidar [CObservationPointCloud, 150]"), std::string::npos)
+      << slurp(dir / "two.log");
+  EXPECT_NE(slurp(dir / "two.log").find("other [CObservationPointCloud, 1]"), std::string::npos)
+      << slurp(dir / "two.log");
   EXPECT_EQ(run("map " + rawlog + " -o " + (dir / "x").string() + " --sensor-label wheels", dir / "wheels.log"), 2);
   EXPECT_NE(slurp(dir / "wheels.log").find("that barymap can read"), std::string::npos) << slurp(dir / "wheels.log");
 
@@ -105,7 +106,9 @@ TEST(Mrpt, RawlogMapsToTheFolderPosesAndTheSimpleMapLoadsInMrpt) {
                 dir / "rawlog.log"),
             0)
       << slurp(dir / "rawlog.log");
-  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "dir_out").string() + " --quiet", dir / "dir.log"), 0);
+  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "dir_out").string() + " --quiet",
+                dir / "dir.log"),
+            0);
   EXPECT_LT(maxPoseDifference(dir / "rawlog_out" / "poses_kitti.txt", dir / "dir_out" / "poses_kitti.txt"), 1e-9);
 
   // The simple map, loaded by MRPT: one entry per keyframe, at the optimised keyframe poses
@@ -275,7 +278,8 @@ TEST(Mrpt, GraphConversionKeepsPosesAndTheObjective) {
   double pose_error = 0.0, info_error = 0.0;
   for (int k = 0; k < graph.numNodes(); ++k) {
     const int j = back.indexOf(graph.nodes()[k].id);
-    pose_error = std::max(pose_error, (back.nodes()[j].T_world_node.matrix() - graph.nodes()[k].T_world_node.matrix()).norm());
+    pose_error =
+        std::max(pose_error, (back.nodes()[j].T_world_node.matrix() - graph.nodes()[k].T_world_node.matrix()).norm());
   }
   for (const barymap::Edge& e : back.edges()) {
     const auto from = back.nodes()[e.from].id, to = back.nodes()[e.to].id;
@@ -293,7 +297,8 @@ TEST(Mrpt, GraphConversionKeepsPosesAndTheObjective) {
   const barymap::PoseGraph p = barymap::mrpt::fromMrpt(plain);
   EXPECT_EQ(p.numEdges(), 1);
   EXPECT_TRUE(p.edges()[0].information.isIdentity());
-  EXPECT_NEAR(std::atan2(p.nodes()[1].T_world_node.linear()(1, 0), p.nodes()[1].T_world_node.linear()(0, 0)), 0.1, 1e-12);
+  EXPECT_NEAR(std::atan2(p.nodes()[1].T_world_node.linear()(1, 0), p.nodes()[1].T_world_node.linear()(0, 0)), 0.1,
+              1e-12);
 }
 
 }  // namespace

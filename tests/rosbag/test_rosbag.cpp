@@ -27,9 +27,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
+using barymap::test::maxPoseDifference;
 using barymap::test::run;
 using barymap::test::slurp;
-using barymap::test::maxPoseDifference;
 
 ros::Time stamp(double seconds) {
   auto whole = static_cast<std::uint32_t>(std::floor(seconds));
@@ -61,7 +61,8 @@ void writeBag(const fs::path& seq, const fs::path& bag_path, bool decoy) {
     m.header.frame_id = "lidar";
     m.height = 1, m.width = static_cast<std::uint32_t>(points.size());
     m.fields = {field("x", 0, sensor_msgs::PointField::FLOAT32), field("y", 4, sensor_msgs::PointField::FLOAT32),
-                field("z", 8, sensor_msgs::PointField::FLOAT32), field("intensity", 12, sensor_msgs::PointField::FLOAT32)};
+                field("z", 8, sensor_msgs::PointField::FLOAT32),
+                field("intensity", 12, sensor_msgs::PointField::FLOAT32)};
     m.point_step = 16;
     if (!t.empty()) m.fields.push_back(field("t", 16, sensor_msgs::PointField::FLOAT64)), m.point_step = 24;
     m.row_step = m.point_step * m.width;
@@ -91,7 +92,6 @@ void writeBag(const fs::path& seq, const fs::path& bag_path, bool decoy) {
     bag.write("/fix", fix.header.stamp, fix);
   }
 }
-
 
 TEST(RosBag, MapsToTheSamePosesAsTheFolderAndNavSatFixStandsInForTheCsv) {
   const fs::path dir = fs::temp_directory_path() / "barymap_rosbag_town";
@@ -125,7 +125,8 @@ TEST(RosBag, MapsToTheSamePosesAsTheFolderAndNavSatFixStandsInForTheCsv) {
   EXPECT_EQ(a["origin"]["lat"].as<double>(), b["origin"]["lat"].as<double>());
   const YAML::Node report = YAML::LoadFile((dir / "bag_out" / "report.json").string());
   EXPECT_EQ(report["scans"].as<int>(), 150);
-  EXPECT_EQ(report["gnss_fixes_matched"].as<int>(), YAML::LoadFile((dir / "dir_out" / "report.json").string())["gnss_fixes_matched"].as<int>());
+  EXPECT_EQ(report["gnss_fixes_matched"].as<int>(),
+            YAML::LoadFile((dir / "dir_out" / "report.json").string())["gnss_fixes_matched"].as<int>());
 
   // The library: topics and their types.
   const auto topics = barymap::rosbag::bagTopics(bag);
@@ -153,9 +154,10 @@ TEST(RosBag, PerPointTimeIsReadAndDeskews) {
                 dir / "bag.log"),
             0)
       << slurp(dir / "bag.log");
-  ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "dir_out").string() + " --quiet --allow-degraded",
-                dir / "dir.log"),
-            0);
+  ASSERT_EQ(
+      run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "dir_out").string() + " --quiet --allow-degraded",
+          dir / "dir.log"),
+      0);
   const YAML::Node report = YAML::LoadFile((dir / "bag_out" / "report.json").string());
   EXPECT_EQ(report["deskewed_scans"].as<int>(), 30);
   EXPECT_EQ(report["chunks"].as<int>(), 1);

@@ -14,9 +14,9 @@ namespace barymap::detail {
 struct AnchoredLayout {
   int anchor = 0;
   int num_free = 0;
-  std::vector<int> free_of_node;              // -1 for the anchor
-  std::vector<std::pair<int, int>> pairs;     // one per edge between two free nodes
-  std::vector<int> pair_of_edge;              // -1 when the edge touches the anchor
+  std::vector<int> free_of_node;           // -1 for the anchor
+  std::vector<std::pair<int, int>> pairs;  // one per edge between two free nodes
+  std::vector<int> pair_of_edge;           // -1 when the edge touches the anchor
 
   AnchoredLayout(const PoseGraph& graph, int anchor_index);
 };
@@ -25,8 +25,8 @@ struct AnchoredLayout {
 // `to`] and g (2B x cols), the linear term. Known anchor values x_anchor (B x cols) move to the
 // right-hand side. (A template so that fixed-size blocks are passed without copies.)
 template <class DG, class Dg, class Dx>
-void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_index, int from,
-                   int to, const Eigen::MatrixBase<DG>& G, const Eigen::MatrixBase<Dg>& g,
+void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_index, int from, int to,
+                   const Eigen::MatrixBase<DG>& G, const Eigen::MatrixBase<Dg>& g,
                    const Eigen::MatrixBase<Dx>& x_anchor) {
   const int B = system.blockSize();
   const int fi = layout.free_of_node[from], fj = layout.free_of_node[to];

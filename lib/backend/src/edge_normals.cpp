@@ -9,16 +9,15 @@
 namespace barymap::detail {
 
 RotationRows rotationRows(const Matrix6d& information) {
-  const Eigen::Matrix3d omega_R = 0.5 * (information.bottomRightCorner<3, 3>() +
-                                         information.bottomRightCorner<3, 3>().transpose());
+  const Eigen::Matrix3d omega_R =
+      0.5 * (information.bottomRightCorner<3, 3>() + information.bottomRightCorner<3, 3>().transpose());
   // Closed form when Omega_R is positive definite and every weight is above the floor
   // (1e-6 lambda_max <= 1e-6 tr): then nothing is clamped and W is exactly the eigen sum.
   const double trace = omega_R.trace();
   RotationRows rows;
   rows.W = 0.5 * trace * Eigen::Matrix3d::Identity() - omega_R;
   if (Eigen::LLT<Eigen::Matrix3d>(omega_R).info() == Eigen::Success &&
-      Eigen::LLT<Eigen::Matrix3d>(rows.W - 1e-6 * trace * Eigen::Matrix3d::Identity()).info() ==
-          Eigen::Success) {
+      Eigen::LLT<Eigen::Matrix3d>(rows.W - 1e-6 * trace * Eigen::Matrix3d::Identity()).info() == Eigen::Success) {
     return rows;
   }
   // Otherwise the eigen decomposition, by the iterative solver: the closed-form one loses ~1e-8
@@ -71,8 +70,8 @@ std::vector<double> framePull(const PoseGraph& graph) {
   return pull;
 }
 
-void addRotatedPositionRows(const PoseGraph& graph, const AnchoredLayout& layout,
-                            const std::vector<Eigen::Matrix3d>& R, BlockSystem& system) {
+void addRotatedPositionRows(const PoseGraph& graph, const AnchoredLayout& layout, const std::vector<Eigen::Matrix3d>& R,
+                            BlockSystem& system) {
   const Eigen::Vector3d x_anchor = Eigen::Vector3d::Zero();
   Eigen::Matrix<double, 6, 6> G;
   Eigen::Matrix<double, 6, 1> g;

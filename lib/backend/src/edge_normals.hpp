@@ -25,9 +25,7 @@ RotationRows rotationRows(const Matrix6d& information);
 Eigen::Matrix<double, 6, 6> rotationEdgeNormal(const Eigen::Matrix3d& R_ij, const RotationRows& rot);
 
 // The weight of an edge's translation rows: its mean translation information, tau = tr(Omega_t) / 3.
-inline double translationWeight(const Edge& edge) {
-  return edge.information.topLeftCorner<3, 3>().trace() / 3.0;
-}
+inline double translationWeight(const Edge& edge) { return edge.information.topLeftCorner<3, 3>().trace() / 3.0; }
 
 // The joint system's rows of one edge over [p_i, m_ix, m_iy, m_iz, p_j, m_jx, m_jy, m_jz]:
 // the translation row p_j - p_i - M_i t_ij (weight: mean translation information) and the three
@@ -43,7 +41,7 @@ std::vector<double> framePull(const PoseGraph& graph);
 // The translation rows p_j - p_i = R_i t_ij with the frames R fixed, weighted R_i Omega_t R_i^T
 // (the linear mode's stage 3 when Omega_t is anisotropic, and the GNSS fusion's positions), added
 // to a system of 3 x 3 blocks with one right-hand side (an anchor, if any, at the origin).
-void addRotatedPositionRows(const PoseGraph& graph, const AnchoredLayout& layout,
-                            const std::vector<Eigen::Matrix3d>& R, BlockSystem& system);
+void addRotatedPositionRows(const PoseGraph& graph, const AnchoredLayout& layout, const std::vector<Eigen::Matrix3d>& R,
+                            BlockSystem& system);
 
 }  // namespace barymap::detail

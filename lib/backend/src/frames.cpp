@@ -1,8 +1,8 @@
 // Back end: frames by SVD (Process 4) and projection of a free frame onto SO(3).
 #include "frames.hpp"
 
-#include <Eigen/LU>
 #include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <Eigen/SVD>
 
 #include <cmath>

@@ -26,9 +26,8 @@ using EdgeNormal = Eigen::Matrix<double, 8, 8>;
 // vertical) and each round re-centres the prior in the right-hand side only.
 class JointEnuSystem {
  public:
-  JointEnuSystem(const PoseGraph& graph, const std::vector<EdgeNormal>& edge_normals,
-                 const std::vector<GnssFix>& fixes, const GnssOptions& gnss, std::vector<double> mu,
-                 bool any_altitude, LinearSolverType linear_solver)
+  JointEnuSystem(const PoseGraph& graph, const std::vector<EdgeNormal>& edge_normals, const std::vector<GnssFix>& fixes,
+                 const GnssOptions& gnss, std::vector<double> mu, bool any_altitude, LinearSolverType linear_solver)
       : layout_(graph, -1), n_(graph.numNodes()), mu_(std::move(mu)) {
     const LinearSolverType type = detail::resolveLinearSolver(linear_solver, Mode::Linear);
     for (int group = 0; group < 2; ++group) {
@@ -44,13 +43,16 @@ class JointEnuSystem {
         if (group == 1 && !f.has_altitude) continue;
         const double w = group == 0 ? 1.0 / (f.sigma_h * f.sigma_h) : 1.0 / (f.sigma_v * f.sigma_v);
         system.addDiagonal(f.node, w * a * a.transpose());
-        if (group == 0) system.rhs(f.node).col(0) += w * f.enu.x() * a, system.rhs(f.node).col(1) += w * f.enu.y() * a;
-        else system.rhs(f.node).col(0) += w * f.enu.z() * a;
+        if (group == 0)
+          system.rhs(f.node).col(0) += w * f.enu.x() * a, system.rhs(f.node).col(1) += w * f.enu.y() * a;
+        else
+          system.rhs(f.node).col(0) += w * f.enu.z() * a;
       }
       if (group == 1 && !any_altitude) {
         // Lat/lon only: the first node's altitude and vertical axis come from its input pose
         // (odometry graphs are gravity aligned in practice): p_0z = 0, M_0's z row = R_0^T e_z.
-        const Eigen::Vector3d up_in_node = graph.nodes()[0].T_world_node.linear().transpose() * Eigen::Vector3d::UnitZ();
+        const Eigen::Vector3d up_in_node =
+            graph.nodes()[0].T_world_node.linear().transpose() * Eigen::Vector3d::UnitZ();
         const double w = 1e6;
         system.addDiagonal(0, w * Eigen::Matrix4d::Identity());
         system.rhs(0).col(0).tail<3>() += w * up_in_node;
@@ -76,13 +78,17 @@ class JointEnuSystem {
       Eigen::MatrixXd rhs = group_[group].rhs;
       for (int i = 0; i < n_; ++i) {
         const Eigen::Matrix3d RT = priors[i].transpose();  // row l, column c: R(c, l)
-        if (group == 0) rhs.block(4 * i + 1, 0, 3, 2) += mu_[i] * RT.leftCols(2);
-        else rhs.block(4 * i + 1, 0, 3, 1) += mu_[i] * RT.col(2);
+        if (group == 0)
+          rhs.block(4 * i + 1, 0, 3, 2) += mu_[i] * RT.leftCols(2);
+        else
+          rhs.block(4 * i + 1, 0, 3, 1) += mu_[i] * RT.col(2);
       }
       const Eigen::MatrixXd X = group_[group].factorization->solve(rhs);
       for (int i = 0; i < n_; ++i) {
-        if (group == 0) out[i].leftCols(2) = X.block(4 * i, 0, 4, 2);
-        else out[i].col(2) = X.block(4 * i, 0, 4, 1);
+        if (group == 0)
+          out[i].leftCols(2) = X.block(4 * i, 0, 4, 2);
+        else
+          out[i].col(2) = X.block(4 * i, 0, 4, 1);
       }
     }
     return out;
@@ -114,8 +120,8 @@ std::vector<Eigen::Vector3d> solveUpAxes(const PoseGraph& graph, const AnchoredL
   for (int e = 0; e < graph.numEdges(); ++e) {
     const Edge& edge = graph.edges()[e];
     const Eigen::Matrix3d A = edge.T_from_to.linear().transpose();
-    const Eigen::Matrix3d omega = 0.5 * (edge.information.bottomRightCorner<3, 3>() +
-                                         edge.information.bottomRightCorner<3, 3>().transpose());
+    const Eigen::Matrix3d omega =
+        0.5 * (edge.information.bottomRightCorner<3, 3>() + edge.information.bottomRightCorner<3, 3>().transpose());
     const Eigen::Matrix3d S = skew(g0[edge.to]);
     const Eigen::Matrix3d Q = S.transpose() * omega * S;
     G << A.transpose() * Q * A, -A.transpose() * Q, -Q * A, Q;
@@ -134,9 +140,9 @@ std::vector<Eigen::Vector3d> solveUpAxes(const PoseGraph& graph, const AnchoredL
 // Stage (5): positions with the frames fixed, the edges' translation rows (stage 3 of the linear
 // mode) and the fixes p_i = g_i - R_i l. Lat/lon only: the first node keeps its altitude `z0`.
 std::vector<Eigen::Vector3d> solvePositions(const PoseGraph& graph, const AnchoredLayout& layout,
-                                            const std::vector<Eigen::Matrix3d>& R,
-                                            const std::vector<GnssFix>& fixes, const Eigen::Vector3d& lever_arm,
-                                            bool any_altitude, double z0, detail::Factorization& factorization) {
+                                            const std::vector<Eigen::Matrix3d>& R, const std::vector<GnssFix>& fixes,
+                                            const Eigen::Vector3d& lever_arm, bool any_altitude, double z0,
+                                            detail::Factorization& factorization) {
   BlockSystem system(3, layout.num_free, layout.pairs, 1);
   detail::addRotatedPositionRows(graph, layout, R, system);
   for (const GnssFix& f : fixes) {
@@ -216,8 +222,8 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     // aligned rotations fades (the weight and rounds: docs/benchmarks.md, GNSS).
     std::vector<Eigen::Matrix3d> R2 = R1;
     std::vector<Eigen::Matrix<double, 4, 3>> X2;
-    for (const auto& [weight, rounds] : {std::pair{gnss.warm_prior_weight, gnss.warm_rounds},
-                                         std::pair{gnss.frame_prior_weight, gnss.rounds}}) {
+    for (const auto& [weight, rounds] :
+         {std::pair{gnss.warm_prior_weight, gnss.warm_rounds}, std::pair{gnss.frame_prior_weight, gnss.rounds}}) {
       if (rounds <= 0) continue;
       std::vector<double> mu_w = mu;
       for (double& v : mu_w) v *= weight;
@@ -242,11 +248,13 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
       factorization->analyze(free_layout.num_free, free_layout.pairs, 3);
       std::vector<Eigen::Vector3d> g0(n);
       std::vector<double> mu_up = mu;
-      for (int i = 0; i < n; ++i) g0[i] = R2[i].transpose() * Eigen::Vector3d::UnitZ(), mu_up[i] *= gnss.tilt_prior_weight;
+      for (int i = 0; i < n; ++i)
+        g0[i] = R2[i].transpose() * Eigen::Vector3d::UnitZ(), mu_up[i] *= gnss.tilt_prior_weight;
       const std::vector<Eigen::Vector3d> g = solveUpAxes(graph, free_layout, g0, mu_up, *factorization);
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector3d up = R2[i] * g[i];
-        if (up.norm() > 0.5) R2[i] = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R2[i];
+        if (up.norm() > 0.5)
+          R2[i] = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R2[i];
       }
       result.stages.push_back({"gnss: up axes (roll, pitch)", watch.lap()});
       // (5) Positions with those frames and the fixes: the joint solve's positions follow its

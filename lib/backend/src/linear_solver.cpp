@@ -30,8 +30,8 @@ Eigen::Matrix3d freeFrame(const Eigen::MatrixXd& X, int row) { return X.block(ro
 
 // The free frames of a solution with `block` rows per node, frame rows from `first`, projected
 // onto SO(3) (the anchor keeps the identity).
-std::vector<Eigen::Matrix3d> projectFrames(const AnchoredLayout& layout, const Eigen::MatrixXd& X,
-                                           int block, int first) {
+std::vector<Eigen::Matrix3d> projectFrames(const AnchoredLayout& layout, const Eigen::MatrixXd& X, int block,
+                                           int first) {
   std::vector<Eigen::Matrix3d> R(layout.free_of_node.size(), Eigen::Matrix3d::Identity());
   for (size_t i = 0; i < R.size(); ++i) {
     const int f = layout.free_of_node[i];
@@ -135,8 +135,8 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, const SolveOptions
   std::unique_ptr<Factorization> laplacian;
   if (translation_isotropic) {
     laplacian = factorization->sharingAnalysis();
-    laplacian->factorizeLater(1, [&](BlockSystem& system) { assembleLaplacian(graph, layout, system); },
-                              "linear mode, stage 3 (positions)");
+    laplacian->factorizeLater(
+        1, [&](BlockSystem& system) { assembleLaplacian(graph, layout, system); }, "linear mode, stage 3 (positions)");
   }
   std::vector<Eigen::Matrix3d> R1 = projectFrames(layout, factorization->solve(system1.rhs()), 3, 0);
   stages.push_back({"linear: stage 1 frames (3n scalar)", watch.lap()});

@@ -1,15 +1,14 @@
 // Back end: ATE and RPE.
 #include <barymap/backend/metrics.hpp>
-#include "frames.hpp"
 #include <barymap/backend/se3.hpp>
+#include "frames.hpp"
 
 #include <cmath>
 #include <stdexcept>
 
 namespace barymap {
 
-Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from,
-                             const std::vector<Eigen::Vector3d>& to) {
+Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to) {
   if (from.size() != to.size() || from.empty())
     throw std::invalid_argument("alignRigid: point sets must be non-empty and of equal size");
   Eigen::Vector3d mf = Eigen::Vector3d::Zero(), mt = Eigen::Vector3d::Zero();
@@ -56,8 +55,7 @@ AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& esti
                                       const std::vector<Eigen::Isometry3d>& truth, Alignment alignment) {
   if (estimate.size() != truth.size() || estimate.empty())
     throw std::invalid_argument("ATE: trajectories must be non-empty and of equal length (" +
-                                std::to_string(estimate.size()) + " vs " +
-                                std::to_string(truth.size()) + ")");
+                                std::to_string(estimate.size()) + " vs " + std::to_string(truth.size()) + ")");
   std::vector<Eigen::Vector3d> pe, pt;
   for (size_t k = 0; k < estimate.size(); ++k)
     pe.push_back(estimate[k].translation()), pt.push_back(truth[k].translation());
@@ -82,8 +80,7 @@ AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& esti
 
 RelativeError relativePoseError(const std::vector<Eigen::Isometry3d>& estimate,
                                 const std::vector<Eigen::Isometry3d>& truth, int delta) {
-  if (estimate.size() != truth.size())
-    throw std::invalid_argument("RPE: trajectories must be of equal length");
+  if (estimate.size() != truth.size()) throw std::invalid_argument("RPE: trajectories must be of equal length");
   RelativeError err;
   double st = 0.0, sr = 0.0;
   for (size_t k = 0; k + delta < estimate.size(); ++k) {

@@ -3,8 +3,7 @@
 
 namespace barymap {
 
-OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes,
-                        const OptimizeOptions& options) {
+OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options) {
   OptimizeResult out;
   if (options.reject_outliers) {
     out.outliers = findOutlierEdges(graph, options.outliers);

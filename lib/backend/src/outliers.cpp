@@ -1,7 +1,7 @@
 // Back end: outlier edge rejection by path consistency.
 #include <barymap/backend/outliers.hpp>
-#include <barymap/backend/timing.hpp>
 #include <barymap/backend/se3.hpp>
+#include <barymap/backend/timing.hpp>
 
 #include <algorithm>
 #include <array>
@@ -152,7 +152,8 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
         }
         return true;
       };
-      for (int di = -kChainHops; di <= kChainHops && comparisons[e].size() < static_cast<size_t>(options.max_alternatives); ++di) {
+      for (int di = -kChainHops;
+           di <= kChainHops && comparisons[e].size() < static_cast<size_t>(options.max_alternatives); ++di) {
         const int a = i + di;
         if (a < 0 || a >= n) continue;
         for (const Arc& arc : adj[a]) {
@@ -256,7 +257,8 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
   };
   std::vector<int> demote;
   for (int e = 0; e < m; ++e) {
-    if (report.verdicts[e].rejected || report.verdicts[e].agreeing != 1 || report.verdicts[e].alternatives >= 4) continue;
+    if (report.verdicts[e].rejected || report.verdicts[e].agreeing != 1 || report.verdicts[e].alternatives >= 4)
+      continue;
     // A tight agreement exempts the loop only when its path is closed by odometry: a path of three
     // loop edges through a weak loop is how two false loops corroborate each other.
     int loops_in_path = 0;

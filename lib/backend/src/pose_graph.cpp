@@ -45,8 +45,7 @@ std::string tooFar(double metres) {
 
 int PoseGraph::addNode(std::int64_t id, const Eigen::Isometry3d& T_world_node) {
   if (index_.count(id)) throw std::invalid_argument("duplicate vertex id " + std::to_string(id));
-  if (!finite(T_world_node))
-    throw std::invalid_argument("vertex " + std::to_string(id) + " has a non-finite pose");
+  if (!finite(T_world_node)) throw std::invalid_argument("vertex " + std::to_string(id) + " has a non-finite pose");
   if (T_world_node.translation().norm() > kMaxTranslation)
     throw std::invalid_argument("vertex " + std::to_string(id) + " has " + tooFar(T_world_node.translation().norm()));
   const int index = static_cast<int>(nodes_.size());
@@ -61,24 +60,19 @@ int PoseGraph::indexOf(std::int64_t id) const {
   return it->second;
 }
 
-int PoseGraph::addEdge(std::int64_t from_id, std::int64_t to_id,
-                       const Eigen::Isometry3d& T_from_to, const Matrix6d& information,
-                       EdgeKind kind) {
+int PoseGraph::addEdge(std::int64_t from_id, std::int64_t to_id, const Eigen::Isometry3d& T_from_to,
+                       const Matrix6d& information, EdgeKind kind) {
   const auto from = index_.find(from_id), to = index_.find(to_id);
-  if (from == index_.end())
-    throw std::invalid_argument("edge refers to unknown vertex id " + std::to_string(from_id));
-  if (to == index_.end())
-    throw std::invalid_argument("edge refers to unknown vertex id " + std::to_string(to_id));
-  if (from_id == to_id)
-    throw std::invalid_argument("self-loop edge on vertex " + std::to_string(from_id));
+  if (from == index_.end()) throw std::invalid_argument("edge refers to unknown vertex id " + std::to_string(from_id));
+  if (to == index_.end()) throw std::invalid_argument("edge refers to unknown vertex id " + std::to_string(to_id));
+  if (from_id == to_id) throw std::invalid_argument("self-loop edge on vertex " + std::to_string(from_id));
   if (!finite(T_from_to) || !information.allFinite())
     throw std::invalid_argument("edge " + std::to_string(from_id) + "-" + std::to_string(to_id) +
                                 " has non-finite values");
   if (T_from_to.translation().norm() > kMaxTranslation)
     throw std::invalid_argument("edge " + std::to_string(from_id) + "-" + std::to_string(to_id) + " has " +
                                 tooFar(T_from_to.translation().norm()));
-  if ((information - information.transpose()).cwiseAbs().maxCoeff() >
-          1e-9 * information.cwiseAbs().maxCoeff() ||
+  if ((information - information.transpose()).cwiseAbs().maxCoeff() > 1e-9 * information.cwiseAbs().maxCoeff() ||
       information.llt().info() != Eigen::Success)
     throw std::invalid_argument("edge " + std::to_string(from_id) + "-" + std::to_string(to_id) +
                                 " has an information matrix that is not symmetric positive definite");
@@ -95,8 +89,7 @@ std::vector<Eigen::Isometry3d> PoseGraph::poses() const {
 }
 
 void PoseGraph::setPoses(const std::vector<Eigen::Isometry3d>& T_world_nodes) {
-  if (T_world_nodes.size() != nodes_.size())
-    throw std::invalid_argument("setPoses: one pose per node expected");
+  if (T_world_nodes.size() != nodes_.size()) throw std::invalid_argument("setPoses: one pose per node expected");
   for (size_t i = 0; i < nodes_.size(); ++i) nodes_[i].T_world_node = T_world_nodes[i];
 }
 
@@ -109,8 +102,8 @@ GraphCheck checkGraph(const PoseGraph& graph, int anchor_index) {
   }
   if (graph.numEdges() == 0 && graph.numNodes() > 1) {
     check.ok = false;
-    check.message = "the graph has no edges: " + std::to_string(graph.numNodes()) +
-                    " vertices and nothing that relates them";
+    check.message =
+        "the graph has no edges: " + std::to_string(graph.numNodes()) + " vertices and nothing that relates them";
     for (int i = 0; i < graph.numNodes(); ++i)
       if (i != anchor_index) check.unreachable_ids.push_back(graph.nodes()[i].id);
     return check;
@@ -138,8 +131,7 @@ GraphCheck checkGraph(const PoseGraph& graph, int anchor_index) {
     check.ok = false;
     std::ostringstream msg;
     msg << "the graph is not connected: " << check.unreachable_ids.size()
-        << " vertices are unreachable from the anchor (id " << graph.nodes()[anchor_index].id
-        << "), e.g. ids";
+        << " vertices are unreachable from the anchor (id " << graph.nodes()[anchor_index].id << "), e.g. ids";
     for (size_t k = 0; k < std::min<size_t>(10, check.unreachable_ids.size()); ++k)
       msg << ' ' << check.unreachable_ids[k];
     if (check.unreachable_ids.size() > 10) msg << " ...";
@@ -155,8 +147,7 @@ bool repairInformation(Matrix6d& information, double min_relative_eigenvalue) {
   Eigen::SelfAdjointEigenSolver<Matrix6d> eig(sym);
   Vector6d lambda = eig.eigenvalues();
   const double max_eigen = lambda.maxCoeff();
-  if (!(max_eigen > 0.0))
-    throw std::invalid_argument("information matrix has no positive eigenvalue");
+  if (!(max_eigen > 0.0)) throw std::invalid_argument("information matrix has no positive eigenvalue");
   const double floor = min_relative_eigenvalue * max_eigen;
   if (lambda.minCoeff() < floor) {
     lambda = lambda.cwiseMax(floor);

@@ -27,9 +27,8 @@ Matrix6d inverseRightJacobianApprox(const Vector6d& r) {
 }
 }  // namespace
 
-RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
-                                std::vector<Eigen::Isometry3d>& T, int max_iterations,
-                                double relative_tolerance, LinearSolverType linear_solver,
+RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor, std::vector<Eigen::Isometry3d>& T,
+                                int max_iterations, double relative_tolerance, LinearSolverType linear_solver,
                                 const RefineFixes& unary, std::unique_ptr<Factorization> factorization) {
   const std::vector<GnssFix>* fixes = unary.fixes;
   const Eigen::Vector3d& lever = unary.lever_arm;
@@ -145,9 +144,8 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
   return outcome;
 }
 
-void refineInto(SolveResult& result, const PoseGraph& graph, int anchor,
-                std::vector<Eigen::Isometry3d>& T, const SolveOptions& options,
-                const RefineFixes& fixes, std::unique_ptr<Factorization> factorization,
+void refineInto(SolveResult& result, const PoseGraph& graph, int anchor, std::vector<Eigen::Isometry3d>& T,
+                const SolveOptions& options, const RefineFixes& fixes, std::unique_ptr<Factorization> factorization,
                 Stopwatch& watch, const char* stage) {
   if (options.refine_iterations <= 0) return;
   const RefineOutcome refined =
@@ -158,8 +156,7 @@ void refineInto(SolveResult& result, const PoseGraph& graph, int anchor,
   result.objective_final = refined.iterations > 0 ? refined.objective : result.objective_final;
   if (!refined.converged) {
     result.status = SolveStatus::NotConverged;
-    result.message = "refinement stopped after " + std::to_string(refined.iterations) +
-                     " iterations before converging";
+    result.message = "refinement stopped after " + std::to_string(refined.iterations) + " iterations before converging";
   }
   result.stages.push_back({stage, watch.lap()});
 }

@@ -107,8 +107,7 @@ Eigen::Isometry3d makeIsometry(const Eigen::Matrix3d& R, const Eigen::Vector3d& 
   return T;
 }
 
-Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i,
-                      const Eigen::Isometry3d& T_world_j) {
+Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i, const Eigen::Isometry3d& T_world_j) {
   // T_ij^-1 T_i^-1 T_j without forming the inverses: R = R_ij^T R_i^T R_j,
   // t = R_ij^T (R_i^T (t_j - t_i) - t_ij).
   const Eigen::Matrix3d& R_ij = edge.T_from_to.linear();
@@ -122,8 +121,7 @@ Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i,
   return logSE3(E);
 }
 
-ObjectiveStats objectiveStats(const PoseGraph& graph,
-                              const std::vector<Eigen::Isometry3d>& T_world_nodes) {
+ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes) {
   // Two partial sums over the halves of the edges, combined in a fixed order (one level of
   // pairwise summation).
   struct Partial {

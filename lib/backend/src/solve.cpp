@@ -78,9 +78,9 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
     return result;
   }
   if (options.anchor_index < 0 || options.anchor_index >= graph.numNodes()) {
-    result.message = graph.numNodes() == 0 ? "the graph is empty"
-                                           : "anchor index " + std::to_string(options.anchor_index) +
-                                                 " is out of range";
+    result.message = graph.numNodes() == 0
+                         ? "the graph is empty"
+                         : "anchor index " + std::to_string(options.anchor_index) + " is out of range";
     return result;
   }
   detail::prepareFactorizations();
@@ -122,8 +122,8 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
       solution.factorization.reset();  // refinement analyses afresh from the input
     }
     result.stages.push_back({"objective", watch.lap()});
-    detail::refineInto(result, graph, options.anchor_index, T, options, {}, std::move(solution.factorization),
-                       watch, "refine: Gauss-Newton on SE(3)");
+    detail::refineInto(result, graph, options.anchor_index, T, options, {}, std::move(solution.factorization), watch,
+                       "refine: Gauss-Newton on SE(3)");
     // Back into the input frame: the anchor keeps its input pose.
     const Eigen::Isometry3d& T_world_anchor = graph.nodes()[options.anchor_index].T_world_node;
     for (Eigen::Isometry3d& pose : T) pose = T_world_anchor * pose;

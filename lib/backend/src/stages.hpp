@@ -62,19 +62,15 @@ struct RefineFixes {
 // Gauss-Newton on SE(3) from the given poses (in the anchor's frame, anchor fixed).
 // anchor < 0: no node is held (GNSS fixes, as unary factors, fix the gauge). `factorization`: one
 // already analysed on the same graph and anchor, if there is one (else one is made here).
-RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor,
-                                std::vector<Eigen::Isometry3d>& T_anchor_node, int max_iterations,
-                                double relative_tolerance, LinearSolverType linear_solver,
-                                const RefineFixes& fixes = {},
-                                std::unique_ptr<Factorization> factorization = nullptr);
-
+RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor, std::vector<Eigen::Isometry3d>& T_anchor_node,
+                                int max_iterations, double relative_tolerance, LinearSolverType linear_solver,
+                                const RefineFixes& fixes = {}, std::unique_ptr<Factorization> factorization = nullptr);
 
 // The refinement tail of every solve: when options.refine_iterations > 0, refines `T` in place and
 // records the outcome in `result` (iterations, convergence, final objective, status and message)
 // with a stage time of `watch`'s lap named `stage`.
-void refineInto(SolveResult& result, const PoseGraph& graph, int anchor,
-                std::vector<Eigen::Isometry3d>& T, const SolveOptions& options,
-                const RefineFixes& fixes, std::unique_ptr<Factorization> factorization,
+void refineInto(SolveResult& result, const PoseGraph& graph, int anchor, std::vector<Eigen::Isometry3d>& T,
+                const SolveOptions& options, const RefineFixes& fixes, std::unique_ptr<Factorization> factorization,
                 Stopwatch& watch, const char* stage);
 
 }  // namespace barymap::detail

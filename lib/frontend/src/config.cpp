@@ -30,18 +30,20 @@ using io::roundTripText;
 
 template <class Section, class V>
 Field field(Section MappingConfig::*section_ptr, V Section::*member) {
-  return Field{
-      [section_ptr, member](MappingConfig& c, const YAML::Node& n) {
-        // A quoted value is a string, whatever it spells.
-        if (n.Tag() == "!") throw YAML::TypedBadConversion<V>(n.Mark());
-        (c.*section_ptr).*member = n.as<V>();
-      },
-      [section_ptr, member](const MappingConfig& c) {
-        const auto& v = (c.*section_ptr).*member;
-        if constexpr (std::is_same_v<V, bool>) return std::string(v ? "true" : "false");
-        else if constexpr (std::is_floating_point_v<V>) return roundTripText(v);
-        else return std::to_string(v);
-      }};
+  return Field{[section_ptr, member](MappingConfig& c, const YAML::Node& n) {
+                 // A quoted value is a string, whatever it spells.
+                 if (n.Tag() == "!") throw YAML::TypedBadConversion<V>(n.Mark());
+                 (c.*section_ptr).*member = n.as<V>();
+               },
+               [section_ptr, member](const MappingConfig& c) {
+                 const auto& v = (c.*section_ptr).*member;
+                 if constexpr (std::is_same_v<V, bool>)
+                   return std::string(v ? "true" : "false");
+                 else if constexpr (std::is_floating_point_v<V>)
+                   return roundTripText(v);
+                 else
+                   return std::to_string(v);
+               }};
 }
 
 // A number within [lo, hi] (finite).
@@ -60,10 +62,11 @@ Field field(Section MappingConfig::*section_ptr, V Section::*member, double lo, 
 template <class Section, class E>
 Field enumField(Section MappingConfig::*section_ptr, E Section::*member, E (*parse)(const std::string&),
                 const char* (*name)(E)) {
-  return Field{[section_ptr, member, parse](MappingConfig& c, const YAML::Node& n) {
-                 (c.*section_ptr).*member = parse(n.as<std::string>());
-               },
-               [section_ptr, member, name](const MappingConfig& c) { return std::string(name((c.*section_ptr).*member)); }};
+  return Field{
+      [section_ptr, member, parse](MappingConfig& c, const YAML::Node& n) {
+        (c.*section_ptr).*member = parse(n.as<std::string>());
+      },
+      [section_ptr, member, name](const MappingConfig& c) { return std::string(name((c.*section_ptr).*member)); }};
 }
 
 const std::vector<std::pair<std::string, Field>>& fields() {
@@ -73,28 +76,42 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"input.bin_fields", field(&MappingConfig::input, &InputConfig::bin_fields, 4, 5)},
       {"preprocess.voxel_size", field(&MappingConfig::preprocess, &PreprocessConfig::voxel_size, 1e-3, 100)},
       {"preprocess.outlier_removal", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_removal)},
-      {"preprocess.outlier_neighbors", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors, 1, 1000)},
+      {"preprocess.outlier_neighbors",
+       field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors, 1, 1000)},
       {"preprocess.outlier_stddev", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_stddev, 1e-2, 100)},
       {"preprocess.min_points", field(&MappingConfig::preprocess, &PreprocessConfig::min_points, 1, 1e7)},
       {"preprocess.deskew", field(&MappingConfig::preprocess, &PreprocessConfig::deskew)},
-      {"registration.method", enumField(&MappingConfig::registration, &RegistrationConfig::method,
-                                        &parseRegistrationMethod, &toString)},
-      {"registration.max_correspondence_coarse", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_coarse, 1e-3, 1e3)},
-      {"registration.max_correspondence_fine", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_fine, 1e-3, 1e3)},
+      {"registration.method",
+       enumField(&MappingConfig::registration, &RegistrationConfig::method, &parseRegistrationMethod, &toString)},
+      {"registration.max_correspondence_coarse",
+       field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_coarse, 1e-3, 1e3)},
+      {"registration.max_correspondence_fine",
+       field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_fine, 1e-3, 1e3)},
       {"registration.max_iterations", field(&MappingConfig::registration, &RegistrationConfig::max_iterations, 1, 1e4)},
-      {"registration.transformation_epsilon", field(&MappingConfig::registration, &RegistrationConfig::transformation_epsilon, 0, 1)},
-      {"registration.max_source_points", field(&MappingConfig::registration, &RegistrationConfig::max_source_points, 10, 1e7)},
-      {"registration.submap_keyframes", field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes, 1, 1000)},
-      {"registration.max_correspondence_wide", field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_wide, 1e-3, 1e3)},
+      {"registration.transformation_epsilon",
+       field(&MappingConfig::registration, &RegistrationConfig::transformation_epsilon, 0, 1)},
+      {"registration.max_source_points",
+       field(&MappingConfig::registration, &RegistrationConfig::max_source_points, 10, 1e7)},
+      {"registration.submap_keyframes",
+       field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes, 1, 1000)},
+      {"registration.max_correspondence_wide",
+       field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_wide, 1e-3, 1e3)},
       {"registration.step_gate", field(&MappingConfig::registration, &RegistrationConfig::step_gate, 1e-3, 1e4)},
-      {"registration.retry_agreement", field(&MappingConfig::registration, &RegistrationConfig::retry_agreement, 1e-3, 1)},
-      {"registration.min_inlier_ratio", field(&MappingConfig::registration, &RegistrationConfig::min_inlier_ratio, 0, 1)},
-      {"registration.min_inlier_share", field(&MappingConfig::registration, &RegistrationConfig::min_inlier_share, 0, 1)},
+      {"registration.retry_agreement",
+       field(&MappingConfig::registration, &RegistrationConfig::retry_agreement, 1e-3, 1)},
+      {"registration.min_inlier_ratio",
+       field(&MappingConfig::registration, &RegistrationConfig::min_inlier_ratio, 0, 1)},
+      {"registration.min_inlier_share",
+       field(&MappingConfig::registration, &RegistrationConfig::min_inlier_share, 0, 1)},
       {"registration.min_constraint", field(&MappingConfig::registration, &RegistrationConfig::min_constraint, 0, 1)},
-      {"registration.max_degraded_share", field(&MappingConfig::registration, &RegistrationConfig::max_degraded_share, 0, 1)},
-      {"registration.covariance_neighbors", field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors, 3, 1000)},
-      {"registration.ndt_resolution", field(&MappingConfig::registration, &RegistrationConfig::ndt_resolution, 1e-3, 100)},
-      {"registration.ndt_step_size", field(&MappingConfig::registration, &RegistrationConfig::ndt_step_size, 1e-4, 100)},
+      {"registration.max_degraded_share",
+       field(&MappingConfig::registration, &RegistrationConfig::max_degraded_share, 0, 1)},
+      {"registration.covariance_neighbors",
+       field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors, 3, 1000)},
+      {"registration.ndt_resolution",
+       field(&MappingConfig::registration, &RegistrationConfig::ndt_resolution, 1e-3, 100)},
+      {"registration.ndt_step_size",
+       field(&MappingConfig::registration, &RegistrationConfig::ndt_step_size, 1e-4, 100)},
       {"motion.max_speed", field(&MappingConfig::motion, &MotionConfig::max_speed, 1e-3, 1e4)},
       {"motion.max_acceleration", field(&MappingConfig::motion, &MotionConfig::max_acceleration, 1e-3, 1e4)},
       {"motion.max_angular_rate_deg", field(&MappingConfig::motion, &MotionConfig::max_angular_rate_deg, 1e-3, 1e5)},
@@ -103,28 +120,38 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"keyframes.min_rotation_deg", field(&MappingConfig::keyframes, &KeyframeConfig::min_rotation_deg, 0, 360)},
       {"loop_closure.enabled", field(&MappingConfig::loop_closure, &LoopClosureConfig::enabled)},
       {"loop_closure.search_radius", field(&MappingConfig::loop_closure, &LoopClosureConfig::search_radius, 1e-3, 1e5)},
-      {"loop_closure.radius_per_travel", field(&MappingConfig::loop_closure, &LoopClosureConfig::radius_per_travel, 0, 1)},
+      {"loop_closure.radius_per_travel",
+       field(&MappingConfig::loop_closure, &LoopClosureConfig::radius_per_travel, 0, 1)},
       {"loop_closure.min_travel_gap", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_travel_gap, 0, 1e7)},
       {"loop_closure.max_candidates", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_candidates, 0, 1000)},
-      {"loop_closure.submap_half_window", field(&MappingConfig::loop_closure, &LoopClosureConfig::submap_half_window, 0, 1000)},
+      {"loop_closure.submap_half_window",
+       field(&MappingConfig::loop_closure, &LoopClosureConfig::submap_half_window, 0, 1000)},
       {"loop_closure.max_fitness", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_fitness, 1e-9, 1e4)},
-      {"loop_closure.min_inlier_ratio", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_inlier_ratio, 0, 1)},
+      {"loop_closure.min_inlier_ratio",
+       field(&MappingConfig::loop_closure, &LoopClosureConfig::min_inlier_ratio, 0, 1)},
       {"loop_closure.max_offset", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_offset, 1e-3, 1e5)},
-      {"loop_closure.max_source_points", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_source_points, 10, 1e7)},
-      {"loop_closure.min_target_points", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_target_points, 1, 1e7)},
-      {"loop_closure.every_keyframes", field(&MappingConfig::loop_closure, &LoopClosureConfig::every_keyframes, 1, 1e6)},
+      {"loop_closure.max_source_points",
+       field(&MappingConfig::loop_closure, &LoopClosureConfig::max_source_points, 10, 1e7)},
+      {"loop_closure.min_target_points",
+       field(&MappingConfig::loop_closure, &LoopClosureConfig::min_target_points, 1, 1e7)},
+      {"loop_closure.every_keyframes",
+       field(&MappingConfig::loop_closure, &LoopClosureConfig::every_keyframes, 1, 1e6)},
       {"loop_closure.reject_outliers", field(&MappingConfig::loop_closure, &LoopClosureConfig::reject_outliers)},
-      {"loop_closure.recheck_after_optimise", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_after_optimise)},
+      {"loop_closure.recheck_after_optimise",
+       field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_after_optimise)},
       {"loop_closure.recheck_passes", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_passes, 1, 100)},
       {"loop_closure.recheck_margin", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_margin, 0, 1e5)},
       {"variance.translation_scale", field(&MappingConfig::variance, &VarianceConfig::translation_scale, 1e-9, 1e9)},
-      {"variance.min_translation_variance", field(&MappingConfig::variance, &VarianceConfig::min_translation_variance, 1e-12, 1e6)},
-      {"variance.rotation_per_translation", field(&MappingConfig::variance, &VarianceConfig::rotation_per_translation, 1e-9, 1e9)},
-      {"variance.loop_variance_factor", field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor, 1e-6, 1e6)},
+      {"variance.min_translation_variance",
+       field(&MappingConfig::variance, &VarianceConfig::min_translation_variance, 1e-12, 1e6)},
+      {"variance.rotation_per_translation",
+       field(&MappingConfig::variance, &VarianceConfig::rotation_per_translation, 1e-9, 1e9)},
+      {"variance.loop_variance_factor",
+       field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor, 1e-6, 1e6)},
       {"variance.degraded_fitness", field(&MappingConfig::variance, &VarianceConfig::degraded_fitness, 1e-9, 1e6)},
       {"backend.mode", enumField(&MappingConfig::backend, &BackendConfig::mode, &parseMode, &::barymap::toString)},
-      {"backend.linear_solver", enumField(&MappingConfig::backend, &BackendConfig::linear_solver,
-                                          &parseLinearSolverType, &::barymap::toString)},
+      {"backend.linear_solver",
+       enumField(&MappingConfig::backend, &BackendConfig::linear_solver, &parseLinearSolverType, &::barymap::toString)},
       {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations, 0, 1000)},
       {"backend.frame_prior_rounds", field(&MappingConfig::backend, &BackendConfig::frame_prior_rounds, 1, 1000)},
       {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap, 1e-6, 1e6)},
@@ -133,8 +160,9 @@ const std::vector<std::pair<std::string, Field>>& fields() {
       {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z, -1e3, 1e3)},
       {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size, 1e-3, 100)},
       {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size, 16, 4096)},
-      {"map.format", Field{[](MappingConfig& c, const YAML::Node& n) { c.map.format = parseMapFormats(n.as<std::string>()); },
-                           [](const MappingConfig& c) { return toString(c.map.format); }}},
+      {"map.format",
+       Field{[](MappingConfig& c, const YAML::Node& n) { c.map.format = parseMapFormats(n.as<std::string>()); },
+             [](const MappingConfig& c) { return toString(c.map.format); }}},
       {"scale.chunk_scans", field(&MappingConfig::scale, &ScaleConfig::chunk_scans, 0, 1e9)},
       {"scale.chunk_overlap", field(&MappingConfig::scale, &ScaleConfig::chunk_overlap, 1, 1e6)},
       {"scale.workers", field(&MappingConfig::scale, &ScaleConfig::workers, 0, 1024)},
@@ -157,8 +185,7 @@ void setKey(MappingConfig& c, const std::string& key, const YAML::Node& value, c
     for (const auto& entry : fields()) keys.push_back(entry.first);
     throw std::invalid_argument(where + "unknown configuration key '" + key + "'" + io::suggestion(key, keys));
   }
-  if (!value.IsScalar())
-    throw std::invalid_argument(where + "configuration key '" + key + "' needs a single value");
+  if (!value.IsScalar()) throw std::invalid_argument(where + "configuration key '" + key + "' needs a single value");
   try {
     f->set(c, value);
   } catch (const std::invalid_argument& e) {  // an enumerated value that is not one of its names
@@ -206,8 +233,10 @@ MapFormats parseMapFormats(const std::string& text) {
     word.clear();
   };
   for (char ch : text) {
-    if (ch == ',') take();
-    else word += ch;
+    if (ch == ',')
+      take();
+    else
+      word += ch;
   }
   take();
   return f;
@@ -225,8 +254,8 @@ namespace {
 const std::vector<std::pair<std::string, std::vector<std::string>>>& presets() {
   static const std::vector<std::pair<std::string, std::vector<std::string>>> table = {
       {"vehicle",
-       {"motion.max_speed=40", "motion.max_acceleration=6", "motion.max_angular_rate_deg=60",
-        "motion.prior_horizon=2", "keyframes.min_distance=1"}},
+       {"motion.max_speed=40", "motion.max_acceleration=6", "motion.max_angular_rate_deg=60", "motion.prior_horizon=2",
+        "keyframes.min_distance=1"}},
       {"handheld", {"motion.max_speed=3", "motion.max_acceleration=6", "motion.max_angular_rate_deg=180"}},
   };
   return table;
@@ -261,8 +290,10 @@ SolveOptions solveOptions(const BackendConfig& backend) {
 
 MappingConfig loadMappingConfig(const std::string& path, MappingConfig config) {
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw std::invalid_argument("configuration file '" + path + "' does not exist");
-  if (std::filesystem::is_directory(path, ec)) throw std::invalid_argument("configuration file '" + path + "' is a folder");
+  if (!std::filesystem::exists(path, ec))
+    throw std::invalid_argument("configuration file '" + path + "' does not exist");
+  if (std::filesystem::is_directory(path, ec))
+    throw std::invalid_argument("configuration file '" + path + "' is a folder");
   YAML::Node root;
   try {
     root = YAML::LoadFile(path);
@@ -275,8 +306,7 @@ MappingConfig loadMappingConfig(const std::string& path, MappingConfig config) {
   if (!root.IsMap()) throw std::invalid_argument(path + ": expected sections (a YAML map)");
   for (const auto& section : root) {
     const std::string name = section.first.as<std::string>();
-    if (!section.second.IsMap())
-      throw std::invalid_argument(path + ": section '" + name + "' must be a map of keys");
+    if (!section.second.IsMap()) throw std::invalid_argument(path + ": section '" + name + "' must be a map of keys");
     for (const auto& kv : section.second)
       setKey(config, name + "." + kv.first.as<std::string>(), kv.second, path + ": ");
   }
@@ -306,8 +336,10 @@ void validate(const MappingConfig& c) {
     throw std::invalid_argument(
         "configuration key 'registration.max_correspondence_coarse' must not exceed max_correspondence_wide");
   if (c.scale.chunk_scans != 0 && c.scale.chunk_scans < 2 * c.scale.chunk_overlap)
-    throw std::invalid_argument("configuration key 'scale.chunk_scans' must be 0 (no chunks) or at least twice "
-                                "scale.chunk_overlap, got " + std::to_string(c.scale.chunk_scans));
+    throw std::invalid_argument(
+        "configuration key 'scale.chunk_scans' must be 0 (no chunks) or at least twice "
+        "scale.chunk_overlap, got " +
+        std::to_string(c.scale.chunk_scans));
 }
 
 std::string toYaml(const MappingConfig& c) {

@@ -78,8 +78,8 @@ int FlannKdTree::radiusSearch(const PointT& point, double radius, pcl::Indices& 
   if (max_nn > 0) params.max_neighbors = static_cast<int>(max_nn);
   std::vector<std::vector<size_t>> found;
   std::vector<std::vector<float>> distances;
-  index_->radiusSearch(flann::Matrix<float>(query, 1, 3), found, distances,
-                       static_cast<float>(radius * radius), params);
+  index_->radiusSearch(flann::Matrix<float>(query, 1, 3), found, distances, static_cast<float>(radius * radius),
+                       params);
   for (std::size_t i = 0; i < found[0].size(); ++i) k_indices.push_back(cloud_index_[found[0][i]]);
   k_sqr_distances = std::move(distances[0]);
   return static_cast<int>(k_indices.size());

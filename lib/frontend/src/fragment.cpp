@@ -200,9 +200,9 @@ struct Fragment {
   Chunk chunk;
   ChunkTrack track;
   ScanList list;
-  std::string config_text;  // config_used.yaml
+  std::string config_text;    // config_used.yaml
   MappingConfig config_used;  // parsed
-  std::string input;        // the scans it was made from
+  std::string input;          // the scans it was made from
   bool has_gnss = false;
   std::vector<io::GeodeticFix> fixes;  // gnss.bin
 };
@@ -214,8 +214,8 @@ void checkFile(const std::string& name, const fs::path& p, const YAML::Node& ent
   if (!fs::is_regular_file(p)) throw std::runtime_error(name + ": " + file + " is missing");
   const auto bytes = entry["bytes"].as<std::uint64_t>();
   if (fs::file_size(p) != bytes)
-    throw std::runtime_error(name + ": " + file + " is " + std::to_string(fs::file_size(p)) + " bytes, the manifest says " +
-                             std::to_string(bytes) + " (truncated or replaced)");
+    throw std::runtime_error(name + ": " + file + " is " + std::to_string(fs::file_size(p)) +
+                             " bytes, the manifest says " + std::to_string(bytes) + " (truncated or replaced)");
   if (hex(fileChecksum(p.string())) != entry["fnv1a64"].as<std::string>())
     throw std::runtime_error(name + ": " + file + " does not match its checksum in the manifest (damaged or replaced)");
 }
@@ -349,9 +349,9 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
   const int n = static_cast<int>(list.files.size());
   if (n == 0) throw std::runtime_error("no scans in " + source.description());
   if (!(0 <= own && own < end && end <= n))
-    throw std::invalid_argument("scan range " + std::to_string(own) + ":" + std::to_string(end) + " is not within the " +
-                                std::to_string(n) + " scans of " + source.description() + " (0:" + std::to_string(n) +
-                                ")");
+    throw std::invalid_argument("scan range " + std::to_string(own) + ":" + std::to_string(end) +
+                                " is not within the " + std::to_string(n) + " scans of " + source.description() +
+                                " (0:" + std::to_string(n) + ")");
   if (!source.randomAccess())
     throw std::invalid_argument(source.description() + " is read in order: fragments need a folder of scans");
   // Taken before the work: a second writer into the same folder is refused at once.
@@ -393,7 +393,8 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
     for (const KeyframeEdge& e : t.edges)
       w.put<std::int32_t>(e.kf_a), w.put<std::int32_t>(e.kf_b), w.put(e.T_a_b), w.put(e.information);
     w.put<std::uint64_t>(t.attached.size());
-    for (const auto& [scan, a] : t.attached) w.put<std::int32_t>(scan), w.put<std::int32_t>(a.keyframe), w.put(a.T_kf_scan);
+    for (const auto& [scan, a] : t.attached)
+      w.put<std::int32_t>(scan), w.put<std::int32_t>(a.keyframe), w.put(a.T_kf_scan);
     if (!os.flush()) throw std::runtime_error("cannot write " + out.staged("track.bin"));
   }
   {
@@ -441,9 +442,11 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
   m << YAML::Key << "input" << YAML::Value << source.description();
   m << YAML::Key << "scans" << YAML::Value << n;
   m << YAML::Key << "scan_list" << YAML::Value << hex(scanListChecksum(list.files));
-  m << YAML::Key << "config" << YAML::Value << hex(fnv1a(odometryConfigText(config).data(), odometryConfigText(config).size()));
+  m << YAML::Key << "config" << YAML::Value
+    << hex(fnv1a(odometryConfigText(config).data(), odometryConfigText(config).size()));
   m << YAML::Key << "owns" << YAML::Value << YAML::Flow << YAML::BeginSeq << own << end << YAML::EndSeq;
-  m << YAML::Key << "tracked" << YAML::Value << YAML::Flow << YAML::BeginSeq << chunk.begin << t.count.last << YAML::EndSeq;
+  m << YAML::Key << "tracked" << YAML::Value << YAML::Flow << YAML::BeginSeq << chunk.begin << t.count.last
+    << YAML::EndSeq;
   m << YAML::Key << "keyframes" << YAML::Value << t.keyframes.size();
   m << YAML::Key << "readable_scans" << YAML::Value << t.count.readable;
   m << YAML::Key << "files" << YAML::Value << YAML::BeginMap;
@@ -471,8 +474,9 @@ void checkCoverage(const std::vector<Fragment>& fragments, const std::string& dr
   int expected = 0;
   for (const Fragment& f : fragments) {
     if (f.chunk.own > expected)
-      throw std::runtime_error("no fragment owns scans " + std::to_string(expected) + ":" + std::to_string(f.chunk.own) +
-                               " (of 0:" + std::to_string(n) + drive + "): a fragment is missing");
+      throw std::runtime_error("no fragment owns scans " + std::to_string(expected) + ":" +
+                               std::to_string(f.chunk.own) + " (of 0:" + std::to_string(n) + drive +
+                               "): a fragment is missing");
     if (f.chunk.own < expected)
       throw std::runtime_error("fragment '" + f.dir + "' owns scans " + std::to_string(f.chunk.own) + ":" +
                                std::to_string(f.chunk.end) + ", which overlap the fragment before it (up to " +
@@ -532,9 +536,8 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
     std::vector<io::GeodeticFix> first;
     for (const Fragment& f : drives.front()) first.insert(first.end(), f.fixes.begin(), f.fixes.end());
     if (first.empty()) throw std::runtime_error("drive 1 (" + drives.front().front().input + ") carries no GNSS fixes");
-    inputs.georef = io::originAt(*std::min_element(first.begin(), first.end(), [](const auto& a, const auto& b) {
-      return a.time < b.time;
-    }));
+    inputs.georef = io::originAt(
+        *std::min_element(first.begin(), first.end(), [](const auto& a, const auto& b) { return a.time < b.time; }));
     inputs.georeferenced = true;
     for (size_t d = 0; d < drives.size(); ++d)
       for (const Fragment& f : drives[d])
@@ -560,9 +563,11 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
   std::vector<detail::DrivePlacement> placements(drives.size());
   for (const auto& [dir, T] : inputs.transforms) {
     size_t d = 0;
-    while (d < drives.size() && std::none_of(drives[d].begin(), drives[d].end(), [&](const Fragment& f) { return f.dir == dir; }))
+    while (d < drives.size() &&
+           std::none_of(drives[d].begin(), drives[d].end(), [&](const Fragment& f) { return f.dir == dir; }))
       ++d;
-    if (d == drives.size()) throw std::invalid_argument("--transform names '" + dir + "', which is not a fragment given");
+    if (d == drives.size())
+      throw std::invalid_argument("--transform names '" + dir + "', which is not a fragment given");
     if (placements[d].given) throw std::invalid_argument("--transform given twice for drive " + std::to_string(d + 1));
     if (carried) throw std::invalid_argument("--transform: the fragments carry GNSS fixes, which place every drive");
     placements[d] = {true, T};

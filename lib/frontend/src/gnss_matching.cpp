@@ -28,9 +28,9 @@ FixMatches matchFixes(const std::vector<TimedFix>& fixes, const std::vector<doub
     if (best < 0) {
       ++out.unmatched;
       const bool outside = begin == end || t.time < *begin - max_gap || t.time > *(end - 1) + max_gap;
-      out.unmatched_reasons.push_back("line " + std::to_string(t.line) +
-                                      (outside ? ": time outside the scans' time range"
-                                               : ": no keyframe within gnss.max_gap"));
+      out.unmatched_reasons.push_back(
+          "line " + std::to_string(t.line) +
+          (outside ? ": time outside the scans' time range" : ": no keyframe within gnss.max_gap"));
       continue;
     }
     GnssFix f = t.fix;

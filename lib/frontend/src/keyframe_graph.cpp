@@ -18,7 +18,8 @@ RegistrationCloud Keyframe::cloud() const {
   c.points->resize(spill_points);
   c.covariances->resize(spill_points);
   spill_file->read(c.points->points.data(), spill_points * sizeof(PointT), spill_offset);
-  spill_file->read(c.covariances->data(), spill_points * sizeof(Eigen::Matrix3d), spill_offset + spill_points * sizeof(PointT));
+  spill_file->read(c.covariances->data(), spill_points * sizeof(Eigen::Matrix3d),
+                   spill_offset + spill_points * sizeof(PointT));
   return c;
 }
 
@@ -26,7 +27,8 @@ void Keyframe::spillCloud(const std::shared_ptr<detail::SpillFile>& file) {
   if (!registration_cloud.points) return;
   // Points and covariances as they are in memory (PointT is a padded POD): read back bit for bit.
   const std::uint64_t n = registration_cloud.points->size();
-  if (registration_cloud.covariances->size() != n) throw std::logic_error("a registration cloud without its covariances");
+  if (registration_cloud.covariances->size() != n)
+    throw std::logic_error("a registration cloud without its covariances");
   spill_offset = file->append(registration_cloud.points->points.data(), n * sizeof(PointT));
   file->append(registration_cloud.covariances->data(), n * sizeof(Eigen::Matrix3d));
   spill_points = n;
@@ -43,7 +45,8 @@ bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfi
 Matrix6d edgeInformation(const VarianceConfig& v, double fitness, int matches, double factor) {
   // The fitness is the matches' mean squared distance; the pose is fixed by all of them, so its
   // variance is that over their number (translation_scale: how many neighbours share one error).
-  const double st2 = factor * std::max(v.min_translation_variance, v.translation_scale * fitness / std::max(1, matches));
+  const double st2 =
+      factor * std::max(v.min_translation_variance, v.translation_scale * fitness / std::max(1, matches));
   const double sr2 = st2 * v.rotation_per_translation;
   Matrix6d info = Matrix6d::Zero();
   info.diagonal() << 1 / st2, 1 / st2, 1 / st2, 1 / sr2, 1 / sr2, 1 / sr2;
@@ -81,8 +84,10 @@ std::vector<Eigen::Isometry3d> scanPoses(const std::vector<Keyframe>& keyframes,
     if (a >= 0 && other(a)) a = -1;
     if (b < n && other(b)) b = n;
     if (a < 0 && b >= n) continue;
-    if (a < 0) T[i] = T[b];
-    else if (b >= n) T[i] = T[a];
+    if (a < 0)
+      T[i] = T[b];
+    else if (b >= n)
+      T[i] = T[a];
     else {
       const double ta = times[a], tb = times[b], t = times[i];
       const double s = tb > ta ? std::clamp((t - ta) / (tb - ta), 0.0, 1.0) : double(i - a) / (b - a);

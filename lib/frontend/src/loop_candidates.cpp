@@ -10,9 +10,7 @@ LoopCandidateIndex::LoopCandidateIndex(double cell_size) : cell_(cell_size) {}
 void LoopCandidateIndex::clear() { cells_.clear(); }
 
 std::int64_t LoopCandidateIndex::key(const Eigen::Vector3d& p, int dx, int dy, int dz) const {
-  const auto c = [&](double v, int d) {
-    return (static_cast<std::int64_t>(std::floor(v / cell_)) + d) & 0x1FFFFF;
-  };
+  const auto c = [&](double v, int d) { return (static_cast<std::int64_t>(std::floor(v / cell_)) + d) & 0x1FFFFF; };
   return (c(p.x(), dx) << 42) | (c(p.y(), dy) << 21) | c(p.z(), dz);
 }
 

@@ -57,8 +57,12 @@ LoopCloser::Plan LoopCloser::plan(int q, const std::vector<Keyframe>& keyframes,
   // A candidate less than twice the radius behind along the path is the road just driven, not a
   // revisit.
   const double gap = std::max(config_.min_travel_gap, 2 * radius);
-  p.candidates = index_.query(p.estimate.translation(), query.travelled, radius, gap, config_.max_candidates,
-                              [&](int k) { return k >= q || tried_.count({k, q}) > 0; }, query.drive);
+  p.candidates = index_.query(
+      p.estimate.translation(), query.travelled, radius, gap, config_.max_candidates,
+      [&](int k) {
+        return k >= q || tried_.count({k, q}) > 0;
+      },
+      query.drive);
   return p;
 }
 
@@ -88,8 +92,8 @@ bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool onli
   return loops_.size() > before;
 }
 
-size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes,
-                                 bool online, bool stop_at_loop, int threads, std::vector<LoopAttempt>& attempts) {
+size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes, bool online,
+                                 bool stop_at_loop, int threads, std::vector<LoopAttempt>& attempts) {
   Stopwatch watch;
   refreshIndex(keyframes);
   std::vector<Plan> plans;
@@ -195,11 +199,16 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
   attempt.fitness = r.fitness;
   attempt.inlier_ratio = r.inlier_ratio;
   attempt.offset = T_k_q.translation().norm();
-  if (!r.converged) attempt.reason = "registration did not converge";
-  else if (r.fitness > config_.max_fitness) attempt.reason = "fitness above loop_closure.max_fitness";
-  else if (r.inlier_ratio < config_.min_inlier_ratio) attempt.reason = fewMatched(config_.min_inlier_ratio);
-  else if (attempt.offset > maxOffset(keyframes, last)) attempt.reason = "offset above loop_closure.max_offset";
-  else if (!agree) attempt.reason = "a second start (the candidate's pose) registered elsewhere";
+  if (!r.converged)
+    attempt.reason = "registration did not converge";
+  else if (r.fitness > config_.max_fitness)
+    attempt.reason = "fitness above loop_closure.max_fitness";
+  else if (r.inlier_ratio < config_.min_inlier_ratio)
+    attempt.reason = fewMatched(config_.min_inlier_ratio);
+  else if (attempt.offset > maxOffset(keyframes, last))
+    attempt.reason = "offset above loop_closure.max_offset";
+  else if (!agree)
+    attempt.reason = "a second start (the candidate's pose) registered elsewhere";
   else {
     attempt.accepted = true;
     verdict.edge = {k, q, T_k_q, edgeInformation(variance_, r.fitness, r.matches, variance_.loop_variance_factor)};

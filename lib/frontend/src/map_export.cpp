@@ -5,8 +5,8 @@
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/graph_io.hpp>
 #include <barymap/io/las_io.hpp>
-#include <barymap/io/report.hpp>
 #include <barymap/io/point_cloud_io.hpp>
+#include <barymap/io/report.hpp>
 #include <barymap/io/trajectory_io.hpp>
 
 #include <pcl/io/ply_io.h>
@@ -34,7 +34,8 @@ void drawLine(io::RgbImage& img, double x0, double y0, double x1, double y1, std
   const int steps = static_cast<int>(std::max(std::abs(x1 - x0), std::abs(y1 - y0))) + 1;
   for (int s = 0; s <= steps; ++s) {
     const double t = static_cast<double>(s) / steps;
-    const int x = static_cast<int>(std::lround(x0 + t * (x1 - x0))), y = static_cast<int>(std::lround(y0 + t * (y1 - y0)));
+    const int x = static_cast<int>(std::lround(x0 + t * (x1 - x0))),
+              y = static_cast<int>(std::lround(y0 + t * (y1 - y0)));
     for (int dx = -thickness / 2; dx <= thickness / 2; ++dx)
       for (int dy = -thickness / 2; dy <= thickness / 2; ++dy) img.set(x + dx, y + dy, r, g, b);
   }
@@ -144,8 +145,8 @@ void writeTrajectoryUtm(const std::string& path, const MappingResult& result, co
       double e, n, lat, lon, alt;
       georef.toUtm(enu, z, nh, e, n, zone);
       georef.toGeodetic(enu, lat, lon, alt);
-      std::snprintf(row, sizeof row, "%zu,%.6f,%d,%s,%.4f,%.4f,%.4f\n", k, result.scans[k].time, zone, north ? "N" : "S", e,
-                    n, alt);
+      std::snprintf(row, sizeof row, "%zu,%.6f,%d,%s,%.4f,%.4f,%.4f\n", k, result.scans[k].time, zone,
+                    north ? "N" : "S", e, n, alt);
       os << row;
     }
   });
@@ -202,18 +203,25 @@ io::Json stringArray(const std::vector<std::string>& items) {
 MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share) {
   MappingStatus status;
   int registered = 0, degraded = 0;
-  const auto weak = [&](size_t k) { return r.degraded[k] || (k < r.registrations.size() && r.registrations[k].degenerate); };
+  const auto weak = [&](size_t k) {
+    return r.degraded[k] || (k < r.registrations.size() && r.registrations[k].degenerate);
+  };
   for (size_t k = 0; k < r.degraded.size(); ++k) {
     if (r.skipped[k]) continue;
     ++registered;
     if (!weak(k)) continue;
     ++degraded;
-    if (r.degraded[k]) ++status.unregistered;
-    else if (r.registrations[k].ambiguous) ++status.ambiguous;  // weak(k): k has a registration
-    else if (r.registrations[k].speed_jump) ++status.speed_jumps;
-    else ++status.open_direction;
+    if (r.degraded[k])
+      ++status.unregistered;
+    else if (r.registrations[k].ambiguous)
+      ++status.ambiguous;  // weak(k): k has a registration
+    else if (r.registrations[k].speed_jump)
+      ++status.speed_jumps;
+    else
+      ++status.open_direction;
   }
-  status.skipped_inputs = static_cast<int>(std::count(r.skipped.begin(), r.skipped.end(), true) + r.skipped_entries.size());
+  status.skipped_inputs =
+      static_cast<int>(std::count(r.skipped.begin(), r.skipped.end(), true) + r.skipped_entries.size());
   status.partial = status.skipped_inputs > 0;
   status.degraded_scans = degraded;
   status.degraded_share = registered ? static_cast<double>(degraded) / registered : 0.0;

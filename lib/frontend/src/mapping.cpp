@@ -104,7 +104,8 @@ class Mapper {
     // the queries after it wait for the solve, so the result is the one query by query.
     const std::vector<int> queries = loopQueries();
     for (size_t i = 0; i < queries.size();) {
-      const std::vector<int> batch(queries.begin() + i, queries.begin() + std::min(queries.size(), i + static_cast<size_t>(threads_)));
+      const std::vector<int> batch(queries.begin() + i,
+                                   queries.begin() + std::min(queries.size(), i + static_cast<size_t>(threads_)));
       const size_t before = loops_.loops().size();
       i += loops_.searchInOrder(batch, keyframes_, true, true, threads_, out_.loops);
       if (loops_.loops().size() > before) optimise(false);
@@ -133,7 +134,8 @@ class Mapper {
     std::vector<double> times;
     for (const ScanFile& s : out_.scans) times.push_back(s.time);
     std::vector<int> drive_of_scan;
-    for (size_t d = 0; d < out_.drives.size(); ++d) drive_of_scan.resize(drive_of_scan.size() + out_.drives[d].scans, static_cast<int>(d));
+    for (size_t d = 0; d < out_.drives.size(); ++d)
+      drive_of_scan.resize(drive_of_scan.size() + out_.drives[d].scans, static_cast<int>(d));
     out_.T_world_scan = scanPoses(keyframes_, attached_, times, drive_of_scan);
     // World = the first scan's frame (the first readable scan anchors the graph already), or ENU.
     const Eigen::Isometry3d T_first_inv = out_.T_world_scan[0].inverse();
@@ -154,7 +156,8 @@ class Mapper {
   // The keyframes loops are searched from (every loop_closure.every_keyframes-th), in order.
   std::vector<int> loopQueries() const {
     std::vector<int> queries;
-    for (size_t k = 0; k < keyframes_.size(); k += c_.loop_closure.every_keyframes) queries.push_back(static_cast<int>(k));
+    for (size_t k = 0; k < keyframes_.size(); k += c_.loop_closure.every_keyframes)
+      queries.push_back(static_cast<int>(k));
     return queries;
   }
 
@@ -167,7 +170,8 @@ class Mapper {
         // Along the weak direction the edge is as certain as the motion prior, no more.
         const Eigen::Vector3d d = keyframes_.back().T_world.linear().transpose() * step.weak_direction;
         const double prior_information = 1.0 / std::max(step.prior_radius * step.prior_radius, 1e-4);
-        information.topLeftCorner<3, 3>() -= (information(0, 0) - std::min(information(0, 0), prior_information)) * d * d.transpose();
+        information.topLeftCorner<3, 3>() -=
+            (information(0, 0) - std::min(information(0, 0), prior_information)) * d * d.transpose();
       }
       edge = KeyframeEdge{k - 1, k, keyframes_.back().T_world.inverse() * step.T_world_scan, information};
     }
@@ -207,8 +211,10 @@ class Mapper {
   void spillBehindSubmap() {
     const size_t keep = static_cast<size_t>(c_.registration.submap_keyframes) + 1;
     if (!c_.scale.spill_registration_clouds || keyframes_.size() <= keep) return;
-    if (!registration_spill_) registration_spill_ = std::make_shared<detail::SpillFile>("scale.spill_registration_clouds");
-    for (; spilled_upto_ < keyframes_.size() - keep; ++spilled_upto_) keyframes_[spilled_upto_].spillCloud(registration_spill_);
+    if (!registration_spill_)
+      registration_spill_ = std::make_shared<detail::SpillFile>("scale.spill_registration_clouds");
+    for (; spilled_upto_ < keyframes_.size() - keep; ++spilled_upto_)
+      keyframes_[spilled_upto_].spillCloud(registration_spill_);
   }
 
   // Solves the keyframe graph and moves the keyframes (and the tracking state) to the result;
@@ -273,12 +279,12 @@ class Mapper {
   std::vector<KeyframeEdge> odometry_edges_;
   std::map<int, ScanAttachment> attached_;  // scans that are not keyframes
   std::vector<int> force_from_;
-  int last_registered_ = -1;                // the last scan odometry registered (not degraded)
-  int threads_;                             // loop registrations at once (rechecks, chunked runs)
-  OutlierReport last_outliers_;             // of the last solve, over the keyframe graph's edges
+  int last_registered_ = -1;     // the last scan odometry registered (not degraded)
+  int threads_;                  // loop registrations at once (rechecks, chunked runs)
+  OutlierReport last_outliers_;  // of the last solve, over the keyframe graph's edges
   std::shared_ptr<detail::SpillFile> registration_spill_;
-  size_t spilled_upto_ = 0;                 // keyframes before it have their registration cloud spilled
-  std::future<bool> pending_search_;        // last: destroyed (waited for) before what it reads
+  size_t spilled_upto_ = 0;           // keyframes before it have their registration cloud spilled
+  std::future<bool> pending_search_;  // last: destroyed (waited for) before what it reads
 };
 
 // A 5-float .bin whose point count happens to divide by 4 would read as KITTI garbage without a
@@ -369,8 +375,9 @@ ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, con
   std::vector<int> force = {chunk.own};
   if (chunk.end < n) force.push_back(chunk.end);
   mapper.forceKeyframes(force);
-  t.count = trackScans(source, config, mapper, t.part, chunk.begin, chunk.end < n,
-                       [&](int i) { return i >= chunk.own && i < chunk.end; }, scan_done);
+  t.count = trackScans(
+      source, config, mapper, t.part, chunk.begin, chunk.end < n,
+      [&](int i) { return i >= chunk.own && i < chunk.end; }, scan_done);
   t.ended = chunk.end < n && mapper.forcedAll();
   mapper.addStageSeconds(t.part);
   t.keyframes = mapper.keyframes();
@@ -386,7 +393,7 @@ ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, con
 void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector<Keyframe>& keyframes,
                 std::vector<KeyframeEdge>& edges, std::map<int, ScanAttachment>& attached, int scan_offset = 0,
                 int drive = 0) {
-  int shared = -1;  // global index of the previous chunk's end keyframe
+  int shared = -1;   // global index of the previous chunk's end keyframe
   int own_from = 0;  // the first scan the next chunk owns (of the drive)
   for (size_t j = 0; j < tracks.size(); ++j) {
     ChunkTrack& t = tracks[j];
@@ -506,8 +513,9 @@ MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std:
       if (first_error.empty()) first_error = t.count.first_error;
     }
     if (readable == 0)
-      throw std::runtime_error("none of the " + std::to_string(span.scans) + " scans of drive " + std::to_string(d + 1) +
-                               " (" + span.input + ") could be read (the first: " + first_error + ")");
+      throw std::runtime_error("none of the " + std::to_string(span.scans) + " scans of drive " +
+                               std::to_string(d + 1) + " (" + span.input +
+                               ") could be read (the first: " + first_error + ")");
     out.chunks += static_cast<int>(drives[d].size());
     const size_t k0 = keyframes.size();
     joinChunks(drives[d], out, keyframes, edges, attached, span.first_scan, static_cast<int>(d));
@@ -547,7 +555,8 @@ MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std:
 }  // namespace detail
 
 std::vector<std::pair<int, int>> chunkRanges(int n, const ScaleConfig& scale) {
-  if (scale.chunk_scans <= 0) throw std::invalid_argument("scale.chunk_scans is 0: the sequence is not cut into chunks");
+  if (scale.chunk_scans <= 0)
+    throw std::invalid_argument("scale.chunk_scans is 0: the sequence is not cut into chunks");
   std::vector<std::pair<int, int>> ranges;
   for (const Chunk& c : cutChunks(n, scale)) ranges.emplace_back(c.own, c.end);
   return ranges;
@@ -586,7 +595,8 @@ MappingResult runMapping(const ScanSource& source, const MappingConfig& config, 
   };
   if (chunks.size() <= 1) {
     Mapper mapper(config, out, fixes);
-    const ReadCount count = trackScans(source, config, mapper, out, 0, false, [](int) { return true; }, scan_done);
+    const ReadCount count = trackScans(
+        source, config, mapper, out, 0, false, [](int) { return true; }, scan_done);
     if (count.readable == 0)
       throw std::runtime_error("none of the " + std::to_string(n) + " scans in " + source.description() +
                                " could be read (the first: " + count.first_error + ")");

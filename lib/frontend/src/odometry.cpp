@@ -12,13 +12,13 @@
 namespace barymap::frontend {
 
 namespace {
-constexpr int kErrorHistory = 20;     // registered steps the model's error is estimated from
-constexpr double kTurnStartRadians = 1.0 * M_PI / 180;  // a predicted turn beyond this gets
-                                                        // starts with less of it
+constexpr int kErrorHistory = 20;                                // registered steps the model's error is estimated from
+constexpr double kTurnStartRadians = 1.0 * M_PI / 180;           // a predicted turn beyond this gets
+                                                                 // starts with less of it
 constexpr double kTurnStartsDeg[] = {-20.0, -10.0, 10.0, 20.0};  // yaw changes tried on a retry
-constexpr int kMaxStartsPerSide = 2;  // the starts along the travel reach this many wide stages
-constexpr int kMinInlierHistory = 3;  // registered steps before the inlier ratio is judged by them
-constexpr int kSpeedMemory = 5;       // registered steps whose median speed picks among aliases
+constexpr int kMaxStartsPerSide = 2;        // the starts along the travel reach this many wide stages
+constexpr int kMinInlierHistory = 3;        // registered steps before the inlier ratio is judged by them
+constexpr int kSpeedMemory = 5;             // registered steps whose median speed picks among aliases
 constexpr double kAliasInlierMargin = 0.1;  // an alias matching within this share of the result's
                                             // inlier ratio is as good as the result
 constexpr int kMinAccelerationHistory = 5;  // speed changes seen before a jump is judged by them
@@ -208,9 +208,9 @@ Odometry::Choice Odometry::registerScan(const RegistrationCloud& source, const P
     ++c.starts;
     c.tried.push_back(retry);
     // Agreement waives the distance from the guess, not the overlap or the motion bounds.
-    const bool agrees = first_plausible && plausible(retry, dt) &&
-                        translationBetween(c.result.T_target_source, retry.T_target_source) <=
-                            config_.retry_agreement * gate(prior);
+    const bool agrees =
+        first_plausible && plausible(retry, dt) &&
+        translationBetween(c.result.T_target_source, retry.T_target_source) <= config_.retry_agreement * gate(prior);
     if (consistent(retry, prior, dt)) {
       if (!found || retry.inlier_ratio > best.inlier_ratio) best = retry, found = true;
     } else if (agrees && !found) {

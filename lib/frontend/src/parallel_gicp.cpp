@@ -28,8 +28,8 @@ struct ParallelGicp::Cost : BFGSDummyFunctor<double, 6> {
   const pcl::Indices& source_indices;
   const PointCloudTarget& target;
   const pcl::Indices& target_indices;
-  std::vector<double> squared;        // d^T M d of each correspondence
-  std::vector<Eigen::Vector3d> Md;    // M d of each
+  std::vector<double> squared;          // d^T M d of each correspondence
+  std::vector<Eigen::Vector3d> Md;      // M d of each
   std::vector<Eigen::Vector3d> p_base;  // each source point moved by the base transformation
   // The state the terms are of: PCL's line search asks for the cost, then the gradient, at the
   // same state, and the next direction starts where the last one ended.
@@ -100,7 +100,8 @@ struct ParallelGicp::Cost : BFGSDummyFunctor<double, 6> {
     gradient(x, g);
   }
   BFGSSpace::Status checkGradient(const Vector6d& g) override {
-    if (g.head<3>().norm() < gicp.translation_gradient_tolerance_ && g.tail<3>().norm() < gicp.rotation_gradient_tolerance_)
+    if (g.head<3>().norm() < gicp.translation_gradient_tolerance_ &&
+        g.tail<3>().norm() < gicp.rotation_gradient_tolerance_)
       return BFGSSpace::Success;
     return BFGSSpace::Running;
   }
@@ -110,7 +111,8 @@ void ParallelGicp::estimate(const PointCloudSource& source, const pcl::Indices& 
                             const PointCloudTarget& target, const pcl::Indices& target_indices, Matrix4& T) {
   if (source_indices.size() < min_number_correspondences_)
     PCL_THROW_EXCEPTION(pcl::NotEnoughPointsException, "GICP needs at least " << min_number_correspondences_
-                                                           << " correspondences, has " << source_indices.size());
+                                                                              << " correspondences, has "
+                                                                              << source_indices.size());
   // PCL's start: translation, then Z-Y-X Euler angles (the pitch's arcsine in double, as PCL's
   // unqualified asin computes it).
   Vector6d x;

@@ -181,8 +181,8 @@ PreparedScan prepareScan(const ScanSource& source, size_t index, const MappingCo
   p.preprocess_seconds = watch.lap();
   if (static_cast<int>(reg_cloud->size()) < c.preprocess.min_points) {
     p.ok = false;
-    p.error = "fewer than " + std::to_string(c.preprocess.min_points) +
-              " points after preprocessing (preprocess.min_points)";
+    p.error =
+        "fewer than " + std::to_string(c.preprocess.min_points) + " points after preprocessing (preprocess.min_points)";
     return p;
   }
   p.registration = prepareCloud(reg_cloud, c.registration.covariance_neighbors);

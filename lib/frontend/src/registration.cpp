@@ -1,18 +1,18 @@
 // Front end: registration with PCL (GICP by default; ICP, point-to-plane ICP and NDT selectable).
 // GICP is a subclass of pcl::IterativeClosestPoint, so the default is still PCL ICP (PCL's GICP
 // with its per-point work shared by two threads: parallel_gicp.hpp).
-#include <barymap/frontend/registration.hpp>
 #include <barymap/frontend/preprocess.hpp>
+#include <barymap/frontend/registration.hpp>
 
 #include "flann_kdtree.hpp"
 #include "parallel_gicp.hpp"
 
 #include <pcl/features/normal_3d.h>
-#include <pcl/search/kdtree.h>
 #include <pcl/registration/gicp.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/icp_nl.h>
 #include <pcl/registration/ndt.h>
+#include <pcl/search/kdtree.h>
 
 #include <Eigen/Eigenvalues>
 
@@ -147,7 +147,7 @@ struct Registration::Impl {
   RegistrationConfig config;
   std::vector<double> stages;  // of the current align()
   Cloud::ConstPtr target;
-  std::shared_ptr<Covariances> target_covariances;  // for the normals of the constraint below
+  std::shared_ptr<Covariances> target_covariances;   // for the normals of the constraint below
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // of the target's frame, in the caller's
   // One kd-tree of the target, built once per target and shared by PCL's correspondence search
   // and the fitness below (PCL would otherwise build its own copy, a large share of a run's
@@ -217,20 +217,20 @@ void Registration::setTarget(const RegistrationCloud& target_cloud) {
   const Cloud::ConstPtr target = local;
   impl_->target = target;
   impl_->target_tree->setInputCloud(target);
-  impl_->target_covariances =
-      target_cloud.covariances && target_cloud.covariances->size() == target->size() ? target_cloud.covariances : nullptr;
+  impl_->target_covariances = target_cloud.covariances && target_cloud.covariances->size() == target->size()
+                                  ? target_cloud.covariances
+                                  : nullptr;
   const RegistrationMethod m = impl_->config.method;
   if (m == RegistrationMethod::Gicp) {
     impl_->gicp.setInputTarget(target);
     impl_->gicp.setSearchMethodTarget(impl_->target_tree, true);
     if (target_cloud.covariances && target_cloud.covariances->size() == target->size())
       impl_->gicp.setTargetCovariances(target_cloud.covariances);
-  }
-  else if (m == RegistrationMethod::Icp) {
+  } else if (m == RegistrationMethod::Icp) {
     impl_->icp.setInputTarget(target);
     impl_->icp.setSearchMethodTarget(impl_->target_tree, true);
-  }
-  else if (m == RegistrationMethod::Ndt) impl_->ndt.setInputTarget(target);
+  } else if (m == RegistrationMethod::Ndt)
+    impl_->ndt.setInputTarget(target);
   else {
     impl_->target_normals = withNormals(*target, impl_->config.covariance_neighbors);
     impl_->plane.setInputTarget(impl_->target_normals);
@@ -252,10 +252,14 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
   RegistrationResult result;
   Eigen::Matrix4f T;
   const RegistrationMethod m = impl_->config.method;
-  if (m == RegistrationMethod::Gicp) T = impl_->twoStage(impl_->gicp, source, g, result.converged, source_cloud.covariances);
-  else if (m == RegistrationMethod::Icp) T = impl_->twoStage(impl_->icp, source, g, result.converged);
-  else if (m == RegistrationMethod::Ndt) T = impl_->twoStage(impl_->ndt, source, g, result.converged);
-  else T = impl_->twoStage(impl_->plane, withNormals(*source, impl_->config.covariance_neighbors), g, result.converged);
+  if (m == RegistrationMethod::Gicp)
+    T = impl_->twoStage(impl_->gicp, source, g, result.converged, source_cloud.covariances);
+  else if (m == RegistrationMethod::Icp)
+    T = impl_->twoStage(impl_->icp, source, g, result.converged);
+  else if (m == RegistrationMethod::Ndt)
+    T = impl_->twoStage(impl_->ndt, source, g, result.converged);
+  else
+    T = impl_->twoStage(impl_->plane, withNormals(*source, impl_->config.covariance_neighbors), g, result.converged);
   result.T_target_source.matrix() = T.cast<double>();
   // Re-orthonormalise (float accumulation).
   const Eigen::Quaterniond q(result.T_target_source.linear());

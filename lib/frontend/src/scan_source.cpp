@@ -6,9 +6,9 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
-#include <cstdint>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -63,8 +63,8 @@ bool readTimes(const fs::path& file, size_t count, std::vector<double>& times, s
     t.push_back(v);
   }
   if (t.size() != count) {
-    warnings.push_back(file.string() + " has " + std::to_string(t.size()) + " timestamps for " +
-                       std::to_string(count) + " scans; ignored");
+    warnings.push_back(file.string() + " has " + std::to_string(t.size()) + " timestamps for " + std::to_string(count) +
+                       " scans; ignored");
     return false;
   }
   times = t;
@@ -91,9 +91,9 @@ ScanList listScans(const std::string& dir_text) {
     const bool regular = entry.is_regular_file(status_error);
     if (status_error || !regular) {
       if (scan_name && (status_error || entry.is_symlink(status_error)))
-        list.skipped_entries.push_back({entry.path().filename().string(),
-                                        status_error ? "cannot follow it: " + status_error.message()
-                                                     : "a symbolic link to no regular file"});
+        list.skipped_entries.push_back(
+            {entry.path().filename().string(),
+             status_error ? "cannot follow it: " + status_error.message() : "a symbolic link to no regular file"});
       continue;
     }
     if (!scan_name) continue;
@@ -116,11 +116,16 @@ ScanList listScans(const std::string& dir_text) {
       const std::string stem = fs::path(f.name).stem().string();
       char* end = nullptr;
       const double v = std::strtod(stem.c_str(), &end);
-      if (end == stem.c_str() || *end != '\0' || !(v > 1e6)) { numeric = false; break; }
+      if (end == stem.c_str() || *end != '\0' || !(v > 1e6)) {
+        numeric = false;
+        break;
+      }
       times.push_back(v > 1e12 ? v * 1e-9 : v);
     }
-    if (numeric) list.time_source = "file names";
-    else times.clear();
+    if (numeric)
+      list.time_source = "file names";
+    else
+      times.clear();
   }
   if (times.empty()) {
     list.time_source = "none (index * 0.1 s)";

@@ -1,23 +1,22 @@
 // I/O: atomic file writes (temporary file, fsync, rename).
 #include <barymap/io/atomic_file.hpp>
 
+#include <fcntl.h>
+#include <unistd.h>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <fcntl.h>
 #include <fstream>
 #include <stdexcept>
-#include <unistd.h>
 
 namespace barymap::io {
 
-void writeFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write,
-                         bool binary) {
+void writeFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write, bool binary) {
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   try {
     {
-      std::ofstream out(tmp, binary ? std::ios::out | std::ios::binary | std::ios::trunc
-                                    : std::ios::out | std::ios::trunc);
+      std::ofstream out(tmp,
+                        binary ? std::ios::out | std::ios::binary | std::ios::trunc : std::ios::out | std::ios::trunc);
       if (!out) throw std::runtime_error("cannot create '" + tmp + "': " + std::strerror(errno));
       write(out);
       out.flush();
@@ -29,8 +28,7 @@ void writeFileAtomically(const std::string& path, const std::function<void(std::
       ::close(fd);
     }
     if (std::rename(tmp.c_str(), path.c_str()) != 0)
-      throw std::runtime_error("cannot rename '" + tmp + "' to '" + path +
-                               "': " + std::strerror(errno));
+      throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + std::strerror(errno));
   } catch (...) {
     std::remove(tmp.c_str());
     throw;

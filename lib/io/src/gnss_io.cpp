@@ -69,9 +69,15 @@ GnssFile readGnssCsv(const std::string& path, const std::string& key_column) {
     const std::string where = path + ":" + std::to_string(n) + ": ";
     GeodeticFix f;
     f.line = n;
-    if (cells.size() != 6) { out.skipped.push_back(where + "expected 6 fields"); continue; }
+    if (cells.size() != 6) {
+      out.skipped.push_back(where + "expected 6 fields");
+      continue;
+    }
     if (key_column == "vertex") {
-      if (!integer(cells[0], f.vertex)) { out.skipped.push_back(where + "vertex id must be an integer"); continue; }
+      if (!integer(cells[0], f.vertex)) {
+        out.skipped.push_back(where + "vertex id must be an integer");
+        continue;
+      }
     } else if (!number(cells[0], f.time)) {
       out.skipped.push_back(where + "bad " + key_column);
       continue;
@@ -143,8 +149,8 @@ void writeGeoreference(const std::string& path, const Georeference& g) {
                 north ? "north" : "south", e, n);
   const std::string text =
       "# The outputs' world frame: local ENU (x east, y north, z up, metres) at this WGS-84 origin.\n"
-      "frame: ENU\norigin:\n  lat: " + roundTripText(g.lat0) + "\n  lon: " + roundTripText(g.lon0) +
-      "\n  alt: " + roundTripText(g.alt0) + "\n" + utm;
+      "frame: ENU\norigin:\n  lat: " +
+      roundTripText(g.lat0) + "\n  lon: " + roundTripText(g.lon0) + "\n  alt: " + roundTripText(g.alt0) + "\n" + utm;
   writeFileAtomically(path, [&](std::ostream& os) { os << text; });
 }
 

@@ -16,8 +16,7 @@ namespace barymap::io {
 using detail::Location;
 
 Eigen::Matrix3d rotationFromRollPitchYaw(double roll, double pitch, double yaw) {
-  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
-          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
           Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
       .toRotationMatrix();
 }
@@ -32,8 +31,7 @@ Eigen::Vector3d rollPitchYawFromRotation(const Eigen::Matrix3d& R) {
 GraphFormat formatForPath(const std::string& path) {
   auto ends = [&](const char* s) {
     const std::string suffix(s);
-    return path.size() >= suffix.size() &&
-           path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
+    return path.size() >= suffix.size() && path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
   };
   return ends(".graph") || ends(".toro") ? GraphFormat::Toro : GraphFormat::G2o;
 }
@@ -81,8 +79,8 @@ LoadedGraph readGraph(const std::string& path) {
       const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
       double v[7];
       for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
-      const Eigen::Matrix3d R = detail::rotationFromQuaternion(
-          v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions);
+      const Eigen::Matrix3d R =
+          detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions);
       vertices.emplace_back(id, makeIsometry(R, Eigen::Vector3d(v[0], v[1], v[2])));
       vertex_lines.push_back(where);
     } else if (tag == "VERTEX3") {
@@ -91,8 +89,8 @@ LoadedGraph readGraph(const std::string& path) {
       const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
       double v[6];
       for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
-      vertices.emplace_back(id, makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]),
-                                             Eigen::Vector3d(v[0], v[1], v[2])));
+      vertices.emplace_back(
+          id, makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2])));
       vertex_lines.push_back(where);
     } else if (tag == "EDGE_SE3:QUAT") {
       detail::expectFields(tok, 2 + 7 + 21, where);
@@ -103,9 +101,9 @@ LoadedGraph readGraph(const std::string& path) {
       e.to = detail::toInt(tok[2], where, "the second vertex id");
       double v[7];
       for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
-      e.T = makeIsometry(detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where,
-                                                        out.warnings, &out.normalised_quaternions),
-                         Eigen::Vector3d(v[0], v[1], v[2]));
+      e.T = makeIsometry(
+          detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions),
+          Eigen::Vector3d(v[0], v[1], v[2]));
       e.info = readInformation(tok, 10, where);
       edges.push_back(e);
     } else if (tag == "EDGE3") {
@@ -120,8 +118,7 @@ LoadedGraph readGraph(const std::string& path) {
       e.to = detail::toInt(tok[2], where, "the second vertex id");
       double v[6];
       for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
-      e.T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]),
-                         Eigen::Vector3d(v[0], v[1], v[2]));
+      e.T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
       if (tok.size() - 1 == 29) e.info = readInformation(tok, 9, where);
       edges.push_back(e);
     } else if (tag == "FIX") {
@@ -135,14 +132,12 @@ LoadedGraph readGraph(const std::string& path) {
     }
   }
   if (in.bad()) throw std::runtime_error("error reading '" + path + "'");
-  if (vertices.empty())
-    throw ParseError(path + ": no vertices found (an empty graph cannot be optimised)");
+  if (vertices.empty()) throw ParseError(path + ": no vertices found (an empty graph cannot be optimised)");
   out.format = saw_toro && !saw_g2o ? GraphFormat::Toro : GraphFormat::G2o;
 
   for (size_t k = 0; k < vertices.size(); ++k) {
     if (out.graph.hasId(vertices[k].first))
-      throw ParseError(vertex_lines[k].prefix() + "duplicate vertex id " +
-                       std::to_string(vertices[k].first));
+      throw ParseError(vertex_lines[k].prefix() + "duplicate vertex id " + std::to_string(vertices[k].first));
     try {
       out.graph.addNode(vertices[k].first, vertices[k].second);
     } catch (const std::invalid_argument& err) {
@@ -154,10 +149,8 @@ LoadedGraph readGraph(const std::string& path) {
   for (PendingEdge& e : edges) {
     for (std::int64_t id : {e.from, e.to})
       if (!out.graph.hasId(id))
-        throw ParseError(e.where.prefix() + "edge refers to unknown vertex id " +
-                         std::to_string(id));
-    if (e.from == e.to)
-      throw ParseError(e.where.prefix() + "self-loop on vertex " + std::to_string(e.from));
+        throw ParseError(e.where.prefix() + "edge refers to unknown vertex id " + std::to_string(id));
+    if (e.from == e.to) throw ParseError(e.where.prefix() + "self-loop on vertex " + std::to_string(e.from));
     try {
       if (repairInformation(e.info)) {
         ++out.repaired_information;
@@ -199,8 +192,8 @@ void writeGraph(const std::string& path, const PoseGraph& graph, GraphFormat for
     }
     for (const Edge& e : graph.edges()) {
       const Eigen::Vector3d t = e.T_from_to.translation();
-      os << (format == GraphFormat::G2o ? "EDGE_SE3:QUAT " : "EDGE3 ")
-         << graph.nodes()[e.from].id << ' ' << graph.nodes()[e.to].id;
+      os << (format == GraphFormat::G2o ? "EDGE_SE3:QUAT " : "EDGE3 ") << graph.nodes()[e.from].id << ' '
+         << graph.nodes()[e.to].id;
       if (format == GraphFormat::G2o) {
         const Eigen::Quaterniond q(e.T_from_to.linear());
         for (double v : {t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w()}) num(v);

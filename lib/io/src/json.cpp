@@ -45,10 +45,14 @@ size_t utf8Length(const std::string& s, size_t k) {
   size_t n = 0;
   std::uint32_t cp = 0;
   if (c < 0x80) return 1;
-  if (c >= 0xc2 && c <= 0xdf) n = 2, cp = c & 0x1f;
-  else if (c >= 0xe0 && c <= 0xef) n = 3, cp = c & 0x0f;
-  else if (c >= 0xf0 && c <= 0xf4) n = 4, cp = c & 0x07;
-  else return 0;
+  if (c >= 0xc2 && c <= 0xdf)
+    n = 2, cp = c & 0x1f;
+  else if (c >= 0xe0 && c <= 0xef)
+    n = 3, cp = c & 0x0f;
+  else if (c >= 0xf0 && c <= 0xf4)
+    n = 4, cp = c & 0x07;
+  else
+    return 0;
   if (k + n > s.size()) return 0;
   for (size_t i = 1; i < n; ++i) {
     if ((b(k + i) & 0xc0) != 0x80) return 0;
@@ -123,7 +127,10 @@ void Json::dumpTo(std::string& out, int indent, int depth) const {
     }
     case Type::String: escape(out, string_); break;
     case Type::Array:
-      if (items_.empty()) { out += "[]"; break; }
+      if (items_.empty()) {
+        out += "[]";
+        break;
+      }
       out += "[";
       out += nl;
       for (size_t k = 0; k < items_.size(); ++k) {
@@ -135,7 +142,10 @@ void Json::dumpTo(std::string& out, int indent, int depth) const {
       out += pad_close + "]";
       break;
     case Type::Object:
-      if (members_.empty()) { out += "{}"; break; }
+      if (members_.empty()) {
+        out += "{}";
+        break;
+      }
       out += "{";
       out += nl;
       for (size_t k = 0; k < members_.size(); ++k) {

@@ -51,9 +51,9 @@ void writeLas(const std::string& path, const std::vector<LasPoint>& points, cons
   std::string vlr;
   if (!options.wkt.empty()) {
     const std::string wkt = options.wkt + '\0';
-    put<std::uint16_t>(vlr, 0);             // reserved
-    putText(vlr, "LASF_Projection", 16);    // user ID
-    put<std::uint16_t>(vlr, 2112);          // record ID: OGC coordinate system WKT
+    put<std::uint16_t>(vlr, 0);           // reserved
+    putText(vlr, "LASF_Projection", 16);  // user ID
+    put<std::uint16_t>(vlr, 2112);        // record ID: OGC coordinate system WKT
     put<std::uint16_t>(vlr, static_cast<std::uint16_t>(wkt.size()));
     putText(vlr, "OGC coordinate system WKT", 32);
     vlr += wkt;
@@ -61,12 +61,12 @@ void writeLas(const std::string& path, const std::vector<LasPoint>& points, cons
 
   std::string h;
   h += "LASF";
-  put<std::uint16_t>(h, 0);                 // file source ID
-  put<std::uint16_t>(h, 1u << 4);           // global encoding: the CRS is WKT (required for PDRF 6)
-  h.append(16, '\0');                       // project GUID
+  put<std::uint16_t>(h, 0);        // file source ID
+  put<std::uint16_t>(h, 1u << 4);  // global encoding: the CRS is WKT (required for PDRF 6)
+  h.append(16, '\0');              // project GUID
   put<std::uint8_t>(h, 1);
-  put<std::uint8_t>(h, 4);                  // version 1.4
-  putText(h, "OTHER", 32);                  // system identifier: not a sensor of its own
+  put<std::uint8_t>(h, 4);  // version 1.4
+  putText(h, "OTHER", 32);  // system identifier: not a sensor of its own
   putText(h, options.software, 32);
   const std::time_t now = std::time(nullptr);
   std::tm utc{};
@@ -75,8 +75,8 @@ void writeLas(const std::string& path, const std::vector<LasPoint>& points, cons
   put<std::uint16_t>(h, static_cast<std::uint16_t>(utc.tm_year + 1900));
   put<std::uint16_t>(h, kHeaderSize);
   put<std::uint32_t>(h, static_cast<std::uint32_t>(kHeaderSize + vlr.size()));  // offset to points
-  put<std::uint32_t>(h, options.wkt.empty() ? 0 : 1);  // number of VLRs
-  put<std::uint8_t>(h, 6);                  // point data record format
+  put<std::uint32_t>(h, options.wkt.empty() ? 0 : 1);                           // number of VLRs
+  put<std::uint8_t>(h, 6);                                                      // point data record format
   put<std::uint16_t>(h, kRecordLength);
   // Legacy counts (LAS 1.0-1.3 readers) only where they fit and the format allows: not for PDRF 6.
   put<std::uint32_t>(h, 0);
@@ -84,11 +84,11 @@ void writeLas(const std::string& path, const std::vector<LasPoint>& points, cons
   for (int k = 0; k < 3; ++k) put<double>(h, options.scale);
   for (int k = 0; k < 3; ++k) put<double>(h, offset[k]);
   for (int k = 0; k < 3; ++k) put<double>(h, hi[k]), put<double>(h, lo[k]);  // max x, min x, ...
-  put<std::uint64_t>(h, 0);                 // start of waveform data
-  put<std::uint64_t>(h, 0);                 // start of first EVLR
-  put<std::uint32_t>(h, 0);                 // number of EVLRs
+  put<std::uint64_t>(h, 0);                                                  // start of waveform data
+  put<std::uint64_t>(h, 0);                                                  // start of first EVLR
+  put<std::uint32_t>(h, 0);                                                  // number of EVLRs
   put<std::uint64_t>(h, points.size());
-  put<std::uint64_t>(h, points.size());     // all are first returns
+  put<std::uint64_t>(h, points.size());  // all are first returns
   for (int k = 1; k < 15; ++k) put<std::uint64_t>(h, 0);
   if (h.size() != kHeaderSize) throw std::logic_error("LAS header size " + std::to_string(h.size()));
   if (!vlr.empty() && vlr.size() < kVlrHeaderSize) throw std::logic_error("LAS VLR size");
@@ -105,13 +105,13 @@ void writeLas(const std::string& path, const std::vector<LasPoint>& points, cons
           for (int a = 0; a < 3; ++a)
             put<std::int32_t>(block, static_cast<std::int32_t>(std::llround((p.xyz[a] - offset[a]) / options.scale)));
           put<std::uint16_t>(block, p.intensity);
-          put<std::uint8_t>(block, 0x11);   // return 1 of 1
-          put<std::uint8_t>(block, 0);      // classification flags, channel, scan direction, edge
-          put<std::uint8_t>(block, 0);      // classification: never classified
-          put<std::uint8_t>(block, 0);      // user data
-          put<std::int16_t>(block, 0);      // scan angle
-          put<std::uint16_t>(block, 0);     // point source ID
-          put<double>(block, 0.0);          // GPS time: not kept through the voxel grid
+          put<std::uint8_t>(block, 0x11);  // return 1 of 1
+          put<std::uint8_t>(block, 0);     // classification flags, channel, scan direction, edge
+          put<std::uint8_t>(block, 0);     // classification: never classified
+          put<std::uint8_t>(block, 0);     // user data
+          put<std::int16_t>(block, 0);     // scan angle
+          put<std::uint16_t>(block, 0);    // point source ID
+          put<double>(block, 0.0);         // GPS time: not kept through the voxel grid
           if (block.size() >= kRecordLength * 4096 || k + 1 == points.size()) {
             os.write(block.data(), static_cast<std::streamsize>(block.size()));
             block.clear();
@@ -126,18 +126,23 @@ std::string utmWkt(int zone, bool north) {
   const std::string z = std::to_string(zone);
   const std::string epsg = std::to_string((north ? 32600 : 32700) + zone);
   return "PROJCS[\"WGS 84 / UTM zone " + z + (north ? "N" : "S") +
-         "\",GEOGCS[\"WGS 84\",DATUM[\"WGS_1984\",SPHEROID[\"WGS 84\",6378137,298.257223563,AUTHORITY[\"EPSG\",\"7030\"]],"
+         "\",GEOGCS[\"WGS 84\",DATUM[\"WGS_1984\",SPHEROID[\"WGS "
+         "84\",6378137,298.257223563,AUTHORITY[\"EPSG\",\"7030\"]],"
          "AUTHORITY[\"EPSG\",\"6326\"]],PRIMEM[\"Greenwich\",0,AUTHORITY[\"EPSG\",\"8901\"]],UNIT[\"degree\","
-         "0.0174532925199433,AUTHORITY[\"EPSG\",\"9122\"]],AUTHORITY[\"EPSG\",\"4326\"]],PROJECTION[\"Transverse_Mercator\"],"
-         "PARAMETER[\"latitude_of_origin\",0],PARAMETER[\"central_meridian\"," + std::to_string(6 * zone - 183) +
+         "0.0174532925199433,AUTHORITY[\"EPSG\",\"9122\"]],AUTHORITY[\"EPSG\",\"4326\"]],PROJECTION[\"Transverse_"
+         "Mercator\"],"
+         "PARAMETER[\"latitude_of_origin\",0],PARAMETER[\"central_meridian\"," +
+         std::to_string(6 * zone - 183) +
          "],PARAMETER[\"scale_factor\",0.9996],PARAMETER[\"false_easting\",500000],PARAMETER[\"false_northing\"," +
          (north ? "0" : "10000000") +
          "],UNIT[\"metre\",1,AUTHORITY[\"EPSG\",\"9001\"]],AXIS[\"Easting\",EAST],AXIS[\"Northing\",NORTH],"
-         "AUTHORITY[\"EPSG\",\"" + epsg + "\"]]";
+         "AUTHORITY[\"EPSG\",\"" +
+         epsg + "\"]]";
 }
 
 std::string localWkt(const std::string& name) {
-  return "LOCAL_CS[\"" + name + "\",LOCAL_DATUM[\"" + name + "\",0],UNIT[\"metre\",1],AXIS[\"X\",OTHER],AXIS[\"Y\",OTHER],"
+  return "LOCAL_CS[\"" + name + "\",LOCAL_DATUM[\"" + name +
+         "\",0],UNIT[\"metre\",1],AXIS[\"X\",OTHER],AXIS[\"Y\",OTHER],"
          "AXIS[\"Z\",UP]]";
 }
 

@@ -17,7 +17,8 @@ namespace barymap::io {
 
 namespace fs = std::filesystem;
 
-OutputFolder::OutputFolder(const std::string& dir, std::vector<std::string> owned) : dir_(dir), owned_(std::move(owned)) {
+OutputFolder::OutputFolder(const std::string& dir, std::vector<std::string> owned)
+    : dir_(dir), owned_(std::move(owned)) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw std::runtime_error("cannot create the output folder '" + dir + "': " + ec.message());

@@ -17,8 +17,8 @@ void writePcdBinary(const std::string& path, const std::vector<PointXYZI>& point
         os << "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n"
            << (timed ? "FIELDS x y z intensity t\nSIZE 4 4 4 4 8\nTYPE F F F F F\nCOUNT 1 1 1 1 1\n"
                      : "FIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n")
-           << "WIDTH " << points.size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS "
-           << points.size() << "\nDATA binary\n";
+           << "WIDTH " << points.size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << points.size()
+           << "\nDATA binary\n";
         static_assert(sizeof(PointXYZI) == 16, "PointXYZI must be packed");
         if (!timed) {
           os.write(reinterpret_cast<const char*>(points.data()),

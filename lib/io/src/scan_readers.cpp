@@ -62,9 +62,13 @@ enum class Scalar { I8, U8, I16, U16, I32, U32, I64, U64, F32, F64 };
 
 int scalarSize(Scalar s) {
   switch (s) {
-    case Scalar::I8: case Scalar::U8: return 1;
-    case Scalar::I16: case Scalar::U16: return 2;
-    case Scalar::I32: case Scalar::U32: case Scalar::F32: return 4;
+    case Scalar::I8:
+    case Scalar::U8: return 1;
+    case Scalar::I16:
+    case Scalar::U16: return 2;
+    case Scalar::I32:
+    case Scalar::U32:
+    case Scalar::F32: return 4;
     default: return 8;
   }
 }
@@ -75,16 +79,52 @@ double readScalar(const char* p, Scalar s, bool big_endian) {
   std::memcpy(b, p, n);
   if (big_endian) std::reverse(b, b + n);
   switch (s) {
-    case Scalar::I8: { std::int8_t v; std::memcpy(&v, b, 1); return v; }
+    case Scalar::I8: {
+      std::int8_t v;
+      std::memcpy(&v, b, 1);
+      return v;
+    }
     case Scalar::U8: return b[0];
-    case Scalar::I16: { std::int16_t v; std::memcpy(&v, b, 2); return v; }
-    case Scalar::U16: { std::uint16_t v; std::memcpy(&v, b, 2); return v; }
-    case Scalar::I32: { std::int32_t v; std::memcpy(&v, b, 4); return v; }
-    case Scalar::U32: { std::uint32_t v; std::memcpy(&v, b, 4); return v; }
-    case Scalar::I64: { std::int64_t v; std::memcpy(&v, b, 8); return static_cast<double>(v); }
-    case Scalar::U64: { std::uint64_t v; std::memcpy(&v, b, 8); return static_cast<double>(v); }
-    case Scalar::F32: { float v; std::memcpy(&v, b, 4); return v; }
-    case Scalar::F64: { double v; std::memcpy(&v, b, 8); return v; }
+    case Scalar::I16: {
+      std::int16_t v;
+      std::memcpy(&v, b, 2);
+      return v;
+    }
+    case Scalar::U16: {
+      std::uint16_t v;
+      std::memcpy(&v, b, 2);
+      return v;
+    }
+    case Scalar::I32: {
+      std::int32_t v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
+    case Scalar::U32: {
+      std::uint32_t v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
+    case Scalar::I64: {
+      std::int64_t v;
+      std::memcpy(&v, b, 8);
+      return static_cast<double>(v);
+    }
+    case Scalar::U64: {
+      std::uint64_t v;
+      std::memcpy(&v, b, 8);
+      return static_cast<double>(v);
+    }
+    case Scalar::F32: {
+      float v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
+    case Scalar::F64: {
+      double v;
+      std::memcpy(&v, b, 8);
+      return v;
+    }
   }
   return 0.0;
 }
@@ -176,15 +216,24 @@ std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& nam
     if (w.empty() || w[0][0] == '#') continue;
     const std::string key = w[0];
     w.erase(w.begin());
-    if (key == "FIELDS") fields = w;
-    else if (key == "SIZE") sizes = w;
-    else if (key == "TYPE") types = w;
-    else if (key == "COUNT") counts = w;
-    else if (key == "WIDTH" && w.size() == 1) width_text = w[0];
-    else if (key == "HEIGHT" && w.size() == 1) height_text = w[0];
-    else if (key == "POINTS" && w.size() == 1) points_text = w[0];
-    else if (key == "DATA" && w.size() == 1) data = w[0];
-    else if (key != "VERSION" && key != "VIEWPOINT") fail(name, "not a PCD header line: '" + line.substr(0, 40) + "'");
+    if (key == "FIELDS")
+      fields = w;
+    else if (key == "SIZE")
+      sizes = w;
+    else if (key == "TYPE")
+      types = w;
+    else if (key == "COUNT")
+      counts = w;
+    else if (key == "WIDTH" && w.size() == 1)
+      width_text = w[0];
+    else if (key == "HEIGHT" && w.size() == 1)
+      height_text = w[0];
+    else if (key == "POINTS" && w.size() == 1)
+      points_text = w[0];
+    else if (key == "DATA" && w.size() == 1)
+      data = w[0];
+    else if (key != "VERSION" && key != "VIEWPOINT")
+      fail(name, "not a PCD header line: '" + line.substr(0, 40) + "'");
   }
   const size_t nf = fields.size();
   if (nf == 0 || nf > 1024) fail(name, "PCD header: FIELDS missing or too many");
@@ -264,21 +313,23 @@ std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& nam
     };
     out.resize(points);
     for (u64 k = 0; k < points; ++k) {
-      out[k] = {toFloat(column(fx, k)), toFloat(column(fy, k)), toFloat(column(fz, k)), fi ? toFloat(column(fi, k)) : 0.0f};
+      out[k] = {toFloat(column(fx, k)), toFloat(column(fy, k)), toFloat(column(fz, k)),
+                fi ? toFloat(column(fi, k)) : 0.0f};
       if (want_time) time->push_back(column(ft, k));
     }
   } else if (data == "ascii") {
     // Every value takes at least two bytes (a digit and a separator).
-    if (points > available / 2 + 1) fail(name, "truncated: " + std::to_string(points) + " points cannot fit in " +
-                                                   std::to_string(available) + " bytes");
+    if (points > available / 2 + 1)
+      fail(name,
+           "truncated: " + std::to_string(points) + " points cannot fit in " + std::to_string(available) + " bytes");
     out.reserve(points);
     std::vector<std::string> w;
     while (out.size() < points && nextLine(bytes, pos, line)) {
       w = words(line);
       if (w.empty()) continue;
       if (w.size() != values_per_point)
-        fail(name, "point " + std::to_string(out.size()) + " has " + std::to_string(w.size()) + " values, the header says " +
-                       std::to_string(values_per_point));
+        fail(name, "point " + std::to_string(out.size()) + " has " + std::to_string(w.size()) +
+                       " values, the header says " + std::to_string(values_per_point));
       auto at = [&](const PcdField* f) { return asciiNumber(w[f->offset], name, f->type); };
       out.push_back({toFloat(at(fx)), toFloat(at(fy)), toFloat(at(fz)), fi ? toFloat(at(fi)) : 0.0f});
       if (want_time) time->push_back(at(ft));
@@ -331,19 +382,26 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
     if (n > 10000 || pos > (1 << 20) || !nextLine(bytes, pos, line)) fail(name, "PLY header without end_header");
     const std::vector<std::string> w = words(line);
     if (w.empty()) continue;
-    if (w[0] == "format" && w.size() == 3) format = w[1];
-    else if (w[0] == "comment" || w[0] == "obj_info") continue;
-    else if (w[0] == "element" && w.size() == 3) elements.push_back({w[1], toCount(w[2], name, "PLY element count"), {}});
+    if (w[0] == "format" && w.size() == 3)
+      format = w[1];
+    else if (w[0] == "comment" || w[0] == "obj_info")
+      continue;
+    else if (w[0] == "element" && w.size() == 3)
+      elements.push_back({w[1], toCount(w[2], name, "PLY element count"), {}});
     else if (w[0] == "property" && !elements.empty() && w.size() == 3)
       elements.back().properties.push_back({w[2], plyScalar(w[1], name), false, Scalar::U8});
     else if (w[0] == "property" && !elements.empty() && w.size() == 5 && w[1] == "list")
       elements.back().properties.push_back({w[4], plyScalar(w[3], name), true, plyScalar(w[2], name)});
-    else if (w[0] == "end_header") ended = true;
-    else fail(name, "not a PLY header line: '" + line.substr(0, 40) + "'");
+    else if (w[0] == "end_header")
+      ended = true;
+    else
+      fail(name, "not a PLY header line: '" + line.substr(0, 40) + "'");
   }
   const bool ascii = format == "ascii", big = format == "binary_big_endian";
-  if (!ascii && !big && format != "binary_little_endian") fail(name, "PLY format '" + format.substr(0, 32) + "' is unknown");
-  const auto vertex = std::find_if(elements.begin(), elements.end(), [](const PlyElement& e) { return e.name == "vertex"; });
+  if (!ascii && !big && format != "binary_little_endian")
+    fail(name, "PLY format '" + format.substr(0, 32) + "' is unknown");
+  const auto vertex =
+      std::find_if(elements.begin(), elements.end(), [](const PlyElement& e) { return e.name == "vertex"; });
   if (vertex == elements.end()) fail(name, "PLY has no vertex element");
   int ix = -1, iy = -1, iz = -1, ii = -1, it = -1, it_rank = 99;
   for (size_t k = 0; k < vertex->properties.size(); ++k) {
@@ -372,7 +430,8 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
         out.reserve(e.count);
       }
       for (u64 r = 0; r < e.count; ++r) {
-        if (!nextLine(bytes, pos, line)) fail(name, "truncated: element '" + e.name + "' ends at record " + std::to_string(r));
+        if (!nextLine(bytes, pos, line))
+          fail(name, "truncated: element '" + e.name + "' ends at record " + std::to_string(r));
         w = words(line);
         size_t t = 0;
         values.assign(e.properties.size(), 0.0);
@@ -380,14 +439,16 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
           if (t >= w.size()) fail(name, "record " + std::to_string(r) + " of '" + e.name + "' has too few values");
           if (e.properties[k].list) {
             const u64 n = toCount(w[t++], name, "PLY list length");
-            if (n > w.size() - t) fail(name, "record " + std::to_string(r) + " of '" + e.name + "': list longer than its line");
+            if (n > w.size() - t)
+              fail(name, "record " + std::to_string(r) + " of '" + e.name + "': list longer than its line");
             t += n;
           } else {
             values[k] = asciiNumber(w[t++], name, e.properties[k].type);
           }
         }
         if (is_vertex) {
-          out.push_back({toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
+          out.push_back(
+              {toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
           if (want_time) time->push_back(values[it]);
         }
       }
@@ -433,7 +494,8 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
         }
       }
       if (is_vertex) {
-        out.push_back({toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
+        out.push_back(
+            {toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
         if (want_time) time->push_back(values[it]);
       }
     }
@@ -465,9 +527,10 @@ std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string
     const int other = fields == 4 ? 5 : 4;
     fail(name, "size " + std::to_string(bytes.size()) + " is not a multiple of " + std::to_string(record) + " (" +
                    (fields == 4 ? "x y z intensity" : "x y z intensity ring") + " float32)" +
-                   (bytes.size() % (4 * other) == 0 ? "; it fits " + std::to_string(other) +
-                                                          " floats per point: set input.bin_fields to " + std::to_string(other)
-                                                    : ""));
+                   (bytes.size() % (4 * other) == 0
+                        ? "; it fits " + std::to_string(other) + " floats per point: set input.bin_fields to " +
+                              std::to_string(other)
+                        : ""));
   }
   std::vector<PointXYZI> out(bytes.size() / record);
   for (size_t k = 0; k < out.size(); ++k) {
@@ -479,8 +542,12 @@ std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string
 }
 
 std::string readScanBytes(const std::string& path) { return readAll(path); }
-std::vector<PointXYZI> readPcd(const std::string& path, std::vector<double>* time) { return parsePcd(readAll(path), path, time); }
-std::vector<PointXYZI> readPly(const std::string& path, std::vector<double>* time) { return parsePly(readAll(path), path, time); }
+std::vector<PointXYZI> readPcd(const std::string& path, std::vector<double>* time) {
+  return parsePcd(readAll(path), path, time);
+}
+std::vector<PointXYZI> readPly(const std::string& path, std::vector<double>* time) {
+  return parsePly(readAll(path), path, time);
+}
 std::vector<PointXYZI> readKittiBin(const std::string& path, std::vector<double>* time, int fields) {
   return parseKittiBin(readAll(path), path, time, fields);
 }

@@ -45,8 +45,7 @@ std::int64_t toInt(const std::string& token, const Location& where, const char* 
   return v;
 }
 
-void expectFields(const std::vector<std::string>& tokens, size_t count, const Location& where,
-                  bool exact) {
+void expectFields(const std::vector<std::string>& tokens, size_t count, const Location& where, bool exact) {
   const size_t have = tokens.size() - 1;
   if (have < count || (exact && have != count)) {
     std::ostringstream msg;
@@ -60,9 +59,8 @@ void expectFields(const std::vector<std::string>& tokens, size_t count, const Lo
 
 namespace barymap::io::detail {
 
-Eigen::Matrix3d rotationFromQuaternion(double qx, double qy, double qz, double qw,
-                                       const Location& where, std::vector<std::string>& warnings,
-                                       int* normalised) {
+Eigen::Matrix3d rotationFromQuaternion(double qx, double qy, double qz, double qw, const Location& where,
+                                       std::vector<std::string>& warnings, int* normalised) {
   Eigen::Quaterniond q(qw, qx, qy, qz);
   const double norm = q.norm();
   if (!(std::abs(norm - 1.0) <= 0.1)) {

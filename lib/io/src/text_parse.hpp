@@ -28,8 +28,7 @@ std::runtime_error cannotOpen(const std::string& what, const std::string& path);
 
 // Throws ParseError when `tokens` has fewer than `count` fields after the tag (or, with
 // `exact`, not exactly that many).
-void expectFields(const std::vector<std::string>& tokens, size_t count, const Location& where,
-                  bool exact = true);
+void expectFields(const std::vector<std::string>& tokens, size_t count, const Location& where, bool exact = true);
 
 }  // namespace barymap::io::detail
 
@@ -40,8 +39,7 @@ namespace barymap::io::detail {
 // A rotation from a stored quaternion: norm within 1e-6 of one is taken as is (print rounding);
 // up to 0.1 off it is normalised and a warning is appended (and *normalised counted); further off,
 // or zero, ParseError.
-Eigen::Matrix3d rotationFromQuaternion(double qx, double qy, double qz, double qw,
-                                       const Location& where, std::vector<std::string>& warnings,
-                                       int* normalised = nullptr);
+Eigen::Matrix3d rotationFromQuaternion(double qx, double qy, double qz, double qw, const Location& where,
+                                       std::vector<std::string>& warnings, int* normalised = nullptr);
 
 }  // namespace barymap::io::detail

@@ -31,12 +31,17 @@ Trajectory readTrajectory(const std::string& path) {
     if (tok.empty() || tok[0][0] == '#') continue;
     if (tok[0].rfind("EDGE", 0) == 0 || tok[0] == "FIX") continue;  // a whole graph file
     if (!decided) {
-      if (tok[0] == "VERTEX_SE3:QUAT" || tok[0] == "VERTEX3") traj.format = TrajectoryFormat::G2oVertices;
-      else if (tok.size() == 8) traj.format = TrajectoryFormat::Tum;
-      else if (tok.size() == 12) traj.format = TrajectoryFormat::Kitti;
+      if (tok[0] == "VERTEX_SE3:QUAT" || tok[0] == "VERTEX3")
+        traj.format = TrajectoryFormat::G2oVertices;
+      else if (tok.size() == 8)
+        traj.format = TrajectoryFormat::Tum;
+      else if (tok.size() == 12)
+        traj.format = TrajectoryFormat::Kitti;
       else
-        throw ParseError(where.prefix() + "not a pose line: expected VERTEX records, 8 numbers (TUM) "
-                         "or 12 numbers (KITTI), found " + std::to_string(tok.size()) + " fields");
+        throw ParseError(where.prefix() +
+                         "not a pose line: expected VERTEX records, 8 numbers (TUM) "
+                         "or 12 numbers (KITTI), found " +
+                         std::to_string(tok.size()) + " fields");
       decided = true;
     }
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -51,8 +56,7 @@ Trajectory readTrajectory(const std::string& path) {
         detail::expectFields(tok, 7, where);
         double v[6];
         for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
-        T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]),
-                         Eigen::Vector3d(v[0], v[1], v[2]));
+        T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
       } else {
         throw ParseError(where.prefix() + "unexpected record '" + tok[0] + "' in a vertex file");
       }
@@ -119,8 +123,7 @@ void writeTrajectoryTum(const std::string& path, const std::vector<double>& stam
   });
 }
 
-void matchTrajectories(const Trajectory& a, const Trajectory& b,
-                       std::vector<Eigen::Isometry3d>& matched_a,
+void matchTrajectories(const Trajectory& a, const Trajectory& b, std::vector<Eigen::Isometry3d>& matched_a,
                        std::vector<Eigen::Isometry3d>& matched_b) {
   matched_a.clear();
   matched_b.clear();

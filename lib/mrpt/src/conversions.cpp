@@ -92,13 +92,14 @@ template <class Network, class EdgeInformation>
 PoseGraph fromNetwork(const Network& graph, EdgeInformation information) {
   PoseGraph out;
   // The root first: barymap anchors its first node.
-  if (graph.nodes.count(graph.root)) out.addNode(static_cast<std::int64_t>(graph.root), fromMrpt(graph.nodes.at(graph.root)));
+  if (graph.nodes.count(graph.root))
+    out.addNode(static_cast<std::int64_t>(graph.root), fromMrpt(graph.nodes.at(graph.root)));
   for (const auto& [id, pose] : graph.nodes)
     if (id != graph.root) out.addNode(static_cast<std::int64_t>(id), fromMrpt(pose));
   for (const auto& [ids, edge] : graph.edges) {
     if (!out.hasId(static_cast<std::int64_t>(ids.first)) || !out.hasId(static_cast<std::int64_t>(ids.second)))
-      throw std::invalid_argument("MRPT graph: edge " + std::to_string(ids.first) + " -> " + std::to_string(ids.second) +
-                                  " names a node the graph does not have");
+      throw std::invalid_argument("MRPT graph: edge " + std::to_string(ids.first) + " -> " +
+                                  std::to_string(ids.second) + " names a node the graph does not have");
     out.addEdge(static_cast<std::int64_t>(ids.first), static_cast<std::int64_t>(ids.second), information(edge).first,
                 information(edge).second);
   }

@@ -64,7 +64,8 @@ class ObservationStream {
       try {
         more = ::mrpt::obs::CRawlog::getActionObservationPairOrObservation(archive_, actions, frame, obs, entry_);
       } catch (const std::exception& e) {
-        throw std::runtime_error("rawlog '" + path_ + "', entry " + std::to_string(entry_) + ": " + firstLine(e.what()));
+        throw std::runtime_error("rawlog '" + path_ + "', entry " + std::to_string(entry_) + ": " +
+                                 firstLine(e.what()));
       }
       if (!more) return nullptr;
       if (obs) pending_.push_back(obs);
@@ -76,7 +77,9 @@ class ObservationStream {
     return obs;
   }
 
-  static std::string firstLine(const std::string& text) { return text.substr(0, text.find('\n', text.find("Message:") + 1)); }
+  static std::string firstLine(const std::string& text) {
+    return text.substr(0, text.find('\n', text.find("Message:") + 1));
+  }
 
  private:
   std::string path_;
@@ -143,7 +146,8 @@ void toPoints(const CObservation& obs, std::vector<io::PointXYZI>& points, std::
     }
     return;
   }
-  throw std::runtime_error(className(obs) + " cannot be turned into points (MRPT 2.5 keeps no beam elevations with it)");
+  throw std::runtime_error(className(obs) +
+                           " cannot be turned into points (MRPT 2.5 keeps no beam elevations with it)");
 }
 
 std::string listSensors(const std::vector<RawlogSensor>& sensors) {
@@ -205,8 +209,9 @@ RawlogScanSource::RawlogScanSource(const std::string& path, const std::string& s
       if (std::find(labels.begin(), labels.end(), s.label) == labels.end()) labels.push_back(s.label);
     if (labels.size() != 1)
       throw std::invalid_argument("'" + path + "' has " + (labels.empty() ? "no" : "several") +
-                                  " 3D sensors barymap reads (" + listSensors(usable) + "; all: " + listSensors(sensors) +
-                                  ")" + (labels.empty() ? "" : ": choose one with --sensor-label"));
+                                  " 3D sensors barymap reads (" + listSensors(usable) +
+                                  "; all: " + listSensors(sensors) + ")" +
+                                  (labels.empty() ? "" : ": choose one with --sensor-label"));
     impl_->label = labels[0];
   }
   ObservationStream stream(path);

@@ -1,6 +1,6 @@
 // ROS 1 bags: PointCloud2 scans and NavSatFix fixes, through rosbag_storage.
-#include <barymap/rosbag/bag_source.hpp>
 #include <barymap/io/scan_readers.hpp>
+#include <barymap/rosbag/bag_source.hpp>
 
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
@@ -35,7 +35,8 @@ std::string topicsOf(const std::vector<BagTopic>& topics, const std::string& typ
   return list.empty() ? "none" : list;
 }
 
-std::string chooseTopic(const std::string& path, const std::string& wanted, const std::string& type, const char* option) {
+std::string chooseTopic(const std::string& path, const std::string& wanted, const std::string& type,
+                        const char* option) {
   const std::vector<BagTopic> topics = bagTopics(path);
   std::vector<std::string> matching;
   for (const BagTopic& t : topics)
@@ -49,8 +50,8 @@ std::string chooseTopic(const std::string& path, const std::string& wanted, cons
                                 " (all topics: " + (all.empty() ? "none" : all) + ")");
   }
   if (matching.size() == 1) return matching[0];
-  throw std::invalid_argument("'" + path + "' has " + (matching.empty() ? "no" : "several") + " " + type +
-                              " topics (" + topicsOf(topics, type) + "): choose one with " + option);
+  throw std::invalid_argument("'" + path + "' has " + (matching.empty() ? "no" : "several") + " " + type + " topics (" +
+                              topicsOf(topics, type) + "): choose one with " + option);
 }
 
 double stampSeconds(const ros::Time& t) { return static_cast<double>(t.sec) + 1e-9 * static_cast<double>(t.nsec); }
@@ -63,14 +64,42 @@ double fieldValue(const std::uint8_t* p, std::uint8_t type, bool big) {
   std::memcpy(b, p, static_cast<size_t>(n));
   if (big) std::reverse(b, b + n);
   switch (type) {
-    case 1: { std::int8_t v; std::memcpy(&v, b, 1); return v; }
+    case 1: {
+      std::int8_t v;
+      std::memcpy(&v, b, 1);
+      return v;
+    }
     case 2: return b[0];
-    case 3: { std::int16_t v; std::memcpy(&v, b, 2); return v; }
-    case 4: { std::uint16_t v; std::memcpy(&v, b, 2); return v; }
-    case 5: { std::int32_t v; std::memcpy(&v, b, 4); return v; }
-    case 6: { std::uint32_t v; std::memcpy(&v, b, 4); return v; }
-    case 7: { float v; std::memcpy(&v, b, 4); return v; }
-    default: { double v; std::memcpy(&v, b, 8); return v; }
+    case 3: {
+      std::int16_t v;
+      std::memcpy(&v, b, 2);
+      return v;
+    }
+    case 4: {
+      std::uint16_t v;
+      std::memcpy(&v, b, 2);
+      return v;
+    }
+    case 5: {
+      std::int32_t v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
+    case 6: {
+      std::uint32_t v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
+    case 7: {
+      float v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
+    default: {
+      double v;
+      std::memcpy(&v, b, 8);
+      return v;
+    }
   }
 }
 
@@ -87,10 +116,11 @@ void decode(const sensor_msgs::PointCloud2& m, std::vector<io::PointXYZI>& point
   const sensor_msgs::PointField* fi = nullptr;
   const sensor_msgs::PointField* ft = nullptr;
   for (const sensor_msgs::PointField& f : m.fields) {
-    if (fieldSize(f.datatype) == 0) throw std::runtime_error("field '" + f.name + "' has unknown datatype " + std::to_string(f.datatype));
+    if (fieldSize(f.datatype) == 0)
+      throw std::runtime_error("field '" + f.name + "' has unknown datatype " + std::to_string(f.datatype));
     if (static_cast<std::uint64_t>(f.offset) + fieldSize(f.datatype) > m.point_step)
-      throw std::runtime_error("field '" + f.name + "' at offset " + std::to_string(f.offset) + " does not fit the point step " +
-                               std::to_string(m.point_step));
+      throw std::runtime_error("field '" + f.name + "' at offset " + std::to_string(f.offset) +
+                               " does not fit the point step " + std::to_string(m.point_step));
     if (f.name == "x") fx = &f;
     if (f.name == "y") fy = &f;
     if (f.name == "z") fz = &f;
@@ -104,7 +134,8 @@ void decode(const sensor_msgs::PointCloud2& m, std::vector<io::PointXYZI>& point
     }
   if (!fx || !fy || !fz) throw std::runtime_error("the cloud has no x, y and z fields");
   const std::uint64_t width = m.width, height = m.height, step = m.point_step, row = m.row_step;
-  if (width * step > row && height > 0) throw std::runtime_error("row_step " + std::to_string(row) + " is shorter than width x point_step");
+  if (width * step > row && height > 0)
+    throw std::runtime_error("row_step " + std::to_string(row) + " is shorter than width x point_step");
   if (height > 0 && (height - 1) * row + width * step > m.data.size())
     throw std::runtime_error("the data (" + std::to_string(m.data.size()) + " bytes) is shorter than its layout (" +
                              std::to_string(height) + " x " + std::to_string(width) + " points)");
@@ -192,7 +223,8 @@ bool BagScanSource::read(size_t index, frontend::Cloud& cloud, std::string& erro
   return frontend::toScan(points, raw_time, cloud, error, time);
 }
 
-BagFixes readBagFixes(const std::string& path, const std::string& topic, double default_sigma_h, double default_sigma_v) {
+BagFixes readBagFixes(const std::string& path, const std::string& topic, double default_sigma_h,
+                      double default_sigma_v) {
   const std::string chosen = chooseTopic(path, topic, kFixType, "--gnss-topic");
   ::rosbag::Bag bag;
   openBag(bag, path);
@@ -236,9 +268,9 @@ BagFixes readBagFixes(const std::string& path, const std::string& topic, double 
     out.file.fixes.push_back(g);
   }
   if (unknown_covariance > 0)
-    out.warnings.push_back(std::to_string(unknown_covariance) + " fixes of " + chosen +
-                           " have no covariance: sigma " + std::to_string(default_sigma_h) + " m horizontal, " +
-                           std::to_string(default_sigma_v) + " m vertical assumed");
+    out.warnings.push_back(std::to_string(unknown_covariance) + " fixes of " + chosen + " have no covariance: sigma " +
+                           std::to_string(default_sigma_h) + " m horizontal, " + std::to_string(default_sigma_v) +
+                           " m vertical assumed");
   return out;
 }
 

@@ -19,9 +19,9 @@ GnssDrive simulateGnssDrive(const GnssDriveOptions& o) {
   Eigen::Vector3d p(100 * u(rng), 100 * u(rng), 0.0);
   for (int k = 0; k < poses; ++k) {
     const double pitch = std::atan(climb);
-    const Eigen::Matrix3d R = (Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ()) *
-                               Eigen::AngleAxisd(-pitch, Eigen::Vector3d::UnitY()))
-                                  .toRotationMatrix();
+    const Eigen::Matrix3d R =
+        (Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(-pitch, Eigen::Vector3d::UnitY()))
+            .toRotationMatrix();
     d.truth_enu.push_back(makeIsometry(R, p));
     turn = 0.97 * turn + 0.004 * n(rng);
     turn = std::clamp(turn, -0.08, 0.08);
@@ -53,8 +53,7 @@ GnssDrive simulateGnssDrive(const GnssDriveOptions& o) {
   for (int k = 0; k < poses; k += every) {
     GnssFix f;
     f.node = k;
-    f.enu = d.truth_enu[k].translation() +
-            Eigen::Vector3d(o.sigma_h * n(rng), o.sigma_h * n(rng), o.sigma_v * n(rng));
+    f.enu = d.truth_enu[k].translation() + Eigen::Vector3d(o.sigma_h * n(rng), o.sigma_h * n(rng), o.sigma_v * n(rng));
     f.sigma_h = o.sigma_h;
     f.sigma_v = o.sigma_v;
     d.fixes.push_back(f);

@@ -78,13 +78,17 @@ void ProceduralWorld::buildTownBlock(const LidarSimOptions& o) {
   // Outer buildings along all four sides, 9-12 m outside the road.
   for (double x = -L / 2 - 10; x < L / 2 + 10; x += 10.0 + 6 * u(rng)) {
     const double w = 5 + 5 * u(rng), off = 9 + 3 * u(rng);
-    boxes_.push_back({Eigen::Vector3d(x, -W / 2 - off - 8, 0), Eigen::Vector3d(x + w, -W / 2 - off, 5 + 15 * u(rng)), 0.55f});
-    boxes_.push_back({Eigen::Vector3d(x, W / 2 + off, 0), Eigen::Vector3d(x + w, W / 2 + off + 8, 5 + 15 * u(rng)), 0.55f});
+    boxes_.push_back(
+        {Eigen::Vector3d(x, -W / 2 - off - 8, 0), Eigen::Vector3d(x + w, -W / 2 - off, 5 + 15 * u(rng)), 0.55f});
+    boxes_.push_back(
+        {Eigen::Vector3d(x, W / 2 + off, 0), Eigen::Vector3d(x + w, W / 2 + off + 8, 5 + 15 * u(rng)), 0.55f});
   }
   for (double y = -W / 2; y < W / 2; y += 10.0 + 6 * u(rng)) {
     const double w = 5 + 5 * u(rng), off = 9 + 3 * u(rng);
-    boxes_.push_back({Eigen::Vector3d(-L / 2 - off - 8, y, 0), Eigen::Vector3d(-L / 2 - off, y + w, 5 + 15 * u(rng)), 0.55f});
-    boxes_.push_back({Eigen::Vector3d(L / 2 + off, y, 0), Eigen::Vector3d(L / 2 + off + 8, y + w, 5 + 15 * u(rng)), 0.55f});
+    boxes_.push_back(
+        {Eigen::Vector3d(-L / 2 - off - 8, y, 0), Eigen::Vector3d(-L / 2 - off, y + w, 5 + 15 * u(rng)), 0.55f});
+    boxes_.push_back(
+        {Eigen::Vector3d(L / 2 + off, y, 0), Eigen::Vector3d(L / 2 + off + 8, y + w, 5 + 15 * u(rng)), 0.55f});
   }
   // Parked cars and boxes beside the road, poles along it, small clutter.
   auto besideRoad = [&](double min_off, double max_off) {
@@ -97,10 +101,10 @@ void ProceduralWorld::buildTownBlock(const LidarSimOptions& o) {
   for (int k = 0; k < o.boxes; ++k) {
     const Eigen::Vector2d c = besideRoad(3.0, 3.8);
     const double a = 1 + 1.5 * u(rng), b = 1 + 1.5 * u(rng), h = 1 + 1.5 * u(rng);
-    boxes_.push_back({Eigen::Vector3d(c.x() - a / 2, c.y() - b / 2, 0), Eigen::Vector3d(c.x() + a / 2, c.y() + b / 2, h), 0.8f});
+    boxes_.push_back(
+        {Eigen::Vector3d(c.x() - a / 2, c.y() - b / 2, 0), Eigen::Vector3d(c.x() + a / 2, c.y() + b / 2, h), 0.8f});
   }
-  for (int k = 0; k < o.poles; ++k)
-    poles_.push_back({besideRoad(2.5, 3.8), 0.1 + 0.15 * u(rng), 3 + 5 * u(rng), 0.9f});
+  for (int k = 0; k < o.poles; ++k) poles_.push_back({besideRoad(2.5, 3.8), 0.1 + 0.15 * u(rng), 3 + 5 * u(rng), 0.9f});
   for (int k = 0; k < o.clutter; ++k) {
     const Eigen::Vector2d c = besideRoad(2.5, 3.8);
     const double a = 0.2 + 0.5 * u(rng), h = 0.2 + 0.8 * u(rng);
@@ -185,7 +189,8 @@ void ProceduralWorld::buildDriveRoads(const LidarSimOptions& o) {
       const double off = -(14 + 8 * u(rng));
       const Eigen::Vector2d c = besideRoute(L, W, r, s, off, h);
       const double a = 3 + 4 * u(rng), b = 3 + 4 * u(rng);
-      boxes_.push_back({Eigen::Vector3d(c.x() - a, c.y() - b, 0), Eigen::Vector3d(c.x() + a, c.y() + b, 4 + 11 * u(rng)), 0.55f});
+      boxes_.push_back(
+          {Eigen::Vector3d(c.x() - a, c.y() - b, 0), Eigen::Vector3d(c.x() + a, c.y() + b, 4 + 11 * u(rng)), 0.55f});
     }
     corner_start += 0.5 * kPi * r;
   }
@@ -427,7 +432,8 @@ std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& full_world, const
   std::vector<io::PointXYZI> points;
   points.reserve(static_cast<size_t>(azimuths) * o.beams);
   if (time) time->clear();
-  const double moved = T_world_sensor_end ? (T_world_sensor_end->translation() - T_world_sensor.translation()).norm() : 0.0;
+  const double moved =
+      T_world_sensor_end ? (T_world_sensor_end->translation() - T_world_sensor.translation()).norm() : 0.0;
   const ProceduralWorld world = full_world.near(T_world_sensor.translation(), o.max_range + moved);
   // Per azimuth column: the sensor's pose at that instant of the sweep.
   std::vector<Eigen::Isometry3d> column_pose(static_cast<size_t>(azimuths), T_world_sensor);
@@ -436,9 +442,9 @@ std::vector<io::PointXYZI> simulateScan(const ProceduralWorld& full_world, const
       column_pose[static_cast<size_t>(k)] = interpolatePose(T_world_sensor, *T_world_sensor_end, double(k) / azimuths);
   const double blocked = o.blocked_sector_deg * kPi / 180.0;
   for (int b = 0; b < o.beams; ++b) {
-    const double elev = (o.vertical_fov_min_deg +
-                         (o.vertical_fov_max_deg - o.vertical_fov_min_deg) * b / std::max(1, o.beams - 1)) *
-                        kPi / 180.0;
+    const double elev =
+        (o.vertical_fov_min_deg + (o.vertical_fov_max_deg - o.vertical_fov_min_deg) * b / std::max(1, o.beams - 1)) *
+        kPi / 180.0;
     for (int k = 0; k < azimuths; ++k) {
       const double az = 2 * kPi * k / azimuths;
       if (blocked > 0 && std::abs(az - kPi) < blocked / 2) continue;

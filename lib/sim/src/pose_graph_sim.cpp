@@ -3,9 +3,9 @@
 
 #include <barymap/backend/se3.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
-#include <algorithm>
 #include <unordered_map>
 
 namespace barymap::sim {
@@ -52,7 +52,8 @@ SimulatedPoseGraph simulatePoseGraph(const PoseGraphSimOptions& o) {
     return Eigen::Isometry3d(T_true * expSE3(xi));
   };
   Matrix6d info = Matrix6d::Zero();
-  for (int a = 0; a < 3; ++a) info(a, a) = o.sigma_translation > 0 ? 1.0 / (o.sigma_translation * o.sigma_translation) : 1e6;
+  for (int a = 0; a < 3; ++a)
+    info(a, a) = o.sigma_translation > 0 ? 1.0 / (o.sigma_translation * o.sigma_translation) : 1e6;
   for (int a = 3; a < 6; ++a) info(a, a) = o.sigma_rotation > 0 ? 1.0 / (o.sigma_rotation * o.sigma_rotation) : 1e6;
 
   std::vector<std::pair<int, int>> pairs;
@@ -100,8 +101,8 @@ SimulatedPoseGraph simulatePoseGraph(const PoseGraphSimOptions& o) {
 
 namespace barymap::sim {
 
-PoseGraph injectFalseLoops(const PoseGraph& graph, double fraction, std::uint32_t seed,
-                           std::vector<int>& false_edges, int min_gap) {
+PoseGraph injectFalseLoops(const PoseGraph& graph, double fraction, std::uint32_t seed, std::vector<int>& false_edges,
+                           int min_gap) {
   std::mt19937 rng(seed);
   std::vector<int> loops;
   for (int e = 0; e < graph.numEdges(); ++e)

@@ -17,9 +17,8 @@ double signedVolume(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Ei
 // Barycentric coordinates of q in the tetrahedron (v0, v1, v2, v3), each the signed volume of
 // the tetrahedron with that vertex replaced by q over the volume of the whole. They sum to one and
 // q = sum_k w_k v_k. Throws std::invalid_argument for a degenerate (zero-volume) tetrahedron.
-Eigen::Vector4d barycentricCoordinates(const Eigen::Vector3d& q, const Eigen::Vector3d& v0,
-                                       const Eigen::Vector3d& v1, const Eigen::Vector3d& v2,
-                                       const Eigen::Vector3d& v3);
+Eigen::Vector4d barycentricCoordinates(const Eigen::Vector3d& q, const Eigen::Vector3d& v0, const Eigen::Vector3d& v1,
+                                       const Eigen::Vector3d& v2, const Eigen::Vector3d& v3);
 
 // The closed form for the reference tetrahedron {0, e_x, e_y, e_z} of a node's own frame:
 // (1 - q_x - q_y - q_z, q_x, q_y, q_z).
@@ -37,7 +36,6 @@ struct BarycentricEquation {
 // in one local frame, with virtual axes of unit length. `use_signed_volumes` computes the
 // coefficients by the general signed-volume routine, as the paper does; otherwise by the closed
 // form (same numbers, faster).
-std::array<BarycentricEquation, 8> edgeEquations(const Eigen::Isometry3d& T_i_j,
-                                                 bool use_signed_volumes = true);
+std::array<BarycentricEquation, 8> edgeEquations(const Eigen::Isometry3d& T_i_j, bool use_signed_volumes = true);
 
 }  // namespace barymap

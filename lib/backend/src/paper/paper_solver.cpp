@@ -3,8 +3,8 @@
 //  1. Every edge T_ij gives the 8 barycentric equations (1)-(8), from signed volumes, each with the
 //     edge's one variance sigma_ij^2 (section 3.3).
 //  2. Node 1 (the anchor) is fixed at p_1 = 0 with virtual nodes p_1k = rho e_k; the weighted least
-//     squares A_sub p_sub = b_sub is solved by a sparse Cholesky (CHOLMOD by default). As A = A_s (x) I_3, the 4n x 4n scalar
-//     system is factored once and solved for the x, y and z right-hand sides.
+//     squares A_sub p_sub = b_sub is solved by a sparse Cholesky (CHOLMOD by default). As A = A_s (x) I_3, the 4n x 4n
+//     scalar system is factored once and solved for the x, y and z right-hand sides.
 //  3. Every coordinate is affine in rho, p = rho alpha + beta (beta = 0 here, as p_1 = 0); rho
 //     minimises the quartic J1 + J2 (Process 2).
 //  4. Each node's rotation comes from SVD over its neighbours and its virtual nodes (Process 4).
@@ -48,16 +48,14 @@ StageSolution solvePaper(const PoseGraph& graph, int anchor, LinearSolverType li
   // alpha: the rho-coefficient of the 4 points of every node (rows: point, cols: coordinate).
   auto point = [&](int node, int k) -> Eigen::Vector3d {
     const int f = layout.free_of_node[node];
-    return f < 0 ? Eigen::Vector3d(x_anchor.row(k).transpose())
-                 : Eigen::Vector3d(X.row(4 * f + k).transpose());
+    return f < 0 ? Eigen::Vector3d(x_anchor.row(k).transpose()) : Eigen::Vector3d(X.row(4 * f + k).transpose());
   };
   Quartic J;
   const Eigen::Vector3d beta = Eigen::Vector3d::Zero();
   for (int i = 0; i < graph.numNodes(); ++i)
     for (int k = 1; k < 4; ++k) J.addSquaredLengthError(point(i, k) - point(i, 0), beta, 1.0);
   for (const Edge& edge : graph.edges())
-    J.addSquaredLengthError(point(edge.from, 0) - point(edge.to, 0), beta,
-                            edge.T_from_to.translation().norm());
+    J.addSquaredLengthError(point(edge.from, 0) - point(edge.to, 0), beta, edge.T_from_to.translation().norm());
   const ScaleChoice scale = minimiseQuartic(J);
   StageSolution out;
   out.rho = scale.ok ? scale.rho : 1.0;
@@ -74,11 +72,9 @@ StageSolution solvePaper(const PoseGraph& graph, int anchor, LinearSolverType li
   }
   out.T_anchor_node.resize(graph.numNodes());
   for (int i = 0; i < graph.numNodes(); ++i) {
-    for (int k = 1; k < 4; ++k)
-      H[i] += (point(i, k) - point(i, 0)) * Eigen::Vector3d::Unit(k - 1).transpose();
+    for (int k = 1; k < 4; ++k) H[i] += (point(i, k) - point(i, 0)) * Eigen::Vector3d::Unit(k - 1).transpose();
     const Eigen::Matrix3d R_world_node =
-        i == anchor ? Eigen::Matrix3d::Identity()
-                    : Eigen::Matrix3d(rotationFromCrossCovariance(H[i]).transpose());
+        i == anchor ? Eigen::Matrix3d::Identity() : Eigen::Matrix3d(rotationFromCrossCovariance(H[i]).transpose());
     out.T_anchor_node[i] = Eigen::Isometry3d::Identity();
     out.T_anchor_node[i].linear() = R_world_node;
     out.T_anchor_node[i].translation() = out.rho * point(i, 0);

@@ -7,16 +7,11 @@
 
 namespace barymap {
 
-double Quartic::operator()(double x) const {
-  return (((c[4] * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0];
-}
-double Quartic::derivative(double x) const {
-  return ((4 * c[4] * x + 3 * c[3]) * x + 2 * c[2]) * x + c[1];
-}
+double Quartic::operator()(double x) const { return (((c[4] * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0]; }
+double Quartic::derivative(double x) const { return ((4 * c[4] * x + 3 * c[3]) * x + 2 * c[2]) * x + c[1]; }
 double Quartic::secondDerivative(double x) const { return (12 * c[4] * x + 6 * c[3]) * x + 2 * c[2]; }
 
-void Quartic::addSquaredLengthError(const Eigen::Vector3d& alpha, const Eigen::Vector3d& beta,
-                                    double length) {
+void Quartic::addSquaredLengthError(const Eigen::Vector3d& alpha, const Eigen::Vector3d& beta, double length) {
   // |rho a + b|^2 - L^2 = A rho^2 + B rho + C
   const double A = alpha.squaredNorm();
   const double B = 2.0 * alpha.dot(beta);
@@ -42,8 +37,10 @@ std::vector<double> realCubicRoots(double a, double b, double c, double d) {
     if (disc < 0) return roots;
     const double s = std::sqrt(disc);
     const double q = -0.5 * (c + std::copysign(s, c));
-    if (q != 0.0) roots.push_back(q / b), roots.push_back(d / q);
-    else roots.push_back(0.0);
+    if (q != 0.0)
+      roots.push_back(q / b), roots.push_back(d / q);
+    else
+      roots.push_back(0.0);
     return roots;
   }
   // Depressed cubic t^3 + p t + q = 0 with x = t - b / (3a).

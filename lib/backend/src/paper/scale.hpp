@@ -19,8 +19,7 @@ struct Quartic {
   double derivative(double rho) const;
   double secondDerivative(double rho) const;
   // Adds (|rho * alpha + beta|^2 - length^2)^2.
-  void addSquaredLengthError(const Eigen::Vector3d& alpha, const Eigen::Vector3d& beta,
-                             double length);
+  void addSquaredLengthError(const Eigen::Vector3d& alpha, const Eigen::Vector3d& beta, double length);
 };
 
 // Real roots of a x^3 + b x^2 + c x + d = 0 (degree drops gracefully when a, b vanish).

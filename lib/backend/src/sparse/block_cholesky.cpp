@@ -24,11 +24,10 @@
 
 extern "C" {
 void dpotrf_(const char* uplo, const int* n, double* a, const int* lda, int* info);
-void dtrsm_(const char* side, const char* uplo, const char* transa, const char* diag, const int* m,
-            const int* n, const double* alpha, const double* a, const int* lda, double* b,
-            const int* ldb);
-void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, const double* alpha,
-            const double* a, const int* lda, const double* beta, double* c, const int* ldc);
+void dtrsm_(const char* side, const char* uplo, const char* transa, const char* diag, const int* m, const int* n,
+            const double* alpha, const double* a, const int* lda, double* b, const int* ldb);
+void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, const double* alpha, const double* a,
+            const int* lda, const double* beta, double* c, const int* ldc);
 }
 
 // The small kernels for AVX-512, AVX2 and generic x86-64, picked at run time (not under
@@ -77,7 +76,7 @@ bool mergeWorthIt(long long cols, long long rows_below, long long zeros) {
 // of one column by the columns before it, four at a time, so that the target is loaded and
 // stored once per four multiply-adds per entry. Inlined into each clone below.
 __attribute__((always_inline)) inline void subtractColumnProducts(double* __restrict target, const double* A,
-                                                                   long long ld, int ncols, int row, int end) {
+                                                                  long long ld, int ncols, int row, int end) {
   int j = 0;
   for (; j + 4 <= ncols; j += 4) {
     const double* __restrict l0 = A + j * ld;
@@ -103,8 +102,8 @@ __attribute__((always_inline)) inline void subtractColumnProducts(double* __rest
 // reads. Inlined into each clone below.
 typedef double Vec8 __attribute__((vector_size(64)));
 
-__attribute__((always_inline)) inline void subtractTile(double* T, long long ldt, const double* L,
-                                                        long long ld, int inner, int k0, int row_end) {
+__attribute__((always_inline)) inline void subtractTile(double* T, long long ldt, const double* L, long long ld,
+                                                        int inner, int k0, int row_end) {
   constexpr int kCols = 4;
   int i0 = k0;
   for (; i0 + 16 <= row_end; i0 += 16) {
@@ -579,8 +578,7 @@ void BlockSymbolic::makeSchedule() {
   stack_blocks_ = kept + inner;
 }
 
-BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic)
-    : symbolic_(std::move(symbolic)) {}
+BlockCholesky::BlockCholesky(std::shared_ptr<const BlockSymbolic> symbolic) : symbolic_(std::move(symbolic)) {}
 
 namespace {
 
@@ -683,9 +681,9 @@ struct BlockCholesky::Progress {
     }
   };
   std::mutex mutex;
-  std::vector<int> waiting;       // per task: children not done yet
+  std::vector<int> waiting;  // per task: children not done yet
   Lower lower;
-  std::vector<int> ready_top;     // top tasks whose children are done, a heap by priority
+  std::vector<int> ready_top;  // top tasks whose children are done, a heap by priority
   int next_subtree = 0;
   size_t done = 0;
   bool failed = false;
@@ -814,11 +812,9 @@ void BlockCholesky::factorTask(int k, const BlockSymbolic::Task& task, const Blo
           for (int a = 0; a <= b; ++a)
             P[static_cast<size_t>(en.local_col * B + a) * m + en.local_row * B + b] += col[a];
         } else if (!en.transposed) {  // front block = S: P(a, b) = S(a, b)
-          for (int a = 0; a < B; ++a)
-            P[static_cast<size_t>(en.local_col * B + b) * m + en.local_row * B + a] += col[a];
+          for (int a = 0; a < B; ++a) P[static_cast<size_t>(en.local_col * B + b) * m + en.local_row * B + a] += col[a];
         } else {  // front block = S^T: P(b, a) = S(a, b)
-          for (int a = 0; a < B; ++a)
-            P[static_cast<size_t>(en.local_col * B + a) * m + en.local_row * B + b] += col[a];
+          for (int a = 0; a < B; ++a) P[static_cast<size_t>(en.local_col * B + a) * m + en.local_row * B + b] += col[a];
         }
       }
     }
@@ -840,8 +836,10 @@ void BlockCholesky::factorTask(int k, const BlockSymbolic::Task& task, const Blo
           const double* src = Uc + packedColumn(static_cast<size_t>(bj * B + b), ld);
           double* dst;
           int row0;  // scalar row of front position 0 in dst's numbering
-          if (qj < nc) dst = P + static_cast<size_t>(qj * B + b) * m, row0 = 0;
-          else dst = U + static_cast<size_t>((qj - nc) * B + b) * r, row0 = -w;
+          if (qj < nc)
+            dst = P + static_cast<size_t>(qj * B + b) * m, row0 = 0;
+          else
+            dst = U + static_cast<size_t>((qj - nc) * B + b) * r, row0 = -w;
           for (int a = b; a < B; ++a) dst[row0 + qj * B + a] += src[bj * B + a];  // diagonal block: lower
           for (int bi = bj + 1; bi < cr; ++bi) {
             const int di = row0 + cr_rel[bi] * B;
@@ -1095,7 +1093,8 @@ Eigen::MatrixXd BlockCholesky::solveFor(const Eigen::MatrixXd& rhs) const {
       const double* src = T + c * r;
       for (int t = 0; t < nr; ++t) {
         const int k = sn.rows_begin + t;
-        double* dst = !z || slot_of[k] < 0 ? y + static_cast<long long>(rows[k]) * B : z + static_cast<long long>(slot_of[k]) * B;
+        double* dst =
+            !z || slot_of[k] < 0 ? y + static_cast<long long>(rows[k]) * B : z + static_cast<long long>(slot_of[k]) * B;
         for (int a = 0; a < B; ++a) dst[a] -= src[t * B + a];
       }
     }

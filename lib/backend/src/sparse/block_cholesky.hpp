@@ -6,10 +6,10 @@
 // overheads (a BLAS call per supernode pair, OpenMP regions, a scalar symbolic analysis per
 // factorisation) cost more than the arithmetic (docs/design.md, factorisation). Here the
 // symbolic analysis works on the block graph (B^2 times smaller than the scalar matrix) and is
-// shared by every block size, so one analysis serves all stages of a solve; small fronts are factored by a fused kernel without call overhead and large
-// ones by LAPACK/BLAS; two threads share the elimination tree's tasks (whole subtrees, and the
-// supernodes above them as their children are done), and the triangular solves the subtrees.
-// Results do not depend on which thread did what.
+// shared by every block size, so one analysis serves all stages of a solve; small fronts are factored by a fused kernel
+// without call overhead and large ones by LAPACK/BLAS; two threads share the elimination tree's tasks (whole subtrees,
+// and the supernodes above them as their children are done), and the triangular solves the subtrees. Results do not
+// depend on which thread did what.
 #pragma once
 
 #include "block_system.hpp"
@@ -33,9 +33,9 @@ class BlockSymbolic {
   explicit BlockSymbolic(const BlockSystem& pattern);
 
   struct Supernode {
-    int first = 0, last = 0;     // elimination columns [first, last)
+    int first = 0, last = 0;           // elimination columns [first, last)
     int rows_begin = 0, rows_end = 0;  // into rows(): the row blocks below, ascending
-    int parent = -1;             // supernode, -1 for a root
+    int parent = -1;                   // supernode, -1 for a root
     int num_children = 0;
   };
   int numBlocks() const { return n_; }
@@ -51,7 +51,7 @@ class BlockSymbolic {
     int column_block;  // column block of the stored upper triangle (original numbering)
     int slot;          // row-block slot in that column, -1 for the diagonal block
     int local_row, local_col;
-    bool transposed;   // the front block is the stored block's transpose
+    bool transposed;  // the front block is the stored block's transpose
   };
   const std::vector<Entry>& entries() const { return entries_; }
   const std::vector<int>& entriesStart() const { return entries_start_; }  // per supernode
@@ -67,12 +67,12 @@ class BlockSymbolic {
   // work from the task to the root of its tree), so the split adapts to how fast each thread
   // really runs (a static split into two subtrees left one thread idle for long).
   struct Task {
-    int begin = 0, root = 0;   // supernodes [begin, root]; begin == root for a top task
+    int begin = 0, root = 0;  // supernodes [begin, root]; begin == root for a top task
     bool subtree = true;
-    int parent = -1;           // the top task waiting for this one, -1 for none
-    int num_children = 0;      // tasks this one waits for
+    int parent = -1;       // the top task waiting for this one, -1 for none
+    int num_children = 0;  // tasks this one waits for
     double cost = 0.0;
-    double priority = 0.0;     // its cost and that of the top tasks above it
+    double priority = 0.0;  // its cost and that of the top tasks above it
   };
   // The subtree tasks first, by priority, then the top tasks in postorder.
   const std::vector<Task>& tasks() const { return tasks_; }
@@ -149,11 +149,11 @@ class BlockCholesky {
   std::shared_ptr<const BlockSymbolic> symbolic_;
   int B_ = 0;
   bool factored_ = false;
-  struct Context {                   // one per thread
-    Buffer update;                   // the update matrix of the supernode being factored
-    Buffer stack;                    // pending update matrices
+  struct Context {  // one per thread
+    Buffer update;  // the update matrix of the supernode being factored
+    Buffer stack;   // pending update matrices
     size_t top = 0;
-    std::vector<int> kept;           // supernodes whose updates wait for a top task, bottom first
+    std::vector<int> kept;  // supernodes whose updates wait for a top task, bottom first
     std::string error;
   };
   // Pops the kept updates at the top of the stack that their top tasks have read.
@@ -165,14 +165,14 @@ class BlockCholesky {
   template <int kB>
   void factorTask(int k, const BlockSymbolic::Task& task, const BlockSystem& system);
 
-  Buffer L_;                         // per supernode: its (m x w) column panel, column major
-  std::vector<long long> offset_;    // per supernode, into L_
-  std::vector<size_t> update_offset_;  // per supernode, where its update is on its stack
-  std::vector<int> update_owner_;      // per supernode, the context whose stack holds it
+  Buffer L_;                                       // per supernode: its (m x w) column panel, column major
+  std::vector<long long> offset_;                  // per supernode, into L_
+  std::vector<size_t> update_offset_;              // per supernode, where its update is on its stack
+  std::vector<int> update_owner_;                  // per supernode, the context whose stack holds it
   std::unique_ptr<std::atomic<bool>[]> consumed_;  // per supernode, its update has been read
   int consumed_size_ = 0;
   Context contexts_[2];
-  struct Progress;                     // the ready tasks of the factorisation running
+  struct Progress;  // the ready tasks of the factorisation running
   Progress* progress_ = nullptr;
   std::string error_;
 };

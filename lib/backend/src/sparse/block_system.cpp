@@ -8,8 +8,7 @@
 
 namespace barymap::detail {
 
-BlockSystem::BlockSystem(int block_size, int num_blocks,
-                         const std::vector<std::pair<int, int>>& pairs, int rhs_cols)
+BlockSystem::BlockSystem(int block_size, int num_blocks, const std::vector<std::pair<int, int>>& pairs, int rhs_cols)
     : B_(block_size), n_(num_blocks), pairs_(pairs) {
   // Row blocks above the diagonal of each column block: the smaller index of each pair goes into
   // the column of the larger one.
@@ -43,8 +42,7 @@ BlockSystem::BlockSystem(int block_size, int num_blocks,
 
   // Scalar compressed columns: column J*B+b holds the B rows of every row block above, then the
   // rows J*B .. J*B+b of the diagonal block.
-  const long long nnz = static_cast<long long>(urows.size()) * B_ * B_ +
-                        static_cast<long long>(n_) * B_ * (B_ + 1) / 2;
+  const long long nnz = static_cast<long long>(urows.size()) * B_ * B_ + static_cast<long long>(n_) * B_ * (B_ + 1) / 2;
   if (nnz > 2000000000LL) throw std::length_error("BlockSystem: too many non-zeros");
   colptr_.resize(static_cast<size_t>(n_) * B_ + 1);
   values_.assign(static_cast<size_t>(nnz), 0.0);

@@ -19,8 +19,7 @@ class BlockSystem {
  public:
   // `block_size` unknowns per block, `num_blocks` blocks, `rhs_cols` right-hand sides, and the
   // block pairs (I, J), I != J, that will receive off-diagonal blocks (duplicates allowed).
-  BlockSystem(int block_size, int num_blocks, const std::vector<std::pair<int, int>>& pairs,
-              int rhs_cols);
+  BlockSystem(int block_size, int num_blocks, const std::vector<std::pair<int, int>>& pairs, int rhs_cols);
 
   int blockSize() const { return B_; }
   int numBlocks() const { return n_; }
@@ -59,10 +58,10 @@ class BlockSystem {
   std::vector<int> colptr_;
   mutable std::vector<int> rowidx_;
   std::vector<double> values_;
-  std::vector<int> low_count_;               // per column block: number of row blocks above
+  std::vector<int> low_count_;                 // per column block: number of row blocks above
   std::vector<int> block_rows_, block_start_;  // the unique row blocks above each column block
-  std::vector<std::pair<int, int>> pairs_;   // as given
-  std::vector<int> pair_slot_;               // per pair: index of the row block in its column
+  std::vector<std::pair<int, int>> pairs_;     // as given
+  std::vector<int> pair_slot_;                 // per pair: index of the row block in its column
   Eigen::MatrixXd rhs_;
 };
 

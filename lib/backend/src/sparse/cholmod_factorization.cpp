@@ -69,8 +69,7 @@ bool CholmodCholesky::factorize(const BlockSystem& system) {
   ScopedOmpThreads omp(threads);
   cholmod_factorize(&A, impl_->factor, &impl_->common);
   if (impl_->common.status == CHOLMOD_NOT_POSDEF) {
-    error_ = "the normal equations are not positive definite (column " +
-             std::to_string(impl_->factor->minor) + ")";
+    error_ = "the normal equations are not positive definite (column " + std::to_string(impl_->factor->minor) + ")";
     return false;
   }
   if (impl_->common.status < CHOLMOD_OK) {
@@ -92,8 +91,7 @@ Eigen::MatrixXd CholmodCholesky::solve(const Eigen::MatrixXd& B) const {
   ScopedOmpThreads omp(blasThreads());
   cholmod_dense* x = cholmod_solve(CHOLMOD_A, impl_->factor, &b, &impl_->common);
   if (!x) throw std::runtime_error("CHOLMOD solve failed");
-  Eigen::MatrixXd X = Eigen::Map<const Eigen::MatrixXd>(static_cast<const double*>(x->x),
-                                                        B.rows(), B.cols());
+  Eigen::MatrixXd X = Eigen::Map<const Eigen::MatrixXd>(static_cast<const double*>(x->x), B.rows(), B.cols());
   cholmod_free_dense(&x, &impl_->common);
   return X;
 }

@@ -14,10 +14,8 @@ std::string factorizationFailure(const std::string& what, const std::string& err
          "; some node is not constrained, or measurements or information are of extreme magnitude";
 }
 
-Eigen::MatrixXd factorAndSolve(Factorization& factorization, const BlockSystem& system,
-                               const std::string& what) {
-  if (!factorization.factorize(system))
-    throw std::runtime_error(factorizationFailure(what, factorization.error()));
+Eigen::MatrixXd factorAndSolve(Factorization& factorization, const BlockSystem& system, const std::string& what) {
+  if (!factorization.factorize(system)) throw std::runtime_error(factorizationFailure(what, factorization.error()));
   return factorization.solve(system.rhs());
 }
 
@@ -58,17 +56,17 @@ class BlockFactorization final : public Factorization {
     return cholesky().factorize(system);
   }
 
-  void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble,
-                      std::string what) override {
+  void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble, std::string what) override {
     settle();
     if (!pattern_) throw std::logic_error("Factorization::factorizeLater before analyze");
-    pending_ = post([this, block_size, assemble = std::move(assemble), what = std::move(what)] {
-      BlockSystem system(block_size, pattern_->num_blocks, pattern_->pairs, 0);
-      assemble(system);
-      if (!symbolic_) analyzeNow(system);
-      if (!cholesky().factorize(system))
-        throw std::runtime_error(factorizationFailure(what, cholesky_->error()));
-    }, false);
+    pending_ = post(
+        [this, block_size, assemble = std::move(assemble), what = std::move(what)] {
+          BlockSystem system(block_size, pattern_->num_blocks, pattern_->pairs, 0);
+          assemble(system);
+          if (!symbolic_) analyzeNow(system);
+          if (!cholesky().factorize(system)) throw std::runtime_error(factorizationFailure(what, cholesky_->error()));
+        },
+        false);
   }
 
   Eigen::MatrixXd solve(const Eigen::MatrixXd& B) override {
@@ -120,8 +118,7 @@ class CholmodFactorization final : public Factorization {
     }
     return cholmod_.factorize(system);
   }
-  void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble,
-                      std::string what) override {
+  void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble, std::string what) override {
     if (!pattern_) throw std::logic_error("Factorization::factorizeLater before analyze");
     BlockSystem system(block_size, pattern_->num_blocks, pattern_->pairs, 0);
     assemble(system);

@@ -31,8 +31,7 @@ class Factorization {
   // The symbolic analysis of the pattern: `num_blocks` blocks coupled by `pairs` (as for
   // BlockSystem). It may run while the caller goes on: the next call waits for it. Buffers are
   // sized for systems of up to `max_block_size`.
-  virtual void analyze(int num_blocks, const std::vector<std::pair<int, int>>& pairs,
-                       int max_block_size) = 0;
+  virtual void analyze(int num_blocks, const std::vector<std::pair<int, int>>& pairs, int max_block_size) = 0;
   // Factors a system of the analysed pattern, of any block size. False, with error(), when the
   // matrix is not positive definite.
   virtual bool factorize(const BlockSystem& system) = 0;
@@ -40,8 +39,7 @@ class Factorization {
   // and factors it, possibly while the caller goes on: the next solve() waits for it and throws
   // std::runtime_error naming `what` if it failed. For a matrix known before its right-hand side;
   // needs analyze() first.
-  virtual void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble,
-                              std::string what) = 0;
+  virtual void factorizeLater(int block_size, std::function<void(BlockSystem&)> assemble, std::string what) = 0;
   // Solves N X = B with the last factorisation.
   virtual Eigen::MatrixXd solve(const Eigen::MatrixXd& B) = 0;
   virtual const std::string& error() const = 0;
@@ -58,8 +56,7 @@ std::unique_ptr<Factorization> makeFactorization(LinearSolverType type);
 void prepareFactorizations();
 
 // Factors and solves, throwing std::runtime_error with `what` in the message on failure.
-Eigen::MatrixXd factorAndSolve(Factorization& factorization, const BlockSystem& system,
-                               const std::string& what);
+Eigen::MatrixXd factorAndSolve(Factorization& factorization, const BlockSystem& system, const std::string& what);
 
 // The message of a factorisation that failed: `what`, the reason, and what it means for a graph.
 std::string factorizationFailure(const std::string& what, const std::string& error);

@@ -207,8 +207,10 @@ class Helper {
 }  // namespace
 
 void waitActively(int& rounds) {
-  if (++rounds < 4096) BARYMAP_PAUSE();
-  else std::this_thread::yield();
+  if (++rounds < 4096)
+    BARYMAP_PAUSE();
+  else
+    std::this_thread::yield();
 }
 
 bool Ticket::runIfUnclaimed() {

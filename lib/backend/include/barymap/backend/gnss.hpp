@@ -49,7 +49,7 @@ struct GnssOptions {
   // joint solve's, this weight times the pull of each node's translation rows, and positions with
   // those frames and the fixes. 0: the joint solve's poses are the result.
   double tilt_prior_weight = 1.0;
-  int min_fixes = 3;                                    // fewer usable fixes: no GNSS
+  int min_fixes = 3;  // fewer usable fixes: no GNSS
 };
 
 // The rigid transform of antenna positions (antenna[k] of fixes[k]) onto their fixes: in 3D when a
@@ -59,7 +59,7 @@ Eigen::Isometry3d alignToFixes(const std::vector<Eigen::Vector3d>& antenna, cons
 // Solves the graph in the ENU frame of the fixes (poses T_enu_node by index). Refinement
 // (options.refine_iterations) adds the fixes as unary factors. Fails (status Failed) when fewer
 // than min_fixes fixes are given.
-SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes,
-                          const SolveOptions& options = {}, const GnssOptions& gnss = {});
+SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const SolveOptions& options = {},
+                          const GnssOptions& gnss = {});
 
 }  // namespace barymap

@@ -9,8 +9,7 @@
 namespace barymap {
 
 // The rigid transform T (no scale) minimising sum |T * from_k - to_k|^2 (Umeyama / Horn).
-Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from,
-                             const std::vector<Eigen::Vector3d>& to);
+Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to);
 
 // The similarity (scale s, rotation R, translation t) minimising sum |s R from_k + t - to_k|^2
 // (Umeyama 1991): for estimates whose scale is unknown or drifts (monocular, scale-free odometry).
@@ -28,7 +27,7 @@ struct AbsoluteError {
   double max = 0.0;
   int count = 0;
   Eigen::Isometry3d T_truth_estimate = Eigen::Isometry3d::Identity();  // the alignment applied
-  double scale = 1.0;                                                    // its scale (Similarity)
+  double scale = 1.0;                                                  // its scale (Similarity)
 };
 
 // ATE: RMSE of positions after aligning the estimate onto the truth: SE(3) (the default), Sim(3),
@@ -36,8 +35,7 @@ struct AbsoluteError {
 AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& estimate,
                                       const std::vector<Eigen::Isometry3d>& truth, Alignment alignment);
 AbsoluteError absoluteTrajectoryError(const std::vector<Eigen::Isometry3d>& estimate,
-                                      const std::vector<Eigen::Isometry3d>& truth,
-                                      bool align = true);
+                                      const std::vector<Eigen::Isometry3d>& truth, bool align = true);
 
 struct RelativeError {
   double translation_rmse = 0.0;  // metres

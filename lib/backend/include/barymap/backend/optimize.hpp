@@ -20,16 +20,15 @@ struct OptimizeOptions {
 };
 
 struct OptimizeResult {
-  SolveResult solve;            // poses by node index (of `graph` below, the same nodes as the input)
-  PoseGraph graph;              // the graph that was solved: the input without the rejected edges
-  OutlierReport outliers;       // verdicts over the input's edges (empty unless rejection was asked)
-  bool gnss_used = false;       // the poses are in the fixes' ENU frame
+  SolveResult solve;                  // poses by node index (of `graph` below, the same nodes as the input)
+  PoseGraph graph;                    // the graph that was solved: the input without the rejected edges
+  OutlierReport outliers;             // verdicts over the input's edges (empty unless rejection was asked)
+  bool gnss_used = false;             // the poses are in the fixes' ENU frame
   std::vector<std::string> warnings;  // usable but to be read: e.g. too few fixes for GNSS
 };
 
 // Solves `graph` with the fixes (node indices into `graph`; none for a plain solve). With fewer
 // than options.gnss.min_fixes fixes the solve runs without them, with a warning.
-OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes,
-                        const OptimizeOptions& options = {});
+OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options = {});
 
 }  // namespace barymap

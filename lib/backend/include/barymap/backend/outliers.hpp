@@ -26,7 +26,7 @@ namespace barymap {
 
 struct OutlierOptions {
   int max_alternatives = 9;
-  double chi2_threshold = 16.27;   // 3 dof, 99.9 %
+  double chi2_threshold = 16.27;  // 3 dof, 99.9 %
   double iqr_factor = 1.5;
   bool reject_uncorroborated = true;
   bool judge_chain_edges = false;  // odometry chain edges are kept unless this is set
@@ -34,9 +34,9 @@ struct OutlierOptions {
 
 struct EdgeVerdict {
   bool rejected = false;
-  std::string reason;        // why, when rejected
-  int alternatives = 0;      // paths compared
-  int agreeing = 0;          // of those, within the chi-square bound
+  std::string reason;    // why, when rejected
+  int alternatives = 0;  // paths compared
+  int agreeing = 0;      // of those, within the chi-square bound
 };
 
 struct OutlierReport {

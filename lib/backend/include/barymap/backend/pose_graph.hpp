@@ -27,13 +27,13 @@ enum class EdgeKind { Odometry, Loop, Imu, Wheel, Other };
 const char* toString(EdgeKind kind);
 
 struct Node {
-  std::int64_t id = 0;                 // the caller's id (need not be contiguous)
+  std::int64_t id = 0;  // the caller's id (need not be contiguous)
   Eigen::Isometry3d T_world_node = Eigen::Isometry3d::Identity();
 };
 
 struct Edge {
-  int from = 0;                        // node index (not id)
-  int to = 0;                          // node index (not id)
+  int from = 0;  // node index (not id)
+  int to = 0;    // node index (not id)
   Eigen::Isometry3d T_from_to = Eigen::Isometry3d::Identity();
   Matrix6d information = Matrix6d::Identity();
   EdgeKind kind = EdgeKind::Odometry;
@@ -62,8 +62,8 @@ class PoseGraph {
   // Adds an edge between existing ids; throws std::invalid_argument on an unknown id, a
   // self-loop, a non-finite transform or an information matrix that is not symmetric positive
   // definite (repair it first, see repairInformation()).
-  int addEdge(std::int64_t from_id, std::int64_t to_id, const Eigen::Isometry3d& T_from_to,
-              const Matrix6d& information, EdgeKind kind = EdgeKind::Odometry);
+  int addEdge(std::int64_t from_id, std::int64_t to_id, const Eigen::Isometry3d& T_from_to, const Matrix6d& information,
+              EdgeKind kind = EdgeKind::Odometry);
 
   const std::vector<Node>& nodes() const { return nodes_; }
   const std::vector<Edge>& edges() const { return edges_; }
@@ -87,7 +87,7 @@ class PoseGraph {
 // Result of checking that a graph can be solved from a given anchor.
 struct GraphCheck {
   bool ok = true;
-  std::string message;               // empty when ok
+  std::string message;                        // empty when ok
   std::vector<std::int64_t> unreachable_ids;  // nodes not connected to the anchor
 };
 

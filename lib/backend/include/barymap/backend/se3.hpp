@@ -18,8 +18,7 @@ Eigen::Isometry3d makeIsometry(const Eigen::Matrix3d& R, const Eigen::Vector3d& 
 Eigen::Isometry3d interpolatePose(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, double s);
 
 // Residual of one edge at the given poses: Log(T_i_j^-1 * T_world_i^-1 * T_world_j).
-Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i,
-                      const Eigen::Isometry3d& T_world_j);
+Vector6d edgeResidual(const Edge& edge, const Eigen::Isometry3d& T_world_i, const Eigen::Isometry3d& T_world_j);
 
 struct ObjectiveStats {
   double objective = 0.0;        // 0.5 * sum r^T * info * r
@@ -28,8 +27,7 @@ struct ObjectiveStats {
   double rms_rotation = 0.0;     // RMS of |omega| over edges, radians
 };
 
-ObjectiveStats objectiveStats(const PoseGraph& graph,
-                              const std::vector<Eigen::Isometry3d>& T_world_nodes);
+ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes);
 double objective(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes);
 
 }  // namespace barymap

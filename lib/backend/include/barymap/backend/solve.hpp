@@ -16,13 +16,13 @@ const char* toString(SolveStatus status);
 
 struct SolveResult {
   SolveStatus status = SolveStatus::Failed;
-  std::string message;                       // why, when not Ok
+  std::string message;                          // why, when not Ok
   std::vector<Eigen::Isometry3d> T_world_node;  // by node index, in the input frame
-  double rho = 1.0;                          // map scale (paper mode; 1 in linear mode)
-  std::vector<StageTime> stages;             // per-stage wall times
-  double objective_initial = 0.0;            // objective at the input poses
-  double objective_linear = 0.0;             // objective after the linear stage
-  double objective_final = 0.0;              // objective of the returned poses
+  double rho = 1.0;                             // map scale (paper mode; 1 in linear mode)
+  std::vector<StageTime> stages;                // per-stage wall times
+  double objective_initial = 0.0;               // objective at the input poses
+  double objective_linear = 0.0;                // objective after the linear stage
+  double objective_final = 0.0;                 // objective of the returned poses
   int refine_iterations_done = 0;
   bool refine_converged = false;
   double totalSeconds() const;

@@ -23,9 +23,7 @@ class Stopwatch {
     return s;
   }
   // Seconds since the start or the last lap, without starting a new one.
-  double elapsed() const {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  }
+  double elapsed() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count(); }
 
  private:
   std::chrono::steady_clock::time_point start_;

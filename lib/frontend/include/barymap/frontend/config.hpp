@@ -17,66 +17,66 @@ const char* toString(RegistrationMethod method);
 RegistrationMethod parseRegistrationMethod(const std::string& text);
 
 struct InputConfig {
-  double min_range = 1.0;      // points closer than this (metres) are dropped (the vehicle)
-  double max_range = 100.0;    // and farther than this
-  int bin_fields = 4;          // floats per point in .bin scans: 4 (KITTI x y z intensity) or
-                               // 5 (nuScenes x y z intensity ring)
+  double min_range = 1.0;    // points closer than this (metres) are dropped (the vehicle)
+  double max_range = 100.0;  // and farther than this
+  int bin_fields = 4;        // floats per point in .bin scans: 4 (KITTI x y z intensity) or
+                             // 5 (nuScenes x y z intensity ring)
 };
 
 struct PreprocessConfig {
-  double voxel_size = 0.2;             // voxel grid for registration, metres
-  bool outlier_removal = false;        // statistical outlier removal after the voxel grid
+  double voxel_size = 0.2;       // voxel grid for registration, metres
+  bool outlier_removal = false;  // statistical outlier removal after the voxel grid
   int outlier_neighbors = 20;
   double outlier_stddev = 2.0;
-  int min_points = 20;                 // a scan with fewer points after preprocessing is skipped
-  bool deskew = true;                  // scans with per-point time (a field t, time, timestamp or
-                                       // offset_time; s, us or ns) are deskewed with the odometry's
-                                       // velocity to the time of their earliest point
+  int min_points = 20;  // a scan with fewer points after preprocessing is skipped
+  bool deskew = true;   // scans with per-point time (a field t, time, timestamp or
+                        // offset_time; s, us or ns) are deskewed with the odometry's
+                        // velocity to the time of their earliest point
 };
 
 struct RegistrationConfig {
   RegistrationMethod method = RegistrationMethod::Gicp;
   double max_correspondence_coarse = 1.5;  // metres, first stage
   double max_correspondence_fine = 0.5;    // metres, second stage
-  int max_iterations = 50;             // per stage
+  int max_iterations = 50;                 // per stage
   double transformation_epsilon = 1e-6;
-  int max_source_points = 700;         // the source is subsampled to at most this many points
-  int submap_keyframes = 10;           // odometry registers against the last N keyframes
-  double max_correspondence_wide = 5.0; // metres: the widest first stage, when the motion prior
-                                       // is uncertain by more than max_correspondence_coarse
-  double step_gate = 0.7;              // metres: a result farther than this (or than the prior's
-                                       // uncertainty) from the motion guess is not trusted as it is
-  double retry_agreement = 0.5;        // fraction of step_gate: a retry and the first result that
-                                       // agree this closely are trusted (the motion changed)
-  double min_inlier_ratio = 0.2;       // a result matching fewer of the scan's points (within
-                                       // max_correspondence_fine) is never trusted as it is...
-  double min_inlier_share = 0.55;      // ...nor one matching fewer than this share of the median
-                                       // ratio of the last registered scans (the sensor's own
-                                       // density and overlap set what a good match is)
-  double min_constraint = 0.05;        // a registration whose weakest direction is fixed by a
-                                       // smaller share of its matches is degenerate: the motion
-                                       // prior decides that direction
-  double max_degraded_share = 0.1;     // more degraded registrations than this fraction of the
-                                       // scans (degenerate ones included) make the run's status
-                                       // "degraded" (exit code 3)
-  int covariance_neighbors = 20;       // GICP
-  double ndt_resolution = 1.0;         // NDT cell, metres
-  double ndt_step_size = 0.1;          // NDT line search step, metres
+  int max_source_points = 700;           // the source is subsampled to at most this many points
+  int submap_keyframes = 10;             // odometry registers against the last N keyframes
+  double max_correspondence_wide = 5.0;  // metres: the widest first stage, when the motion prior
+                                         // is uncertain by more than max_correspondence_coarse
+  double step_gate = 0.7;                // metres: a result farther than this (or than the prior's
+                                         // uncertainty) from the motion guess is not trusted as it is
+  double retry_agreement = 0.5;          // fraction of step_gate: a retry and the first result that
+                                         // agree this closely are trusted (the motion changed)
+  double min_inlier_ratio = 0.2;         // a result matching fewer of the scan's points (within
+                                         // max_correspondence_fine) is never trusted as it is...
+  double min_inlier_share = 0.55;        // ...nor one matching fewer than this share of the median
+                                         // ratio of the last registered scans (the sensor's own
+                                         // density and overlap set what a good match is)
+  double min_constraint = 0.05;          // a registration whose weakest direction is fixed by a
+                                         // smaller share of its matches is degenerate: the motion
+                                         // prior decides that direction
+  double max_degraded_share = 0.1;       // more degraded registrations than this fraction of the
+                                         // scans (degenerate ones included) make the run's status
+                                         // "degraded" (exit code 3)
+  int covariance_neighbors = 20;         // GICP
+  double ndt_resolution = 1.0;           // NDT cell, metres
+  double ndt_step_size = 0.1;            // NDT line search step, metres
 };
 
 // What the sensor's carrier can do: bounds the motion prior and judges a registration's result.
 struct MotionConfig {
-  double max_speed = 40.0;             // m/s: a faster step is not accepted from registration
-  double max_acceleration = 6.0;       // m/s^2: how far the truth may be from the constant-velocity
-                                       // guess after dt seconds (max_acceleration * dt^2 / 2)
-  double max_angular_rate_deg = 180.0; // deg/s: a faster turn is not accepted
-  double prior_horizon = 2.0;          // seconds: the velocity is extrapolated over at most this
-                                       // long a gap; beyond it the prior widens instead
+  double max_speed = 40.0;              // m/s: a faster step is not accepted from registration
+  double max_acceleration = 6.0;        // m/s^2: how far the truth may be from the constant-velocity
+                                        // guess after dt seconds (max_acceleration * dt^2 / 2)
+  double max_angular_rate_deg = 180.0;  // deg/s: a faster turn is not accepted
+  double prior_horizon = 2.0;           // seconds: the velocity is extrapolated over at most this
+                                        // long a gap; beyond it the prior widens instead
 };
 
 struct KeyframeConfig {
-  double min_distance = 0.25;          // metres travelled since the last keyframe
-  double min_rotation_deg = 5.0;       // or degrees turned
+  double min_distance = 0.25;     // metres travelled since the last keyframe
+  double min_rotation_deg = 5.0;  // or degrees turned
 };
 
 struct LoopClosureConfig {
@@ -107,19 +107,19 @@ struct VarianceConfig {
   double translation_scale = 10.0;
   double min_translation_variance = 1e-4;
   double rotation_per_translation = 0.04;
-  double loop_variance_factor = 2.0;   // loops count this much less than odometry
-  double degraded_fitness = 0.5;       // m^2: the fitness given to a degraded scan's edge (weak: one match)
+  double loop_variance_factor = 2.0;  // loops count this much less than odometry
+  double degraded_fitness = 0.5;      // m^2: the fitness given to a degraded scan's edge (weak: one match)
 };
 
 struct BackendConfig {
-  Mode mode = Mode::Linear;            // linear | paper
+  Mode mode = Mode::Linear;                                 // linear | paper
   LinearSolverType linear_solver = LinearSolverType::Auto;  // auto | block | cholmod
-  int refine_iterations = 0;           // Gauss-Newton polish after the linear solve
-  int frame_prior_rounds = 1;          // linear mode: stage 2 solves, prior re-centred (solve_options.hpp)
+  int refine_iterations = 0;                                // Gauss-Newton polish after the linear solve
+  int frame_prior_rounds = 1;  // linear mode: stage 2 solves, prior re-centred (solve_options.hpp)
 };
 
 struct GnssConfig {
-  double max_gap = 0.1;                // seconds: a fix farther in time from every keyframe is unmatched
+  double max_gap = 0.1;  // seconds: a fix farther in time from every keyframe is unmatched
   double lever_x = 0.0, lever_y = 0.0, lever_z = 0.0;  // antenna in the scanner frame, metres
 };
 
@@ -135,21 +135,21 @@ MapFormats parseMapFormats(const std::string& text);
 std::string toString(const MapFormats& formats);
 
 struct MapConfig {
-  double voxel_size = 0.1;             // voxel grid of the merged map, metres
-  int preview_size = 1024;             // preview.png width and height, pixels
+  double voxel_size = 0.1;  // voxel grid of the merged map, metres
+  int preview_size = 1024;  // preview.png width and height, pixels
   MapFormats format;
 };
 
 // Chunked mapping: the sequence cut into chunks of consecutive scans whose odometry runs
 // independently, on several threads, before one loop search and solve over the whole.
 struct ScaleConfig {
-  int chunk_scans = 0;                 // scans per chunk; 0: one pass over the whole sequence
-  int chunk_overlap = 10;              // scans before a chunk that its odometry runs over first
-                                       // (velocity and submap), not kept
-  int workers = 0;                     // chunks tracked at once; 0: the available cores; 1:
-                                       // registration and loop search on the tracking thread
-                                       // only (the same result; scans are still read ahead)
-  bool spill_map_clouds = true;        // keyframe map clouds wait in a temporary file, not in memory
+  int chunk_scans = 0;                    // scans per chunk; 0: one pass over the whole sequence
+  int chunk_overlap = 10;                 // scans before a chunk that its odometry runs over first
+                                          // (velocity and submap), not kept
+  int workers = 0;                        // chunks tracked at once; 0: the available cores; 1:
+                                          // registration and loop search on the tracking thread
+                                          // only (the same result; scans are still read ahead)
+  bool spill_map_clouds = true;           // keyframe map clouds wait in a temporary file, not in memory
   bool spill_registration_clouds = true;  // so do the registration clouds of keyframes behind the
                                           // odometry's submap (read back for loop closure)
 };

@@ -17,7 +17,7 @@ struct TimedFix {
 };
 
 struct FixMatches {
-  std::vector<GnssFix> fixes;                  // node = the matched keyframe's index
+  std::vector<GnssFix> fixes;  // node = the matched keyframe's index
   int unmatched = 0;
   std::vector<std::string> unmatched_reasons;  // "line N: ..." for each unmatched fix
 };

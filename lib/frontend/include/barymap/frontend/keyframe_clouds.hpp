@@ -30,7 +30,7 @@ class KeyframeClouds {
 
  private:
   struct Entry {
-    Cloud::Ptr cloud;                     // in memory, or null when spilled
+    Cloud::Ptr cloud;                         // in memory, or null when spilled
     std::shared_ptr<detail::SpillFile> file;  // where it was spilled
     std::uint64_t offset = 0, points = 0;
   };

@@ -20,12 +20,12 @@ class SpillFile;
 }
 
 struct Keyframe {
-  int scan = 0;                                        // index of its scan in the input
+  int scan = 0;  // index of its scan in the input
   Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();
-  RegistrationCloud registration_cloud;                // voxelised with covariances, keyframe frame;
-                                                       // null once spilled: read it with cloud()
-  double travelled = 0.0;                              // path length at this keyframe, metres
-  int drive = 0;  // the recording it is from (a merge of several drives); travelled is within it
+  RegistrationCloud registration_cloud;  // voxelised with covariances, keyframe frame;
+                                         // null once spilled: read it with cloud()
+  double travelled = 0.0;                // path length at this keyframe, metres
+  int drive = 0;                         // the recording it is from (a merge of several drives); travelled is within it
 
   // Where the registration cloud waits once spilled (scale.spill_registration_clouds).
   std::shared_ptr<const detail::SpillFile> spill_file = nullptr;

@@ -22,18 +22,17 @@ namespace barymap::frontend {
 struct LoopAttempt {
   int query_scan = 0;
   int candidate_scan = 0;
-  double distance = 0.0;      // metres between the estimates when tried
+  double distance = 0.0;  // metres between the estimates when tried
   double fitness = 0.0;
   double inlier_ratio = 0.0;
-  double offset = 0.0;        // |t| of the registered loop transform
+  double offset = 0.0;  // |t| of the registered loop transform
   bool accepted = false;
-  std::string reason;         // why rejected
+  std::string reason;  // why rejected
 };
 
 class LoopCloser {
  public:
-  LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig& registration,
-             const VarianceConfig& variance);
+  LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig& registration, const VarianceConfig& variance);
 
   // Keyframe k was appended to the keyframe list.
   void addKeyframe(int k, const Keyframe& keyframe);
@@ -76,15 +75,15 @@ class LoopCloser {
   bool commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, const Keyframe& query,
               std::vector<LoopAttempt>& attempts);
   struct LastLoop {
-    int k, q;                  // keyframes of the last loop accepted online
+    int k, q;  // keyframes of the last loop accepted online
     Eigen::Isometry3d T_k_q;
-    double travelled;          // of its query
+    double travelled;  // of its query
   };
   std::optional<LastLoop> last_loop_;
   int registration_threads_ = 1;
   double maxOffset(const std::vector<Keyframe>& keyframes, int last) const;  // loop_closure.max_offset, or more
   std::map<int, double> last_loop_travelled_;  // per drive, of the query of its last accepted loop
-  std::map<int, int> drive_first_;              // per drive, its first keyframe
+  std::map<int, int> drive_first_;             // per drive, its first keyframe
 
   LoopClosureConfig config_;
   RegistrationConfig registration_;

@@ -22,23 +22,23 @@ namespace barymap::frontend {
 
 // Who decided a scan's pose.
 enum class StepDecision {
-  First,       // the first scan defines the world frame
-  Scan,        // registration from the motion guess
-  Retry,       // registration from another start, consistent with the motion bounds
-  Prior,       // degraded: no start registered consistently, the motion guess was used
+  First,  // the first scan defines the world frame
+  Scan,   // registration from the motion guess
+  Retry,  // registration from another start, consistent with the motion bounds
+  Prior,  // degraded: no start registered consistently, the motion guess was used
 };
 const char* toString(StepDecision decision);
 
 struct OdometryStep {
   Eigen::Isometry3d T_world_scan = Eigen::Isometry3d::Identity();
-  double fitness = 0.0;       // of the registration (m^2), or variance.degraded_fitness when degraded
-  double inlier_ratio = 0.0;  // of the registration used (0 when degraded)
-  int matches = 0;            // of the registration used (0 when degraded)
-  double prior_radius = 0.0;  // metres: the motion guess's uncertainty (0 for the first scan)
+  double fitness = 0.0;             // of the registration (m^2), or variance.degraded_fitness when degraded
+  double inlier_ratio = 0.0;        // of the registration used (0 when degraded)
+  int matches = 0;                  // of the registration used (0 when degraded)
+  double prior_radius = 0.0;        // metres: the motion guess's uncertainty (0 for the first scan)
   double weakest_constraint = 1.0;  // of the registration used (RegistrationResult)
-  int starts = 0;             // registrations tried
+  int starts = 0;                   // registrations tried
   StepDecision decision = StepDecision::First;
-  bool degraded = false;      // decision == Prior
+  bool degraded = false;  // decision == Prior
   // The registration was degenerate (weakest_constraint below registration.min_constraint): its
   // translation along weak_direction (world frame) is the motion prior's.
   bool degenerate = false;
@@ -137,17 +137,17 @@ class Odometry {
   Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
   double last_time_ = 0.0;
   Eigen::Isometry3d reported_pose_ = Eigen::Isometry3d::Identity();  // the last scan's, degraded or not
-  Vector6d velocity_ = Vector6d::Zero();  // twist per second, [translation; rotation]
-  double velocity_dt_ = 0.0;              // seconds the velocity was measured over
-  std::deque<double> prediction_errors_;  // metres, of the last registered steps
-  std::deque<double> inlier_ratios_;      // of the last registered steps
+  Vector6d velocity_ = Vector6d::Zero();                             // twist per second, [translation; rotation]
+  double velocity_dt_ = 0.0;                                         // seconds the velocity was measured over
+  std::deque<double> prediction_errors_;                             // metres, of the last registered steps
+  std::deque<double> inlier_ratios_;                                 // of the last registered steps
   struct SpeedSample {
     double time;   // the middle of the step, seconds
     double speed;  // its mean speed, m/s
   };
-  std::deque<SpeedSample> speeds_;        // of the last registered steps
-  std::deque<double> accelerations_;      // m/s^2: the changes of speed between them, jumps left out
-  double last_jump_ = 0.0;                // m/s^2: the last step's jump in speed (0: none)
+  std::deque<SpeedSample> speeds_;    // of the last registered steps
+  std::deque<double> accelerations_;  // m/s^2: the changes of speed between them, jumps left out
+  double last_jump_ = 0.0;            // m/s^2: the last step's jump in speed (0: none)
   double travelled_ = 0.0;
   bool has_velocity_ = false;
   bool submap_dirty_ = true;

@@ -29,10 +29,10 @@ void appendCloud(RegistrationCloud& into, const RegistrationCloud& more);
 struct RegistrationResult {
   Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();
   bool converged = false;
-  double fitness = 0.0;        // mean squared distance of source points with a target point
-                               // within the fine correspondence distance (m^2)
-  double inlier_ratio = 0.0;   // fraction of source points with such a neighbour
-  int matches = 0;             // how many source points have one (the fitness's sample)
+  double fitness = 0.0;       // mean squared distance of source points with a target point
+                              // within the fine correspondence distance (m^2)
+  double inlier_ratio = 0.0;  // fraction of source points with such a neighbour
+  int matches = 0;            // how many source points have one (the fitness's sample)
   // How well the translation is fixed: the share of the matches whose surface normals constrain
   // its weakest direction (smallest eigenvalue of sum n n^T over the matches, divided by their
   // number; 1/3 for a scene constraining every direction equally, 0 along a featureless corridor).

@@ -16,16 +16,17 @@ using PointT = pcl::PointXYZI;
 using Cloud = pcl::PointCloud<PointT>;
 
 struct ScanFile {
-  std::string path;    // the file (empty for a scan inside a container)
-  std::string name;    // file name, or how the container names the scan
-  double time = 0.0;   // seconds
+  std::string path;   // the file (empty for a scan inside a container)
+  std::string name;   // file name, or how the container names the scan
+  double time = 0.0;  // seconds
 };
 
 struct ScanList {
-  std::vector<ScanFile> files;       // natural (numeric-aware) order
-  std::string time_source;           // "times.txt at ...", "file names" or "none (index * 0.1 s)"
-  std::vector<std::pair<std::string, std::string>> skipped_entries;  // scan-named entries that are
-                                     // no readable file (a looping or dangling link), and why
+  std::vector<ScanFile> files;  // natural (numeric-aware) order
+  std::string time_source;      // "times.txt at ...", "file names" or "none (index * 0.1 s)"
+  std::vector<std::pair<std::string, std::string>>
+      skipped_entries;  // scan-named entries that are
+                        // no readable file (a looping or dangling link), and why
   std::vector<std::string> warnings;
 };
 

@@ -10,8 +10,8 @@
 namespace barymap::io {
 
 struct GeodeticFix {
-  std::int64_t vertex = -1;     // `optimize` files
-  double time = 0.0;            // `map` files
+  std::int64_t vertex = -1;  // `optimize` files
+  double time = 0.0;         // `map` files
   double lat = 0, lon = 0, alt = 0;
   bool has_altitude = true;
   double sigma_h = 1, sigma_v = 1;

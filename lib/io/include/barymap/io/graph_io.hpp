@@ -21,10 +21,10 @@ enum class GraphFormat { G2o, Toro };
 struct LoadedGraph {
   PoseGraph graph;
   GraphFormat format = GraphFormat::G2o;
-  std::optional<std::int64_t> fixed_id;   // a g2o FIX record, if any
-  std::vector<std::string> warnings;      // "file:line: ..." repairs that were made
-  int repaired_information = 0;           // information matrices made positive definite
-  int normalised_quaternions = 0;         // quaternions noticeably off unit length
+  std::optional<std::int64_t> fixed_id;  // a g2o FIX record, if any
+  std::vector<std::string> warnings;     // "file:line: ..." repairs that were made
+  int repaired_information = 0;          // information matrices made positive definite
+  int normalised_quaternions = 0;        // quaternions noticeably off unit length
 };
 
 // Reads a g2o or TORO 3D file (recognised by its records, not its name). Vertex ids need not be

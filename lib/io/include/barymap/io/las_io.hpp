@@ -11,14 +11,14 @@
 namespace barymap::io {
 
 struct LasPoint {
-  Eigen::Vector3d xyz;          // in the file's coordinate system, metres
+  Eigen::Vector3d xyz;  // in the file's coordinate system, metres
   std::uint16_t intensity = 0;
 };
 
 struct LasOptions {
-  double scale = 0.001;         // metres per integer step (1 mm): offsets at the cloud's minimum
-                                // keep that precision over any extent a map has
-  std::string wkt;              // the coordinate system (OGC WKT), written as an LASF_Projection VLR
+  double scale = 0.001;  // metres per integer step (1 mm): offsets at the cloud's minimum
+                         // keep that precision over any extent a map has
+  std::string wkt;       // the coordinate system (OGC WKT), written as an LASF_Projection VLR
   std::string software = "barymap";
 };
 

@@ -13,8 +13,8 @@ enum class TrajectoryFormat { G2oVertices, Tum, Kitti };
 
 struct Trajectory {
   TrajectoryFormat format = TrajectoryFormat::Kitti;
-  std::vector<std::int64_t> ids;         // vertex ids (g2o) or line order (TUM, KITTI)
-  std::vector<double> stamps;            // TUM timestamps, else empty
+  std::vector<std::int64_t> ids;  // vertex ids (g2o) or line order (TUM, KITTI)
+  std::vector<double> stamps;     // TUM timestamps, else empty
   std::vector<Eigen::Isometry3d> T_world_pose;
 };
 
@@ -29,8 +29,7 @@ void writeTrajectoryTum(const std::string& path, const std::vector<double>& stam
 
 // Pairs up two trajectories for comparison: by vertex id when both are g2o, by timestamp when both
 // are TUM, otherwise by order (which then must have equal lengths). Throws when nothing matches.
-void matchTrajectories(const Trajectory& a, const Trajectory& b,
-                       std::vector<Eigen::Isometry3d>& matched_a,
+void matchTrajectories(const Trajectory& a, const Trajectory& b, std::vector<Eigen::Isometry3d>& matched_a,
                        std::vector<Eigen::Isometry3d>& matched_b);
 
 }  // namespace barymap::io

@@ -12,10 +12,10 @@
 namespace barymap::mrpt {
 
 struct RawlogSensor {
-  std::string label;         // the observations' sensorLabel
-  std::string type;          // their class, e.g. "CObservationPointCloud"
+  std::string label;  // the observations' sensorLabel
+  std::string type;   // their class, e.g. "CObservationPointCloud"
   size_t observations = 0;
-  bool supported = false;    // barymap can turn them into points
+  bool supported = false;  // barymap can turn them into points
 };
 
 // Every sensor of the rawlog (observations alone or in sensory frames), by label and class.

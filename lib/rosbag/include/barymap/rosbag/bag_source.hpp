@@ -14,7 +14,7 @@ namespace barymap::rosbag {
 
 struct BagTopic {
   std::string name;
-  std::string type;       // "sensor_msgs/PointCloud2", ...
+  std::string type;  // "sensor_msgs/PointCloud2", ...
   size_t messages = 0;
 };
 

@@ -10,22 +10,22 @@
 namespace barymap::sim {
 
 struct GnssDriveOptions {
-  double length = 2000.0;          // metres
-  double step = 2.0;               // metres between poses
-  double sigma_translation = 0.02; // odometry noise per step (per axis)
-  double sigma_rotation = 0.0015;  // radians per step (per axis): about 2 % drift over 2 km
+  double length = 2000.0;           // metres
+  double step = 2.0;                // metres between poses
+  double sigma_translation = 0.02;  // odometry noise per step (per axis)
+  double sigma_rotation = 0.0015;   // radians per step (per axis): about 2 % drift over 2 km
   // When positive, the rotation noise per step about the body's x and y axes (roll, pitch) and z
   // (yaw) instead: a road vehicle's odometry drifts mostly in yaw.
   double sigma_roll_pitch = 0.0, sigma_yaw = 0.0;
-  double fix_every = 10.0;         // metres between fixes
+  double fix_every = 10.0;  // metres between fixes
   double sigma_h = 1.5, sigma_v = 3.0;
   std::uint32_t seed = 42;
 };
 
 struct GnssDrive {
-  PoseGraph graph;                          // odometry chain, vertices at dead reckoning, first pose = I
-  std::vector<Eigen::Isometry3d> truth_enu; // T_enu_node
-  std::vector<GnssFix> fixes;               // noisy, in ENU
+  PoseGraph graph;                           // odometry chain, vertices at dead reckoning, first pose = I
+  std::vector<Eigen::Isometry3d> truth_enu;  // T_enu_node
+  std::vector<GnssFix> fixes;                // noisy, in ENU
 };
 
 // A smooth random road (turns, gentle hills) from a random ENU position and heading.

@@ -40,21 +40,21 @@ struct LidarSimOptions {
   // point of the block, odd ones drive it the other way round, with their own noise, each an hour
   // after the one before.
   std::uint32_t drive = 0;
-  double scan_rate_hz = 10.0;       // times.txt spacing
+  double scan_rate_hz = 10.0;  // times.txt spacing
   // Drive route: a circuit of roads around drive_length x drive_width metres at `speed` m/s,
   // slower in the corners; scan_spacing > 0 takes one scan every this many metres (+-30 %, so
   // irregular in time) instead of scan_rate_hz; stop_seconds > 0 stops once, a third of the way.
   double drive_length = 400.0;
   double drive_width = 150.0;
   double speed = 15.0;
-  double start_speed = 0.0;         // m/s at the first scan (at most the first stretch's speed):
-                                    // a recording cut from a longer one starts moving
+  double start_speed = 0.0;  // m/s at the first scan (at most the first stretch's speed):
+                             // a recording cut from a longer one starts moving
   double scan_spacing = 0.0;
   double stop_seconds = 0.0;
-  double roadside = 1.0;            // density of roadside clutter (bushes, fences); 0: bare road
-  double sweep_seconds = 0.0;       // drive: > 0 moves the sensor during its sweep (one turn in
-                                    // this time, from the scan's stamp) and gives every point its
-                                    // time (PCD field t, seconds after the stamp)
+  double roadside = 1.0;       // density of roadside clutter (bushes, fences); 0: bare road
+  double sweep_seconds = 0.0;  // drive: > 0 moves the sensor during its sweep (one turn in
+                               // this time, from the scan's stamp) and gives every point its
+                               // time (PCD field t, seconds after the stamp)
   // World.
   int poles = 40;
   int boxes = 30;
@@ -62,7 +62,7 @@ struct LidarSimOptions {
   // GNSS (gnss.csv): WGS-84 origin of the world frame, noise.
   double origin_lat = 22.3364, origin_lon = 114.2655, origin_alt = 20.0;
   double gnss_sigma_h = 0.5, gnss_sigma_v = 1.0;
-  int gnss_every = 5;               // one fix per this many scans
+  int gnss_every = 5;  // one fix per this many scans
 };
 
 struct LidarSimSequence {
