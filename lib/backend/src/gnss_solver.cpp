@@ -175,6 +175,38 @@ Eigen::Isometry3d alignToFixes(const std::vector<Eigen::Vector3d>& antenna, cons
   return alignRigid(from, to);  // planar points: the best rotation is about z
 }
 
+namespace {
+
+// (4) Roll and pitch from the odometry's rotation rows of the up axis: the joint solve's free
+// frames take them from translation rows, which a drive's odometry knows far less well than its
+// tilt (docs/benchmarks.md, GNSS). Each frame is turned about a horizontal axis onto its new up,
+// so its heading stays the joint solve's. (5) Positions with those frames and the fixes: the joint
+// solve's positions follow its free frames, not these.
+void uprightFrames(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const SolveOptions& options,
+                   const GnssOptions& gnss, const std::vector<double>& mu, bool any_altitude,
+                   std::vector<Eigen::Matrix3d>& R, std::vector<Eigen::Vector3d>& p, SolveResult& result,
+                   Stopwatch& watch) {
+  const int n = graph.numNodes();
+  const AnchoredLayout free_layout(graph, -1);
+  const std::unique_ptr<detail::Factorization> factorization =
+      detail::makeFactorization(detail::resolveLinearSolver(options.linear_solver, Mode::Linear));
+  factorization->analyze(free_layout.num_free, free_layout.pairs, 3);
+  std::vector<Eigen::Vector3d> g0(n);
+  std::vector<double> mu_up = mu;
+  for (int i = 0; i < n; ++i) g0[i] = R[i].transpose() * Eigen::Vector3d::UnitZ(), mu_up[i] *= gnss.tilt_prior_weight;
+  const std::vector<Eigen::Vector3d> g = solveUpAxes(graph, free_layout, g0, mu_up, *factorization);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d up = R[i] * g[i];
+    if (up.norm() > 0.5)
+      R[i] = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R[i];
+  }
+  result.stages.push_back({"gnss: up axes (roll, pitch)", watch.lap()});
+  p = solvePositions(graph, free_layout, R, fixes, gnss.lever_arm, any_altitude, p[0].z(), *factorization);
+  result.stages.push_back({"gnss: positions with the frames fixed", watch.lap()});
+}
+
+}  // namespace
+
 SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const SolveOptions& options,
                           const GnssOptions& gnss) {
   SolveResult result;
@@ -237,31 +269,7 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
     result.stages.push_back({"gnss: joint solves in ENU with the fixes", watch.lap()});
     std::vector<Eigen::Vector3d> p(n);
     for (int i = 0; i < n; ++i) p[i] = X2[i].row(0).transpose();
-    if (gnss.tilt_prior_weight > 0) {
-      // (4) Roll and pitch from the odometry's rotation rows of the up axis: the joint solve's
-      // free frames take them from translation rows, which a drive's odometry knows far less well
-      // than its tilt (docs/benchmarks.md, GNSS). Each frame is turned about a horizontal axis onto
-      // its new up, so its heading stays the joint solve's.
-      const AnchoredLayout free_layout(graph, -1);
-      const std::unique_ptr<detail::Factorization> factorization =
-          detail::makeFactorization(detail::resolveLinearSolver(options.linear_solver, Mode::Linear));
-      factorization->analyze(free_layout.num_free, free_layout.pairs, 3);
-      std::vector<Eigen::Vector3d> g0(n);
-      std::vector<double> mu_up = mu;
-      for (int i = 0; i < n; ++i)
-        g0[i] = R2[i].transpose() * Eigen::Vector3d::UnitZ(), mu_up[i] *= gnss.tilt_prior_weight;
-      const std::vector<Eigen::Vector3d> g = solveUpAxes(graph, free_layout, g0, mu_up, *factorization);
-      for (int i = 0; i < n; ++i) {
-        const Eigen::Vector3d up = R2[i] * g[i];
-        if (up.norm() > 0.5)
-          R2[i] = Eigen::Quaterniond::FromTwoVectors(up, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R2[i];
-      }
-      result.stages.push_back({"gnss: up axes (roll, pitch)", watch.lap()});
-      // (5) Positions with those frames and the fixes: the joint solve's positions follow its
-      // free frames, not these.
-      p = solvePositions(graph, free_layout, R2, fixes, gnss.lever_arm, any_altitude, p[0].z(), *factorization);
-      result.stages.push_back({"gnss: positions with the frames fixed", watch.lap()});
-    }
+    if (gnss.tilt_prior_weight > 0) uprightFrames(graph, fixes, options, gnss, mu, any_altitude, R2, p, result, watch);
     std::vector<Eigen::Isometry3d> T(n);
     for (int i = 0; i < n; ++i) T[i] = makeIsometry(R2[i], p[i]);
     result.objective_initial = objective(graph, graph.poses());

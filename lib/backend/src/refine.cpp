@@ -25,28 +25,70 @@ Matrix6d inverseRightJacobianApprox(const Vector6d& r) {
   ad.bottomRightCorner<3, 3>() = skew(r.tail<3>());
   return Matrix6d::Identity() + 0.5 * ad;
 }
+// GNSS fix residual r = p_i + R_i l - g_i, weighed by diag(1/sh^2, 1/sh^2, 1/sv^2) (no z row
+// without altitude); with T <- T Exp([dt; dtheta]): dr = R dt - R [l]x dtheta.
+Eigen::Vector3d fixWeights(const GnssFix& f) {
+  return Eigen::Vector3d(1.0 / (f.sigma_h * f.sigma_h), 1.0 / (f.sigma_h * f.sigma_h),
+                         f.has_altitude ? 1.0 / (f.sigma_v * f.sigma_v) : 0.0);
+}
+
+double fixCost(const RefineFixes& unary, const std::vector<Eigen::Isometry3d>& poses) {
+  double c = 0.0;
+  if (!unary.fixes) return c;
+  for (const GnssFix& f : *unary.fixes) {
+    const Eigen::Vector3d r = poses[f.node] * unary.lever_arm - f.enu;
+    c += 0.5 * r.dot(fixWeights(f).cwiseProduct(r));
+  }
+  return c;
+}
+
+// The edges' normal equations at T (with `chord`, the gradient only: the factorisation is kept).
+void addEdgeNormals(BlockSystem& system, const AnchoredLayout& layout, const PoseGraph& graph,
+                    const std::vector<Vector6d>& residuals, const std::vector<Eigen::Isometry3d>& T, bool chord) {
+  const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(6, 1);
+  Eigen::MatrixXd G(12, 12), g(12, 1);
+  Eigen::Matrix<double, 6, 12> J;
+  for (int e = 0; e < graph.numEdges(); ++e) {
+    const Edge& edge = graph.edges()[e];
+    const Vector6d& r = residuals[e];
+    const Matrix6d Jinv = inverseRightJacobianApprox(r);
+    J.leftCols<6>() = -Jinv * adjoint(T[edge.to].inverse() * T[edge.from]);
+    J.rightCols<6>() = Jinv;
+    const Eigen::Matrix<double, 12, 6> JtW = J.transpose() * edge.information;
+    g.noalias() = -JtW * r;
+    if (chord) {
+      const int fi = layout.free_of_node[edge.from], fj = layout.free_of_node[edge.to];
+      if (fi >= 0) system.rhs(fi) += g.topRows(6);
+      if (fj >= 0) system.rhs(fj) += g.bottomRows(6);
+      continue;
+    }
+    G.noalias() = JtW * J;
+    addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
+  }
+}
+
+void addFixNormals(BlockSystem& system, const AnchoredLayout& layout, const RefineFixes& unary,
+                   const std::vector<Eigen::Isometry3d>& T, bool chord) {
+  if (!unary.fixes) return;
+  const Eigen::Vector3d& lever = unary.lever_arm;
+  for (const GnssFix& f : *unary.fixes) {
+    const int fi = layout.free_of_node[f.node];
+    if (fi < 0) continue;
+    const Eigen::Matrix3d R = T[f.node].linear();
+    Eigen::Matrix<double, 3, 6> Jf;
+    Jf << R, -R * skew(lever);
+    const Eigen::Vector3d r = T[f.node] * lever - f.enu;
+    const Eigen::Matrix<double, 6, 3> JtW = Jf.transpose() * fixWeights(f).asDiagonal();
+    if (!chord) system.addDiagonal(fi, JtW * Jf);
+    system.rhs(fi) -= JtW * r;
+  }
+}
+
 }  // namespace
 
 RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor, std::vector<Eigen::Isometry3d>& T,
                                 int max_iterations, double relative_tolerance, LinearSolverType linear_solver,
                                 const RefineFixes& unary, std::unique_ptr<Factorization> factorization) {
-  const std::vector<GnssFix>* fixes = unary.fixes;
-  const Eigen::Vector3d& lever = unary.lever_arm;
-  // GNSS fix residual r = p_i + R_i l - g_i, weighed by diag(1/sh^2, 1/sh^2, 1/sv^2) (no z row
-  // without altitude); with T <- T Exp([dt; dtheta]): dr = R dt - R [l]x dtheta.
-  auto fixWeights = [](const GnssFix& f) {
-    return Eigen::Vector3d(1.0 / (f.sigma_h * f.sigma_h), 1.0 / (f.sigma_h * f.sigma_h),
-                           f.has_altitude ? 1.0 / (f.sigma_v * f.sigma_v) : 0.0);
-  };
-  auto fixCost = [&](const std::vector<Eigen::Isometry3d>& poses) {
-    double c = 0.0;
-    if (!fixes) return c;
-    for (const GnssFix& f : *fixes) {
-      const Eigen::Vector3d r = poses[f.node] * lever - f.enu;
-      c += 0.5 * r.dot(fixWeights(f).cwiseProduct(r));
-    }
-    return c;
-  };
   RefineOutcome outcome;
   if (max_iterations <= 0) return outcome;
   // Residuals of the current poses, kept from the line search that accepted them.
@@ -58,7 +100,7 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor, std::vector<
       r[e] = edgeResidual(edge, poses[edge.from], poses[edge.to]);
       edge_cost += 0.5 * r[e].dot(edge.information * r[e]);
     }
-    return edge_cost + fixCost(poses);
+    return edge_cost + fixCost(unary, poses);
   };
   const AnchoredLayout layout(graph, anchor);
   if (!factorization) {
@@ -66,44 +108,13 @@ RefineOutcome refineGaussNewton(const PoseGraph& graph, int anchor, std::vector<
     factorization->analyze(layout.num_free, layout.pairs, 6);
   }
   BlockSystem system(6, layout.num_free, layout.pairs, 1);
-  const Eigen::MatrixXd x_anchor = Eigen::MatrixXd::Zero(6, 1);
-  Eigen::MatrixXd G(12, 12), g(12, 1);
-  Eigen::Matrix<double, 6, 12> J;
   double edge_cost = 0.0, trial_edge_cost = 0.0;
   double cost = evaluate(T, residuals, edge_cost);
   bool chord = false;  // reuse the last factorisation for this step
   for (int it = 0; it < max_iterations; ++it) {
     system.setZero();
-    for (int e = 0; e < graph.numEdges(); ++e) {
-      const Edge& edge = graph.edges()[e];
-      const Vector6d& r = residuals[e];
-      const Matrix6d Jinv = inverseRightJacobianApprox(r);
-      J.leftCols<6>() = -Jinv * adjoint(T[edge.to].inverse() * T[edge.from]);
-      J.rightCols<6>() = Jinv;
-      const Eigen::Matrix<double, 12, 6> JtW = J.transpose() * edge.information;
-      g.noalias() = -JtW * r;
-      if (chord) {  // the gradient only
-        const int fi = layout.free_of_node[edge.from], fj = layout.free_of_node[edge.to];
-        if (fi >= 0) system.rhs(fi) += g.topRows(6);
-        if (fj >= 0) system.rhs(fj) += g.bottomRows(6);
-        continue;
-      }
-      G.noalias() = JtW * J;
-      addEdgeNormal(system, layout, e, edge.from, edge.to, G, g, x_anchor);
-    }
-    if (fixes) {
-      for (const GnssFix& f : *fixes) {
-        const int fi = layout.free_of_node[f.node];
-        if (fi < 0) continue;
-        const Eigen::Matrix3d R = T[f.node].linear();
-        Eigen::Matrix<double, 3, 6> Jf;
-        Jf << R, -R * skew(lever);
-        const Eigen::Vector3d r = T[f.node] * lever - f.enu;
-        const Eigen::Matrix<double, 6, 3> JtW = Jf.transpose() * fixWeights(f).asDiagonal();
-        if (!chord) system.addDiagonal(fi, JtW * Jf);
-        system.rhs(fi) -= JtW * r;
-      }
-    }
+    addEdgeNormals(system, layout, graph, residuals, T, chord);
+    addFixNormals(system, layout, unary, T, chord);
     const Eigen::MatrixXd delta =
         chord ? factorization->solve(system.rhs()) : factorAndSolve(*factorization, system, "refinement");
     double step = 1.0;
