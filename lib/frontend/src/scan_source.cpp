@@ -40,11 +40,6 @@ bool naturalLess(const std::string& a, const std::string& b) {
 }
 
 namespace {
-std::string lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
 bool readTimes(const fs::path& file, size_t count, std::vector<double>& times, std::vector<std::string>& warnings) {
   std::ifstream in(file);
   if (!in) return false;
@@ -84,7 +79,7 @@ ScanList listScans(const std::string& dir_text) {
   for (; it != fs::directory_iterator(); it.increment(ec)) {
     if (ec) throw std::runtime_error("cannot list the scan folder '" + dir_text + "': " + ec.message());
     const fs::directory_entry& entry = *it;
-    const std::string ext = lower(entry.path().extension().string());
+    const std::string ext = io::lowerExtension(entry.path().string());
     const bool scan_name = ext == ".pcd" || ext == ".ply" || ext == ".bin";
     // A link that loops or dangles is no scan; one with a scan's name is counted.
     std::error_code status_error;

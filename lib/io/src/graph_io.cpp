@@ -55,76 +55,94 @@ Matrix6d readInformation(const std::vector<std::string>& tok, size_t first, cons
   return info;
 }
 
-}  // namespace
-
-LoadedGraph readGraph(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw detail::cannotOpen("graph", path);
-  LoadedGraph out;
+// The records of a graph file as read, before they are checked against each other.
+struct GraphRecords {
   std::vector<PendingEdge> edges;
   std::vector<std::pair<std::int64_t, Eigen::Isometry3d>> vertices;
   std::vector<Location> vertex_lines;
   bool saw_g2o = false, saw_toro = false;
+  Location fix_where;
+};
+
+void g2oVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+  detail::expectFields(tok, 8, where);
+  r.saw_g2o = true;
+  const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
+  double v[7];
+  for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
+  const Eigen::Matrix3d R =
+      detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions);
+  r.vertices.emplace_back(id, makeIsometry(R, Eigen::Vector3d(v[0], v[1], v[2])));
+  r.vertex_lines.push_back(where);
+}
+
+void toroVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r) {
+  detail::expectFields(tok, 7, where);
+  r.saw_toro = true;
+  const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
+  double v[6];
+  for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
+  r.vertices.emplace_back(id,
+                          makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2])));
+  r.vertex_lines.push_back(where);
+}
+
+PendingEdge edgeEnds(const std::vector<std::string>& tok, const Location& where) {
+  PendingEdge e;
+  e.where = where;
+  e.from = detail::toInt(tok[1], where, "the first vertex id");
+  e.to = detail::toInt(tok[2], where, "the second vertex id");
+  return e;
+}
+
+void g2oEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+  detail::expectFields(tok, 2 + 7 + 21, where);
+  r.saw_g2o = true;
+  PendingEdge e = edgeEnds(tok, where);
+  double v[7];
+  for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
+  e.T = makeIsometry(
+      detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions),
+      Eigen::Vector3d(v[0], v[1], v[2]));
+  e.info = readInformation(tok, 10, where);
+  r.edges.push_back(e);
+}
+
+void toroEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r) {
+  if (tok.size() - 1 != 8 && tok.size() - 1 != 8 + 21) {
+    throw ParseError(where.prefix() + "EDGE3 needs 8 fields (or 29 with information), found " +
+                     std::to_string(tok.size() - 1));
+  }
+  r.saw_toro = true;
+  PendingEdge e = edgeEnds(tok, where);
+  double v[6];
+  for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
+  e.T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
+  if (tok.size() - 1 == 29) e.info = readInformation(tok, 9, where);
+  r.edges.push_back(e);
+}
+
+GraphRecords readRecords(std::istream& in, const std::string& path, LoadedGraph& out) {
+  GraphRecords r;
   std::string line;
   Location where{path, 0};
-  Location fix_where;
   while (std::getline(in, line)) {
     ++where.line;
     const auto tok = detail::tokenize(line);
     if (tok.empty() || tok[0][0] == '#') continue;
     const std::string& tag = tok[0];
     if (tag == "VERTEX_SE3:QUAT") {
-      detail::expectFields(tok, 8, where);
-      saw_g2o = true;
-      const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
-      double v[7];
-      for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
-      const Eigen::Matrix3d R =
-          detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions);
-      vertices.emplace_back(id, makeIsometry(R, Eigen::Vector3d(v[0], v[1], v[2])));
-      vertex_lines.push_back(where);
+      g2oVertex(tok, where, r, out);
     } else if (tag == "VERTEX3") {
-      detail::expectFields(tok, 7, where);
-      saw_toro = true;
-      const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
-      double v[6];
-      for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
-      vertices.emplace_back(
-          id, makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2])));
-      vertex_lines.push_back(where);
+      toroVertex(tok, where, r);
     } else if (tag == "EDGE_SE3:QUAT") {
-      detail::expectFields(tok, 2 + 7 + 21, where);
-      saw_g2o = true;
-      PendingEdge e;
-      e.where = where;
-      e.from = detail::toInt(tok[1], where, "the first vertex id");
-      e.to = detail::toInt(tok[2], where, "the second vertex id");
-      double v[7];
-      for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
-      e.T = makeIsometry(
-          detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions),
-          Eigen::Vector3d(v[0], v[1], v[2]));
-      e.info = readInformation(tok, 10, where);
-      edges.push_back(e);
+      g2oEdge(tok, where, r, out);
     } else if (tag == "EDGE3") {
-      if (tok.size() - 1 != 8 && tok.size() - 1 != 8 + 21) {
-        throw ParseError(where.prefix() + "EDGE3 needs 8 fields (or 29 with information), found " +
-                         std::to_string(tok.size() - 1));
-      }
-      saw_toro = true;
-      PendingEdge e;
-      e.where = where;
-      e.from = detail::toInt(tok[1], where, "the first vertex id");
-      e.to = detail::toInt(tok[2], where, "the second vertex id");
-      double v[6];
-      for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
-      e.T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
-      if (tok.size() - 1 == 29) e.info = readInformation(tok, 9, where);
-      edges.push_back(e);
+      toroEdge(tok, where, r);
     } else if (tag == "FIX") {
       detail::expectFields(tok, 1, where, false);
       out.fixed_id = detail::toInt(tok[1], where, "the fixed vertex id");
-      fix_where = where;
+      r.fix_where = where;
     } else {
       throw ParseError(where.prefix() + "unsupported record '" + tag +
                        "' (barymap reads 3D graphs: VERTEX_SE3:QUAT, EDGE_SE3:QUAT, VERTEX3, "
@@ -132,41 +150,53 @@ LoadedGraph readGraph(const std::string& path) {
     }
   }
   if (in.bad()) throw std::runtime_error("error reading '" + path + "'");
-  if (vertices.empty()) throw ParseError(path + ": no vertices found (an empty graph cannot be optimised)");
-  out.format = saw_toro && !saw_g2o ? GraphFormat::Toro : GraphFormat::G2o;
+  return r;
+}
 
-  for (size_t k = 0; k < vertices.size(); ++k) {
-    if (out.graph.hasId(vertices[k].first))
-      throw ParseError(vertex_lines[k].prefix() + "duplicate vertex id " + std::to_string(vertices[k].first));
+// An edge checked (known vertices, no self-loop, a usable information matrix) into the graph.
+void addEdge(PendingEdge& e, LoadedGraph& out) {
+  for (std::int64_t id : {e.from, e.to})
+    if (!out.graph.hasId(id))
+      throw ParseError(e.where.prefix() + "edge refers to unknown vertex id " + std::to_string(id));
+  if (e.from == e.to) throw ParseError(e.where.prefix() + "self-loop on vertex " + std::to_string(e.from));
+  try {
+    if (repairInformation(e.info)) {
+      ++out.repaired_information;
+      out.warnings.push_back(e.where.prefix() +
+                             "information matrix not symmetric positive definite; replaced by "
+                             "the nearest positive-definite matrix");
+    }
+  } catch (const std::invalid_argument& err) {
+    throw ParseError(e.where.prefix() + "unusable information matrix: " + err.what());
+  }
+  try {
+    out.graph.addEdge(e.from, e.to, e.T, e.info, EdgeKind::Other);
+  } catch (const std::invalid_argument& err) {
+    throw ParseError(e.where.prefix() + err.what());
+  }
+}
+
+}  // namespace
+
+LoadedGraph readGraph(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw detail::cannotOpen("graph", path);
+  LoadedGraph out;
+  GraphRecords r = readRecords(in, path, out);
+  if (r.vertices.empty()) throw ParseError(path + ": no vertices found (an empty graph cannot be optimised)");
+  out.format = r.saw_toro && !r.saw_g2o ? GraphFormat::Toro : GraphFormat::G2o;
+  for (size_t k = 0; k < r.vertices.size(); ++k) {
+    if (out.graph.hasId(r.vertices[k].first))
+      throw ParseError(r.vertex_lines[k].prefix() + "duplicate vertex id " + std::to_string(r.vertices[k].first));
     try {
-      out.graph.addNode(vertices[k].first, vertices[k].second);
+      out.graph.addNode(r.vertices[k].first, r.vertices[k].second);
     } catch (const std::invalid_argument& err) {
-      throw ParseError(vertex_lines[k].prefix() + err.what());
+      throw ParseError(r.vertex_lines[k].prefix() + err.what());
     }
   }
   if (out.fixed_id && !out.graph.hasId(*out.fixed_id))
-    throw ParseError(fix_where.prefix() + "FIX names unknown vertex id " + std::to_string(*out.fixed_id));
-  for (PendingEdge& e : edges) {
-    for (std::int64_t id : {e.from, e.to})
-      if (!out.graph.hasId(id))
-        throw ParseError(e.where.prefix() + "edge refers to unknown vertex id " + std::to_string(id));
-    if (e.from == e.to) throw ParseError(e.where.prefix() + "self-loop on vertex " + std::to_string(e.from));
-    try {
-      if (repairInformation(e.info)) {
-        ++out.repaired_information;
-        out.warnings.push_back(e.where.prefix() +
-                               "information matrix not symmetric positive definite; replaced by "
-                               "the nearest positive-definite matrix");
-      }
-    } catch (const std::invalid_argument& err) {
-      throw ParseError(e.where.prefix() + "unusable information matrix: " + err.what());
-    }
-    try {
-      out.graph.addEdge(e.from, e.to, e.T, e.info, EdgeKind::Other);
-    } catch (const std::invalid_argument& err) {
-      throw ParseError(e.where.prefix() + err.what());
-    }
-  }
+    throw ParseError(r.fix_where.prefix() + "FIX names unknown vertex id " + std::to_string(*out.fixed_id));
+  for (PendingEdge& e : r.edges) addEdge(e, out);
   return out;
 }
 

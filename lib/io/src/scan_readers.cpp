@@ -11,9 +11,11 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
@@ -205,140 +207,175 @@ Scalar pcdScalar(char type, u64 size, const std::string& name, const std::string
 
 }  // namespace
 
-std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name, std::vector<double>* time) {
-  std::vector<std::string> fields, sizes, types, counts;
-  std::string width_text, height_text, points_text, data;
-  size_t pos = 0;
+namespace {
+
+// A PCD header, checked: the fields' layout, the ones barymap reads, the point count and where
+// the data starts.
+struct PcdHeader {
+  std::vector<PcdField> layout;
+  const PcdField *x = nullptr, *y = nullptr, *z = nullptr, *intensity = nullptr;
+  const PcdField* time = nullptr;  // per-point time, by the names drivers use
+  u64 points = 0, point_size = 0, values_per_point = 0;
+  std::string data;  // ascii, binary or binary_compressed
+  size_t body = 0;   // offset of the data
+};
+
+// The header's lines, keyword by keyword, up to DATA.
+std::map<std::string, std::vector<std::string>> pcdHeaderLines(const std::string& bytes, const std::string& name,
+                                                               size_t& pos) {
+  std::map<std::string, std::vector<std::string>> lines;
   std::string line;
-  for (int n = 0; data.empty(); ++n) {
+  for (int n = 0; !lines.count("DATA"); ++n) {
     if (n > 64 || pos > 65536 || !nextLine(bytes, pos, line)) fail(name, "no PCD header (no DATA line)");
     std::vector<std::string> w = words(line);
     if (w.empty() || w[0][0] == '#') continue;
     const std::string key = w[0];
     w.erase(w.begin());
-    if (key == "FIELDS")
-      fields = w;
-    else if (key == "SIZE")
-      sizes = w;
-    else if (key == "TYPE")
-      types = w;
-    else if (key == "COUNT")
-      counts = w;
-    else if (key == "WIDTH" && w.size() == 1)
-      width_text = w[0];
-    else if (key == "HEIGHT" && w.size() == 1)
-      height_text = w[0];
-    else if (key == "POINTS" && w.size() == 1)
-      points_text = w[0];
-    else if (key == "DATA" && w.size() == 1)
-      data = w[0];
+    const bool list = key == "FIELDS" || key == "SIZE" || key == "TYPE" || key == "COUNT";
+    const bool single = key == "WIDTH" || key == "HEIGHT" || key == "POINTS" || key == "DATA";
+    if (list || (single && w.size() == 1))
+      lines[key] = w;
     else if (key != "VERSION" && key != "VIEWPOINT")
       fail(name, "not a PCD header line: '" + line.substr(0, 40) + "'");
   }
+  return lines;
+}
+
+PcdHeader parsePcdHeader(const std::string& bytes, const std::string& name) {
+  PcdHeader h;
+  size_t pos = 0;
+  auto lines = pcdHeaderLines(bytes, name, pos);
+  h.body = pos;
+  h.data = lines["DATA"][0];
+  const std::vector<std::string>& fields = lines["FIELDS"];
   const size_t nf = fields.size();
   if (nf == 0 || nf > 1024) fail(name, "PCD header: FIELDS missing or too many");
+  std::vector<std::string>& counts = lines["COUNT"];
   if (counts.empty()) counts.assign(nf, "1");
+  const std::vector<std::string>&sizes = lines["SIZE"], &types = lines["TYPE"];
   if (sizes.size() != nf || types.size() != nf || counts.size() != nf)
     fail(name, "PCD header: FIELDS, SIZE, TYPE and COUNT disagree in length");
-  std::vector<PcdField> layout(nf);
-  u64 point_size = 0, values_per_point = 0;
+  h.layout.resize(nf);
   for (size_t k = 0; k < nf; ++k) {
-    PcdField& f = layout[k];
+    PcdField& f = h.layout[k];
     f.name = fields[k];
     const u64 size = toCount(sizes[k], name, "PCD SIZE");
     if (types[k].size() != 1) fail(name, "PCD TYPE '" + types[k].substr(0, 8) + "' is not F, U or I");
     f.type = pcdScalar(types[k][0], size, name, f.name);
     f.count = toCount(counts[k], name, "PCD COUNT");
     if (f.count == 0 || f.count > 65536) fail(name, "PCD COUNT of field '" + f.name + "' must be 1 to 65536");
-    f.offset = data == "ascii" ? values_per_point : point_size;
-    point_size += size * f.count;  // bounded: 1024 fields x 8 bytes x 65536
-    values_per_point += f.count;
+    f.offset = h.data == "ascii" ? h.values_per_point : h.point_size;
+    h.point_size += size * f.count;  // bounded: 1024 fields x 8 bytes x 65536
+    h.values_per_point += f.count;
   }
   auto find = [&](const char* field) -> const PcdField* {
-    for (const PcdField& f : layout)
+    for (const PcdField& f : h.layout)
       if (f.name == field) return &f;
     return nullptr;
   };
-  const PcdField *fx = find("x"), *fy = find("y"), *fz = find("z"), *fi = find("intensity");
-  const PcdField* ft = nullptr;  // per-point time, by the names drivers use
+  h.x = find("x"), h.y = find("y"), h.z = find("z"), h.intensity = find("intensity");
   for (const char* t : kTimeFields)
-    if (!ft) ft = find(t);
-  if (ft && ft->count != 1) fail(name, "PCD field '" + ft->name + "' (per-point time) must have COUNT 1");
-  if (time) time->clear();
-  const bool want_time = time && ft;
-  if (!fx || !fy || !fz) fail(name, "PCD has no x, y and z fields");
-  for (const PcdField* f : {fx, fy, fz})
+    if (!h.time) h.time = find(t);
+  if (h.time && h.time->count != 1) fail(name, "PCD field '" + h.time->name + "' (per-point time) must have COUNT 1");
+  if (!h.x || !h.y || !h.z) fail(name, "PCD has no x, y and z fields");
+  for (const PcdField* f : {h.x, h.y, h.z})
     if (f->count != 1 || (f->type != Scalar::F32 && f->type != Scalar::F64))
       fail(name, "PCD field '" + f->name + "' must be one float (F 4 or F 8)");
-  if (width_text.empty()) fail(name, "PCD header: WIDTH missing");
-  const u64 width = toCount(width_text, name, "PCD WIDTH");
-  const u64 height = height_text.empty() ? 1 : toCount(height_text, name, "PCD HEIGHT");
-  const u64 points = mulChecked(width, height, name, "PCD WIDTH * HEIGHT");
-  if (!points_text.empty() && toCount(points_text, name, "PCD POINTS") != points)
+  if (lines["WIDTH"].empty()) fail(name, "PCD header: WIDTH missing");
+  const u64 width = toCount(lines["WIDTH"][0], name, "PCD WIDTH");
+  const u64 height = lines["HEIGHT"].empty() ? 1 : toCount(lines["HEIGHT"][0], name, "PCD HEIGHT");
+  h.points = mulChecked(width, height, name, "PCD WIDTH * HEIGHT");
+  if (!lines["POINTS"].empty() && toCount(lines["POINTS"][0], name, "PCD POINTS") != h.points)
     fail(name, "PCD header: WIDTH * HEIGHT != POINTS");
-  const size_t body = pos;
-  const u64 available = bytes.size() - body;
+  return h;
+}
 
-  std::vector<PointXYZI> out;
-  auto value = [&](const char* row, const PcdField* f) { return readScalar(row + f->offset, f->type, false); };
-  if (data == "binary") {
-    const u64 need = mulChecked(points, point_size, name, "PCD POINTS * point size");
-    if (need > available)
-      fail(name, "truncated: " + std::to_string(points) + " points need " + std::to_string(need) +
-                     " bytes of data, the file has " + std::to_string(available));
-    out.resize(points);
-    for (u64 k = 0; k < points; ++k) {
-      const char* row = bytes.data() + body + k * point_size;
-      out[k] = {toFloat(value(row, fx)), toFloat(value(row, fy)), toFloat(value(row, fz)),
-                fi ? toFloat(value(row, fi)) : 0.0f};
-      if (want_time) time->push_back(value(row, ft));
-    }
-  } else if (data == "binary_compressed") {
-    if (available < 8) fail(name, "truncated binary_compressed data");
-    std::uint32_t packed[2];
-    std::memcpy(packed, bytes.data() + body, 8);
-    const u64 need = mulChecked(points, point_size, name, "PCD POINTS * point size");
-    if (packed[1] != need) fail(name, "binary_compressed: the uncompressed size disagrees with the header");
-    if (packed[0] > available - 8) fail(name, "truncated binary_compressed data");
-    // LZF expands at most ~100x (a 3-byte reference yields at most 264 bytes): a larger claim is a lie.
-    if (need > 128 * u64{packed[0]} + 64) fail(name, "binary_compressed: impossible compression ratio");
-    std::string raw(need, '\0');
-    if (!lzfDecompress(reinterpret_cast<const unsigned char*>(bytes.data() + body + 8), packed[0],
-                       reinterpret_cast<unsigned char*>(&raw[0]), need))
-      fail(name, "binary_compressed: corrupt LZF data");
-    // Field-major: every point's value of field 0, then of field 1, ...
-    auto column = [&](const PcdField* f, u64 k) {
-      const u64 start = mulChecked(f->offset, points, name, "PCD offset");
-      return readScalar(raw.data() + start + k * scalarSize(f->type), f->type, false);
-    };
-    out.resize(points);
-    for (u64 k = 0; k < points; ++k) {
-      out[k] = {toFloat(column(fx, k)), toFloat(column(fy, k)), toFloat(column(fz, k)),
-                fi ? toFloat(column(fi, k)) : 0.0f};
-      if (want_time) time->push_back(column(ft, k));
-    }
-  } else if (data == "ascii") {
-    // Every value takes at least two bytes (a digit and a separator).
-    if (points > available / 2 + 1)
-      fail(name,
-           "truncated: " + std::to_string(points) + " points cannot fit in " + std::to_string(available) + " bytes");
-    out.reserve(points);
-    std::vector<std::string> w;
-    while (out.size() < points && nextLine(bytes, pos, line)) {
-      w = words(line);
-      if (w.empty()) continue;
-      if (w.size() != values_per_point)
-        fail(name, "point " + std::to_string(out.size()) + " has " + std::to_string(w.size()) +
-                       " values, the header says " + std::to_string(values_per_point));
-      auto at = [&](const PcdField* f) { return asciiNumber(w[f->offset], name, f->type); };
-      out.push_back({toFloat(at(fx)), toFloat(at(fy)), toFloat(at(fz)), fi ? toFloat(at(fi)) : 0.0f});
-      if (want_time) time->push_back(at(ft));
-    }
-    if (out.size() != points)
-      fail(name, "truncated: " + std::to_string(out.size()) + " of " + std::to_string(points) + " points");
-  } else {
-    fail(name, "PCD DATA '" + data.substr(0, 32) + "' is not ascii, binary or binary_compressed");
+// Point k of the body from `value(field, k)`.
+template <class Value>
+void pcdPoints(const PcdHeader& h, std::vector<PointXYZI>& out, std::vector<double>* time, Value&& value) {
+  out.resize(h.points);
+  for (u64 k = 0; k < h.points; ++k) {
+    out[k] = {toFloat(value(h.x, k)), toFloat(value(h.y, k)), toFloat(value(h.z, k)),
+              h.intensity ? toFloat(value(h.intensity, k)) : 0.0f};
+    if (time) time->push_back(value(h.time, k));
   }
+}
+
+void readPcdBinary(const std::string& bytes, const std::string& name, const PcdHeader& h, std::vector<PointXYZI>& out,
+                   std::vector<double>* time) {
+  const u64 available = bytes.size() - h.body;
+  const u64 need = mulChecked(h.points, h.point_size, name, "PCD POINTS * point size");
+  if (need > available)
+    fail(name, "truncated: " + std::to_string(h.points) + " points need " + std::to_string(need) +
+                   " bytes of data, the file has " + std::to_string(available));
+  pcdPoints(h, out, time, [&](const PcdField* f, u64 k) {
+    return readScalar(bytes.data() + h.body + k * h.point_size + f->offset, f->type, false);
+  });
+}
+
+void readPcdCompressed(const std::string& bytes, const std::string& name, const PcdHeader& h,
+                       std::vector<PointXYZI>& out, std::vector<double>* time) {
+  const u64 available = bytes.size() - h.body;
+  if (available < 8) fail(name, "truncated binary_compressed data");
+  std::uint32_t packed[2];
+  std::memcpy(packed, bytes.data() + h.body, 8);
+  const u64 need = mulChecked(h.points, h.point_size, name, "PCD POINTS * point size");
+  if (packed[1] != need) fail(name, "binary_compressed: the uncompressed size disagrees with the header");
+  if (packed[0] > available - 8) fail(name, "truncated binary_compressed data");
+  // LZF expands at most ~100x (a 3-byte reference yields at most 264 bytes): a larger claim is a lie.
+  if (need > 128 * u64{packed[0]} + 64) fail(name, "binary_compressed: impossible compression ratio");
+  std::string raw(need, '\0');
+  if (!lzfDecompress(reinterpret_cast<const unsigned char*>(bytes.data() + h.body + 8), packed[0],
+                     reinterpret_cast<unsigned char*>(&raw[0]), need))
+    fail(name, "binary_compressed: corrupt LZF data");
+  // Field-major: every point's value of field 0, then of field 1, ...
+  pcdPoints(h, out, time, [&](const PcdField* f, u64 k) {
+    const u64 start = mulChecked(f->offset, h.points, name, "PCD offset");
+    return readScalar(raw.data() + start + k * scalarSize(f->type), f->type, false);
+  });
+}
+
+void readPcdAscii(const std::string& bytes, const std::string& name, const PcdHeader& h, std::vector<PointXYZI>& out,
+                  std::vector<double>* time) {
+  const u64 available = bytes.size() - h.body;
+  // Every value takes at least two bytes (a digit and a separator).
+  if (h.points > available / 2 + 1)
+    fail(name,
+         "truncated: " + std::to_string(h.points) + " points cannot fit in " + std::to_string(available) + " bytes");
+  out.reserve(h.points);
+  std::vector<std::string> w;
+  std::string line;
+  size_t pos = h.body;
+  while (out.size() < h.points && nextLine(bytes, pos, line)) {
+    w = words(line);
+    if (w.empty()) continue;
+    if (w.size() != h.values_per_point)
+      fail(name, "point " + std::to_string(out.size()) + " has " + std::to_string(w.size()) +
+                     " values, the header says " + std::to_string(h.values_per_point));
+    auto at = [&](const PcdField* f) { return asciiNumber(w[f->offset], name, f->type); };
+    out.push_back(
+        {toFloat(at(h.x)), toFloat(at(h.y)), toFloat(at(h.z)), h.intensity ? toFloat(at(h.intensity)) : 0.0f});
+    if (time) time->push_back(at(h.time));
+  }
+  if (out.size() != h.points)
+    fail(name, "truncated: " + std::to_string(out.size()) + " of " + std::to_string(h.points) + " points");
+}
+
+}  // namespace
+
+std::vector<PointXYZI> parsePcd(const std::string& bytes, const std::string& name, std::vector<double>* time) {
+  const PcdHeader h = parsePcdHeader(bytes, name);
+  if (time) time->clear();
+  std::vector<double>* want_time = time && h.time ? time : nullptr;
+  std::vector<PointXYZI> out;
+  if (h.data == "binary")
+    readPcdBinary(bytes, name, h, out, want_time);
+  else if (h.data == "binary_compressed")
+    readPcdCompressed(bytes, name, h, out, want_time);
+  else if (h.data == "ascii")
+    readPcdAscii(bytes, name, h, out, want_time);
+  else
+    fail(name, "PCD DATA '" + h.data.substr(0, 32) + "' is not ascii, binary or binary_compressed");
   return out;
 }
 
@@ -371,14 +408,26 @@ Scalar plyScalar(const std::string& t, const std::string& name) {
 
 }  // namespace
 
-std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name, std::vector<double>* time) {
+namespace {
+
+// A PLY header, checked: its elements, the vertex element's properties barymap reads and where
+// the data starts.
+struct PlyHeader {
+  std::vector<PlyElement> elements;
+  size_t vertex = 0;  // index of the vertex element
+  bool ascii = false, big = false;
+  int ix = -1, iy = -1, iz = -1, ii = -1, it = -1;  // vertex property indices (-1: none)
+  size_t body = 0;
+};
+
+PlyHeader parsePlyHeader(const std::string& bytes, const std::string& name) {
+  PlyHeader h;
   size_t pos = 0;
   std::string line;
   if (!nextLine(bytes, pos, line) || line != "ply") fail(name, "not a PLY file (no 'ply' line)");
   std::string format;
-  std::vector<PlyElement> elements;
-  bool ended = false;
-  for (int n = 0; !ended; ++n) {
+  std::vector<PlyElement>& elements = h.elements;
+  for (int n = 0;; ++n) {
     if (n > 10000 || pos > (1 << 20) || !nextLine(bytes, pos, line)) fail(name, "PLY header without end_header");
     const std::vector<std::string> w = words(line);
     if (w.empty()) continue;
@@ -393,75 +442,92 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
     else if (w[0] == "property" && !elements.empty() && w.size() == 5 && w[1] == "list")
       elements.back().properties.push_back({w[4], plyScalar(w[3], name), true, plyScalar(w[2], name)});
     else if (w[0] == "end_header")
-      ended = true;
+      break;
     else
       fail(name, "not a PLY header line: '" + line.substr(0, 40) + "'");
   }
-  const bool ascii = format == "ascii", big = format == "binary_big_endian";
-  if (!ascii && !big && format != "binary_little_endian")
+  h.body = pos;
+  h.ascii = format == "ascii", h.big = format == "binary_big_endian";
+  if (!h.ascii && !h.big && format != "binary_little_endian")
     fail(name, "PLY format '" + format.substr(0, 32) + "' is unknown");
   const auto vertex =
       std::find_if(elements.begin(), elements.end(), [](const PlyElement& e) { return e.name == "vertex"; });
   if (vertex == elements.end()) fail(name, "PLY has no vertex element");
-  int ix = -1, iy = -1, iz = -1, ii = -1, it = -1, it_rank = 99;
+  h.vertex = static_cast<size_t>(vertex - elements.begin());
+  int it_rank = 99;
   for (size_t k = 0; k < vertex->properties.size(); ++k) {
     const PlyProperty& p = vertex->properties[k];
     int rank = 0;  // the first of kTimeFields present is the time
     while (rank < static_cast<int>(std::size(kTimeFields)) && p.name != kTimeFields[rank]) ++rank;
-    int* slot = p.name == "x" ? &ix : p.name == "y" ? &iy : p.name == "z" ? &iz : p.name == "intensity" ? &ii : nullptr;
-    if (!slot && rank < it_rank && rank < static_cast<int>(std::size(kTimeFields))) slot = &it, it_rank = rank;
+    int* slot = p.name == "x"           ? &h.ix
+                : p.name == "y"         ? &h.iy
+                : p.name == "z"         ? &h.iz
+                : p.name == "intensity" ? &h.ii
+                                        : nullptr;
+    if (!slot && rank < it_rank && rank < static_cast<int>(std::size(kTimeFields))) slot = &h.it, it_rank = rank;
     if (!slot) continue;
     if (p.list) fail(name, "PLY vertex property '" + p.name + "' is a list");
     *slot = static_cast<int>(k);
   }
-  if (ix < 0 || iy < 0 || iz < 0) fail(name, "PLY vertex element has no x, y and z");
-  if (time) time->clear();
-  const bool want_time = time && it >= 0;
+  if (h.ix < 0 || h.iy < 0 || h.iz < 0) fail(name, "PLY vertex element has no x, y and z");
+  return h;
+}
 
-  std::vector<PointXYZI> out;
+// A vertex record's values as a point (and its time).
+void addVertex(const PlyHeader& h, const std::vector<double>& values, std::vector<PointXYZI>& out,
+               std::vector<double>* time) {
+  out.push_back(
+      {toFloat(values[h.ix]), toFloat(values[h.iy]), toFloat(values[h.iz]), h.ii >= 0 ? toFloat(values[h.ii]) : 0.0f});
+  if (time) time->push_back(values[h.it]);
+}
+
+// Each record of each element takes a line; a vertex at least 2 bytes a property.
+void readPlyAscii(const std::string& bytes, const std::string& name, const PlyHeader& h, std::vector<PointXYZI>& out,
+                  std::vector<double>* time) {
+  size_t pos = h.body;
+  std::string line;
+  std::vector<std::string> w;
   std::vector<double> values;  // one record's scalar properties
-  if (ascii) {
-    // Each record of each element takes a line; a vertex at least 2 bytes a property.
-    std::vector<std::string> w;
-    for (const PlyElement& e : elements) {
-      const bool is_vertex = &e == &*vertex;
-      if (is_vertex) {
-        if (e.count > (bytes.size() - pos) / 2 + 1) fail(name, "truncated: the vertex count cannot fit in the file");
-        out.reserve(e.count);
-      }
-      for (u64 r = 0; r < e.count; ++r) {
-        if (!nextLine(bytes, pos, line))
-          fail(name, "truncated: element '" + e.name + "' ends at record " + std::to_string(r));
-        w = words(line);
-        size_t t = 0;
-        values.assign(e.properties.size(), 0.0);
-        for (size_t k = 0; k < e.properties.size(); ++k) {
-          if (t >= w.size()) fail(name, "record " + std::to_string(r) + " of '" + e.name + "' has too few values");
-          if (e.properties[k].list) {
-            const u64 n = toCount(w[t++], name, "PLY list length");
-            if (n > w.size() - t)
-              fail(name, "record " + std::to_string(r) + " of '" + e.name + "': list longer than its line");
-            t += n;
-          } else {
-            values[k] = asciiNumber(w[t++], name, e.properties[k].type);
-          }
-        }
-        if (is_vertex) {
-          out.push_back(
-              {toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
-          if (want_time) time->push_back(values[it]);
-        }
-      }
-      if (is_vertex) break;
+  for (size_t el = 0; el <= h.vertex; ++el) {
+    const PlyElement& e = h.elements[el];
+    const bool is_vertex = el == h.vertex;
+    if (is_vertex) {
+      if (e.count > (bytes.size() - pos) / 2 + 1) fail(name, "truncated: the vertex count cannot fit in the file");
+      out.reserve(e.count);
     }
-    return out;
+    for (u64 r = 0; r < e.count; ++r) {
+      if (!nextLine(bytes, pos, line))
+        fail(name, "truncated: element '" + e.name + "' ends at record " + std::to_string(r));
+      w = words(line);
+      size_t t = 0;
+      values.assign(e.properties.size(), 0.0);
+      for (size_t k = 0; k < e.properties.size(); ++k) {
+        if (t >= w.size()) fail(name, "record " + std::to_string(r) + " of '" + e.name + "' has too few values");
+        if (e.properties[k].list) {
+          const u64 n = toCount(w[t++], name, "PLY list length");
+          if (n > w.size() - t)
+            fail(name, "record " + std::to_string(r) + " of '" + e.name + "': list longer than its line");
+          t += n;
+        } else {
+          values[k] = asciiNumber(w[t++], name, e.properties[k].type);
+        }
+      }
+      if (is_vertex) addVertex(h, values, out, time);
+    }
   }
-  // Binary: a record is read property by property; a list's length comes from the data and must
-  // fit in what is left.
+}
+
+// A binary record is read property by property; a list's length comes from the data and must
+// fit in what is left.
+void readPlyBinary(const std::string& bytes, const std::string& name, const PlyHeader& h, std::vector<PointXYZI>& out,
+                   std::vector<double>* time) {
   const char* const data = bytes.data();
   const u64 size = bytes.size();
-  for (const PlyElement& e : elements) {
-    const bool is_vertex = &e == &*vertex;
+  size_t pos = h.body;
+  std::vector<double> values;
+  for (size_t el = 0; el <= h.vertex; ++el) {
+    const PlyElement& e = h.elements[el];
+    const bool is_vertex = el == h.vertex;
     bool fixed = true;
     u64 record = 0;
     for (const PlyProperty& p : e.properties) {
@@ -481,7 +547,7 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
         const PlyProperty& p = e.properties[k];
         if (p.list) {
           if (static_cast<u64>(scalarSize(p.count_type)) > size - pos) fail(name, "truncated list in '" + e.name + "'");
-          const double n = readScalar(data + pos, p.count_type, big);
+          const double n = readScalar(data + pos, p.count_type, h.big);
           pos += scalarSize(p.count_type);
           if (!(n >= 0) || n > static_cast<double>((size - pos) / scalarSize(p.type)))
             fail(name, "record " + std::to_string(r) + " of '" + e.name + "': list length " + std::to_string(n) +
@@ -489,18 +555,26 @@ std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& nam
           pos += static_cast<u64>(n) * scalarSize(p.type);
         } else {
           if (static_cast<u64>(scalarSize(p.type)) > size - pos) fail(name, "truncated: element '" + e.name + "'");
-          values[k] = readScalar(data + pos, p.type, big);
+          values[k] = readScalar(data + pos, p.type, h.big);
           pos += scalarSize(p.type);
         }
       }
-      if (is_vertex) {
-        out.push_back(
-            {toFloat(values[ix]), toFloat(values[iy]), toFloat(values[iz]), ii >= 0 ? toFloat(values[ii]) : 0.0f});
-        if (want_time) time->push_back(values[it]);
-      }
+      if (is_vertex) addVertex(h, values, out, time);
     }
-    if (is_vertex) break;
   }
+}
+
+}  // namespace
+
+std::vector<PointXYZI> parsePly(const std::string& bytes, const std::string& name, std::vector<double>* time) {
+  const PlyHeader h = parsePlyHeader(bytes, name);
+  if (time) time->clear();
+  std::vector<double>* want_time = time && h.it >= 0 ? time : nullptr;
+  std::vector<PointXYZI> out;
+  if (h.ascii)
+    readPlyAscii(bytes, name, h, out, want_time);
+  else
+    readPlyBinary(bytes, name, h, out, want_time);
   return out;
 }
 
@@ -552,11 +626,14 @@ std::vector<PointXYZI> readKittiBin(const std::string& path, std::vector<double>
   return parseKittiBin(readAll(path), path, time, fields);
 }
 
+std::string lowerExtension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
 std::vector<PointXYZI> readScanFile(const std::string& path, std::vector<double>* time, int bin_fields) {
-  std::string ext;
-  const size_t dot = path.find_last_of('.');
-  if (dot != std::string::npos && path.find('/', dot) == std::string::npos) ext = path.substr(dot);
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  const std::string ext = lowerExtension(path);
   if (ext == ".pcd") return readPcd(path, time);
   if (ext == ".ply") return readPly(path, time);
   if (ext == ".bin") return readKittiBin(path, time, bin_fields);

@@ -35,6 +35,9 @@ std::vector<PointXYZI> parseKittiBin(const std::string& bytes, const std::string
                                      std::vector<double>* time = nullptr, int fields = 4);
 
 // By extension (.pcd, .ply, .bin, any case); another extension is an error.
+// The extension of `path`, lower-case, with its dot ("" without one): what says a file's format.
+std::string lowerExtension(const std::string& path);
+
 std::vector<PointXYZI> readScanFile(const std::string& path, std::vector<double>* time = nullptr, int bin_fields = 4);
 // A scan file's bytes (an error naming it when it cannot be read).
 std::string readScanBytes(const std::string& path);
