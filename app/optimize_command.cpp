@@ -1,6 +1,7 @@
 // App: `barymap optimize`: read a graph, solve it, write it and a report.
 #include "cli.hpp"
 
+#include <barymap/backend/cores.hpp>
 #include <barymap/backend/optimize.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
@@ -44,6 +45,8 @@ const char* kHelp =
     "  --reject-outliers    drop edges that disagree with other paths between their nodes\n"
     "                       (parallel edges, 2- and 3-edge paths; IQR / chi-square); OUT keeps the\n"
     "                       accepted edges only, the report lists the rejected ones\n"
+    "  --threads N          threads at most (default: the available cores; 1: serial, the same\n"
+    "                       result)\n"
     "  --quiet              print errors only\n";
 
 Eigen::Vector3d parseVector3(const std::string& text, const char* option) {
@@ -67,7 +70,7 @@ struct Options {
 Options parseOptions(int argc, char** argv) {
   Args args(argc, argv, 2,
             {"-o", "--output", "--mode", "--linear-solver", "--refine", "--prior-rounds", "--anchor", "--report",
-             "--gnss", "--gnss-origin", "--lever-arm"},
+             "--gnss", "--gnss-origin", "--lever-arm", "--threads"},
             {"--quiet", "--reject-outliers", "--utm", "--help", "-h"});
   if (args.positionals.size() != 1) throw UsageError("expected exactly one input graph");
   Options o;
@@ -96,6 +99,7 @@ Options parseOptions(int argc, char** argv) {
   solve.refine_iterations = static_cast<int>(args.getInt("--refine", 0, 0, 1000));
   solve.frame_prior_rounds = static_cast<int>(args.getInt("--prior-rounds", 1, 1, 1000));
   if (args.has("--anchor")) o.anchor_id = args.getInt("--anchor", 0);
+  if (args.has("--threads")) setMaxThreads(static_cast<int>(args.getInt("--threads", 0, 1, 1024)));
   o.optimize.reject_outliers = args.has("--reject-outliers");
   if (args.has("--lever-arm")) o.optimize.gnss.lever_arm = parseVector3(args.get("--lever-arm"), "--lever-arm");
   o.gnss_file = args.get("--gnss");

@@ -6,6 +6,7 @@
 #include <sched.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
 #include <thread>
 
@@ -24,6 +25,17 @@ int availableCores() {
   }
 #endif
   return std::max(1, cpus);
+}
+
+namespace {
+std::atomic<int> max_threads{0};  // 0: not set, availableCores()
+}  // namespace
+
+void setMaxThreads(int threads) { max_threads = std::max(1, threads); }
+
+int maxThreads() {
+  const int set = max_threads.load();
+  return set > 0 ? set : availableCores();
 }
 
 void runInTwo(bool concurrently, const std::function<void(int)>& part) {

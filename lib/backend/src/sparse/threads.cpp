@@ -12,7 +12,6 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
-#include <cstdlib>
 #include <deque>
 #include <mutex>
 #include <thread>
@@ -26,24 +25,13 @@
 
 namespace barymap::detail {
 
-int blasThreads() {
-  static const int fixed = [] {
-    const char* v = std::getenv("BARYMAP_BLAS_THREADS");
-    return v ? std::max(1, std::atoi(v)) : 1;
-  }();
-  return fixed;
-}
+int blasThreads() { return 1; }
 
 bool twoThreads() {
-  static const bool allowed = [] {
-    const char* v = std::getenv("BARYMAP_THREADS");
-    const int threads = v ? std::max(1, std::atoi(v)) : 2;
-    // The CPUs this process may use: the helper waits actively, and on one CPU it would take
-    // turns with the thread it helps.
-    const int cpus = availableCores();
-    return threads >= 2 && cpus >= 2;
-  }();
-  return allowed;
+  // The CPUs this process may use: the helper waits actively, and on one CPU it would take turns
+  // with the thread it helps.
+  static const bool two_cpus = availableCores() >= 2;
+  return two_cpus && maxThreads() >= 2;
 }
 
 bool blasIsReentrant() {

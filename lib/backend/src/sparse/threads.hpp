@@ -1,5 +1,6 @@
 // Back end (internal): the back end's second thread, and how many threads the factorisations
-// may use. Only sparse/ uses it: the algorithms hand their systems to a Factorization.
+// may use. In the back end only sparse/ uses it (the algorithms hand their systems to a
+// Factorization); the front end hands work to the same helper through barymap::runInTwo.
 //
 // The block Cholesky shares the tasks of its elimination tree between two threads, its
 // triangular solves split in two, and a Factorization prepares its analysis and deferred
@@ -10,11 +11,11 @@
 // each task (kSpinSeconds in threads.cpp), then sleeps. A task the helper has not started yet
 // when its result is wanted is run by the thread that wants it (Ticket::wait): a busy helper
 // delays nothing, and nothing deadlocks when the helper itself posts and waits.
-// BARYMAP_THREADS=1 makes everything serial.
+// barymap::setMaxThreads(1) makes everything serial.
 //
 // The dense kernels run single threaded: OpenBLAS's and CHOLMOD's OpenMP threads busy-wait, and on
 // pose graphs they cost more than they give, most of all on a loaded machine
-// (docs/benchmarks.md). So one thread, unless BARYMAP_BLAS_THREADS asks for more.
+// (docs/benchmarks.md). So one thread.
 #pragma once
 
 #include <atomic>
@@ -24,11 +25,11 @@
 
 namespace barymap::detail {
 
-// 1, or BARYMAP_BLAS_THREADS.
+// The dense kernels' threads: 1.
 int blasThreads();
 
-// Whether the back end may use a second thread of its own: BARYMAP_THREADS (default 2; 1 =
-// serial) allows it and the process may run on a second CPU. Every split and the helper ask this.
+// Whether the back end may use a second thread of its own: barymap::maxThreads() allows it and
+// the process may run on a second CPU. Every split and the helper ask this.
 bool twoThreads();
 
 // Whether the BLAS may be called from two threads at once. OpenBLAS's serial and OpenMP builds

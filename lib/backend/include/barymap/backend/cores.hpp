@@ -10,8 +10,15 @@ namespace barymap {
 // at least 1.
 int availableCores();
 
+// The threads barymap may run at once, at most (1: every part serial, with the same results;
+// default: availableCores()). The command line sets it from scale.workers or --threads; set it
+// before the work starts, not while a solve or a mapping run is under way.
+void setMaxThreads(int threads);
+int maxThreads();
+
 // Runs part(0) and part(1) and returns when both have run: part(1) on the helper thread the back
-// end's factorisations use when `concurrently` and a second CPU is there (BARYMAP_THREADS not 1),
+// end's factorisations use when `concurrently` and a second thread is allowed (maxThreads()) and
+// a second CPU is there,
 // on the calling thread when the helper has not started it by the time part(0) is done (a busy
 // helper delays nothing); else one after the other. For work of a few hundred microseconds and
 // more (the hand-over costs about one). part must not throw.
