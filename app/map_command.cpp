@@ -2,13 +2,14 @@
 // the same in pieces, for many processes or machines.
 #include "cli.hpp"
 
+#include <barymap/backend/cores.hpp>
 #include <barymap/backend/timing.hpp>
 #include <barymap/frontend/fragment.hpp>
-#include <barymap/frontend/map_export.hpp>
+#include <barymap/frontend/report.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
 #include <barymap/io/output_folder.hpp>
-#include <barymap/io/report.hpp>
+#include <barymap/io/scan_readers.hpp>
 #ifdef BARYMAP_WITH_ROSBAG
 #include <barymap/rosbag/bag_source.hpp>
 #endif
@@ -86,11 +87,7 @@ double peakMemoryMb() {
 }
 }  // namespace
 
-bool hasExtension(const std::string& path, const char* ext) {
-  std::string e = std::filesystem::path(path).extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e == ext;
-}
+bool hasExtension(const std::string& path, const char* ext) { return io::lowerExtension(path) == ext; }
 
 // The scans to map: a folder, a ROS 1 bag's PointCloud2 topic or an MRPT rawlog's 3D sensor.
 std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const Args& args,
@@ -184,6 +181,11 @@ frontend::MappingConfig configFromArgs(const Args& args) {
   return config;
 }
 
+// scale.workers bounds every part's threads, the back end's too (0: the available cores).
+void useThreads(const frontend::ScaleConfig& scale) {
+  if (scale.workers > 0) setMaxThreads(scale.workers);
+}
+
 // Progress on stderr at most every 2 s: "[TAG] done/total scans (..%), rate, ETA".
 frontend::Progress progressPrinter(bool quiet, const Stopwatch& run_clock, const std::string& tag) {
   if (quiet) return {};
@@ -227,77 +229,38 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   io::writeFileAtomically(out.staged("config_used.yaml"), [&](std::ostream& os) { os << frontend::toYaml(config); });
   result.stage_seconds["write outputs"] += stage.lap();
   const double total_seconds = run_clock.elapsed();
-  const bool with_gnss = georef != nullptr;
 
   if (result.gnss_used) io::writeGeoreference(out.staged("georef.yaml"), *georef);
-  io::Json report = frontend::mappingReport(result, config.registration.max_degraded_share);
-  frontend::MappingStatus status = frontend::mappingStatus(result, config.registration.max_degraded_share);
-  // Skipped GNSS lines are skipped input too.
-  status.skipped_inputs += static_cast<int>(gnss_skipped.size());
-  status.partial = status.skipped_inputs > 0;
-  report["status"] = frontend::toString(status);
-  if (with_gnss) {
-    report["gnss_lines_skipped"] = static_cast<std::int64_t>(gnss_skipped.size());
-    if (result.gnss_used) {
-      report["georef"]["lat"] = georef->lat0;
-      report["georef"]["lon"] = georef->lon0;
-      report["georef"]["alt"] = georef->alt0;
-    }
-  }
-  report["input"] = input;
-  report["map_points"] = static_cast<std::int64_t>(map->size());
-  report["map_files"] = io::Json::array();
-  for (const std::string& f : written.files) report["map_files"].push(f);
-  if (config.map.format.las) {
-    report["las"]["crs"] = written.las_crs;
-    report["las"]["intensity_scale"] = written.las_intensity_scale;
-  }
-  report["total_seconds"] = total_seconds;
-  report["scans_per_second"] = result.scans.size() / total_seconds;
-  report["peak_memory_mb"] = peakMemoryMb();
-  const std::string text = report.dump();
+  frontend::RunFacts facts;
+  facts.input = input;
+  facts.gnss_given = georef != nullptr;
+  facts.georef = georef;
+  facts.gnss_skipped = gnss_skipped;
+  facts.map_points = map->size();
+  facts.outputs = written;
+  facts.total_seconds = total_seconds;
+  facts.peak_memory_mb = peakMemoryMb();
+  const std::string text = frontend::mappingReport(result, config, facts).dump();
   io::writeFileAtomically(out.staged("report.json"), [&](std::ostream& os) { os << text; });
   out.commit("report.json");
 
-  int skipped = 0, accepted = 0, tried = static_cast<int>(result.loops.size());
-  for (bool s : result.skipped) skipped += s;
-  for (const auto& l : result.loops) accepted += l.accepted;
-  for (const std::string& w : result.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
-  for (size_t k = 0; k < result.scans.size(); ++k)
-    if (result.skipped[k])
-      std::fprintf(stderr, "warning: skipped %s: %s\n", result.scans[k].name.c_str(), result.skip_reasons[k].c_str());
-  // The registration summary, always: a degraded run must not pass unnoticed.
-  std::string ranges;
-  for (size_t k = 0; k < status.ranges.size() && k < 8; ++k) ranges += (k ? ", " : "") + status.ranges[k];
-  if (status.ranges.size() > 8) ranges += ", ...";
-  if (status.degraded_scans > 0)
-    std::fprintf(stderr,
-                 "%s: %d of %zu registered scans degraded or degenerate (%.1f%%, limit %.1f%%): scans %s\n"
-                 "  no start registered %d, two places matched alike %d, speed jumped and back %d, a direction "
-                 "open %d\n",
-                 status.degraded ? "error" : "warning", status.degraded_scans,
-                 result.scans.size() - static_cast<size_t>(skipped), 100.0 * status.degraded_share,
-                 100.0 * config.registration.max_degraded_share, ranges.c_str(), status.unregistered, status.ambiguous,
-                 status.speed_jumps, status.open_direction);
-  const bool trusted = !status.degraded && !status.partial;
-  if (!trusted)
-    std::fprintf(stderr, "error: the map is %s (report.json: \"status\": \"%s\"%s)%s\n", frontend::toString(status),
-                 frontend::toString(status),
-                 status.partial ? (", " + std::to_string(status.skipped_inputs) +
-                                   (status.skipped_inputs == 1 ? " input skipped" : " inputs skipped"))
-                                      .c_str()
-                                : "",
-                 args.has("--allow-degraded") ? "" : "; exit code 3 (--allow-degraded for 0)");
+  const frontend::MappingStatus status =
+      frontend::mappingStatus(result, config.registration.max_degraded_share, static_cast<int>(gnss_skipped.size()));
+  const bool allow_degraded = args.has("--allow-degraded");
+  for (const std::string& line : frontend::statusMessages(result, status, config, allow_degraded))
+    std::fprintf(stderr, "%s\n", line.c_str());
   if (!quiet) {
-    std::printf("%zu scans (%d skipped), %zu keyframes, loops: %d tried, %d accepted\n", result.scans.size(), skipped,
-                result.keyframe_scans.size(), tried, accepted);
+    int accepted = 0;
+    for (const auto& l : result.loops) accepted += l.accepted;
+    std::printf("%zu scans (%d skipped), %zu keyframes, loops: %zu tried, %d accepted\n", result.scans.size(),
+                result.skippedScans(), result.keyframe_scans.size(), result.loops.size(), accepted);
     std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", map->size(), total_seconds,
                 result.scans.size() / total_seconds, peakMemoryMb());
     std::string files;
     for (const std::string& f : written.files) files += f + ", ";
     std::printf("wrote %s/{%sreport.json}\n", out_dir.c_str(), files.c_str());
   }
-  return !trusted && !args.has("--allow-degraded") ? 3 : 0;
+  return !frontend::trusted(status) && !allow_degraded ? 3 : 0;
 }
 
 int runMap(int argc, char** argv) {
@@ -324,6 +287,7 @@ int runMap(int argc, char** argv) {
       throw UsageError("the output folder is the scan folder '" + scans_dir +
                        "': the next run would read map.pcd as a scan");
     const frontend::MappingConfig config = configFromArgs(args);
+    useThreads(config.scale);
     const bool quiet = args.has("--quiet");
 
     const frontend::Progress progress = progressPrinter(quiet, run_clock, "map");
@@ -440,6 +404,7 @@ int runMapChunk(int argc, char** argv) {
     if (!std::filesystem::is_directory(scans_dir))
       throw UsageError("'" + scans_dir + "' is not a folder: fragments are made from a folder of scans");
     const frontend::MappingConfig config = configFromArgs(args);
+    useThreads(config.scale);
     const frontend::FolderScanSource source(scans_dir, config.input.bin_fields);
     const int n = static_cast<int>(source.scans().files.size());
     if (args.has("--plan")) {

@@ -108,8 +108,9 @@ map:
 scale:                  # chunked mapping: odometry of chunks of scans on several threads
   chunk_scans: 0        # scans per chunk; 0: one pass over the whole sequence
   chunk_overlap: 10     # scans before each chunk its odometry runs over first (not kept)
-  workers: 0            # chunks tracked at once; 0: the available cores; 1: registration and loop
-                        # search on the tracking thread only (the same result)
+  workers: 0            # threads: chunks tracked at once, loop registrations, GICP's halves, the
+                        # back end's helper; 0: the available cores; 1: all on the tracking
+                        # thread (the same result; scans are still read ahead)
   spill_map_clouds: true  # keyframe map clouds wait in a temporary file ($TMPDIR, else /tmp; removed
                         # at exit) until the map is assembled, instead of in memory
   spill_registration_clouds: true  # so do the registration clouds of the keyframes behind the

@@ -55,7 +55,8 @@ if(BARYMAP_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()
 
-barymap_test(test_frontend_units frontend/test_frontend_units.cpp frontend/test_pipeline_parts.cpp)
+barymap_test(test_frontend_units frontend/test_frontend_units.cpp frontend/test_pipeline_parts.cpp
+             frontend/test_fragment_records.cpp frontend/test_mapper.cpp)
 target_link_libraries(test_frontend_units PRIVATE barymap_frontend barymap_sim ${PCL_IO_LIBRARIES})
 target_include_directories(test_frontend_units PRIVATE ${PROJECT_SOURCE_DIR}/lib/frontend/src)
 target_compile_definitions(test_frontend_units PRIVATE

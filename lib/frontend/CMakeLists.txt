@@ -17,9 +17,15 @@ barymap_library(frontend
     src/gnss_matching.cpp
     src/keyframe_clouds.cpp
     src/spill_file.cpp
+    src/parallel.cpp
+    src/mapper.cpp
+    src/chunked_mapping.cpp
+    src/drives.cpp
     src/mapping.cpp
     src/fragment.cpp
+    src/merge.cpp
     src/map_export.cpp
+    src/report.cpp
   PUBLIC_DEPS barymap_backend barymap_io ${BARYMAP_PCL_LIBRARIES}
   PRIVATE_DEPS yaml-cpp ${PCL_IO_LIBRARIES} ${BARYMAP_LZ4_LIBRARY})
 target_include_directories(barymap_frontend SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})

@@ -64,7 +64,12 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
       << slurp((d / "merged").string() + ".log");
   EXPECT_EQ(maxPoseDifference(d / "chunked" / "poses_kitti.txt", d / "merged" / "poses_kitti.txt"), 0.0);
   EXPECT_EQ(slurp(d / "chunked" / "map.pcd"), slurp(d / "merged" / "map.pcd"));
+  // The per-scan records too: what decided each pose, its fitness, matches, flags, starts.
+  const YAML::Node in_process = YAML::LoadFile((d / "chunked" / "report.json").string());
   const YAML::Node report = YAML::LoadFile((d / "merged" / "report.json").string());
+  for (const char* key : {"registrations", "skipped_files", "degraded_scan_ranges", "degraded_causes"})
+    EXPECT_EQ(YAML::Dump(report[key]), YAML::Dump(in_process[key])) << key;
+  EXPECT_EQ(report["registrations"].size(), 90u);
   EXPECT_EQ(report["chunks"].as<int>(), 3);
   EXPECT_EQ(report["scans"].as<int>(), 90);
   EXPECT_EQ(report["status"].as<std::string>(), "ok");
@@ -114,6 +119,18 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
   EXPECT_NE(log.find("track.bin does not match its checksum"), std::string::npos) << log;
   log = broken("unfinished", [](const fs::path& f) { fs::remove(f / "manifest.yaml"); });
   EXPECT_NE(log.find("unfinished' has no manifest.yaml"), std::string::npos) << log;
+  // A fragment of another format or record layout (another barymap) is refused, not misread.
+  const auto edit_manifest = [](const fs::path& f, const std::string& from, const std::string& to) {
+    std::string text = slurp(f / "manifest.yaml");
+    const size_t at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << text;
+    text.replace(at, from.size(), to);
+    std::ofstream(f / "manifest.yaml") << text;
+  };
+  log = broken("version_2", [&](const fs::path& f) { edit_manifest(f, "barymap-fragment 3", "barymap-fragment 2"); });
+  EXPECT_NE(log.find("is in fragment format 2, made by another version of barymap"), std::string::npos) << log;
+  log = broken("relaid", [&](const fs::path& f) { edit_manifest(f, "layout: ", "layout: 0"); });
+  EXPECT_NE(log.find("records are laid out as another build"), std::string::npos) << log;
 
   // A fragment of another configuration or sequence (short ranges: the checks come first).
   const fs::path other_config = d / "other_config";

@@ -5,6 +5,7 @@
 #include <barymap/frontend/map_export.hpp>
 #include <barymap/frontend/preprocess.hpp>
 #include <barymap/frontend/registration.hpp>
+#include <barymap/frontend/report.hpp>
 #include <barymap/frontend/scan_source.hpp>
 
 #include <barymap/backend/se3.hpp>
@@ -50,17 +51,13 @@ TEST(Config, DefaultYamlEqualsTheBuiltInDefaults) {
 // do not count, and do not break a range) and names them as ranges.
 TEST(Status, DegradedShareAndRangesByDefinition) {
   MappingResult r;
-  const int n = 12;
-  r.skipped.assign(n, false);
-  r.degraded.assign(n, false);
-  r.registrations.assign(n, {});
-  r.skipped[3] = true;
-  r.degraded[2] = r.degraded[4] = true;  // 2, (3 skipped), 4: one range
-  r.registrations[5].degenerate = true;
-  r.degraded[9] = true;
-  r.registrations[10].degenerate = r.registrations[10].ambiguous = true;
-  r.registrations[11].degenerate = r.registrations[11].speed_jump = true;
-  r.registrations[11].ambiguous = false;
+  r.scans.resize(12);
+  r.scans[3].skipped = true;
+  r.scans[2].step.degraded = r.scans[4].step.degraded = true;  // 2, (3 skipped), 4: one range
+  r.scans[5].step.degenerate = true;
+  r.scans[9].step.degraded = true;
+  r.scans[10].step.degenerate = r.scans[10].step.ambiguous = true;
+  r.scans[11].step.degenerate = r.scans[11].step.speed_jump = true;
   const MappingStatus s = mappingStatus(r, 0.3);
   EXPECT_EQ(s.degraded_scans, 6);
   EXPECT_EQ(s.unregistered, 3);    // 2, 4, 9
@@ -76,10 +73,12 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   EXPECT_EQ(s.skipped_inputs, 1);
   EXPECT_STREQ(toString(s), "degraded");
   EXPECT_STREQ(toString(mappingStatus(r, 0.6)), "partial");
-  r.skipped[3] = false;
+  r.scans[3].skipped = false;
   EXPECT_STREQ(toString(mappingStatus(r, 0.6)), "ok");
   r.skipped_entries.push_back({"000007.pcd", "a link that dangles"});
   EXPECT_EQ(mappingStatus(r, 0.6).skipped_inputs, 1);
+  // Unusable GNSS lines are skipped input too.
+  EXPECT_EQ(mappingStatus(r, 0.6, 2).skipped_inputs, 3);
 }
 
 // The unit of per-point stamps comes from their spread: a 0.1 s sweep in s, us or ns (absolute

@@ -29,20 +29,7 @@ double translationError(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) 
   return (a.inverse() * b).translation().norm();
 }
 
-struct Scene {
-  sim::LidarSimOptions options;
-  std::unique_ptr<sim::ProceduralWorld> world;
-  std::vector<Eigen::Isometry3d> trajectory;  // the simulator's world
-  std::vector<Eigen::Isometry3d> truth;       // in the first scan's frame
-  Scene() {
-    options.beams = 16;
-    options.azimuth_resolution_deg = 0.8;
-    world = std::make_unique<sim::ProceduralWorld>(options);
-    trajectory = sim::simulatedTrajectory(options);
-    for (const Eigen::Isometry3d& T : trajectory) truth.push_back(trajectory[0].inverse() * T);
-  }
-  RegistrationCloud scan(int i) const { return simulatedScan(*world, options, trajectory[i], 100 + i); }
-};
+using Scene = test::SimulatedDrive;
 
 const Scene& scene() {
   static const Scene s;
@@ -451,7 +438,7 @@ TEST(Keyframe, SpilledRegistrationCloudReadsBackBitForBit) {
     points->push_back(p);
   }
   const RegistrationCloud original = prepareCloud(points, 10);
-  auto file = std::make_shared<detail::SpillFile>("scale.spill_registration_clouds");
+  auto file = std::make_shared<SpillFile>("scale.spill_registration_clouds");
   Keyframe first, kf;
   first.registration_cloud = prepareCloud(points, 5);  // another cloud before it in the file
   first.spillCloud(file);

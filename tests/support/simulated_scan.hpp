@@ -7,6 +7,8 @@
 #include <barymap/sim/lidar_sim.hpp>
 
 #include <cstdint>
+#include <memory>
+#include <vector>
 
 namespace barymap::test {
 
@@ -26,5 +28,22 @@ inline frontend::RegistrationCloud simulatedScan(const sim::ProceduralWorld& wor
                                 c.preprocess.voxel_size),
       c.registration.covariance_neighbors);
 }
+
+// A stretch of the simulator's drive seen by a light 16-beam sensor: its world, its trajectory
+// and the truth in the first scan's frame, and scan i as the mapper prepares it.
+struct SimulatedDrive {
+  sim::LidarSimOptions options;
+  std::unique_ptr<sim::ProceduralWorld> world;
+  std::vector<Eigen::Isometry3d> trajectory;  // the simulator's world
+  std::vector<Eigen::Isometry3d> truth;       // in the first scan's frame
+  SimulatedDrive() {
+    options.beams = 16;
+    options.azimuth_resolution_deg = 0.8;
+    world = std::make_unique<sim::ProceduralWorld>(options);
+    trajectory = sim::simulatedTrajectory(options);
+    for (const Eigen::Isometry3d& T : trajectory) truth.push_back(trajectory[0].inverse() * T);
+  }
+  frontend::RegistrationCloud scan(int i) const { return simulatedScan(*world, options, trajectory[i], 100 + i); }
+};
 
 }  // namespace barymap::test

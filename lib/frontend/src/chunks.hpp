@@ -1,5 +1,6 @@
-// Front end (internal): chunks of a sequence, tracked apart and joined (mapping.cpp), and kept as
-// fragments between processes (fragment.cpp).
+// Front end (internal): chunks of a sequence, tracked apart and joined (chunked_mapping.cpp),
+// several drives placed and mapped together (drives.cpp), and chunks kept as fragments between
+// processes (fragment.cpp, merge.cpp).
 #pragma once
 
 #include <barymap/frontend/keyframe_graph.hpp>
@@ -10,7 +11,7 @@
 #include <string>
 #include <vector>
 
-namespace barymap::frontend {
+namespace barymap::frontend::detail {
 
 // What reading a range of scans met: the readable ones and the first that was not.
 struct ReadCount {
@@ -35,15 +36,30 @@ struct ChunkTrack {
   bool ended = false;  // it made its end keyframe (else it ran to the last scan)
 };
 
-namespace detail {
+// The chunks `n` scans are cut into with scale.chunk_scans (see chunkRanges), with their warm-up.
+std::vector<Chunk> cutChunks(int n, const ScaleConfig& scale);
 
 // The odometry of one chunk, from its own identity, loops off.
 ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, const Chunk& chunk,
                       const std::function<void()>& scan_done);
 
+// Joins the chunks' tracks into one trajectory in the first chunk's frame: each chunk is moved
+// onto the keyframe it shares with the one before (that chunk's end keyframe, registered by its
+// odometry), and the records of the scans each one owns are copied into `out`. The tracks are
+// of one drive whose scans start at `scan_offset` in `out` (a merge of several drives). Throws
+// std::runtime_error when a chunk lost the scan that joins it to the one before.
+void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector<Keyframe>& keyframes,
+                std::vector<KeyframeEdge>& edges, std::map<int, ScanAttachment>& attached, int scan_offset = 0,
+                int drive = 0);
+
+// The counts of the tracks together, and an error naming the first unreadable scan when none of
+// `scans` scans (`input`: "in FOLDER", "of drive 2 (...)") could be read.
+ReadCount joinedCount(const std::vector<ChunkTrack>& tracks);
+void requireReadable(const ReadCount& count, int scans, const std::string& input);
+
 // The chunks' tracks (in order, consecutive) joined, their loops searched in keyframe order and the
-// graph solved: the rest of a chunked run. `out` carries the scan list and the warnings so far;
-// `input` names the input in errors.
+// graph solved: the rest of a chunked run. `out` carries the scan records and the warnings so far;
+// `input` names the input in errors ("in FOLDER").
 MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, const MappingConfig& config,
                         const std::vector<TimedFix>& fixes, const std::string& input);
 
@@ -60,6 +76,4 @@ struct DrivePlacement {
 MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std::vector<DrivePlacement>& placements,
                         MappingResult out, const MappingConfig& config, const std::vector<TimedFix>& fixes);
 
-}  // namespace detail
-
-}  // namespace barymap::frontend
+}  // namespace barymap::frontend::detail

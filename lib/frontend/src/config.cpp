@@ -69,111 +69,104 @@ Field enumField(Section MappingConfig::*section_ptr, E Section::*member, E (*par
       [section_ptr, member, name](const MappingConfig& c) { return std::string(name((c.*section_ptr).*member)); }};
 }
 
-const std::vector<std::pair<std::string, Field>>& fields() {
-  static const std::vector<std::pair<std::string, Field>> table = {
-      {"input.min_range", field(&MappingConfig::input, &InputConfig::min_range, 0, 1e4)},
-      {"input.max_range", field(&MappingConfig::input, &InputConfig::max_range, 1e-3, 1e4)},
-      {"input.bin_fields", field(&MappingConfig::input, &InputConfig::bin_fields, 4, 5)},
-      {"preprocess.voxel_size", field(&MappingConfig::preprocess, &PreprocessConfig::voxel_size, 1e-3, 100)},
-      {"preprocess.outlier_removal", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_removal)},
-      {"preprocess.outlier_neighbors",
-       field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors, 1, 1000)},
-      {"preprocess.outlier_stddev", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_stddev, 1e-2, 100)},
-      {"preprocess.min_points", field(&MappingConfig::preprocess, &PreprocessConfig::min_points, 1, 1e7)},
-      {"preprocess.deskew", field(&MappingConfig::preprocess, &PreprocessConfig::deskew)},
-      {"registration.method",
-       enumField(&MappingConfig::registration, &RegistrationConfig::method, &parseRegistrationMethod, &toString)},
-      {"registration.max_correspondence_coarse",
-       field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_coarse, 1e-3, 1e3)},
-      {"registration.max_correspondence_fine",
-       field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_fine, 1e-3, 1e3)},
-      {"registration.max_iterations", field(&MappingConfig::registration, &RegistrationConfig::max_iterations, 1, 1e4)},
-      {"registration.transformation_epsilon",
-       field(&MappingConfig::registration, &RegistrationConfig::transformation_epsilon, 0, 1)},
-      {"registration.max_source_points",
-       field(&MappingConfig::registration, &RegistrationConfig::max_source_points, 10, 1e7)},
-      {"registration.submap_keyframes",
-       field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes, 1, 1000)},
-      {"registration.max_correspondence_wide",
-       field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_wide, 1e-3, 1e3)},
-      {"registration.step_gate", field(&MappingConfig::registration, &RegistrationConfig::step_gate, 1e-3, 1e4)},
-      {"registration.retry_agreement",
-       field(&MappingConfig::registration, &RegistrationConfig::retry_agreement, 1e-3, 1)},
-      {"registration.min_inlier_ratio",
-       field(&MappingConfig::registration, &RegistrationConfig::min_inlier_ratio, 0, 1)},
-      {"registration.min_inlier_share",
-       field(&MappingConfig::registration, &RegistrationConfig::min_inlier_share, 0, 1)},
-      {"registration.min_constraint", field(&MappingConfig::registration, &RegistrationConfig::min_constraint, 0, 1)},
-      {"registration.max_degraded_share",
-       field(&MappingConfig::registration, &RegistrationConfig::max_degraded_share, 0, 1)},
-      {"registration.covariance_neighbors",
-       field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors, 3, 1000)},
-      {"registration.ndt_resolution",
-       field(&MappingConfig::registration, &RegistrationConfig::ndt_resolution, 1e-3, 100)},
-      {"registration.ndt_step_size",
-       field(&MappingConfig::registration, &RegistrationConfig::ndt_step_size, 1e-4, 100)},
-      {"motion.max_speed", field(&MappingConfig::motion, &MotionConfig::max_speed, 1e-3, 1e4)},
-      {"motion.max_acceleration", field(&MappingConfig::motion, &MotionConfig::max_acceleration, 1e-3, 1e4)},
-      {"motion.max_angular_rate_deg", field(&MappingConfig::motion, &MotionConfig::max_angular_rate_deg, 1e-3, 1e5)},
-      {"motion.prior_horizon", field(&MappingConfig::motion, &MotionConfig::prior_horizon, 1e-3, 1e4)},
-      {"keyframes.min_distance", field(&MappingConfig::keyframes, &KeyframeConfig::min_distance, 0, 1e4)},
-      {"keyframes.min_rotation_deg", field(&MappingConfig::keyframes, &KeyframeConfig::min_rotation_deg, 0, 360)},
-      {"loop_closure.enabled", field(&MappingConfig::loop_closure, &LoopClosureConfig::enabled)},
-      {"loop_closure.search_radius", field(&MappingConfig::loop_closure, &LoopClosureConfig::search_radius, 1e-3, 1e5)},
-      {"loop_closure.radius_per_travel",
-       field(&MappingConfig::loop_closure, &LoopClosureConfig::radius_per_travel, 0, 1)},
-      {"loop_closure.min_travel_gap", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_travel_gap, 0, 1e7)},
-      {"loop_closure.max_candidates", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_candidates, 0, 1000)},
-      {"loop_closure.submap_half_window",
-       field(&MappingConfig::loop_closure, &LoopClosureConfig::submap_half_window, 0, 1000)},
-      {"loop_closure.max_fitness", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_fitness, 1e-9, 1e4)},
-      {"loop_closure.min_inlier_ratio",
-       field(&MappingConfig::loop_closure, &LoopClosureConfig::min_inlier_ratio, 0, 1)},
-      {"loop_closure.max_offset", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_offset, 1e-3, 1e5)},
-      {"loop_closure.max_source_points",
-       field(&MappingConfig::loop_closure, &LoopClosureConfig::max_source_points, 10, 1e7)},
-      {"loop_closure.min_target_points",
-       field(&MappingConfig::loop_closure, &LoopClosureConfig::min_target_points, 1, 1e7)},
-      {"loop_closure.every_keyframes",
-       field(&MappingConfig::loop_closure, &LoopClosureConfig::every_keyframes, 1, 1e6)},
-      {"loop_closure.reject_outliers", field(&MappingConfig::loop_closure, &LoopClosureConfig::reject_outliers)},
-      {"loop_closure.recheck_after_optimise",
-       field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_after_optimise)},
-      {"loop_closure.recheck_passes", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_passes, 1, 100)},
-      {"loop_closure.recheck_margin", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_margin, 0, 1e5)},
-      {"variance.translation_scale", field(&MappingConfig::variance, &VarianceConfig::translation_scale, 1e-9, 1e9)},
-      {"variance.min_translation_variance",
-       field(&MappingConfig::variance, &VarianceConfig::min_translation_variance, 1e-12, 1e6)},
-      {"variance.rotation_per_translation",
-       field(&MappingConfig::variance, &VarianceConfig::rotation_per_translation, 1e-9, 1e9)},
-      {"variance.loop_variance_factor",
-       field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor, 1e-6, 1e6)},
-      {"variance.degraded_fitness", field(&MappingConfig::variance, &VarianceConfig::degraded_fitness, 1e-9, 1e6)},
-      {"backend.mode", enumField(&MappingConfig::backend, &BackendConfig::mode, &parseMode, &::barymap::toString)},
-      {"backend.linear_solver",
-       enumField(&MappingConfig::backend, &BackendConfig::linear_solver, &parseLinearSolverType, &::barymap::toString)},
-      {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations, 0, 1000)},
-      {"backend.frame_prior_rounds", field(&MappingConfig::backend, &BackendConfig::frame_prior_rounds, 1, 1000)},
-      {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap, 1e-6, 1e6)},
-      {"gnss.lever_x", field(&MappingConfig::gnss, &GnssConfig::lever_x, -1e3, 1e3)},
-      {"gnss.lever_y", field(&MappingConfig::gnss, &GnssConfig::lever_y, -1e3, 1e3)},
-      {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z, -1e3, 1e3)},
-      {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size, 1e-3, 100)},
-      {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size, 16, 4096)},
-      {"map.format",
-       Field{[](MappingConfig& c, const YAML::Node& n) { c.map.format = parseMapFormats(n.as<std::string>()); },
-             [](const MappingConfig& c) { return toString(c.map.format); }}},
-      {"scale.chunk_scans", field(&MappingConfig::scale, &ScaleConfig::chunk_scans, 0, 1e9)},
-      {"scale.chunk_overlap", field(&MappingConfig::scale, &ScaleConfig::chunk_overlap, 1, 1e6)},
-      {"scale.workers", field(&MappingConfig::scale, &ScaleConfig::workers, 0, 1024)},
-      {"scale.spill_map_clouds", field(&MappingConfig::scale, &ScaleConfig::spill_map_clouds)},
-      {"scale.spill_registration_clouds", field(&MappingConfig::scale, &ScaleConfig::spill_registration_clouds)},
-  };
-  return table;
-}
+// Every key, its place in MappingConfig and its range: the one table the YAML reader, --set and
+// toYaml() use.
+const std::vector<std::pair<std::string, Field>> kFields = {
+    {"input.min_range", field(&MappingConfig::input, &InputConfig::min_range, 0, 1e4)},
+    {"input.max_range", field(&MappingConfig::input, &InputConfig::max_range, 1e-3, 1e4)},
+    {"input.bin_fields", field(&MappingConfig::input, &InputConfig::bin_fields, 4, 5)},
+    {"preprocess.voxel_size", field(&MappingConfig::preprocess, &PreprocessConfig::voxel_size, 1e-3, 100)},
+    {"preprocess.outlier_removal", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_removal)},
+    {"preprocess.outlier_neighbors", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_neighbors, 1, 1000)},
+    {"preprocess.outlier_stddev", field(&MappingConfig::preprocess, &PreprocessConfig::outlier_stddev, 1e-2, 100)},
+    {"preprocess.min_points", field(&MappingConfig::preprocess, &PreprocessConfig::min_points, 1, 1e7)},
+    {"preprocess.deskew", field(&MappingConfig::preprocess, &PreprocessConfig::deskew)},
+    {"registration.method",
+     enumField(&MappingConfig::registration, &RegistrationConfig::method, &parseRegistrationMethod, &toString)},
+    {"registration.max_correspondence_coarse",
+     field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_coarse, 1e-3, 1e3)},
+    {"registration.max_correspondence_fine",
+     field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_fine, 1e-3, 1e3)},
+    {"registration.max_iterations", field(&MappingConfig::registration, &RegistrationConfig::max_iterations, 1, 1e4)},
+    {"registration.transformation_epsilon",
+     field(&MappingConfig::registration, &RegistrationConfig::transformation_epsilon, 0, 1)},
+    {"registration.max_source_points",
+     field(&MappingConfig::registration, &RegistrationConfig::max_source_points, 10, 1e7)},
+    {"registration.submap_keyframes",
+     field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes, 1, 1000)},
+    {"registration.max_correspondence_wide",
+     field(&MappingConfig::registration, &RegistrationConfig::max_correspondence_wide, 1e-3, 1e3)},
+    {"registration.step_gate", field(&MappingConfig::registration, &RegistrationConfig::step_gate, 1e-3, 1e4)},
+    {"registration.retry_agreement",
+     field(&MappingConfig::registration, &RegistrationConfig::retry_agreement, 1e-3, 1)},
+    {"registration.min_inlier_ratio", field(&MappingConfig::registration, &RegistrationConfig::min_inlier_ratio, 0, 1)},
+    {"registration.min_inlier_share", field(&MappingConfig::registration, &RegistrationConfig::min_inlier_share, 0, 1)},
+    {"registration.min_constraint", field(&MappingConfig::registration, &RegistrationConfig::min_constraint, 0, 1)},
+    {"registration.max_degraded_share",
+     field(&MappingConfig::registration, &RegistrationConfig::max_degraded_share, 0, 1)},
+    {"registration.covariance_neighbors",
+     field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors, 3, 1000)},
+    {"registration.ndt_resolution",
+     field(&MappingConfig::registration, &RegistrationConfig::ndt_resolution, 1e-3, 100)},
+    {"registration.ndt_step_size", field(&MappingConfig::registration, &RegistrationConfig::ndt_step_size, 1e-4, 100)},
+    {"motion.max_speed", field(&MappingConfig::motion, &MotionConfig::max_speed, 1e-3, 1e4)},
+    {"motion.max_acceleration", field(&MappingConfig::motion, &MotionConfig::max_acceleration, 1e-3, 1e4)},
+    {"motion.max_angular_rate_deg", field(&MappingConfig::motion, &MotionConfig::max_angular_rate_deg, 1e-3, 1e5)},
+    {"motion.prior_horizon", field(&MappingConfig::motion, &MotionConfig::prior_horizon, 1e-3, 1e4)},
+    {"keyframes.min_distance", field(&MappingConfig::keyframes, &KeyframeConfig::min_distance, 0, 1e4)},
+    {"keyframes.min_rotation_deg", field(&MappingConfig::keyframes, &KeyframeConfig::min_rotation_deg, 0, 360)},
+    {"loop_closure.enabled", field(&MappingConfig::loop_closure, &LoopClosureConfig::enabled)},
+    {"loop_closure.search_radius", field(&MappingConfig::loop_closure, &LoopClosureConfig::search_radius, 1e-3, 1e5)},
+    {"loop_closure.radius_per_travel",
+     field(&MappingConfig::loop_closure, &LoopClosureConfig::radius_per_travel, 0, 1)},
+    {"loop_closure.min_travel_gap", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_travel_gap, 0, 1e7)},
+    {"loop_closure.max_candidates", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_candidates, 0, 1000)},
+    {"loop_closure.submap_half_window",
+     field(&MappingConfig::loop_closure, &LoopClosureConfig::submap_half_window, 0, 1000)},
+    {"loop_closure.max_fitness", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_fitness, 1e-9, 1e4)},
+    {"loop_closure.min_inlier_ratio", field(&MappingConfig::loop_closure, &LoopClosureConfig::min_inlier_ratio, 0, 1)},
+    {"loop_closure.max_offset", field(&MappingConfig::loop_closure, &LoopClosureConfig::max_offset, 1e-3, 1e5)},
+    {"loop_closure.max_source_points",
+     field(&MappingConfig::loop_closure, &LoopClosureConfig::max_source_points, 10, 1e7)},
+    {"loop_closure.min_target_points",
+     field(&MappingConfig::loop_closure, &LoopClosureConfig::min_target_points, 1, 1e7)},
+    {"loop_closure.every_keyframes", field(&MappingConfig::loop_closure, &LoopClosureConfig::every_keyframes, 1, 1e6)},
+    {"loop_closure.reject_outliers", field(&MappingConfig::loop_closure, &LoopClosureConfig::reject_outliers)},
+    {"loop_closure.recheck_after_optimise",
+     field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_after_optimise)},
+    {"loop_closure.recheck_passes", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_passes, 1, 100)},
+    {"loop_closure.recheck_margin", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_margin, 0, 1e5)},
+    {"variance.translation_scale", field(&MappingConfig::variance, &VarianceConfig::translation_scale, 1e-9, 1e9)},
+    {"variance.min_translation_variance",
+     field(&MappingConfig::variance, &VarianceConfig::min_translation_variance, 1e-12, 1e6)},
+    {"variance.rotation_per_translation",
+     field(&MappingConfig::variance, &VarianceConfig::rotation_per_translation, 1e-9, 1e9)},
+    {"variance.loop_variance_factor",
+     field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor, 1e-6, 1e6)},
+    {"variance.degraded_fitness", field(&MappingConfig::variance, &VarianceConfig::degraded_fitness, 1e-9, 1e6)},
+    {"backend.mode", enumField(&MappingConfig::backend, &BackendConfig::mode, &parseMode, &::barymap::toString)},
+    {"backend.linear_solver",
+     enumField(&MappingConfig::backend, &BackendConfig::linear_solver, &parseLinearSolverType, &::barymap::toString)},
+    {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations, 0, 1000)},
+    {"backend.frame_prior_rounds", field(&MappingConfig::backend, &BackendConfig::frame_prior_rounds, 1, 1000)},
+    {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap, 1e-6, 1e6)},
+    {"gnss.lever_x", field(&MappingConfig::gnss, &GnssConfig::lever_x, -1e3, 1e3)},
+    {"gnss.lever_y", field(&MappingConfig::gnss, &GnssConfig::lever_y, -1e3, 1e3)},
+    {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z, -1e3, 1e3)},
+    {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size, 1e-3, 100)},
+    {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size, 16, 4096)},
+    {"map.format",
+     Field{[](MappingConfig& c, const YAML::Node& n) { c.map.format = parseMapFormats(n.as<std::string>()); },
+           [](const MappingConfig& c) { return toString(c.map.format); }}},
+    {"scale.chunk_scans", field(&MappingConfig::scale, &ScaleConfig::chunk_scans, 0, 1e9)},
+    {"scale.chunk_overlap", field(&MappingConfig::scale, &ScaleConfig::chunk_overlap, 1, 1e6)},
+    {"scale.workers", field(&MappingConfig::scale, &ScaleConfig::workers, 0, 1024)},
+    {"scale.spill_map_clouds", field(&MappingConfig::scale, &ScaleConfig::spill_map_clouds)},
+    {"scale.spill_registration_clouds", field(&MappingConfig::scale, &ScaleConfig::spill_registration_clouds)},
+};
 
 const Field* find(const std::string& key) {
-  for (const auto& [k, f] : fields())
+  for (const auto& [k, f] : kFields)
     if (k == key) return &f;
   return nullptr;
 }
@@ -182,7 +175,7 @@ void setKey(MappingConfig& c, const std::string& key, const YAML::Node& value, c
   const Field* f = find(key);
   if (!f) {
     std::vector<std::string> keys;
-    for (const auto& entry : fields()) keys.push_back(entry.first);
+    for (const auto& entry : kFields) keys.push_back(entry.first);
     throw std::invalid_argument(where + "unknown configuration key '" + key + "'" + io::suggestion(key, keys));
   }
   if (!value.IsScalar()) throw std::invalid_argument(where + "configuration key '" + key + "' needs a single value");
@@ -323,7 +316,7 @@ void applyOverride(MappingConfig& config, const std::string& assignment) {
 }
 
 void validate(const MappingConfig& c) {
-  for (const auto& [key, f] : fields()) {
+  for (const auto& [key, f] : kFields) {
     const std::string problem = f.problem(c);
     if (!problem.empty()) throw std::invalid_argument("configuration key '" + key + "' " + problem);
   }
@@ -345,7 +338,7 @@ void validate(const MappingConfig& c) {
 std::string toYaml(const MappingConfig& c) {
   std::ostringstream os;
   std::string section;
-  for (const auto& [key, f] : fields()) {
+  for (const auto& [key, f] : kFields) {
     const auto dot = key.find('.');
     const std::string s = key.substr(0, dot);
     if (s != section) os << s << ":\n", section = s;

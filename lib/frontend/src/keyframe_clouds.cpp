@@ -6,7 +6,7 @@
 namespace barymap::frontend {
 
 void KeyframeClouds::spill() {
-  if (!spill_) spill_ = std::make_shared<detail::SpillFile>("scale.spill_map_clouds");
+  if (!spill_) spill_ = std::make_shared<SpillFile>("scale.spill_map_clouds");
 }
 
 void KeyframeClouds::push_back(const Cloud::Ptr& cloud) {

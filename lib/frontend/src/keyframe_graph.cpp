@@ -23,7 +23,7 @@ RegistrationCloud Keyframe::cloud() const {
   return c;
 }
 
-void Keyframe::spillCloud(const std::shared_ptr<detail::SpillFile>& file) {
+void Keyframe::spillCloud(const std::shared_ptr<SpillFile>& file) {
   if (!registration_cloud.points) return;
   // Points and covariances as they are in memory (PointT is a padded POD): read back bit for bit.
   const std::uint64_t n = registration_cloud.points->size();

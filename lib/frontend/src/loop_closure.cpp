@@ -4,11 +4,10 @@
 #include <barymap/backend/timing.hpp>
 #include <barymap/frontend/registration.hpp>
 
+#include "parallel.hpp"
+
 #include <algorithm>
-#include <atomic>
 #include <cstdio>
-#include <exception>
-#include <thread>
 
 namespace barymap::frontend {
 
@@ -19,8 +18,12 @@ constexpr double kCorrectionReach = 250.0;
 }  // namespace
 
 LoopCloser::LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig& registration,
-                       const VarianceConfig& variance)
-    : config_(loops), registration_(registration), variance_(variance), index_(loops.search_radius) {}
+                       const VarianceConfig& variance, int threads)
+    : config_(loops),
+      registration_(registration),
+      variance_(variance),
+      threads_(threads),
+      index_(loops.search_radius) {}
 
 void LoopCloser::addKeyframe(int k, const Keyframe& keyframe) {
   if (!index_stale_) index_.insert(k, keyframe.T_world.translation(), keyframe.travelled, keyframe.drive);
@@ -88,12 +91,17 @@ bool LoopCloser::commit(const Plan& plan, const std::vector<Verdict>& verdicts, 
 bool LoopCloser::search(int q, const std::vector<Keyframe>& keyframes, bool online,
                         std::vector<LoopAttempt>& attempts) {
   const size_t before = loops_.size();
-  searchInOrder({q}, keyframes, online, true, 1, attempts);
+  runSearches({q}, keyframes, online, true, 1, attempts);  // beside the tracking: one worker
   return loops_.size() > before;
 }
 
 size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes, bool online,
-                                 bool stop_at_loop, int threads, std::vector<LoopAttempt>& attempts) {
+                                 bool stop_at_loop, std::vector<LoopAttempt>& attempts) {
+  return runSearches(queries, keyframes, online, stop_at_loop, threads_, attempts);
+}
+
+size_t LoopCloser::runSearches(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes, bool online,
+                               bool stop_at_loop, int workers, std::vector<LoopAttempt>& attempts) {
   Stopwatch watch;
   refreshIndex(keyframes);
   std::vector<Plan> plans;
@@ -104,31 +112,15 @@ size_t LoopCloser::searchInOrder(const std::vector<int>& queries, const std::vec
   }
   std::vector<std::vector<Verdict>> verdicts(plans.size());
   for (size_t i = 0; i < plans.size(); ++i) verdicts[i].resize(plans[i].candidates.size());
-  std::atomic<size_t> next{0};
-  const int workers = std::max(1, std::min<int>(threads, static_cast<int>(jobs.size())));
-  const int registration_threads = workers == 1 ? registration_threads_ : 1;
-  std::vector<std::exception_ptr> errors(jobs.size());  // rethrown here, not lost in a helper
-  const auto work = [&]() {
-    for (size_t j = next++; j < jobs.size(); j = next++) {
-      const Plan& p = plans[jobs[j].first];
-      const auto& [distance, k] = p.candidates[jobs[j].second];
-      try {
-        verdicts[jobs[j].first][jobs[j].second] =
-            verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1,
-                   registration_threads);
-      } catch (...) {
-        errors[j] = std::current_exception();
-      }
-    }
-  };
-  {
-    std::vector<std::thread> helpers;
-    for (int t = 1; t < workers; ++t) helpers.emplace_back(work);
-    work();
-    for (std::thread& t : helpers) t.join();
-  }
-  for (const std::exception_ptr& e : errors)
-    if (e) std::rethrow_exception(e);
+  // Verified on `workers` threads, each registration on the helper too when alone.
+  const int registration_threads = std::min<size_t>(workers, jobs.size()) <= 1 ? threads_ : 1;
+  detail::parallelFor(jobs.size(), workers, [&](size_t j) {
+    const Plan& p = plans[jobs[j].first];
+    const auto& [distance, k] = p.candidates[jobs[j].second];
+    verdicts[jobs[j].first][jobs[j].second] =
+        verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1,
+               registration_threads);
+  });
   size_t done = 0;
   for (; done < plans.size(); ++done) {
     const bool accepted = commit(plans[done], verdicts[done], online, keyframes[plans[done].q], attempts);
@@ -176,8 +168,7 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
     attempt.reason = "target submap too small";
     return verdict;
   }
-  Registration registration(registration_);
-  registration.setThreads(threads);
+  Registration registration(registration_, threads);
   registration.setTarget(target);
   // From the query's estimate. Beyond the fixed radius (drift) the wide stage comes first, and a
   // second start at the candidate's own pose must land on the same pose: along a road with

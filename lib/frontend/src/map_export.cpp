@@ -23,7 +23,7 @@ Cloud::Ptr assembleMap(const MappingResult& result, double voxel_size) {
   // Keyframe by keyframe into one grid: the merged points are never held at once.
   VoxelAccumulator grid(voxel_size);
   for (size_t k = 0; k < result.keyframe_scans.size(); ++k)
-    grid.add(*result.keyframe_map_clouds[k], result.T_world_scan[static_cast<size_t>(result.keyframe_scans[k])]);
+    grid.add(*result.keyframe_map_clouds[k], result.scans[static_cast<size_t>(result.keyframe_scans[k])].T_world);
   return grid.cloud();
 }
 
@@ -43,7 +43,8 @@ void drawLine(io::RgbImage& img, double x0, double y0, double x1, double y1, std
 
 void writePreview(const std::string& path, const MappingResult& result, const Cloud& map, int size) {
   double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
-  for (const auto& T : result.T_world_scan) {
+  for (const ScanRecord& scan : result.scans) {
+    const Eigen::Isometry3d& T = scan.T_world;
     xmin = std::min(xmin, T.translation().x()), xmax = std::max(xmax, T.translation().x());
     ymin = std::min(ymin, T.translation().y()), ymax = std::max(ymax, T.translation().y());
   }
@@ -65,18 +66,18 @@ void writePreview(const std::string& path, const MappingResult& result, const Cl
       const auto v = static_cast<std::uint8_t>(d ? std::min(255.0, 60.0 + 40.0 * std::log1p(d)) : 0);
       img.set(x, y, v, v, v);
     }
-  for (size_t k = 1; k < result.T_world_scan.size(); ++k) {
-    const auto& a = result.T_world_scan[k - 1].translation();
-    const auto& b = result.T_world_scan[k].translation();
+  for (size_t k = 1; k < result.scans.size(); ++k) {
+    const auto& a = result.scans[k - 1].T_world.translation();
+    const auto& b = result.scans[k].T_world.translation();
     drawLine(img, px(a.x()), py(a.y()), px(b.x()), py(b.y()), 230, 40, 40, 2);
   }
   for (const LoopAttempt& l : result.loops) {
     if (!l.accepted) continue;
-    const auto& a = result.T_world_scan[static_cast<size_t>(l.query_scan)].translation();
-    const auto& b = result.T_world_scan[static_cast<size_t>(l.candidate_scan)].translation();
+    const auto& a = result.scans[static_cast<size_t>(l.query_scan)].T_world.translation();
+    const auto& b = result.scans[static_cast<size_t>(l.candidate_scan)].T_world.translation();
     drawLine(img, px(a.x()), py(a.y()), px(b.x()), py(b.y()), 40, 230, 40, 3);
   }
-  const auto& s = result.T_world_scan.front().translation();
+  const auto& s = result.scans.front().T_world.translation();
   for (int r = -5; r <= 5; ++r)
     for (int t = -5; t <= 5; ++t)
       if (r * r + t * t <= 25) img.set(static_cast<int>(px(s.x())) + r, static_cast<int>(py(s.y())) + t, 60, 120, 255);
@@ -138,14 +139,14 @@ void writeTrajectoryUtm(const std::string& path, const MappingResult& result, co
   io::writeFileAtomically(path, [&](std::ostream& os) {
     os << "scan,time,zone,hemisphere,easting,northing,alt\n";
     char row[200];
-    for (size_t k = 0; k < result.T_world_scan.size(); ++k) {
-      const Eigen::Vector3d enu = result.T_world_scan[k].translation();
+    for (size_t k = 0; k < result.scans.size(); ++k) {
+      const Eigen::Vector3d enu = result.scans[k].T_world.translation();
       int z;
       bool nh;
       double e, n, lat, lon, alt;
       georef.toUtm(enu, z, nh, e, n, zone);
       georef.toGeodetic(enu, lat, lon, alt);
-      std::snprintf(row, sizeof row, "%zu,%.6f,%d,%s,%.4f,%.4f,%.4f\n", k, result.scans[k].time, zone,
+      std::snprintf(row, sizeof row, "%zu,%.6f,%d,%s,%.4f,%.4f,%.4f\n", k, result.scans[k].file.time, zone,
                     north ? "N" : "S", e, n, alt);
       os << row;
     }
@@ -178,10 +179,11 @@ MapOutputs writeMappingOutputs(const std::string& out_dir, const MappingResult& 
     writeMapLas((dir / "map.las").string(), map, georef, out);
     out.files.push_back("map.las");
   }
-  io::writeTrajectoryKitti((dir / "poses_kitti.txt").string(), result.T_world_scan);
+  const std::vector<Eigen::Isometry3d> poses = result.poses();
+  io::writeTrajectoryKitti((dir / "poses_kitti.txt").string(), poses);
   std::vector<double> stamps;
-  for (const ScanFile& s : result.scans) stamps.push_back(s.time);
-  io::writeTrajectoryTum((dir / "trajectory_tum.txt").string(), stamps, result.T_world_scan);
+  for (const ScanRecord& s : result.scans) stamps.push_back(s.file.time);
+  io::writeTrajectoryTum((dir / "trajectory_tum.txt").string(), stamps, poses);
   io::writeGraph((dir / "graph.g2o").string(), result.graph, io::GraphFormat::G2o);
   writePreview((dir / "preview.png").string(), result, map, config.map.preview_size);
   out.files.insert(out.files.end(), {"poses_kitti.txt", "trajectory_tum.txt", "graph.g2o", "preview.png"});
@@ -190,166 +192,6 @@ MapOutputs writeMappingOutputs(const std::string& out_dir, const MappingResult& 
     out.files.push_back("trajectory_utm.csv");
   }
   return out;
-}
-
-namespace {
-io::Json stringArray(const std::vector<std::string>& items) {
-  io::Json a = io::Json::array();
-  for (const std::string& item : items) a.push(item);
-  return a;
-}
-}  // namespace
-
-MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share) {
-  MappingStatus status;
-  int registered = 0, degraded = 0;
-  const auto weak = [&](size_t k) {
-    return r.degraded[k] || (k < r.registrations.size() && r.registrations[k].degenerate);
-  };
-  for (size_t k = 0; k < r.degraded.size(); ++k) {
-    if (r.skipped[k]) continue;
-    ++registered;
-    if (!weak(k)) continue;
-    ++degraded;
-    if (r.degraded[k])
-      ++status.unregistered;
-    else if (r.registrations[k].ambiguous)
-      ++status.ambiguous;  // weak(k): k has a registration
-    else if (r.registrations[k].speed_jump)
-      ++status.speed_jumps;
-    else
-      ++status.open_direction;
-  }
-  status.skipped_inputs =
-      static_cast<int>(std::count(r.skipped.begin(), r.skipped.end(), true) + r.skipped_entries.size());
-  status.partial = status.skipped_inputs > 0;
-  status.degraded_scans = degraded;
-  status.degraded_share = registered ? static_cast<double>(degraded) / registered : 0.0;
-  status.degraded = status.degraded_share > max_degraded_share;
-  // Consecutive degraded scans as "a-b" (or "a"), in input order.
-  for (size_t k = 0; k < r.degraded.size(); ++k) {
-    if (!weak(k)) continue;
-    size_t e = k;
-    while (e + 1 < r.degraded.size() && (weak(e + 1) || r.skipped[e + 1])) ++e;
-    while (e > k && !weak(e)) --e;
-    status.ranges.push_back(e == k ? std::to_string(k) : std::to_string(k) + "-" + std::to_string(e));
-    k = e;
-  }
-  return status;
-}
-
-const char* toString(const MappingStatus& status) {
-  return status.degraded ? "degraded" : status.partial ? "partial" : "ok";
-}
-
-io::Json mappingReport(const MappingResult& r, double max_degraded_share) {
-  io::Json j = io::Json::object();
-  int skipped = 0, degraded = 0, accepted = 0;
-  for (bool s : r.skipped) skipped += s;
-  for (bool d : r.degraded) degraded += d;
-  for (const LoopAttempt& l : r.loops) accepted += l.accepted;
-  j["scans"] = static_cast<std::int64_t>(r.scans.size());
-  j["skipped"] = skipped;
-  io::Json& files = j["skipped_files"];
-  files = io::Json::array();
-  for (size_t k = 0; k < r.scans.size(); ++k) {
-    if (!r.skipped[k]) continue;
-    io::Json f;
-    f["file"] = r.scans[k].name;
-    f["reason"] = r.skip_reasons[k];
-    f["pose"] = "interpolated";
-    files.push(f);
-  }
-  for (const auto& [name, why] : r.skipped_entries) {
-    io::Json f;
-    f["file"] = name;
-    f["reason"] = why;
-    f["pose"] = "none (not a readable file)";
-    files.push(f);
-  }
-  j["skipped_entries"] = static_cast<std::int64_t>(r.skipped_entries.size());
-  j["keyframes"] = static_cast<std::int64_t>(r.keyframe_scans.size());
-  j["degraded_registrations"] = degraded;
-  j["deskewed_scans"] = r.deskewed_scans;
-  j["chunks"] = r.chunks;
-  j["chunk_workers"] = r.chunk_workers;
-  if (!r.drives.empty()) {
-    io::Json& drives = j["drives"];
-    drives = io::Json::array();
-    for (const DriveSpan& d : r.drives) {
-      io::Json e;
-      e["input"] = d.input;
-      e["first_scan"] = d.first_scan;
-      e["scans"] = d.scans;
-      e["keyframes"] = d.keyframes;
-      e["placed_by"] = d.placed_by;
-      e["loops_to_other_drives"] = d.loops_to_others;
-      drives.push(e);
-    }
-  }
-  int degenerate = 0;
-  for (const OdometryStep& step : r.registrations) degenerate += step.degenerate;
-  j["degenerate_registrations"] = degenerate;
-  const MappingStatus status = mappingStatus(r, max_degraded_share);
-  j["status"] = toString(status);
-  j["degraded_share"] = status.degraded_share;
-  j["degraded_scan_ranges"] = stringArray(status.ranges);
-  io::Json& causes = j["degraded_causes"];
-  causes["no_start_registered"] = status.unregistered;
-  causes["two_places_alike"] = status.ambiguous;
-  causes["speed_jumped_and_back"] = status.speed_jumps;
-  causes["a_direction_open"] = status.open_direction;
-  io::Json& per_scan = j["registrations"];
-  per_scan = io::Json::array();
-  for (size_t k = 0; k < r.registrations.size(); ++k) {
-    if (r.skipped[k]) continue;
-    const OdometryStep& step = r.registrations[k];
-    io::Json e;
-    e["scan"] = static_cast<std::int64_t>(k);
-    e["decided_by"] = toString(step.decision);
-    e["fitness"] = step.fitness;
-    e["inlier_ratio"] = step.inlier_ratio;
-    e["prior_radius"] = step.prior_radius;
-    e["weakest_constraint"] = step.weakest_constraint;
-    e["degenerate"] = step.degenerate;
-    e["ambiguous"] = step.ambiguous;
-    e["speed_jump"] = step.speed_jump;
-    e["starts"] = step.starts;
-    per_scan.push(e);
-  }
-  io::Json& loops = j["loops"];
-  loops["tried"] = static_cast<std::int64_t>(r.loops.size());
-  loops["accepted"] = accepted;
-  loops["rejected"] = static_cast<std::int64_t>(r.loops.size()) - accepted;
-  io::Json& attempts = loops["attempts"];
-  attempts = io::Json::array();
-  for (const LoopAttempt& l : r.loops) {
-    io::Json a;
-    a["query_scan"] = l.query_scan;
-    a["candidate_scan"] = l.candidate_scan;
-    a["distance"] = l.distance;
-    a["fitness"] = l.fitness;
-    a["inlier_ratio"] = l.inlier_ratio;
-    a["offset"] = l.offset;
-    a["accepted"] = l.accepted;
-    if (!l.accepted) a["reason"] = l.reason;
-    attempts.push(a);
-  }
-  j["backend_solves"] = r.solves;
-  j["loops_rejected_as_outliers"] = static_cast<std::int64_t>(r.outlier_loop_reasons.size());
-  j["gnss_fixes_matched"] = r.gnss_matched;
-  j["gnss_fixes_unmatched"] = r.gnss_unmatched;
-  j["gnss_unmatched"] = stringArray(r.gnss_unmatched_reasons);
-  j["loops_rejected"] = stringArray(r.outlier_loop_reasons);
-  j["world_frame"] = r.gnss_used ? "ENU (see georef.yaml)" : "first scan";
-  if (r.solves > 0) {
-    j["last_solve"] = io::solveReport(r.graph, r.solve_options, r.last_solve);
-  }
-  io::Json& stages = j["stage_seconds"];
-  stages = io::Json::object();
-  for (const auto& [name, seconds] : r.stage_seconds) stages[name] = seconds;
-  j["warnings"] = stringArray(r.warnings);
-  return j;
 }
 
 }  // namespace barymap::frontend

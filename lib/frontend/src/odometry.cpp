@@ -58,8 +58,9 @@ const char* toString(StepDecision decision) {
   return "scan";
 }
 
-Odometry::Odometry(const RegistrationConfig& registration, const MotionConfig& motion, const VarianceConfig& variance)
-    : config_(registration), motion_(motion), variance_(variance), registration_(registration) {}
+Odometry::Odometry(const RegistrationConfig& registration, const MotionConfig& motion, const VarianceConfig& variance,
+                   int threads)
+    : config_(registration), motion_(motion), variance_(variance), registration_(registration, threads) {}
 
 void Odometry::ensureSubmap(const std::vector<Keyframe>& keyframes) {
   if (!submap_dirty_) return;

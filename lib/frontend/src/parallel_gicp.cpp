@@ -1,7 +1,7 @@
 // Front end: PCL's GICP with its per-point work on two threads (see parallel_gicp.hpp).
 #include "parallel_gicp.hpp"
 
-#include <barymap/backend/cores.hpp>
+#include "parallel.hpp"
 
 #include <pcl/common/transforms.h>
 #include <pcl/registration/bfgs.h>
@@ -15,7 +15,7 @@ namespace barymap::frontend::detail {
 void forHalves(bool two, std::size_t n, const std::function<void(std::size_t begin, std::size_t end)>& part) {
   // Below a few hundred points handing half to the helper costs more than it saves.
   constexpr std::size_t kMinShared = 256;
-  runInTwo(two && n >= kMinShared, [&](int half) { half == 0 ? part(0, n / 2) : part(n / 2, n); });
+  detail::runHalves(two && n >= kMinShared, [&](int half) { half == 0 ? part(0, n / 2) : part(n / 2, n); });
 }
 
 // The GICP cost (Segal et al., eq. 2), the mean of d^T M d over the correspondences with M the

@@ -12,7 +12,7 @@
 namespace barymap::frontend::detail {
 
 // Runs part(begin, end) over the first and the second half of [0, n), the second on the helper
-// thread when `two` and n is large enough to be worth the hand-over (barymap::runInTwo).
+// thread when `two` and n is large enough to be worth the hand-over (detail::runHalves).
 void forHalves(bool two, std::size_t n, const std::function<void(std::size_t begin, std::size_t end)>& part);
 
 // pcl::GeneralizedIterativeClosestPoint, the same iterations and BFGS in the same arithmetic, but

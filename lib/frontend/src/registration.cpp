@@ -188,19 +188,16 @@ struct Registration::Impl {
   }
 };
 
-Registration::Registration(const RegistrationConfig& config) : impl_(new Impl) {
+Registration::Registration(const RegistrationConfig& config, int threads) : impl_(new Impl) {
   impl_->config = config;
+  impl_->two_threads = threads > 1;
+  impl_->gicp.setTwoThreads(impl_->two_threads);
   impl_->gicp.setCorrespondenceRandomness(config.covariance_neighbors);
   impl_->ndt.setResolution(static_cast<float>(config.ndt_resolution));
   impl_->ndt.setStepSize(config.ndt_step_size);
 }
 
 Registration::~Registration() = default;
-
-void Registration::setThreads(int threads) {
-  impl_->two_threads = threads > 1;
-  impl_->gicp.setTwoThreads(impl_->two_threads);
-}
 
 void Registration::setTarget(const RegistrationCloud& target_cloud) {
   if (!target_cloud.points || target_cloud.points->size() < 10)

@@ -10,7 +10,7 @@
 #include <stdexcept>
 #include <utility>
 
-namespace barymap::frontend::detail {
+namespace barymap::frontend {
 
 SpillFile::SpillFile(std::string setting) : setting_(std::move(setting)) {
   const char* dir = std::getenv("TMPDIR");
@@ -51,4 +51,4 @@ void SpillFile::read(void* data, std::uint64_t bytes, std::uint64_t at) const {
   }
 }
 
-}  // namespace barymap::frontend::detail
+}  // namespace barymap::frontend

@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <string>
 
-namespace barymap::frontend::detail {
+namespace barymap::frontend {
 
 // Appended to by one thread, read at any offset by any thread (pread/pwrite keep no shared
 // position). In $TMPDIR, else /tmp.
@@ -27,4 +27,4 @@ class SpillFile {
   std::uint64_t end_ = 0;
 };
 
-}  // namespace barymap::frontend::detail
+}  // namespace barymap::frontend

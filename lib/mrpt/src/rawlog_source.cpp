@@ -258,7 +258,7 @@ void writeSimpleMap(const std::string& path, const frontend::MappingResult& resu
   for (size_t k = 0; k < result.keyframe_scans.size(); ++k) {
     const auto scan = static_cast<size_t>(result.keyframe_scans[k]);
     auto pose = std::make_shared<::mrpt::poses::CPose3DPDFGaussian>();
-    pose->mean = toMrpt(result.T_world_scan[scan]);
+    pose->mean = toMrpt(result.scans[scan].T_world);
     pose->cov.setZero();  // the back end gives no marginal covariances
     auto obs = ::mrpt::obs::CObservationPointCloud::Create();
     auto points = ::mrpt::maps::CPointsMapXYZI::Create();
@@ -271,7 +271,7 @@ void writeSimpleMap(const std::string& path, const frontend::MappingResult& resu
     }
     obs->pointcloud = points;
     obs->sensorLabel = "barymap";
-    obs->timestamp = ::mrpt::Clock::fromDouble(result.scans[scan].time);
+    obs->timestamp = ::mrpt::Clock::fromDouble(result.scans[scan].file.time);
     auto frame = ::mrpt::obs::CSensoryFrame::Create();
     frame->insert(obs);
     map.insert(pose, frame);

@@ -146,9 +146,10 @@ struct ScaleConfig {
   int chunk_scans = 0;                    // scans per chunk; 0: one pass over the whole sequence
   int chunk_overlap = 10;                 // scans before a chunk that its odometry runs over first
                                           // (velocity and submap), not kept
-  int workers = 0;                        // chunks tracked at once; 0: the available cores; 1:
-                                          // registration and loop search on the tracking thread
-                                          // only (the same result; scans are still read ahead)
+  int workers = 0;                        // threads: chunks tracked at once, loop registrations,
+                                          // GICP's halves, the back end's helper; 0: the available
+                                          // cores; 1: all on the tracking thread (the same result;
+                                          // scans are still read ahead)
   bool spill_map_clouds = true;           // keyframe map clouds wait in a temporary file, not in memory
   bool spill_registration_clouds = true;  // so do the registration clouds of keyframes behind the
                                           // odometry's submap (read back for loop closure)

@@ -16,11 +16,6 @@
 
 namespace barymap::frontend {
 
-// The scan ranges [own, end) a chunked run (scale.chunk_scans > 0) cuts `n` scans into: chunks
-// of chunk_scans, a short remainder (under half a chunk) joined to the last. The fragments of
-// these ranges merge to that run's result.
-std::vector<std::pair<int, int>> chunkRanges(int n, const ScaleConfig& scale);
-
 // Tracks the scans [own, end) of `source` (its odometry starting scale.chunk_overlap scans
 // before `own` and running on to a keyframe at the first readable scan at or after `end`) and
 // writes the fragment to `dir`: staged, then moved in with the manifest last, so a fragment

@@ -12,9 +12,8 @@
 
 namespace barymap::frontend {
 
-namespace detail {
+// The temporary file spilled clouds wait in (scale.spill_*): opaque here, defined by the library.
 class SpillFile;
-}
 
 class KeyframeClouds {
  public:
@@ -30,12 +29,12 @@ class KeyframeClouds {
 
  private:
   struct Entry {
-    Cloud::Ptr cloud;                         // in memory, or null when spilled
-    std::shared_ptr<detail::SpillFile> file;  // where it was spilled
+    Cloud::Ptr cloud;                 // in memory, or null when spilled
+    std::shared_ptr<SpillFile> file;  // where it was spilled
     std::uint64_t offset = 0, points = 0;
   };
   std::vector<Entry> entries_;
-  std::shared_ptr<detail::SpillFile> spill_;
+  std::shared_ptr<SpillFile> spill_;
 };
 
 }  // namespace barymap::frontend

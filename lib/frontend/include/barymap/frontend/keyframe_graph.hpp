@@ -15,9 +15,8 @@
 
 namespace barymap::frontend {
 
-namespace detail {
+// The temporary file spilled clouds wait in (scale.spill_*): opaque here, defined by the library.
 class SpillFile;
-}
 
 struct Keyframe {
   int scan = 0;  // index of its scan in the input
@@ -28,14 +27,14 @@ struct Keyframe {
   int drive = 0;                         // the recording it is from (a merge of several drives); travelled is within it
 
   // Where the registration cloud waits once spilled (scale.spill_registration_clouds).
-  std::shared_ptr<const detail::SpillFile> spill_file = nullptr;
+  std::shared_ptr<const SpillFile> spill_file = nullptr;
   std::uint64_t spill_offset = 0, spill_points = 0;
 
   // The registration cloud: in memory, or read back bit for bit (thread safe; throws
   // std::runtime_error if it cannot be).
   RegistrationCloud cloud() const;
   // Moves the registration cloud to the end of `file` (once; a spilled one stays where it is).
-  void spillCloud(const std::shared_ptr<detail::SpillFile>& file);
+  void spillCloud(const std::shared_ptr<SpillFile>& file);
 };
 
 // An edge between keyframes kf_a and kf_b (indices into the keyframe list).

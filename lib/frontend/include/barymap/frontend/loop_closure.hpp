@@ -32,24 +32,24 @@ struct LoopAttempt {
 
 class LoopCloser {
  public:
-  LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig& registration, const VarianceConfig& variance);
+  // `threads`: registrations verified at once in searchInOrder; one verified alone shares its
+  // per-point work with the helper thread when it is more than 1 (the result is the same).
+  LoopCloser(const LoopClosureConfig& loops, const RegistrationConfig& registration, const VarianceConfig& variance,
+             int threads = 1);
 
   // Keyframe k was appended to the keyframe list.
   void addKeyframe(int k, const Keyframe& keyframe);
-  // Registrations verified one at a time share their per-point work with the helper thread when
-  // this is more than 1 (Registration::setThreads; the result is the same).
-  void setRegistrationThreads(int threads) { registration_threads_ = threads; }
   // The keyframes moved (a back-end solve): the index is rebuilt before the next search.
   void keyframesMoved() { index_stale_ = true; }
   // Tries the candidates of keyframe q (every loop_closure.every_keyframes-th only), each pair
   // once, appending every attempt. `online`: q's estimate may have drifted, so the full radius;
   // otherwise (optimised poses) only as far as a loop may be long. True when one was accepted.
   bool search(int q, const std::vector<Keyframe>& keyframes, bool online, std::vector<LoopAttempt>& attempts);
-  // The same for queries[0..], in order, their registrations on `threads` threads. With
+  // The same for queries[0..], in order, their registrations on the threads. With
   // `stop_at_loop` it stops after the first query with an accepted loop (the caller solves before
   // the next), so the result is the one search() by search() gives. Returns the queries done.
   size_t searchInOrder(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes, bool online,
-                       bool stop_at_loop, int threads, std::vector<LoopAttempt>& attempts);
+                       bool stop_at_loop, std::vector<LoopAttempt>& attempts);
 
   const std::vector<KeyframeEdge>& loops() const { return loops_; }
   double seconds() const { return seconds_; }
@@ -65,6 +65,8 @@ class LoopCloser {
     LoopAttempt attempt;
     KeyframeEdge edge;  // when accepted
   };
+  size_t runSearches(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes, bool online,
+                     bool stop_at_loop, int workers, std::vector<LoopAttempt>& attempts);
   void refreshIndex(const std::vector<Keyframe>& keyframes);
   Plan plan(int q, const std::vector<Keyframe>& keyframes, bool online) const;
   // `last`: the newest keyframe the search may know of (q online; later keyframes, as in a
@@ -80,7 +82,7 @@ class LoopCloser {
     double travelled;  // of its query
   };
   std::optional<LastLoop> last_loop_;
-  int registration_threads_ = 1;
+  int threads_ = 1;
   double maxOffset(const std::vector<Keyframe>& keyframes, int last) const;  // loop_closure.max_offset, or more
   std::map<int, double> last_loop_travelled_;  // per drive, of the query of its last accepted loop
   std::map<int, int> drive_first_;             // per drive, its first keyframe

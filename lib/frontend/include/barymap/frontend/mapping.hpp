@@ -32,15 +32,25 @@ struct DriveSpan {
   int loops_to_others = 0;  // accepted loops to keyframes of other drives
 };
 
+// What the run decided for one input scan.
+struct ScanRecord {
+  ScanFile file;                                              // path, name, time
+  OdometryStep step;                                          // how the odometry placed it (step.degraded:
+                                                              // by the motion prior), fitness, starts
+  Eigen::Isometry3d T_world = Eigen::Isometry3d::Identity();  // its optimised pose
+  bool skipped = false;                                       // unreadable: its pose is interpolated
+  std::string skip_reason;
+  int keyframe = -1;  // its keyframe's index, when it is one
+
+  // Registered, but not to be trusted as it is: degraded, or degenerate along a direction.
+  bool weak() const { return !skipped && (step.degraded || step.degenerate); }
+};
+
 struct MappingResult {
-  std::vector<ScanFile> scans;                  // every input scan, in order
-  std::vector<Eigen::Isometry3d> T_world_scan;  // one per input scan, world = first scan's frame
-  std::vector<bool> skipped;                    // unreadable scans (their pose is interpolated)
-  std::vector<std::string> skip_reasons;
+  std::vector<ScanRecord> scans;                                     // every input scan, in order
   std::vector<std::pair<std::string, std::string>> skipped_entries;  // folder entries with a scan's
-                                                                     // name that are no file (looping, dangling links)
-  std::vector<bool> degraded;                                        // registration gated or failed: motion guess used
-  std::vector<OdometryStep> registrations;                           // per scan: how its pose was decided, fitness
+                                                                     // name that are no file (looping,
+                                                                     // dangling links)
   std::vector<int> keyframe_scans;                                   // scan index of each keyframe
   PoseGraph graph;                                                   // vertex ids = keyframe scan indices
   std::vector<LoopAttempt> loops;
@@ -58,7 +68,14 @@ struct MappingResult {
   std::vector<DriveSpan> drives;                    // a merge of several drives (else empty)
   std::map<std::string, double> stage_seconds;
   std::vector<std::string> warnings;
+
+  // The optimised poses, one per input scan (world = the first scan's frame, or ENU).
+  std::vector<Eigen::Isometry3d> poses() const;
+  int skippedScans() const;
 };
+
+// Records for `files`, nothing decided yet.
+std::vector<ScanRecord> scanRecords(const std::vector<ScanFile>& files);
 
 // progress(done, total) after each scan.
 using Progress = std::function<void(int, int)>;
@@ -70,5 +87,10 @@ MappingResult runMapping(const ScanSource& source, const MappingConfig& config, 
 // The scans of a folder (FolderScanSource with input.bin_fields).
 MappingResult runMapping(const std::string& scans_dir, const MappingConfig& config, const Progress& progress = {},
                          const std::vector<TimedFix>& fixes = {});
+
+// The scan ranges [own, end) a chunked run (scale.chunk_scans > 0) cuts `n` scans into: chunks
+// of chunk_scans, a short remainder (under half a chunk) joined to the last. The fragments of
+// these ranges (fragment.hpp) merge to that run's result.
+std::vector<std::pair<int, int>> chunkRanges(int n, const ScaleConfig& scale);
 
 }  // namespace barymap::frontend

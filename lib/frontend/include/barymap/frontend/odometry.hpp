@@ -56,14 +56,14 @@ struct OdometryStep {
 
 class Odometry {
  public:
-  Odometry(const RegistrationConfig& registration, const MotionConfig& motion, const VarianceConfig& variance);
+  // `threads`: those of its registration (Registration; the result is the same).
+  Odometry(const RegistrationConfig& registration, const MotionConfig& motion, const VarianceConfig& variance,
+           int threads = 1);
 
   // Tracks a scan taken at `time`. With no keyframe yet the scan defines the world frame
   // (identity); otherwise it is registered against the last registration.submap_keyframes of
   // `keyframes`.
   OdometryStep track(const RegistrationCloud& scan, double time, const std::vector<Keyframe>& keyframes);
-  // Registration's threads (Registration::setThreads; 1 by default, the result is the same).
-  void setThreads(int threads) { registration_.setThreads(threads); }
   // Keyframes were added or moved: the submap is rebuilt before the next registration.
   void submapChanged() { submap_dirty_ = true; }
   // The back end moved the trajectory: T_new_old maps the last pose's old world to the new one.

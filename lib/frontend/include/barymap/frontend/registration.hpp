@@ -46,14 +46,13 @@ struct RegistrationResult {
 // The target (and its search structure, covariances or normals) is set once and reused.
 class Registration {
  public:
-  explicit Registration(const RegistrationConfig& config);
+  // With `threads` more than one, GICP's per-point work and the fitness are shared with the
+  // process's helper thread; the results are the same to the bit.
+  explicit Registration(const RegistrationConfig& config, int threads = 1);
   ~Registration();
   Registration(const Registration&) = delete;
   Registration& operator=(const Registration&) = delete;
 
-  // With more than one, GICP's per-point work and the fitness are shared with the process's
-  // helper thread (1 by default); the results are the same to the bit.
-  void setThreads(int threads);
   void setTarget(const RegistrationCloud& target);
   // Coarse to fine over the configured correspondence distances (coarse, fine).
   RegistrationResult align(const RegistrationCloud& source, const Eigen::Isometry3d& guess_T_target_source);
