@@ -59,9 +59,10 @@ find_package(PCL 1.10 REQUIRED COMPONENTS common io filters kdtree search regist
 set(BARYMAP_PCL_LIBRARIES ${PCL_COMMON_LIBRARIES} ${PCL_FILTERS_LIBRARIES} ${PCL_KDTREE_LIBRARIES}
     ${PCL_SEARCH_LIBRARIES} ${PCL_REGISTRATION_LIBRARIES})
 
-# Warnings are PRIVATE to each of our targets, never pushed onto consumers.
+# Warnings are PRIVATE to each of our targets, never pushed onto consumers. Our own code uses no
+# deprecated name (the back end's old names are for other code, backend/old_names.hpp).
 add_library(barymap_warnings INTERFACE)
-target_compile_options(barymap_warnings INTERFACE -Wall -Wextra -Wpedantic)
+target_compile_options(barymap_warnings INTERFACE -Wall -Wextra -Wpedantic -Werror=deprecated-declarations)
 
 add_subdirectory(lib)
 add_subdirectory(app)

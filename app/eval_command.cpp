@@ -9,6 +9,8 @@
 
 namespace barymap::app {
 
+using namespace barymap::backend;
+
 namespace {
 const char* kHelp =
     "usage: barymap eval EST GT [--align se3|sim3|none]\n"

@@ -28,6 +28,8 @@
 
 namespace barymap::app {
 
+using namespace barymap::backend;
+
 namespace {
 const char* kHelp =
     "usage: barymap map SCANS_DIR|DRIVE.bag|DATASET.rawlog -o OUT_DIR [options]\n"

@@ -15,6 +15,8 @@
 
 namespace barymap::app {
 
+using namespace barymap::backend;
+
 namespace {
 const char* kHelp =
     "usage: barymap optimize IN -o OUT [options]\n"

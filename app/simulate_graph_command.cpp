@@ -12,6 +12,8 @@
 
 namespace barymap::app {
 
+using namespace barymap::backend;
+
 namespace {
 const char* kHelp =
     "usage: barymap simulate-graph OUT.g2o [options]\n"

@@ -51,7 +51,7 @@ TEST_F(Cli, OptimizeWritesGraphAndReportAndEvalMeasuresTheGain) {
   o.sigma_translation = 0.05;
   auto sim = barymap::sim::simulatePoseGraph(o);
   barymap::io::writeGraph(path("in.g2o"), sim.graph, barymap::io::GraphFormat::G2o);
-  barymap::PoseGraph truth = sim.graph;
+  barymap::backend::PoseGraph truth = sim.graph;
   truth.setPoses(sim.truth);
   barymap::io::writeGraph(path("truth.g2o"), truth, barymap::io::GraphFormat::G2o);
 
@@ -153,7 +153,7 @@ TEST_F(Cli, RejectOutliersKeepsAcceptedEdgesAndListsTheRest) {
   o.sigma_translation = 0.03;
   const auto sim = barymap::sim::simulatePoseGraph(o);
   std::vector<int> false_edges;
-  const barymap::PoseGraph g = barymap::sim::injectFalseLoops(sim.graph, 0.1, 3, false_edges);
+  const barymap::backend::PoseGraph g = barymap::sim::injectFalseLoops(sim.graph, 0.1, 3, false_edges);
   ASSERT_GT(false_edges.size(), 5u);
   barymap::io::writeGraph(path("in.g2o"), g, barymap::io::GraphFormat::G2o);
   const CommandResult r =

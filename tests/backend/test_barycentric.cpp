@@ -6,7 +6,7 @@
 
 #include <random>
 
-namespace barymap {
+namespace barymap::backend {
 namespace {
 
 Eigen::Vector3d randomVector(std::mt19937& rng, double scale = 1.0) {
@@ -95,4 +95,4 @@ TEST(Barycentric, EightEdgeEquationsHoldForTrueFramesOfAnyScale) {
 }
 
 }  // namespace
-}  // namespace barymap
+}  // namespace barymap::backend

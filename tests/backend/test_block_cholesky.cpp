@@ -15,10 +15,10 @@
 #include <random>
 #include <set>
 
-using barymap::detail::BlockCholesky;
-using barymap::detail::BlockSymbolic;
-using barymap::detail::BlockSystem;
-using barymap::detail::CholmodCholesky;
+using barymap::backend::detail::BlockCholesky;
+using barymap::backend::detail::BlockSymbolic;
+using barymap::backend::detail::BlockSystem;
+using barymap::backend::detail::CholmodCholesky;
 
 namespace {
 
@@ -267,24 +267,25 @@ TEST(BlockCholesky, ReportsAMatrixThatIsNotPositiveDefinite) {
 // The Factorization interface, both implementations, against a dense Cholesky: one analysis for
 // several block sizes, a second factorisation sharing it, and a matrix factored later.
 TEST(Factorization, BothTypesMatchDenseCholeskyThroughTheInterface) {
-  using barymap::LinearSolverType;
+  using barymap::backend::LinearSolverType;
   for (const LinearSolverType type : {LinearSolverType::BlockCholesky, LinearSolverType::Cholmod}) {
     std::mt19937 rng(11);
     const int n = 300;
     const auto pairs = randomPattern(n, 2, 200, rng);
-    const std::unique_ptr<barymap::detail::Factorization> f = barymap::detail::makeFactorization(type);
+    const std::unique_ptr<barymap::backend::detail::Factorization> f =
+        barymap::backend::detail::makeFactorization(type);
     f->analyze(n, pairs, 4);
     for (const int B : {3, 4, 1, 6}) {
       BlockSystem system(B, n, pairs, 3);
       const Eigen::MatrixXd dense = fillRandom(system, pairs, rng);
-      const Eigen::MatrixXd x = barymap::detail::factorAndSolve(*f, system, "test");
+      const Eigen::MatrixXd x = barymap::backend::detail::factorAndSolve(*f, system, "test");
       const Eigen::MatrixXd expected = dense.llt().solve(system.rhs());
       EXPECT_LT((x - expected).norm(), 1e-9 * (1.0 + expected.norm())) << toString(type) << " B " << B;
     }
     // Factored later, by a second factorisation sharing the analysis.
     BlockSystem reference(2, n, pairs, 2);
     const Eigen::MatrixXd dense = fillRandom(reference, pairs, rng);
-    const std::unique_ptr<barymap::detail::Factorization> later = f->sharingAnalysis();
+    const std::unique_ptr<barymap::backend::detail::Factorization> later = f->sharingAnalysis();
     later->factorizeLater(
         2, [&](BlockSystem& s) { s.values() = reference.values(); }, "later");
     const Eigen::MatrixXd x = later->solve(reference.rhs());
@@ -293,10 +294,11 @@ TEST(Factorization, BothTypesMatchDenseCholeskyThroughTheInterface) {
 }
 
 TEST(Factorization, AFailedLaterFactorisationThrowsOnSolveWithItsName) {
-  using barymap::LinearSolverType;
+  using barymap::backend::LinearSolverType;
   for (const LinearSolverType type : {LinearSolverType::BlockCholesky, LinearSolverType::Cholmod}) {
     std::vector<std::pair<int, int>> pairs = {{0, 1}, {1, 2}};
-    const std::unique_ptr<barymap::detail::Factorization> f = barymap::detail::makeFactorization(type);
+    const std::unique_ptr<barymap::backend::detail::Factorization> f =
+        barymap::backend::detail::makeFactorization(type);
     f->analyze(4, pairs, 2);  // block 3 is never constrained
     try {
       f->factorizeLater(

@@ -10,7 +10,7 @@
 #include <algorithm>
 #include <random>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 namespace {
 
 Eigen::Matrix3d randomRotation(std::mt19937& rng) {
@@ -114,4 +114,4 @@ TEST(RotationRows, JointNormalHoldsTheRotationBlockAndTheTranslationRow) {
 }
 
 }  // namespace
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

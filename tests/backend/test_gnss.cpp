@@ -7,7 +7,7 @@
 
 #include <cmath>
 
-namespace barymap {
+namespace barymap::backend {
 namespace {
 
 TEST(Gnss, FusedErrorFarBelowBothOdometryAndFixes) {
@@ -111,4 +111,4 @@ TEST(Gnss, TooFewFixesIsAnError) {
 }
 
 }  // namespace
-}  // namespace barymap
+}  // namespace barymap::backend

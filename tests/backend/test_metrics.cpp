@@ -4,7 +4,7 @@
 
 #include <gtest/gtest.h>
 
-namespace barymap {
+namespace barymap::backend {
 namespace {
 
 TEST(Metrics, AteIsZeroForARigidlyMovedCopyAndExactForAKnownOffset) {
@@ -71,4 +71,4 @@ TEST(Metrics, SimilarityAlignmentRecoversScale) {
 }
 
 }  // namespace
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -9,7 +9,7 @@
 
 #include <set>
 
-namespace barymap {
+namespace barymap::backend {
 namespace {
 
 sim::SimulatedPoseGraph noisyGraph(std::uint32_t seed) {
@@ -111,9 +111,9 @@ TEST(Optimize, TooFewFixesSolveWithoutGnssAndSaySo) {
 }
 
 }  // namespace
-}  // namespace barymap
+}  // namespace barymap::backend
 
-namespace barymap {
+namespace barymap::backend {
 namespace {
 
 // Issue 12, case 8: one information entry of 1e12 on a loop edge, the input at the optimum. The
@@ -164,4 +164,4 @@ TEST(Optimize, ATranslationBeyondAMillionKilometresIsRefusedByTheGraph) {
 }
 
 }  // namespace
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -8,7 +8,7 @@
 
 #include <set>
 
-namespace barymap {
+namespace barymap::backend {
 namespace {
 
 sim::SimulatedPoseGraph noisyGraph(std::uint32_t seed) {
@@ -54,4 +54,4 @@ TEST_P(FalseLoops, MostFalseLoopsGoAndFewTrueEdges) {
 INSTANTIATE_TEST_SUITE_P(Ratios, FalseLoops, ::testing::Values(0.05, 0.15, 0.30));
 
 }  // namespace
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -8,7 +8,7 @@
 #include <algorithm>
 #include <random>
 
-namespace barymap {
+namespace barymap::backend {
 namespace {
 
 TEST(Scale, CubicRootsMatchKnownRoots) {
@@ -88,4 +88,4 @@ TEST(Scale, PaperModeFindsUnitScaleOnANoiseFreeGraph) {
 }
 
 }  // namespace
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -18,7 +18,7 @@
 #include <cstring>
 #include <random>
 
-namespace barymap {
+namespace barymap::backend {
 namespace {
 
 struct Errors {
@@ -365,4 +365,4 @@ TEST(SE3, LogExpRoundTripAndGtsamResidualConvention) {
 }
 
 }  // namespace
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -32,7 +32,10 @@
 #include <string>
 #include <vector>
 
-using namespace barymap;
+namespace io = barymap::io;
+namespace sim = barymap::sim;
+namespace bench = barymap::bench;
+using namespace barymap::backend;
 
 namespace {
 

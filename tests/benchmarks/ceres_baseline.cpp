@@ -7,6 +7,8 @@
 
 namespace barymap::bench {
 
+using namespace barymap::backend;
+
 namespace {
 struct RelativePoseError {
   RelativePoseError(const Eigen::Isometry3d& T_ab, const Matrix6d& information)
@@ -35,7 +37,7 @@ struct RelativePoseError {
 }  // namespace
 
 CeresOutcome solveWithCeres(const PoseGraph& graph, int anchor_index) {
-  const barymap::Stopwatch watch;
+  const barymap::backend::Stopwatch watch;
   const int n = graph.numNodes();
   std::vector<Eigen::Vector3d> p(n);
   std::vector<Eigen::Quaterniond> q(n);

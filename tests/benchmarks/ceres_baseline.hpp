@@ -8,6 +8,8 @@
 
 namespace barymap::bench {
 
+using namespace barymap::backend;
+
 struct CeresOutcome {
   std::vector<Eigen::Isometry3d> T_world_node;
   double seconds = 0.0;

@@ -13,7 +13,8 @@
 #include <string>
 #include <utility>
 
-using namespace barymap;
+namespace sim = barymap::sim;
+using namespace barymap::backend;
 
 // A drive fused linearly and refined: the end-point drift of dead reckoning (per path length), both
 // results, their ENU ATE with no alignment, and the linear solve's time.

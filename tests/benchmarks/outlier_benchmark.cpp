@@ -13,7 +13,9 @@
 #include <filesystem>
 #include <set>
 
-using namespace barymap;
+namespace io = barymap::io;
+namespace sim = barymap::sim;
+using namespace barymap::backend;
 
 int main(int argc, char** argv) {
   const double fraction = argc > 1 ? std::atof(argv[1]) : 0.10;

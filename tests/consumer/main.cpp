@@ -10,7 +10,7 @@
 #include <cstdio>
 
 int main() {
-  barymap::PoseGraph graph;
+  barymap::backend::PoseGraph graph;
   std::vector<Eigen::Isometry3d> truth;
   for (int k = 0; k < 8; ++k) {
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -21,19 +21,19 @@ int main() {
   }
   for (int k = 0; k < 8; ++k) {
     const int j = (k + 1) % 8;
-    graph.addEdge(100 + k, 100 + j, truth[k].inverse() * truth[j], barymap::Matrix6d::Identity());
+    graph.addEdge(100 + k, 100 + j, truth[k].inverse() * truth[j], barymap::backend::Matrix6d::Identity());
   }
   graph.mutableNodes()[0].T_world_node = truth[0];
-  const barymap::SolveResult result = barymap::solve(graph);
+  const barymap::backend::SolveResult result = barymap::backend::solve(graph);
   double worst = 0.0;
   for (int k = 0; k < 8; ++k)
     worst = std::max(worst, (result.T_world_node[k].translation() - truth[k].translation()).norm());
   // The README's library example: optimize() with refinement and outlier rejection.
-  barymap::OptimizeOptions options;
+  barymap::backend::OptimizeOptions options;
   options.solve.refine_iterations = 5;
   options.reject_outliers = true;
-  barymap::OptimizeResult r = barymap::optimize(graph, {}, options);
-  if (r.solve.status == barymap::SolveStatus::Failed) return 1;
+  barymap::backend::OptimizeResult r = barymap::backend::optimize(graph, {}, options);
+  if (r.solve.status == barymap::backend::SolveStatus::Failed) return 1;
   r.graph.setPoses(r.solve.T_world_node);
   for (int k = 0; k < 8; ++k)
     worst = std::max(worst, (r.graph.nodes()[k].T_world_node.translation() - truth[k].translation()).norm());
@@ -47,5 +47,11 @@ int main() {
   barymap::io::Json report;
   report["worst_position_error"] = worst;
   std::printf("%s", report.dump().c_str());
-  return result.status == barymap::SolveStatus::Ok && worst < 1e-8 ? 0 : 1;
+  // Code written against the names before barymap::backend still builds (with a warning).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wdeprecated-declarations"
+  const barymap::SolveResult old_names = barymap::solve(graph);
+#pragma GCC diagnostic pop
+  if (old_names.T_world_node.size() != result.T_world_node.size()) return 1;
+  return result.status == barymap::backend::SolveStatus::Ok && worst < 1e-8 ? 0 : 1;
 }

@@ -16,8 +16,8 @@ int main() {
     graph.insertEdge(k, (k + 1) % 4, edge);
   }
   graph.root = 0;
-  const barymap::PoseGraph ours = barymap::mrpt::fromMrpt(graph);
-  const barymap::SolveResult result = barymap::solve(ours);
+  const barymap::backend::PoseGraph ours = barymap::mrpt::fromMrpt(graph);
+  const barymap::backend::SolveResult result = barymap::backend::solve(ours);
   const double want[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
   double worst = 0.0;
   for (int k = 0; k < 4; ++k) {
@@ -25,5 +25,5 @@ int main() {
     worst = std::max(worst, std::hypot(p.x() - want[k][0], p.y() - want[k][1]));
   }
   std::printf("worst position error %.3g m\n", worst);
-  return result.status == barymap::SolveStatus::Ok && worst < 1e-6 ? 0 : 1;
+  return result.status == barymap::backend::SolveStatus::Ok && worst < 1e-6 ? 0 : 1;
 }

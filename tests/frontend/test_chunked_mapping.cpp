@@ -29,7 +29,7 @@ double ateAgainstTruth(const fs::path& out, const fs::path& seq) {
   const auto gt = barymap::io::readTrajectory((seq / "ground_truth_kitti.txt").string()).T_world_pose;
   EXPECT_EQ(est.size(), gt.size());
   if (est.size() != gt.size()) return 1e9;
-  return barymap::absoluteTrajectoryError(est, gt).rmse;
+  return barymap::backend::absoluteTrajectoryError(est, gt).rmse;
 }
 
 int mapScans(const fs::path& seq, const fs::path& out, const std::string& args) {

@@ -12,7 +12,7 @@
 namespace {
 
 namespace fs = std::filesystem;
-using namespace barymap;
+namespace io = barymap::io;
 using namespace barymap::frontend;
 using namespace barymap::frontend::detail;
 

@@ -31,6 +31,8 @@
 #include <tuple>
 
 namespace barymap::frontend {
+
+using namespace barymap::backend;
 namespace {
 
 namespace fs = std::filesystem;

@@ -56,8 +56,8 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
   const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string());
   const auto gt = barymap::io::readTrajectory((dir / "seq" / "ground_truth_kitti.txt").string());
   ASSERT_EQ(est.T_world_pose.size(), 150u);
-  const double ate = barymap::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose).rmse;
-  const double unaligned = barymap::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose, false).rmse;
+  const double ate = barymap::backend::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose).rmse;
+  const double unaligned = barymap::backend::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose, false).rmse;
   EXPECT_LT(ate, 0.10);        // the path is ~200 m: 0.05 %
   EXPECT_LT(unaligned, 0.20);  // world = the first scan's frame, as the ground truth
   // The interpolated pose of the corrupt scan lies between its neighbours' true poses.
@@ -149,8 +149,8 @@ TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOriginAndKeepsItsShape) {
       << slurp(dir.string() + ".map.log");
   const auto gt = barymap::io::readTrajectory((dir / "seq" / "ground_truth_kitti.txt").string()).T_world_pose;
   const auto no_gnss = barymap::io::readTrajectory((dir / "no_gnss" / "poses_kitti.txt").string()).T_world_pose;
-  const double shape = barymap::absoluteTrajectoryError(est.T_world_pose, gt).rmse;
-  const double shape_without = barymap::absoluteTrajectoryError(no_gnss, gt).rmse;
+  const double shape = barymap::backend::absoluteTrajectoryError(est.T_world_pose, gt).rmse;
+  const double shape_without = barymap::backend::absoluteTrajectoryError(no_gnss, gt).rmse;
   EXPECT_LT(shape, 2 * shape_without + 0.01) << "with the fixes " << shape << " m, without " << shape_without << " m";
   std::printf("shape (SE(3)-aligned ATE): with the fixes %.4f m, without %.4f m\n", shape, shape_without);
   fs::remove_all(dir);
@@ -340,7 +340,7 @@ TEST(MappingEndToEnd, FiveFieldBinScansMapLikeTheirPcdAndTheDefaultWarns) {
   const auto pcd = barymap::io::readTrajectory((dir / "pcd_out" / "poses_kitti.txt").string());
   ASSERT_EQ(bin.T_world_pose.size(), 12u);
   ASSERT_EQ(pcd.T_world_pose.size(), 12u);
-  EXPECT_LT(barymap::absoluteTrajectoryError(bin.T_world_pose, pcd.T_world_pose, false).max, 1e-9);
+  EXPECT_LT(barymap::backend::absoluteTrajectoryError(bin.T_world_pose, pcd.T_world_pose, false).max, 1e-9);
   fs::remove_all(dir);
 }
 
@@ -363,7 +363,7 @@ void expectAccurateOrDegraded(const std::string& name, const std::string& simula
   double path = 0.0;
   for (size_t k = 1; k < gt.T_world_pose.size(); ++k)
     path += (gt.T_world_pose[k].translation() - gt.T_world_pose[k - 1].translation()).norm();
-  const double ate = barymap::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose).rmse;
+  const double ate = barymap::backend::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose).rmse;
   const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
   ASSERT_TRUE(code == 0 || code == 3) << log;
   if (code == 0) {
@@ -415,7 +415,7 @@ double expectWithinOnePercent(const std::string& name, const std::string& simula
   }
   std::sort(step_errors.begin(), step_errors.end());
   const double median = step_errors[step_errors.size() / 2];
-  const double ate = barymap::absoluteTrajectoryError(est, gt).rmse;
+  const double ate = barymap::backend::absoluteTrajectoryError(est, gt).rmse;
   EXPECT_LE(ate, 0.01 * path) << "ATE " << ate << " m over " << path << " m";
   EXPECT_LE(median, 0.05);
   std::printf("[ %s ] ATE %.3f m over %.1f m (%.2f %%), median step error %.3f m\n", name.c_str(), ate, path,
@@ -466,7 +466,7 @@ TEST(MappingEndToEnd, ThreeKilometreRouteClosesItsLoop) {
       << slurp(dir.string() + ".log");
   const auto est = barymap::io::readTrajectory((dir / "out" / "poses_kitti.txt").string()).T_world_pose;
   const auto gt = barymap::io::readTrajectory(seq + "/ground_truth_kitti.txt").T_world_pose;
-  EXPECT_LE(barymap::absoluteTrajectoryError(est, gt).rmse, 31.0);
+  EXPECT_LE(barymap::backend::absoluteTrajectoryError(est, gt).rmse, 31.0);
   const YAML::Node report = YAML::LoadFile((dir / "out" / "report.json").string());
   EXPECT_GE(report["loops"]["accepted"].as<int>(), 3);
   EXPECT_EQ(report["loops_rejected_as_outliers"].as<int>(), 0);
@@ -508,7 +508,7 @@ TEST(MappingEndToEnd, SharedLivoxSequenceMatchesItsReference) {
   const auto est = barymap::io::readTrajectory((out / "poses_kitti.txt").string());
   const auto ref = barymap::io::readTrajectory(data + "/optimized_poses.txt");
   ASSERT_EQ(est.T_world_pose.size(), 314u);
-  EXPECT_LE(barymap::absoluteTrajectoryError(est.T_world_pose, ref.T_world_pose).rmse, 0.30);
+  EXPECT_LE(barymap::backend::absoluteTrajectoryError(est.T_world_pose, ref.T_world_pose).rmse, 0.30);
   const YAML::Node report = YAML::LoadFile((out / "report.json").string());
   EXPECT_GE(report["loops"]["accepted"].as<int>(), 1);
   for (const auto& attempt : report["loops"]["attempts"]) {

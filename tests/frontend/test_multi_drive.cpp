@@ -134,7 +134,7 @@ double jointAte(const std::vector<Eigen::Isometry3d>& poses) {
   std::vector<Eigen::Isometry3d> truth = barymap::sim::simulatedTrajectory(driveOptions(0));
   const std::vector<Eigen::Isometry3d> second = barymap::sim::simulatedTrajectory(driveOptions(1));
   truth.insert(truth.end(), second.begin(), second.end());
-  return barymap::absoluteTrajectoryError(poses, truth).rmse;
+  return barymap::backend::absoluteTrajectoryError(poses, truth).rmse;
 }
 
 std::vector<Eigen::Isometry3d> mergedPoses(const fs::path& out) {

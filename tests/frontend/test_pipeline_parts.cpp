@@ -21,6 +21,8 @@
 #include <random>
 
 namespace barymap::frontend {
+
+using namespace barymap::backend;
 namespace {
 
 using test::simulatedScan;

@@ -69,7 +69,10 @@ void operator delete[](void* p, size_t) noexcept { operator delete(p); }
 
 namespace {
 
-using namespace barymap;
+namespace io = barymap::io;
+namespace sim = barymap::sim;
+namespace frontend = barymap::frontend;
+using namespace barymap::backend;
 
 bool finite(const std::vector<Eigen::Isometry3d>& poses) {
   for (const Eigen::Isometry3d& T : poses)

@@ -11,6 +11,8 @@
 #include <fstream>
 
 namespace barymap::io {
+
+using namespace barymap::backend;
 namespace {
 
 namespace fs = std::filesystem;

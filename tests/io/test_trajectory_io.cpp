@@ -9,6 +9,8 @@
 #include <fstream>
 
 namespace barymap::io {
+
+using namespace barymap::backend;
 namespace {
 
 namespace fs = std::filesystem;

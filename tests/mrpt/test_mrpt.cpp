@@ -252,26 +252,26 @@ TEST(Mrpt, GraphConversionKeepsPosesAndTheObjective) {
   o.sigma_translation = 0.05;
   const auto sim = barymap::sim::simulatePoseGraph(o);
   // Anisotropic, correlated information: the conversion must carry its structure.
-  barymap::PoseGraph graph;
-  for (const barymap::Node& n : sim.graph.nodes()) graph.addNode(n.id + 7, n.T_world_node);
+  barymap::backend::PoseGraph graph;
+  for (const barymap::backend::Node& n : sim.graph.nodes()) graph.addNode(n.id + 7, n.T_world_node);
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
-  for (const barymap::Edge& e : sim.graph.edges()) {
-    barymap::Matrix6d A = barymap::Matrix6d::Identity();
+  for (const barymap::backend::Edge& e : sim.graph.edges()) {
+    barymap::backend::Matrix6d A = barymap::backend::Matrix6d::Identity();
     for (int r = 0; r < 6; ++r)
       for (int c = 0; c < 6; ++c) A(r, c) += u(rng);
-    const barymap::Matrix6d info = A * A.transpose() * 400.0 + barymap::Matrix6d::Identity();
+    const barymap::backend::Matrix6d info = A * A.transpose() * 400.0 + barymap::backend::Matrix6d::Identity();
     graph.addEdge(graph.nodes()[e.from].id, graph.nodes()[e.to].id, e.T_from_to, info);
   }
   const mrpt::graphs::CNetworkOfPoses3DInf network = barymap::mrpt::toMrpt(graph);
   EXPECT_EQ(network.nodes.size(), 200u);
   EXPECT_EQ(network.edges.size(), static_cast<size_t>(graph.numEdges()));
   EXPECT_EQ(network.root, 7u);
-  const double ours = 2.0 * barymap::objective(graph, graph.poses());
+  const double ours = 2.0 * barymap::backend::objective(graph, graph.poses());
   const double theirs = network.chi2();
   EXPECT_NEAR(theirs / ours, 1.0, 0.002) << "MRPT chi2 " << theirs << ", barymap 2x objective " << ours;
 
-  const barymap::PoseGraph back = barymap::mrpt::fromMrpt(network);
+  const barymap::backend::PoseGraph back = barymap::mrpt::fromMrpt(network);
   ASSERT_EQ(back.numNodes(), graph.numNodes());
   ASSERT_EQ(back.numEdges(), graph.numEdges());
   EXPECT_EQ(back.nodes()[0].id, 7);
@@ -281,9 +281,9 @@ TEST(Mrpt, GraphConversionKeepsPosesAndTheObjective) {
     pose_error =
         std::max(pose_error, (back.nodes()[j].T_world_node.matrix() - graph.nodes()[k].T_world_node.matrix()).norm());
   }
-  for (const barymap::Edge& e : back.edges()) {
+  for (const barymap::backend::Edge& e : back.edges()) {
     const auto from = back.nodes()[e.from].id, to = back.nodes()[e.to].id;
-    for (const barymap::Edge& f : graph.edges())
+    for (const barymap::backend::Edge& f : graph.edges())
       if (graph.nodes()[f.from].id == from && graph.nodes()[f.to].id == to)
         info_error = std::max(info_error, (e.information - f.information).norm() / f.information.norm());
   }
@@ -294,7 +294,7 @@ TEST(Mrpt, GraphConversionKeepsPosesAndTheObjective) {
   plain.nodes[0] = mrpt::poses::CPose3D();
   plain.nodes[1] = mrpt::poses::CPose3D(1, 0, 0, 0.1, 0, 0);
   plain.insertEdge(0, 1, mrpt::poses::CPose3D(1, 0, 0, 0.1, 0, 0));
-  const barymap::PoseGraph p = barymap::mrpt::fromMrpt(plain);
+  const barymap::backend::PoseGraph p = barymap::mrpt::fromMrpt(plain);
   EXPECT_EQ(p.numEdges(), 1);
   EXPECT_TRUE(p.edges()[0].information.isIdentity());
   EXPECT_NEAR(std::atan2(p.nodes()[1].T_world_node.linear()(1, 0), p.nodes()[1].T_world_node.linear()(0, 0)), 0.1,

@@ -14,6 +14,8 @@
 
 namespace barymap::test {
 
+using namespace barymap::backend;
+
 struct SequenceFiles {
   std::vector<std::filesystem::path> scans;  // sorted by name
   std::vector<double> times;                 // times.txt, one per scan

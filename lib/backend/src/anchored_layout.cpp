@@ -1,7 +1,7 @@
 // Back end (internal): the anchored unknown layout.
 #include "anchored_layout.hpp"
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 AnchoredLayout::AnchoredLayout(const PoseGraph& graph, int anchor_index) : anchor(anchor_index) {
   free_of_node.assign(graph.numNodes(), -1);
@@ -18,4 +18,4 @@ AnchoredLayout::AnchoredLayout(const PoseGraph& graph, int anchor_index) : ancho
   }
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

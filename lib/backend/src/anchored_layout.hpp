@@ -9,7 +9,7 @@
 
 #include <vector>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 struct AnchoredLayout {
   int anchor = 0;
@@ -45,4 +45,4 @@ void addEdgeNormal(BlockSystem& system, const AnchoredLayout& layout, int edge_i
   }
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -10,7 +10,7 @@
 #include <cstdio>
 #include <thread>
 
-namespace barymap {
+namespace barymap::backend {
 
 int availableCores() {
   int cpus = static_cast<int>(std::thread::hardware_concurrency());
@@ -42,4 +42,4 @@ void runInTwo(bool concurrently, const std::function<void(int)>& part) {
   detail::runBoth(concurrently && detail::twoThreads(), part);
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -6,7 +6,7 @@
 
 #include <algorithm>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 RotationRows rotationRows(const Matrix6d& information) {
   const Eigen::Matrix3d omega_R =
@@ -86,4 +86,4 @@ void addRotatedPositionRows(const PoseGraph& graph, const AnchoredLayout& layout
   }
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

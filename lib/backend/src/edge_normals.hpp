@@ -8,7 +8,7 @@
 
 #include <vector>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 // The rotational barycentric rows of an edge: virtual nodes along the eigenvectors v_k of its
 // rotation information Omega_R, with weights w_k = (sum lambda) / 2 - lambda_k (floored), so that
@@ -44,4 +44,4 @@ std::vector<double> framePull(const PoseGraph& graph);
 void addRotatedPositionRows(const PoseGraph& graph, const AnchoredLayout& layout, const std::vector<Eigen::Matrix3d>& R,
                             BlockSystem& system);
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -7,7 +7,7 @@
 
 #include <cmath>
 
-namespace barymap {
+namespace barymap::backend {
 
 Eigen::Matrix3d registerRotation(const Eigen::Matrix3Xd& p_world, const Eigen::Matrix3Xd& q_local,
                                  const Eigen::VectorXd& weights) {
@@ -49,4 +49,4 @@ Eigen::Matrix3d projectToRotation(const Eigen::Matrix3d& M) {
   return U * d.asDiagonal() * V.transpose();
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

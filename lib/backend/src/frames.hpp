@@ -4,7 +4,7 @@
 
 #include <Eigen/Core>
 
-namespace barymap {
+namespace barymap::backend {
 
 // The rotation R minimising sum_k w_k |R * p_k - q_k|^2 (point-set registration by SVD):
 // H = sum w_k p_k q_k^T = U S V^T, R = V diag(1, 1, det(V U^T)) U^T. With p the relative
@@ -19,4 +19,4 @@ Eigen::Matrix3d rotationFromCrossCovariance(const Eigen::Matrix3d& H);
 // The rotation nearest to M in the Frobenius norm (a free frame projected onto SO(3)).
 Eigen::Matrix3d projectToRotation(const Eigen::Matrix3d& M);
 
-}  // namespace barymap
+}  // namespace barymap::backend

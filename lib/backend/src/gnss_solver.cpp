@@ -11,7 +11,7 @@
 
 #include <algorithm>
 
-namespace barymap {
+namespace barymap::backend {
 
 namespace {
 
@@ -288,4 +288,4 @@ SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fi
   return result;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -20,7 +20,7 @@
 #include <memory>
 #include <stdexcept>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 namespace {
 
@@ -180,4 +180,4 @@ StageSolution solveLinear(const PoseGraph& graph, int anchor, const SolveOptions
   return out;
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <stdexcept>
 
-namespace barymap {
+namespace barymap::backend {
 
 Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to) {
   if (from.size() != to.size() || from.empty())
@@ -101,4 +101,4 @@ RelativeError relativePoseError(const std::vector<Eigen::Isometry3d>& estimate,
   return err;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -1,7 +1,7 @@
 // Back end: optimize(), the sequence every caller runs (see optimize.hpp).
 #include <barymap/backend/optimize.hpp>
 
-namespace barymap {
+namespace barymap::backend {
 
 OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options) {
   OptimizeResult out;
@@ -25,4 +25,4 @@ OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixe
   return out;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -7,7 +7,7 @@
 #include <array>
 #include <cmath>
 
-namespace barymap {
+namespace barymap::backend {
 
 namespace {
 
@@ -361,4 +361,4 @@ PoseGraph withoutRejectedEdges(const PoseGraph& graph, const OutlierReport& repo
   return out;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

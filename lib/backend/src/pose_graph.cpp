@@ -10,7 +10,7 @@
 #include <sstream>
 #include <stdexcept>
 
-namespace barymap {
+namespace barymap::backend {
 
 const char* toString(EdgeKind kind) {
   switch (kind) {
@@ -159,4 +159,4 @@ bool repairInformation(Matrix6d& information, double min_relative_eigenvalue) {
   return changed;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

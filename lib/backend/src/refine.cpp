@@ -15,7 +15,7 @@
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 namespace {
 Matrix6d inverseRightJacobianApprox(const Vector6d& r) {
@@ -172,4 +172,4 @@ void refineInto(SolveResult& result, const PoseGraph& graph, int anchor, std::ve
   result.stages.push_back({stage, watch.lap()});
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

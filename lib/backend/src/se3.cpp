@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-namespace barymap {
+namespace barymap::backend {
 
 Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
   Eigen::Matrix3d S;
@@ -152,4 +152,4 @@ double objective(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T
   return objectiveStats(graph, T_world_nodes).objective;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

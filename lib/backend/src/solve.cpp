@@ -9,7 +9,7 @@
 #include <stdexcept>
 #include <utility>
 
-namespace barymap {
+namespace barymap::backend {
 
 const char* toString(Mode mode) { return mode == Mode::Paper ? "paper" : "linear"; }
 
@@ -138,4 +138,4 @@ SolveResult solve(const PoseGraph& graph, const SolveOptions& options) {
   return result;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

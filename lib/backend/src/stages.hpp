@@ -11,11 +11,11 @@
 #include <string>
 #include <vector>
 
-namespace barymap {
+namespace barymap::backend {
 struct SolveResult;
 }
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 class Factorization;
 
@@ -73,4 +73,4 @@ void refineInto(SolveResult& result, const PoseGraph& graph, int anchor, std::ve
                 const SolveOptions& options, const RefineFixes& fixes, std::unique_ptr<Factorization> factorization,
                 Stopwatch& watch, const char* stage);
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

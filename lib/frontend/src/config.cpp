@@ -16,6 +16,8 @@
 
 namespace barymap::frontend {
 
+using namespace barymap::backend;
+
 namespace {
 
 // A table of every key: "section.key" -> setter from a YAML scalar, getter for printing, and the
@@ -144,9 +146,10 @@ const std::vector<std::pair<std::string, Field>> kFields = {
     {"variance.loop_variance_factor",
      field(&MappingConfig::variance, &VarianceConfig::loop_variance_factor, 1e-6, 1e6)},
     {"variance.degraded_fitness", field(&MappingConfig::variance, &VarianceConfig::degraded_fitness, 1e-9, 1e6)},
-    {"backend.mode", enumField(&MappingConfig::backend, &BackendConfig::mode, &parseMode, &::barymap::toString)},
-    {"backend.linear_solver",
-     enumField(&MappingConfig::backend, &BackendConfig::linear_solver, &parseLinearSolverType, &::barymap::toString)},
+    {"backend.mode",
+     enumField(&MappingConfig::backend, &BackendConfig::mode, &parseMode, &::barymap::backend::toString)},
+    {"backend.linear_solver", enumField(&MappingConfig::backend, &BackendConfig::linear_solver, &parseLinearSolverType,
+                                        &::barymap::backend::toString)},
     {"backend.refine_iterations", field(&MappingConfig::backend, &BackendConfig::refine_iterations, 0, 1000)},
     {"backend.frame_prior_rounds", field(&MappingConfig::backend, &BackendConfig::frame_prior_rounds, 1, 1000)},
     {"gnss.max_gap", field(&MappingConfig::gnss, &GnssConfig::max_gap, 1e-6, 1e6)},

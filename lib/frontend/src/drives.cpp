@@ -10,6 +10,8 @@
 
 namespace barymap::frontend::detail {
 
+using namespace barymap::backend;
+
 namespace {
 
 constexpr double kPlacementTranslationInformation = 1e-4;  // 1 / (100 m)^2

@@ -6,6 +6,8 @@
 
 namespace barymap::frontend {
 
+using namespace barymap::backend;
+
 FixMatches matchFixes(const std::vector<TimedFix>& fixes, const std::vector<double>& all_times, double max_gap,
                       const std::vector<int>& drives) {
   FixMatches out;

@@ -12,6 +12,8 @@
 
 namespace barymap::frontend {
 
+using namespace barymap::backend;
+
 RegistrationCloud Keyframe::cloud() const {
   if (registration_cloud.points) return registration_cloud;
   RegistrationCloud c;

@@ -11,6 +11,8 @@
 
 namespace barymap::frontend {
 
+using namespace barymap::backend;
+
 namespace {
 // Metres of travel a loop's correction of the estimate is used for: about where the drift since
 // (loop_closure.radius_per_travel of the travel) would reach the fixed search radius.

@@ -11,6 +11,8 @@
 
 namespace barymap::frontend::detail {
 
+using namespace barymap::backend;
+
 int frontendThreads(const ScaleConfig& scale) { return scale.workers > 0 ? scale.workers : maxThreads(); }
 
 Mapper::Mapper(const MappingConfig& config, MappingResult& out, const std::vector<TimedFix>& fixes, int threads)

@@ -23,7 +23,9 @@
 
 namespace barymap::frontend::detail {
 
-// The threads the front end uses: scale.workers, or barymap::maxThreads() (the available cores).
+using namespace barymap::backend;
+
+// The threads the front end uses: scale.workers, or barymap::backend::maxThreads() (the available cores).
 int frontendThreads(const ScaleConfig& scale);
 
 // The state of one run: the keyframes and their edges, and the parts that add to them. It fills

@@ -15,6 +15,8 @@
 
 namespace barymap::frontend {
 
+using namespace barymap::backend;
+
 std::vector<ScanRecord> scanRecords(const std::vector<ScanFile>& files) {
   std::vector<ScanRecord> records(files.size());
   for (size_t i = 0; i < files.size(); ++i) records[i].file = files[i];

@@ -11,6 +11,8 @@
 
 namespace barymap::frontend {
 
+using namespace barymap::backend;
+
 namespace {
 constexpr int kErrorHistory = 20;                                // registered steps the model's error is estimated from
 constexpr double kTurnStartRadians = 1.0 * M_PI / 180;           // a predicted turn beyond this gets

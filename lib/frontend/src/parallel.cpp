@@ -11,6 +11,8 @@
 
 namespace barymap::frontend::detail {
 
+using namespace barymap::backend;
+
 void parallelFor(size_t n, int threads, const std::function<void(size_t)>& body) {
   const int workers = static_cast<int>(std::min<size_t>(n, static_cast<size_t>(std::max(1, threads))));
   std::vector<std::exception_ptr> errors(n);  // rethrown here, not lost in a helper

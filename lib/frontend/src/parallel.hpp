@@ -16,7 +16,7 @@ namespace barymap::frontend::detail {
 void parallelFor(size_t n, int threads, const std::function<void(size_t)>& body);
 
 // Runs part(0) and part(1), part(1) on the process's helper thread when `concurrently` (see
-// barymap::runInTwo): for work of a few hundred microseconds and more. part must not throw.
+// barymap::backend::runInTwo): for work of a few hundred microseconds and more. part must not throw.
 void runHalves(bool concurrently, const std::function<void(int)>& part);
 
 // A task that runs beside the caller (on its own thread when `concurrently`, else when get() is

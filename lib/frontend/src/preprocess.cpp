@@ -17,6 +17,8 @@
 
 namespace barymap::frontend {
 
+using namespace barymap::backend;
+
 Cloud::Ptr cropRange(const Cloud& cloud, double min_range, double max_range) {
   Cloud::Ptr out(new Cloud);
   out->reserve(cloud.size());

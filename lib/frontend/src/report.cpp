@@ -9,6 +9,8 @@
 
 namespace barymap::frontend {
 
+using namespace barymap::backend;
+
 namespace {
 
 io::Json stringArray(const std::vector<std::string>& items) {

@@ -19,6 +19,8 @@
 
 namespace barymap::io {
 
+using namespace barymap::backend;
+
 namespace {
 std::vector<std::string> splitCsv(const std::string& line) {
   std::vector<std::string> out;

@@ -13,6 +13,8 @@
 
 namespace barymap::io {
 
+using namespace barymap::backend;
+
 using detail::Location;
 
 Eigen::Matrix3d rotationFromRollPitchYaw(double roll, double pitch, double yaw) {

@@ -3,6 +3,8 @@
 
 namespace barymap::io {
 
+using namespace barymap::backend;
+
 Json solveReport(const PoseGraph& graph, const SolveOptions& options, const SolveResult& result) {
   Json j = Json::object();
   j["mode"] = toString(options.mode);

@@ -15,6 +15,8 @@
 
 namespace barymap::io {
 
+using namespace barymap::backend;
+
 using detail::Location;
 
 Trajectory readTrajectory(const std::string& path) {

@@ -10,6 +10,8 @@
 
 namespace barymap::mrpt {
 
+using namespace barymap::backend;
+
 ::mrpt::poses::CPose3D toMrpt(const Eigen::Isometry3d& T) {
   ::mrpt::math::CMatrixDouble44 m;
   for (int r = 0; r < 4; ++r)

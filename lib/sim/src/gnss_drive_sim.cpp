@@ -8,6 +8,8 @@
 
 namespace barymap::sim {
 
+using namespace barymap::backend;
+
 GnssDrive simulateGnssDrive(const GnssDriveOptions& o) {
   std::mt19937 rng(o.seed);
   std::normal_distribution<double> n(0.0, 1.0);

@@ -16,6 +16,8 @@
 
 namespace barymap::sim {
 
+using namespace barymap::backend;
+
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 

@@ -10,6 +10,8 @@
 
 namespace barymap::sim {
 
+using namespace barymap::backend;
+
 namespace {
 Eigen::Matrix3d randomRotation(std::mt19937& rng) {
   std::normal_distribution<double> n(0.0, 1.0);

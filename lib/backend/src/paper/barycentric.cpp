@@ -10,7 +10,7 @@
 #include <cmath>
 #include <stdexcept>
 
-namespace barymap {
+namespace barymap::backend {
 
 double signedVolume(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c,
                     const Eigen::Vector3d& d) {
@@ -67,4 +67,4 @@ std::array<BarycentricEquation, 8> edgeEquations(const Eigen::Isometry3d& T_i_j,
   return eqs;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

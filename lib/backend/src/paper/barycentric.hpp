@@ -7,7 +7,7 @@
 
 #include <array>
 
-namespace barymap {
+namespace barymap::backend {
 
 // Signed volume of the tetrahedron (a, b, c, d): det([1 1 1 1; a b c d]) / 6. Positive when
 // b - a, c - a, d - a form a right-handed frame.
@@ -38,4 +38,4 @@ struct BarycentricEquation {
 // form (same numbers, faster).
 std::array<BarycentricEquation, 8> edgeEquations(const Eigen::Isometry3d& T_i_j, bool use_signed_volumes = true);
 
-}  // namespace barymap
+}  // namespace barymap::backend

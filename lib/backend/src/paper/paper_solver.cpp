@@ -15,7 +15,7 @@
 #include "sparse/factorization.hpp"
 #include "stages.hpp"
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 StageSolution solvePaper(const PoseGraph& graph, int anchor, LinearSolverType linear_solver,
                          std::vector<StageTime>& stages) {
@@ -83,4 +83,4 @@ StageSolution solvePaper(const PoseGraph& graph, int anchor, LinearSolverType li
   return out;
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-namespace barymap {
+namespace barymap::backend {
 
 double Quartic::operator()(double x) const { return (((c[4] * x + c[3]) * x + c[2]) * x + c[1]) * x + c[0]; }
 double Quartic::derivative(double x) const { return ((4 * c[4] * x + 3 * c[3]) * x + 2 * c[2]) * x + c[1]; }
@@ -91,4 +91,4 @@ ScaleChoice minimiseQuartic(const Quartic& J) {
   return choice;
 }
 
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -11,7 +11,7 @@
 #include <array>
 #include <vector>
 
-namespace barymap {
+namespace barymap::backend {
 
 struct Quartic {
   std::array<double, 5> c{};  // J(rho) = c[0] + c[1] rho + c[2] rho^2 + c[3] rho^3 + c[4] rho^4
@@ -34,4 +34,4 @@ struct ScaleChoice {
 // The real root of J' with J'' > 0 and the smallest J. ok = false when no minimum exists.
 ScaleChoice minimiseQuartic(const Quartic& J);
 
-}  // namespace barymap
+}  // namespace barymap::backend

@@ -38,7 +38,7 @@ void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, con
 #define BARYMAP_CLONES
 #endif
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 namespace {
 
@@ -1155,4 +1155,4 @@ Eigen::MatrixXd BlockCholesky::solveFor(const Eigen::MatrixXd& rhs) const {
   return X;
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

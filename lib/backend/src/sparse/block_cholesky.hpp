@@ -23,7 +23,7 @@
 #include <utility>
 #include <vector>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 // The symbolic factorisation of a block pattern: the fill-reducing elimination order (AMD on the
 // block graph, then postordered along the elimination tree), the relaxed supernodes and their
@@ -177,4 +177,4 @@ class BlockCholesky {
   std::string error_;
 };
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <stdexcept>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 BlockSystem::BlockSystem(int block_size, int num_blocks, const std::vector<std::pair<int, int>>& pairs, int rhs_cols)
     : B_(block_size), n_(num_blocks), pairs_(pairs) {
@@ -132,4 +132,4 @@ void BlockSystem::setZero() {
   rhs_.setZero();
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -13,7 +13,7 @@
 #include <utility>
 #include <vector>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 class BlockSystem {
  public:
@@ -65,4 +65,4 @@ class BlockSystem {
   Eigen::MatrixXd rhs_;
 };
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -10,7 +10,7 @@
 #include <cstdlib>
 #include <stdexcept>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 struct CholmodCholesky::Impl {
   cholmod_common common;
@@ -96,4 +96,4 @@ Eigen::MatrixXd CholmodCholesky::solve(const Eigen::MatrixXd& B) const {
   return X;
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

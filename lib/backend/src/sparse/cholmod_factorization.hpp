@@ -8,7 +8,7 @@
 
 #include <string>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 class CholmodCholesky {
  public:
@@ -33,4 +33,4 @@ class CholmodCholesky {
   std::string error_;
 };
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -7,7 +7,7 @@
 
 #include <stdexcept>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 std::string factorizationFailure(const std::string& what, const std::string& error) {
   return what + ": " + error +
@@ -152,4 +152,4 @@ std::unique_ptr<Factorization> makeFactorization(LinearSolverType type) {
   return std::make_unique<BlockFactorization>();
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -22,7 +22,7 @@
 #include <utility>
 #include <vector>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 class Factorization {
  public:
@@ -61,4 +61,4 @@ Eigen::MatrixXd factorAndSolve(Factorization& factorization, const BlockSystem& 
 // The message of a factorisation that failed: `what`, the reason, and what it means for a graph.
 std::string factorizationFailure(const std::string& what, const std::string& error);
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

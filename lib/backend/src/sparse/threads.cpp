@@ -23,7 +23,7 @@
 #define BARYMAP_PAUSE() std::this_thread::yield()
 #endif
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 int blasThreads() { return 1; }
 
@@ -255,4 +255,4 @@ ScopedOmpThreads::~ScopedOmpThreads() {
   if (set_dynamic_) set_dynamic_(previous_dynamic_);
 }
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

@@ -23,7 +23,7 @@
 #include <functional>
 #include <memory>
 
-namespace barymap::detail {
+namespace barymap::backend::detail {
 
 // The dense kernels' threads: 1.
 int blasThreads();
@@ -99,4 +99,4 @@ class ScopedOmpThreads {
   int previous_dynamic_ = 0;
 };
 
-}  // namespace barymap::detail
+}  // namespace barymap::backend::detail

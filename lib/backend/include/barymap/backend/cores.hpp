@@ -1,9 +1,11 @@
 // The CPUs this process may use, for the sizes of thread pools, and the process's helper thread.
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <functional>
 
-namespace barymap {
+namespace barymap::backend {
 
 // The CPUs this process may run on (its affinity mask: a container's or taskset's, not the
 // machine's), at most the whole CPUs of a cgroup v2 quota (a container run with --cpus=1.5: 1);
@@ -24,4 +26,12 @@ int maxThreads();
 // more (the hand-over costs about one). part must not throw.
 void runInTwo(bool concurrently, const std::function<void(int)>& part);
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using backend::availableCores;
+using backend::maxThreads;
+using backend::runInTwo;
+using backend::setMaxThreads;
 }  // namespace barymap

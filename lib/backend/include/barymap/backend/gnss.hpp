@@ -30,11 +30,13 @@
 // frames fixed and the fixes (the linear mode's stage 3 plus the fix rows).
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <barymap/backend/solve.hpp>
 
 #include <vector>
 
-namespace barymap {
+namespace barymap::backend {
 
 struct GnssOptions {
   Eigen::Vector3d lever_arm = Eigen::Vector3d::Zero();  // antenna in the node (scanner) frame
@@ -62,4 +64,11 @@ Eigen::Isometry3d alignToFixes(const std::vector<Eigen::Vector3d>& antenna, cons
 SolveResult solveWithGnss(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const SolveOptions& options = {},
                           const GnssOptions& gnss = {});
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using GnssOptions BARYMAP_OLD_NAME(GnssOptions) = backend::GnssOptions;
+using backend::alignToFixes;
+using backend::solveWithGnss;
 }  // namespace barymap

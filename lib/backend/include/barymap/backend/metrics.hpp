@@ -1,12 +1,14 @@
 // Back end: trajectory error metrics against ground truth.
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
 #include <vector>
 
-namespace barymap {
+namespace barymap::backend {
 
 // The rigid transform T (no scale) minimising sum |T * from_k - to_k|^2 (Umeyama / Horn).
 Eigen::Isometry3d alignRigid(const std::vector<Eigen::Vector3d>& from, const std::vector<Eigen::Vector3d>& to);
@@ -47,4 +49,16 @@ struct RelativeError {
 RelativeError relativePoseError(const std::vector<Eigen::Isometry3d>& estimate,
                                 const std::vector<Eigen::Isometry3d>& truth, int delta = 1);
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using AbsoluteError BARYMAP_OLD_NAME(AbsoluteError) = backend::AbsoluteError;
+using Alignment BARYMAP_OLD_NAME(Alignment) = backend::Alignment;
+using RelativeError BARYMAP_OLD_NAME(RelativeError) = backend::RelativeError;
+using Similarity BARYMAP_OLD_NAME(Similarity) = backend::Similarity;
+using backend::absoluteTrajectoryError;
+using backend::alignRigid;
+using backend::alignSimilarity;
+using backend::relativePoseError;
 }  // namespace barymap

@@ -3,6 +3,8 @@
 // given) or the plain solve -> refinement (when asked).
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <barymap/backend/gnss.hpp>
 #include <barymap/backend/outliers.hpp>
 #include <barymap/backend/solve.hpp>
@@ -10,7 +12,7 @@
 #include <string>
 #include <vector>
 
-namespace barymap {
+namespace barymap::backend {
 
 struct OptimizeOptions {
   SolveOptions solve;
@@ -31,4 +33,11 @@ struct OptimizeResult {
 // than options.gnss.min_fixes fixes the solve runs without them, with a warning.
 OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options = {});
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using OptimizeOptions BARYMAP_OLD_NAME(OptimizeOptions) = backend::OptimizeOptions;
+using OptimizeResult BARYMAP_OLD_NAME(OptimizeResult) = backend::OptimizeResult;
+using backend::optimize;
 }  // namespace barymap

@@ -17,12 +17,14 @@
 // all-pairs path search.
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <barymap/backend/pose_graph.hpp>
 
 #include <string>
 #include <vector>
 
-namespace barymap {
+namespace barymap::backend {
 
 struct OutlierOptions {
   int max_alternatives = 9;
@@ -50,4 +52,13 @@ OutlierReport findOutlierEdges(const PoseGraph& graph, const OutlierOptions& opt
 // The graph with the rejected edges removed (nodes unchanged).
 PoseGraph withoutRejectedEdges(const PoseGraph& graph, const OutlierReport& report);
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using EdgeVerdict BARYMAP_OLD_NAME(EdgeVerdict) = backend::EdgeVerdict;
+using OutlierOptions BARYMAP_OLD_NAME(OutlierOptions) = backend::OutlierOptions;
+using OutlierReport BARYMAP_OLD_NAME(OutlierReport) = backend::OutlierReport;
+using backend::findOutlierEdges;
+using backend::withoutRejectedEdges;
 }  // namespace barymap

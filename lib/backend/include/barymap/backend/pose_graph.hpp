@@ -9,6 +9,8 @@
 //    GTSAM convention of the objective (Logmap rotation residual).
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -17,7 +19,7 @@
 #include <unordered_map>
 #include <vector>
 
-namespace barymap {
+namespace barymap::backend {
 
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
@@ -101,4 +103,20 @@ GraphCheck checkGraph(const PoseGraph& graph, int anchor_index);
 // or without any positive eigenvalue).
 bool repairInformation(Matrix6d& information, double min_relative_eigenvalue = 1e-12);
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using Edge BARYMAP_OLD_NAME(Edge) = backend::Edge;
+using EdgeKind BARYMAP_OLD_NAME(EdgeKind) = backend::EdgeKind;
+using GnssFix BARYMAP_OLD_NAME(GnssFix) = backend::GnssFix;
+using GraphCheck BARYMAP_OLD_NAME(GraphCheck) = backend::GraphCheck;
+using Matrix6d BARYMAP_OLD_NAME(Matrix6d) = backend::Matrix6d;
+using Node BARYMAP_OLD_NAME(Node) = backend::Node;
+using PoseGraph BARYMAP_OLD_NAME(PoseGraph) = backend::PoseGraph;
+using Vector6d BARYMAP_OLD_NAME(Vector6d) = backend::Vector6d;
+using backend::checkGraph;
+using backend::isotropicInformation;
+using backend::repairInformation;
+using backend::toString;
 }  // namespace barymap

@@ -1,9 +1,11 @@
 // Back end: small SE(3)/SO(3) helpers and the objective (GTSAM convention).
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <barymap/backend/pose_graph.hpp>
 
-namespace barymap {
+namespace barymap::backend {
 
 Eigen::Matrix3d skew(const Eigen::Vector3d& v);
 Eigen::Matrix3d expSO3(const Eigen::Vector3d& omega);
@@ -30,4 +32,20 @@ struct ObjectiveStats {
 ObjectiveStats objectiveStats(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes);
 double objective(const PoseGraph& graph, const std::vector<Eigen::Isometry3d>& T_world_nodes);
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using ObjectiveStats BARYMAP_OLD_NAME(ObjectiveStats) = backend::ObjectiveStats;
+using backend::adjoint;
+using backend::edgeResidual;
+using backend::expSE3;
+using backend::expSO3;
+using backend::interpolatePose;
+using backend::logSE3;
+using backend::logSO3;
+using backend::makeIsometry;
+using backend::objective;
+using backend::objectiveStats;
+using backend::skew;
 }  // namespace barymap

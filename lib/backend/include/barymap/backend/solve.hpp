@@ -1,6 +1,8 @@
 // Back end: the solve call. Turns a pose graph into optimised poses (modes: solve_options.hpp).
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <barymap/backend/pose_graph.hpp>
 #include <barymap/backend/solve_options.hpp>
 #include <barymap/backend/timing.hpp>
@@ -9,7 +11,7 @@
 #include <string>
 #include <vector>
 
-namespace barymap {
+namespace barymap::backend {
 
 enum class SolveStatus { Ok, NotConverged, Failed };
 const char* toString(SolveStatus status);
@@ -30,4 +32,12 @@ struct SolveResult {
 
 SolveResult solve(const PoseGraph& graph, const SolveOptions& options = {});
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using SolveResult BARYMAP_OLD_NAME(SolveResult) = backend::SolveResult;
+using SolveStatus BARYMAP_OLD_NAME(SolveStatus) = backend::SolveStatus;
+using backend::solve;
+using backend::toString;
 }  // namespace barymap

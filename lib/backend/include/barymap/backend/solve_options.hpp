@@ -1,9 +1,11 @@
 // Back end: what a solve is asked to do (the method as data). solve.hpp and gnss.hpp take it.
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <string>
 
-namespace barymap {
+namespace barymap::backend {
 
 // Modes:
 //  * Mode::Linear (default): the accurate linear solver. Three sparse linear solves on the
@@ -47,4 +49,14 @@ struct SolveOptions {
   int frame_prior_rounds = 1;
 };
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using LinearSolverType BARYMAP_OLD_NAME(LinearSolverType) = backend::LinearSolverType;
+using Mode BARYMAP_OLD_NAME(Mode) = backend::Mode;
+using SolveOptions BARYMAP_OLD_NAME(SolveOptions) = backend::SolveOptions;
+using backend::parseLinearSolverType;
+using backend::parseMode;
+using backend::toString;
 }  // namespace barymap

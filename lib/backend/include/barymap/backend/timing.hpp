@@ -2,10 +2,12 @@
 // the lowest library, so that every layer (front end, apps, benchmarks) uses the same one.
 #pragma once
 
+#include <barymap/backend/old_names.hpp>
+
 #include <chrono>
 #include <string>
 
-namespace barymap {
+namespace barymap::backend {
 
 struct StageTime {
   std::string name;
@@ -29,4 +31,10 @@ class Stopwatch {
   std::chrono::steady_clock::time_point start_;
 };
 
+}  // namespace barymap::backend
+
+// The old names (old_names.hpp).
+namespace barymap {
+using StageTime BARYMAP_OLD_NAME(StageTime) = backend::StageTime;
+using Stopwatch BARYMAP_OLD_NAME(Stopwatch) = backend::Stopwatch;
 }  // namespace barymap

@@ -112,9 +112,9 @@ struct VarianceConfig {
 };
 
 struct BackendConfig {
-  Mode mode = Mode::Linear;                                 // linear | paper
-  LinearSolverType linear_solver = LinearSolverType::Auto;  // auto | block | cholmod
-  int refine_iterations = 0;                                // Gauss-Newton polish after the linear solve
+  backend::Mode mode = backend::Mode::Linear;                                 // linear | paper
+  backend::LinearSolverType linear_solver = backend::LinearSolverType::Auto;  // auto | block | cholmod
+  int refine_iterations = 0;   // Gauss-Newton polish after the linear solve
   int frame_prior_rounds = 1;  // linear mode: stage 2 solves, prior re-centred (solve_options.hpp)
 };
 
@@ -185,6 +185,6 @@ void applyPreset(MappingConfig& config, const std::string& name);
 // The configuration as YAML (written next to the outputs, and the source of config/default.yaml).
 std::string toYaml(const MappingConfig& config);
 // The back end's options from the backend section.
-SolveOptions solveOptions(const BackendConfig& backend);
+backend::SolveOptions solveOptions(const BackendConfig& backend);
 
 }  // namespace barymap::frontend

@@ -11,13 +11,13 @@ namespace barymap::frontend {
 // A fix already in ENU, stamped with its time.
 struct TimedFix {
   double time = 0.0;
-  int line = 0;   // in the GNSS file, for the report
-  GnssFix fix;    // fix.node is ignored: the matching keyframe is found by time
-  int drive = 0;  // the recording it belongs to (a merge of several drives)
+  int line = 0;          // in the GNSS file, for the report
+  backend::GnssFix fix;  // fix.node is ignored: the matching keyframe is found by time
+  int drive = 0;         // the recording it belongs to (a merge of several drives)
 };
 
 struct FixMatches {
-  std::vector<GnssFix> fixes;  // node = the matched keyframe's index
+  std::vector<backend::GnssFix> fixes;  // node = the matched keyframe's index
   int unmatched = 0;
   std::vector<std::string> unmatched_reasons;  // "line N: ..." for each unmatched fix
 };

@@ -41,7 +41,7 @@ struct Keyframe {
 struct KeyframeEdge {
   int kf_a = 0, kf_b = 0;
   Eigen::Isometry3d T_a_b = Eigen::Isometry3d::Identity();
-  Matrix6d information = Matrix6d::Identity();
+  backend::Matrix6d information = backend::Matrix6d::Identity();
 };
 
 // True when a scan at T_keyframe_scan from the last keyframe has moved or turned enough.
@@ -50,11 +50,11 @@ bool isNewKeyframe(const Eigen::Isometry3d& T_keyframe_scan, const KeyframeConfi
 // The information of an edge from its registration's fitness (m^2) over `matches` points:
 // translation variance factor * max(min_translation_variance, translation_scale * fitness /
 // matches), rotation variance that times rotation_per_translation.
-Matrix6d edgeInformation(const VarianceConfig& variance, double fitness, int matches, double factor);
+backend::Matrix6d edgeInformation(const VarianceConfig& variance, double fitness, int matches, double factor);
 
 // The keyframe graph: one vertex per keyframe (id = its scan index), odometry then loop edges.
-PoseGraph keyframePoseGraph(const std::vector<Keyframe>& keyframes, const std::vector<KeyframeEdge>& odometry,
-                            const std::vector<KeyframeEdge>& loops);
+backend::PoseGraph keyframePoseGraph(const std::vector<Keyframe>& keyframes, const std::vector<KeyframeEdge>& odometry,
+                                     const std::vector<KeyframeEdge>& loops);
 
 // Where each scan that is not a keyframe sits: its reference keyframe and the pose relative to it.
 struct ScanAttachment {

@@ -82,7 +82,6 @@ class LoopCloser {
     double travelled;  // of its query
   };
   std::optional<LastLoop> last_loop_;
-  int threads_ = 1;
   double maxOffset(const std::vector<Keyframe>& keyframes, int last) const;  // loop_closure.max_offset, or more
   std::map<int, double> last_loop_travelled_;  // per drive, of the query of its last accepted loop
   std::map<int, int> drive_first_;             // per drive, its first keyframe
@@ -90,6 +89,7 @@ class LoopCloser {
   LoopClosureConfig config_;
   RegistrationConfig registration_;
   VarianceConfig variance_;
+  int threads_ = 1;
   LoopCandidateIndex index_;
   bool index_stale_ = false;
   std::set<std::pair<int, int>> tried_;  // (candidate, query) keyframe pairs

@@ -52,11 +52,11 @@ struct MappingResult {
                                                                      // name that are no file (looping,
                                                                      // dangling links)
   std::vector<int> keyframe_scans;                                   // scan index of each keyframe
-  PoseGraph graph;                                                   // vertex ids = keyframe scan indices
+  backend::PoseGraph graph;                                          // vertex ids = keyframe scan indices
   std::vector<LoopAttempt> loops;
-  KeyframeClouds keyframe_map_clouds;  // map-resolution clouds, keyframe frame
-  SolveOptions solve_options;          // of the back-end solves
-  SolveResult last_solve;
+  KeyframeClouds keyframe_map_clouds;   // map-resolution clouds, keyframe frame
+  backend::SolveOptions solve_options;  // of the back-end solves
+  backend::SolveResult last_solve;
   int solves = 0;
   int chunks = 1, chunk_workers = 1;                // scale.chunk_scans: chunks tracked, threads
   int deskewed_scans = 0;                           // scans with per-point time, deskewed

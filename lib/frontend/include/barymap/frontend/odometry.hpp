@@ -77,7 +77,7 @@ class Odometry {
   // of the recent registrations' median, at least registration.min_inlier_ratio.
   double minInlierRatio() const;
   // The latest velocity, a twist per second in the sensor frame (zero before the second scan).
-  Vector6d velocity() const { return has_velocity_ ? velocity_ : Vector6d::Zero(); }
+  backend::Vector6d velocity() const { return has_velocity_ ? velocity_ : backend::Vector6d::Zero(); }
   double registrationSeconds() const { return registration_seconds_; }
   double submapSeconds() const { return submap_seconds_; }
 
@@ -137,7 +137,7 @@ class Odometry {
   Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
   double last_time_ = 0.0;
   Eigen::Isometry3d reported_pose_ = Eigen::Isometry3d::Identity();  // the last scan's, degraded or not
-  Vector6d velocity_ = Vector6d::Zero();                             // twist per second, [translation; rotation]
+  backend::Vector6d velocity_ = backend::Vector6d::Zero();           // twist per second, [translation; rotation]
   double velocity_dt_ = 0.0;                                         // seconds the velocity was measured over
   std::deque<double> prediction_errors_;                             // metres, of the last registered steps
   std::deque<double> inlier_ratios_;                                 // of the last registered steps

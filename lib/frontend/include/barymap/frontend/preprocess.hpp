@@ -63,11 +63,11 @@ struct PreparedScan {
 // Moves each point measured `time[i]` seconds into the sweep to where the sensor was at its
 // start, for a sensor moving with `velocity` (a twist per second in its own frame,
 // [translation; rotation]): p' = exp(velocity * time[i]) p.
-void deskew(Cloud& cloud, const std::vector<double>& time, const Vector6d& velocity);
+void deskew(Cloud& cloud, const std::vector<double>& time, const backend::Vector6d& velocity);
 
 // Scan `index` of `source`, read and preprocessed; `velocity` (the odometry's latest) deskews
 // scans with per-point time (preprocess.deskew).
 PreparedScan prepareScan(const ScanSource& source, size_t index, const MappingConfig& config,
-                         const Vector6d& velocity = Vector6d::Zero());
+                         const backend::Vector6d& velocity = backend::Vector6d::Zero());
 
 }  // namespace barymap::frontend

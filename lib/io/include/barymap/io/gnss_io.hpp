@@ -48,7 +48,7 @@ std::string geodeticProblem(double lat, double lon, double alt);
 Georeference originAt(const GeodeticFix& fix);
 // A fix in the ENU frame of `georef`, sigmas copied (node left 0 for the caller). A lat/lon-only
 // fix takes the origin's altitude; its z row is not used.
-GnssFix toEnuFix(const GeodeticFix& fix, const Georeference& georef);
+backend::GnssFix toEnuFix(const GeodeticFix& fix, const Georeference& georef);
 
 // Writes georef.yaml: the origin, the frame ("ENU at origin, metres"), and its UTM position.
 void writeGeoreference(const std::string& path, const Georeference& georef);

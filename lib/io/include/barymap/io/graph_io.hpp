@@ -19,7 +19,7 @@ class ParseError : public std::runtime_error {
 enum class GraphFormat { G2o, Toro };
 
 struct LoadedGraph {
-  PoseGraph graph;
+  backend::PoseGraph graph;
   GraphFormat format = GraphFormat::G2o;
   std::optional<std::int64_t> fixed_id;  // a g2o FIX record, if any
   std::vector<std::string> warnings;     // "file:line: ..." repairs that were made
@@ -42,7 +42,7 @@ LoadedGraph readGraph(const std::string& path);
 
 // Writes all vertices and edges with full double precision (17 significant digits), completely
 // or not at all (temporary file, then rename).
-void writeGraph(const std::string& path, const PoseGraph& graph, GraphFormat format);
+void writeGraph(const std::string& path, const backend::PoseGraph& graph, GraphFormat format);
 
 // g2o unless the name ends in .graph or .toro.
 GraphFormat formatForPath(const std::string& path);

@@ -8,6 +8,7 @@ namespace barymap::io {
 
 // mode, status, message, rho, nodes, edges, objective_before/after (and after the linear stage),
 // refine iterations, and the per-stage times in `stages` (name -> seconds).
-Json solveReport(const PoseGraph& graph, const SolveOptions& options, const SolveResult& result);
+Json solveReport(const backend::PoseGraph& graph, const backend::SolveOptions& options,
+                 const backend::SolveResult& result);
 
 }  // namespace barymap::io

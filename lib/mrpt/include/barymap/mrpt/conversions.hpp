@@ -15,13 +15,13 @@ Eigen::Isometry3d fromMrpt(const ::mrpt::poses::CPose3D& pose);
 // Information on barymap's residual Log(Z^-1 P) ([translation; rotation vector], pose_graph.hpp)
 // as MRPT's, on the relative pose's [x y z yaw pitch roll], and back: the congruence with the
 // Jacobian of MRPT's coordinates at the measurement Z (exact to first order, as both are used).
-Matrix6d informationToMrpt(const Matrix6d& information, const Eigen::Isometry3d& Z);
-Matrix6d informationFromMrpt(const Matrix6d& mrpt_information, const Eigen::Isometry3d& Z);
+backend::Matrix6d informationToMrpt(const backend::Matrix6d& information, const Eigen::Isometry3d& Z);
+backend::Matrix6d informationFromMrpt(const backend::Matrix6d& mrpt_information, const Eigen::Isometry3d& Z);
 
 // Node ids are kept (MRPT's TNodeID), edges with their information; the root is the first node.
-::mrpt::graphs::CNetworkOfPoses3DInf toMrpt(const PoseGraph& graph);
-PoseGraph fromMrpt(const ::mrpt::graphs::CNetworkOfPoses3DInf& graph);
+::mrpt::graphs::CNetworkOfPoses3DInf toMrpt(const backend::PoseGraph& graph);
+backend::PoseGraph fromMrpt(const ::mrpt::graphs::CNetworkOfPoses3DInf& graph);
 // A graph without information: every edge gets the identity (say so to whoever relies on it).
-PoseGraph fromMrpt(const ::mrpt::graphs::CNetworkOfPoses3D& graph);
+backend::PoseGraph fromMrpt(const ::mrpt::graphs::CNetworkOfPoses3D& graph);
 
 }  // namespace barymap::mrpt

@@ -23,9 +23,9 @@ struct GnssDriveOptions {
 };
 
 struct GnssDrive {
-  PoseGraph graph;                           // odometry chain, vertices at dead reckoning, first pose = I
+  backend::PoseGraph graph;                  // odometry chain, vertices at dead reckoning, first pose = I
   std::vector<Eigen::Isometry3d> truth_enu;  // T_enu_node
-  std::vector<GnssFix> fixes;                // noisy, in ENU
+  std::vector<backend::GnssFix> fixes;       // noisy, in ENU
 };
 
 // A smooth random road (turns, gentle hills) from a random ENU position and heading.

@@ -23,7 +23,7 @@ struct PoseGraphSimOptions {
 };
 
 struct SimulatedPoseGraph {
-  PoseGraph graph;                       // vertices at dead reckoning (odometry composed)
+  backend::PoseGraph graph;              // vertices at dead reckoning (odometry composed)
   std::vector<Eigen::Isometry3d> truth;  // T_world_node, by index
   int odometry_edges = 0;
   int loop_edges = 0;
@@ -43,7 +43,7 @@ namespace barymap::sim {
 // Replaces `fraction` of the loop edges (edges between non-consecutive nodes) by false loops:
 // random node pairs at least `min_gap` apart carrying the transform and information of a real loop
 // edge, so they look plausible. Returns the graph; `false_edges` gets their edge indices.
-PoseGraph injectFalseLoops(const PoseGraph& graph, double fraction, std::uint32_t seed, std::vector<int>& false_edges,
-                           int min_gap = 50);
+backend::PoseGraph injectFalseLoops(const backend::PoseGraph& graph, double fraction, std::uint32_t seed,
+                                    std::vector<int>& false_edges, int min_gap = 50);
 
 }  // namespace barymap::sim
