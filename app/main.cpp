@@ -1,7 +1,13 @@
-// App: `barymap`, the command-line entry point. Dispatches to the subcommands.
+// App: `barymap`, the command-line entry point. Dispatches to the subcommands; the mapping ones
+// (map, map-chunk, merge) are barymap-mapping's, beside this executable, so that the others start
+// without loading PCL, MRPT and ROS.
 #include "cli.hpp"
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <iostream>
 
 namespace {
@@ -21,7 +27,20 @@ const char* kUsage =
     "  simulate-graph OUT.g2o       a synthetic pose graph with its ground truth\n"
     "\n"
     "`barymap <command> --help` describes a command's options; `barymap --version` the version.\n";
+
+// This process becomes barymap-mapping with the same arguments (exit code, output and signals are
+// then that program's).
+int runMappingCommand(char** argv) {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  const std::filesystem::path helper = (ec ? std::filesystem::path(argv[0]) : self).parent_path() / "barymap-mapping";
+  ::execv(helper.c_str(), argv);
+  std::cerr << "barymap: cannot start " << helper.string() << " (the mapping commands): " << std::strerror(errno)
+            << "\n";
+  return 1;
 }
+
+}  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
@@ -33,9 +52,7 @@ int main(int argc, char** argv) {
     std::cout << "barymap " << BARYMAP_VERSION << "\n";
     return 0;
   }
-  if (command == "map") return barymap::app::runMap(argc, argv);
-  if (command == "map-chunk") return barymap::app::runMapChunk(argc, argv);
-  if (command == "merge") return barymap::app::runMerge(argc, argv);
+  if (command == "map" || command == "map-chunk" || command == "merge") return runMappingCommand(argv);
   if (command == "simulate") return barymap::app::runSimulate(argc, argv);
   if (command == "optimize") return barymap::app::runOptimize(argc, argv);
   if (command == "eval") return barymap::app::runEval(argc, argv);

@@ -44,6 +44,30 @@ class Cli : public ::testing::Test {
   fs::path dir_;
 };
 
+// The back-end commands start without the front end: `barymap` itself loads no PCL, MRPT or ROS
+// library (those are barymap-mapping's, which map, map-chunk and merge are handed to).
+TEST_F(Cli, TheToolLoadsTheFrontEndOnlyForTheMappingCommands) {
+  const CommandResult ldd = [&] {
+    const std::string cmd = "ldd " + std::string(BARYMAP_EXE) + " > " + path("ldd.txt") + " 2>&1";
+    const int status = std::system(cmd.c_str());
+    std::ifstream in(path("ldd.txt"));
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return CommandResult{WEXITSTATUS(status), ss.str()};
+  }();
+  ASSERT_EQ(ldd.code, 0) << ldd.output;
+  EXPECT_NE(ldd.output.find("libbarymap_backend"), std::string::npos) << ldd.output;
+  for (const char* library : {"libpcl", "libmrpt", "librosbag", "libvtk", "libbarymap_frontend"})
+    EXPECT_EQ(ldd.output.find(library), std::string::npos) << library << " in\n" << ldd.output;
+  // The mapping commands run, through the hand-over, with their own usage and exit codes.
+  const CommandResult map = run("map");
+  EXPECT_EQ(map.code, 2) << map.output;
+  EXPECT_NE(map.output.find("usage: barymap map SCANS_DIR"), std::string::npos) << map.output;
+  const CommandResult chunk = run("map-chunk --help");
+  EXPECT_EQ(chunk.code, 0) << chunk.output;
+  EXPECT_NE(chunk.output.find("usage: barymap map-chunk"), std::string::npos) << chunk.output;
+}
+
 TEST_F(Cli, OptimizeWritesGraphAndReportAndEvalMeasuresTheGain) {
   barymap::sim::PoseGraphSimOptions o;
   o.num_poses = 300;

@@ -39,3 +39,8 @@ execute_process(COMMAND ${WORK_DIR}/prefix/bin/barymap --version RESULT_VARIABLE
 if(rc OR NOT version MATCHES "^barymap [0-9]+\\.[0-9]+\\.[0-9]+")
   message(FATAL_ERROR "the installed barymap --version failed (${rc}): ${version}")
 endif()
+# ... and hands the mapping commands to the installed barymap-mapping beside it.
+execute_process(COMMAND ${WORK_DIR}/prefix/bin/barymap map --help RESULT_VARIABLE rc OUTPUT_VARIABLE help)
+if(rc OR NOT help MATCHES "^usage: barymap map ")
+  message(FATAL_ERROR "the installed barymap map --help failed (${rc}): ${help}")
+endif()
