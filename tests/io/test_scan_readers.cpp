@@ -163,6 +163,40 @@ TEST(ScanReaders, PlyAsciiAndBothEndiansWithListsAndOtherElements) {
   }
 }
 
+// Counts a file cannot hold end the read at once: an element of 2^64-1 records without properties
+// (before the vertices) holds no bytes and is skipped; one whose records take bytes is refused.
+// (The first hung `barymap map` forever: each empty record "fit" the rest of the file.)
+TEST(ScanReaders, PlyElementCountsAreBoundedByTheFile) {
+  const std::string vertex = "element vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+  std::string empty = "ply\nformat binary_little_endian 1.0\nelement junk 18446744073709551615\n" + vertex;
+  put<float>(empty, 1.0f), put<float>(empty, 2.0f), put<float>(empty, 3.0f);
+  const std::vector<PointXYZI> got = parsePly(empty, "empty_records.ply");
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0].z, 3.0f);
+  std::string lists =
+      "ply\nformat binary_little_endian 1.0\nelement junk 18446744073709551615\nproperty list uchar int ids\n" + vertex;
+  lists += std::string(64, '\0');
+  try {
+    parsePly(lists, "lists.ply");
+    ADD_FAILURE() << "read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("element 'junk' claims 18446744073709551615 records"), std::string::npos)
+        << e.what();
+  }
+}
+
+// WIDTH 0 HEIGHT 0 with a POINTS count, as some projects write it: an unorganised cloud of POINTS
+// points, as PCL and Open3D read it.
+TEST(ScanReaders, PcdWithoutWidthAndHeightHasItsPointsCount) {
+  const std::string s =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 0\nHEIGHT 0\n"
+      "POINTS 3\nDATA ascii\n1 2 3\n4 5 6\n7 8 9\n";
+  const std::vector<PointXYZI> got = parsePcd(s, "zero.pcd");
+  ASSERT_EQ(got.size(), 3u);
+  EXPECT_EQ(got[2].x, 7.0f);
+  EXPECT_EQ(got[1].z, 6.0f);
+}
+
 TEST(ScanReaders, KittiBinAndExtensions) {
   const auto pts = samplePoints();
   std::string s;
@@ -271,10 +305,15 @@ TEST(ScanReaders, HostileHeadersAreCleanErrors) {
       {false, "hello\n", "not a PCD header"},
       {false, "", "no PCD header"},
       {true,
-       "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+       "ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
        "property float z\nproperty list uint int idx\nend_header\n" +
            std::string(12, '\0') + "\xff\xff\xff\x7f",
        "does not fit"},
+      {true,
+       "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+       "property float z\nproperty list uint int idx\nend_header\n" +
+           std::string(12, '\0') + "\xff\xff\xff\x7f",
+       "claims 2 records"},
       {true,
        "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
        "end_header\n1 2\n",

@@ -285,8 +285,11 @@ PcdHeader parsePcdHeader(const std::string& bytes, const std::string& name) {
   const u64 width = toCount(lines["WIDTH"][0], name, "PCD WIDTH");
   const u64 height = lines["HEIGHT"].empty() ? 1 : toCount(lines["HEIGHT"][0], name, "PCD HEIGHT");
   h.points = mulChecked(width, height, name, "PCD WIDTH * HEIGHT");
-  if (!lines["POINTS"].empty() && toCount(lines["POINTS"][0], name, "PCD POINTS") != h.points)
-    fail(name, "PCD header: WIDTH * HEIGHT != POINTS");
+  const u64 points = lines["POINTS"].empty() ? h.points : toCount(lines["POINTS"][0], name, "PCD POINTS");
+  // WIDTH 0 HEIGHT 0 with a POINTS count is an unorganised cloud of POINTS points (as PCL and
+  // Open3D read it); otherwise the two must agree.
+  if (h.points == 0) h.points = points;
+  if (points != h.points) fail(name, "PCD header: WIDTH * HEIGHT != POINTS");
   return h;
 }
 
@@ -529,11 +532,18 @@ void readPlyBinary(const std::string& bytes, const std::string& name, const PlyH
     const PlyElement& e = h.elements[el];
     const bool is_vertex = el == h.vertex;
     bool fixed = true;
-    u64 record = 0;
+    u64 record = 0, least = 0;  // a record's bytes; at least (a list: its length's bytes)
     for (const PlyProperty& p : e.properties) {
       fixed = fixed && !p.list;
       record += scalarSize(p.type);
+      least += scalarSize(p.list ? p.count_type : p.type);
     }
+    // Records of no property hold no bytes: nothing to read, however many the header claims.
+    if (least == 0) continue;
+    // Every record takes bytes, so the file bounds the count (and the loop below).
+    if (e.count > (size - pos) / least)
+      fail(name, "truncated: element '" + e.name + "' claims " + std::to_string(e.count) +
+                     " records, the rest of the file holds at most " + std::to_string((size - pos) / least));
     if (fixed) {
       const u64 need = mulChecked(e.count, record, name, "PLY element size");
       if (need > size - pos)
