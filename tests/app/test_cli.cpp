@@ -68,6 +68,29 @@ TEST_F(Cli, TheToolLoadsTheFrontEndOnlyForTheMappingCommands) {
   EXPECT_NE(chunk.output.find("usage: barymap map-chunk"), std::string::npos) << chunk.output;
 }
 
+// One thread (--threads 1, which replaces BARYMAP_THREADS=1) writes the graph two threads write,
+// byte for byte: a graph large enough for the factorisation and the solves to split.
+TEST_F(Cli, OneThreadWritesTheGraphTwoThreadsWrite) {
+  barymap::sim::PoseGraphSimOptions o;
+  o.num_poses = 6000;
+  o.laps = 4;
+  o.sigma_rotation = 0.01;
+  o.sigma_translation = 0.05;
+  barymap::io::writeGraph(path("in.g2o"), barymap::sim::simulatePoseGraph(o).graph, barymap::io::GraphFormat::G2o);
+  for (const char* mode : {"linear --refine 2", "paper"}) {
+    const CommandResult two = run("optimize " + path("in.g2o") + " -o " + path("two.g2o") + " --mode " + mode);
+    ASSERT_EQ(two.code, 0) << two.output;
+    const CommandResult one =
+        run("optimize " + path("in.g2o") + " -o " + path("one.g2o") + " --threads 1 --mode " + mode);
+    ASSERT_EQ(one.code, 0) << one.output;
+    std::ifstream a(path("two.g2o")), b(path("one.g2o"));
+    std::stringstream sa, sb;
+    sa << a.rdbuf(), sb << b.rdbuf();
+    EXPECT_GT(sa.str().size(), 100000u);
+    EXPECT_EQ(sa.str(), sb.str()) << mode;
+  }
+}
+
 TEST_F(Cli, OptimizeWritesGraphAndReportAndEvalMeasuresTheGain) {
   barymap::sim::PoseGraphSimOptions o;
   o.num_poses = 300;
