@@ -185,6 +185,18 @@ TEST(ScanReaders, PlyElementCountsAreBoundedByTheFile) {
   }
 }
 
+// Header lines with trailing blanks and CRLF line ends, as other writers leave them, read as the
+// plain file does.
+TEST(ScanReaders, PlyHeaderLinesWithTrailingBlanksAndCrlf) {
+  const std::string plain =
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+      "end_header\n1 2 3\n4 5 6\n";
+  std::string loose;
+  for (char c : plain) loose += c == '\n' ? std::string(" \t\r\n") : std::string(1, c);
+  expectSame(parsePly(loose, "loose.ply"), parsePly(plain, "plain.ply"), false);
+  EXPECT_EQ(parsePly(loose, "loose.ply").size(), 2u);
+}
+
 // WIDTH 0 HEIGHT 0 with a POINTS count, as some projects write it: an unorganised cloud of POINTS
 // points, as PCL and Open3D read it.
 TEST(ScanReaders, PcdWithoutWidthAndHeightHasItsPointsCount) {

@@ -427,7 +427,9 @@ PlyHeader parsePlyHeader(const std::string& bytes, const std::string& name) {
   PlyHeader h;
   size_t pos = 0;
   std::string line;
-  if (!nextLine(bytes, pos, line) || line != "ply") fail(name, "not a PLY file (no 'ply' line)");
+  // Header lines may end in blanks (or CRLF, nextLine): other writers' PLY files do.
+  if (!nextLine(bytes, pos, line) || words(line) != std::vector<std::string>{"ply"})
+    fail(name, "not a PLY file (no 'ply' line)");
   std::string format;
   std::vector<PlyElement>& elements = h.elements;
   for (int n = 0;; ++n) {
