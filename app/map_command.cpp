@@ -205,8 +205,9 @@ frontend::Progress progressPrinter(bool quiet, const Stopwatch& run_clock, const
 }
 
 const std::vector<std::string> kMapOutputs = {
-    "map.pcd",   "map.ply",     "map.las",       "poses_kitti.txt",  "trajectory_tum.txt", "trajectory_utm.csv",
-    "graph.g2o", "preview.png", "map.simplemap", "config_used.yaml", "georef.yaml",        "report.json"};
+    "map.pcd",    "map.ply",     "map.las",       "poses_kitti.txt",  "trajectory_tum.txt", "trajectory_utm.csv",
+    "graph.g2o",  "preview.png", "map.simplemap", "config_used.yaml", "georef.yaml",        "report.json",
+    "report.html"};
 
 // Writes every output of a mapping run (map, poses, graph, report...) into `out`, prints the
 // warnings and the summary, and returns the exit code (3 for a degraded or partial map).
@@ -242,6 +243,12 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   facts.outputs = written;
   facts.total_seconds = total_seconds;
   facts.peak_memory_mb = peakMemoryMb();
+  if (config.map.report_html) {
+    // Written before report.json, which comes last; it lists itself among the files.
+    facts.outputs.files.push_back("report.html");
+    const std::string html = frontend::mappingReportHtml(result, config, facts);
+    io::writeFileAtomically(out.staged("report.html"), [&](std::ostream& os) { os << html; });
+  }
   const std::string text = frontend::mappingReport(result, config, facts).dump();
   io::writeFileAtomically(out.staged("report.json"), [&](std::ostream& os) { os << text; });
   out.commit("report.json");
@@ -259,7 +266,7 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
     std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", map->size(), total_seconds,
                 result.scans.size() / total_seconds, peakMemoryMb());
     std::string files;
-    for (const std::string& f : written.files) files += f + ", ";
+    for (const std::string& f : facts.outputs.files) files += f + ", ";
     std::printf("wrote %s/{%sreport.json}\n", out_dir.c_str(), files.c_str());
   }
   return !frontend::trusted(status) && !allow_degraded ? 3 : 0;

@@ -102,6 +102,7 @@ gnss:                   # used with barymap map --gnss FILE (time,lat,lon,alt,si
 map:
   voxel_size: 0.1       # metres; voxel grid of the merged map
   preview_size: 1024    # pixels; preview.png is square
+  report_html: true     # also report.html: status, trajectory, per-scan plots, loops, timings
   format: pcd           # map files: pcd, ply, las, or several comma-separated ("pcd,las"); map.las
                         # is LAS 1.4 at 1 mm, in UTM with its CRS when the run is georeferenced
 

@@ -31,7 +31,7 @@ barymap_test(test_io
   io/test_las.cpp)
 target_link_libraries(test_io PRIVATE barymap_io barymap_sim)
 
-barymap_test(test_app app/test_cli.cpp app/test_robustness.cpp)
+barymap_test(test_app app/test_cli.cpp app/test_robustness.cpp app/test_report_html.cpp)
 target_link_libraries(test_app PRIVATE barymap_io barymap_sim)
 target_compile_definitions(test_app PRIVATE
   BARYMAP_EXE="$<TARGET_FILE:barymap>"

@@ -26,6 +26,7 @@ barymap_library(frontend
     src/merge.cpp
     src/map_export.cpp
     src/report.cpp
+    src/report_html.cpp
   PUBLIC_DEPS barymap_backend barymap_io ${BARYMAP_PCL_LIBRARIES}
   PRIVATE_DEPS yaml-cpp ${PCL_IO_LIBRARIES} ${BARYMAP_LZ4_LIBRARY})
 target_include_directories(barymap_frontend SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})

@@ -83,6 +83,33 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   EXPECT_EQ(mappingStatus(r, 0.6, 2).skipped_inputs, 3);
 }
 
+// A 10,000-scan run's report.html stays light: its curves are decimated to at most 4,000 points
+// (the page says so), every step is still counted, and the file is a few MB, not tens.
+TEST(ReportHtml, ALongRunIsDecimatedAndStaysSmall) {
+  MappingResult r;
+  const int n = 10000;
+  r.scans.resize(n);
+  for (int i = 0; i < n; ++i) {
+    r.scans[i].file = {"", std::to_string(i) + ".pcd", 0.1 * i};
+    r.scans[i].T_world.translation() = Eigen::Vector3d(50 * std::cos(i * 1e-3), 50 * std::sin(i * 1e-3), 0.01 * i);
+    r.scans[i].step.fitness = 0.01 + 1e-6 * i;
+    r.scans[i].step.decision = i % 97 == 0 ? StepDecision::Retry : StepDecision::Scan;
+    r.scans[i].step.degenerate = i >= 5000 && i < 5100;
+  }
+  for (int k = 0; k < 50; ++k) r.loops.push_back({200 * k + 100, 200 * k, 3.0, 0.02, 0.8, 0.5, k % 2 == 0, "offset"});
+  RunFacts facts;
+  facts.input = "simulated <10k> & more";
+  const std::string html = mappingReportHtml(r, MappingConfig{}, facts);
+  EXPECT_LT(html.size(), 15u << 20);
+  EXPECT_NE(html.find("10000 scans: every 3th is plotted"), std::string::npos);
+  EXPECT_NE(html.find("data-steps=\"10000\""), std::string::npos);
+  EXPECT_NE(html.find("data-range=\"5000-5099\""), std::string::npos);
+  EXPECT_NE(html.find("simulated &lt;10k&gt; &amp; more"), std::string::npos);  // escaped
+  for (size_t at = html.find("data-points=\""); at != std::string::npos; at = html.find("data-points=\"", at + 1))
+    EXPECT_LE(std::stoi(html.substr(at + 13)), 4000);
+  std::ofstream(fs::temp_directory_path() / "barymap_report_10k.html") << html;  // for tests/benchmarks
+}
+
 // The unit of per-point stamps comes from their spread: a 0.1 s sweep in s, us or ns (absolute
 // or relative) gives the same seconds after the earliest point.
 TEST(ScanTime, RelativeSecondsInAnyUnit) {

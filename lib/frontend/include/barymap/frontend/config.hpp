@@ -137,6 +137,7 @@ std::string toString(const MapFormats& formats);
 struct MapConfig {
   double voxel_size = 0.1;  // voxel grid of the merged map, metres
   int preview_size = 1024;  // preview.png width and height, pixels
+  bool report_html = true;  // also report.html: the report for a person, self-contained
   MapFormats format;
 };
 

@@ -56,6 +56,14 @@ struct RunFacts {
 // fitness, back-end solves and the last solve, per-stage seconds; then the facts of the run.
 io::Json mappingReport(const MappingResult& result, const MappingConfig& config, const RunFacts& facts);
 
+// report.html: the same for a person, one self-contained file (no network): the status in words
+// and the warnings, the trajectory from above coloured by how each step was decided with the
+// loops (accepted, rejected with the reason), per-scan plots (fitness, inlier ratio, weakest
+// constraint, prior radius, step length, speed) with the degraded ranges shaded, the loop table,
+// stage times, memory and the configuration's differences from the defaults. Runs longer than
+// 4,000 scans are decimated in the plots (said on the page).
+std::string mappingReportHtml(const MappingResult& result, const MappingConfig& config, const RunFacts& facts);
+
 // What a run must say about itself, one line each: the result's warnings, the scans skipped, the
 // share degraded and why (a warning, or an error beyond the limit) and, for a map that cannot be
 // trusted as it is, an error naming its status (`allow_degraded`: the exit code stays 0).
