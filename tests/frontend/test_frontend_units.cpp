@@ -97,6 +97,9 @@ TEST(ReportHtml, ALongRunIsDecimatedAndStaysSmall) {
     r.scans[i].step.degenerate = i >= 5000 && i < 5100;
   }
   for (int k = 0; k < 50; ++k) r.loops.push_back({200 * k + 100, 200 * k, 3.0, 0.02, 0.8, 0.5, k % 2 == 0, "offset"});
+  r.gnss_residuals = {
+      {10, Eigen::Vector3d(50, 0, 0), 0.5}, {20, Eigen::Vector3d(49, 1, 0), 1.5}, {30, Eigen::Vector3d(48, 2, 0), 2.5}};
+  r.chunk_spans = {{"frag_a", 0, 5000, -1}, {"frag_b", 5001, 9999, 5000}};
   RunFacts facts;
   facts.input = "simulated <10k> & more";
   const std::string html = mappingReportHtml(r, MappingConfig{}, facts);
@@ -105,6 +108,14 @@ TEST(ReportHtml, ALongRunIsDecimatedAndStaysSmall) {
   EXPECT_NE(html.find("data-steps=\"10000\""), std::string::npos);
   EXPECT_NE(html.find("data-range=\"5000-5099\""), std::string::npos);
   EXPECT_NE(html.find("simulated &lt;10k&gt; &amp; more"), std::string::npos);  // escaped
+  // GNSS: every fix drawn, the residuals summarised; a merge's fragments and where they joined.
+  EXPECT_NE(html.find("3 fused; distance of the solved antenna from its fix: median 1.5 m, largest 2.5 m"),
+            std::string::npos);
+  size_t fixes = 0;
+  for (size_t at = html.find("class=\"fix\""); at != std::string::npos; at = html.find("class=\"fix\"", at + 1))
+    ++fixes;
+  EXPECT_EQ(fixes, 3u);
+  EXPECT_NE(html.find("<tr><td>5001-9999</td><td>frag_b</td><td>5000</td></tr>"), std::string::npos);
   for (size_t at = html.find("data-points=\""); at != std::string::npos; at = html.find("data-points=\"", at + 1))
     EXPECT_LE(std::stoi(html.substr(at + 13)), 4000);
   std::ofstream(fs::temp_directory_path() / "barymap_report_10k.html") << html;  // for tests/benchmarks

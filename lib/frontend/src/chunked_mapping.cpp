@@ -115,6 +115,8 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector
     for (const auto& [scan, a] : t.attached)
       if (scan > t.keyframes[first].scan && scan <= t.count.last)
         attached[scan_offset + scan] = {global[a.keyframe], a.T_kf_scan};
+    out.chunk_spans.push_back({t.source.empty() ? "chunk " + std::to_string(j + 1) : t.source, scan_offset + own_from,
+                               scan_offset + t.count.last, shared >= 0 ? keyframes[shared].scan : -1});
     shared = t.ended ? global.back() : -1;
     own_from = t.count.last + 1;
     t.part = MappingResult();  // its clouds are the map's now

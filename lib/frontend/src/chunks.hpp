@@ -34,6 +34,7 @@ struct ChunkTrack {
   std::map<int, ScanAttachment> attached;
   ReadCount count;
   bool ended = false;  // it made its end keyframe (else it ran to the last scan)
+  std::string source;  // what it came from, for the report: "chunk N" or a fragment's folder
 };
 
 // The chunks `n` scans are cut into with scale.chunk_scans (see chunkRanges), with their warm-up.

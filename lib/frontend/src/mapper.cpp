@@ -111,6 +111,12 @@ void Mapper::finish() {
   out_.graph = keyframePoseGraph(keyframes_, odometry_edges_, loops_.loops());
   if (static_cast<int>(last_outliers_.verdicts.size()) == out_.graph.numEdges() && last_outliers_.rejected > 0)
     out_.graph = withoutRejectedEdges(out_.graph, last_outliers_);
+  const Eigen::Vector3d lever(c_.gnss.lever_x, c_.gnss.lever_y, c_.gnss.lever_z);
+  for (const GnssFix& f : final_fixes_) {
+    const int scan = keyframes_[f.node].scan;
+    const Eigen::Vector3d d = out_.scans[scan].T_world * lever - f.enu;
+    out_.gnss_residuals.push_back({scan, f.enu, f.has_altitude ? d.norm() : d.head<2>().norm()});
+  }
   for (size_t k = 0; k < keyframes_.size(); ++k) {
     out_.keyframe_scans.push_back(keyframes_[k].scan);
     out_.scans[keyframes_[k].scan].keyframe = static_cast<int>(k);
@@ -220,6 +226,7 @@ Eigen::Isometry3d Mapper::optimise(bool final_solve) {
     last_outliers_ = r.outliers;
   }
   if (!fixes.empty()) out_.gnss_used = r.gnss_used;
+  if (final_solve && out_.gnss_used) final_fixes_ = fixes;
   ++out_.solves;
   if (r.solve.status == SolveStatus::Failed) {
     out_.warnings.push_back("back-end solve failed: " + r.solve.message);

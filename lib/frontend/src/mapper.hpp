@@ -79,8 +79,9 @@ class Mapper {
   std::vector<KeyframeEdge> odometry_edges_;
   std::map<int, ScanAttachment> attached_;  // scans that are not keyframes
   std::vector<int> force_from_;
-  int last_registered_ = -1;     // the last scan odometry registered (not degraded)
-  OutlierReport last_outliers_;  // of the last solve, over the keyframe graph's edges
+  int last_registered_ = -1;          // the last scan odometry registered (not degraded)
+  OutlierReport last_outliers_;       // of the last solve, over the keyframe graph's edges
+  std::vector<GnssFix> final_fixes_;  // the fixes the final solve used (node: keyframe index)
   std::shared_ptr<SpillFile> registration_spill_;
   size_t spilled_upto_ = 0;      // keyframes before it have their registration cloud spilled
   Beside<bool> pending_search_;  // last: destroyed (waited for) before what it reads

@@ -108,7 +108,10 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
     out.warnings = first.list.warnings;
     out.skipped_entries = first.list.skipped_entries;
     std::vector<ChunkTrack> tracks;
-    for (Fragment& f : drives.front()) tracks.push_back(std::move(f.track));
+    for (Fragment& f : drives.front()) {
+      f.track.source = f.dir;
+      tracks.push_back(std::move(f.track));
+    }
     drives.clear();
     return mapTracks(tracks, std::move(out), config, fixes, "in the fragments");
   }
@@ -149,7 +152,10 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
     }
     for (const std::string& w : first.list.warnings) out.warnings.push_back(prefix + w);
     for (const auto& [entry, why] : first.list.skipped_entries) out.skipped_entries.emplace_back(prefix + entry, why);
-    for (Fragment& f : drives[d]) tracks[d].push_back(std::move(f.track));
+    for (Fragment& f : drives[d]) {
+      f.track.source = f.dir;
+      tracks[d].push_back(std::move(f.track));
+    }
   }
   drives.clear();
   return mapDrives(tracks, placements, std::move(out), config, fixes);

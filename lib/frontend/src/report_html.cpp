@@ -149,7 +149,21 @@ std::string mapSection(const MappingResult& r) {
       << l.query_scan << " - scan " << l.candidate_scan << ": " << (l.accepted ? "accepted" : escape(l.reason))
       << "</title></line>\n";
   }
-  h << "</svg></section>\n";
+  for (const auto& f : r.gnss_residuals)
+    h << "<circle class=\"fix\" cx=\"" << num(pad + (f.enu.x() - xmin) / span * size, 6) << "\" cy=\""
+      << num(pad + (ymax - f.enu.y()) / span * size, 6)
+      << "\" r=\"3\" fill=\"none\" stroke=\"#e377c2\"><title>GNSS fix at scan " << f.scan << ": " << num(f.residual, 3)
+      << " m from the solved antenna</title></circle>\n";
+  h << "</svg>";
+  if (!r.gnss_residuals.empty()) {
+    std::vector<double> residuals;
+    for (const auto& f : r.gnss_residuals) residuals.push_back(f.residual);
+    std::sort(residuals.begin(), residuals.end());
+    h << "<p><span style=\"color:#e377c2\">&#9675; GNSS fix</span>: " << residuals.size()
+      << " fused; distance of the solved antenna from its fix: median " << num(residuals[residuals.size() / 2], 3)
+      << " m, largest " << num(residuals.back(), 3) << " m.</p>";
+  }
+  h << "</section>\n";
   return h.str();
 }
 
@@ -244,6 +258,13 @@ std::string runSection(const MappingResult& r, const MappingConfig& config, cons
     << r.keyframe_scans.size() << " keyframes, " << r.chunks << " chunk(s); " << facts.map_points << " map points; "
     << num(facts.total_seconds, 4) << " s, peak memory " << num(facts.peak_memory_mb, 4)
     << " MB; world frame: " << (r.gnss_used ? "ENU (georef.yaml)" : "the first scan's") << ".</p>";
+  if (!r.chunk_spans.empty()) {
+    h << "<table id=\"chunks\"><tr><th>scans</th><th>from</th><th>joined to the one before at scan</th></tr>";
+    for (const auto& c : r.chunk_spans)
+      h << "<tr><td>" << c.first_scan << "-" << c.last_scan << "</td><td>" << escape(c.source) << "</td><td>"
+        << (c.joined_at >= 0 ? std::to_string(c.joined_at) : "(first)") << "</td></tr>";
+    h << "</table>";
+  }
   if (!r.drives.empty()) {
     h << "<table><tr><th>drive</th><th>input</th><th>first scan</th><th>scans</th><th>placed by</th>"
          "<th>loops to others</th></tr>";

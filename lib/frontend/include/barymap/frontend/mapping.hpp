@@ -65,7 +65,22 @@ struct MappingResult {
   std::vector<std::string> outlier_loop_reasons;    // "scan a - scan b: reason", per loop the last
                                                     // solve left out as an outlier
   bool gnss_used = false;                           // the outputs are in ENU
-  std::vector<DriveSpan> drives;                    // a merge of several drives (else empty)
+  // With GNSS: each fix the final solve used, at its keyframe's scan, and how far the antenna's
+  // solved position is from it (metres, 3D; horizontal only for a fix without altitude).
+  struct FixResidual {
+    int scan = 0;
+    Eigen::Vector3d enu = Eigen::Vector3d::Zero();
+    double residual = 0.0;
+  };
+  std::vector<FixResidual> gnss_residuals;
+  // A chunked run or a merge: the scans each chunk (or fragment) contributed and where it was
+  // joined to the one before (-1 for a drive's first).
+  struct ChunkSpan {
+    std::string source;  // "chunk N" or the fragment's folder
+    int first_scan = 0, last_scan = 0, joined_at = -1;
+  };
+  std::vector<ChunkSpan> chunk_spans;
+  std::vector<DriveSpan> drives;  // a merge of several drives (else empty)
   std::map<std::string, double> stage_seconds;
   std::vector<std::string> warnings;
 

@@ -59,8 +59,9 @@ io::Json mappingReport(const MappingResult& result, const MappingConfig& config,
 // report.html: the same for a person, one self-contained file (no network): the status in words
 // and the warnings, the trajectory from above coloured by how each step was decided with the
 // loops (accepted, rejected with the reason), per-scan plots (fitness, inlier ratio, weakest
-// constraint, prior radius, step length, speed) with the degraded ranges shaded, the loop table,
-// stage times, memory and the configuration's differences from the defaults. Runs longer than
+// constraint, prior radius, step length, speed) with the degraded ranges shaded, the GNSS fixes
+// and their residuals, the loop table, the chunks or fragments and where they were joined, stage
+// times, memory and the configuration's differences from the defaults. Runs longer than
 // 4,000 scans are decimated in the plots (said on the page).
 std::string mappingReportHtml(const MappingResult& result, const MappingConfig& config, const RunFacts& facts);
 
