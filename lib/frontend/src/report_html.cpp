@@ -104,11 +104,12 @@ std::string statusSection(const MappingResult& r, const MappingStatus& status, c
 // The trajectory from above, each step coloured by how it was decided, and the loops.
 std::string mapSection(const MappingResult& r) {
   double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
-  for (const ScanRecord& s : r.scans) {
-    const Eigen::Vector3d p = s.T_world.translation();
+  std::vector<Eigen::Vector3d> drawn;
+  for (const ScanRecord& s : r.scans) drawn.push_back(s.T_world.translation());
+  for (const auto& f : r.gnss_residuals) drawn.push_back(f.enu);
+  for (const Eigen::Vector3d& p : drawn)
     xmin = std::min(xmin, p.x()), xmax = std::max(xmax, p.x()), ymin = std::min(ymin, p.y()),
     ymax = std::max(ymax, p.y());
-  }
   // The drawing keeps the trajectory's aspect: 800 px along its longer side.
   const double span = std::max({xmax - xmin, ymax - ymin, 1.0}), size = 800.0, pad = 20.0;
   const double width = (xmax - xmin) / span * size + 2 * pad, height = (ymax - ymin) / span * size + 2 * pad;
