@@ -305,7 +305,8 @@ const char* kSelfCheck =
     "  var shaded = document.querySelectorAll('#fitness rect.degraded').length;\n"
     "  document.getElementById('self-check').textContent = 'scans drawn ' + drawn + ' of ' +\n"
     "      document.getElementById('trajectory').dataset.steps + ', shaded ranges ' + shaded + ', curves ' +\n"
-    "      document.querySelectorAll('polyline.curve').length;\n"
+    "      document.querySelectorAll('polyline.curve').length + '; the page parsed in ' +\n"
+    "      Math.round(performance.now()) + ' ms';\n"
     "})();\n"
     "</script>\n";
 
