@@ -35,7 +35,10 @@ void setMaxThreads(int threads) { max_threads = std::max(1, threads); }
 
 int maxThreads() {
   const int set = max_threads.load();
-  return set > 0 ? set : availableCores();
+  if (set > 0) return set;
+  // Read once: availableCores() opens a file, and the solves and GICP ask for every split.
+  static const int cores = availableCores();
+  return cores;
 }
 
 void runInTwo(bool concurrently, const std::function<void(int)>& part) {
