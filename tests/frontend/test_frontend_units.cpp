@@ -104,7 +104,7 @@ TEST(ReportHtml, ALongRunIsDecimatedAndStaysSmall) {
   facts.input = "simulated <10k> & more";
   const std::string html = mappingReportHtml(r, MappingConfig{}, facts);
   EXPECT_LT(html.size(), 15u << 20);
-  EXPECT_NE(html.find("10000 scans: every 3th is plotted"), std::string::npos);
+  EXPECT_NE(html.find("10000 scans: one in 3 is plotted"), std::string::npos);
   EXPECT_NE(html.find("data-steps=\"10000\""), std::string::npos);
   EXPECT_NE(html.find("data-range=\"5000-5099\""), std::string::npos);
   EXPECT_NE(html.find("simulated &lt;10k&gt; &amp; more"), std::string::npos);  // escaped

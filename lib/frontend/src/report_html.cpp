@@ -221,7 +221,7 @@ std::string plotsSection(const MappingResult& r, const MappingStatus& status) {
   std::ostringstream h;
   h << "<section id=\"plots\"><h2>Per scan</h2>";
   if (n > kMaxPlotted)
-    h << "<p>" << n << " scans: every " << strideFor(n) << "th is plotted (report.json has them all).</p>";
+    h << "<p>" << n << " scans: one in " << strideFor(n) << " is plotted (report.json has them all).</p>";
   h << plot("fitness", "registration fitness (mean squared distance of matched points, m&#178;)", fitness, degraded)
     << plot("inlier-ratio", "inlier ratio (share of the scan's points matched)", inliers, degraded)
     << plot("weakest-constraint", "weakest constraint (1/3: every direction fixed alike; 0: one open)", weakest,
