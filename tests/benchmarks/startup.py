@@ -18,20 +18,8 @@ import sys
 import tempfile
 import time
 
-
-def cpu_name():
-    model, flags = "unknown CPU", ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name") and model == "unknown CPU":
-                    model = line.split(":", 1)[1].strip()
-                if line.startswith("flags") and not flags:
-                    flags = line
-    except OSError:
-        pass
-    width = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "SSE"
-    return f"{model}, {width}, {os.cpu_count()} CPUs"
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from chunked_mapping import cpu_name  # noqa: E402
 
 
 def timed(cmd):
