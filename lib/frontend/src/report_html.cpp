@@ -113,9 +113,9 @@ std::string mapSection(const MappingResult& r) {
   // The drawing keeps the trajectory's aspect: 800 px along its longer side.
   const double span = std::max({xmax - xmin, ymax - ymin, 1.0}), size = 800.0, pad = 20.0;
   const double width = (xmax - xmin) / span * size + 2 * pad, height = (ymax - ymin) / span * size + 2 * pad;
-  const auto px = [&](const Eigen::Vector3d& p) {
-    return num(pad + (p.x() - xmin) / span * size, 6) + "," + num(pad + (ymax - p.y()) / span * size, 6);
-  };
+  const auto sx = [&](const Eigen::Vector3d& p) { return num(pad + (p.x() - xmin) / span * size, 6); };
+  const auto sy = [&](const Eigen::Vector3d& p) { return num(pad + (ymax - p.y()) / span * size, 6); };
+  const auto px = [&](const Eigen::Vector3d& p) { return sx(p) + "," + sy(p); };
   std::ostringstream h;
   h << "<section id=\"map\"><h2>Trajectory from above</h2><p class=\"legend\">";
   for (const char* k : {"scan", "retry", "degenerate", "degraded", "skipped"})
@@ -141,18 +141,16 @@ std::string mapSection(const MappingResult& r) {
   for (const LoopAttempt& l : r.loops) {
     if (l.query_scan >= static_cast<int>(r.scans.size()) || l.candidate_scan >= static_cast<int>(r.scans.size()))
       continue;
-    const std::string a = px(r.scans[l.query_scan].T_world.translation()),
-                      b = px(r.scans[l.candidate_scan].T_world.translation());
-    h << "<line class=\"loop " << (l.accepted ? "accepted" : "rejected") << "\" x1=\"" << a.substr(0, a.find(','))
-      << "\" y1=\"" << a.substr(a.find(',') + 1) << "\" x2=\"" << b.substr(0, b.find(',')) << "\" y2=\""
-      << b.substr(b.find(',') + 1) << "\" stroke=\"" << (l.accepted ? "#2ca02c" : "#bbb") << "\" stroke-width=\""
-      << (l.accepted ? 2 : 1) << "\"" << (l.accepted ? "" : " stroke-dasharray=\"4 3\"") << "><title>scan "
-      << l.query_scan << " - scan " << l.candidate_scan << ": " << (l.accepted ? "accepted" : escape(l.reason))
-      << "</title></line>\n";
+    const Eigen::Vector3d a = r.scans[l.query_scan].T_world.translation(),
+                          b = r.scans[l.candidate_scan].T_world.translation();
+    h << "<line class=\"loop " << (l.accepted ? "accepted" : "rejected") << "\" x1=\"" << sx(a) << "\" y1=\"" << sy(a)
+      << "\" x2=\"" << sx(b) << "\" y2=\"" << sy(b) << "\" stroke=\"" << (l.accepted ? "#2ca02c" : "#bbb")
+      << "\" stroke-width=\"" << (l.accepted ? 2 : 1) << "\"" << (l.accepted ? "" : " stroke-dasharray=\"4 3\"")
+      << "><title>scan " << l.query_scan << " - scan " << l.candidate_scan << ": "
+      << (l.accepted ? "accepted" : escape(l.reason)) << "</title></line>\n";
   }
   for (const auto& f : r.gnss_residuals)
-    h << "<circle class=\"fix\" cx=\"" << num(pad + (f.enu.x() - xmin) / span * size, 6) << "\" cy=\""
-      << num(pad + (ymax - f.enu.y()) / span * size, 6)
+    h << "<circle class=\"fix\" cx=\"" << sx(f.enu) << "\" cy=\"" << sy(f.enu)
       << "\" r=\"3\" fill=\"none\" stroke=\"#e377c2\"><title>GNSS fix at scan " << f.scan << ": " << num(f.residual, 3)
       << " m from the solved antenna</title></circle>\n";
   h << "</svg>";
