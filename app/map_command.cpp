@@ -13,6 +13,9 @@
 #ifdef BARYMAP_WITH_ROSBAG
 #include <barymap/rosbag/bag_source.hpp>
 #endif
+#ifdef BARYMAP_WITH_ROSBAG2
+#include <barymap/rosbag2/bag_source.hpp>
+#endif
 #ifdef BARYMAP_WITH_MRPT
 #include <barymap/mrpt/rawlog_source.hpp>
 #endif
@@ -32,10 +35,11 @@ using namespace barymap::backend;
 
 namespace {
 const char* kHelp =
-    "usage: barymap map SCANS_DIR|DRIVE.bag|DATASET.rawlog -o OUT_DIR [options]\n"
+    "usage: barymap map SCANS_DIR|DRIVE.bag|ROS2_BAG|DATASET.rawlog -o OUT_DIR [options]\n"
     "\n"
     "Registers the scans of SCANS_DIR (*.pcd, *.ply, KITTI *.bin, natural order), the\n"
-    "sensor_msgs/PointCloud2 messages of a ROS 1 bag or the 3D observations of an MRPT rawlog\n"
+    "sensor_msgs/PointCloud2 messages of a ROS 1 bag or a ROS 2 bag (its folder, or one .mcap or\n"
+    ".db3 file; Livox CustomMsg too) or the 3D observations of an MRPT rawlog\n"
     "(CObservationPointCloud, CObservationVelodyneScan, CObservation3DRangeScan; scans with\n"
     "per-point time are deskewed) against a\n"
     "keyframe submap with PCL GICP, closes loops by proximity verified by registration, optimises\n"
@@ -60,7 +64,7 @@ const char* kHelp =
     "  --gnss FILE         fuse GNSS fixes (CSV time,lat,lon,alt,sigma_h,sigma_v, alt may be\n"
     "                      empty), matched to keyframes by time (gnss.max_gap); the outputs are\n"
     "                      then in the local ENU frame at the first usable fix (georef.yaml)\n"
-    "  --topic TOPIC       the bag's PointCloud2 topic (needed when it has several)\n"
+    "  --topic TOPIC       the bag's cloud topic (needed when it has several)\n"
     "  --gnss-topic TOPIC  fuse the bag's sensor_msgs/NavSatFix fixes instead of a CSV\n"
     "  --sensor-label L    the rawlog's 3D sensor (needed when it has several)\n"
     "  --simplemap         also map.simplemap: the keyframes at their optimised poses with their\n"
@@ -91,15 +95,29 @@ double peakMemoryMb() {
 
 bool hasExtension(const std::string& path, const char* ext) { return io::lowerExtension(path) == ext; }
 
-// The scans to map: a folder, a ROS 1 bag's PointCloud2 topic or an MRPT rawlog's 3D sensor.
+// A rosbag2 folder or file. A folder of scans is never one: it holds no metadata.yaml, .mcap or .db3.
+bool isRos2Bag(const std::string& input) {
+  const std::string ext = io::lowerExtension(input);
+  if (!std::filesystem::is_directory(input)) return ext == ".mcap" || ext == ".db3";
+#ifdef BARYMAP_WITH_ROSBAG2
+  return rosbag2::isBag(input);
+#else
+  return std::filesystem::exists(std::filesystem::path(input) / "metadata.yaml");
+#endif
+}
+
+// The scans to map: a folder, a ROS 1 or ROS 2 bag's cloud topic or an MRPT rawlog's 3D sensor.
 std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const Args& args,
                                                 const frontend::MappingConfig& config) {
   const bool file = !std::filesystem::is_directory(input);
   const bool bag = file && hasExtension(input, ".bag");
+  const bool bag2 = isRos2Bag(input);
   const bool rawlog = file && hasExtension(input, ".rawlog");
-  if (!bag && args.has("--topic")) throw UsageError("--topic is for ROS bags; '" + input + "' is not a .bag file");
-  if (!bag && args.has("--gnss-topic"))
-    throw UsageError("--gnss-topic is for ROS bags; '" + input + "' is not a .bag file");
+  if (!bag && !bag2 && args.has("--topic"))
+    throw UsageError("--topic is for ROS bags; '" + input + "' is not a .bag, .mcap or .db3 file or a rosbag2 folder");
+  if (!bag && !bag2 && args.has("--gnss-topic"))
+    throw UsageError("--gnss-topic is for ROS bags; '" + input +
+                     "' is not a .bag, .mcap or .db3 file or a rosbag2 folder");
   if (!rawlog && args.has("--sensor-label"))
     throw UsageError("--sensor-label is for MRPT rawlogs; '" + input + "' is not a .rawlog file");
   if (rawlog) {
@@ -128,12 +146,36 @@ std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const 
                              "(install librosbag-storage-dev and libsensor-msgs-dev, then rebuild)");
 #endif
   }
+  if (bag2) {
+#ifdef BARYMAP_WITH_ROSBAG2
+    try {
+      return std::make_unique<rosbag2::BagScanSource>(input, args.get("--topic"));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+#else
+    throw std::runtime_error("'" + input +
+                             "' is a ROS 2 bag, and this barymap was built without ROS 2 bag support "
+                             "(install libsqlite3-dev, libzstd-dev and liblz4-dev, then rebuild)");
+#endif
+  }
   return std::make_unique<frontend::FolderScanSource>(input, config.input.bin_fields);
 }
 
 // GNSS fixes from the CSV (--gnss) or a bag's NavSatFix topic (--gnss-topic).
 io::GnssFile readFixes(const std::string& input, const Args& args, std::vector<std::string>& warnings) {
   if (args.has("--gnss")) return io::readGnssCsv(args.get("--gnss"), "time");
+#ifdef BARYMAP_WITH_ROSBAG2
+  if (isRos2Bag(input)) {
+    try {
+      rosbag2::BagFixes bag = rosbag2::readBagFixes(input, args.get("--gnss-topic"));
+      warnings.insert(warnings.end(), bag.warnings.begin(), bag.warnings.end());
+      return bag.file;
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+  }
+#endif
 #ifdef BARYMAP_WITH_ROSBAG
   try {
     rosbag::BagFixes bag = rosbag::readBagFixes(input, args.get("--gnss-topic"));
@@ -287,7 +329,8 @@ int runMap(int argc, char** argv) {
       throw UsageError("--gnss and --gnss-topic: give one source of fixes");
     if (args.has("--utm") && !with_gnss)
       throw UsageError("--utm needs --gnss or --gnss-topic (UTM needs a georeferenced map)");
-    if (args.positionals.size() != 1) throw UsageError("expected one input: a scan folder, a .bag or a .rawlog file");
+    if (args.positionals.size() != 1)
+      throw UsageError("expected one input: a scan folder, a ROS 1 or ROS 2 bag or a .rawlog file");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
     if (out_dir.empty()) throw UsageError("an output folder is required (-o OUT_DIR)");
     const std::string scans_dir = args.positionals[0];

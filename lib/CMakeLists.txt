@@ -11,6 +11,10 @@ add_subdirectory(sim)
 if(BARYMAP_WITH_ROSBAG)
   add_subdirectory(rosbag)
 endif()
+#   rosbag2/  optional: ROS 2 bags (MCAP and SQLite storage), when SQLite, zstd and lz4 are found
+if(BARYMAP_WITH_ROSBAG2)
+  add_subdirectory(rosbag2)
+endif()
 #   mrpt/     optional: MRPT 2.5 rawlogs in, simple maps out, poses and graphs both ways
 if(BARYMAP_WITH_MRPT)
   add_subdirectory(mrpt)

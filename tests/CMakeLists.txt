@@ -103,6 +103,20 @@ if(BARYMAP_WITH_ROSBAG)
   add_dependencies(test_rosbag barymap)
 endif()
 
+if(BARYMAP_WITH_ROSBAG2)
+  # Bags written by other implementations need rosbags and mcap (pip; .ci/setup puts them in
+  # .venv-tests): the tests that use them skip, saying so, when they are not there.
+  set(_venv_python ${PROJECT_SOURCE_DIR}/.venv-tests/bin/python3)
+  if(NOT EXISTS ${_venv_python})
+    set(_venv_python ${BARYMAP_SYSTEM_PYTHON3})
+  endif()
+  barymap_test(test_rosbag2 rosbag2/test_rosbag2.cpp)
+  target_link_libraries(test_rosbag2 PRIVATE barymap_rosbag2 yaml-cpp)
+  target_compile_definitions(test_rosbag2 PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>"
+    BARYMAP_TEST_PYTHON="${_venv_python}" BARYMAP_WRITE_BAGS="${CMAKE_CURRENT_SOURCE_DIR}/rosbag2/write_bags.py")
+  add_dependencies(test_rosbag2 barymap)
+endif()
+
 if(BARYMAP_WITH_MRPT)
   barymap_test(test_mrpt mrpt/test_mrpt.cpp)
   target_link_libraries(test_mrpt PRIVATE barymap_mrpt barymap_sim mrpt::maps mrpt::obs yaml-cpp)

@@ -12,5 +12,6 @@ barymap_library(io
     src/output_folder.cpp
     src/suggest.cpp
     src/las_io.cpp
+    src/ros_messages.cpp
   PUBLIC_DEPS barymap_backend
   PRIVATE_DEPS ZLIB::ZLIB GeographicLib::GeographicLib)

@@ -1,5 +1,5 @@
 // ROS 1 bags: PointCloud2 scans and NavSatFix fixes, through rosbag_storage.
-#include <barymap/io/scan_readers.hpp>
+#include <barymap/io/ros_messages.hpp>
 #include <barymap/rosbag/bag_source.hpp>
 
 #include <rosbag/bag.h>
@@ -9,7 +9,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
 
 namespace barymap::rosbag {
@@ -27,133 +26,20 @@ void openBag(::rosbag::Bag& bag, const std::string& path) {
   }
 }
 
-// "a, b" of the topics of one type, or "none".
-std::string topicsOf(const std::vector<BagTopic>& topics, const std::string& type) {
-  std::string list;
-  for (const BagTopic& t : topics)
-    if (t.type == type) list += (list.empty() ? "" : ", ") + t.name + " (" + std::to_string(t.messages) + ")";
-  return list.empty() ? "none" : list;
-}
-
 std::string chooseTopic(const std::string& path, const std::string& wanted, const std::string& type,
                         const char* option) {
-  const std::vector<BagTopic> topics = bagTopics(path);
-  std::vector<std::string> matching;
-  for (const BagTopic& t : topics)
-    if (t.type == type) matching.push_back(t.name);
-  if (!wanted.empty()) {
-    if (std::find(matching.begin(), matching.end(), wanted) != matching.end()) return wanted;
-    std::string all;
-    for (const BagTopic& t : topics) all += (all.empty() ? "" : ", ") + t.name + " [" + t.type + "]";
-    throw std::invalid_argument(std::string(option) + " " + wanted + ": '" + path + "' has no " + type +
-                                " topic of that name; its " + type + " topics: " + topicsOf(topics, type) +
-                                " (all topics: " + (all.empty() ? "none" : all) + ")");
-  }
-  if (matching.size() == 1) return matching[0];
-  throw std::invalid_argument("'" + path + "' has " + (matching.empty() ? "no" : "several") + " " + type + " topics (" +
-                              topicsOf(topics, type) + "): choose one with " + option);
+  return io::chooseTopic(bagTopics(path), path, wanted, {type}, option);
 }
 
 double stampSeconds(const ros::Time& t) { return static_cast<double>(t.sec) + 1e-9 * static_cast<double>(t.nsec); }
 
-// One PointCloud2 field as a double, from its datatype (sensor_msgs/PointField constants).
-double fieldValue(const std::uint8_t* p, std::uint8_t type, bool big) {
-  std::uint8_t b[8];
-  static const int sizes[9] = {0, 1, 1, 2, 2, 4, 4, 4, 8};
-  const int n = sizes[type];
-  std::memcpy(b, p, static_cast<size_t>(n));
-  if (big) std::reverse(b, b + n);
-  switch (type) {
-    case 1: {
-      std::int8_t v;
-      std::memcpy(&v, b, 1);
-      return v;
-    }
-    case 2: return b[0];
-    case 3: {
-      std::int16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    case 4: {
-      std::uint16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    case 5: {
-      std::int32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case 6: {
-      std::uint32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case 7: {
-      float v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    default: {
-      double v;
-      std::memcpy(&v, b, 8);
-      return v;
-    }
-  }
-}
-
-int fieldSize(std::uint8_t type) {
-  static const int sizes[9] = {0, 1, 1, 2, 2, 4, 4, 4, 8};
-  return type >= 1 && type <= 8 ? sizes[type] : 0;
-}
-
 // Points and raw per-point stamps of a cloud message; an error naming what does not fit.
 void decode(const sensor_msgs::PointCloud2& m, std::vector<io::PointXYZI>& points, std::vector<double>* raw_time) {
-  const sensor_msgs::PointField* fx = nullptr;
-  const sensor_msgs::PointField* fy = nullptr;
-  const sensor_msgs::PointField* fz = nullptr;
-  const sensor_msgs::PointField* fi = nullptr;
-  const sensor_msgs::PointField* ft = nullptr;
-  for (const sensor_msgs::PointField& f : m.fields) {
-    if (fieldSize(f.datatype) == 0)
-      throw std::runtime_error("field '" + f.name + "' has unknown datatype " + std::to_string(f.datatype));
-    if (static_cast<std::uint64_t>(f.offset) + fieldSize(f.datatype) > m.point_step)
-      throw std::runtime_error("field '" + f.name + "' at offset " + std::to_string(f.offset) +
-                               " does not fit the point step " + std::to_string(m.point_step));
-    if (f.name == "x") fx = &f;
-    if (f.name == "y") fy = &f;
-    if (f.name == "z") fz = &f;
-    if (f.name == "intensity") fi = &f;
-  }
-  if (raw_time)
-    for (const char* name : io::kTimeFields) {
-      if (ft) break;
-      for (const sensor_msgs::PointField& f : m.fields)
-        if (f.name == name) ft = &f;
-    }
-  if (!fx || !fy || !fz) throw std::runtime_error("the cloud has no x, y and z fields");
-  const std::uint64_t width = m.width, height = m.height, step = m.point_step, row = m.row_step;
-  if (width * step > row && height > 0)
-    throw std::runtime_error("row_step " + std::to_string(row) + " is shorter than width x point_step");
-  if (height > 0 && (height - 1) * row + width * step > m.data.size())
-    throw std::runtime_error("the data (" + std::to_string(m.data.size()) + " bytes) is shorter than its layout (" +
-                             std::to_string(height) + " x " + std::to_string(width) + " points)");
-  points.clear();
-  points.reserve(width * height);
-  if (raw_time) raw_time->clear();
-  const bool big = m.is_bigendian;
-  for (std::uint64_t r = 0; r < height; ++r)
-    for (std::uint64_t c = 0; c < width; ++c) {
-      const std::uint8_t* p = m.data.data() + r * row + c * step;
-      io::PointXYZI q;
-      q.x = static_cast<float>(fieldValue(p + fx->offset, fx->datatype, big));
-      q.y = static_cast<float>(fieldValue(p + fy->offset, fy->datatype, big));
-      q.z = static_cast<float>(fieldValue(p + fz->offset, fz->datatype, big));
-      q.intensity = fi ? static_cast<float>(fieldValue(p + fi->offset, fi->datatype, big)) : 0.0f;
-      points.push_back(q);
-      if (raw_time && ft) raw_time->push_back(fieldValue(p + ft->offset, ft->datatype, big));
-    }
+  io::CloudLayout layout;
+  layout.height = m.height, layout.width = m.width, layout.point_step = m.point_step, layout.row_step = m.row_step;
+  layout.is_bigendian = m.is_bigendian;
+  for (const sensor_msgs::PointField& f : m.fields) layout.fields.push_back({f.name, f.offset, f.datatype, f.count});
+  io::decodeCloud(layout, m.data.data(), m.data.size(), points, raw_time);
 }
 
 }  // namespace
@@ -240,37 +126,25 @@ BagFixes readBagFixes(const std::string& path, const std::string& topic, double 
       continue;
     }
     if (!fix) continue;
+    io::NavSatFix n;
+    n.time = stampSeconds(fix->header.stamp);
+    n.status = fix->status.status;
+    n.latitude = fix->latitude, n.longitude = fix->longitude, n.altitude = fix->altitude;
+    std::copy(fix->position_covariance.begin(), fix->position_covariance.end(), n.position_covariance);
+    n.position_covariance_type = fix->position_covariance_type;
     io::GeodeticFix g;
-    g.time = stampSeconds(fix->header.stamp);
-    g.lat = fix->latitude, g.lon = fix->longitude, g.alt = fix->altitude;
     g.line = k;
-    if (fix->status.status < sensor_msgs::NavSatStatus::STATUS_FIX) {
-      out.file.skipped.push_back(where + ": status NO_FIX");
-      continue;
-    }
-    const std::string problem = io::geodeticProblem(g.lat, g.lon, g.alt);
+    bool assumed = false;
+    const std::string problem = io::toGeodeticFix(n, default_sigma_h, default_sigma_v, g, &assumed);
     if (!problem.empty()) {
       out.file.skipped.push_back(where + ": " + problem);
       continue;
     }
-    const auto& c = fix->position_covariance;
-    if (fix->position_covariance_type == sensor_msgs::NavSatFix::COVARIANCE_TYPE_UNKNOWN) {
-      g.sigma_h = default_sigma_h, g.sigma_v = default_sigma_v;
-      ++unknown_covariance;
-    } else {
-      g.sigma_h = std::sqrt(0.5 * (c[0] + c[4]));
-      g.sigma_v = std::sqrt(c[8]);
-    }
-    if (!(g.sigma_h > 0) || !(g.sigma_v > 0) || !std::isfinite(g.sigma_h) || !std::isfinite(g.sigma_v)) {
-      out.file.skipped.push_back(where + ": the position covariance is not positive");
-      continue;
-    }
+    unknown_covariance += assumed;
     out.file.fixes.push_back(g);
   }
   if (unknown_covariance > 0)
-    out.warnings.push_back(std::to_string(unknown_covariance) + " fixes of " + chosen + " have no covariance: sigma " +
-                           std::to_string(default_sigma_h) + " m horizontal, " + std::to_string(default_sigma_v) +
-                           " m vertical assumed");
+    out.warnings.push_back(io::assumedSigmaWarning(unknown_covariance, chosen, default_sigma_h, default_sigma_v));
   return out;
 }
 

@@ -5,6 +5,7 @@
 
 #include <barymap/frontend/scan_source.hpp>
 #include <barymap/io/gnss_io.hpp>
+#include <barymap/io/ros_messages.hpp>
 
 #include <memory>
 #include <string>
@@ -12,11 +13,7 @@
 
 namespace barymap::rosbag {
 
-struct BagTopic {
-  std::string name;
-  std::string type;  // "sensor_msgs/PointCloud2", ...
-  size_t messages = 0;
-};
+using io::BagTopic;
 
 // Every topic of the bag with its type and message count; throws std::runtime_error naming the
 // file when it is not a readable ROS 1 bag.
@@ -48,10 +45,7 @@ class BagScanSource : public frontend::ScanSource {
 // position covariance (horizontal: the root of the mean of the east and north variances); where
 // it is unknown, `default_sigma_h/v` are used, with one warning. Throws std::invalid_argument
 // naming the NavSatFix topics when `topic` is not one of them.
-struct BagFixes {
-  io::GnssFile file;
-  std::vector<std::string> warnings;
-};
+using io::BagFixes;
 BagFixes readBagFixes(const std::string& path, const std::string& topic, double default_sigma_h = 2.5,
                       double default_sigma_v = 5.0);
 
