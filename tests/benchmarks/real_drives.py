@@ -128,8 +128,9 @@ def read_pcd_xyz(path):
 def audit_reference(src, ref, pairs):
     """Steps (a, b) of the reference that its own scans dispute: point-to-point ICP of scan b's
     points off the ground onto scan a's, started at the reference's relative pose, converges more
-    than 1 m away and matches at least 0.1 more of the points (within 0.3 m) there. Independent of
-    barymap: the data against its reference. None without scipy."""
+    than 1 m away and matches at least 0.1 more of the points (within 0.3 m) there; a step against
+    the carrier's direction of travel (reversing) is also tried from its mirror, the way it
+    drives. Independent of barymap: the data against its reference. None without scipy."""
     try:
         from scipy.spatial import cKDTree
     except ImportError:
@@ -140,19 +141,14 @@ def audit_reference(src, ref, pairs):
         ground = np.percentile(p[:, 2], 10) + 0.4
         return p[p[:, 2] > ground]
 
-    disputed = set()
-    for a, b in pairs:
-        target, source = cloud(a), cloud(b)
-        tree = cKDTree(target)
-        start = np.linalg.inv(ref[a]) @ ref[b]
-        T = start.copy()
+    def icp(tree, source, T):
         for _ in range(40):
             p = source @ T[:3, :3].T + T[:3, 3]
             d, i = tree.query(p, distance_upper_bound=1.0)
             m = np.isfinite(d)
             if m.sum() < 10:
                 break
-            P, Q = p[m], target[i[m]]
+            P, Q = p[m], tree.data[i[m]]
             mp, mq = P.mean(0), Q.mean(0)
             U, _, Vt = np.linalg.svd((P - mp).T @ (Q - mq))
             D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
@@ -160,11 +156,28 @@ def audit_reference(src, ref, pairs):
             step = np.eye(4)
             step[:3, :3], step[:3, 3] = R, mq - R @ mp
             T = step @ T
+        return T
+
+    # The carrier's direction of travel in its own frame: the sign of most steps along x.
+    axis = np.sign(np.median([(np.linalg.inv(ref[a]) @ ref[b])[0, 3] for a, b in pairs]))
+    disputed = set()
+    for a, b in pairs:
+        target, source = cloud(a), cloud(b)
+        tree = cKDTree(target)
+        start = np.linalg.inv(ref[a]) @ ref[b]
 
         def matched(X):
             return float(np.mean(tree.query(source @ X[:3, :3].T + X[:3, 3])[0] < 0.3))
-        if np.linalg.norm((np.linalg.inv(start) @ T)[:3, 3]) > 1.0 and matched(T) >= matched(start) + 0.1:
-            disputed.add((a, b))
+        starts = [start]
+        # A step against the direction of travel (a car reversing): also tried the way it drives.
+        if axis != 0 and axis * start[0, 3] < -1.0:
+            mirrored = start.copy()
+            mirrored[0, 3] = -start[0, 3]
+            starts.append(mirrored)
+        for s0 in starts:
+            T = icp(tree, source, s0.copy())
+            if np.linalg.norm((np.linalg.inv(start) @ T)[:3, 3]) > 1.0 and matched(T) >= matched(start) + 0.1:
+                disputed.add((a, b))
     return disputed
 
 
