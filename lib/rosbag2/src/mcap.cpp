@@ -135,7 +135,8 @@ class McapStorage : public Storage {
   void read(const MessagePlace& place, std::vector<std::uint8_t>& out) override {
     if (place.chunk == UINT64_MAX) {
       std::uint8_t head[9];
-      if (!readAt(place.offset, head, 9) || head[0] != kMessage) throw std::runtime_error("no message at that place");
+      if (!readAt(place.offset, head, 9) || head[0] != kMessage || recordLength(head) < 22)
+        throw std::runtime_error("no message at that place");
       out.resize(static_cast<size_t>(recordLength(head) - 22));
       if (!readAt(place.offset + 9 + 22, out.data(), out.size())) throw std::runtime_error("the message is cut short");
       return;
