@@ -20,6 +20,7 @@
 #include <mrpt/obs/CObservationOdometry.h>
 #include <mrpt/obs/CObservationPointCloud.h>
 #include <mrpt/obs/CObservationVelodyneScan.h>
+#include <mrpt/obs/CRawlog.h>
 #include <mrpt/obs/CSensoryFrame.h>
 #include <mrpt/serialization/CArchive.h>
 #include <mrpt/system/datetime.h>
@@ -241,6 +242,64 @@ TEST(Mrpt, VelodynePacketsAndDepthImagesBecomePoints) {
   EXPECT_LT(wall, 1e-3);
   EXPECT_EQ(depth.scans().files[0].time, 1700000000.5);
   fs::remove(path);
+}
+
+// Rawlogs as MRPT's own tests and tools leave them: a lone CSensoryFrame (no actions before it)
+// holding a depth camera with its intensity image, and a whole CRawlog stored as one object.
+// Whatever CRawlog loads, barymap lists, and reads where it is 3D.
+TEST(Mrpt, ALoneSensoryFrameAndAWholeCRawlogAreRead) {
+  mrpt::obs::CObservation3DRangeScan::Ptr depth = mrpt::obs::CObservation3DRangeScan::Create();
+  depth->sensorLabel = "KINECT";
+  depth->timestamp = mrpt::Clock::fromDouble(1700000001.0);
+  depth->hasRangeImage = true;
+  depth->range_is_depth = true;
+  depth->rangeUnits = 0.001f;
+  depth->rangeImage_setSize(24, 32);
+  depth->rangeImage.fill(3000);  // a wall 3 m ahead
+  depth->hasIntensityImage = true;
+  depth->intensityImage = mrpt::img::CImage(32, 24, mrpt::img::CH_GRAY);
+  depth->cameraParams.ncols = 32, depth->cameraParams.nrows = 24;
+  depth->cameraParams.fx(25), depth->cameraParams.fy(25), depth->cameraParams.cx(16), depth->cameraParams.cy(12);
+  const fs::path lone = fs::temp_directory_path() / "barymap_mrpt_lone_frame.rawlog";
+  const fs::path whole = fs::temp_directory_path() / "barymap_mrpt_whole.rawlog";
+  {
+    mrpt::obs::CSensoryFrame frame;
+    frame.insert(depth);
+    mrpt::io::CFileGZOutputStream file(lone.string());
+    auto out = mrpt::serialization::archiveFrom(file);
+    out << frame;
+  }
+  {
+    mrpt::obs::CRawlog rawlog;
+    mrpt::obs::CSensoryFrame frame;
+    frame.insert(depth);
+    rawlog.insert(frame);
+    auto second = mrpt::obs::CObservation3DRangeScan::Create(*depth);
+    second->timestamp = mrpt::Clock::fromDouble(1700000002.0);
+    rawlog.insert(second);
+    mrpt::io::CFileGZOutputStream file(whole.string());
+    auto out = mrpt::serialization::archiveFrom(file);
+    out << rawlog;
+  }
+  const auto sensors = barymap::mrpt::rawlogSensors(lone.string());
+  ASSERT_EQ(sensors.size(), 1u);
+  EXPECT_EQ(sensors[0].label, "KINECT");
+  EXPECT_EQ(sensors[0].type, "CObservation3DRangeScan");
+  EXPECT_TRUE(sensors[0].supported);
+  for (const fs::path& p : {lone, whole}) {
+    const barymap::mrpt::RawlogScanSource source(p.string());
+    ASSERT_EQ(source.scans().files.size(), p == lone ? 1u : 2u) << p;
+    barymap::frontend::Cloud cloud;
+    std::string error;
+    ASSERT_TRUE(source.read(source.scans().files.size() - 1, cloud, error, nullptr)) << error;
+    EXPECT_EQ(cloud.size(), 24u * 32u);
+    double wall = 0.0;  // the camera looks along +x once its (identity) sensorPose is applied
+    for (const auto& q : cloud) wall = std::max(wall, std::abs(q.x - 3.0));
+    EXPECT_LT(wall, 1e-3) << p;
+  }
+  EXPECT_EQ(barymap::mrpt::RawlogScanSource(whole.string()).scans().files[1].time, 1700000002.0);
+  fs::remove(lone);
+  fs::remove(whole);
 }
 
 // Graphs both ways: poses and ids kept; the information converted so that MRPT's own chi2 of

@@ -54,23 +54,22 @@ class ObservationStream {
     if (!std::filesystem::is_regular_file(path)) throw std::runtime_error("'" + path + "' is not a file");
     if (!file_.open(path)) throw std::runtime_error("cannot open rawlog '" + path + "'");
   }
-  // The next observation, or null at the end.
+  // The next observation, or null at the end. Objects are read one by one, as CRawlog's own
+  // loader does: an observation; a sensory frame (with or without actions before it); a whole
+  // CRawlog stored as one object; actions and anything else are passed over.
   CObservation::Ptr next() {
     while (pending_.empty()) {
-      ::mrpt::obs::CActionCollection::Ptr actions;
-      ::mrpt::obs::CSensoryFrame::Ptr frame;
-      CObservation::Ptr obs;
-      bool more = false;
+      ::mrpt::serialization::CSerializable::Ptr obj;
       try {
-        more = ::mrpt::obs::CRawlog::getActionObservationPairOrObservation(archive_, actions, frame, obs, entry_);
+        archive_ >> obj;
+      } catch (const ::mrpt::serialization::CExceptionEOF&) {
+        return nullptr;
       } catch (const std::exception& e) {
         throw std::runtime_error("rawlog '" + path_ + "', entry " + std::to_string(entry_) + ": " +
                                  firstLine(e.what()));
       }
-      if (!more) return nullptr;
-      if (obs) pending_.push_back(obs);
-      if (frame)
-        for (const auto& o : *frame) pending_.push_back(o);
+      ++entry_;
+      add(obj);
     }
     CObservation::Ptr obs = pending_.front();
     pending_.pop_front();
@@ -87,6 +86,16 @@ class ObservationStream {
   ::mrpt::serialization::CArchiveStreamBase<::mrpt::io::CFileGZInputStream> archive_{file_};
   std::deque<CObservation::Ptr> pending_;
   size_t entry_ = 0;
+
+  void add(const ::mrpt::serialization::CSerializable::Ptr& obj) {
+    if (auto obs = std::dynamic_pointer_cast<CObservation>(obj)) {
+      pending_.push_back(obs);
+    } else if (auto frame = std::dynamic_pointer_cast<::mrpt::obs::CSensoryFrame>(obj)) {
+      for (const auto& o : *frame) pending_.push_back(o);
+    } else if (auto rawlog = std::dynamic_pointer_cast<::mrpt::obs::CRawlog>(obj)) {
+      for (size_t k = 0; k < rawlog->size(); ++k) add(rawlog->getAsGeneric(k));
+    }
+  }
 };
 
 void composeInto(const ::mrpt::poses::CPose3D& sensor, float x, float y, float z, io::PointXYZI& out) {
