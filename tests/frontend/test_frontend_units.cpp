@@ -10,6 +10,7 @@
 
 #include <barymap/backend/se3.hpp>
 #include <barymap/io/point_cloud_io.hpp>
+#include <barymap/io/ros_messages.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
 #include "../support/simulated_scan.hpp"
@@ -23,6 +24,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -158,6 +160,88 @@ TEST(Deskew, UndoesTheMotionDuringASweep) {
   for (size_t k = 0; k < cloud.size(); ++k)
     worst = std::max(worst, double((cloud[k].getVector3fMap() - truth[k].getVector3fMap()).norm()));
   EXPECT_LT(worst, 1e-4);
+}
+
+// Every per-point time layout drivers write, in a PointCloud2 as the bag readers decode it, gives
+// a simulated moving sweep (15 m/s, 20 deg/s, 0.1 s) the same deskewed points as its true times:
+// `time` float32 s relative (Velodyne), `t` uint32 ns relative (Ouster), `timestamp` float64 s
+// absolute (Hesai), `offset_time` uint32 ns (Livox), `time_sec` + `time_nsec` absolute (Robosense).
+TEST(Deskew, EveryDriversTimeLayoutDeskewsLikeTheTrueTimes) {
+  sim::LidarSimOptions o;
+  o.route = sim::SimRoute::Drive;
+  o.sweep_seconds = 0.1;
+  const sim::ProceduralWorld world(o);
+  Vector6d v;
+  v << 15.0, 0.0, 0.0, 0.0, 0.0, 20.0 * M_PI / 180;
+  const Eigen::Isometry3d start = sim::simulatedTrajectory(o)[20], end = start * expSE3(v * 0.1);
+  std::vector<double> truth_time;
+  const std::vector<io::PointXYZI> points = sim::simulateScan(world, start, o, 5, &end, &truth_time);
+  ASSERT_GT(points.size(), 1000u);
+  Cloud expected;
+  std::string error;
+  std::vector<double> relative;
+  ASSERT_TRUE(toScan(points, truth_time, expected, error, &relative)) << error;
+  Cloud raw = expected;
+  deskew(expected, relative, v);
+  double moved = 0.0;
+  for (size_t k = 0; k < raw.size(); ++k)
+    moved = std::max(moved, double((raw[k].getVector3fMap() - expected[k].getVector3fMap()).norm()));
+  EXPECT_GT(moved, 1.0) << "the sweep's motion must matter for the test to tell";
+
+  const double stamp = 1700000000.0;  // the absolute layouts: seconds since the epoch
+  struct Layout {
+    const char* name;
+    std::vector<io::PointField> time_fields;  // after x y z intensity (16 bytes)
+    int point_step;
+  };
+  const std::vector<Layout> layouts = {
+      {"time float32 s", {{"time", 16, 7, 1}}, 20},
+      {"t uint32 ns", {{"t", 16, 6, 1}}, 20},
+      {"timestamp float64 s", {{"timestamp", 16, 8, 1}}, 24},
+      {"offset_time uint32 ns", {{"offset_time", 16, 6, 1}}, 20},
+      {"time_sec + time_nsec", {{"time_sec", 16, 6, 1}, {"time_nsec", 20, 6, 1}}, 24},
+  };
+  for (const Layout& l : layouts) {
+    io::CloudLayout layout;
+    layout.height = 1, layout.width = static_cast<std::uint32_t>(points.size());
+    layout.point_step = static_cast<std::uint32_t>(l.point_step), layout.row_step = layout.point_step * layout.width;
+    layout.fields = {{"x", 0, 7, 1}, {"y", 4, 7, 1}, {"z", 8, 7, 1}, {"intensity", 12, 7, 1}};
+    layout.fields.insert(layout.fields.end(), l.time_fields.begin(), l.time_fields.end());
+    std::vector<std::uint8_t> data(layout.row_step);
+    for (size_t k = 0; k < points.size(); ++k) {
+      std::uint8_t* p = data.data() + k * layout.point_step;
+      std::memcpy(p, &points[k], 16);
+      const double t = truth_time[k] - truth_time.front();  // seconds into the sweep
+      const std::string name = l.time_fields[0].name;
+      if (name == "time") {
+        const float f = static_cast<float>(t);
+        std::memcpy(p + 16, &f, 4);
+      } else if (name == "t" || name == "offset_time") {
+        const auto ns = static_cast<std::uint32_t>(std::llround(t * 1e9));
+        std::memcpy(p + 16, &ns, 4);
+      } else if (name == "timestamp") {
+        const double abs = stamp + t;
+        std::memcpy(p + 16, &abs, 8);
+      } else {
+        const std::uint32_t sec = static_cast<std::uint32_t>(stamp),
+                            nsec = static_cast<std::uint32_t>(std::llround(t * 1e9));
+        std::memcpy(p + 16, &sec, 4);
+        std::memcpy(p + 20, &nsec, 4);
+      }
+    }
+    std::vector<io::PointXYZI> decoded;
+    std::vector<double> raw_time;
+    io::decodeCloud(layout, data.data(), data.size(), decoded, &raw_time);
+    Cloud got;
+    std::vector<double> seconds;
+    ASSERT_TRUE(toScan(decoded, raw_time, got, error, &seconds)) << l.name << ": " << error;
+    ASSERT_EQ(seconds.size(), got.size()) << l.name << ": no per-point time read";
+    deskew(got, seconds, v);
+    double worst = 0.0;
+    for (size_t k = 0; k < got.size(); ++k)
+      worst = std::max(worst, double((got[k].getVector3fMap() - expected[k].getVector3fMap()).norm()));
+    EXPECT_LT(worst, 1e-4) << l.name;  // float32 seconds: 1e-8 s of a 0.1 s sweep, 1.5e-7 m
+  }
 }
 
 // A cloud spanning 3 km x 3 km x 10 m at a 0.1 m leaf (9e10 cells, beyond PCL's 2^31) is still
