@@ -69,7 +69,9 @@ TEST(Mapper, RecordsEveryScanAndItsPoseInOnePass) {
   for (int i = 0; i < n; ++i) {
     EXPECT_LT(error(out.scans[i].T_world, d.truth[i]), i == 8 ? 0.1 : 0.05) << "scan " << i;
     EXPECT_EQ(out.scans[i].skipped, i == 8);
-    if (i != 8 && i > 0) EXPECT_EQ(out.scans[i].step.decision, StepDecision::Scan) << "scan " << i;
+    if (i != 8 && i > 0) {
+      EXPECT_EQ(out.scans[i].step.decision, StepDecision::Scan) << "scan " << i;
+    }
   }
   EXPECT_EQ(out.scans[8].skip_reason, "unreadable");
   ASSERT_GE(out.keyframe_scans.size(), 2u);

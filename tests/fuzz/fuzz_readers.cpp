@@ -18,6 +18,12 @@
 #include <barymap/io/scan_readers.hpp>
 #include <barymap/io/trajectory_io.hpp>
 #include <barymap/sim/pose_graph_sim.hpp>
+#ifdef BARYMAP_WITH_ROSBAG2
+#include <sqlite3.h>
+#include <barymap/rosbag2/bag_source.hpp>
+
+#include "../support/mcap_bytes.hpp"
+#endif
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -79,6 +85,56 @@ bool finite(const std::vector<Eigen::Isometry3d>& poses) {
     if (!T.matrix().allFinite()) return false;
   return true;
 }
+
+#ifdef BARYMAP_WITH_ROSBAG2
+bool readRos2Bag(const std::string& path) {
+  const barymap::rosbag2::BagScanSource source(path);
+  for (size_t k = 0; k < source.scans().files.size(); ++k) {
+    frontend::Cloud cloud;
+    std::string error;
+    std::vector<double> time;
+    if (source.read(k, cloud, error, &time) && !time.empty() && time.size() != cloud.size()) return false;
+  }
+  for (const io::BagTopic& t : barymap::rosbag2::bagTopics(path))
+    if (t.type == "sensor_msgs/msg/NavSatFix")
+      for (const io::GeodeticFix& f : barymap::rosbag2::readBagFixes(path, t.name).file.fixes)
+        if (!std::isfinite(f.sigma_h) || !std::isfinite(f.sigma_v)) return false;
+  return true;
+}
+
+// A rosbag2 SQLite file of these topics and messages, as rosbag2's schema has it.
+void writeDb3(const std::string& path, const std::vector<std::pair<std::string, std::string>>& topics,
+              const std::vector<std::pair<int, std::string>>& messages) {
+  sqlite3* db = nullptr;
+  sqlite3_open(path.c_str(), &db);
+  sqlite3_exec(db,
+               "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, "
+               "serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);"
+               "CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL, timestamp INTEGER NOT NULL, "
+               "data BLOB NOT NULL);",
+               nullptr, nullptr, nullptr);
+  sqlite3_stmt* s = nullptr;
+  sqlite3_prepare_v2(db, "INSERT INTO topics VALUES (?, ?, ?, 'cdr', '')", -1, &s, nullptr);
+  for (size_t k = 0; k < topics.size(); ++k) {
+    sqlite3_bind_int(s, 1, static_cast<int>(k + 1));
+    sqlite3_bind_text(s, 2, topics[k].first.c_str(), -1, SQLITE_TRANSIENT);
+    sqlite3_bind_text(s, 3, topics[k].second.c_str(), -1, SQLITE_TRANSIENT);
+    sqlite3_step(s);
+    sqlite3_reset(s);
+  }
+  sqlite3_finalize(s);
+  sqlite3_prepare_v2(db, "INSERT INTO messages(topic_id, timestamp, data) VALUES (?, ?, ?)", -1, &s, nullptr);
+  for (size_t k = 0; k < messages.size(); ++k) {
+    sqlite3_bind_int(s, 1, messages[k].first);
+    sqlite3_bind_int64(s, 2, static_cast<sqlite3_int64>(1'000'000'000 + 100'000'000 * k));
+    sqlite3_bind_blob(s, 3, messages[k].second.data(), static_cast<int>(messages[k].second.size()), SQLITE_TRANSIENT);
+    sqlite3_step(s);
+    sqlite3_reset(s);
+  }
+  sqlite3_finalize(s);
+  sqlite3_close(db);
+}
+#endif
 
 // Each target reads one file and returns false when what it read (or computed) is not finite.
 // Rejections are exceptions.
@@ -148,6 +204,12 @@ const std::map<std::string, std::function<bool(const std::string&)>>& targets() 
          const size_t n = io::readPly(path, &time).size();
          return time.empty() || time.size() == n;
        }},
+#ifdef BARYMAP_WITH_ROSBAG2
+      // ROS 2 bags: every scan read (a scan that does not decode is an error for it, not a
+      // rejection of the bag) and the fixes of the NavSatFix topic, when there is one.
+      {"mcap", [](const std::string& path) { return readRos2Bag(path); }},
+      {"db3", [](const std::string& path) { return readRos2Bag(path); }},
+#endif
       // Every 16 bytes are one point (a size that is not a multiple is refused).
       {"bin",
        [](const std::string& path) {
@@ -226,6 +288,24 @@ std::vector<std::string> writeSeeds(const fs::path& dir, const std::string& targ
                                     "1,22.3365,114.2656,,1.5,3\n2,22.3366,114.2657,21.5,1.5,3\n";
     std::ofstream(file("t.csv")) << "time,lat,lon,alt,sigma_h,sigma_v\n1700000000.1,22.3364,114.2655,20,0.5,1\n"
                                     "1700000000.6,-33.9,151.2,5,0.5,1\n";
+#ifdef BARYMAP_WITH_ROSBAG2
+  } else if (target == "mcap" || target == "db3") {
+    namespace t = barymap::test;
+    const std::vector<std::string> topics = {"/points", "/fix"};
+    const std::vector<std::string> types = {"sensor_msgs/msg/PointCloud2", "sensor_msgs/msg/NavSatFix"};
+    std::vector<t::McapMessage> messages = {
+        {1, t::cdrCloud(6, 72, 72)}, {2, t::cdrFix(7, 22.3, 114.2, 10, 1.5)}, {1, t::cdrCloud(3, 36, 36, "lidar")}};
+    if (target == "mcap") {
+      std::ofstream(file("loose.mcap"), std::ios::binary) << t::mcapFile(topics, types, messages);
+      std::ofstream(file("summary.mcap"), std::ios::binary) << t::mcapFile(topics, types, messages, {true, "", true});
+      std::ofstream(file("zstd.mcap"), std::ios::binary) << t::mcapFile(topics, types, messages, {true, "zstd", true});
+      std::ofstream(file("lz4.mcap"), std::ios::binary) << t::mcapFile(topics, types, messages, {true, "lz4", false});
+    } else {
+      std::vector<std::pair<int, std::string>> rows;
+      for (const t::McapMessage& m : messages) rows.emplace_back(m.channel, m.payload);
+      writeDb3(file("bag.db3"), {{topics[0], types[0]}, {topics[1], types[1]}}, rows);
+    }
+#endif
   } else if (target == "config") {
     std::ofstream(file("default.yaml")) << frontend::toYaml(frontend::MappingConfig{});
   } else {

@@ -6,6 +6,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "../support/mcap_bytes.hpp"
 #include "../support/run_barymap.hpp"
 #include "../support/sequence.hpp"
 
@@ -136,71 +137,17 @@ TEST(Rosbag2, PerPointTimeIsReadAndDeskews) {
   fs::remove_all(dir);
 }
 
-// ---- MCAP built by hand: the hostile inputs ----
+// ---- MCAP built by hand (tests/support/mcap_bytes.hpp): the hostile inputs ----
 
-struct Bytes {
-  std::string s;
-  template <class T>
-  Bytes& put(T v) {
-    s.append(reinterpret_cast<const char*>(&v), sizeof v);
-    return *this;
-  }
-  Bytes& str(const std::string& v) {
-    put(static_cast<std::uint32_t>(v.size()));
-    s += v;
-    return *this;
-  }
-  Bytes& record(std::uint8_t op, const Bytes& content) {
-    put(op).put(static_cast<std::uint64_t>(content.s.size()));
-    s += content.s;
-    return *this;
-  }
-};
+using barymap::test::Bytes;
+using barymap::test::cdrCloud;
+using barymap::test::cdrFix;
 
-const char kMagic[] = "\x89MCAP0\r\n";
-
-// An MCAP file (no summary) of one channel of type `type` with the CDR `payloads` on /points.
 std::string mcap(const std::string& type, const std::vector<std::string>& payloads) {
-  Bytes f;
-  f.s.assign(kMagic, 8);
-  f.record(0x01, Bytes().str("ros2").str("test"));
-  f.record(0x03, Bytes().put(std::uint16_t{1}).str(type).str("ros2msg").str(""));
-  f.record(0x04, Bytes().put(std::uint16_t{1}).put(std::uint16_t{1}).str("/points").str("cdr").put(std::uint32_t{0}));
-  std::uint64_t t = 1'000'000'000;
-  for (const std::string& p : payloads) {
-    Bytes m;
-    m.put(std::uint16_t{1}).put(std::uint32_t{0}).put(t).put(t);
-    m.s += p;
-    f.record(0x05, m);
-    t += 100'000'000;
-  }
-  f.record(0x0F, Bytes().put(std::uint32_t{0}));
-  f.record(0x02, Bytes().put(std::uint64_t{0}).put(std::uint64_t{0}).put(std::uint32_t{0}));
-  f.s.append(kMagic, 8);
-  return f.s;
+  return barymap::test::mcapFile(type, payloads);
 }
-
-// A little-endian CDR PointCloud2 of `n` points x y z float32 with `data_bytes` of data.
 std::string cloud(std::uint32_t n, std::uint32_t data_bytes, std::uint32_t row_step, const std::string& frame = "l") {
-  Bytes c;
-  c.s = std::string("\0\x01\0\0", 4);
-  c.put(std::int32_t{5}).put(std::uint32_t{0}).str(frame + '\0');
-  while ((c.s.size() - 4) % 4) c.s += '\0';
-  c.put(std::uint32_t{1}).put(n).put(std::uint32_t{3});
-  const char* names[3] = {"x", "y", "z"};
-  for (std::uint32_t k = 0; k < 3; ++k) {
-    c.str(std::string(names[k]) + '\0');
-    while ((c.s.size() - 4) % 4) c.s += '\0';
-    c.put(4 * k).put(std::uint8_t{7});
-    c.s += std::string(3, '\0');
-    c.put(std::uint32_t{1});
-  }
-  c.put(std::uint8_t{0});
-  c.s += std::string(3, '\0');
-  c.put(std::uint32_t{12}).put(row_step).put(data_bytes);
-  for (std::uint32_t k = 0; k < data_bytes / 4; ++k) c.put(static_cast<float>(k % 7));
-  c.put(std::uint8_t{1});
-  return c.s;
+  return cdrCloud(n, data_bytes, row_step, frame);
 }
 
 fs::path writeFile(const std::string& name, const std::string& bytes) {
@@ -262,6 +209,49 @@ TEST(Rosbag2, ARecordLongerThanTheFileEndsTheReadingWithAWarning) {
       << chunked.scans().skipped_entries[0].second;
   fs::remove(p);
   fs::remove(q);
+}
+
+// Loose messages or one chunk (none, zstd, lz4), with a summary (channels, chunk index,
+// statistics) or without: the same scans, fixes and topic counts.
+TEST(Rosbag2, EveryMcapLayoutReadsTheSameScansAndFixes) {
+  std::vector<barymap::test::McapMessage> messages;
+  for (int k = 0; k < 3; ++k) messages.push_back({1, cloud(4 + k, 12 * (4 + k), 12 * (4 + k))});
+  messages.push_back({2, cdrFix(7, 22.3, 114.2, 10, 1.5)});
+  messages.push_back({2, cdrFix(8, 22.4, 114.3, 11, 1.5)});
+  for (const barymap::test::McapLayout& layout : std::vector<barymap::test::McapLayout>{{false, "", false},
+                                                                                        {false, "", true},
+                                                                                        {true, "", false},
+                                                                                        {true, "zstd", true},
+                                                                                        {true, "lz4", true},
+                                                                                        {true, "lz4", false}}) {
+    const std::string what = std::string(layout.chunked ? "chunked " : "loose ") + layout.compression +
+                             (layout.summary ? " with summary" : "");
+    const fs::path p = writeFile(
+        "barymap_rosbag2_layout.mcap",
+        barymap::test::mcapFile({"/points", "/fix"}, {"sensor_msgs/msg/PointCloud2", "sensor_msgs/msg/NavSatFix"},
+                                messages, layout));
+    const auto topics = barymap::rosbag2::bagTopics(p.string());
+    ASSERT_EQ(topics.size(), 2u) << what;
+    EXPECT_EQ(topics[0].name, "/fix");
+    EXPECT_EQ(topics[0].messages, 2u) << what;
+    EXPECT_EQ(topics[1].messages, 3u) << what;
+    const barymap::rosbag2::BagScanSource source(p.string());
+    ASSERT_EQ(source.scans().files.size(), 3u) << what;
+    EXPECT_TRUE(source.scans().skipped_entries.empty()) << what;
+    barymap::frontend::Cloud c;
+    std::string error;
+    for (size_t k = 0; k < 3; ++k) {
+      ASSERT_TRUE(source.read(k, c, error, nullptr)) << what << ": " << error;
+      EXPECT_EQ(c.size(), 4 + k) << what;
+      EXPECT_FLOAT_EQ(c[1].y, 4.0f) << what;  // the 5th float of 0..6 repeating
+    }
+    const auto fixes = barymap::rosbag2::readBagFixes(p.string(), "");
+    ASSERT_EQ(fixes.file.fixes.size(), 2u) << what;
+    EXPECT_DOUBLE_EQ(fixes.file.fixes[1].lat, 22.4);
+    EXPECT_DOUBLE_EQ(fixes.file.fixes[1].time, 8.0);
+    EXPECT_NEAR(fixes.file.fixes[0].sigma_h, 1.5, 1e-12);
+    fs::remove(p);
+  }
 }
 
 TEST(Rosbag2, RawPacketTopicsAreNamedWithHowToGetClouds) {

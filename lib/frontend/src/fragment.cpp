@@ -288,7 +288,7 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
   validate(config);
   const ScanList& list = source.scans();
   const int n = static_cast<int>(list.files.size());
-  if (n == 0) throw std::runtime_error("no scans in " + source.description());
+  if (n == 0) throw std::runtime_error(noScansMessage(source));
   if (!(0 <= own && own < end && end <= n))
     throw std::invalid_argument("scan range " + std::to_string(own) + ":" + std::to_string(end) +
                                 " is not within the " + std::to_string(n) + " scans of " + source.description() +

@@ -68,7 +68,7 @@ MappingResult runMapping(const ScanSource& source, const MappingConfig& config, 
   validate(config);
   MappingResult out;
   const ScanList& list = source.scans();
-  if (list.files.empty()) throw std::runtime_error("no scans in " + source.description());
+  if (list.files.empty()) throw std::runtime_error(noScansMessage(source));
   out.scans = scanRecords(list.files);
   out.warnings = list.warnings;
   out.skipped_entries = list.skipped_entries;

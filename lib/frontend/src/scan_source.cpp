@@ -146,6 +146,15 @@ bool readScan(const std::string& path, Cloud& cloud, std::string& error, std::ve
   return toScan(points, raw_time, cloud, error, time);
 }
 
+std::string noScansMessage(const ScanSource& source) {
+  const auto& skipped = source.scans().skipped_entries;
+  std::string out = "no scans in " + source.description();
+  if (!skipped.empty())
+    out += ": " + skipped.front().second +
+           (skipped.size() > 1 ? " (and " + std::to_string(skipped.size() - 1) + " more skipped)" : "");
+  return out;
+}
+
 bool toScan(const std::vector<io::PointXYZI>& points, const std::vector<double>& raw_time, Cloud& cloud,
             std::string& error, std::vector<double>* time) {
   cloud.clear();

@@ -150,7 +150,13 @@ struct BagScanSource::Impl {
 
 BagScanSource::BagScanSource(const std::string& path, const std::string& topic) : impl_(std::make_unique<Impl>(path)) {
   Impl& m = *impl_;
-  m.topic = io::chooseTopic(m.bag.topics(), path, topic, kScanTypes, "--topic");
+  try {
+    m.topic = io::chooseTopic(m.bag.topics(), path, topic, kScanTypes, "--topic");
+  } catch (const std::invalid_argument& e) {
+    const std::vector<std::string> damaged = m.bag.warnings();  // a topic list cut short says why
+    if (damaged.empty()) throw;
+    throw std::invalid_argument(std::string(e.what()) + "; reading it: " + damaged.front());
+  }
   m.type = m.bag.typeOf(m.topic);
   // Header stamps need the messages: one pass here (a chunk at a time), each read again when mapped.
   std::vector<double> stamps;

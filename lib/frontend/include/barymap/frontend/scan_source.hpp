@@ -66,6 +66,10 @@ class FolderScanSource : public ScanSource {
   ScanList list_;
 };
 
+// "no scans in SOURCE", with why when entries were skipped (a container cut short, a chunk
+// that does not decompress): what a run with nothing to read says.
+std::string noScansMessage(const ScanSource& source);
+
 // Decoded points (and raw per-point stamps, any unit, or empty) as a scan: non-finite points
 // dropped, stamps as relativeSeconds(). False and `error` when no finite point is left.
 bool toScan(const std::vector<io::PointXYZI>& points, const std::vector<double>& raw_time, Cloud& cloud,
