@@ -22,6 +22,46 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <tuple>
+
+// A Livox CustomMsg as ROS 1 serializes it, written by rosbag_storage from its bytes (the
+// driver's headers are not in Debian): the type's name and definition as livox_ros_driver has them.
+namespace barymap::test {
+struct LivoxCustomMsg {
+  std::vector<std::uint8_t> bytes;
+};
+}  // namespace barymap::test
+namespace ros::message_traits {
+template <>
+struct MD5Sum<barymap::test::LivoxCustomMsg> {
+  static const char* value() { return "e4d6829bdfe657cb6c21a746c86b21a6"; }
+  static const char* value(const barymap::test::LivoxCustomMsg&) { return value(); }
+};
+template <>
+struct DataType<barymap::test::LivoxCustomMsg> {
+  static const char* value() { return "livox_ros_driver/CustomMsg"; }
+  static const char* value(const barymap::test::LivoxCustomMsg&) { return value(); }
+};
+template <>
+struct Definition<barymap::test::LivoxCustomMsg> {
+  static const char* value() {
+    return "Header header\nuint64 timebase\nuint32 point_num\nuint8 lidar_id\nuint8[3] rsvd\nCustomPoint[] points\n";
+  }
+  static const char* value(const barymap::test::LivoxCustomMsg&) { return value(); }
+};
+}  // namespace ros::message_traits
+namespace ros::serialization {
+template <>
+struct Serializer<barymap::test::LivoxCustomMsg> {
+  template <typename Stream>
+  static void write(Stream& stream, const barymap::test::LivoxCustomMsg& m) {
+    std::memcpy(stream.advance(static_cast<std::uint32_t>(m.bytes.size())), m.bytes.data(), m.bytes.size());
+  }
+  static std::uint32_t serializedLength(const barymap::test::LivoxCustomMsg& m) {
+    return static_cast<std::uint32_t>(m.bytes.size());
+  }
+};
+}  // namespace ros::serialization
 
 namespace {
 
@@ -165,6 +205,65 @@ TEST(RosBag, PerPointTimeIsReadAndDeskews) {
   for (const auto& w : report["warnings"]) warned |= w.as<std::string>().find("scale.chunk_scans is not used") == 0;
   EXPECT_TRUE(warned);
   EXPECT_LT(maxPoseDifference(dir / "bag_out" / "poses_kitti.txt", dir / "dir_out" / "poses_kitti.txt"), 1e-9);
+  fs::remove_all(dir);
+}
+
+// Livox CustomMsg (FAST-LIO's input): each point's offset_time (ns) deskews the sweep; mapped
+// against the simulator's truth as well as the folder with float64 times.
+TEST(RosBag, LivoxCustomMsgIsReadAndDeskews) {
+  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag_livox";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --route drive --scans 30 --spacing 7 --sweep 0.1 --quiet",
+                dir / "sim.log"),
+            0);
+  const barymap::test::SequenceFiles files = barymap::test::sequenceFiles(dir / "seq");
+  {
+    rosbag::Bag bag((dir / "livox.bag").string(), rosbag::bagmode::Write);
+    for (size_t k = 0; k < files.scans.size(); ++k) {
+      std::vector<double> t;
+      const auto points = barymap::io::readPcd(files.scans[k].string(), &t);
+      ASSERT_EQ(t.size(), points.size());
+      const double t0 = *std::min_element(t.begin(), t.end());
+      barymap::test::LivoxCustomMsg m;
+      auto put = [&m](const void* p, size_t n) {
+        m.bytes.insert(m.bytes.end(), static_cast<const std::uint8_t*>(p), static_cast<const std::uint8_t*>(p) + n);
+      };
+      const ros::Time st = stamp(files.times[k]);
+      const std::uint32_t seq = static_cast<std::uint32_t>(k), frame_len = 5;
+      put(&seq, 4), put(&st.sec, 4), put(&st.nsec, 4), put(&frame_len, 4), put("livox", 5);
+      const std::uint64_t timebase = static_cast<std::uint64_t>(std::llround(t0 * 1e9));
+      const std::uint32_t n = static_cast<std::uint32_t>(points.size());
+      const std::uint8_t lidar_id = 0, rsvd[3] = {0, 0, 0};
+      put(&timebase, 8), put(&n, 4), put(&lidar_id, 1), put(rsvd, 3), put(&n, 4);
+      for (size_t i = 0; i < points.size(); ++i) {
+        const std::uint32_t offset = static_cast<std::uint32_t>(std::llround((t[i] - t0) * 1e9));
+        const std::uint8_t refl = static_cast<std::uint8_t>(std::min(255.0f, points[i].intensity)), tag = 0, line = 0;
+        put(&offset, 4), put(&points[i].x, 12), put(&refl, 1), put(&tag, 1), put(&line, 1);
+      }
+      bag.write("/livox/lidar", st, m);
+    }
+  }
+  const std::string bag = (dir / "livox.bag").string();
+  const auto topics = barymap::rosbag::bagTopics(bag);
+  ASSERT_EQ(topics.size(), 1u);
+  EXPECT_EQ(topics[0].type, "livox_ros_driver/CustomMsg");
+  for (const auto& [in, out, extra] :
+       {std::tuple{bag, dir / "livox_out", ""}, std::tuple{bag, dir / "flat_out", " --set preprocess.deskew=false"},
+        std::tuple{(dir / "seq" / "scans").string(), dir / "dir_out", ""}})
+    ASSERT_EQ(run("map " + in + " -o " + out.string() + " --quiet --allow-degraded" + extra, dir / "map.log"), 0)
+        << slurp(dir / "map.log");
+  const YAML::Node report = YAML::LoadFile((dir / "livox_out" / "report.json").string());
+  EXPECT_EQ(report["deskewed_scans"].as<int>(), 30);
+  EXPECT_EQ(barymap::rosbag::BagScanSource(bag).scans().files[3].time, files.times[3]);
+  auto ate = [&](const fs::path& out) {
+    const auto est = barymap::io::readTrajectory((out / "poses_kitti.txt").string());
+    const auto gt = barymap::io::readTrajectory((dir / "seq" / "ground_truth_kitti.txt").string());
+    return barymap::backend::absoluteTrajectoryError(est.T_world_pose, gt.T_world_pose).rmse;
+  };
+  const double folder = ate(dir / "dir_out");
+  EXPECT_LT(ate(dir / "livox_out"), folder * 1.15 + 0.01);
+  EXPECT_GT(ate(dir / "flat_out"), folder * 1.3);
   fs::remove_all(dir);
 }
 

@@ -84,7 +84,12 @@ std::string chooseTopic(const std::vector<BagTopic>& topics, const std::string& 
   if (matching.size() == 1) return matching[0];
   if (matching.empty())
     throw std::invalid_argument("'" + path + "' has no " + kinds + " topic" + all + packetHint(topics));
-  throw std::invalid_argument("'" + path + "' has several " + kinds + " topics (" + topicsOf(topics, types) +
+  std::vector<std::string> present;  // the types of the candidates alone, to keep the message short
+  for (const BagTopic& t : topics)
+    if (isOneOf(t.type, types) && !isOneOf(t.type, present)) present.push_back(t.type);
+  std::string present_kinds;
+  for (const std::string& t : present) present_kinds += (present_kinds.empty() ? "" : " or ") + t;
+  throw std::invalid_argument("'" + path + "' has several " + present_kinds + " topics (" + topicsOf(topics, types) +
                               "): choose one with " + option);
 }
 

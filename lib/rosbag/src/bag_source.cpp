@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 namespace barymap::rosbag {
@@ -16,6 +17,8 @@ namespace barymap::rosbag {
 namespace {
 
 constexpr const char* kCloudType = "sensor_msgs/PointCloud2";
+// Livox's own point list (livox_ros_driver, as FAST-LIO records it, and livox_ros_driver2).
+const std::vector<std::string> kLivoxTypes = {"livox_ros_driver/CustomMsg", "livox_ros_driver2/CustomMsg"};
 constexpr const char* kFixType = "sensor_msgs/NavSatFix";
 
 void openBag(::rosbag::Bag& bag, const std::string& path) {
@@ -26,9 +29,75 @@ void openBag(::rosbag::Bag& bag, const std::string& path) {
   }
 }
 
-std::string chooseTopic(const std::string& path, const std::string& wanted, const std::string& type,
+std::string chooseTopic(const std::string& path, const std::string& wanted, const std::vector<std::string>& types,
                         const char* option) {
-  return io::chooseTopic(bagTopics(path), path, wanted, {type}, option);
+  return io::chooseTopic(bagTopics(path), path, wanted, types, option);
+}
+
+// The serialized bytes of a message of a type barymap has no ROS header for.
+std::vector<std::uint8_t> rawBytes(const ::rosbag::MessageInstance& m) {
+  std::vector<std::uint8_t> bytes(m.size());
+  ros::serialization::OStream out(bytes.data(), static_cast<std::uint32_t>(bytes.size()));
+  m.write(out);
+  return bytes;
+}
+
+// ROS 1 serialization: little-endian, packed, every read bounded by the message.
+class Ros1Reader {
+ public:
+  explicit Ros1Reader(const std::vector<std::uint8_t>& b) : b_(b) {}
+  template <class T>
+  T get() {
+    T v;
+    std::memcpy(&v, take(sizeof(T)), sizeof(T));
+    return v;
+  }
+  const std::uint8_t* take(std::size_t n) {
+    if (n > b_.size() - pos_)
+      throw std::runtime_error("the message ends at byte " + std::to_string(b_.size()) + ", inside a field at byte " +
+                               std::to_string(pos_));
+    const std::uint8_t* p = b_.data() + pos_;
+    pos_ += n;
+    return p;
+  }
+  std::size_t left() const { return b_.size() - pos_; }
+
+ private:
+  const std::vector<std::uint8_t>& b_;
+  std::size_t pos_ = 0;
+};
+
+// A Livox CustomMsg's header stamp (after the header's seq).
+double livoxStamp(const std::vector<std::uint8_t>& bytes) {
+  Ros1Reader r(bytes);
+  r.get<std::uint32_t>();
+  const auto sec = r.get<std::uint32_t>();
+  const auto nsec = r.get<std::uint32_t>();
+  return static_cast<double>(sec) + 1e-9 * static_cast<double>(nsec);
+}
+
+// Livox CustomMsg: header, timebase, point_num, lidar_id, rsvd[3], then points of offset_time
+// (ns from the time base), x y z float32, reflectivity, tag, line.
+void decodeLivox(const std::vector<std::uint8_t>& bytes, std::vector<io::PointXYZI>& points,
+                 std::vector<double>* raw_time) {
+  Ros1Reader r(bytes);
+  r.take(12);
+  r.take(r.get<std::uint32_t>());  // frame_id
+  r.take(8 + 4 + 1 + 3);
+  const auto n = r.get<std::uint32_t>();
+  if (n > r.left() / 19) throw std::runtime_error("the message holds fewer than its " + std::to_string(n) + " points");
+  points.clear();
+  points.reserve(n);
+  if (raw_time) raw_time->clear();
+  for (std::uint32_t k = 0; k < n; ++k) {
+    const auto offset_time = r.get<std::uint32_t>();
+    io::PointXYZI p;
+    p.x = r.get<float>(), p.y = r.get<float>(), p.z = r.get<float>();
+    p.intensity = r.get<std::uint8_t>();
+    r.take(2);  // tag, line
+    points.push_back(p);
+    if (raw_time) raw_time->push_back(offset_time);
+  }
 }
 
 double stampSeconds(const ros::Time& t) { return static_cast<double>(t.sec) + 1e-9 * static_cast<double>(t.nsec); }
@@ -60,6 +129,7 @@ std::vector<BagTopic> bagTopics(const std::string& path) {
 
 struct BagScanSource::Impl {
   std::string path, topic;
+  bool livox = false;
   ::rosbag::Bag bag;
   std::unique_ptr<::rosbag::View> view;
   std::vector<::rosbag::MessageInstance> messages;
@@ -68,18 +138,25 @@ struct BagScanSource::Impl {
 
 BagScanSource::BagScanSource(const std::string& path, const std::string& topic) : impl_(std::make_unique<Impl>()) {
   impl_->path = path;
-  impl_->topic = chooseTopic(path, topic, kCloudType, "--topic");
+  std::vector<std::string> types = kLivoxTypes;
+  types.insert(types.begin(), kCloudType);
+  impl_->topic = chooseTopic(path, topic, types, "--topic");
   openBag(impl_->bag, path);
   impl_->view = std::make_unique<::rosbag::View>(impl_->bag, ::rosbag::TopicQuery(impl_->topic));
   // Header stamps need the messages: one pass here, and each is read again when mapped.
   for (const ::rosbag::MessageInstance& m : *impl_->view) {
     const size_t k = impl_->messages.size();
     impl_->messages.push_back(m);
+    impl_->livox = m.getDataType() != kCloudType;
     frontend::ScanFile f;
     f.name = impl_->topic + "[" + std::to_string(k) + "]";
     try {
-      const auto cloud = m.instantiate<sensor_msgs::PointCloud2>();
-      f.time = cloud ? stampSeconds(cloud->header.stamp) : stampSeconds(m.getTime());
+      if (impl_->livox) {
+        f.time = livoxStamp(rawBytes(m));
+      } else {
+        const auto cloud = m.instantiate<sensor_msgs::PointCloud2>();
+        f.time = cloud ? stampSeconds(cloud->header.stamp) : stampSeconds(m.getTime());
+      }
     } catch (const std::exception&) {
       f.time = stampSeconds(m.getTime());  // unreadable: skipped when mapped, with the reason
     }
@@ -98,9 +175,14 @@ bool BagScanSource::read(size_t index, frontend::Cloud& cloud, std::string& erro
   std::vector<io::PointXYZI> points;
   std::vector<double> raw_time;
   try {
-    const auto message = impl_->messages.at(index).instantiate<sensor_msgs::PointCloud2>();
-    if (!message) throw std::runtime_error("not a PointCloud2 message");
-    decode(*message, points, time ? &raw_time : nullptr);
+    const ::rosbag::MessageInstance& m = impl_->messages.at(index);
+    if (impl_->livox) {
+      decodeLivox(rawBytes(m), points, time ? &raw_time : nullptr);
+    } else {
+      const auto message = m.instantiate<sensor_msgs::PointCloud2>();
+      if (!message) throw std::runtime_error("not a PointCloud2 message");
+      decode(*message, points, time ? &raw_time : nullptr);
+    }
   } catch (const std::exception& e) {
     error = e.what();
     cloud.clear();
@@ -111,7 +193,7 @@ bool BagScanSource::read(size_t index, frontend::Cloud& cloud, std::string& erro
 
 BagFixes readBagFixes(const std::string& path, const std::string& topic, double default_sigma_h,
                       double default_sigma_v) {
-  const std::string chosen = chooseTopic(path, topic, kFixType, "--gnss-topic");
+  const std::string chosen = chooseTopic(path, topic, {kFixType}, "--gnss-topic");
   ::rosbag::Bag bag;
   openBag(bag, path);
   BagFixes out;

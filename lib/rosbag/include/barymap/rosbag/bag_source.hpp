@@ -1,6 +1,6 @@
 // ROS 1 bags (optional component barymap::rosbag, built when Debian's librosbag-storage-dev and
-// libsensor-msgs-dev are found; no ROS installation needed): sensor_msgs/PointCloud2 messages as
-// the scans to map, sensor_msgs/NavSatFix as GNSS fixes. ROS headers stay out of this header.
+// libsensor-msgs-dev are found; no ROS installation needed): sensor_msgs/PointCloud2 or Livox
+// CustomMsg messages as the scans to map, sensor_msgs/NavSatFix as GNSS fixes. ROS headers stay out of this header.
 #pragma once
 
 #include <barymap/frontend/scan_source.hpp>
@@ -19,10 +19,11 @@ using io::BagTopic;
 // file when it is not a readable ROS 1 bag.
 std::vector<BagTopic> bagTopics(const std::string& path);
 
-// The PointCloud2 messages of one topic, in bag order; a scan's time is its header stamp. An empty
-// `topic` takes the bag's only PointCloud2 topic. Throws std::invalid_argument naming the
-// PointCloud2 topics that exist when `topic` is not one of them, or when it is empty and there are
-// none or several.
+// The PointCloud2 (or Livox CustomMsg, livox_ros_driver and livox_ros_driver2, each point with
+// its offset time) messages of one topic, in bag order; a scan's time is its header stamp. An
+// empty `topic` takes the bag's only such topic. Throws std::invalid_argument naming the cloud
+// topics that exist when `topic` is not one of them, or when it is empty and there are none or
+// several.
 class BagScanSource : public frontend::ScanSource {
  public:
   BagScanSource(const std::string& path, const std::string& topic = "");
