@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <memory>
 #include <set>
 #include <stdexcept>
 
@@ -353,7 +354,9 @@ class McapStorage : public Storage {
 
 std::vector<std::uint8_t> zstdDecompress(const std::uint8_t* data, std::size_t size, std::uint64_t expected,
                                          std::uint64_t limit) {
-  ZSTD_DStream* z = ZSTD_createDStream();
+  // One context per thread, reused: a new one per chunk allocates its window (MBs) each time.
+  thread_local std::unique_ptr<ZSTD_DStream, size_t (*)(ZSTD_DStream*)> context(ZSTD_createDStream(), ZSTD_freeDStream);
+  ZSTD_DStream* z = context.get();
   ZSTD_initDStream(z);
   std::vector<std::uint8_t> out(static_cast<size_t>(std::min<std::uint64_t>(expected ? expected : size * 4, 1 << 20)));
   ZSTD_inBuffer in{data, size, 0};
@@ -388,7 +391,6 @@ std::vector<std::uint8_t> zstdDecompress(const std::uint8_t* data, std::size_t s
       break;
     }
   }
-  ZSTD_freeDStream(z);
   if (error.empty() && expected && done != expected)
     error = "decompresses to " + std::to_string(done) + " bytes, not the " + std::to_string(expected) + " declared";
   if (!error.empty()) throw std::runtime_error("zstd: " + error);
