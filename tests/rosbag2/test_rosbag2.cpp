@@ -73,8 +73,8 @@ TEST(Rosbag2, BagsOfOtherWritersMapToTheFolderPoses) {
     EXPECT_EQ(report(out)["scans"].as<int>(), 150) << bag;
     EXPECT_EQ(report(out)["gnss_fixes_matched"].as<int>(), report(dir / "dir_gnss")["gnss_fixes_matched"].as<int>());
   }
-  // Single MCAP files: lz4 chunks with big-endian CDR, no chunks, Livox's own message.
-  for (const char* bag : {"lz4_be.mcap", "loose.mcap", "livox.mcap"}) {
+  // Single MCAP files: lz4 chunks with big-endian CDR, no chunks, no summary, Livox's own message.
+  for (const char* bag : {"lz4_be.mcap", "loose.mcap", "nosummary.mcap", "livox.mcap"}) {
     const fs::path out = dir / (std::string(bag) + "_out");
     ASSERT_EQ(run("map " + (dir / "bags" / bag).string() + " -o " + out.string() + " --quiet", dir / "bag.log"), 0)
         << bag << ": " << slurp(dir / "bag.log");

@@ -13,6 +13,7 @@ OUT/db3_split/   rosbags, SQLite, the scans in two .db3 files (odd and even scan
                  order them), /fix in the first
 OUT/lz4_be.mcap  mcap, lz4 chunks, the clouds in big-endian CDR
 OUT/loose.mcap   mcap, no chunks, no summary's chunk index
+OUT/nosummary.mcap  mcap, zstd chunks, no summary section at all (summary start 0 in the footer)
 OUT/cut.mcap     OUT/mcap_zstd's file cut at 70 %: a recording that stopped, no summary
 OUT/livox.mcap   mcap, the scans as livox_ros_driver2/msg/CustomMsg (offset_time in ns)
 """
@@ -23,7 +24,7 @@ import sys
 
 try:
     import numpy as np
-    from mcap.writer import CompressionType, Writer as McapWriter
+    from mcap.writer import CompressionType, IndexType, Writer as McapWriter
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
@@ -177,9 +178,11 @@ def main():
         shutil.rmtree(p)
 
     # mcap: lz4 chunks and big-endian CDR; then no chunks at all; then Livox CustomMsg.
-    def mcap_file(name, compression, chunked, msgtype, make, little_endian=True):
+    def mcap_file(name, compression, chunked, msgtype, make, little_endian=True, summary=True):
         with open(os.path.join(out, name), "wb") as f:
-            m = McapWriter(f, compression=compression, use_chunking=chunked, chunk_size=1 << 20)
+            extra = {} if summary else dict(index_types=IndexType.NONE, repeat_channels=False, repeat_schemas=False,
+                                            use_statistics=False, use_summary_offsets=False)
+            m = McapWriter(f, compression=compression, use_chunking=chunked, chunk_size=1 << 20, **extra)
             m.start(profile="ros2", library="write_bags.py")
             schema = m.register_schema(name=msgtype, encoding="ros2msg",
                                        data=LIVOX_MSGS.get(msgtype, "").encode())
@@ -191,6 +194,7 @@ def main():
 
     mcap_file("lz4_be.mcap", CompressionType.LZ4, True, "sensor_msgs/msg/PointCloud2", cloud_msg, little_endian=False)
     mcap_file("loose.mcap", CompressionType.NONE, False, "sensor_msgs/msg/PointCloud2", cloud_msg)
+    mcap_file("nosummary.mcap", CompressionType.ZSTD, True, "sensor_msgs/msg/PointCloud2", cloud_msg, summary=False)
     mcap_file("livox.mcap", CompressionType.ZSTD, True, "livox_ros_driver2/msg/CustomMsg", livox_msg)
 
     src = [n for n in os.listdir(os.path.join(out, "mcap_zstd")) if n.endswith(".mcap")][0]
