@@ -122,7 +122,8 @@ class McapStorage : public Storage {
     }
     std::vector<io::BagTopic> out;
     for (const auto& [id, ch] : channels_) {
-      auto it = std::find_if(out.begin(), out.end(), [&](const io::BagTopic& t) { return t.name == ch.topic; });
+      const std::string& topic = ch.topic;
+      auto it = std::find_if(out.begin(), out.end(), [&topic](const io::BagTopic& t) { return t.name == topic; });
       if (it == out.end()) out.push_back({ch.topic, schemaName(ch.schema), 0}), it = out.end() - 1;
       it->messages += counts_[id];
     }

@@ -36,9 +36,7 @@ class Storage {
   std::vector<std::string> warnings;
 };
 
-// By extension: .mcap or .db3. Throws std::runtime_error naming the file when it is neither or
-// cannot be opened as one.
-std::unique_ptr<Storage> openStorage(const std::string& path);
+// Throw std::runtime_error naming the file when it cannot be opened as one.
 std::unique_ptr<Storage> openMcap(const std::string& path);
 std::unique_ptr<Storage> openDb3(const std::string& path);
 
