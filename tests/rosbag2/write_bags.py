@@ -4,7 +4,7 @@ barymap's: the `rosbags` package (rosbag2 folders, MCAP and SQLite storage) and 
 (MCAP files with lz4 chunks, or with no chunks at all). What barymap reads from them is tested
 against the folder they were made from (tests/rosbag2/test_rosbag2.cpp).
 
-    write_bags.py SEQ OUT        exit 0; exit 77 when rosbags or mcap is not installed
+    write_bags.py SEQ OUT [--only NAME,...]   exit 0; exit 77 when rosbags or mcap is not installed
 
 OUT/mcap_zstd/   rosbags, MCAP, zstd chunks: /points (PointCloud2 x y z intensity float32, t float64
                  when the scans have per-point time), /fix (NavSatFix from gnss.csv), /camera/info
@@ -56,6 +56,18 @@ def read_pcd(path):
         data = np.frombuffer(f.read(n * dtype.itemsize), dtype=dtype)
     xyzi = np.stack([data["x"], data["y"], data["z"], data["intensity"]], axis=1).astype(np.float32)
     return xyzi, (data["t"].astype(np.float64) if "t" in fields else None)
+
+
+class LazyScans:
+    """The scans read when used, one held at a time: a drive of gigabytes fits in memory."""
+
+    def __init__(self, paths):
+        self.paths, self.last = paths, (None, None)
+
+    def __getitem__(self, k):
+        if self.last[0] != k:
+            self.last = (k, read_pcd(self.paths[k]))
+        return self.last[1]
 
 
 def stamp(ts, seconds):
@@ -116,12 +128,16 @@ def camera_info(ts, seconds):
 
 def main():
     seq, out = sys.argv[1], sys.argv[2]
+    only = sys.argv[4].split(",") if len(sys.argv) > 4 and sys.argv[3] == "--only" else None
+
+    def wanted(name):
+        return only is None or name in only
     ts = get_typestore(Stores.ROS2_HUMBLE)
     ts.register(get_types_from_msg(LIVOX_MSGS["livox_ros_driver2/msg/CustomPoint"], "livox_ros_driver2/msg/CustomPoint"))
     ts.register(get_types_from_msg(LIVOX_MSGS["livox_ros_driver2/msg/CustomMsg"], "livox_ros_driver2/msg/CustomMsg"))
     names = sorted(n for n in os.listdir(os.path.join(seq, "scans")) if n.endswith(".pcd"))
     times = [float(x) for x in open(os.path.join(seq, "times.txt")).read().split()]
-    scans = [read_pcd(os.path.join(seq, "scans", n)) for n in names]
+    scans = LazyScans([os.path.join(seq, "scans", n) for n in names])
     fixes = []
     if os.path.exists(os.path.join(seq, "gnss.csv")):
         for line in open(os.path.join(seq, "gnss.csv")).read().splitlines()[1:]:
@@ -129,53 +145,55 @@ def main():
     os.makedirs(out, exist_ok=True)
     ns = lambda s: int(round(s * 1e9))
 
-    # rosbags, MCAP with zstd chunks.
-    path = os.path.join(out, "mcap_zstd")
-    shutil.rmtree(path, ignore_errors=True)
-    w = Writer(path, version=8, storage_plugin=StoragePlugin.MCAP)
-    w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    with w:
-        pts = w.add_connection("/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
-        fix = w.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=ts)
-        cam = w.add_connection("/camera/info", "sensor_msgs/msg/CameraInfo", typestore=ts)
-        events = [(ns(t), 0, k) for k, t in enumerate(times)] + [(ns(f[0]), 1, k) for k, f in enumerate(fixes)]
-        for when, kind, k in sorted(events):
-            if kind == 0:
-                w.write(pts, when, ts.serialize_cdr(cloud_msg(ts, times[k], *scans[k]), "sensor_msgs/msg/PointCloud2"))
-                w.write(cam, when, ts.serialize_cdr(camera_info(ts, times[k]), "sensor_msgs/msg/CameraInfo"))
-            else:
-                w.write(fix, when, ts.serialize_cdr(fix_msg(ts, *fixes[k]), "sensor_msgs/msg/NavSatFix"))
-
-    # rosbags, SQLite: odd scans in one file, even scans in another.
-    path = os.path.join(out, "db3_split")
-    shutil.rmtree(path, ignore_errors=True)
-    parts = []
-    for part in (0, 1):
-        p = os.path.join(out, f"db3_part{part}")
-        shutil.rmtree(p, ignore_errors=True)
-        with Writer(p, version=8) as w:
+    if wanted("mcap_zstd"):
+        # rosbags, MCAP with zstd chunks.
+        path = os.path.join(out, "mcap_zstd")
+        shutil.rmtree(path, ignore_errors=True)
+        w = Writer(path, version=8, storage_plugin=StoragePlugin.MCAP)
+        w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        with w:
             pts = w.add_connection("/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
-            if part == 0:
-                fix = w.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=ts)
-                for f in fixes:
-                    w.write(fix, ns(f[0]), ts.serialize_cdr(fix_msg(ts, *f), "sensor_msgs/msg/NavSatFix"))
-            for k in range(1 - part, len(times), 2):
-                w.write(pts, ns(times[k]), ts.serialize_cdr(cloud_msg(ts, times[k], *scans[k]),
-                                                            "sensor_msgs/msg/PointCloud2"))
-        parts.append(p)
-    os.makedirs(path)
-    files = []
-    for part, p in enumerate(parts):
-        db = [n for n in os.listdir(p) if n.endswith(".db3")][0]
-        shutil.move(os.path.join(p, db), os.path.join(path, f"db3_split_{part}.db3"))
-        files.append(f"db3_split_{part}.db3")
-    meta = open(os.path.join(parts[0], "metadata.yaml")).read()
-    first = [line for line in meta.splitlines() if line.strip().startswith("- ") and ".db3" in line][0]
-    indent = first[:first.index("-")]
-    meta = meta.replace(first, "\n".join(f"{indent}- {f}" for f in files))
-    open(os.path.join(path, "metadata.yaml"), "w").write(meta)
-    for p in parts:
-        shutil.rmtree(p)
+            fix = w.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=ts)
+            cam = w.add_connection("/camera/info", "sensor_msgs/msg/CameraInfo", typestore=ts)
+            events = [(ns(t), 0, k) for k, t in enumerate(times)] + [(ns(f[0]), 1, k) for k, f in enumerate(fixes)]
+            for when, kind, k in sorted(events):
+                if kind == 0:
+                    w.write(pts, when, ts.serialize_cdr(cloud_msg(ts, times[k], *scans[k]), "sensor_msgs/msg/PointCloud2"))
+                    w.write(cam, when, ts.serialize_cdr(camera_info(ts, times[k]), "sensor_msgs/msg/CameraInfo"))
+                else:
+                    w.write(fix, when, ts.serialize_cdr(fix_msg(ts, *fixes[k]), "sensor_msgs/msg/NavSatFix"))
+
+    if wanted("db3_split"):
+        # rosbags, SQLite: odd scans in one file, even scans in another.
+        path = os.path.join(out, "db3_split")
+        shutil.rmtree(path, ignore_errors=True)
+        parts = []
+        for part in (0, 1):
+            p = os.path.join(out, f"db3_part{part}")
+            shutil.rmtree(p, ignore_errors=True)
+            with Writer(p, version=8) as w:
+                pts = w.add_connection("/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
+                if part == 0:
+                    fix = w.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=ts)
+                    for f in fixes:
+                        w.write(fix, ns(f[0]), ts.serialize_cdr(fix_msg(ts, *f), "sensor_msgs/msg/NavSatFix"))
+                for k in range(1 - part, len(times), 2):
+                    w.write(pts, ns(times[k]), ts.serialize_cdr(cloud_msg(ts, times[k], *scans[k]),
+                                                                "sensor_msgs/msg/PointCloud2"))
+            parts.append(p)
+        os.makedirs(path)
+        files = []
+        for part, p in enumerate(parts):
+            db = [n for n in os.listdir(p) if n.endswith(".db3")][0]
+            shutil.move(os.path.join(p, db), os.path.join(path, f"db3_split_{part}.db3"))
+            files.append(f"db3_split_{part}.db3")
+        meta = open(os.path.join(parts[0], "metadata.yaml")).read()
+        first = [line for line in meta.splitlines() if line.strip().startswith("- ") and ".db3" in line][0]
+        indent = first[:first.index("-")]
+        meta = meta.replace(first, "\n".join(f"{indent}- {f}" for f in files))
+        open(os.path.join(path, "metadata.yaml"), "w").write(meta)
+        for p in parts:
+            shutil.rmtree(p)
 
     # mcap: lz4 chunks and big-endian CDR; then no chunks at all; then Livox CustomMsg.
     def mcap_file(name, compression, chunked, msgtype, make, little_endian=True, summary=True):
@@ -192,14 +210,19 @@ def main():
                 m.add_message(channel_id=channel, log_time=ns(t), publish_time=ns(t), data=bytes(data), sequence=k)
             m.finish()
 
-    mcap_file("lz4_be.mcap", CompressionType.LZ4, True, "sensor_msgs/msg/PointCloud2", cloud_msg, little_endian=False)
-    mcap_file("loose.mcap", CompressionType.NONE, False, "sensor_msgs/msg/PointCloud2", cloud_msg)
-    mcap_file("nosummary.mcap", CompressionType.ZSTD, True, "sensor_msgs/msg/PointCloud2", cloud_msg, summary=False)
-    mcap_file("livox.mcap", CompressionType.ZSTD, True, "livox_ros_driver2/msg/CustomMsg", livox_msg)
+    if wanted("lz4_be.mcap"):
+        mcap_file("lz4_be.mcap", CompressionType.LZ4, True, "sensor_msgs/msg/PointCloud2", cloud_msg, little_endian=False)
+    if wanted("loose.mcap"):
+        mcap_file("loose.mcap", CompressionType.NONE, False, "sensor_msgs/msg/PointCloud2", cloud_msg)
+    if wanted("nosummary.mcap"):
+        mcap_file("nosummary.mcap", CompressionType.ZSTD, True, "sensor_msgs/msg/PointCloud2", cloud_msg, summary=False)
+    if wanted("livox.mcap"):
+        mcap_file("livox.mcap", CompressionType.ZSTD, True, "livox_ros_driver2/msg/CustomMsg", livox_msg)
 
-    src = [n for n in os.listdir(os.path.join(out, "mcap_zstd")) if n.endswith(".mcap")][0]
-    data = open(os.path.join(out, "mcap_zstd", src), "rb").read()
-    open(os.path.join(out, "cut.mcap"), "wb").write(data[:int(len(data) * 0.7)])
+    if wanted("cut.mcap") and wanted("mcap_zstd"):
+        src = [n for n in os.listdir(os.path.join(out, "mcap_zstd")) if n.endswith(".mcap")][0]
+        data = open(os.path.join(out, "mcap_zstd", src), "rb").read()
+        open(os.path.join(out, "cut.mcap"), "wb").write(data[:int(len(data) * 0.7)])
     print(f"write_bags.py: {len(times)} scans, {len(fixes)} fixes -> {out}")
 
 
