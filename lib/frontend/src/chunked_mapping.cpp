@@ -1,5 +1,7 @@
 // Front end (internal): chunked mapping (see chunks.hpp): the sequence cut into chunks, each
 // chunk's odometry, and the chunks' tracks joined into one before the loops are searched.
+#include <barymap/backend/timing.hpp>
+
 #include "chunks.hpp"
 
 #include "mapper.hpp"
@@ -131,7 +133,9 @@ MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, cons
   std::vector<Keyframe> keyframes;
   std::vector<KeyframeEdge> edges;
   std::map<int, ScanAttachment> attached;
+  backend::Stopwatch joining;
   joinChunks(tracks, out, keyframes, edges, attached);
+  out.stage_seconds["join chunks"] += joining.elapsed();
   mapper.adopt(std::move(keyframes), std::move(edges), std::move(attached));
   mapper.finish();
   return out;

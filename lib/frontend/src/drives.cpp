@@ -3,6 +3,7 @@
 #include "chunks.hpp"
 
 #include <barymap/backend/gnss.hpp>
+#include <barymap/backend/timing.hpp>
 
 #include "mapper.hpp"
 
@@ -48,7 +49,9 @@ MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std:
     requireReadable(joinedCount(drives[d]), span.scans, "of drive " + std::to_string(d + 1) + " (" + span.input + ")");
     out.chunks += static_cast<int>(drives[d].size());
     const size_t k0 = keyframes.size();
+    backend::Stopwatch joining;
     joinChunks(drives[d], out, keyframes, edges, attached, span.first_scan, static_cast<int>(d));
+    out.stage_seconds["join chunks"] += joining.elapsed();
     span.keyframes = static_cast<int>(keyframes.size() - k0);
     span.placed_by = placements[d].given ? "transform" : "gnss";
     const Eigen::Isometry3d T = placements[d].given

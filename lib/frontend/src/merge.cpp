@@ -1,11 +1,13 @@
 // Front end: fragments merged into one map (see fragment.hpp): checked, grouped into drives,
 // joined and solved as a chunked run (chunks.hpp).
+#include <barymap/backend/timing.hpp>
 #include <barymap/frontend/fragment.hpp>
 
 #include "chunks.hpp"
 #include "fragment_files.hpp"
 
 #include <algorithm>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
@@ -73,7 +75,20 @@ std::vector<std::vector<Fragment>> readDrives(const std::vector<std::string>& di
 
 MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig& config, MergeInputs& inputs) {
   if (dirs.empty()) throw std::invalid_argument("no fragments to merge");
+  backend::Stopwatch reading;
   std::vector<std::vector<Fragment>> drives = readDrives(dirs);
+  const double read_seconds = reading.elapsed();
+  // The fragments' own stages ran on their nodes: summed apart from the merge's, under their name.
+  for (std::vector<Fragment>& drive : drives)
+    for (Fragment& f : drive) {
+      std::map<std::string, double> renamed;
+      for (const auto& [name, seconds] : f.track.part.stage_seconds) renamed["fragments: " + name] += seconds;
+      f.track.part.stage_seconds = std::move(renamed);
+    }
+  const auto timed = [read_seconds](MappingResult r) {
+    r.stage_seconds["read fragments"] += read_seconds;
+    return r;
+  };
   const bool several = drives.size() > 1;
   config = drives.front().front().config_used;
 
@@ -113,7 +128,7 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
       tracks.push_back(std::move(f.track));
     }
     drives.clear();
-    return mapTracks(tracks, std::move(out), config, fixes, "in the fragments");
+    return timed(mapTracks(tracks, std::move(out), config, fixes, "in the fragments"));
   }
   // Several drives: placed by GNSS when the fragments carry it, else by a given transform each
   // (the first drive's frame is the map's unless it is given one too).
@@ -158,7 +173,7 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
     }
   }
   drives.clear();
-  return mapDrives(tracks, placements, std::move(out), config, fixes);
+  return timed(mapDrives(tracks, placements, std::move(out), config, fixes));
 }
 
 }  // namespace barymap::frontend
