@@ -163,7 +163,8 @@ TEST(Deskew, UndoesTheMotionDuringASweep) {
 }
 
 // Every per-point time layout drivers write, in a PointCloud2 as the bag readers decode it, gives
-// a simulated moving sweep (15 m/s, 20 deg/s, 0.1 s) the same deskewed points as its true times:
+// a simulated moving sweep (20 m/s, 10 deg/s, 0.1 s) its points within 1 cm of where they are,
+// seen from the sweep's start (the simulator's own poses), and as deskewing with the true times:
 // `time` float32 s relative (Velodyne), `t` uint32 ns relative (Ouster), `timestamp` float64 s
 // absolute (Hesai), `offset_time` uint32 ns (Livox), `time_sec` + `time_nsec` absolute (Robosense).
 TEST(Deskew, EveryDriversTimeLayoutDeskewsLikeTheTrueTimes) {
@@ -172,11 +173,18 @@ TEST(Deskew, EveryDriversTimeLayoutDeskewsLikeTheTrueTimes) {
   o.sweep_seconds = 0.1;
   const sim::ProceduralWorld world(o);
   Vector6d v;
-  v << 15.0, 0.0, 0.0, 0.0, 0.0, 20.0 * M_PI / 180;
+  v << 20.0, 0.0, 0.0, 0.0, 0.0, 10.0 * M_PI / 180;
   const Eigen::Isometry3d start = sim::simulatedTrajectory(o)[20], end = start * expSE3(v * 0.1);
   std::vector<double> truth_time;
   const std::vector<io::PointXYZI> points = sim::simulateScan(world, start, o, 5, &end, &truth_time);
   ASSERT_GT(points.size(), 1000u);
+  // Where each point is, from the start: the simulator measured it from its pose at that instant.
+  std::vector<Eigen::Vector3f> truth;
+  for (size_t k = 0; k < points.size(); ++k) {
+    const Eigen::Isometry3d at = interpolatePose(start, end, truth_time[k] / o.sweep_seconds);
+    const Eigen::Vector3d p(points[k].x, points[k].y, points[k].z);
+    truth.push_back((start.inverse() * at * p).cast<float>());
+  }
   Cloud expected;
   std::string error;
   std::vector<double> relative;
@@ -240,7 +248,10 @@ TEST(Deskew, EveryDriversTimeLayoutDeskewsLikeTheTrueTimes) {
     double worst = 0.0;
     for (size_t k = 0; k < got.size(); ++k)
       worst = std::max(worst, double((got[k].getVector3fMap() - expected[k].getVector3fMap()).norm()));
-    EXPECT_LT(worst, 1e-4) << l.name;  // float32 seconds: 1e-8 s of a 0.1 s sweep, 1.5e-7 m
+    EXPECT_LT(worst, 1e-4) << l.name;  // float32 seconds: 1e-8 s of a 0.1 s sweep, 2e-7 m
+    double off = 0.0;
+    for (size_t k = 0; k < got.size(); ++k) off = std::max(off, double((got[k].getVector3fMap() - truth[k]).norm()));
+    EXPECT_LT(off, 0.01) << l.name;
   }
 }
 
