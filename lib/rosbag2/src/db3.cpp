@@ -1,5 +1,6 @@
 // rosbag2's SQLite storage: a `topics` table (id, name, type, serialization_format, ...) and a
-// `messages` table (id, topic_id, timestamp, data), opened read-only.
+// `messages` table (id, topic_id, timestamp, data), opened read-only. A message is found again by
+// its rowid (rosbag2's id is an alias of it; a file whose id is not stays consistent).
 #include "storage.hpp"
 
 #include <sqlite3.h>
@@ -55,7 +56,9 @@ class Db3Storage : public Storage {
   void forEach(const std::vector<std::string>& topics, const MessageVisitor& visit) override {
     for (size_t k = 0; k < ids_.size(); ++k) {
       if (std::find(topics.begin(), topics.end(), ids_[k].second) == topics.end()) continue;
-      Statement s(db_, "SELECT id, timestamp, data FROM messages WHERE topic_id = ? ORDER BY timestamp, id", path_);
+      // By rowid, unique whatever the file says of its id column.
+      Statement s(db_, "SELECT rowid, timestamp, data FROM messages WHERE topic_id = ? ORDER BY timestamp, rowid",
+                  path_);
       sqlite3_bind_int64(s.get(), 1, ids_[k].first);
       while (step(s.get(), "its messages")) {
         const auto* data = static_cast<const std::uint8_t*>(sqlite3_column_blob(s.get(), 2));
@@ -67,7 +70,7 @@ class Db3Storage : public Storage {
   }
 
   void read(const MessagePlace& place, std::vector<std::uint8_t>& out) override {
-    Statement s(db_, "SELECT data FROM messages WHERE id = ?", path_);
+    Statement s(db_, "SELECT data FROM messages WHERE rowid = ?", path_);
     sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(place.offset));
     if (!step(s.get(), "a message")) throw std::runtime_error("message " + std::to_string(place.offset) + " is gone");
     const auto* data = static_cast<const std::uint8_t*>(sqlite3_column_blob(s.get(), 0));

@@ -1,5 +1,5 @@
 // libFuzzer: the rosbag2 mcap storage: its topics, then every message of every topic, each
-// decoded as its type says.
+// decoded as a cloud; a message read again by its place must be the same message.
 #include "cdr.hpp"
 #include "harness.hpp"
 #include "storage.hpp"
