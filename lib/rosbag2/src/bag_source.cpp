@@ -87,12 +87,6 @@ struct Bag {
     return all;
   }
 
-  std::string typeOf(const std::string& topic) const {
-    for (const io::BagTopic& t : topics())
-      if (t.name == topic) return t.type;
-    return "";
-  }
-
   // The payload, decompressed when the bag compresses by message.
   void payload(std::vector<std::uint8_t>& bytes) const {
     if (message_compressed) bytes = detail::zstdDecompress(bytes.data(), bytes.size(), 0, std::uint64_t{1} << 32);
@@ -150,14 +144,16 @@ struct BagScanSource::Impl {
 
 BagScanSource::BagScanSource(const std::string& path, const std::string& topic) : impl_(std::make_unique<Impl>(path)) {
   Impl& m = *impl_;
+  const std::vector<io::BagTopic> topics = m.bag.topics();
   try {
-    m.topic = io::chooseTopic(m.bag.topics(), path, topic, kScanTypes, "--topic");
+    m.topic = io::chooseTopic(topics, path, topic, kScanTypes, "--topic");
   } catch (const std::invalid_argument& e) {
     const std::vector<std::string> damaged = m.bag.warnings();  // a topic list cut short says why
     if (damaged.empty()) throw;
     throw std::invalid_argument(std::string(e.what()) + "; reading it: " + damaged.front());
   }
-  m.type = m.bag.typeOf(m.topic);
+  for (const io::BagTopic& t : topics)
+    if (t.name == m.topic) m.type = t.type;
   // Header stamps need the messages: one pass here (a chunk at a time), each read again when mapped.
   std::vector<double> stamps;
   std::vector<std::uint8_t> buffer;

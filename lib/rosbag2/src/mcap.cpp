@@ -116,9 +116,10 @@ class McapStorage : public Storage {
   ~McapStorage() override { std::fclose(file_); }
 
   std::vector<io::BagTopic> topics() override {
-    if (!summarised_ || !have_counts_) {
+    if (!have_counts_) {  // no statistics in a summary: counted once, by one pass
       counts_.clear();
       forEachRecord({}, nullptr, true);
+      have_counts_ = true;
     }
     std::vector<io::BagTopic> out;
     for (const auto& [id, ch] : channels_) {
@@ -229,7 +230,6 @@ class McapStorage : public Storage {
         const auto n = f.get<std::uint64_t>();
         readMeta(op, Fields(f.take(n), n), 0);
       }
-      summarised_ = true;
     } catch (const std::exception&) {
       warnings.push_back("'" + path_ + "': its summary section is damaged; the file is read linearly");
       channels_.clear(), schemas_.clear(), counts_.clear(), chunk_channels_.clear();
@@ -342,7 +342,7 @@ class McapStorage : public Storage {
   std::string path_;
   std::FILE* file_ = nullptr;
   std::uint64_t size_ = 0, data_end_ = 0;
-  bool summarised_ = false, have_counts_ = false;
+  bool have_counts_ = false;
   std::map<std::uint16_t, std::string> schemas_;
   std::map<std::uint16_t, Channel> channels_;
   std::map<std::uint16_t, std::uint64_t> counts_;
