@@ -6,6 +6,7 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <stdexcept>
 
 namespace barymap::rosbag2::detail {
@@ -28,6 +29,8 @@ class Statement {
 class Db3Storage : public Storage {
  public:
   explicit Db3Storage(const std::string& path) : path_(path) {
+    // SQLite says only "unable to open database file" for a path that is not there.
+    if (!std::filesystem::exists(path)) throw std::runtime_error("'" + path + "' does not exist");
     if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
       const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
       sqlite3_close(db_);
