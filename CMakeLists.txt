@@ -13,9 +13,9 @@ option(BUILD_SHARED_LIBS "Build shared libraries" ON)
 option(BARYMAP_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(BARYMAP_BUILD_BENCHMARKS "Build the benchmark programs (needs Ceres for the nonlinear baseline)" ON)
 # Sanitizers for every target, the tests and the find_package consumer: address,undefined or
-# thread. ThreadSanitizer cannot run the target_clones resolvers: build it with
-# -DBARYMAP_TARGET_CLONES=OFF (the small kernels are then compiled for the build's target only).
+# thread.
 set(BARYMAP_SANITIZE "" CACHE STRING "Sanitizers to build with (e.g. address,undefined or thread)")
+# OFF compiles the small factorisation kernels for the build's own target only (its -march).
 option(BARYMAP_TARGET_CLONES "Compile the small factorisation kernels for several x86-64 levels" ON)
 if(BARYMAP_SANITIZE)
   add_compile_options(-fsanitize=${BARYMAP_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)

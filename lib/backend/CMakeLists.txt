@@ -9,6 +9,7 @@ barymap_library(backend
     src/edge_normals.cpp
     src/sparse/block_system.cpp
     src/sparse/block_cholesky.cpp
+    src/sparse/dense_kernels.cpp
     src/sparse/cholmod_factorization.cpp
     src/sparse/factorization.cpp
     src/sparse/threads.cpp

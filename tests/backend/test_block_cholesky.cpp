@@ -4,6 +4,7 @@
 #include "sparse/block_cholesky.hpp"
 #include "sparse/block_system.hpp"
 #include "sparse/cholmod_factorization.hpp"
+#include "sparse/dense_kernels.hpp"
 #include "sparse/factorization.hpp"
 
 #include <gtest/gtest.h>
@@ -14,6 +15,7 @@
 #include <memory>
 #include <random>
 #include <set>
+#include <string>
 
 using barymap::backend::detail::BlockCholesky;
 using barymap::backend::detail::BlockSymbolic;
@@ -313,4 +315,71 @@ TEST(Factorization, AFailedLaterFactorisationThrowsOnSolveWithItsName) {
       EXPECT_NE(std::string(e.what()).find("stage X: "), std::string::npos) << e.what();
     }
   }
+}
+
+namespace {
+
+using barymap::backend::detail::DenseKernels;
+using barymap::backend::detail::KernelLevel;
+
+// The lower triangle of a column-major square matrix, zero above.
+Eigen::MatrixXd lowerOf(const Eigen::MatrixXd& M) { return M.triangularView<Eigen::Lower>(); }
+// The largest magnitude, 0 for an empty matrix (fronts with no rows below).
+double maxAbs(const Eigen::MatrixXd& M) { return M.size() == 0 ? 0.0 : M.cwiseAbs().maxCoeff(); }
+
+}  // namespace
+
+// Every kernel set this CPU runs (AVX-512, AVX2, generic), on fronts whose sizes leave every
+// remainder of the register tiles, against Eigen's Cholesky and triangular solves.
+TEST(DenseKernels, EveryLevelMatchesADenseFactorisation) {
+  std::mt19937 rng(29);
+  std::normal_distribution<double> g;
+  int levels_run = 0;
+  for (KernelLevel level : {KernelLevel::kGeneric, KernelLevel::kAvx2, KernelLevel::kAvx512}) {
+    if (!barymap::backend::detail::kernelsSupported(level)) continue;
+    ++levels_run;
+    const DenseKernels& k = barymap::backend::detail::denseKernels(level);
+    for (int w : {1, 3, 4, 7, 12, 24})
+      for (int r : {0, 1, 5, 8, 16, 17, 33}) {
+        SCOPED_TRACE(std::string(k.name) + " w " + std::to_string(w) + " r " + std::to_string(r));
+        const int m = w + r;
+        const Eigen::MatrixXd J = Eigen::MatrixXd::NullaryExpr(m + 3, m, [&] { return g(rng); });
+        const Eigen::MatrixXd A = J.transpose() * J + 0.1 * Eigen::MatrixXd::Identity(m, m);
+        const Eigen::MatrixXd S = Eigen::MatrixXd::NullaryExpr(r, r, [&] { return g(rng); });
+        const Eigen::MatrixXd U0 = S + S.transpose();
+        Eigen::MatrixXd P = A.leftCols(w), U = U0;
+        ASSERT_EQ(k.partialFactor(P.data(), m, w, U.data()), 0);
+
+        const Eigen::MatrixXd L11 = A.topLeftCorner(w, w).llt().matrixL();
+        const Eigen::MatrixXd L21 =
+            L11.triangularView<Eigen::Lower>().solve(A.bottomLeftCorner(r, w).transpose()).transpose();
+        const double scale = maxAbs(A);
+        EXPECT_LT(maxAbs(lowerOf(P.topRows(w)) - L11), 1e-12 * scale);
+        EXPECT_LT(maxAbs(P.bottomRows(r) - L21), 1e-12 * scale);
+        EXPECT_LT(maxAbs(lowerOf(U) - lowerOf(U0 - L21 * L21.transpose())), 1e-11 * scale);
+
+        for (int cols : {1, 2, 3, 5}) {
+          const Eigen::MatrixXd Y0 = Eigen::MatrixXd::NullaryExpr(w, cols, [&] { return g(rng); });
+          Eigen::MatrixXd Y = Y0, T(r, cols);
+          k.forwardPanel(P.data(), m, w, Y.data(), w, T.data(), cols);
+          const Eigen::MatrixXd Ys = L11.triangularView<Eigen::Lower>().solve(Y0);
+          EXPECT_LT(maxAbs(Y - Ys), 1e-9 * (1.0 + maxAbs(Ys)));
+          EXPECT_LT(maxAbs(T - L21 * Ys), 1e-9 * (1.0 + maxAbs(L21 * Ys)));
+
+          const Eigen::MatrixXd Tb = Eigen::MatrixXd::NullaryExpr(r, cols, [&] { return g(rng); });
+          Eigen::MatrixXd Yb = Y0;
+          k.backwardPanel(P.data(), m, w, Yb.data(), w, Tb.data(), cols);
+          const Eigen::MatrixXd expect =
+              L11.transpose().triangularView<Eigen::Upper>().solve(Y0 - L21.transpose() * Tb);
+          EXPECT_LT(maxAbs(Yb - expect), 1e-9 * (1.0 + maxAbs(expect)));
+        }
+      }
+    // A pivot that is not positive is named by its column.
+    Eigen::MatrixXd bad = Eigen::MatrixXd::Identity(6, 6);
+    bad(3, 3) = -1.0;
+    Eigen::MatrixXd U(2, 2);
+    EXPECT_EQ(k.partialFactor(bad.data(), 6, 4, U.data()), 4);
+  }
+  EXPECT_GE(levels_run, 1);
+  EXPECT_TRUE(barymap::backend::detail::kernelsSupported(barymap::backend::detail::denseKernels().level));
 }

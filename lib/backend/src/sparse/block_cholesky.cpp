@@ -11,6 +11,7 @@
 // its thread's stack for the parent.
 #include "block_cholesky.hpp"
 
+#include "dense_kernels.hpp"
 #include "threads.hpp"
 
 #include <algorithm>
@@ -29,14 +30,6 @@ void dtrsm_(const char* side, const char* uplo, const char* transa, const char* 
 void dsyrk_(const char* uplo, const char* trans, const int* n, const int* k, const double* alpha, const double* a,
             const int* lda, const double* beta, double* c, const int* ldc);
 }
-
-// The small kernels for AVX-512, AVX2 and generic x86-64, picked at run time (not under
-// ThreadSanitizer, whose run time cannot call the resolvers).
-#if defined(BARYMAP_TARGET_CLONES)
-#define BARYMAP_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
-#else
-#define BARYMAP_CLONES
-#endif
 
 namespace barymap::backend::detail {
 
@@ -67,103 +60,6 @@ bool mergeWorthIt(long long cols, long long rows_below, long long zeros) {
   return z < kRelaxZeros[2];
 }
 
-// Dense partial factorisation of one front: the panel P (m x w, leading dimension m: the
-// supernode's columns over its diagonal block and its rows below) becomes [L11; L21], and the
-// update matrix U (r x r, r = m - w, leading dimension r, lower triangle) becomes U - L21 L21^T.
-// Returns 0, or 1 + the panel column where a pivot was not positive.
-//
-// target[i] -= sum_{j < ncols} A_j[i] * A_j[row] for i in [row, end), A_j = A + j * ld: the update
-// of one column by the columns before it, four at a time, so that the target is loaded and
-// stored once per four multiply-adds per entry. Inlined into each clone below.
-__attribute__((always_inline)) inline void subtractColumnProducts(double* __restrict target, const double* A,
-                                                                  long long ld, int ncols, int row, int end) {
-  int j = 0;
-  for (; j + 4 <= ncols; j += 4) {
-    const double* __restrict l0 = A + j * ld;
-    const double* __restrict l1 = l0 + ld;
-    const double* __restrict l2 = l1 + ld;
-    const double* __restrict l3 = l2 + ld;
-    const double f0 = l0[row], f1 = l1[row], f2 = l2[row], f3 = l3[row];
-    for (int i = row; i < end; ++i) target[i] -= l0[i] * f0 + l1[i] * f1 + l2[i] * f2 + l3[i] * f3;
-  }
-  for (; j < ncols; ++j) {
-    const double* __restrict lj = A + j * ld;
-    const double f = lj[row];
-    for (int i = row; i < end; ++i) target[i] -= lj[i] * f;
-  }
-}
-
-// Register tiles for the small fronts' update: T(i, k0 + c) -= sum_{j < inner} L(i, j) L(k0 + c, j)
-// for the four columns c < 4 and the rows i in [k0, row_end) (T column major with leading
-// dimension ldt, L with ld). Tiles of 16 rows x 4 columns stay in registers over the whole inner
-// dimension (two 8-wide vectors per column: one AVX-512 register, two AVX2 ones), so each L
-// entry is loaded once per tile, not T once per four columns of L as in subtractColumnProducts
-// (about twice the flop rate). The tile on the diagonal also writes T above it, which nothing
-// reads. Inlined into each clone below.
-typedef double Vec8 __attribute__((vector_size(64)));
-
-__attribute__((always_inline)) inline void subtractTile(double* T, long long ldt, const double* L, long long ld,
-                                                        int inner, int k0, int row_end) {
-  constexpr int kCols = 4;
-  int i0 = k0;
-  for (; i0 + 16 <= row_end; i0 += 16) {
-    Vec8 lo[kCols] = {}, hi[kCols] = {};
-    for (int j = 0; j < inner; ++j) {
-      const double* lj = L + j * ld;
-      Vec8 x0, x1;
-      std::memcpy(&x0, lj + i0, sizeof x0);
-      std::memcpy(&x1, lj + i0 + 8, sizeof x1);
-      for (int c = 0; c < kCols; ++c) {
-        const double b = lj[k0 + c];
-        lo[c] += x0 * b;
-        hi[c] += x1 * b;
-      }
-    }
-    for (int c = 0; c < kCols; ++c) {
-      double* t = T + (k0 + c) * ldt + i0;
-      Vec8 t0, t1;
-      std::memcpy(&t0, t, sizeof t0);
-      std::memcpy(&t1, t + 8, sizeof t1);
-      t0 -= lo[c];
-      t1 -= hi[c];
-      std::memcpy(t, &t0, sizeof t0);
-      std::memcpy(t + 8, &t1, sizeof t1);
-    }
-  }
-  for (; i0 < row_end; ++i0) {  // the rows left over
-    double acc[kCols] = {};
-    for (int j = 0; j < inner; ++j) {
-      const double* lj = L + j * ld;
-      for (int c = 0; c < kCols; ++c) acc[c] += lj[i0] * lj[k0 + c];
-    }
-    for (int c = 0; c < kCols; ++c) T[(k0 + c) * ldt + i0] -= acc[c];
-  }
-}
-
-// Small fronts: no call overhead. The panel left looking (column k takes the updates of the
-// columns before it, then is scaled by its pivot), then U -= L21 L21^T by tiles (the panel has
-// too few columns for tiles to pay). Compiled for AVX-512 and AVX2/FMA too, picked at run time.
-// Large fronts: LAPACK/BLAS.
-BARYMAP_CLONES
-int smallPartialFactor(double* __restrict P, int m, int w, double* __restrict U) {
-  for (int k = 0; k < w; ++k) {
-    double* ck = P + static_cast<long long>(k) * m;
-    subtractColumnProducts(ck, P, m, k, k, m);
-    const double d = ck[k];
-    if (!(d > 0.0) || !std::isfinite(d)) return k + 1;
-    const double s = std::sqrt(d);
-    ck[k] = s;
-    const double inv = 1.0 / s;
-    for (int i = k + 1; i < m; ++i) ck[i] *= inv;
-  }
-  const int r = m - w;
-  const double* L21 = P + w;  // rows w.. of the panel, leading dimension m
-  int k0 = 0;
-  for (; k0 + 4 <= r; k0 += 4) subtractTile(U, r, L21, m, w, k0, r);
-  for (; k0 < r; ++k0) subtractColumnProducts(U + static_cast<long long>(k0) * r, L21, m, w, k0, r);
-  return 0;
-}
-
 // Update matrices wait on the stacks packed: their lower triangles only, column after column.
 // Where column j (of n) starts, minus j, so that packed + packedColumn(j, n) indexes it by row.
 inline size_t packedColumn(size_t j, size_t n) { return j * n - j * (j + 1) / 2; }
@@ -175,8 +71,10 @@ std::mutex& blasMutex() {
   return m;
 }
 
+// Dense partial factorisation of one front (DenseKernels::partialFactor): small fronts by the
+// kernels for this CPU, without call overhead, large ones by LAPACK/BLAS.
 int partialFactor(double* P, int m, int w, double* U) {
-  if (static_cast<long long>(w) * m < kBlasMinWork) return smallPartialFactor(P, m, w, U);
+  if (static_cast<long long>(w) * m < kBlasMinWork) return denseKernels().partialFactor(P, m, w, U);
   // A BLAS that is not reentrant is called by one thread at a time.
   std::unique_lock<std::mutex> lock(blasMutex(), std::defer_lock);
   if (!blasIsReentrant()) lock.lock();
@@ -882,159 +780,6 @@ void BlockCholesky::releaseConsumed(Context& ctx) {
   }
 }
 
-namespace {
-// The triangular solves, all right-hand side columns of a supernode together (NC of them, 1-3
-// compiled as such): each factor entry is loaded once for all columns, and the products with
-// the rows below the supernode (L21 y_s forward, L21^T t backward) run in register tiles, like
-// the factorisation's update. y points at the supernode's first row of column 0, column c at
-// y + c * ldy; t holds the rows below it, column c at t + c * r.
-template <int NC>
-__attribute__((always_inline)) inline void forwardTriangleCols(const double* __restrict P, int m, int w,
-                                                               double* __restrict y, long long ldy) {
-  for (int j = 0; j < w; ++j) {  // y_s = L11^-1 y_s
-    const double* __restrict lj = P + static_cast<long long>(j) * m;
-    for (int c = 0; c < NC; ++c) {
-      double* __restrict yc = y + c * ldy;
-      const double yj = yc[j] /= lj[j];
-      for (int i = j + 1; i < w; ++i) yc[i] -= lj[i] * yj;
-    }
-  }
-}
-
-template <int NC>
-__attribute__((always_inline)) inline void forwardBelowCols(const double* __restrict P, int m, int w,
-                                                            const double* __restrict y, long long ldy,
-                                                            double* __restrict t) {
-  const int r = m - w;
-  const double* L21 = P + w;  // t = L21 y_s, 16 rows at a time in registers
-  int i = 0;
-  for (; i + 16 <= r; i += 16) {
-    Vec8 lo[NC] = {}, hi[NC] = {};
-    for (int j = 0; j < w; ++j) {
-      const double* lj = L21 + static_cast<long long>(j) * m + i;
-      Vec8 x0, x1;
-      std::memcpy(&x0, lj, sizeof x0);
-      std::memcpy(&x1, lj + 8, sizeof x1);
-      for (int c = 0; c < NC; ++c) {
-        const double b = y[c * ldy + j];
-        lo[c] += x0 * b;
-        hi[c] += x1 * b;
-      }
-    }
-    for (int c = 0; c < NC; ++c) {
-      std::memcpy(t + c * r + i, &lo[c], sizeof lo[c]);
-      std::memcpy(t + c * r + i + 8, &hi[c], sizeof hi[c]);
-    }
-  }
-  for (; i < r; ++i) {
-    double acc[NC] = {};
-    for (int j = 0; j < w; ++j)
-      for (int c = 0; c < NC; ++c) acc[c] += L21[static_cast<long long>(j) * m + i] * y[c * ldy + j];
-    for (int c = 0; c < NC; ++c) t[c * r + i] = acc[c];
-  }
-}
-
-template <int NC>
-__attribute__((always_inline)) inline void backwardBelowCols(const double* __restrict P, int m, int w,
-                                                             double* __restrict y, long long ldy,
-                                                             const double* __restrict t) {
-  const int r = m - w;
-  const double* L21 = P + w;
-  // y_s -= L21^T t: two columns of L21 against the NC columns of t, 8 rows at a time.
-  for (int j = 0; j < w; j += 2) {
-    const int nj = j + 1 < w ? 2 : 1;
-    Vec8 acc[2][NC] = {};
-    int i = 0;
-    for (; i + 8 <= r; i += 8) {
-      Vec8 x[NC];
-      for (int c = 0; c < NC; ++c) std::memcpy(&x[c], t + c * r + i, sizeof x[c]);
-      for (int q = 0; q < nj; ++q) {
-        Vec8 l;
-        std::memcpy(&l, L21 + static_cast<long long>(j + q) * m + i, sizeof l);
-        for (int c = 0; c < NC; ++c) acc[q][c] += l * x[c];
-      }
-    }
-    for (int q = 0; q < nj; ++q) {
-      const double* lj = L21 + static_cast<long long>(j + q) * m;
-      for (int c = 0; c < NC; ++c) {
-        double sum = 0.0;
-        for (int e = 0; e < 8; ++e) sum += acc[q][c][e];
-        for (int k = i; k < r; ++k) sum += lj[k] * t[c * r + k];
-        y[c * ldy + j + q] -= sum;
-      }
-    }
-  }
-}
-
-template <int NC>
-__attribute__((always_inline)) inline void backwardTriangleCols(const double* __restrict P, int m, int w,
-                                                                double* __restrict y, long long ldy) {
-  for (int j = w - 1; j >= 0; --j) {  // y_s = L11^-T y_s (the dot products in vector lanes)
-    const double* __restrict lj = P + static_cast<long long>(j) * m;
-    for (int c = 0; c < NC; ++c) {
-      double* __restrict yc = y + c * ldy;
-      Vec8 lanes = {};
-      int i = j + 1;
-      for (; i + 8 <= w; i += 8) {
-        Vec8 l, x;
-        std::memcpy(&l, lj + i, sizeof l);
-        std::memcpy(&x, yc + i, sizeof x);
-        lanes += l * x;
-      }
-      double acc = 0.0;
-      for (int e = 0; e < 8; ++e) acc += lanes[e];
-      for (; i < w; ++i) acc += lj[i] * yc[i];
-      yc[j] = (yc[j] - acc) / lj[j];
-    }
-  }
-}
-
-// The solve kernels, compiled for AVX-512 and AVX2 too (like smallPartialFactor), the
-// right-hand side columns three at a time. Forward: y_s = L11^-1 y_s, then t = L21 y_s.
-// Backward: y_s -= L21^T t, then y_s = L11^-T y_s.
-BARYMAP_CLONES
-void forwardPanel(const double* P, int m, int w, double* y, long long ldy, double* t, int cols) {
-  const int r = m - w;
-  for (int c = 0; c < cols;) {
-    const int nc = std::min(3, cols - c);
-    double* yc = y + c * ldy;
-    double* tc = t + c * r;
-    if (nc == 3) {
-      forwardTriangleCols<3>(P, m, w, yc, ldy);
-      forwardBelowCols<3>(P, m, w, yc, ldy, tc);
-    } else if (nc == 2) {
-      forwardTriangleCols<2>(P, m, w, yc, ldy);
-      forwardBelowCols<2>(P, m, w, yc, ldy, tc);
-    } else {
-      forwardTriangleCols<1>(P, m, w, yc, ldy);
-      forwardBelowCols<1>(P, m, w, yc, ldy, tc);
-    }
-    c += nc;
-  }
-}
-
-BARYMAP_CLONES
-void backwardPanel(const double* P, int m, int w, double* y, long long ldy, const double* t, int cols) {
-  const int r = m - w;
-  for (int c = 0; c < cols;) {
-    const int nc = std::min(3, cols - c);
-    double* yc = y + c * ldy;
-    const double* tc = t + c * r;
-    if (nc == 3) {
-      backwardBelowCols<3>(P, m, w, yc, ldy, tc);
-      backwardTriangleCols<3>(P, m, w, yc, ldy);
-    } else if (nc == 2) {
-      backwardBelowCols<2>(P, m, w, yc, ldy, tc);
-      backwardTriangleCols<2>(P, m, w, yc, ldy);
-    } else {
-      backwardBelowCols<1>(P, m, w, yc, ldy, tc);
-      backwardTriangleCols<1>(P, m, w, yc, ldy);
-    }
-    c += nc;
-  }
-}
-}  // namespace
-
 Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
   if (!factored_) throw std::logic_error("BlockCholesky: solve without a factorisation");
   switch (B_) {  // the gathers and scatters compiled with B fixed, as in the factorisation
@@ -1068,6 +813,7 @@ Eigen::MatrixXd BlockCholesky::solveFor(const Eigen::MatrixXd& rhs) const {
   size_t max_r = 0;
   for (const auto& sn : sns) max_r = std::max(max_r, static_cast<size_t>(sn.rows_end - sn.rows_begin) * B);
   const double* L = L_.get();
+  const DenseKernels& kernels = denseKernels();
 
   // The factorisation's tasks: the subtrees on two threads, each taking the next as it comes
   // free, the top tasks on this one in between. Forward, a subtree's contributions to the top
@@ -1086,7 +832,8 @@ Eigen::MatrixXd BlockCholesky::solveFor(const Eigen::MatrixXd& rhs) const {
   auto forwardSupernode = [&](int s, double* T, double* task_rows, long long task_ld) {
     const auto& sn = sns[s];
     const int nc = sn.last - sn.first, nr = sn.rows_end - sn.rows_begin, r = nr * B;
-    forwardPanel(L + offset_[s], (nc + nr) * B, nc * B, Y.data() + static_cast<long long>(sn.first) * B, N, T, cols);
+    kernels.forwardPanel(L + offset_[s], (nc + nr) * B, nc * B, Y.data() + static_cast<long long>(sn.first) * B, N, T,
+                         cols);
     for (int c = 0; c < cols; ++c) {
       double* y = Y.data() + c * N;
       double* z = task_rows ? task_rows + c * task_ld : nullptr;
@@ -1110,7 +857,8 @@ Eigen::MatrixXd BlockCholesky::solveFor(const Eigen::MatrixXd& rhs) const {
         for (int a = 0; a < B; ++a) dst[t * B + a] = src[a];
       }
     }
-    backwardPanel(L + offset_[s], (nc + nr) * B, nc * B, Y.data() + static_cast<long long>(sn.first) * B, N, T, cols);
+    kernels.backwardPanel(L + offset_[s], (nc + nr) * B, nc * B, Y.data() + static_cast<long long>(sn.first) * B, N, T,
+                          cols);
   };
   std::atomic<int> next_forward{0}, next_backward{0};
   auto forward = [&](int) {
