@@ -78,6 +78,8 @@ loop_closure:
   reject_outliers: true # drop loop edges that disagree with other paths (back-end outlier rejection)
   recheck_after_optimise: true    # search again with the optimised poses
   recheck_passes: 2     # at most this many such searches, each followed by a solve
+  batch_queries: 16     # chunked runs and merges: queries verified together (tasks), then one solve;
+                        # 1: query by query, each accepted loop solved before the next, as in one pass
   recheck_margin: 0.5   # metres: once optimised, candidates within max_offset + this are tried
 
 variance:

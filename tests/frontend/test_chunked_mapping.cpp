@@ -14,6 +14,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <stdexcept>
 
 namespace {
@@ -91,6 +93,29 @@ TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
     across += q >= 80 && c < 40;
   }
   EXPECT_GE(across, 1);
+  // Loops are verified in rounds of loop_closure.batch_queries queries from one estimate (tasks
+  // for the workers), each round's loops solved together; query by query (1), as the one pass
+  // does, the same loops and the same accuracy.
+  std::map<int, std::set<size_t>> round_queries;
+  for (const auto& attempt : report["loops"]["attempts"]) {
+    round_queries[attempt["round"].as<int>()].insert(attempt["query_scan"].as<size_t>());
+    EXPECT_GT(attempt["seconds"].as<double>(), 0.0);
+  }
+  size_t widest = 0;
+  for (const auto& [round, queries] : round_queries) widest = std::max(widest, queries.size());
+  EXPECT_GE(widest, 4u);
+  ASSERT_EQ(mapScans(seq, dir / "by_query", chunked + " --set scale.workers=2 --set loop_closure.batch_queries=1"), 0)
+      << slurp((dir / "by_query").string() + ".log");
+  const YAML::Node by_query = YAML::LoadFile((dir / "by_query" / "report.json").string());
+  const double batched_loops = report["loops"]["accepted"].as<double>();
+  const double query_loops = by_query["loops"]["accepted"].as<double>();
+  EXPECT_NEAR(batched_loops, query_loops, 0.1 * query_loops);
+  const double by_query_ate = ateAgainstTruth(dir / "by_query", seq);
+  EXPECT_LE(two, std::max(1.1 * by_query_ate, by_query_ate + 0.005))
+      << "batched " << two << " m, query by query " << by_query_ate << " m";
+  EXPECT_GT(by_query["backend_solves"].as<int>(), report["backend_solves"].as<int>())
+      << "query by query solves after each accepted loop, batches once per round";
+
   // The solved graph is one chain through the chunks' joins: keyframes - 1 odometry edges.
   const barymap::io::LoadedGraph graph = barymap::io::readGraph((dir / "two" / "graph.g2o").string());
   EXPECT_EQ(graph.graph.numNodes(), report["keyframes"].as<int>());

@@ -138,6 +138,7 @@ const std::vector<std::pair<std::string, Field>> kFields = {
      field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_after_optimise)},
     {"loop_closure.recheck_passes", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_passes, 1, 100)},
     {"loop_closure.recheck_margin", field(&MappingConfig::loop_closure, &LoopClosureConfig::recheck_margin, 0, 1e5)},
+    {"loop_closure.batch_queries", field(&MappingConfig::loop_closure, &LoopClosureConfig::batch_queries, 1, 1e6)},
     {"variance.translation_scale", field(&MappingConfig::variance, &VarianceConfig::translation_scale, 1e-9, 1e9)},
     {"variance.min_translation_variance",
      field(&MappingConfig::variance, &VarianceConfig::min_translation_variance, 1e-12, 1e6)},

@@ -116,12 +116,16 @@ size_t LoopCloser::runSearches(const std::vector<int>& queries, const std::vecto
   for (size_t i = 0; i < plans.size(); ++i) verdicts[i].resize(plans[i].candidates.size());
   // Verified on `workers` threads, each registration on the helper too when alone.
   const int registration_threads = std::min<size_t>(workers, jobs.size()) <= 1 ? threads_ : 1;
+  const int round = rounds_++;
   detail::parallelFor(jobs.size(), workers, [&](size_t j) {
     const Plan& p = plans[jobs[j].first];
     const auto& [distance, k] = p.candidates[jobs[j].second];
-    verdicts[jobs[j].first][jobs[j].second] =
-        verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1,
+    Stopwatch verifying;
+    Verdict& v = verdicts[jobs[j].first][jobs[j].second];
+    v = verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1,
                registration_threads);
+    v.attempt.seconds = verifying.elapsed();
+    v.attempt.round = round;
   });
   size_t done = 0;
   for (; done < plans.size(); ++done) {

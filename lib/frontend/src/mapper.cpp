@@ -63,14 +63,16 @@ void Mapper::adopt(std::vector<Keyframe> keyframes, std::vector<KeyframeEdge> ed
   spillBehindSubmap();
   for (size_t k = 0; k < keyframes_.size(); ++k) loops_.addKeyframe(static_cast<int>(k), keyframes_[k]);
   if (!c_.loop_closure.enabled) return;
-  // A batch of queries is registered at once; the search stops after a query with a loop, and
-  // the queries after it wait for the solve, so the result is the one query by query.
+  // loop_closure.batch_queries queries are verified at once from the same estimate and their
+  // loops solved together. Query by query (1), a batch as wide as the threads stops after a query
+  // with a loop and the queries after it wait for the solve, as in the single pass.
   const std::vector<int> queries = loopQueries();
+  const bool by_query = c_.loop_closure.batch_queries <= 1;
+  const size_t width = by_query ? static_cast<size_t>(threads_) : static_cast<size_t>(c_.loop_closure.batch_queries);
   for (size_t i = 0; i < queries.size();) {
-    const std::vector<int> batch(queries.begin() + i,
-                                 queries.begin() + std::min(queries.size(), i + static_cast<size_t>(threads_)));
+    const std::vector<int> batch(queries.begin() + i, queries.begin() + std::min(queries.size(), i + width));
     const size_t before = loops_.loops().size();
-    i += loops_.searchInOrder(batch, keyframes_, true, true, out_.loops);
+    i += loops_.searchInOrder(batch, keyframes_, true, by_query, out_.loops);
     if (loops_.loops().size() > before) optimise(false);
   }
 }

@@ -119,6 +119,8 @@ io::Json loopAttempts(const std::vector<LoopAttempt>& attempts) {
     a["offset"] = l.offset;
     a["accepted"] = l.accepted;
     if (!l.accepted) a["reason"] = l.reason;
+    a["seconds"] = l.seconds;
+    a["round"] = l.round;
     list.push(a);
   }
   return loops;

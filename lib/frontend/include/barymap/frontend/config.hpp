@@ -97,7 +97,11 @@ struct LoopClosureConfig {
   bool recheck_after_optimise = true;  // search again with the optimised poses
   int recheck_passes = 2;              // at most this many searches after optimising
   double recheck_margin = 0.5;         // metres: once optimised, candidates within max_offset + this
-  bool reject_outliers = true;         // back-end path-consistency check of the loop edges
+  // Chunked runs and merges: this many queries are verified together from one estimate (tasks
+  // for as many workers or nodes), their accepted loops then solved once; 1: query by query,
+  // each accepted loop solved before the next query, as the single pass does.
+  int batch_queries = 16;
+  bool reject_outliers = true;  // back-end path-consistency check of the loop edges
 };
 
 struct VarianceConfig {

@@ -27,7 +27,9 @@ struct LoopAttempt {
   double inlier_ratio = 0.0;
   double offset = 0.0;  // |t| of the registered loop transform
   bool accepted = false;
-  std::string reason;  // why rejected
+  std::string reason;    // why rejected
+  double seconds = 0.0;  // the verification's registrations, on one thread
+  int round = 0;         // attempts of one round were verified together, from one estimate
 };
 
 class LoopCloser {
@@ -95,6 +97,7 @@ class LoopCloser {
   std::set<std::pair<int, int>> tried_;  // (candidate, query) keyframe pairs
   std::vector<KeyframeEdge> loops_;
   double seconds_ = 0.0;
+  int rounds_ = 0;
 };
 
 }  // namespace barymap::frontend
