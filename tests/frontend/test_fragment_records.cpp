@@ -1,10 +1,12 @@
 // Front end: the records a fragment stores (fragment_records.hpp) written and read back. Every
 // field of every record is set to a value none has by default and compared field by field, here,
 // apart from the field lists: a field a list leaves out comes back as its default and fails.
+#include "checksum.hpp"
 #include "fragment_records.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -245,3 +247,27 @@ TEST(FragmentRecords, TheLayoutFollowsTheFields) {
 }
 
 }  // namespace
+
+// The fragments' file checksum is XXH64 (seed 0): its published values (the reference
+// implementation's, also Python's xxhash), whole and fed in pieces that split its 32-byte stripes.
+TEST(FragmentRecords, TheFileChecksumIsXxh64) {
+  using barymap::frontend::detail::Xxh64;
+  auto whole = [](const std::string& s) {
+    Xxh64 h;
+    h.update(s.data(), s.size());
+    return h.digest();
+  };
+  EXPECT_EQ(whole(""), 0xef46db3751d8e999ull);
+  EXPECT_EQ(whole("a"), 0xd24ec4f1a98c6e5bull);
+  EXPECT_EQ(whole("abc"), 0x44bc2cf5ad770999ull);
+  std::string bytes;
+  for (int rep = 0; rep < 5; ++rep)
+    for (int b = 0; b < 256; ++b) bytes.push_back(static_cast<char>(b));
+  bytes += "xyz";  // 1283 bytes: stripes, then 8-, 4- and 1-byte tails
+  EXPECT_EQ(whole(bytes), 0xafd18a3957d3670aull);
+  for (size_t piece : {1, 7, 31, 33, 100}) {
+    Xxh64 h;
+    for (size_t at = 0; at < bytes.size(); at += piece) h.update(bytes.data() + at, std::min(piece, bytes.size() - at));
+    EXPECT_EQ(h.digest(), 0xafd18a3957d3670aull) << "pieces of " << piece;
+  }
+}

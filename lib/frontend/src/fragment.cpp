@@ -1,7 +1,7 @@
 // Front end: fragments written and read back (see fragment.hpp; merge.cpp merges them). A
 // fragment folder holds
 //   manifest.yaml     written last: what it is, the scan list's and configuration's checksums,
-//                     the scans it owns, and the size and FNV-1a 64 checksum of every other file
+//                     the scans it owns, and the size and XXH64 checksum of every other file
 //   track.bin         the scan list, the per-scan records, keyframes (scan, local pose, path
 //                     length), odometry edges with information, attached scans (binary, exact)
 //   clouds.bin        per keyframe its map-resolution cloud and its registration cloud with
@@ -19,6 +19,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "checksum.hpp"
 #include "chunks.hpp"
 #include "fragment_files.hpp"
 #include "fragment_records.hpp"
@@ -45,7 +46,7 @@ namespace fs = std::filesystem;
 
 // The format's number: the files and their order. The records' layout (fragment_records.hpp) is
 // checked on its own, so a changed record cannot be misread as this one.
-constexpr int kFormatVersion = 3;
+constexpr int kFormatVersion = 4;
 constexpr const char* kFormatPrefix = "barymap-fragment ";
 constexpr char kTrackMagic[8] = {'B', 'M', 'T', 'R', 'A', 'C', 'K', '3'};
 constexpr char kCloudMagic[8] = {'B', 'M', 'C', 'L', 'O', 'U', 'D', '1'};
@@ -65,12 +66,12 @@ std::string hex(std::uint64_t v) {
 std::uint64_t fileChecksum(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::vector<char> buf(1 << 20);
-  std::uint64_t h = 1469598103934665603ull;
+  Xxh64 h;
   while (in) {
     in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-    h = fnv1a(buf.data(), static_cast<size_t>(in.gcount()), h);
+    h.update(buf.data(), static_cast<size_t>(in.gcount()));
   }
-  return h;
+  return h.digest();
 }
 
 // What must agree between the fragments of one map: the configuration apart from how the
@@ -118,7 +119,7 @@ void checkFile(const std::string& name, const fs::path& p, const YAML::Node& ent
   if (fs::file_size(p) != bytes)
     throw std::runtime_error(name + ": " + file + " is " + std::to_string(fs::file_size(p)) +
                              " bytes, the manifest says " + std::to_string(bytes) + " (truncated or replaced)");
-  if (hex(fileChecksum(p.string())) != entry["fnv1a64"].as<std::string>())
+  if (!entry["xxh64"] || hex(fileChecksum(p.string())) != entry["xxh64"].as<std::string>())
     throw std::runtime_error(name + ": " + file + " does not match its checksum in the manifest (damaged or replaced)");
 }
 
@@ -248,7 +249,7 @@ void writeManifest(io::OutputFolder& out, const ScanSource& source, const Mappin
     const std::string p = out.staged(file);
     m << YAML::Key << file << YAML::Value << YAML::Flow << YAML::BeginMap;
     m << YAML::Key << "bytes" << YAML::Value << static_cast<std::uint64_t>(fs::file_size(p));
-    m << YAML::Key << "fnv1a64" << YAML::Value << hex(fileChecksum(p));
+    m << YAML::Key << "xxh64" << YAML::Value << hex(fileChecksum(p));
     m << YAML::EndMap;
   }
   m << YAML::EndMap << YAML::EndMap;

@@ -14,6 +14,7 @@
 
 #include "chunks.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
@@ -199,11 +200,26 @@ class Reader {
   [[noreturn]] void fail(const std::string& why) const { throw std::runtime_error(path_ + ": " + why); }
 
  private:
+  // Through a buffer of its own: records are read a few bytes at a time, and a stream's
+  // per-call checks cost more than the copy.
   void read(void* data, size_t bytes) {
-    if (!in_.read(static_cast<char*>(data), static_cast<std::streamsize>(bytes))) fail("ends early");
+    char* out = static_cast<char*>(data);
+    while (bytes > 0) {
+      if (next_ == end_) {
+        in_.read(buffer_.data(), static_cast<std::streamsize>(buffer_.size()));
+        next_ = 0;
+        end_ = static_cast<size_t>(in_.gcount());
+        if (end_ == 0) fail("ends early");
+      }
+      const size_t take = std::min(bytes, end_ - next_);
+      std::memcpy(out, buffer_.data() + next_, take);
+      next_ += take, out += take, bytes -= take;
+    }
   }
   std::string path_;
   std::ifstream in_;
+  std::vector<char> buffer_ = std::vector<char>(size_t{1} << 16);
+  size_t next_ = 0, end_ = 0;
 };
 
 // The layout of a record as text: its fields' stored types in order ("f64 i32 str [..]..."), so
