@@ -20,8 +20,20 @@ if(BARYMAP_WITH_ROSBAG2)
   target_compile_definitions(barymap-mapping PRIVATE BARYMAP_WITH_ROSBAG2)
 endif()
 if(BARYMAP_WITH_MRPT)
-  target_link_libraries(barymap-mapping PRIVATE barymap_mrpt)
-  target_compile_definitions(barymap-mapping PRIVATE BARYMAP_WITH_MRPT)
+  # MRPT as a module barymap-mapping loads for rawlogs and --simplemap only: beside it in the
+  # build tree, in <libdir>/barymap installed.
+  add_library(barymap-mrpt MODULE mrpt_plugin.cpp)
+  target_link_libraries(barymap-mrpt PRIVATE barymap_mrpt barymap_warnings)
+  set_target_properties(barymap-mrpt PROPERTIES PREFIX "" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+                                                CXX_VISIBILITY_PRESET hidden
+                                                INSTALL_RPATH "$ORIGIN/..")
+  target_sources(barymap-mapping PRIVATE mrpt_module.cpp)
+  target_link_libraries(barymap-mapping PRIVATE ${CMAKE_DL_LIBS})
+  file(RELATIVE_PATH _mrpt_module_dir ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_LIBDIR}/barymap)
+  target_compile_definitions(barymap-mapping PRIVATE BARYMAP_WITH_MRPT BARYMAP_MRPT_MODULE="barymap-mrpt.so"
+                                                     BARYMAP_MRPT_MODULE_INSTALLED="${_mrpt_module_dir}")
+  add_dependencies(barymap-mapping barymap-mrpt)
+  install(TARGETS barymap-mrpt LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/barymap)
 endif()
 add_dependencies(barymap barymap-mapping)  # building barymap builds the whole tool
 foreach(exe barymap barymap-mapping)

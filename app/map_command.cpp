@@ -17,7 +17,7 @@
 #include <barymap/rosbag2/bag_source.hpp>
 #endif
 #ifdef BARYMAP_WITH_MRPT
-#include <barymap/mrpt/rawlog_source.hpp>
+#include "mrpt_module.hpp"
 #endif
 
 #include <sys/resource.h>
@@ -123,7 +123,7 @@ std::unique_ptr<frontend::ScanSource> openInput(const std::string& input, const 
   if (rawlog) {
 #ifdef BARYMAP_WITH_MRPT
     try {
-      return std::make_unique<mrpt::RawlogScanSource>(input, args.get("--sensor-label"));
+      return openRawlog(input, args.get("--sensor-label"));
     } catch (const std::invalid_argument& e) {
       throw UsageError(e.what());  // the label: the message names the sensors there are
     }
@@ -265,7 +265,7 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
                                                                result.gnss_used ? georef : nullptr, args.has("--utm"));
 #ifdef BARYMAP_WITH_MRPT
   if (args.has("--simplemap")) {
-    mrpt::writeSimpleMap(out.staged("map.simplemap"), result);
+    writeSimpleMap(out.staged("map.simplemap"), result);
     written.files.push_back("map.simplemap");
   }
 #endif

@@ -44,3 +44,13 @@ execute_process(COMMAND ${WORK_DIR}/prefix/bin/barymap map --help RESULT_VARIABL
 if(rc OR NOT help MATCHES "^usage: barymap map ")
   message(FATAL_ERROR "the installed barymap map --help failed (${rc}): ${help}")
 endif()
+# With MRPT, the installed barymap-mapping loads its MRPT module from the prefix for a rawlog
+# (this one is not one: the rawlog reader, not the loader, must say so).
+if(WITH_MRPT)
+  file(WRITE ${WORK_DIR}/not_a.rawlog "not a rawlog\n")
+  execute_process(COMMAND ${WORK_DIR}/prefix/bin/barymap map ${WORK_DIR}/not_a.rawlog -o ${WORK_DIR}/rawlog_out
+                  RESULT_VARIABLE rc ERROR_VARIABLE err)
+  if(NOT rc EQUAL 1 OR err MATCHES "cannot load" OR NOT err MATCHES "rawlog '.*', entry 0")
+    message(FATAL_ERROR "the installed barymap did not read a rawlog through its MRPT module (${rc}): ${err}")
+  endif()
+endif()
