@@ -184,14 +184,6 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
   if (far) stages.insert(stages.begin(), registration_.max_correspondence_wide);
   const RegistrationCloud source = subsampleCloud(query.cloud(), config_.max_source_points);
   const RegistrationResult r = registration.align(source, estimate, stages);
-  bool agree = true;
-  if (far) {
-    Eigen::Isometry3d same_place = keyframes[k].T_world;
-    same_place.linear() = estimate.linear();
-    const RegistrationResult second = registration.align(source, same_place, stages);
-    agree = (r.T_target_source.inverse() * second.T_target_source).translation().norm() <=
-            registration_.retry_agreement * registration_.step_gate;
-  }
   const Eigen::Isometry3d T_k_q = keyframes[k].T_world.inverse() * r.T_target_source;
   attempt.fitness = r.fitness;
   attempt.inlier_ratio = r.inlier_ratio;
@@ -204,7 +196,17 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
     attempt.reason = fewMatched(config_.min_inlier_ratio);
   else if (attempt.offset > maxOffset(keyframes, last))
     attempt.reason = "offset above loop_closure.max_offset";
-  else if (!agree)
+  if (!attempt.reason.empty()) return verdict;
+  // Only a loop that passed is registered from the second start.
+  bool agree = true;
+  if (far) {
+    Eigen::Isometry3d same_place = keyframes[k].T_world;
+    same_place.linear() = estimate.linear();
+    const RegistrationResult second = registration.align(source, same_place, stages);
+    agree = (r.T_target_source.inverse() * second.T_target_source).translation().norm() <=
+            registration_.retry_agreement * registration_.step_gate;
+  }
+  if (!agree)
     attempt.reason = "a second start (the candidate's pose) registered elsewhere";
   else {
     attempt.accepted = true;
