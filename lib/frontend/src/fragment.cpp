@@ -189,25 +189,41 @@ void readTrack(const std::string& path, Fragment& f) {
   for (size_t i = 0; i < owned.size(); ++i) t.part.scans[f.chunk.own + i] = std::move(owned[i]);
 }
 
-// clouds.bin: per keyframe its map cloud and its registration cloud with covariances; spilled as
-// they are read (as the run that made them did), so a merge holds no more of them.
+// clouds.bin: per keyframe its map cloud and its registration cloud with covariances. Where the
+// run that made them spilled them (scale.spill_*), they are read in place when needed: the file
+// is laid out as a spill file is, so a merge neither holds nor copies them.
 void readClouds(const std::string& path, Fragment& f) {
   const ScaleConfig& scale = f.config_used.scale;
   MappingResult& part = f.track.part;
-  if (scale.spill_map_clouds) part.keyframe_map_clouds.spill();
-  const auto spill =
-      scale.spill_registration_clouds ? std::make_shared<SpillFile>("scale.spill_registration_clouds") : nullptr;
+  const auto in_place = scale.spill_map_clouds || scale.spill_registration_clouds ? SpillFile::existing(path) : nullptr;
   Reader c(path, kCloudMagic);
   if (c.count(f.list.files.size()) != f.track.keyframes.size())
     c.fail("holds another number of keyframes than track.bin");
+  constexpr std::uint64_t kMaxPoints = std::uint64_t{1} << 32;
   for (Keyframe& kf : f.track.keyframes) {
-    part.keyframe_map_clouds.push_back(getCloud(c));
-    kf.registration_cloud.points = getCloud(c);
-    auto covariances = std::make_shared<Covariances>(kf.registration_cloud.points->size());
-    for (Eigen::Matrix3d& C : *covariances) c(C);
-    kf.registration_cloud.covariances = covariances;
-    if (spill) kf.spillCloud(spill);
+    if (scale.spill_map_clouds) {
+      const std::uint64_t n = c.count(kMaxPoints);
+      part.keyframe_map_clouds.push_back(in_place, c.position(), n);
+      c.skip(n * SpillFile::kPackedPointBytes);
+    } else {
+      part.keyframe_map_clouds.push_back(getCloud(c));
+    }
+    if (scale.spill_registration_clouds) {
+      const std::uint64_t n = c.count(kMaxPoints);
+      kf.registration_cloud.points.reset();  // null: cloud() reads it from the file
+      kf.registration_cloud.covariances.reset();
+      kf.spill_file = in_place;
+      kf.spill_offset = c.position();
+      kf.spill_points = n;
+      c.skip(n * (SpillFile::kPackedPointBytes + sizeof(Eigen::Matrix3d)));
+    } else {
+      kf.registration_cloud.points = getCloud(c);
+      auto covariances = std::make_shared<Covariances>(kf.registration_cloud.points->size());
+      for (Eigen::Matrix3d& C : *covariances) c(C);
+      kf.registration_cloud.covariances = covariances;
+    }
   }
+  if (c.position() != fs::file_size(path)) c.fail("holds more than its keyframes' clouds");
 }
 
 std::string readText(const fs::path& p) {

@@ -145,6 +145,9 @@ class Reader {
   Reader(const std::string& path, const char (&magic)[8]) : path_(path), in_(path, std::ios::binary) {
     char m[8];
     if (!in_.read(m, 8) || std::memcmp(m, magic, 8) != 0) fail("not a fragment file of this version");
+    in_.seekg(0, std::ios::end);
+    size_ = static_cast<std::uint64_t>(in_.tellg());
+    in_.seekg(8);
   }
   template <class... T>
   void operator()(T&... v) {
@@ -198,6 +201,20 @@ class Reader {
     return static_cast<size_t>(n);
   }
   [[noreturn]] void fail(const std::string& why) const { throw std::runtime_error(path_ + ": " + why); }
+  // Where the next byte is read from in the file, and skipping bytes (records read in place).
+  std::uint64_t position() const { return base_ + next_; }
+  void skip(std::uint64_t bytes) {
+    if (bytes > size_ - position()) fail("ends early");
+    const std::uint64_t target = position() + bytes;
+    if (target <= base_ + end_) {
+      next_ = static_cast<size_t>(target - base_);
+      return;
+    }
+    in_.clear();
+    in_.seekg(static_cast<std::streamoff>(target));
+    base_ = target;
+    next_ = end_ = 0;
+  }
 
  private:
   // Through a buffer of its own: records are read a few bytes at a time, and a stream's
@@ -207,6 +224,7 @@ class Reader {
     while (bytes > 0) {
       if (next_ == end_) {
         in_.read(buffer_.data(), static_cast<std::streamsize>(buffer_.size()));
+        base_ += end_;
         next_ = 0;
         end_ = static_cast<size_t>(in_.gcount());
         if (end_ == 0) fail("ends early");
@@ -220,6 +238,7 @@ class Reader {
   std::ifstream in_;
   std::vector<char> buffer_ = std::vector<char>(size_t{1} << 16);
   size_t next_ = 0, end_ = 0;
+  std::uint64_t base_ = 8, size_ = 0;  // the file offset of buffer_[0] (after the magic); the file's size
 };
 
 // The layout of a record as text: its fields' stored types in order ("f64 i32 str [..]..."), so

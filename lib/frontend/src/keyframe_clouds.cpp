@@ -14,10 +14,12 @@ void KeyframeClouds::push_back(const Cloud::Ptr& cloud) {
     entries_.push_back({cloud, nullptr, 0, 0});
     return;
   }
-  // The points as they are in memory (PointT is a padded POD): read back bit for bit.
-  const std::uint64_t points = cloud->size();
-  const std::uint64_t at = spill_->append(cloud->points.data(), points * sizeof(PointT));
-  entries_.push_back({nullptr, spill_, at, points});
+  const std::uint64_t at = spill_->appendPoints(*cloud);
+  entries_.push_back({nullptr, spill_, at, cloud->size()});
+}
+
+void KeyframeClouds::push_back(const std::shared_ptr<SpillFile>& file, std::uint64_t offset, std::uint64_t points) {
+  entries_.push_back({nullptr, file, offset, points});
 }
 
 void KeyframeClouds::append(const KeyframeClouds& other, size_t k) { entries_.push_back(other.entries_.at(k)); }
@@ -26,8 +28,7 @@ Cloud::Ptr KeyframeClouds::operator[](size_t k) const {
   const Entry& e = entries_.at(k);
   if (e.cloud) return e.cloud;
   Cloud::Ptr cloud(new Cloud);
-  cloud->resize(e.points);
-  e.file->read(cloud->points.data(), e.points * sizeof(PointT), e.offset);
+  e.file->readPoints(*cloud, e.points, e.offset);
   return cloud;
 }
 

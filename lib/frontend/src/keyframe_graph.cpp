@@ -17,21 +17,24 @@ using namespace barymap::backend;
 RegistrationCloud Keyframe::cloud() const {
   if (registration_cloud.points) return registration_cloud;
   RegistrationCloud c;
-  c.points->resize(spill_points);
+  spill_file->readPoints(*c.points, spill_points, spill_offset);
   c.covariances->resize(spill_points);
-  spill_file->read(c.points->points.data(), spill_points * sizeof(PointT), spill_offset);
   spill_file->read(c.covariances->data(), spill_points * sizeof(Eigen::Matrix3d),
-                   spill_offset + spill_points * sizeof(PointT));
+                   spill_offset + spill_points * SpillFile::kPackedPointBytes);
+  for (const Eigen::Matrix3d& C : *c.covariances)
+    if (!C.allFinite())
+      throw std::runtime_error("a keyframe's stored registration cloud holds a value that is not finite");
   return c;
 }
 
 void Keyframe::spillCloud(const std::shared_ptr<SpillFile>& file) {
   if (!registration_cloud.points) return;
-  // Points and covariances as they are in memory (PointT is a padded POD): read back bit for bit.
+  // The points packed, then the covariances as they are in memory (a fragment's clouds.bin has
+  // this layout too): read back bit for bit.
   const std::uint64_t n = registration_cloud.points->size();
   if (registration_cloud.covariances->size() != n)
     throw std::logic_error("a registration cloud without its covariances");
-  spill_offset = file->append(registration_cloud.points->points.data(), n * sizeof(PointT));
+  spill_offset = file->appendPoints(*registration_cloud.points);
   file->append(registration_cloud.covariances->data(), n * sizeof(Eigen::Matrix3d));
   spill_points = n;
   spill_file = file;

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <stdexcept>
 #include <utility>
+#include <vector>
 
 namespace barymap::frontend {
 
@@ -23,9 +24,18 @@ SpillFile::SpillFile(std::string setting) : setting_(std::move(setting)) {
   ::unlink(path.c_str());
 }
 
+std::shared_ptr<SpillFile> SpillFile::existing(const std::string& path) {
+  std::shared_ptr<SpillFile> f(new SpillFile());
+  f->path_ = path;
+  f->fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (f->fd_ < 0) throw std::runtime_error("cannot open " + path + " (" + std::strerror(errno) + ")");
+  return f;
+}
+
 SpillFile::~SpillFile() { ::close(fd_); }
 
 std::uint64_t SpillFile::append(const void* data, std::uint64_t bytes) {
+  if (!path_.empty()) throw std::logic_error("appending to " + path_ + ", which is read in place");
   const std::uint64_t at = end_;
   for (std::uint64_t done = 0; done < bytes;) {
     const ssize_t n = ::pwrite(fd_, static_cast<const char*>(data) + done, bytes - done, static_cast<off_t>(at + done));
@@ -45,9 +55,29 @@ void SpillFile::read(void* data, std::uint64_t bytes, std::uint64_t at) const {
     const ssize_t n = ::pread(fd_, static_cast<char*>(data) + done, bytes - done, static_cast<off_t>(at + done));
     if (n <= 0) {
       if (n < 0 && errno == EINTR) continue;
-      throw std::runtime_error("cannot read a spilled keyframe cloud back");
+      throw std::runtime_error(path_.empty()
+                                   ? std::string("cannot read a spilled keyframe cloud back")
+                                   : "cannot read a keyframe cloud from " + path_ + " (changed since the start?)");
     }
     done += static_cast<std::uint64_t>(n);
+  }
+}
+
+std::uint64_t SpillFile::appendPoints(const Cloud& cloud) {
+  std::vector<float> packed;
+  packed.reserve(4 * cloud.size());
+  for (const PointT& p : cloud.points) packed.insert(packed.end(), {p.x, p.y, p.z, p.intensity});
+  return append(packed.data(), packed.size() * sizeof(float));
+}
+
+void SpillFile::readPoints(Cloud& cloud, std::uint64_t points, std::uint64_t at) const {
+  std::vector<float> packed(4 * points);
+  read(packed.data(), packed.size() * sizeof(float), at);
+  cloud.resize(points);
+  for (std::uint64_t i = 0; i < points; ++i) {
+    PointT& p = cloud.points[i];
+    p.x = packed[4 * i], p.y = packed[4 * i + 1], p.z = packed[4 * i + 2];
+    p.intensity = packed[4 * i + 3];
   }
 }
 

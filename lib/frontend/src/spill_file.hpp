@@ -2,17 +2,23 @@
 // keyframe_clouds.hpp; registration clouds, keyframe_graph.hpp), so that nothing is left behind.
 #pragma once
 
+#include <barymap/frontend/scan_source.hpp>
+
 #include <cstdint>
+#include <memory>
 #include <string>
 
 namespace barymap::frontend {
 
 // Appended to by one thread, read at any offset by any thread (pread/pwrite keep no shared
-// position). In $TMPDIR, else /tmp.
+// position). In $TMPDIR, else /tmp. Or an existing file read in place (a fragment's clouds,
+// which are laid out as spilled clouds are).
 class SpillFile {
  public:
   // `setting`: the configuration key that turns this spilling off, for the error messages.
   explicit SpillFile(std::string setting);
+  // `path` opened to be read only; std::runtime_error when it cannot be.
+  static std::shared_ptr<SpillFile> existing(const std::string& path);
   ~SpillFile();
   SpillFile(const SpillFile&) = delete;
   SpillFile& operator=(const SpillFile&) = delete;
@@ -21,10 +27,18 @@ class SpillFile {
   std::uint64_t append(const void* data, std::uint64_t bytes);
   void read(void* data, std::uint64_t bytes, std::uint64_t at) const;
 
+  // Points are stored packed, x y z intensity as four floats (PointT in memory is padded to
+  // twice that): appended at the end, returning where, and read back into a cloud.
+  static constexpr std::uint64_t kPackedPointBytes = 16;
+  std::uint64_t appendPoints(const Cloud& cloud);
+  void readPoints(Cloud& cloud, std::uint64_t points, std::uint64_t at) const;
+
  private:
+  SpillFile() = default;
   std::string setting_;
   int fd_ = -1;
   std::uint64_t end_ = 0;
+  std::string path_;  // of an existing file (read only), empty for a temporary one
 };
 
 }  // namespace barymap::frontend

@@ -20,6 +20,8 @@ class KeyframeClouds {
   // Spills every cloud added from now on.
   void spill();
   void push_back(const Cloud::Ptr& cloud);
+  // A cloud of `points` points already stored at `offset` of `file` (packed, as spilled).
+  void push_back(const std::shared_ptr<SpillFile>& file, std::uint64_t offset, std::uint64_t points);
   // Entry k of `other`, without reading a spilled cloud back.
   void append(const KeyframeClouds& other, size_t k);
   // Cloud k (read back from the file when spilled); throws std::runtime_error if it cannot be.
