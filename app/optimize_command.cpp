@@ -184,6 +184,7 @@ io::Json report(const Options& o, const io::LoadedGraph& loaded, const PoseGraph
   report["output"] = o.output;
   report["parse_seconds"] = parse_seconds;
   report["solve_seconds"] = solve_seconds;
+  report["dense_kernels"] = backend::denseKernelsName();
   report["warnings"] = static_cast<int>(loaded.warnings.size());
   if (!o.gnss_file.empty()) {
     io::Json& g = report["gnss"];

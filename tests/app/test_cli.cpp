@@ -113,6 +113,11 @@ TEST_F(Cli, OptimizeWritesGraphAndReportAndEvalMeasuresTheGain) {
   for (const char* key : {"\"solve_seconds\"", "\"objective_before\"", "\"objective_after\"", "\"rho\"",
                           "\"mode\": \"linear\"", "\"nodes\": 300", "\"edges\"", "\"stages\""})
     EXPECT_NE(ss.str().find(key), std::string::npos) << key << "\n" << ss.str();
+  // The vector code the solve ran (named beside timings).
+  EXPECT_TRUE(ss.str().find("\"dense_kernels\": \"avx512\"") != std::string::npos ||
+              ss.str().find("\"dense_kernels\": \"avx2\"") != std::string::npos ||
+              ss.str().find("\"dense_kernels\": \"generic\"") != std::string::npos)
+      << ss.str();
 
   const barymap::io::LoadedGraph out = barymap::io::readGraph(path("out.g2o"));
   EXPECT_EQ(out.graph.numNodes(), 300);

@@ -8,6 +8,7 @@
 //     N default solves of one graph in this process (as a library user repeats them), each's wall
 //     time on a line, then the median: what tests/benchmarks/gtsam_side_by_side.py --in-process
 //     compares with GTSAM's runs, which also share one process.
+#include <barymap/backend/cores.hpp>
 #include <barymap/backend/metrics.hpp>
 #include <barymap/backend/se3.hpp>
 #include <barymap/backend/solve.hpp>
@@ -191,6 +192,7 @@ int repeatSolves(const std::string& path, int runs, int refine) {
 }
 
 int main(int argc, char** argv) {
+  std::printf("dense kernels: %s\n", barymap::backend::denseKernelsName());  // the vector code timed
   if (argc >= 4 && !std::strcmp(argv[1], "--repeat")) {
     const int refine = argc >= 6 && !std::strcmp(argv[4], "--refine") ? std::stoi(argv[5]) : 0;
     return repeatSolves(argv[2], std::stoi(argv[3]), refine);

@@ -22,6 +22,9 @@ import sys
 import tempfile
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from chunked_mapping import cpu_name  # noqa: E402
+
 
 def gtsam_runs(path, runs):
     import gtsam
@@ -39,7 +42,7 @@ def gtsam_runs(path, runs):
 
 
 def barymap_runs(exe, path, extra, runs):
-    times, objective = [], None
+    times, objective, kernels = [], None, "?"
     with tempfile.TemporaryDirectory() as tmp:
         out, report = os.path.join(tmp, "out.g2o"), os.path.join(tmp, "report.json")
         for _ in range(runs):
@@ -49,7 +52,8 @@ def barymap_runs(exe, path, extra, runs):
                 r = json.load(f)
             times.append(r["solve_seconds"])
             objective = r["objective_after"]
-    return times, objective
+            kernels = r.get("dense_kernels", "?")
+    return times, objective, kernels
 
 
 def in_process_runs(exe, path, extra, runs):
@@ -75,11 +79,12 @@ def main():
     except ImportError:
         print("gtsam is not installed (pip install gtsam): nothing to compare against")
         return 2
+    print(f"CPU: {cpu_name()}")
     g_times, b_times, p_times = [], [], []
     for _ in range(args.rounds):
         t, g_obj = gtsam_runs(args.graph, 5)
         g_times += t
-        t, b_obj = barymap_runs(args.barymap, args.graph, extra, 5)
+        t, b_obj, kernels = barymap_runs(args.barymap, args.graph, extra, 5)
         b_times += t
         if args.in_process:
             p_times += in_process_runs(args.in_process, args.graph, extra, 5)
@@ -87,7 +92,8 @@ def main():
     print(f"GTSAM LM   median {g:.4f} s  (min {min(g_times):.4f}, max {max(g_times):.4f}, "
           f"{len(g_times)} runs)  0.5 chi2 {g_obj:.7g}")
     print(f"barymap    median {b:.4f} s  (min {min(b_times):.4f}, max {max(b_times):.4f}, "
-          f"{len(b_times)} runs)  0.5 chi2 {b_obj:.7g}  options: {' '.join(extra) or '(default)'}")
+          f"{len(b_times)} runs)  0.5 chi2 {b_obj:.7g}  options: {' '.join(extra) or '(default)'}  "
+          f"kernels: {kernels}")
     print(f"speed-up (ratio of medians) {g / b:.1f}x")
     if p_times:
         p = statistics.median(p_times)

@@ -3,6 +3,8 @@
 // level; the width sets the register tiles (2W rows x 4 or NC columns of accumulators).
 #include "dense_kernels.hpp"
 
+#include <barymap/backend/cores.hpp>
+
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -358,3 +360,7 @@ const DenseKernels& denseKernels() {
 }
 
 }  // namespace barymap::backend::detail
+
+namespace barymap::backend {
+const char* denseKernelsName() { return detail::denseKernels().name; }
+}  // namespace barymap::backend

@@ -26,6 +26,10 @@ int maxThreads();
 // more (the hand-over costs about one). part must not throw.
 void runInTwo(bool concurrently, const std::function<void(int)>& part);
 
+// The vector code the factorisation's small kernels run on this CPU: "avx512", "avx2" or
+// "generic" (capped by the environment variable BARYMAP_KERNELS), for naming beside a timing.
+const char* denseKernelsName();
+
 }  // namespace barymap::backend
 
 // The old names (old_names.hpp).
