@@ -351,12 +351,18 @@ TEST(DenseKernels, EveryLevelMatchesADenseFactorisation) {
         ASSERT_EQ(k.partialFactor(P.data(), m, w, U.data()), 0);
 
         const Eigen::MatrixXd L11 = A.topLeftCorner(w, w).llt().matrixL();
+        // Eigen's triangular solves and products bind a reference to the first coefficient even of
+        // an empty matrix: for fronts with no rows below (r = 0) only what exists is compared.
         const Eigen::MatrixXd L21 =
-            L11.triangularView<Eigen::Lower>().solve(A.bottomLeftCorner(r, w).transpose()).transpose();
+            r == 0 ? Eigen::MatrixXd(0, w)
+                   : Eigen::MatrixXd(
+                         L11.triangularView<Eigen::Lower>().solve(A.bottomLeftCorner(r, w).transpose()).transpose());
         const double scale = maxAbs(A);
         EXPECT_LT(maxAbs(lowerOf(P.topRows(w)) - L11), 1e-12 * scale);
-        EXPECT_LT(maxAbs(P.bottomRows(r) - L21), 1e-12 * scale);
-        EXPECT_LT(maxAbs(lowerOf(U) - lowerOf(U0 - L21 * L21.transpose())), 1e-11 * scale);
+        if (r > 0) {
+          EXPECT_LT(maxAbs(P.bottomRows(r) - L21), 1e-12 * scale);
+          EXPECT_LT(maxAbs(lowerOf(U) - lowerOf(U0 - L21 * L21.transpose())), 1e-11 * scale);
+        }
 
         for (int cols : {1, 2, 3, 5}) {
           const Eigen::MatrixXd Y0 = Eigen::MatrixXd::NullaryExpr(w, cols, [&] { return g(rng); });
@@ -364,13 +370,13 @@ TEST(DenseKernels, EveryLevelMatchesADenseFactorisation) {
           k.forwardPanel(P.data(), m, w, Y.data(), w, T.data(), cols);
           const Eigen::MatrixXd Ys = L11.triangularView<Eigen::Lower>().solve(Y0);
           EXPECT_LT(maxAbs(Y - Ys), 1e-9 * (1.0 + maxAbs(Ys)));
-          EXPECT_LT(maxAbs(T - L21 * Ys), 1e-9 * (1.0 + maxAbs(L21 * Ys)));
+          if (r > 0) EXPECT_LT(maxAbs(T - L21 * Ys), 1e-9 * (1.0 + maxAbs(L21 * Ys)));
 
           const Eigen::MatrixXd Tb = Eigen::MatrixXd::NullaryExpr(r, cols, [&] { return g(rng); });
           Eigen::MatrixXd Yb = Y0;
           k.backwardPanel(P.data(), m, w, Yb.data(), w, Tb.data(), cols);
-          const Eigen::MatrixXd expect =
-              L11.transpose().triangularView<Eigen::Upper>().solve(Y0 - L21.transpose() * Tb);
+          const Eigen::MatrixXd below = r > 0 ? Eigen::MatrixXd(Y0 - L21.transpose() * Tb) : Y0;
+          const Eigen::MatrixXd expect = L11.transpose().triangularView<Eigen::Upper>().solve(below);
           EXPECT_LT(maxAbs(Yb - expect), 1e-9 * (1.0 + maxAbs(expect)));
         }
       }
