@@ -25,7 +25,7 @@ import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from chunked_mapping import cpu_name  # noqa: E402
+from chunked_mapping import ate, cpu_name  # noqa: E402
 
 
 def timed(args):
@@ -35,14 +35,6 @@ def timed(args):
     if proc.returncode not in (0, 3):
         sys.exit(f"failed ({' '.join(args)}):\n{proc.stderr}")
     return wall
-
-
-def ate(barymap, poses, reference):
-    out = subprocess.run([barymap, "eval", poses, reference], capture_output=True, text=True, check=True).stdout
-    for line in out.splitlines():
-        if line.startswith("ATE rmse:"):
-            return float(line.split()[2])
-    sys.exit(f"barymap eval printed no ATE:\n{out}")
 
 
 def makespan(durations, nodes):
@@ -95,8 +87,8 @@ def main():
         serial = merge_wall - verify_total
         stages = report["stage_seconds"]
         own = {k: round(v, 2) for k, v in stages.items() if not k.startswith("fragments: ") and v > 0}
-        seq_ate = ate(a.barymap, os.path.join(seq_dir, "poses_kitti.txt"), a.reference)
-        merged_ate = ate(a.barymap, os.path.join(merged_dir, "poses_kitti.txt"), a.reference)
+        seq_ate = ate(a.barymap, seq_dir, a.reference)
+        merged_ate = ate(a.barymap, merged_dir, a.reference)
         print(f"sequential (1 worker): {seq_wall:.2f} s, ATE {seq_ate:.4f} m")
         print(f"chunks: {len(ranges)} of {a.chunk_scans} scans, " +
               ", ".join(f"{w:.2f}" for w in chunk_walls) + " s")
