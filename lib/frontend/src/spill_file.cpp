@@ -71,13 +71,15 @@ std::uint64_t SpillFile::appendPoints(const Cloud& cloud) {
 }
 
 void SpillFile::readPoints(Cloud& cloud, std::uint64_t points, std::uint64_t at) const {
-  std::vector<float> packed(4 * points);
-  read(packed.data(), packed.size() * sizeof(float), at);
+  // Into the front half of the cloud's own buffer, then spread out from the last point back, so
+  // that no point is overwritten before it is read.
+  static_assert(sizeof(PointT) >= kPackedPointBytes, "a packed point is no larger than PointT");
   cloud.resize(points);
-  for (std::uint64_t i = 0; i < points; ++i) {
-    PointT& p = cloud.points[i];
-    p.x = packed[4 * i], p.y = packed[4 * i + 1], p.z = packed[4 * i + 2];
-    p.intensity = packed[4 * i + 3];
+  auto* packed = reinterpret_cast<float*>(cloud.points.data());
+  read(packed, points * kPackedPointBytes, at);
+  for (std::uint64_t i = points; i-- > 0;) {
+    const float x = packed[4 * i], y = packed[4 * i + 1], z = packed[4 * i + 2], intensity = packed[4 * i + 3];
+    cloud.points[i] = PointT(x, y, z, intensity);
   }
 }
 
