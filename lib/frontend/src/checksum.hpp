@@ -1,6 +1,7 @@
-// Front end (internal): XXH64 (Yann Collet's xxHash, 64-bit, seed 0), streamed: the checksum of
-// a fragment's files. A damage check, not a signature: four independent accumulators over
-// 8-byte lanes keep up with the disk, where byte-serial FNV-1a did not (docs/benchmarks.md).
+// Front end (internal): XXH64 (Yann Collet's xxHash, 64-bit, seed 0), streamed: the checksums of
+// a fragment (its files, scan list, configuration and record layout). A damage check, not a
+// signature: four independent accumulators over 8-byte lanes keep up with the disk, where
+// byte-serial FNV-1a did not (docs/benchmarks.md).
 #pragma once
 
 #include <cstddef>

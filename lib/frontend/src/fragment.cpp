@@ -52,9 +52,10 @@ constexpr char kTrackMagic[8] = {'B', 'M', 'T', 'R', 'A', 'C', 'K', '3'};
 constexpr char kCloudMagic[8] = {'B', 'M', 'C', 'L', 'O', 'U', 'D', '1'};
 constexpr char kGnssMagic[8] = {'B', 'M', 'G', 'N', 'S', 'S', 'F', '1'};
 
-std::uint64_t fnv1a(const char* data, size_t size, std::uint64_t h = 1469598103934665603ull) {
-  for (size_t i = 0; i < size; ++i) h = (h ^ static_cast<unsigned char>(data[i])) * 1099511628211ull;
-  return h;
+std::uint64_t checksum(const std::string& text) {
+  Xxh64 h;
+  h.update(text.data(), text.size());
+  return h.digest();
 }
 
 std::string hex(std::uint64_t v) {
@@ -82,12 +83,12 @@ std::string odometryConfigText(MappingConfig config) {
 }
 
 std::uint64_t scanListChecksum(const std::vector<ScanFile>& files) {
-  std::uint64_t h = 1469598103934665603ull;
+  Xxh64 h;
   for (const ScanFile& f : files) {
-    h = fnv1a(f.name.data(), f.name.size() + 1, h);  // with the terminating zero as separator
-    h = fnv1a(reinterpret_cast<const char*>(&f.time), sizeof f.time, h);
+    h.update(f.name.data(), f.name.size() + 1);  // with the terminating zero as separator
+    h.update(reinterpret_cast<const char*>(&f.time), sizeof f.time);
   }
-  return h;
+  return h.digest();
 }
 
 void putCloud(Writer& w, const Cloud& cloud) {
@@ -107,7 +108,7 @@ const std::vector<std::string> kFiles = {"track.bin", "clouds.bin", "graph.g2o",
 std::string formatName() { return kFormatPrefix + std::to_string(kFormatVersion); }
 std::string layoutChecksum() {
   const std::string layout = fragmentLayout();
-  return hex(fnv1a(layout.data(), layout.size()));
+  return hex(checksum(layout));
 }
 
 // Verifies one file of a fragment against its manifest entry.
@@ -254,7 +255,7 @@ void writeManifest(io::OutputFolder& out, const ScanSource& source, const Mappin
   m << YAML::Key << "input" << YAML::Value << source.description();
   m << YAML::Key << "scans" << YAML::Value << list.files.size();
   m << YAML::Key << "scan_list" << YAML::Value << hex(scanListChecksum(list.files));
-  m << YAML::Key << "config" << YAML::Value << hex(fnv1a(config_text.data(), config_text.size()));
+  m << YAML::Key << "config" << YAML::Value << hex(checksum(config_text));
   m << YAML::Key << "owns" << YAML::Value << YAML::Flow << YAML::BeginSeq << chunk.own << chunk.end << YAML::EndSeq;
   m << YAML::Key << "tracked" << YAML::Value << YAML::Flow << YAML::BeginSeq << chunk.begin << t.count.last
     << YAML::EndSeq;
