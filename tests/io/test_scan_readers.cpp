@@ -1,13 +1,16 @@
 // I/O: the checked scan readers. Every format variant against the values written; every hostile
 // header of issue 12 (and their kin) ends in a clean error without a large allocation.
+#include <barymap/io/point_cloud_io.hpp>
 #include <barymap/io/scan_readers.hpp>
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 namespace barymap::io {
@@ -76,6 +79,32 @@ TEST(ScanReaders, PerPointTimeIsReadWhereTheFileHasIt) {
   readPcd((dir / "t.pcd").string());  // without a time vector the field is just skipped
   parseKittiBin(std::string(16, '\0'), "k.bin", &time);
   EXPECT_TRUE(time.empty());
+  fs::remove_all(dir);
+}
+
+// The writers that take a cloud in blocks (a map larger than memory): the PCD byte for byte the one
+// of the whole vector, the PLY read back as written; blocks holding a point more or less than
+// announced throw and leave the file that was there.
+TEST(ScanReaders, WritersFromBlocksGiveTheWrittenPoints) {
+  const auto pts = samplePoints();
+  const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers_blocks";
+  fs::create_directories(dir);
+  const PointBlocks threes = [&](const PointBlock& block) {
+    for (size_t at = 0; at < pts.size(); at += 3) block(pts.data() + at, std::min<size_t>(3, pts.size() - at));
+  };
+  writePcdBinary((dir / "whole.pcd").string(), pts);
+  writePcdBinary((dir / "blocks.pcd").string(), pts.size(), threes);
+  const auto slurp = [](const fs::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  EXPECT_EQ(slurp(dir / "blocks.pcd"), slurp(dir / "whole.pcd"));
+  writePlyBinary((dir / "m.ply").string(), pts.size(), threes);
+  expectSame(readPly((dir / "m.ply").string()), pts);
+  EXPECT_THROW(writePlyBinary((dir / "m.ply").string(), pts.size() + 1, threes), std::runtime_error);
+  EXPECT_THROW(writePcdBinary((dir / "blocks.pcd").string(), pts.size() - 1, threes), std::runtime_error);
+  expectSame(readPly((dir / "m.ply").string()), pts);
+  EXPECT_EQ(slurp(dir / "blocks.pcd"), slurp(dir / "whole.pcd"));
   fs::remove_all(dir);
 }
 

@@ -33,14 +33,22 @@ constexpr std::uint16_t kVlrHeaderSize = 54;
 }  // namespace
 
 void writeLas(const std::string& path, const std::vector<LasPoint>& points, const LasOptions& options) {
-  if (!(options.scale > 0) || !std::isfinite(options.scale))
-    throw std::invalid_argument("LAS: scale must be positive, got " + std::to_string(options.scale));
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
   for (const LasPoint& p : points) {
     if (!p.xyz.allFinite()) throw std::invalid_argument("LAS: '" + path + "': a point is not finite");
     lo = lo.cwiseMin(p.xyz), hi = hi.cwiseMax(p.xyz);
   }
   if (points.empty()) lo = hi = Eigen::Vector3d::Zero();
+  writeLas(
+      path, points.size(), lo, hi, [&](const LasBlock& block) { block(points.data(), points.size()); }, options);
+}
+
+void writeLas(const std::string& path, std::uint64_t count, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+              const std::function<void(const LasBlock& block)>& points, const LasOptions& options) {
+  if (!(options.scale > 0) || !std::isfinite(options.scale))
+    throw std::invalid_argument("LAS: scale must be positive, got " + std::to_string(options.scale));
+  if (!lo.allFinite() || !hi.allFinite() || (lo.array() > hi.array()).any())
+    throw std::invalid_argument("LAS: '" + path + "': the bounds are not finite or not ordered");
   // Offsets on whole metres at the minimum: integers from 0 up, the same precision everywhere.
   const Eigen::Vector3d offset = lo.array().floor();
   const double max_steps = (hi - offset).maxCoeff() / options.scale;
@@ -87,8 +95,8 @@ void writeLas(const std::string& path, const std::vector<LasPoint>& points, cons
   put<std::uint64_t>(h, 0);                                                  // start of waveform data
   put<std::uint64_t>(h, 0);                                                  // start of first EVLR
   put<std::uint32_t>(h, 0);                                                  // number of EVLRs
-  put<std::uint64_t>(h, points.size());
-  put<std::uint64_t>(h, points.size());  // all are first returns
+  put<std::uint64_t>(h, count);
+  put<std::uint64_t>(h, count);  // all are first returns
   for (int k = 1; k < 15; ++k) put<std::uint64_t>(h, 0);
   if (h.size() != kHeaderSize) throw std::logic_error("LAS header size " + std::to_string(h.size()));
   if (!vlr.empty() && vlr.size() < kVlrHeaderSize) throw std::logic_error("LAS VLR size");
@@ -100,23 +108,35 @@ void writeLas(const std::string& path, const std::vector<LasPoint>& points, cons
         os.write(vlr.data(), static_cast<std::streamsize>(vlr.size()));
         std::string block;
         block.reserve(kRecordLength * 4096);
-        for (size_t k = 0; k < points.size(); ++k) {
-          const LasPoint& p = points[k];
-          for (int a = 0; a < 3; ++a)
-            put<std::int32_t>(block, static_cast<std::int32_t>(std::llround((p.xyz[a] - offset[a]) / options.scale)));
-          put<std::uint16_t>(block, p.intensity);
-          put<std::uint8_t>(block, 0x11);  // return 1 of 1
-          put<std::uint8_t>(block, 0);     // classification flags, channel, scan direction, edge
-          put<std::uint8_t>(block, 0);     // classification: never classified
-          put<std::uint8_t>(block, 0);     // user data
-          put<std::int16_t>(block, 0);     // scan angle
-          put<std::uint16_t>(block, 0);    // point source ID
-          put<double>(block, 0.0);         // GPS time: not kept through the voxel grid
-          if (block.size() >= kRecordLength * 4096 || k + 1 == points.size()) {
-            os.write(block.data(), static_cast<std::streamsize>(block.size()));
-            block.clear();
+        std::uint64_t written = 0;
+        points([&](const LasPoint* p, std::size_t n) {
+          written += n;
+          if (written > count) return;
+          for (const LasPoint* end = p + n; p != end; ++p) {
+            if (!p->xyz.allFinite()) throw std::invalid_argument("LAS: '" + path + "': a point is not finite");
+            if ((p->xyz.array() < lo.array()).any() || (p->xyz.array() > hi.array()).any())
+              throw std::invalid_argument("LAS: '" + path + "': a point lies outside the bounds of the header");
+            for (int a = 0; a < 3; ++a)
+              put<std::int32_t>(block,
+                                static_cast<std::int32_t>(std::llround((p->xyz[a] - offset[a]) / options.scale)));
+            put<std::uint16_t>(block, p->intensity);
+            put<std::uint8_t>(block, 0x11);  // return 1 of 1
+            put<std::uint8_t>(block, 0);     // classification flags, channel, scan direction, edge
+            put<std::uint8_t>(block, 0);     // classification: never classified
+            put<std::uint8_t>(block, 0);     // user data
+            put<std::int16_t>(block, 0);     // scan angle
+            put<std::uint16_t>(block, 0);    // point source ID
+            put<double>(block, 0.0);         // GPS time: not kept through the voxel grid
+            if (block.size() >= kRecordLength * 4096) {
+              os.write(block.data(), static_cast<std::streamsize>(block.size()));
+              block.clear();
+            }
           }
-        }
+        });
+        os.write(block.data(), static_cast<std::streamsize>(block.size()));
+        if (written != count)
+          throw std::runtime_error("LAS: '" + path + "': " + std::to_string(written) + " points handed out, " +
+                                   std::to_string(count) + " announced");
       },
       true);
 }

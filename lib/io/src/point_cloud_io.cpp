@@ -10,21 +10,18 @@
 namespace barymap::io {
 
 void writePcdBinary(const std::string& path, const std::vector<PointXYZI>& points, const std::vector<double>* time) {
-  const bool timed = time && time->size() == points.size();
+  static_assert(sizeof(PointXYZI) == 16, "PointXYZI must be packed");
+  if (!time || time->size() != points.size()) {
+    writePcdBinary(path, points.size(), [&](const PointBlock& block) { block(points.data(), points.size()); });
+    return;
+  }
   writeFileAtomically(
       path,
       [&](std::ostream& os) {
         os << "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n"
-           << (timed ? "FIELDS x y z intensity t\nSIZE 4 4 4 4 8\nTYPE F F F F F\nCOUNT 1 1 1 1 1\n"
-                     : "FIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n")
+           << "FIELDS x y z intensity t\nSIZE 4 4 4 4 8\nTYPE F F F F F\nCOUNT 1 1 1 1 1\n"
            << "WIDTH " << points.size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << points.size()
            << "\nDATA binary\n";
-        static_assert(sizeof(PointXYZI) == 16, "PointXYZI must be packed");
-        if (!timed) {
-          os.write(reinterpret_cast<const char*>(points.data()),
-                   static_cast<std::streamsize>(points.size() * sizeof(PointXYZI)));
-          return;
-        }
         std::string row(24, '\0');
         for (size_t k = 0; k < points.size(); ++k) {
           std::memcpy(&row[0], &points[k], 16);
@@ -33,6 +30,45 @@ void writePcdBinary(const std::string& path, const std::vector<PointXYZI>& point
         }
       },
       true);
+}
+
+namespace {
+
+// Writes the blocks after `header`, checking that they hold `count` points.
+void writePoints(const std::string& path, const std::string& header, std::uint64_t count, const PointBlocks& points) {
+  writeFileAtomically(
+      path,
+      [&](std::ostream& os) {
+        os << header;
+        std::uint64_t written = 0;
+        points([&](const PointXYZI* p, std::size_t n) {
+          written += n;
+          if (written > count) return;
+          os.write(reinterpret_cast<const char*>(p), static_cast<std::streamsize>(n * sizeof(PointXYZI)));
+        });
+        if (written != count)
+          throw std::runtime_error("'" + path + "': " + std::to_string(written) + " points handed out, " +
+                                   std::to_string(count) + " announced");
+      },
+      true);
+}
+
+}  // namespace
+
+void writePcdBinary(const std::string& path, std::uint64_t count, const PointBlocks& points) {
+  const std::string n = std::to_string(count);
+  writePoints(path,
+              "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\n"
+              "TYPE F F F F\nCOUNT 1 1 1 1\nWIDTH " +
+                  n + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + n + "\nDATA binary\n",
+              count, points);
+}
+
+void writePlyBinary(const std::string& path, std::uint64_t count, const PointBlocks& points) {
+  writePoints(path,
+              "ply\nformat binary_little_endian 1.0\ncomment barymap map\nelement vertex " + std::to_string(count) +
+                  "\nproperty float x\nproperty float y\nproperty float z\nproperty float intensity\nend_header\n",
+              count, points);
 }
 
 namespace {

@@ -4,6 +4,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,18 @@ struct PointXYZI {
 // point) also a field t (float64, seconds).
 void writePcdBinary(const std::string& path, const std::vector<PointXYZI>& points,
                     const std::vector<double>* time = nullptr);
+
+// A cloud handed out in blocks, in order, from its first point each time it is called: how a
+// cloud larger than memory reaches the writers below.
+using PointBlock = std::function<void(const PointXYZI* points, std::size_t n)>;
+using PointBlocks = std::function<void(const PointBlock& block)>;
+
+// The same file as writePcdBinary(path, points) from `count` points in blocks; std::runtime_error
+// (and no file) when the blocks hold another number of points.
+void writePcdBinary(const std::string& path, std::uint64_t count, const PointBlocks& points);
+// Binary little-endian PLY, one vertex element of x y z intensity (float32), what Open3D,
+// CloudCompare and PCL read; atomically, the count checked as writePcdBinary does.
+void writePlyBinary(const std::string& path, std::uint64_t count, const PointBlocks& points);
 
 // An 8-bit RGB image, row-major, written as PNG (zlib deflate), atomically.
 struct RgbImage {
