@@ -70,8 +70,8 @@ find_package(yaml-cpp REQUIRED)
 # PCL is the front end's alone (lib/frontend); its CMake config is slow and noisy, so only the
 # components used are requested.
 find_package(PCL 1.10 REQUIRED COMPONENTS common io filters kdtree search registration)
-# The library links only what it uses: scans are read by barymap's own readers, not pcl_io; pcl_io
-# writes map.ply (a private dependency of the front end); a test writes PLY scans with it too.
+# The library links only what it uses: scans are read and maps written by barymap's own readers and
+# writers, not pcl_io (and VTK behind it); a test writes PLY scans with pcl_io.
 set(BARYMAP_PCL_LIBRARIES ${PCL_COMMON_LIBRARIES} ${PCL_FILTERS_LIBRARIES} ${PCL_KDTREE_LIBRARIES}
     ${PCL_SEARCH_LIBRARIES} ${PCL_REGISTRATION_LIBRARIES})
 

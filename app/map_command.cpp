@@ -259,9 +259,9 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
               const std::string& out_dir, const Args& args, const Stopwatch& run_clock) {
   const bool quiet = args.has("--quiet");
   Stopwatch stage;
-  frontend::Cloud::Ptr map = frontend::assembleMap(result, config.map.voxel_size);
+  const frontend::AssembledMap map = frontend::assembleMap(result, config.map, config.scale.workers);
   result.stage_seconds["map assembly"] += stage.lap();
-  frontend::MapOutputs written = frontend::writeMappingOutputs(out.staging(), result, *map, config,
+  frontend::MapOutputs written = frontend::writeMappingOutputs(out.staging(), result, map, config,
                                                                result.gnss_used ? georef : nullptr, args.has("--utm"));
 #ifdef BARYMAP_WITH_MRPT
   if (args.has("--simplemap")) {
@@ -281,7 +281,8 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   facts.gnss_given = georef != nullptr;
   facts.georef = georef;
   facts.gnss_skipped = gnss_skipped;
-  facts.map_points = map->size();
+  facts.map_points = map.size();
+  facts.map_tiles = map.tiles();
   facts.outputs = written;
   facts.total_seconds = total_seconds;
   facts.peak_memory_mb = peakMemoryMb();
@@ -305,8 +306,8 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
     for (const auto& l : result.loops) accepted += l.accepted;
     std::printf("%zu scans (%d skipped), %zu keyframes, loops: %zu tried, %d accepted\n", result.scans.size(),
                 result.skippedScans(), result.keyframe_scans.size(), result.loops.size(), accepted);
-    std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", map->size(), total_seconds,
-                result.scans.size() / total_seconds, peakMemoryMb());
+    std::printf("map: %zu points; %.1f s, %.1f scans/s, peak memory %.0f MB\n", static_cast<size_t>(map.size()),
+                total_seconds, result.scans.size() / total_seconds, peakMemoryMb());
     std::string files;
     for (const std::string& f : facts.outputs.files) files += f + ", ";
     std::printf("wrote %s/{%sreport.json}\n", out_dir.c_str(), files.c_str());

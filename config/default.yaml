@@ -103,6 +103,8 @@ gnss:                   # used with barymap map --gnss FILE (time,lat,lon,alt,si
 
 map:
   voxel_size: 0.1       # metres; voxel grid of the merged map
+  tile_size: 200        # metres; the map is assembled in square tiles of this side, so memory
+                        # follows the tile, not the map (the same points); 0: in one piece
   preview_size: 1024    # pixels; preview.png is square
   report_html: true     # also report.html: status, trajectory, per-scan plots, loops, timings
   format: pcd           # map files: pcd, ply, las, or several comma-separated ("pcd,las"); map.las

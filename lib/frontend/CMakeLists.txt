@@ -24,10 +24,11 @@ barymap_library(frontend
     src/mapping.cpp
     src/fragment.cpp
     src/merge.cpp
+    src/map_assembly.cpp
     src/map_export.cpp
     src/report.cpp
     src/report_html.cpp
   PUBLIC_DEPS barymap_backend barymap_io ${BARYMAP_PCL_LIBRARIES}
-  PRIVATE_DEPS yaml-cpp ${PCL_IO_LIBRARIES} ${BARYMAP_LZ4_LIBRARY})
+  PRIVATE_DEPS yaml-cpp ${BARYMAP_LZ4_LIBRARY})
 target_include_directories(barymap_frontend SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_compile_definitions(barymap_frontend PUBLIC ${PCL_DEFINITIONS})

@@ -330,6 +330,64 @@ TEST(Preprocess, VoxelAccumulatorEqualsOneGridOverTheUnion) {
   EXPECT_EQ(wide.cloud()->size(), 4u);  // 3 points per corner, one voxel each
 }
 
+// The map assembled by tiles is the map of one grid: the same points in the same order, bit for
+// bit, whatever the tile (smaller than a keyframe, across the origin, spilled clouds or not,
+// one thread or two); its size, bounds and largest intensity are those of its points.
+TEST(MapAssembly, TilesGiveTheOneGridsPointsInItsOrder) {
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<float> coord(-15.0f, 15.0f), value(0.0f, 90.0f);
+  MappingResult r;
+  for (int k = 0; k < 24; ++k) {
+    if (k == 12) r.keyframe_map_clouds.spill();  // the second half waits in a temporary file
+    Cloud::Ptr cloud(new Cloud);
+    for (int i = 0; i < 3000; ++i) {
+      PointT p;
+      p.x = coord(rng), p.y = coord(rng), p.z = 0.1f * coord(rng), p.intensity = value(rng);
+      cloud->push_back(p);
+    }
+    ScanRecord scan;
+    scan.T_world.translate(Eigen::Vector3d(-40.0 + 4.0 * k, 10.0 * std::sin(0.4 * k), 0.2 * k));
+    scan.T_world.rotate(Eigen::AngleAxisd(0.35 * k, Eigen::Vector3d::UnitZ()));
+    r.scans.push_back(scan);
+    r.keyframe_scans.push_back(k);
+    r.keyframe_map_clouds.push_back(cloud);
+  }
+
+  MapConfig config;
+  config.voxel_size = 0.3;
+  config.tile_size = 0;
+  const AssembledMap whole = assembleMap(r, config, 1);
+  const Cloud::Ptr expected = whole.cloud();
+  EXPECT_EQ(whole.tiles(), 1);
+  ASSERT_GT(expected->size(), 10000u);
+  VoxelAccumulator union_grid(0.3);
+  for (int k = 0; k < 24; ++k) union_grid.add(*r.keyframe_map_clouds[k], r.scans[k].T_world);
+  ASSERT_EQ(union_grid.voxels(), expected->size());
+  for (double tile : {2.9, 7.0, 25.0, 1000.0})
+    for (int threads : {1, 2}) {
+      config.tile_size = tile;
+      const AssembledMap tiled = assembleMap(r, config, threads);
+      const Cloud::Ptr got = tiled.cloud();
+      if (tile < 100) EXPECT_GT(tiled.tiles(), 3) << tile;
+      ASSERT_EQ(tiled.size(), expected->size()) << tile;
+      ASSERT_EQ(got->size(), expected->size()) << tile;
+      for (size_t i = 0; i < got->size(); ++i) {
+        const PointT &a = (*got)[i], &b = (*expected)[i];
+        ASSERT_TRUE(a.x == b.x && a.y == b.y && a.z == b.z && a.intensity == b.intensity)
+            << "tile " << tile << ", point " << i;
+      }
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+      float top = 0;
+      for (const PointT& p : *got) {
+        lo = lo.cwiseMin(p.getVector3fMap().cast<double>()), hi = hi.cwiseMax(p.getVector3fMap().cast<double>());
+        top = std::max(top, p.intensity);
+      }
+      EXPECT_EQ(tiled.lo(), lo);
+      EXPECT_EQ(tiled.hi(), hi);
+      EXPECT_EQ(tiled.maxIntensity(), top);
+    }
+}
+
 // Presets change only the keys they name, to valid values; an unknown one names the choices.
 TEST(Config, PresetsSetTheirKeysAndNothingElse) {
   const MappingConfig defaults;

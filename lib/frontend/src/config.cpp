@@ -158,6 +158,7 @@ const std::vector<std::pair<std::string, Field>> kFields = {
     {"gnss.lever_y", field(&MappingConfig::gnss, &GnssConfig::lever_y, -1e3, 1e3)},
     {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z, -1e3, 1e3)},
     {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size, 1e-3, 100)},
+    {"map.tile_size", field(&MappingConfig::map, &MapConfig::tile_size, 0, 1e6)},
     {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size, 16, 4096)},
     {"map.report_html", field(&MappingConfig::map, &MapConfig::report_html)},
     {"map.format",

@@ -32,4 +32,11 @@ Cloud::Ptr KeyframeClouds::operator[](size_t k) const {
   return cloud;
 }
 
+const Cloud& KeyframeClouds::read(size_t k, Cloud& scratch) const {
+  const Entry& e = entries_.at(k);
+  if (e.cloud) return *e.cloud;
+  e.file->readPoints(scratch, e.points, e.offset);
+  return scratch;
+}
+
 }  // namespace barymap::frontend

@@ -1,6 +1,5 @@
-// Front end: map assembly and the outputs of `barymap map`.
+// Front end: the outputs of `barymap map` (the map itself is assembled in map_assembly.cpp).
 #include <barymap/frontend/map_export.hpp>
-#include <barymap/frontend/preprocess.hpp>
 
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/graph_io.hpp>
@@ -9,23 +8,14 @@
 #include <barymap/io/report.hpp>
 #include <barymap/io/trajectory_io.hpp>
 
-#include <pcl/io/ply_io.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <stdexcept>
 
 namespace barymap::frontend {
-
-Cloud::Ptr assembleMap(const MappingResult& result, double voxel_size) {
-  // Keyframe by keyframe into one grid: the merged points are never held at once.
-  VoxelAccumulator grid(voxel_size);
-  for (size_t k = 0; k < result.keyframe_scans.size(); ++k)
-    grid.add(*result.keyframe_map_clouds[k], result.scans[static_cast<size_t>(result.keyframe_scans[k])].T_world);
-  return grid.cloud();
-}
 
 namespace {
 
@@ -41,7 +31,7 @@ void drawLine(io::RgbImage& img, double x0, double y0, double x1, double y1, std
   }
 }
 
-void writePreview(const std::string& path, const MappingResult& result, const Cloud& map, int size) {
+void writePreview(const std::string& path, const MappingResult& result, const AssembledMap& map, int size) {
   double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
   for (const ScanRecord& scan : result.scans) {
     const Eigen::Isometry3d& T = scan.T_world;
@@ -56,10 +46,12 @@ void writePreview(const std::string& path, const MappingResult& result, const Cl
   auto py = [&](double y) { return (size - 1) - (y - ymin) * scale; };
   io::RgbImage img(size, size);
   std::vector<int> density(static_cast<size_t>(size) * size, 0);
-  for (const PointT& p : map) {
-    const int x = static_cast<int>(px(p.x)), y = static_cast<int>(py(p.y));
-    if (x >= 0 && y >= 0 && x < size && y < size) ++density[static_cast<size_t>(y) * size + x];
-  }
+  map.forEachBlock([&](const io::PointXYZI* p, size_t n) {
+    for (const io::PointXYZI* end = p + n; p != end; ++p) {
+      const int x = static_cast<int>(px(p->x)), y = static_cast<int>(py(p->y));
+      if (x >= 0 && y >= 0 && x < size && y < size) ++density[static_cast<size_t>(y) * size + x];
+    }
+  });
   for (int y = 0; y < size; ++y)
     for (int x = 0; x < size; ++x) {
       const int d = density[static_cast<size_t>(y) * size + x];
@@ -86,10 +78,7 @@ void writePreview(const std::string& path, const MappingResult& result, const Cl
 
 }  // namespace
 
-double lasIntensityScale(const Cloud& map) {
-  float top = 0.0f;
-  for (const PointT& p : map)
-    if (std::isfinite(p.intensity)) top = std::max(top, p.intensity);
+double lasIntensityScale(float top) {
   if (top <= 1.0f) return 65535.0;
   if (top <= 255.0f) return 65535.0 / 255.0;
   if (top <= 65535.0f) return 1.0;
@@ -98,36 +87,60 @@ double lasIntensityScale(const Cloud& map) {
 
 namespace {
 
-void writeMapLas(const std::string& path, const Cloud& map, const io::Georeference* georef, MapOutputs& out) {
-  out.las_intensity_scale = lasIntensityScale(map);
-  std::vector<io::LasPoint> points(map.size());
+// map.las from the map's blocks: in UTM (a first pass finds the bounds the header needs) or in the
+// map's frame.
+void writeMapLas(const std::string& path, const AssembledMap& map, const io::Georeference* georef, MapOutputs& out) {
+  out.las_intensity_scale = lasIntensityScale(map.maxIntensity());
   io::LasOptions options;
+  int zone = 0;
+  bool north = true;
   if (georef) {
-    int zone = 0;
-    bool north = true;
     double e, n;
     georef->toUtm(Eigen::Vector3d::Zero(), zone, north, e, n);
     options.wkt = io::utmWkt(zone, north);
     out.las_crs = "EPSG:" + std::to_string((north ? 32600 : 32700) + zone);
-    for (size_t k = 0; k < map.size(); ++k) {
-      const Eigen::Vector3d enu = map[k].getVector3fMap().cast<double>();
-      int z;
-      bool nh;
-      double lat, lon, alt;
-      georef->toUtm(enu, z, nh, points[k].xyz.x(), points[k].xyz.y(), zone);
-      georef->toGeodetic(enu, lat, lon, alt);
-      points[k].xyz.z() = alt;  // ellipsoidal height, as the CRS says
-    }
   } else {
     options.wkt = io::localWkt("barymap map frame (the first scan's)");
     out.las_crs = "local";
-    for (size_t k = 0; k < map.size(); ++k) points[k].xyz = map[k].getVector3fMap().cast<double>();
   }
-  for (size_t k = 0; k < map.size(); ++k) {
-    const double v = std::isfinite(map[k].intensity) ? map[k].intensity * out.las_intensity_scale : 0.0;
-    points[k].intensity = static_cast<std::uint16_t>(std::clamp(std::lround(v), 0L, 65535L));
+  const auto toLas = [&](const io::PointXYZI& p) {
+    io::LasPoint q;
+    const Eigen::Vector3d enu(p.x, p.y, p.z);
+    if (georef) {
+      int z;
+      bool nh;
+      double lat, lon, alt;
+      georef->toUtm(enu, z, nh, q.xyz.x(), q.xyz.y(), zone);
+      georef->toGeodetic(enu, lat, lon, alt);
+      q.xyz.z() = alt;  // ellipsoidal height, as the CRS says
+    } else {
+      q.xyz = enu;
+    }
+    const double v = std::isfinite(p.intensity) ? p.intensity * out.las_intensity_scale : 0.0;
+    q.intensity = static_cast<std::uint16_t>(std::clamp(std::lround(v), 0L, 65535L));
+    return q;
+  };
+  Eigen::Vector3d lo = map.lo(), hi = map.hi();
+  if (georef && map.size()) {
+    lo.setConstant(std::numeric_limits<double>::infinity()), hi = -lo;
+    map.forEachBlock([&](const io::PointXYZI* p, size_t n) {
+      for (const io::PointXYZI* end = p + n; p != end; ++p) {
+        const Eigen::Vector3d q = toLas(*p).xyz;
+        lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+      }
+    });
   }
-  io::writeLas(path, points, options);
+  io::writeLas(
+      path, map.size(), lo, hi,
+      [&](const io::LasBlock& block) {
+        std::vector<io::LasPoint> points;
+        map.forEachBlock([&](const io::PointXYZI* p, size_t n) {
+          points.resize(n);
+          for (size_t k = 0; k < n; ++k) points[k] = toLas(p[k]);
+          block(points.data(), n);
+        });
+      },
+      options);
 }
 
 // One row per scan at its optimised pose, in the zone of the origin (as map.las).
@@ -155,24 +168,20 @@ void writeTrajectoryUtm(const std::string& path, const MappingResult& result, co
 
 }  // namespace
 
-MapOutputs writeMappingOutputs(const std::string& out_dir, const MappingResult& result, const Cloud& map,
+MapOutputs writeMappingOutputs(const std::string& out_dir, const MappingResult& result, const AssembledMap& map,
                                const MappingConfig& config, const io::Georeference* georef, bool utm_trajectory) {
   namespace fs = std::filesystem;
   fs::create_directories(out_dir);
   const fs::path dir(out_dir);
   MapOutputs out;
   const MapFormats& formats = config.map.format;
+  const io::PointBlocks points = [&](const io::PointBlock& block) { map.forEachBlock(block); };
   if (formats.pcd) {
-    std::vector<io::PointXYZI> points;
-    points.reserve(map.size());
-    for (const PointT& p : map) points.push_back({p.x, p.y, p.z, p.intensity});
-    io::writePcdBinary((dir / "map.pcd").string(), points);
+    io::writePcdBinary((dir / "map.pcd").string(), map.size(), points);
     out.files.push_back("map.pcd");
   }
   if (formats.ply) {
-    // PCL's binary PLY, without its camera element: x y z intensity, what Open3D and CloudCompare read.
-    if (pcl::PLYWriter().write((dir / "map.ply").string(), map, true, false) != 0)
-      throw std::runtime_error("cannot write '" + (dir / "map.ply").string() + "'");
+    io::writePlyBinary((dir / "map.ply").string(), map.size(), points);
     out.files.push_back("map.ply");
   }
   if (formats.las) {

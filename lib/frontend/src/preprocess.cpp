@@ -101,7 +101,7 @@ VoxelAccumulator::Slot& VoxelAccumulator::slot(std::uint64_t key) {
   }
 }
 
-void VoxelAccumulator::add(const Cloud& cloud, const Eigen::Isometry3d& T) {
+void VoxelAccumulator::add(const Cloud& cloud, const Eigen::Isometry3d& T, const Columns* columns) {
   const double inv = 1.0 / leaf_;
   for (const PointT& p : cloud) {
     const Eigen::Vector3d q = T * p.getVector3fMap().cast<double>();
@@ -110,27 +110,33 @@ void VoxelAccumulator::add(const Cloud& cloud, const Eigen::Isometry3d& T) {
     if ((v.array().abs() >= static_cast<double>(kAxisHalf)).any())
       throw std::runtime_error("a map point lies more than 2^20 voxels from the origin (map.voxel_size " +
                                std::to_string(leaf_) + " m): set a larger map.voxel_size");
+    if (columns && (v.x() < columns->lo_x || v.x() >= columns->hi_x || v.y() < columns->lo_y || v.y() >= columns->hi_y))
+      continue;
     Slot& s = slot(voxelKey(v));
     s.x += q.x(), s.y += q.y(), s.z += q.z(), s.intensity += p.intensity, ++s.count;
   }
 }
 
-Cloud::Ptr VoxelAccumulator::cloud() const {
+void VoxelAccumulator::forEachVoxel(const std::function<void(std::uint64_t key, const PointT& centroid)>& visit) const {
   // Sorted keys are z, then y, then x (the packing's order).
   std::vector<const Slot*> order;
   order.reserve(used_);
   for (const Slot& s : slots_)
     if (s.key) order.push_back(&s);
   std::sort(order.begin(), order.end(), [](const Slot* a, const Slot* b) { return a->key < b->key; });
-  Cloud::Ptr out(new Cloud);
-  out->reserve(order.size());
   for (const Slot* s : order) {
     const double n = static_cast<double>(s->count);
     PointT p;
     p.x = static_cast<float>(s->x / n), p.y = static_cast<float>(s->y / n), p.z = static_cast<float>(s->z / n);
     p.intensity = static_cast<float>(s->intensity / n);
-    out->push_back(p);
+    visit(s->key, p);
   }
+}
+
+Cloud::Ptr VoxelAccumulator::cloud() const {
+  Cloud::Ptr out(new Cloud);
+  out->reserve(used_);
+  forEachVoxel([&](std::uint64_t, const PointT& p) { out->push_back(p); });
   return out;
 }
 

@@ -152,6 +152,7 @@ void addFacts(io::Json& j, const MappingResult& r, const MappingConfig& config, 
   }
   j["input"] = facts.input;
   j["map_points"] = static_cast<std::int64_t>(facts.map_points);
+  j["map_tiles"] = facts.map_tiles;
   j["map_files"] = stringArray(facts.outputs.files);
   if (config.map.format.las) {
     j["las"]["crs"] = facts.outputs.las_crs;

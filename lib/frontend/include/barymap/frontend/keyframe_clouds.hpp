@@ -26,6 +26,9 @@ class KeyframeClouds {
   void append(const KeyframeClouds& other, size_t k);
   // Cloud k (read back from the file when spilled); throws std::runtime_error if it cannot be.
   Cloud::Ptr operator[](size_t k) const;
+  // The same without a new cloud each time: the one in memory, or `scratch` read back into
+  // (reusing its buffer, for passes that read every cloud several times).
+  const Cloud& read(size_t k, Cloud& scratch) const;
   size_t size() const { return entries_.size(); }
   bool empty() const { return entries_.empty(); }
 

@@ -4,14 +4,54 @@
 
 #include <barymap/frontend/mapping.hpp>
 #include <barymap/io/gnss_io.hpp>
+#include <barymap/io/point_cloud_io.hpp>
 
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace barymap::frontend {
 
-// The merged map: keyframe clouds in the world frame by their optimised poses, voxel filtered.
-Cloud::Ptr assembleMap(const MappingResult& result, double voxel_size);
+class SpillFile;
+
+// The merged map: keyframe clouds in the world frame by their optimised poses, voxel filtered
+// (map.voxel_size), as the writers read it: centroids in voxel order (z, then y, then x). Built
+// tile by tile (map.tile_size, square columns of the grid) and, with more than one tile, kept in a
+// temporary file, so that memory follows the tile, not the map. The same points in the same
+// order whatever the tiles: a voxel lies in one tile, where its points are summed in keyframe
+// order as one grid over the whole map sums them.
+class AssembledMap {
+ public:
+  std::uint64_t size() const { return size_; }
+  int tiles() const { return tiles_; }
+  // Of the points; zero for an empty map.
+  const Eigen::Vector3d& lo() const { return lo_; }
+  const Eigen::Vector3d& hi() const { return hi_; }
+  float maxIntensity() const { return max_intensity_; }
+  // The points in blocks, in order, from the first each time.
+  void forEachBlock(const io::PointBlock& block) const;
+  // All of them in memory (for small maps and tests).
+  Cloud::Ptr cloud() const;
+
+ private:
+  friend AssembledMap assembleMap(const MappingResult&, const MapConfig&, int);
+  struct Run {
+    std::uint64_t offset = 0, voxels = 0;
+  };
+  std::vector<io::PointXYZI> points_;  // one tile: the points themselves
+  std::shared_ptr<SpillFile> file_;    // more: each tile's sorted voxels, a run of them
+  std::vector<Run> runs_;
+  std::uint64_t size_ = 0;
+  int tiles_ = 0;
+  Eigen::Vector3d lo_ = Eigen::Vector3d::Zero(), hi_ = Eigen::Vector3d::Zero();
+  float max_intensity_ = 0.0f;
+};
+
+// Tiles are assembled on up to `threads` threads at once (0: the cores).
+AssembledMap assembleMap(const MappingResult& result, const MapConfig& map, int threads = 1);
 
 // What writeMappingOutputs wrote, for the report.
 struct MapOutputs {
@@ -23,12 +63,12 @@ struct MapOutputs {
 // Writes OUT_DIR/{map.pcd|ply|las (map.format), poses_kitti.txt, trajectory_tum.txt, graph.g2o,
 // preview.png}, each completely or not at all. With `georef` (a georeferenced run) map.las is in
 // UTM (the origin's zone) with its CRS; `utm_trajectory` adds trajectory_utm.csv.
-MapOutputs writeMappingOutputs(const std::string& out_dir, const MappingResult& result, const Cloud& map,
+MapOutputs writeMappingOutputs(const std::string& out_dir, const MappingResult& result, const AssembledMap& map,
                                const MappingConfig& config, const io::Georeference* georef = nullptr,
                                bool utm_trajectory = false);
 
 // LAS intensities are 16-bit, normalised to the sensor's range (LAS 1.4, 2.6): the range is
-// judged from the largest value: 1 (reflectivity 0-1), 255 (8-bit) or 65535; beyond, the largest.
-double lasIntensityScale(const Cloud& map);
+// judged from the largest value, `top`: 1 (reflectivity 0-1), 255 (8-bit) or 65535; beyond, the largest.
+double lasIntensityScale(float top);
 
 }  // namespace barymap::frontend

@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -27,9 +28,20 @@ Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf);
 class VoxelAccumulator {
  public:
   explicit VoxelAccumulator(double leaf);
-  void add(const Cloud& cloud, const Eigen::Isometry3d& T = Eigen::Isometry3d::Identity());
+  // Voxel indices (floor of a coordinate over the leaf) in x and y, from `lo` up to, not
+  // including, `hi`: a tile of the grid.
+  struct Columns {
+    std::int64_t lo_x, lo_y, hi_x, hi_y;
+  };
+  // With `columns`, only the points whose voxel lies in them are added.
+  void add(const Cloud& cloud, const Eigen::Isometry3d& T = Eigen::Isometry3d::Identity(),
+           const Columns* columns = nullptr);
   size_t voxels() const { return used_; }
   Cloud::Ptr cloud() const;
+  // Every voxel's key and centroid, in the order of cloud(): ascending keys. Keys order the
+  // voxels of any grid with this leaf alike, so grids of disjoint tiles merge by key into the
+  // one grid of their union.
+  void forEachVoxel(const std::function<void(std::uint64_t key, const PointT& centroid)>& visit) const;
 
  private:
   struct Slot {

@@ -45,6 +45,7 @@ struct RunFacts {
   const io::Georeference* georef = nullptr;  // their ENU origin, when the map is georeferenced
   std::vector<std::string> gnss_skipped;     // unusable lines of the GNSS input
   size_t map_points = 0;
+  int map_tiles = 1;   // tiles the map was assembled in
   MapOutputs outputs;  // the files written (report.json aside)
   double total_seconds = 0.0;
   double peak_memory_mb = 0.0;
