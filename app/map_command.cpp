@@ -297,7 +297,8 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   out.commit("report.json");
 
   const frontend::MappingStatus status =
-      frontend::mappingStatus(result, config.registration.max_degraded_share, static_cast<int>(gnss_skipped.size()));
+      frontend::mappingStatus(result, config.registration.max_degraded_share, static_cast<int>(gnss_skipped.size()),
+                              config.registration.lost_window);
   const bool allow_degraded = args.has("--allow-degraded");
   for (const std::string& line : frontend::statusMessages(result, status, config, allow_degraded))
     std::fprintf(stderr, "%s\n", line.c_str());

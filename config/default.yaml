@@ -41,6 +41,9 @@ registration:
                         # decides that direction and the edge is weak along it
   max_degraded_share: 0.1         # more degraded or degenerate scans than this share: the run's
                                   # status is "degraded" and `barymap map` exits with 3
+  lost_window: 20                 # scans; so do most of this many consecutive ones unregistered,
+                                  # matched two places alike or jumping in speed, however long the
+                                  # run (a lost stretch); 0: off
   covariance_neighbors: 20        # neighbours for GICP covariances / normals
   ndt_resolution: 1     # metres, NDT cells
   ndt_step_size: 0.1    # metres, NDT line search step

@@ -229,7 +229,7 @@ def run_barymap(barymap, scans, kept, out, sets):
     est = read_kitti(os.path.join(out, "poses_kitti.txt"))
     # Loop attempts name scans of the (thinned) folder by index: back to the original numbering.
     loops = [(kept[a["query_scan"]], kept[a["candidate_scan"]]) for a in report["loops"]["attempts"] if a["accepted"]]
-    ranges = report.get("degraded_scan_ranges", [])
+    ranges = report.get("degraded_scan_ranges", []), report.get("lost_scan_ranges", [])
     return est, loops, wall, report["status"], proc.returncode, ranges
 
 
@@ -340,8 +340,10 @@ def main():
                           f"{fmt(m.get('ate 122-220'), '11.3f')} "
                           f"{m['loops_true']:>5}/{m['loops_false']:<3} {fmt(m.get('revisit'), '7d')} "
                           f"{status + ' (' + str(code) + ')':>14} {len(kept) / wall:8.2f}", flush=True)
-                    if ranges:
-                        print(f"{'':<22} degraded: {', '.join(ranges)}")
+                    if ranges[0]:
+                        print(f"{'':<22} degraded: {', '.join(ranges[0])}")
+                    if ranges[1]:
+                        print(f"{'':<22} lost: {', '.join(ranges[1])}")
                 if a.no_kiss:
                     continue
                 k = run_kiss(scans, kept, src)

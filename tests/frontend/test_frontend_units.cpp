@@ -85,6 +85,36 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   EXPECT_EQ(mappingStatus(r, 0.6, 2).skipped_inputs, 3);
 }
 
+// However long the run, a stretch where most of `lost_window` consecutive scans are undecided
+// (unregistered, ambiguous, a speed jump) makes it degraded, named from its first such scan to its
+// last; half of them, scans spread out, or a direction left open (the prior's) do not; skipped
+// scans are not counted in a window.
+TEST(Status, ALostStretchDegradesALongRun) {
+  MappingResult r;
+  r.scans.resize(1000);
+  for (int k = 100; k < 111; ++k) r.scans[k].step.degenerate = true;  // 11 of the 20 scans 100-119...
+  EXPECT_TRUE(mappingStatus(r, 0.1, 0, 20).lost.empty());             // ...with a direction open
+  for (int k = 100; k < 111; ++k) (k % 2 ? r.scans[k].step.ambiguous : r.scans[k].step.speed_jump) = true;
+  for (int k = 500; k < 1000; k += 25) r.scans[k].step.degraded = true;
+  MappingStatus s = mappingStatus(r, 0.1, 0, 20);
+  EXPECT_LT(s.degraded_share, 0.05);
+  EXPECT_EQ(s.lost, (std::vector<std::string>{"100-110"}));
+  EXPECT_TRUE(s.degraded);
+  EXPECT_FALSE(mappingStatus(r, 0.1, 0, 0).degraded);   // not judged
+  EXPECT_FALSE(mappingStatus(r, 0.1, 0, 22).degraded);  // 11 of 22: half, not most
+  r.scans[110].step = OdometryStep();                   // 10 of 20
+  EXPECT_TRUE(mappingStatus(r, 0.1, 0, 20).lost.empty());
+  // Skipped scans between weak ones leave the window's registered scans mostly weak.
+  for (int k = 111; k < 131; ++k) r.scans[k].skipped = true;
+  r.scans[131].step.degraded = r.scans[132].step.degraded = true;
+  s = mappingStatus(r, 0.1, 0, 20);
+  EXPECT_EQ(s.lost, (std::vector<std::string>{"100-132"}));
+  // Two lost stretches apart are named apart; the second ends at 725, weak and in a lost window.
+  for (int k = 700; k < 720; ++k) r.scans[k].step.degraded = true;
+  s = mappingStatus(r, 0.1, 0, 20);
+  EXPECT_EQ(s.lost, (std::vector<std::string>{"100-132", "700-725"}));
+}
+
 // A 10,000-scan run's report.html stays light: its curves are decimated to at most 4,000 points
 // (the page says so), every step is still counted, and the file is a few MB, not tens.
 TEST(ReportHtml, ALongRunIsDecimatedAndStaysSmall) {

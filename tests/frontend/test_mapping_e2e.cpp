@@ -521,34 +521,52 @@ TEST(MappingEndToEnd, SharedLivoxSequenceMatchesItsReference) {
 }
 
 // The shared Ouster car drive (FAST-LIO keyframes metres and seconds apart): every step is
-// tracked with the defaults (before the overlap followed the recent matches, the first step's
-// 0.35 inlier ratio failed a fixed 0.5 and 330 of 331 scans were degraded, exit 3). Scored on
-// the stretches where its reference is trustworthy (its SOURCES.md); about 15 of their steps
-// are disputed by the scans themselves (docs/benchmarks.md), hence the bound on the median.
+// registered with the defaults (before the overlap followed the recent matches, the first step's
+// 0.35 inlier ratio failed a fixed 0.5 and 330 of 331 scans were degraded). Scored on the
+// stretches where its reference is trustworthy (its SOURCES.md); about 15 of their steps are
+// disputed by the scans themselves (docs/benchmarks.md), hence the bound on the median. The
+// start, where the odometry stays near zero motion against the reference's 2-4 m a step, is
+// said to be lost (exit 3), and only there.
 TEST(MappingEndToEnd, SharedOusterDriveTracksEveryStep) {
   const std::string data = std::string(BARYMAP_SHARED_DIR) + "/data/lidar/mulran_riverside02_os1";
   if (!fs::exists(data + "/Scans")) GTEST_SKIP() << "shared Ouster drive not found at " << data;
   const fs::path out = fs::temp_directory_path() / "barymap_e2e_ouster";
   fs::remove_all(out);
-  ASSERT_EQ(run("map " + data + "/Scans -o " + out.string() + " --quiet", out.string() + ".log"), 0)
+  ASSERT_EQ(run("map " + data + "/Scans -o " + out.string() + " --quiet", out.string() + ".log"), 3)
       << slurp(out.string() + ".log");
   const auto est = barymap::io::readTrajectory((out / "poses_kitti.txt").string());
   const auto ref = barymap::io::readTrajectory(data + "/optimized_poses.txt");
   ASSERT_EQ(est.T_world_pose.size(), 331u);
-  std::vector<double> errors;
-  for (const auto& [lo, hi] : {std::pair{37, 65}, std::pair{92, 110}, std::pair{122, 220}})
+  const auto stepErrors = [&](int lo, int hi) {
+    std::vector<double> errors;
     for (int a = lo; a < hi; ++a) {
       const Eigen::Isometry3d d_ref = ref.T_world_pose[a].inverse() * ref.T_world_pose[a + 1];
       const Eigen::Isometry3d d_est = est.T_world_pose[a].inverse() * est.T_world_pose[a + 1];
       errors.push_back((d_ref.inverse() * d_est).translation().norm());
     }
+    std::sort(errors.begin(), errors.end());
+    return errors;
+  };
+  std::vector<double> errors;
+  for (const auto& [lo, hi] : {std::pair{37, 65}, std::pair{92, 110}, std::pair{122, 220}}) {
+    const std::vector<double> part = stepErrors(lo, hi);
+    errors.insert(errors.end(), part.begin(), part.end());
+  }
   ASSERT_EQ(errors.size(), 144u);
   std::sort(errors.begin(), errors.end());
   EXPECT_LE(errors[errors.size() / 2], 0.10);
   EXPECT_LE(std::count_if(errors.begin(), errors.end(), [](double e) { return e > 1.0; }), 30);
   const YAML::Node report = YAML::LoadFile((out / "report.json").string());
-  EXPECT_EQ(report["status"].as<std::string>(), "ok");
+  EXPECT_EQ(report["status"].as<std::string>(), "degraded");
   EXPECT_GE(report["keyframes"].as<int>(), 300);
+  ASSERT_GE(report["lost_scan_ranges"].size(), 1u);
+  for (const YAML::Node& range : report["lost_scan_ranges"]) {
+    const std::string text = range.as<std::string>();
+    const size_t dash = text.find('-');
+    EXPECT_LE(std::stoi(dash == std::string::npos ? text : text.substr(dash + 1)), 40) << "lost at " << text;
+  }
+  EXPECT_GT(stepErrors(1, 36)[17], 1.0);  // the lost start's steps are off by metres indeed
+  EXPECT_NE(slurp(out.string() + ".log").find("the track is lost at scans"), std::string::npos);
   fs::remove_all(out);
 }
 

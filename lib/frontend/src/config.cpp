@@ -106,6 +106,7 @@ const std::vector<std::pair<std::string, Field>> kFields = {
     {"registration.min_constraint", field(&MappingConfig::registration, &RegistrationConfig::min_constraint, 0, 1)},
     {"registration.max_degraded_share",
      field(&MappingConfig::registration, &RegistrationConfig::max_degraded_share, 0, 1)},
+    {"registration.lost_window", field(&MappingConfig::registration, &RegistrationConfig::lost_window, 0, 1000000)},
     {"registration.covariance_neighbors",
      field(&MappingConfig::registration, &RegistrationConfig::covariance_neighbors, 3, 1000)},
     {"registration.ndt_resolution",

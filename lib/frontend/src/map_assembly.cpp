@@ -84,8 +84,7 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
     return result.scans[static_cast<size_t>(result.keyframe_scans[k])].T_world;
   };
   const double leaf = config.voxel_size;
-  const std::int64_t side =
-      config.tile_size > 0 ? std::max<std::int64_t>(1, std::llround(config.tile_size / leaf)) : 0;
+  const std::int64_t side = config.tile_size > 0 ? std::max<std::int64_t>(1, std::llround(config.tile_size / leaf)) : 0;
 
   // Which tiles each keyframe reaches, by one pass over its points: tile -> keyframes, in order.
   std::map<std::pair<std::int64_t, std::int64_t>, std::vector<size_t>> tiles;
@@ -122,7 +121,7 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
     // Tile by tile, each grid's sorted voxels a run in a temporary file; the runs merge by key.
     map.file_ = std::make_shared<SpillFile>("map.tile_size");
     std::vector<std::pair<std::pair<std::int64_t, std::int64_t>, std::vector<size_t>>> order(tiles.begin(),
-                                                                                                tiles.end());
+                                                                                             tiles.end());
     tiles.clear();
     map.runs_.resize(order.size());
     std::vector<Extent> extents(order.size());

@@ -134,6 +134,7 @@ void addStatus(io::Json& j, const MappingResult& r, const MappingStatus& status)
   j["status"] = toString(status);
   j["degraded_share"] = status.degraded_share;
   j["degraded_scan_ranges"] = stringArray(status.ranges);
+  j["lost_scan_ranges"] = stringArray(status.lost);
   io::Json& causes = j["degraded_causes"];
   causes["no_start_registered"] = status.unregistered;
   causes["two_places_alike"] = status.ambiguous;
@@ -165,7 +166,51 @@ void addFacts(io::Json& j, const MappingResult& r, const MappingConfig& config, 
 
 }  // namespace
 
-MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share, int gnss_lines_skipped) {
+namespace {
+
+// A scan whose place the odometry could not decide: none registered, two alike, or a speed that
+// jumped and back. (A direction the geometry left open is the prior's, which is weaker, not lost.)
+bool undecided(const ScanRecord& s) { return !s.skipped && (s.step.degraded || s.step.ambiguous || s.step.speed_jump); }
+
+// Stretches where more than half of `window` consecutive registered scans are undecided: from
+// the first undecided scan of such a window to the last, overlapping ones joined.
+std::vector<std::string> lostRanges(const std::vector<ScanRecord>& scans, int window) {
+  std::vector<size_t> registered;
+  for (size_t k = 0; k < scans.size(); ++k)
+    if (!scans[k].skipped) registered.push_back(k);
+  std::vector<std::string> ranges;
+  if (window <= 0 || registered.size() < static_cast<size_t>(window)) return ranges;
+  const auto w = static_cast<size_t>(window);
+  int weak = 0;
+  long first = -1, last = -1;  // the lost stretch being built
+  const auto close = [&]() {
+    if (first < 0) return;
+    ranges.push_back(first == last ? std::to_string(first) : std::to_string(first) + "-" + std::to_string(last));
+    first = last = -1;
+  };
+  for (size_t i = 0; i < registered.size(); ++i) {
+    weak += undecided(scans[registered[i]]);
+    if (i >= w) weak -= undecided(scans[registered[i - w]]);
+    if (i + 1 < w || 2 * weak <= window) continue;
+    // This window is lost: its undecided scans extend the stretch, or start one.
+    long lo = -1, hi = -1;
+    for (size_t j = i + 1 - w; j <= i; ++j)
+      if (undecided(scans[registered[j]])) {
+        if (lo < 0) lo = static_cast<long>(registered[j]);
+        hi = static_cast<long>(registered[j]);
+      }
+    if (first >= 0 && lo > last) close();
+    if (first < 0) first = lo;
+    last = std::max(last, hi);
+  }
+  close();
+  return ranges;
+}
+
+}  // namespace
+
+MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share, int gnss_lines_skipped,
+                            int lost_window) {
   MappingStatus status;
   for (const ScanRecord& s : r.scans) {
     if (s.skipped) continue;
@@ -184,8 +229,9 @@ MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share, i
   status.skipped_inputs = r.skippedScans() + static_cast<int>(r.skipped_entries.size()) + gnss_lines_skipped;
   status.partial = status.skipped_inputs > 0;
   status.degraded_share = status.registered ? static_cast<double>(status.degraded_scans) / status.registered : 0.0;
-  status.degraded = status.degraded_share > max_degraded_share;
   status.ranges = weakRanges(r.scans);
+  status.lost = lostRanges(r.scans, lost_window);
+  status.degraded = status.degraded_share > max_degraded_share || !status.lost.empty();
   return status;
 }
 
@@ -195,7 +241,8 @@ const char* toString(const MappingStatus& status) {
 
 io::Json mappingReport(const MappingResult& r, const MappingConfig& config, const RunFacts& facts) {
   const MappingStatus status =
-      mappingStatus(r, config.registration.max_degraded_share, static_cast<int>(facts.gnss_skipped.size()));
+      mappingStatus(r, config.registration.max_degraded_share, static_cast<int>(facts.gnss_skipped.size()),
+                    config.registration.lost_window);
   io::Json j = io::Json::object();
   int degraded = 0;
   for (const ScanRecord& s : r.scans) degraded += s.step.degraded;
@@ -246,6 +293,15 @@ std::vector<std::string> statusMessages(const MappingResult& result, const Mappi
     lines.push_back(
         format("  no start registered %d, two places matched alike %d, speed jumped and back %d, a direction open %d",
                status.unregistered, status.ambiguous, status.speed_jumps, status.open_direction));
+  }
+  if (!status.lost.empty()) {
+    std::string lost;
+    for (size_t k = 0; k < status.lost.size() && k < 8; ++k) lost += (k ? ", " : "") + status.lost[k];
+    if (status.lost.size() > 8) lost += ", ...";
+    lines.push_back(
+        format("error: the track is lost at scans %s: most of %d consecutive scans there were not "
+               "registered, matched two places alike or jumped in speed (registration.lost_window)",
+               lost.c_str(), config.registration.lost_window));
   }
   if (!trusted(status)) {
     const std::string skipped = status.partial ? ", " + std::to_string(status.skipped_inputs) +

@@ -73,13 +73,19 @@ std::string statusSection(const MappingResult& r, const MappingStatus& status, c
   std::ostringstream h;
   const std::string word = toString(status);
   h << "<section id=\"status\" class=\"status " << word << "\"><h2>Status: " << word << "</h2><p>";
-  if (status.degraded)
+  if (status.degraded) {
     h << status.degraded_scans << " of " << status.registered << " registered scans ("
       << num(100 * status.degraded_share, 3) << " %, the limit is "
       << num(100 * config.registration.max_degraded_share, 3)
       << " %) were degraded or degenerate: their poses come from the motion prior along at least one direction, so "
          "the map is not to be trusted there.";
-  else if (status.partial)
+    if (!status.lost.empty()) {
+      h << " The track is lost at scans <span id=\"lost-ranges\">";
+      for (size_t k = 0; k < status.lost.size(); ++k) h << (k ? ", " : "") << status.lost[k];
+      h << "</span>: most of " << config.registration.lost_window
+        << " consecutive scans there were not registered, matched two places alike or jumped in speed.";
+    }
+  } else if (status.partial)
     h << status.skipped_inputs << " input(s) were skipped: the map is built, but not from everything given.";
   else
     h << "Every scan was registered; " << status.degraded_scans << " degenerate or degraded ("
@@ -312,7 +318,8 @@ const char* kSelfCheck =
 
 std::string mappingReportHtml(const MappingResult& result, const MappingConfig& config, const RunFacts& facts) {
   const MappingStatus status =
-      mappingStatus(result, config.registration.max_degraded_share, static_cast<int>(facts.gnss_skipped.size()));
+      mappingStatus(result, config.registration.max_degraded_share, static_cast<int>(facts.gnss_skipped.size()),
+                    config.registration.lost_window);
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>barymap report: " << escape(facts.input)
     << "</title>\n<style>body{font-family:sans-serif;margin:1.5em;max-width:900px;color:#222}"

@@ -59,6 +59,9 @@ struct RegistrationConfig {
   double max_degraded_share = 0.1;       // more degraded registrations than this fraction of the
                                          // scans (degenerate ones included) make the run's status
                                          // "degraded" (exit code 3)
+  int lost_window = 20;                  // scans: so do most of this many consecutive scans
+                                         // unregistered, ambiguous or jumping in speed, however
+                                         // long the run (a lost stretch is not diluted by the rest)
   int covariance_neighbors = 20;         // GICP
   double ndt_resolution = 1.0;           // NDT cell, metres
   double ndt_step_size = 0.1;            // NDT line search step, metres

@@ -30,9 +30,14 @@ struct MappingStatus {
   int registered = 0;      // scans that were read (the share's denominator)
   double degraded_share = 0.0;
   std::vector<std::string> ranges;
+  std::vector<std::string> lost;  // stretches where most of `lost_window` consecutive scans are
+                                  // undecided: unregistered, ambiguous or a speed jump
 };
-// `gnss_lines_skipped`: lines of the GNSS input that could not be used.
-MappingStatus mappingStatus(const MappingResult& result, double max_degraded_share, int gnss_lines_skipped = 0);
+// `gnss_lines_skipped`: lines of the GNSS input that could not be used. `lost_window`: a run with
+// more than half of that many consecutive registered scans undecided (unregistered, ambiguous, a
+// speed jump: not a direction left open, which the prior holds) is degraded too (0: not judged).
+MappingStatus mappingStatus(const MappingResult& result, double max_degraded_share, int gnss_lines_skipped = 0,
+                            int lost_window = 0);
 // "degraded", "partial" or "ok", in that order of precedence.
 const char* toString(const MappingStatus& status);
 // Whether the outputs can be used as they are: neither degraded nor partial.
