@@ -119,7 +119,7 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
     map.tiles_ = 1;
   } else {
     // Tile by tile, each grid's sorted voxels a run in a temporary file; the runs merge by key.
-    map.file_ = std::make_shared<SpillFile>("map.tile_size");
+    map.file_ = std::make_shared<SpillFile>("map.tile_size=0");
     std::vector<std::pair<std::pair<std::int64_t, std::int64_t>, std::vector<size_t>>> order(tiles.begin(),
                                                                                              tiles.end());
     tiles.clear();

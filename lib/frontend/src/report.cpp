@@ -164,10 +164,6 @@ void addFacts(io::Json& j, const MappingResult& r, const MappingConfig& config, 
   j["peak_memory_mb"] = facts.peak_memory_mb;
 }
 
-}  // namespace
-
-namespace {
-
 // A scan whose place the odometry could not decide: none registered, two alike, or a speed that
 // jumped and back. (A direction the geometry left open is the prior's, which is weaker, not lost.)
 bool undecided(const ScanRecord& s) { return !s.skipped && (s.step.degraded || s.step.ambiguous || s.step.speed_jump); }
@@ -181,7 +177,7 @@ std::vector<std::string> lostRanges(const std::vector<ScanRecord>& scans, int wi
   std::vector<std::string> ranges;
   if (window <= 0 || registered.size() < static_cast<size_t>(window)) return ranges;
   const auto w = static_cast<size_t>(window);
-  int weak = 0;
+  int in_window = 0;           // undecided scans among the last `window`
   long first = -1, last = -1;  // the lost stretch being built
   const auto close = [&]() {
     if (first < 0) return;
@@ -189,9 +185,9 @@ std::vector<std::string> lostRanges(const std::vector<ScanRecord>& scans, int wi
     first = last = -1;
   };
   for (size_t i = 0; i < registered.size(); ++i) {
-    weak += undecided(scans[registered[i]]);
-    if (i >= w) weak -= undecided(scans[registered[i - w]]);
-    if (i + 1 < w || 2 * weak <= window) continue;
+    in_window += undecided(scans[registered[i]]);
+    if (i >= w) in_window -= undecided(scans[registered[i - w]]);
+    if (i + 1 < w || 2 * in_window <= window) continue;
     // This window is lost: its undecided scans extend the stretch, or start one.
     long lo = -1, hi = -1;
     for (size_t j = i + 1 - w; j <= i; ++j)

@@ -19,8 +19,7 @@ SpillFile::SpillFile(std::string setting) : setting_(std::move(setting)) {
   fd_ = ::mkstemp(path.data());
   if (fd_ < 0)
     throw std::runtime_error("cannot create a temporary file in " + path.substr(0, path.rfind('/')) +
-                             " for the keyframe clouds (" + std::strerror(errno) + "): set TMPDIR, or " + setting_ +
-                             "=false");
+                             " for the keyframe clouds (" + std::strerror(errno) + "): set TMPDIR, or " + setting_);
   ::unlink(path.c_str());
 }
 
@@ -42,7 +41,7 @@ std::uint64_t SpillFile::append(const void* data, std::uint64_t bytes) {
     if (n <= 0) {
       if (n < 0 && errno == EINTR) continue;
       throw std::runtime_error(std::string("writing a keyframe cloud to the temporary file failed (") +
-                               std::strerror(errno) + "): free space, set TMPDIR, or " + setting_ + "=false");
+                               std::strerror(errno) + "): free space, set TMPDIR, or " + setting_);
     }
     done += static_cast<std::uint64_t>(n);
   }

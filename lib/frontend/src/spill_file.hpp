@@ -15,7 +15,8 @@ namespace barymap::frontend {
 // which are laid out as spilled clouds are).
 class SpillFile {
  public:
-  // `setting`: the configuration key that turns this spilling off, for the error messages.
+  // `setting`: the setting that turns this spilling off ("scale.spill_map_clouds=false"), for the
+  // error messages.
   explicit SpillFile(std::string setting);
   // `path` opened to be read only; std::runtime_error when it cannot be.
   static std::shared_ptr<SpillFile> existing(const std::string& path);
