@@ -11,6 +11,8 @@
 #include <fstream>
 #include <string>
 
+#include <unistd.h>
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -38,9 +40,16 @@ Eigen::Isometry3d pose(double k) {
   return T;
 }
 
+// A file of this test's own: CTest runs the tests of this file at once, in processes of their own.
+fs::path scratchFile(const std::string& what) {
+  return fs::temp_directory_path() /
+         ("barymap_fragment_" + what + "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
+          std::to_string(::getpid()) + ".bin");
+}
+
 template <class T>
 T roundTrip(const T& record) {
-  const fs::path path = fs::temp_directory_path() / "barymap_fragment_records.bin";
+  const fs::path path = scratchFile("records");
   {
     std::ofstream os(path, std::ios::binary);
     os.write(kMagic, 8);
@@ -202,7 +211,7 @@ TEST(FragmentRecords, EveryFieldOfAFixAndOfTheTrackHeaderComesBack) {
 
 // What a damaged but well-formed file can hold is refused with the file's name.
 TEST(FragmentRecords, AnUnknownDecisionOrAnImpossibleCountIsRefused) {
-  const fs::path path = fs::temp_directory_path() / "barymap_fragment_bad.bin";
+  const fs::path path = scratchFile("bad");
   {
     std::ofstream os(path, std::ios::binary);
     os.write(kMagic, 8);
@@ -218,7 +227,8 @@ TEST(FragmentRecords, AnUnknownDecisionOrAnImpossibleCountIsRefused) {
       r(back);
       ADD_FAILURE() << "an unknown decision was read";
     } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find("barymap_fragment_bad.bin: holds an unknown value (9)"), std::string::npos)
+      EXPECT_NE(std::string(e.what()).find(path.filename().string() + ": holds an unknown value (9)"),
+                std::string::npos)
           << e.what();
     }
   }

@@ -244,7 +244,7 @@ TEST(ScanReaders, KittiBinAndExtensions) {
   for (const auto& p : pts) put(s, p.x), put(s, p.y), put(s, p.z), put(s, p.intensity);
   expectSame(parseKittiBin(s, "k.bin"), pts);
   EXPECT_THROW(parseKittiBin(s + "x", "k.bin"), std::runtime_error);
-  const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers";
+  const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers_kitti";
   fs::create_directories(dir);
   std::ofstream(dir / "K.BIN", std::ios::binary) << s;
   expectSame(readScanFile((dir / "K.BIN").string()), pts);
