@@ -93,6 +93,22 @@ TEST_F(GraphIo, ToroEdgeWithoutInformationGetsIdentity) {
   EXPECT_NEAR(Eigen::AngleAxisd(g.graph.nodes()[1].T_world_node.linear()).angle(), 0.5, 1e-15);
 }
 
+// Fields apart by tabs and runs of spaces, lines ending in CR LF (a file from Windows), blank
+// lines and comments: the same graph.
+TEST_F(GraphIo, AnyWhiteSpaceSeparatesFields) {
+  const LoadedGraph g = readGraph(write("w.g2o",
+                                        "# a comment\r\n\r\nVERTEX_SE3:QUAT\t0  0 0 0 0 0 0 1\r\n"
+                                        "  VERTEX_SE3:QUAT 7 2.5\t0 0 0 0 0 1 \t\r\n"
+                                        "EDGE_SE3:QUAT 0\t7 2.5 0 0 0 0 0 1 4 0 0 0 0 0 4 0 0 0 0 4 0 0 0 "
+                                        "1 0 0 1 0 1\r\n"));
+  ASSERT_EQ(g.graph.numNodes(), 2);
+  ASSERT_EQ(g.graph.numEdges(), 1);
+  EXPECT_EQ(g.graph.nodes()[1].id, 7);
+  EXPECT_EQ(g.graph.nodes()[1].T_world_node.translation().x(), 2.5);
+  EXPECT_EQ(g.graph.edges()[0].information(0, 0), 4.0);
+  EXPECT_EQ(g.graph.edges()[0].information(5, 5), 1.0);
+}
+
 TEST_F(GraphIo, MalformedInputNamesFileAndLine) {
   EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0\n").find("bad.g2o:2:"), std::string::npos);
   EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 0\n").find("truncated"), std::string::npos);

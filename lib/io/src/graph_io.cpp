@@ -6,6 +6,7 @@
 
 #include "text_parse.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -204,10 +205,12 @@ LoadedGraph readGraph(const std::string& path) {
 
 void writeGraph(const std::string& path, const PoseGraph& graph, GraphFormat format) {
   writeFileAtomically(path, [&](std::ostream& os) {
+    // The shortest text that reads back as the same double.
     char buf[64];
     auto num = [&](double v) {
-      std::snprintf(buf, sizeof buf, " %.17g", v);
-      os << buf;
+      buf[0] = ' ';
+      const auto end = std::to_chars(buf + 1, buf + sizeof buf, v).ptr;
+      os.write(buf, end - buf);
     };
     for (const Node& n : graph.nodes()) {
       const Eigen::Vector3d t = n.T_world_node.translation();

@@ -16,10 +16,15 @@ std::runtime_error cannotOpen(const std::string& what, const std::string& path) 
 }
 
 std::vector<std::string> tokenize(const std::string& line) {
+  // Split at the C locale's white space, as `stream >> word` does, without a stream per line.
+  const auto space = [](char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\v' || c == '\f' || c == '\r'; };
   std::vector<std::string> tokens;
-  std::istringstream in(line);
-  std::string t;
-  while (in >> t) tokens.push_back(t);
+  for (size_t i = 0; i < line.size();) {
+    while (i < line.size() && space(line[i])) ++i;
+    const size_t start = i;
+    while (i < line.size() && !space(line[i])) ++i;
+    if (i > start) tokens.emplace_back(line, start, i - start);
+  }
   return tokens;
 }
 
