@@ -54,6 +54,37 @@ TEST(Geodesy, EnuMatchesAnIndependentImplementationAndRoundTrips) {
   EXPECT_TRUE(north);
 }
 
+// A map's points in UTM: the same numbers as toUtm() in the origin's zone and toGeodetic()'s
+// height, also for a point across the zone boundary; on the central meridian the easting is the
+// false easting, 500 km; south of the equator the hemisphere is the origin's.
+TEST(Geodesy, UtmProjectionIsToUtmInTheOriginsZone) {
+  const Georeference edge{22.3, 113.99, 15.0};  // zone 49 ends at 114 E
+  const UtmProjection utm(edge);
+  EXPECT_EQ(utm.zone(), 49);
+  EXPECT_TRUE(utm.north());
+  for (const Eigen::Vector3d enu : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(-350.5, 12.25, 3.0),
+                                    Eigen::Vector3d(20000.0, -4000.0, -12.0)}) {  // the last in zone 50
+    int zone;
+    bool north;
+    double e, n, lat, lon, alt;
+    edge.toUtm(enu, zone, north, e, n, 49);
+    edge.toGeodetic(enu, lat, lon, alt);
+    const Eigen::Vector3d p = utm(enu);
+    EXPECT_EQ(p.x(), e);
+    EXPECT_EQ(p.y(), n);
+    EXPECT_EQ(p.z(), alt);
+  }
+  // 20 km east in zone 49's grid (scale 1.0014 at 3 degrees from its meridian), not zone 50's.
+  const double east = utm(Eigen::Vector3d(20000.0, 0, 0)).x() - utm(Eigen::Vector3d::Zero()).x();
+  EXPECT_GT(east, 20000.0);
+  EXPECT_LT(east, 20060.0);
+  const UtmProjection meridian(Georeference{-33.9, 117.0, 0.0});
+  EXPECT_EQ(meridian.zone(), 50);
+  EXPECT_FALSE(meridian.north());
+  EXPECT_NEAR(meridian(Eigen::Vector3d::Zero()).x(), 500000.0, 1e-6);
+  EXPECT_NEAR(meridian(Eigen::Vector3d::Zero()).z(), 0.0, 1e-6);
+}
+
 TEST(GnssCsv, BadLinesAreSkippedWithTheirLineNumbers) {
   const auto dir = std::filesystem::temp_directory_path() / "barymap_gnss_csv";
   std::filesystem::create_directories(dir);

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 
 namespace barymap::frontend {
@@ -92,13 +93,11 @@ namespace {
 void writeMapLas(const std::string& path, const AssembledMap& map, const io::Georeference* georef, MapOutputs& out) {
   out.las_intensity_scale = lasIntensityScale(map.maxIntensity());
   io::LasOptions options;
-  int zone = 0;
-  bool north = true;
+  std::optional<io::UtmProjection> utm;
   if (georef) {
-    double e, n;
-    georef->toUtm(Eigen::Vector3d::Zero(), zone, north, e, n);
-    options.wkt = io::utmWkt(zone, north);
-    out.las_crs = "EPSG:" + std::to_string((north ? 32600 : 32700) + zone);
+    utm.emplace(*georef);
+    options.wkt = io::utmWkt(utm->zone(), utm->north());
+    out.las_crs = "EPSG:" + std::to_string((utm->north() ? 32600 : 32700) + utm->zone());
   } else {
     options.wkt = io::localWkt("barymap map frame (the first scan's)");
     out.las_crs = "local";
@@ -106,16 +105,7 @@ void writeMapLas(const std::string& path, const AssembledMap& map, const io::Geo
   const auto toLas = [&](const io::PointXYZI& p) {
     io::LasPoint q;
     const Eigen::Vector3d enu(p.x, p.y, p.z);
-    if (georef) {
-      int z;
-      bool nh;
-      double lat, lon, alt;
-      georef->toUtm(enu, z, nh, q.xyz.x(), q.xyz.y(), zone);
-      georef->toGeodetic(enu, lat, lon, alt);
-      q.xyz.z() = alt;  // ellipsoidal height, as the CRS says
-    } else {
-      q.xyz = enu;
-    }
+    q.xyz = utm ? (*utm)(enu) : enu;  // UTM with the ellipsoidal height, as the CRS says
     const double v = std::isfinite(p.intensity) ? p.intensity * out.las_intensity_scale : 0.0;
     q.intensity = static_cast<std::uint16_t>(std::clamp(std::lround(v), 0L, 65535L));
     return q;
@@ -145,22 +135,14 @@ void writeMapLas(const std::string& path, const AssembledMap& map, const io::Geo
 
 // One row per scan at its optimised pose, in the zone of the origin (as map.las).
 void writeTrajectoryUtm(const std::string& path, const MappingResult& result, const io::Georeference& georef) {
-  int zone = 0;
-  bool north = true;
-  double e0, n0;
-  georef.toUtm(Eigen::Vector3d::Zero(), zone, north, e0, n0);
+  const io::UtmProjection utm(georef);
   io::writeFileAtomically(path, [&](std::ostream& os) {
     os << "scan,time,zone,hemisphere,easting,northing,alt\n";
     char row[200];
     for (size_t k = 0; k < result.scans.size(); ++k) {
-      const Eigen::Vector3d enu = result.scans[k].T_world.translation();
-      int z;
-      bool nh;
-      double e, n, lat, lon, alt;
-      georef.toUtm(enu, z, nh, e, n, zone);
-      georef.toGeodetic(enu, lat, lon, alt);
-      std::snprintf(row, sizeof row, "%zu,%.6f,%d,%s,%.4f,%.4f,%.4f\n", k, result.scans[k].file.time, zone,
-                    north ? "N" : "S", e, n, alt);
+      const Eigen::Vector3d p = utm(result.scans[k].T_world.translation());
+      std::snprintf(row, sizeof row, "%zu,%.6f,%d,%s,%.4f,%.4f,%.4f\n", k, result.scans[k].file.time, utm.zone(),
+                    utm.north() ? "N" : "S", p.x(), p.y(), p.z());
       os << row;
     }
   });

@@ -122,6 +122,27 @@ void Georeference::toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, dou
                                  force_zone > 0 ? force_zone : GeographicLib::UTMUPS::STANDARD);
 }
 
+struct UtmProjection::Frame {
+  GeographicLib::LocalCartesian local;
+};
+
+UtmProjection::UtmProjection(const Georeference& georef)
+    : frame_(new Frame{GeographicLib::LocalCartesian(georef.lat0, georef.lon0, georef.alt0)}) {
+  double e, n;
+  georef.toUtm(Eigen::Vector3d::Zero(), zone_, north_, e, n);
+}
+
+UtmProjection::~UtmProjection() = default;
+
+Eigen::Vector3d UtmProjection::operator()(const Eigen::Vector3d& enu) const {
+  double lat, lon, alt, easting, northing, gamma, k;
+  int zone;
+  bool north;
+  frame_->local.Reverse(enu.x(), enu.y(), enu.z(), lat, lon, alt);
+  GeographicLib::UTMUPS::Forward(lat, lon, zone, north, easting, northing, gamma, k, zone_);
+  return {easting, northing, alt};
+}
+
 std::string geodeticProblem(double lat, double lon, double alt) {
   if (!(std::abs(lat) <= 90)) return "latitude " + std::to_string(lat) + " is outside [-90, 90] degrees";
   if (!(std::abs(lon) <= 180)) return "longitude " + std::to_string(lon) + " is outside [-180, 180] degrees";

@@ -4,6 +4,7 @@
 #include <barymap/backend/gnss.hpp>
 #include <barymap/backend/pose_graph.hpp>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,26 @@ struct Georeference {
   // (1-60) when given, so that a map across a zone boundary stays in one coordinate system.
   void toUtm(const Eigen::Vector3d& enu, int& zone, bool& north, double& easting, double& northing,
              int force_zone = 0) const;
+};
+
+// Many ENU points (a map) to UTM in one zone, the origin's: the same numbers as toUtm() with
+// that zone and toGeodetic()'s height, from one local frame for all of them.
+class UtmProjection {
+ public:
+  explicit UtmProjection(const Georeference& georef);
+  ~UtmProjection();
+  UtmProjection(const UtmProjection&) = delete;
+  UtmProjection& operator=(const UtmProjection&) = delete;
+  int zone() const { return zone_; }
+  bool north() const { return north_; }  // the origin's hemisphere
+  // Easting, northing and ellipsoidal height of `enu`.
+  Eigen::Vector3d operator()(const Eigen::Vector3d& enu) const;
+
+ private:
+  struct Frame;
+  std::unique_ptr<const Frame> frame_;
+  int zone_ = 0;
+  bool north_ = true;
 };
 
 // What is wrong with a geodetic position (latitude outside [-90, 90] degrees, longitude outside
