@@ -61,6 +61,9 @@ class Ros1Reader {
     return p;
   }
   std::size_t left() const { return b_.size() - pos_; }
+  std::uint32_t u32() { return get<std::uint32_t>(); }
+  float f32() { return get<float>(); }
+  std::uint8_t u8() { return get<std::uint8_t>(); }
 
  private:
   const std::vector<std::uint8_t>& b_;
@@ -86,18 +89,7 @@ void decodeLivox(const std::vector<std::uint8_t>& bytes, std::vector<io::PointXY
   r.take(8 + 4 + 1 + 3);
   const auto n = r.get<std::uint32_t>();
   if (n > r.left() / 19) throw std::runtime_error("the message holds fewer than its " + std::to_string(n) + " points");
-  points.clear();
-  points.reserve(n);
-  if (raw_time) raw_time->clear();
-  for (std::uint32_t k = 0; k < n; ++k) {
-    const auto offset_time = r.get<std::uint32_t>();
-    io::PointXYZI p;
-    p.x = r.get<float>(), p.y = r.get<float>(), p.z = r.get<float>();
-    p.intensity = r.get<std::uint8_t>();
-    r.take(2);  // tag, line
-    points.push_back(p);
-    if (raw_time) raw_time->push_back(offset_time);
-  }
+  io::readLivoxPoints(r, n, points, raw_time);
 }
 
 double stampSeconds(const ros::Time& t) { return static_cast<double>(t.sec) + 1e-9 * static_cast<double>(t.nsec); }

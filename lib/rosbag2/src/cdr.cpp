@@ -132,18 +132,7 @@ void decodeLivoxCustom(const std::uint8_t* data, std::size_t size, std::vector<i
   // A point is at least 4 + 12 + 3 bytes: a count beyond that is refused before any allocation.
   if (n > (size - r.offset()) / 19)
     throw std::runtime_error("the message holds fewer than its " + std::to_string(n) + " points");
-  points.clear();
-  points.reserve(n);
-  if (raw_time) raw_time->clear();
-  for (std::uint32_t k = 0; k < n; ++k) {
-    const std::uint32_t offset_time = r.u32();
-    io::PointXYZI p;
-    p.x = r.f32(), p.y = r.f32(), p.z = r.f32();
-    p.intensity = r.u8();  // reflectivity
-    r.u8(), r.u8();        // tag, line
-    points.push_back(p);
-    if (raw_time) raw_time->push_back(offset_time);
-  }
+  io::readLivoxPoints(r, n, points, raw_time);
 }
 
 io::NavSatFix decodeNavSatFix(const std::uint8_t* data, std::size_t size) {

@@ -35,6 +35,26 @@ int pointFieldSize(std::uint8_t datatype);
 void decodeCloud(const CloudLayout& layout, const std::uint8_t* data, std::size_t size, std::vector<PointXYZI>& points,
                  std::vector<double>* raw_time);
 
+// The points of a Livox CustomMsg (livox_ros_driver and livox_ros_driver2 alike), read with `r`
+// from just after their count `n`: offset_time (ns from the time base, into `raw_time` when given),
+// x y z float32, reflectivity (the intensity), tag and line (skipped). `r` is the container's
+// reader: r.u32(), r.f32(), r.u8(), each throwing at the end of the message.
+template <class Reader>
+void readLivoxPoints(Reader& r, std::uint32_t n, std::vector<PointXYZI>& points, std::vector<double>* raw_time) {
+  points.clear();
+  points.reserve(n);
+  if (raw_time) raw_time->clear();
+  for (std::uint32_t k = 0; k < n; ++k) {
+    const std::uint32_t offset_time = r.u32();
+    PointXYZI p;
+    p.x = r.f32(), p.y = r.f32(), p.z = r.f32();
+    p.intensity = r.u8();
+    r.u8(), r.u8();  // tag, line
+    points.push_back(p);
+    if (raw_time) raw_time->push_back(offset_time);
+  }
+}
+
 struct NavSatFix {
   double time = 0.0;  // header stamp, seconds
   int status = -1;    // NavSatStatus: -1 NO_FIX, 0 FIX, 1 SBAS, 2 GBAS
