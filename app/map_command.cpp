@@ -259,8 +259,10 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
               const std::string& out_dir, const Args& args, const Stopwatch& run_clock) {
   const bool quiet = args.has("--quiet");
   Stopwatch stage;
+  std::vector<std::pair<std::string, double>> peak_after{{"mapping", peakMemoryMb()}};
   const frontend::AssembledMap map = frontend::assembleMap(result, config.map, config.scale.workers);
   result.stage_seconds["map assembly"] += stage.lap();
+  peak_after.emplace_back("map assembly", peakMemoryMb());
   frontend::MapOutputs written = frontend::writeMappingOutputs(out.staging(), result, map, config,
                                                                result.gnss_used ? georef : nullptr, args.has("--utm"));
 #ifdef BARYMAP_WITH_MRPT
@@ -273,6 +275,7 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
     result.warnings.push_back("--utm: the map is not georeferenced (too few GNSS fixes matched): no UTM outputs");
   io::writeFileAtomically(out.staged("config_used.yaml"), [&](std::ostream& os) { os << frontend::toYaml(config); });
   result.stage_seconds["write outputs"] += stage.lap();
+  peak_after.emplace_back("write outputs", peakMemoryMb());
   const double total_seconds = run_clock.elapsed();
 
   if (result.gnss_used) io::writeGeoreference(out.staged("georef.yaml"), *georef);
@@ -286,6 +289,7 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   facts.outputs = written;
   facts.total_seconds = total_seconds;
   facts.peak_memory_mb = peakMemoryMb();
+  facts.peak_memory_mb_after = std::move(peak_after);
   if (config.map.report_html) {
     // Written before report.json, which comes last; it lists itself among the files.
     facts.outputs.files.push_back("report.html");
@@ -297,8 +301,7 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   out.commit("report.json");
 
   const frontend::MappingStatus status =
-      frontend::mappingStatus(result, config.registration.max_degraded_share, static_cast<int>(gnss_skipped.size()),
-                              config.registration.lost_window);
+      frontend::mappingStatus(result, config.registration, static_cast<int>(gnss_skipped.size()));
   const bool allow_degraded = args.has("--allow-degraded");
   for (const std::string& line : frontend::statusMessages(result, status, config, allow_degraded))
     std::fprintf(stderr, "%s\n", line.c_str());

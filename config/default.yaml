@@ -108,6 +108,8 @@ map:
   voxel_size: 0.1       # metres; voxel grid of the merged map
   tile_size: 200        # metres; the map is assembled in square tiles of this side, so memory
                         # follows the tile, not the map (the same points); 0: in one piece
+  tile_memory_mb: 256   # the most a tile's grid holds (one per worker); a tile that needs more,
+                        # a place revisited many times, is assembled again in quarters
   preview_size: 1024    # pixels; preview.png is square
   report_html: true     # also report.html: status, trajectory, per-scan plots, loops, timings
   format: pcd           # map files: pcd, ply, las, or several comma-separated ("pcd,las"); map.las

@@ -243,7 +243,7 @@ TEST_F(Robustness, AWriteThatFailsLeavesThePreviousCompleteSet) {
   EXPECT_EQ(slurp(path("out/poses_kitti.txt")), poses);
   // Spilled, the temporary file's write fails first: a clear error, and the set is still intact.
   EXPECT_EQ(limited("--set map.voxel_size=0.05"), 1) << slurp(path("full.log"));
-  EXPECT_NE(slurp(path("full.log")).find("writing a keyframe cloud to the temporary file failed"), std::string::npos)
+  EXPECT_NE(slurp(path("full.log")).find(" clouds to the temporary file failed"), std::string::npos)
       << slurp(path("full.log"));
   EXPECT_EQ(slurp(path("out/report.json")), report);
   for (const auto& e : fs::directory_iterator(path("out"))) {

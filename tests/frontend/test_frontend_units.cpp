@@ -51,6 +51,14 @@ TEST(Config, DefaultYamlEqualsTheBuiltInDefaults) {
   EXPECT_EQ(toYaml(loaded), toYaml(MappingConfig{}));
 }
 
+// The limits a status is judged by: the degraded share and, when given, the lost window.
+RegistrationConfig limits(double max_degraded_share, int lost_window = 0) {
+  RegistrationConfig c;
+  c.max_degraded_share = max_degraded_share;
+  c.lost_window = lost_window;
+  return c;
+}
+
 // The run's status counts degraded and degenerate scans over the registered ones (skipped scans
 // do not count, and do not break a range) and names them as ranges.
 TEST(Status, DegradedShareAndRangesByDefinition) {
@@ -62,7 +70,7 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   r.scans[9].step.degraded = true;
   r.scans[10].step.degenerate = r.scans[10].step.ambiguous = true;
   r.scans[11].step.degenerate = r.scans[11].step.speed_jump = true;
-  const MappingStatus s = mappingStatus(r, 0.3);
+  const MappingStatus s = mappingStatus(r, limits(0.3));
   EXPECT_EQ(s.degraded_scans, 6);
   EXPECT_EQ(s.unregistered, 3);    // 2, 4, 9
   EXPECT_EQ(s.ambiguous, 1);       // 10
@@ -71,18 +79,18 @@ TEST(Status, DegradedShareAndRangesByDefinition) {
   EXPECT_NEAR(s.degraded_share, 6.0 / 11.0, 1e-12);
   EXPECT_TRUE(s.degraded);
   EXPECT_EQ(s.ranges, (std::vector<std::string>{"2-5", "9-11"}));
-  EXPECT_FALSE(mappingStatus(r, 0.6).degraded);
+  EXPECT_FALSE(mappingStatus(r, limits(0.6)).degraded);
   // The skipped scan makes the run partial; degraded takes precedence in the one-word status.
   EXPECT_TRUE(s.partial);
   EXPECT_EQ(s.skipped_inputs, 1);
   EXPECT_STREQ(toString(s), "degraded");
-  EXPECT_STREQ(toString(mappingStatus(r, 0.6)), "partial");
+  EXPECT_STREQ(toString(mappingStatus(r, limits(0.6))), "partial");
   r.scans[3].skipped = false;
-  EXPECT_STREQ(toString(mappingStatus(r, 0.6)), "ok");
+  EXPECT_STREQ(toString(mappingStatus(r, limits(0.6))), "ok");
   r.skipped_entries.push_back({"000007.pcd", "a link that dangles"});
-  EXPECT_EQ(mappingStatus(r, 0.6).skipped_inputs, 1);
+  EXPECT_EQ(mappingStatus(r, limits(0.6)).skipped_inputs, 1);
   // Unusable GNSS lines are skipped input too.
-  EXPECT_EQ(mappingStatus(r, 0.6, 2).skipped_inputs, 3);
+  EXPECT_EQ(mappingStatus(r, limits(0.6), 2).skipped_inputs, 3);
 }
 
 // However long the run, a stretch where most of `lost_window` consecutive scans are undecided
@@ -93,25 +101,25 @@ TEST(Status, ALostStretchDegradesALongRun) {
   MappingResult r;
   r.scans.resize(1000);
   for (int k = 100; k < 111; ++k) r.scans[k].step.degenerate = true;  // 11 of the 20 scans 100-119...
-  EXPECT_TRUE(mappingStatus(r, 0.1, 0, 20).lost.empty());             // ...with a direction open
+  EXPECT_TRUE(mappingStatus(r, limits(0.1, 20)).lost.empty());        // ...with a direction open
   for (int k = 100; k < 111; ++k) (k % 2 ? r.scans[k].step.ambiguous : r.scans[k].step.speed_jump) = true;
   for (int k = 500; k < 1000; k += 25) r.scans[k].step.degraded = true;
-  MappingStatus s = mappingStatus(r, 0.1, 0, 20);
+  MappingStatus s = mappingStatus(r, limits(0.1, 20));
   EXPECT_LT(s.degraded_share, 0.05);
   EXPECT_EQ(s.lost, (std::vector<std::string>{"100-110"}));
   EXPECT_TRUE(s.degraded);
-  EXPECT_FALSE(mappingStatus(r, 0.1, 0, 0).degraded);   // not judged
-  EXPECT_FALSE(mappingStatus(r, 0.1, 0, 22).degraded);  // 11 of 22: half, not most
-  r.scans[110].step = OdometryStep();                   // 10 of 20
-  EXPECT_TRUE(mappingStatus(r, 0.1, 0, 20).lost.empty());
+  EXPECT_FALSE(mappingStatus(r, limits(0.1, 0)).degraded);   // not judged
+  EXPECT_FALSE(mappingStatus(r, limits(0.1, 22)).degraded);  // 11 of 22: half, not most
+  r.scans[110].step = OdometryStep();                        // 10 of 20
+  EXPECT_TRUE(mappingStatus(r, limits(0.1, 20)).lost.empty());
   // Skipped scans between weak ones leave the window's registered scans mostly weak.
   for (int k = 111; k < 131; ++k) r.scans[k].skipped = true;
   r.scans[131].step.degraded = r.scans[132].step.degraded = true;
-  s = mappingStatus(r, 0.1, 0, 20);
+  s = mappingStatus(r, limits(0.1, 20));
   EXPECT_EQ(s.lost, (std::vector<std::string>{"100-132"}));
   // Two lost stretches apart are named apart; the second ends at 725, weak and in a lost window.
   for (int k = 700; k < 720; ++k) r.scans[k].step.degraded = true;
-  s = mappingStatus(r, 0.1, 0, 20);
+  s = mappingStatus(r, limits(0.1, 20));
   EXPECT_EQ(s.lost, (std::vector<std::string>{"100-132", "700-725"}));
 }
 
@@ -362,7 +370,8 @@ TEST(Preprocess, VoxelAccumulatorEqualsOneGridOverTheUnion) {
 
 // The map assembled by tiles is the map of one grid: the same points in the same order, bit for
 // bit, whatever the tile (smaller than a keyframe, across the origin, spilled clouds or not,
-// one thread or two); its size, bounds and largest intensity are those of its points.
+// one thread or two, tiles split again for their memory); its size, bounds and largest
+// intensity are those of its points.
 TEST(MapAssembly, TilesGiveTheOneGridsPointsInItsOrder) {
   std::mt19937 rng(21);
   std::uniform_real_distribution<float> coord(-15.0f, 15.0f), value(0.0f, 90.0f);
@@ -393,12 +402,20 @@ TEST(MapAssembly, TilesGiveTheOneGridsPointsInItsOrder) {
   VoxelAccumulator union_grid(0.3);
   for (int k = 0; k < 24; ++k) union_grid.add(*r.keyframe_map_clouds[k], r.scans[k].T_world);
   ASSERT_EQ(union_grid.voxels(), expected->size());
-  for (double tile : {2.9, 7.0, 25.0, 1000.0})
+  // 1 MB holds a table of 16,384 voxel slots: at most 8,192 voxels a tile.
+  for (const auto& [tile, memory_mb] : std::vector<std::pair<double, double>>{
+           {2.9, 256}, {7.0, 256}, {25.0, 256}, {1000.0, 256}, {1000.0, 1}, {25.0, 1}})
     for (int threads : {1, 2}) {
       config.tile_size = tile;
+      config.tile_memory_mb = memory_mb;
       const AssembledMap tiled = assembleMap(r, config, threads);
       const Cloud::Ptr got = tiled.cloud();
-      if (tile < 100) EXPECT_GT(tiled.tiles(), 3) << tile;
+      if (tile < 100) {
+        EXPECT_GT(tiled.tiles(), 3) << tile;
+      }
+      if (memory_mb == 1) {
+        EXPECT_GE(tiled.tiles(), static_cast<int>(expected->size() / 8192) + 1) << tile;
+      }
       ASSERT_EQ(tiled.size(), expected->size()) << tile;
       ASSERT_EQ(got->size(), expected->size()) << tile;
       for (size_t i = 0; i < got->size(); ++i) {
@@ -416,6 +433,28 @@ TEST(MapAssembly, TilesGiveTheOneGridsPointsInItsOrder) {
       EXPECT_EQ(tiled.hi(), hi);
       EXPECT_EQ(tiled.maxIntensity(), top);
     }
+}
+
+// A voxel column whose points need more than map.tile_memory_mb cannot be split further: a
+// clear error, not a map with points missing.
+TEST(MapAssembly, AColumnBeyondTheTileMemoryIsAnError) {
+  MappingResult r;
+  Cloud::Ptr mast(new Cloud);
+  for (int i = 0; i < 12000; ++i) mast->push_back(PointT(0.05f, 0.05f, 0.1f * static_cast<float>(i) + 0.05f, 1.0f));
+  r.scans.push_back(ScanRecord{});
+  r.keyframe_scans.push_back(0);
+  r.keyframe_map_clouds.push_back(mast);
+  MapConfig config;
+  config.tile_size = 1;
+  config.tile_memory_mb = 1;
+  try {
+    assembleMap(r, config, 1);
+    ADD_FAILURE() << "12,000 voxels in one column fit in 1 MB";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("map.tile_memory_mb"), std::string::npos) << e.what();
+  }
+  config.tile_memory_mb = 4;
+  EXPECT_EQ(assembleMap(r, config, 1).size(), 12000u);
 }
 
 // Presets change only the keys they name, to valid values; an unknown one names the choices.

@@ -70,7 +70,18 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
   EXPECT_EQ(report["status"].as<std::string>(), "partial");
   EXPECT_EQ(report["skipped_files"][0]["file"].as<std::string>(), "000040.pcd");
   EXPECT_GE(report["loops"]["accepted"].as<int>(), 5);
-  EXPECT_GT(report["peak_memory_mb"].as<double>(), 0.0);
+  // The peak as each phase ended only rises, and the last phase's is the run's.
+  const double peak = report["peak_memory_mb"].as<double>();
+  EXPECT_GT(peak, 0.0);
+  double before = 0.0;
+  for (const char* phase : {"mapping", "map assembly", "write outputs"}) {
+    ASSERT_TRUE(report["peak_memory_mb_after"][phase]) << phase;
+    const double mb = report["peak_memory_mb_after"][phase].as<double>();
+    EXPECT_GE(mb, before) << phase;
+    before = mb;
+  }
+  EXPECT_LE(before, peak);
+  EXPECT_GT(before, 0.5 * peak);
   EXPECT_TRUE(report["stage_seconds"]["odometry registration"]);
   // graph.g2o is the graph that was solved: the odometry chain and the accepted loops, less any
   // loop the back end left out as an outlier.

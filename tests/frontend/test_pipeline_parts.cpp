@@ -440,7 +440,7 @@ TEST(Keyframe, SpilledRegistrationCloudReadsBackBitForBit) {
     points->push_back(p);
   }
   const RegistrationCloud original = prepareCloud(points, 10);
-  auto file = std::make_shared<SpillFile>("scale.spill_registration_clouds");
+  auto file = std::make_shared<SpillFile>("registration clouds", "scale.spill_registration_clouds=false");
   Keyframe first, kf;
   first.registration_cloud = prepareCloud(points, 5);  // another cloud before it in the file
   first.spillCloud(file);

@@ -160,6 +160,7 @@ const std::vector<std::pair<std::string, Field>> kFields = {
     {"gnss.lever_z", field(&MappingConfig::gnss, &GnssConfig::lever_z, -1e3, 1e3)},
     {"map.voxel_size", field(&MappingConfig::map, &MapConfig::voxel_size, 1e-3, 100)},
     {"map.tile_size", field(&MappingConfig::map, &MapConfig::tile_size, 0, 1e6)},
+    {"map.tile_memory_mb", field(&MappingConfig::map, &MapConfig::tile_memory_mb, 1, 1e6)},
     {"map.preview_size", field(&MappingConfig::map, &MapConfig::preview_size, 16, 4096)},
     {"map.report_html", field(&MappingConfig::map, &MapConfig::report_html)},
     {"map.format",

@@ -6,7 +6,7 @@
 namespace barymap::frontend {
 
 void KeyframeClouds::spill() {
-  if (!spill_) spill_ = std::make_shared<SpillFile>("scale.spill_map_clouds=false");
+  if (!spill_) spill_ = std::make_shared<SpillFile>("keyframe map clouds", "scale.spill_map_clouds=false");
 }
 
 void KeyframeClouds::push_back(const Cloud::Ptr& cloud) {

@@ -13,6 +13,8 @@
 #include <map>
 #include <mutex>
 #include <queue>
+#include <stdexcept>
+#include <string>
 #include <utility>
 
 namespace barymap::frontend {
@@ -34,10 +36,12 @@ std::int64_t floorDiv(std::int64_t a, std::int64_t b) { return a >= 0 ? a / b : 
 struct Footprint {
   bool any = false;
   std::int64_t lo_x = 0, lo_y = 0, hi_x = 0, hi_y = 0;
+  bool meets(const VoxelAccumulator::Columns& c) const {
+    return any && hi_x >= c.lo_x && lo_x < c.hi_x && hi_y >= c.lo_y && lo_y < c.hi_y;
+  }
 };
 
 Footprint footprint(const Cloud& cloud, const Eigen::Isometry3d& T, double leaf) {
-  // The same voxel indices as VoxelAccumulator::add computes.
   const double inv = 1.0 / leaf;
   Footprint f;
   f.lo_x = f.lo_y = std::numeric_limits<std::int64_t>::max();
@@ -45,13 +49,40 @@ Footprint footprint(const Cloud& cloud, const Eigen::Isometry3d& T, double leaf)
   for (const PointT& p : cloud) {
     const Eigen::Vector3d q = T * p.getVector3fMap().cast<double>();
     if (!q.allFinite()) continue;
-    const Eigen::Vector3d v = (q * inv).array().floor();
+    const Eigen::Vector3d v = VoxelAccumulator::voxelOf(q, inv);
     const auto x = static_cast<std::int64_t>(v.x()), y = static_cast<std::int64_t>(v.y());
     f.any = true;
     f.lo_x = std::min(f.lo_x, x), f.hi_x = std::max(f.hi_x, x);
     f.lo_y = std::min(f.lo_y, y), f.hi_y = std::max(f.hi_y, y);
   }
   return f;
+}
+
+// A tile: its voxel columns and the keyframes whose footprint meets them, in order.
+struct Tile {
+  VoxelAccumulator::Columns columns;
+  std::vector<size_t> keyframes;
+};
+
+// The four quarters of a tile (two halves for a tile one column wide), each with the keyframes
+// that reach it; none for a tile of one column.
+std::vector<Tile> quarters(const Tile& tile, const std::vector<Footprint>& footprints) {
+  const VoxelAccumulator::Columns& c = tile.columns;
+  const std::int64_t mid_x = c.lo_x + (c.hi_x - c.lo_x) / 2, mid_y = c.lo_y + (c.hi_y - c.lo_y) / 2;
+  std::vector<std::pair<std::int64_t, std::int64_t>> xs{{c.lo_x, mid_x}, {mid_x, c.hi_x}};
+  std::vector<std::pair<std::int64_t, std::int64_t>> ys{{c.lo_y, mid_y}, {mid_y, c.hi_y}};
+  if (mid_x == c.lo_x) xs = {{c.lo_x, c.hi_x}};
+  if (mid_y == c.lo_y) ys = {{c.lo_y, c.hi_y}};
+  std::vector<Tile> out;
+  if (xs.size() * ys.size() == 1) return out;
+  for (const auto& [lo_x, hi_x] : xs)
+    for (const auto& [lo_y, hi_y] : ys) {
+      Tile part{{lo_x, lo_y, hi_x, hi_y}, {}};
+      for (size_t k : tile.keyframes)
+        if (footprints[k].meets(part.columns)) part.keyframes.push_back(k);
+      if (!part.keyframes.empty()) out.push_back(std::move(part));
+    }
+  return out;
 }
 
 // What the writers need to know of the points before they read them.
@@ -87,9 +118,10 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
   const std::int64_t side = config.tile_size > 0 ? std::max<std::int64_t>(1, std::llround(config.tile_size / leaf)) : 0;
 
   // Which tiles each keyframe reaches, by one pass over its points: tile -> keyframes, in order.
+  std::vector<Footprint> footprints;
   std::map<std::pair<std::int64_t, std::int64_t>, std::vector<size_t>> tiles;
   if (side > 0) {
-    std::vector<Footprint> footprints(n);
+    footprints.resize(n);
     const size_t parts = static_cast<size_t>(std::max(1, threads));  // one cloud buffer each
     detail::parallelFor(parts, threads, [&](size_t part) {
       Cloud scratch;
@@ -106,7 +138,7 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
 
   AssembledMap map;
   Extent extent;
-  if (tiles.size() <= 1) {
+  if (side == 0) {
     // One grid over the whole map, held in memory.
     VoxelAccumulator grid(leaf);
     Cloud scratch;
@@ -119,33 +151,67 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
     map.tiles_ = 1;
   } else {
     // Tile by tile, each grid's sorted voxels a run in a temporary file; the runs merge by key.
-    map.file_ = std::make_shared<SpillFile>("map.tile_size=0");
-    std::vector<std::pair<std::pair<std::int64_t, std::int64_t>, std::vector<size_t>>> order(tiles.begin(),
-                                                                                             tiles.end());
+    // A tile whose grid outgrows map.tile_memory_mb is split in four and assembled again, so a
+    // worker's memory is bounded however often the map revisits a place. A map of one tile
+    // stays in memory.
+    std::vector<Tile> pending;
+    for (auto& [t, keyframes] : tiles)
+      pending.push_back(
+          {{t.first * side, t.second * side, (t.first + 1) * side, (t.second + 1) * side}, std::move(keyframes)});
     tiles.clear();
-    map.runs_.resize(order.size());
-    std::vector<Extent> extents(order.size());
+    const size_t max_bytes = static_cast<size_t>(config.tile_memory_mb * 1024.0 * 1024.0);
     std::mutex appending;
-    detail::parallelFor(order.size(), threads, [&](size_t t) {
-      const auto& [tile, keyframes] = order[t];
-      const VoxelAccumulator::Columns columns{tile.first * side, tile.second * side, (tile.first + 1) * side,
-                                              (tile.second + 1) * side};
-      std::vector<StoredVoxel> voxels;
-      {
-        VoxelAccumulator grid(leaf);
-        Cloud scratch;
-        for (size_t k : keyframes) grid.add(result.keyframe_map_clouds.read(k, scratch), pose(k), &columns);
-        voxels.reserve(grid.voxels());
-        grid.forEachVoxel([&](std::uint64_t key, const PointT& p) {
-          voxels.push_back({key, packed(p)});
-          extents[t].add(voxels.back().point);
-        });
+    std::vector<Extent> extents;
+    for (bool first = true; !pending.empty(); first = false) {
+      const bool in_memory = first && pending.size() == 1;
+      std::vector<std::vector<Tile>> splits(pending.size());
+      std::vector<AssembledMap::Run> runs(pending.size());
+      std::vector<Extent> parts(pending.size());
+      detail::parallelFor(pending.size(), threads, [&](size_t t) {
+        const Tile& tile = pending[t];
+        std::vector<StoredVoxel> voxels;
+        {
+          VoxelAccumulator grid(leaf, max_bytes);
+          Cloud scratch;
+          for (size_t k : tile.keyframes) {
+            grid.add(result.keyframe_map_clouds.read(k, scratch), pose(k), &tile.columns);
+            if (grid.full()) break;
+          }
+          if (grid.full()) {
+            splits[t] = quarters(tile, footprints);
+            if (splits[t].empty())
+              throw std::runtime_error("one voxel column of the map needs more than map.tile_memory_mb (" +
+                                       std::to_string(config.tile_memory_mb) + " MB): raise it");
+            return;
+          }
+          voxels.reserve(grid.voxels());
+          grid.forEachVoxel([&](std::uint64_t key, const PointT& p) {
+            voxels.push_back({key, packed(p)});
+            parts[t].add(voxels.back().point);
+          });
+        }
+        if (in_memory) {
+          map.points_.reserve(voxels.size());
+          for (const StoredVoxel& v : voxels) map.points_.push_back(v.point);
+          return;
+        }
+        const std::lock_guard<std::mutex> lock(appending);
+        if (!map.file_) map.file_ = std::make_shared<SpillFile>("map tiles", "map.tile_size=0");
+        runs[t] = {map.file_->append(voxels.data(), voxels.size() * sizeof(StoredVoxel)), voxels.size()};
+      });
+      std::vector<Tile> next;
+      for (size_t t = 0; t < pending.size(); ++t) {
+        if (!splits[t].empty()) {
+          for (Tile& p : splits[t]) next.push_back(std::move(p));
+          continue;
+        }
+        extents.push_back(parts[t]);
+        if (!in_memory) map.runs_.push_back(runs[t]);
       }
-      const std::lock_guard<std::mutex> lock(appending);
-      map.runs_[t] = {map.file_->append(voxels.data(), voxels.size() * sizeof(StoredVoxel)), voxels.size()};
-    });
+      pending.swap(next);
+    }
     for (const Extent& e : extents) extent.add(e);
-    map.tiles_ = static_cast<int>(order.size());
+    map.tiles_ = static_cast<int>(extents.size());
   }
   map.size_ = extent.points;
   if (extent.points) map.lo_ = extent.lo, map.hi_ = extent.hi;

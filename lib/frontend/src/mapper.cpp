@@ -184,7 +184,8 @@ Eigen::Isometry3d Mapper::settleLoopSearch() {
 void Mapper::spillBehindSubmap() {
   const size_t keep = static_cast<size_t>(c_.registration.submap_keyframes) + 1;
   if (!c_.scale.spill_registration_clouds || keyframes_.size() <= keep) return;
-  if (!registration_spill_) registration_spill_ = std::make_shared<SpillFile>("scale.spill_registration_clouds=false");
+  if (!registration_spill_)
+    registration_spill_ = std::make_shared<SpillFile>("registration clouds", "scale.spill_registration_clouds=false");
   for (; spilled_upto_ < keyframes_.size() - keep; ++spilled_upto_)
     keyframes_[spilled_upto_].spillCloud(registration_spill_);
 }

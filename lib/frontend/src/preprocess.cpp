@@ -66,7 +66,7 @@ Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf) {
   return out;
 }
 
-VoxelAccumulator::VoxelAccumulator(double leaf) : leaf_(leaf) {}
+VoxelAccumulator::VoxelAccumulator(double leaf, size_t max_bytes) : leaf_(leaf), max_bytes_(max_bytes) {}
 
 namespace {
 // Voxel indices packed 21 bits per axis around zero: +-2^20 voxels, +-105 km at 0.1 m; the
@@ -79,24 +79,30 @@ std::uint64_t voxelKey(const Eigen::Vector3d& v) {
 }
 }  // namespace
 
-VoxelAccumulator::Slot& VoxelAccumulator::slot(std::uint64_t key) {
+VoxelAccumulator::Slot* VoxelAccumulator::slot(std::uint64_t key) {
   if (2 * (used_ + 1) > slots_.size()) {  // at most half full
-    std::vector<Slot> old(std::max<size_t>(1024, 2 * slots_.size()));
+    const size_t size = std::max<size_t>(1024, 2 * slots_.size());
+    // While the table grows, the old and the new one are both held.
+    if (max_bytes_ && (size + slots_.size()) * sizeof(Slot) > max_bytes_) {
+      full_ = true;
+      return nullptr;
+    }
+    std::vector<Slot> old(size);
     old.swap(slots_);
     used_ = 0;
     for (const Slot& s : old)
-      if (s.key) slot(s.key) = s;
+      if (s.key) *slot(s.key) = s;
   }
   // splitmix64's finaliser: neighbouring voxels land in unrelated slots.
   std::uint64_t h = (key ^ (key >> 30)) * 0xbf58476d1ce4e5b9ULL;
   h = (h ^ (h >> 27)) * 0x94d049bb133111ebULL;
   const size_t mask = slots_.size() - 1;
   for (size_t i = (h ^ (h >> 31)) & mask;; i = (i + 1) & mask) {
-    if (slots_[i].key == key) return slots_[i];
+    if (slots_[i].key == key) return &slots_[i];
     if (slots_[i].key == 0) {
       ++used_;
       slots_[i].key = key;
-      return slots_[i];
+      return &slots_[i];
     }
   }
 }
@@ -104,16 +110,18 @@ VoxelAccumulator::Slot& VoxelAccumulator::slot(std::uint64_t key) {
 void VoxelAccumulator::add(const Cloud& cloud, const Eigen::Isometry3d& T, const Columns* columns) {
   const double inv = 1.0 / leaf_;
   for (const PointT& p : cloud) {
+    if (full_) return;
     const Eigen::Vector3d q = T * p.getVector3fMap().cast<double>();
     if (!q.allFinite()) continue;
-    const Eigen::Vector3d v = (q * inv).array().floor();
+    const Eigen::Vector3d v = voxelOf(q, inv);
     if ((v.array().abs() >= static_cast<double>(kAxisHalf)).any())
       throw std::runtime_error("a map point lies more than 2^20 voxels from the origin (map.voxel_size " +
                                std::to_string(leaf_) + " m): set a larger map.voxel_size");
     if (columns && (v.x() < columns->lo_x || v.x() >= columns->hi_x || v.y() < columns->lo_y || v.y() >= columns->hi_y))
       continue;
-    Slot& s = slot(voxelKey(v));
-    s.x += q.x(), s.y += q.y(), s.z += q.z(), s.intensity += p.intensity, ++s.count;
+    Slot* s = slot(voxelKey(v));
+    if (!s) return;
+    s->x += q.x(), s->y += q.y(), s->z += q.z(), s->intensity += p.intensity, ++s->count;
   }
 }
 

@@ -29,6 +29,19 @@ std::string format(const char* fmt, ...) {
   return buf;
 }
 
+// Scans a to b as "a-b", or "a".
+std::string rangeText(size_t a, size_t b) {
+  return a == b ? std::to_string(a) : std::to_string(a) + "-" + std::to_string(b);
+}
+
+// The first eight items joined by ", ", and "..." for more.
+std::string firstFew(const std::vector<std::string>& items) {
+  std::string text;
+  for (size_t k = 0; k < items.size() && k < 8; ++k) text += (k ? ", " : "") + items[k];
+  if (items.size() > 8) text += ", ...";
+  return text;
+}
+
 // Consecutive weak scans as "a-b" (or "a"), in input order; skipped scans inside a run of weak
 // ones do not end it.
 std::vector<std::string> weakRanges(const std::vector<ScanRecord>& scans) {
@@ -38,7 +51,7 @@ std::vector<std::string> weakRanges(const std::vector<ScanRecord>& scans) {
     size_t e = k;
     while (e + 1 < scans.size() && (scans[e + 1].weak() || scans[e + 1].skipped)) ++e;
     while (e > k && !scans[e].weak()) --e;
-    ranges.push_back(e == k ? std::to_string(k) : std::to_string(k) + "-" + std::to_string(e));
+    ranges.push_back(rangeText(k, e));
     k = e;
   }
   return ranges;
@@ -162,6 +175,11 @@ void addFacts(io::Json& j, const MappingResult& r, const MappingConfig& config, 
   j["total_seconds"] = facts.total_seconds;
   j["scans_per_second"] = r.scans.size() / std::max(facts.total_seconds, 1e-9);
   j["peak_memory_mb"] = facts.peak_memory_mb;
+  if (!facts.peak_memory_mb_after.empty()) {
+    io::Json& after = j["peak_memory_mb_after"];
+    after = io::Json::object();
+    for (const auto& [phase, mb] : facts.peak_memory_mb_after) after[phase] = mb;
+  }
 }
 
 // A scan whose place the odometry could not decide: none registered, two alike, or a speed that
@@ -181,7 +199,7 @@ std::vector<std::string> lostRanges(const std::vector<ScanRecord>& scans, int wi
   long first = -1, last = -1;  // the lost stretch being built
   const auto close = [&]() {
     if (first < 0) return;
-    ranges.push_back(first == last ? std::to_string(first) : std::to_string(first) + "-" + std::to_string(last));
+    ranges.push_back(rangeText(static_cast<size_t>(first), static_cast<size_t>(last)));
     first = last = -1;
   };
   for (size_t i = 0; i < registered.size(); ++i) {
@@ -205,8 +223,7 @@ std::vector<std::string> lostRanges(const std::vector<ScanRecord>& scans, int wi
 
 }  // namespace
 
-MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share, int gnss_lines_skipped,
-                            int lost_window) {
+MappingStatus mappingStatus(const MappingResult& r, const RegistrationConfig& limits, int gnss_lines_skipped) {
   MappingStatus status;
   for (const ScanRecord& s : r.scans) {
     if (s.skipped) continue;
@@ -226,8 +243,8 @@ MappingStatus mappingStatus(const MappingResult& r, double max_degraded_share, i
   status.partial = status.skipped_inputs > 0;
   status.degraded_share = status.registered ? static_cast<double>(status.degraded_scans) / status.registered : 0.0;
   status.ranges = weakRanges(r.scans);
-  status.lost = lostRanges(r.scans, lost_window);
-  status.degraded = status.degraded_share > max_degraded_share || !status.lost.empty();
+  status.lost = lostRanges(r.scans, limits.lost_window);
+  status.degraded = status.degraded_share > limits.max_degraded_share || !status.lost.empty();
   return status;
 }
 
@@ -236,9 +253,7 @@ const char* toString(const MappingStatus& status) {
 }
 
 io::Json mappingReport(const MappingResult& r, const MappingConfig& config, const RunFacts& facts) {
-  const MappingStatus status =
-      mappingStatus(r, config.registration.max_degraded_share, static_cast<int>(facts.gnss_skipped.size()),
-                    config.registration.lost_window);
+  const MappingStatus status = mappingStatus(r, config.registration, static_cast<int>(facts.gnss_skipped.size()));
   io::Json j = io::Json::object();
   int degraded = 0;
   for (const ScanRecord& s : r.scans) degraded += s.step.degraded;
@@ -278,26 +293,20 @@ std::vector<std::string> statusMessages(const MappingResult& result, const Mappi
   for (const ScanRecord& s : result.scans)
     if (s.skipped) lines.push_back("warning: skipped " + s.file.name + ": " + s.skip_reason);
   // The registration summary, always: a degraded run must not pass unnoticed.
-  std::string ranges;
-  for (size_t k = 0; k < status.ranges.size() && k < 8; ++k) ranges += (k ? ", " : "") + status.ranges[k];
-  if (status.ranges.size() > 8) ranges += ", ...";
   if (status.degraded_scans > 0) {
     lines.push_back(format("%s: %d of %d registered scans degraded or degenerate (%.1f%%, limit %.1f%%): scans %s",
                            status.degraded ? "error" : "warning", status.degraded_scans, status.registered,
                            100.0 * status.degraded_share, 100.0 * config.registration.max_degraded_share,
-                           ranges.c_str()));
+                           firstFew(status.ranges).c_str()));
     lines.push_back(
         format("  no start registered %d, two places matched alike %d, speed jumped and back %d, a direction open %d",
                status.unregistered, status.ambiguous, status.speed_jumps, status.open_direction));
   }
   if (!status.lost.empty()) {
-    std::string lost;
-    for (size_t k = 0; k < status.lost.size() && k < 8; ++k) lost += (k ? ", " : "") + status.lost[k];
-    if (status.lost.size() > 8) lost += ", ...";
     lines.push_back(
         format("error: the track is lost at scans %s: most of %d consecutive scans there were not "
                "registered, matched two places alike or jumped in speed (registration.lost_window)",
-               lost.c_str(), config.registration.lost_window));
+               firstFew(status.lost).c_str(), config.registration.lost_window));
   }
   if (!trusted(status)) {
     const std::string skipped = status.partial ? ", " + std::to_string(status.skipped_inputs) +

@@ -261,8 +261,12 @@ std::string runSection(const MappingResult& r, const MappingConfig& config, cons
   std::ostringstream h;
   h << "<section id=\"run\"><h2>The run</h2><p>Input: " << escape(facts.input) << "; " << r.scans.size() << " scans, "
     << r.keyframe_scans.size() << " keyframes, " << r.chunks << " chunk(s); " << facts.map_points << " map points; "
-    << num(facts.total_seconds, 4) << " s, peak memory " << num(facts.peak_memory_mb, 4)
-    << " MB; world frame: " << (r.gnss_used ? "ENU (georef.yaml)" : "the first scan's") << ".</p>";
+    << num(facts.total_seconds, 4) << " s, peak memory " << num(facts.peak_memory_mb, 4) << " MB";
+  const char* sep = " (by the end of ";
+  for (const auto& [phase, mb] : facts.peak_memory_mb_after)
+    h << sep << escape(phase) << ": " << num(mb, 4), sep = ", ";
+  if (!facts.peak_memory_mb_after.empty()) h << ")";
+  h << "; world frame: " << (r.gnss_used ? "ENU (georef.yaml)" : "the first scan's") << ".</p>";
   if (!r.chunk_spans.empty()) {
     h << "<table id=\"chunks\"><tr><th>scans</th><th>from</th><th>joined to the one before at scan</th></tr>";
     for (const auto& c : r.chunk_spans)
@@ -317,9 +321,7 @@ const char* kSelfCheck =
 }  // namespace
 
 std::string mappingReportHtml(const MappingResult& result, const MappingConfig& config, const RunFacts& facts) {
-  const MappingStatus status =
-      mappingStatus(result, config.registration.max_degraded_share, static_cast<int>(facts.gnss_skipped.size()),
-                    config.registration.lost_window);
+  const MappingStatus status = mappingStatus(result, config.registration, static_cast<int>(facts.gnss_skipped.size()));
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>barymap report: " << escape(facts.input)
     << "</title>\n<style>body{font-family:sans-serif;margin:1.5em;max-width:900px;color:#222}"

@@ -1,4 +1,4 @@
-// Front end: the temporary file keyframe clouds are spilled to (see spill_file.hpp).
+// Front end: the temporary file keyframe clouds and map tiles are spilled to (see spill_file.hpp).
 #include "spill_file.hpp"
 
 #include <fcntl.h>
@@ -13,13 +13,14 @@
 
 namespace barymap::frontend {
 
-SpillFile::SpillFile(std::string setting) : setting_(std::move(setting)) {
+SpillFile::SpillFile(std::string contents, std::string setting)
+    : contents_(std::move(contents)), setting_(std::move(setting)) {
   const char* dir = std::getenv("TMPDIR");
   std::string path = std::string(dir && *dir ? dir : "/tmp") + "/barymap_clouds_XXXXXX";
   fd_ = ::mkstemp(path.data());
   if (fd_ < 0)
-    throw std::runtime_error("cannot create a temporary file in " + path.substr(0, path.rfind('/')) +
-                             " for the keyframe clouds (" + std::strerror(errno) + "): set TMPDIR, or " + setting_);
+    throw std::runtime_error("cannot create a temporary file in " + path.substr(0, path.rfind('/')) + " for the " +
+                             contents_ + " (" + std::strerror(errno) + "): set TMPDIR, or " + setting_);
   ::unlink(path.c_str());
 }
 
@@ -40,8 +41,8 @@ std::uint64_t SpillFile::append(const void* data, std::uint64_t bytes) {
     const ssize_t n = ::pwrite(fd_, static_cast<const char*>(data) + done, bytes - done, static_cast<off_t>(at + done));
     if (n <= 0) {
       if (n < 0 && errno == EINTR) continue;
-      throw std::runtime_error(std::string("writing a keyframe cloud to the temporary file failed (") +
-                               std::strerror(errno) + "): free space, set TMPDIR, or " + setting_);
+      throw std::runtime_error("writing the " + contents_ + " to the temporary file failed (" + std::strerror(errno) +
+                               "): free space, set TMPDIR, or " + setting_);
     }
     done += static_cast<std::uint64_t>(n);
   }
@@ -55,7 +56,7 @@ void SpillFile::read(void* data, std::uint64_t bytes, std::uint64_t at) const {
     if (n <= 0) {
       if (n < 0 && errno == EINTR) continue;
       throw std::runtime_error(path_.empty()
-                                   ? std::string("cannot read a spilled keyframe cloud back")
+                                   ? "cannot read the " + contents_ + " back from the temporary file"
                                    : "cannot read a keyframe cloud from " + path_ + " (changed since the start?)");
     }
     done += static_cast<std::uint64_t>(n);

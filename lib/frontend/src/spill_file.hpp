@@ -1,5 +1,6 @@
-// Front end (internal): an unlinked temporary file that keyframe clouds wait in (map clouds,
-// keyframe_clouds.hpp; registration clouds, keyframe_graph.hpp), so that nothing is left behind.
+// Front end (internal): an unlinked temporary file that keyframe clouds (map clouds,
+// keyframe_clouds.hpp; registration clouds, keyframe_graph.hpp) and the map's tiles
+// (map_export.hpp) wait in, so that nothing is left behind.
 #pragma once
 
 #include <barymap/frontend/scan_source.hpp>
@@ -15,9 +16,9 @@ namespace barymap::frontend {
 // which are laid out as spilled clouds are).
 class SpillFile {
  public:
-  // `setting`: the setting that turns this spilling off ("scale.spill_map_clouds=false"), for the
-  // error messages.
-  explicit SpillFile(std::string setting);
+  // For the error messages: `contents`, what waits in the file ("keyframe clouds"), and
+  // `setting`, the setting that turns this spilling off ("scale.spill_map_clouds=false").
+  SpillFile(std::string contents, std::string setting);
   // `path` opened to be read only; std::runtime_error when it cannot be.
   static std::shared_ptr<SpillFile> existing(const std::string& path);
   ~SpillFile();
@@ -34,8 +35,12 @@ class SpillFile {
   std::uint64_t appendPoints(const Cloud& cloud);
   void readPoints(Cloud& cloud, std::uint64_t points, std::uint64_t at) const;
 
+  // The file read in place (existing()); empty for a temporary one.
+  const std::string& path() const { return path_; }
+
  private:
   SpillFile() = default;
+  std::string contents_ = "keyframe clouds";
   std::string setting_;
   int fd_ = -1;
   std::uint64_t end_ = 0;

@@ -142,12 +142,14 @@ MapFormats parseMapFormats(const std::string& text);
 std::string toString(const MapFormats& formats);
 
 struct MapConfig {
-  double voxel_size = 0.1;  // voxel grid of the merged map, metres
-  double tile_size = 200;   // metres: the map is assembled in square tiles of this side, one or
-                            // two at a time (scale.workers), so memory follows the tile; 0: the
-                            // whole map in one grid
-  int preview_size = 1024;  // preview.png width and height, pixels
-  bool report_html = true;  // also report.html: the report for a person, self-contained
+  double voxel_size = 0.1;      // voxel grid of the merged map, metres
+  double tile_size = 200;       // metres: the map is assembled in square tiles of this side, one or
+                                // two at a time (scale.workers), so memory follows the tile; 0: the
+                                // whole map in one grid
+  double tile_memory_mb = 256;  // the most a tile's grid holds; a tile that needs more is
+                                // assembled again in quarters (with tile_size > 0)
+  int preview_size = 1024;      // preview.png width and height, pixels
+  bool report_html = true;      // also report.html: the report for a person, self-contained
   MapFormats format;
 };
 

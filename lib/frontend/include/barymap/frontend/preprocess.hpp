@@ -27,7 +27,11 @@ Cloud::Ptr voxelDownsample(const Cloud& cloud, double leaf);
 // leaf, as PCL's do; the result is ordered by voxel (z, then y, then x).
 class VoxelAccumulator {
  public:
-  explicit VoxelAccumulator(double leaf);
+  // With `max_bytes`, the grid holds at most that much: a point that would need more is not
+  // added and full() is true from then on (the caller splits the work).
+  explicit VoxelAccumulator(double leaf, size_t max_bytes = 0);
+  // The voxel of point `q` as indices (floor of each coordinate times `inv_leaf`, 1 / leaf).
+  static Eigen::Vector3d voxelOf(const Eigen::Vector3d& q, double inv_leaf) { return (q * inv_leaf).array().floor(); }
   // Voxel indices (floor of a coordinate over the leaf) in x and y, from `lo` up to, not
   // including, `hi`: a tile of the grid.
   struct Columns {
@@ -37,6 +41,7 @@ class VoxelAccumulator {
   void add(const Cloud& cloud, const Eigen::Isometry3d& T = Eigen::Isometry3d::Identity(),
            const Columns* columns = nullptr);
   size_t voxels() const { return used_; }
+  bool full() const { return full_; }
   Cloud::Ptr cloud() const;
   // Every voxel's key and centroid, in the order of cloud(): ascending keys. Keys order the
   // voxels of any grid with this leaf alike, so grids of disjoint tiles merge by key into the
@@ -50,10 +55,12 @@ class VoxelAccumulator {
     std::uint32_t count = 0;
     double x = 0, y = 0, z = 0;
   };
-  Slot& slot(std::uint64_t key);  // open addressing, linear probing
+  Slot* slot(std::uint64_t key);  // open addressing, linear probing; null when full
   double leaf_;
+  size_t max_bytes_;
   std::vector<Slot> slots_;
   size_t used_ = 0;
+  bool full_ = false;
 };
 // PCL statistical outlier removal.
 Cloud::Ptr removeOutliers(const Cloud& cloud, int neighbors, double stddev);

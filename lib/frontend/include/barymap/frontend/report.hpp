@@ -9,6 +9,7 @@
 #include <barymap/io/json.hpp>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace barymap::frontend {
@@ -33,11 +34,11 @@ struct MappingStatus {
   std::vector<std::string> lost;  // stretches where most of `lost_window` consecutive scans are
                                   // undecided: unregistered, ambiguous or a speed jump
 };
-// `gnss_lines_skipped`: lines of the GNSS input that could not be used. `lost_window`: a run with
-// more than half of that many consecutive registered scans undecided (unregistered, ambiguous, a
-// speed jump: not a direction left open, which the prior holds) is degraded too (0: not judged).
-MappingStatus mappingStatus(const MappingResult& result, double max_degraded_share, int gnss_lines_skipped = 0,
-                            int lost_window = 0);
+// `limits`: registration.max_degraded_share, and registration.lost_window: a run with more than
+// half of that many consecutive registered scans undecided (unregistered, ambiguous, a speed
+// jump: not a direction left open, which the prior holds) is degraded too (0: not judged).
+// `gnss_lines_skipped`: lines of the GNSS input that could not be used.
+MappingStatus mappingStatus(const MappingResult& result, const RegistrationConfig& limits, int gnss_lines_skipped = 0);
 // "degraded", "partial" or "ok", in that order of precedence.
 const char* toString(const MappingStatus& status);
 // Whether the outputs can be used as they are: neither degraded nor partial.
@@ -54,6 +55,9 @@ struct RunFacts {
   MapOutputs outputs;  // the files written (report.json aside)
   double total_seconds = 0.0;
   double peak_memory_mb = 0.0;
+  // The process's peak memory as it stood when each phase ended ("mapping", "map assembly",
+  // "write outputs"): the phase where it last rose holds the peak.
+  std::vector<std::pair<std::string, double>> peak_memory_mb_after;
 };
 
 // The report of a run: its status, scans, skipped files (with the reason), keyframes,
