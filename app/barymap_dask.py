@@ -6,13 +6,16 @@ The sequence is cut as `barymap map --set scale.chunk_scans=N` cuts it (`barymap
 --fragments (a path every worker and this process see); `barymap merge` then runs here. The
 result is the chunked `barymap map` run's. A chunk whose task fails is retried (--retries) and one
 whose worker is lost is run again by the scheduler; a fragment appears only once complete, and
-each chunk's fragment is merged exactly once.
+each chunk's fragment is merged exactly once. The merge runs here and hands its loop
+candidates' verification out as tasks too (`barymap merge --verify-dir`, `barymap verify`), one
+per worker and round, with the same decisions as a merge that verifies them itself.
 
     barymap-dask SCANS -o OUT --chunk-scans 200                       # a local cluster
     barymap-dask SCANS -o OUT --chunk-scans 200 --scheduler tcp://HOST:8786
 """
 import argparse
 import ctypes
+import glob
 import os
 import shutil
 import signal
@@ -38,6 +41,50 @@ def run_chunk(barymap, scans, scan_range, fragment, options):
     if proc.returncode != 0:
         raise RuntimeError(f"barymap map-chunk --range {scan_range} exited {proc.returncode}: {proc.stderr.strip()}")
     return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run_verify(barymap, round_file, part):
+    """One part of a round of the merge's loop verification on a worker: `barymap verify`."""
+    with open(f"{round_file[:-len('.jobs')]}.part-{part}.worker", "w") as f:
+        f.write(f"{socket.gethostname()} {os.getpid()}\n")
+    proc = subprocess.run([barymap, "verify", round_file, "--part", str(part)], capture_output=True, text=True,
+                          preexec_fn=_die_with_parent)
+    if proc.returncode != 0:
+        raise RuntimeError(f"barymap verify {round_file} --part {part} exited {proc.returncode}: {proc.stderr.strip()}")
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def merge_verifying(client, barymap, merge, verify_dir, parts, retries):
+    """`merge` (a command) run here, each round of its loop verification handed out as `parts`
+    tasks; returns its exit code. A task that fails after its retries stops the merge."""
+    shutil.rmtree(verify_dir, ignore_errors=True)  # rounds left by an earlier run are not this one's
+    os.makedirs(verify_dir)
+    proc = subprocess.Popen([*merge, "--verify-dir", verify_dir, "--verify-parts", str(parts)])
+    submitted, futures = set(), []
+    try:
+        while proc.poll() is None:
+            for round_file in sorted(glob.glob(os.path.join(verify_dir, "round-*.jobs"))):
+                if round_file in submitted:
+                    continue
+                submitted.add(round_file)
+                name = os.path.basename(round_file)[: -len(".jobs")]
+                futures += [client.submit(run_verify, barymap, round_file, i, key=f"barymap-verify-{name}-{i}",
+                                          pure=False, retries=retries) for i in range(parts)]
+            for f in futures:
+                if f.status == "error":
+                    print(f"barymap-dask: a verification failed: {f.exception()}", file=sys.stderr)
+                    proc.kill()
+                    proc.wait()
+                    return 1
+            futures = [f for f in futures if f.status != "finished"]
+            time.sleep(0.05)
+        print(f"barymap-dask: the merge verified {len(submitted)} rounds of loop candidates on the cluster",
+              file=sys.stderr)
+        return proc.returncode
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def plan(barymap, scans, options):
@@ -115,16 +162,17 @@ def main(argv=None):
                 print(f"barymap-dask: chunk {r} failed: {e}", file=sys.stderr)
         if failed:
             sys.exit(f"barymap-dask: {len(failed)} chunks failed ({', '.join(failed)}); nothing merged")
+        merge = [barymap, "merge", *[folder[r] for r in ranges], "-o", a.output]
+        if a.gnss:
+            merge += ["--gnss", a.gnss]
+        if a.allow_degraded:
+            merge += ["--allow-degraded"]
+        parts = max(1, len(client.scheduler_info().get("workers", {})))
+        return merge_verifying(client, barymap, merge, os.path.join(fragments, "verify"), parts, a.retries)
     finally:
         client.close()
         if cluster:
             cluster.close()
-    merge = [barymap, "merge", *[folder[r] for r in ranges], "-o", a.output]
-    if a.gnss:
-        merge += ["--gnss", a.gnss]
-    if a.allow_degraded:
-        merge += ["--allow-degraded"]
-    return subprocess.run(merge).returncode
 
 
 if __name__ == "__main__":

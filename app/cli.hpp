@@ -164,6 +164,7 @@ int runSimulateGraph(int argc, char** argv);
 int runMap(int argc, char** argv);
 int runMapChunk(int argc, char** argv);
 int runMerge(int argc, char** argv);
+int runVerify(int argc, char** argv);
 int runSimulate(int argc, char** argv);
 
 }  // namespace barymap::app

@@ -5,6 +5,7 @@
 #include <barymap/backend/cores.hpp>
 #include <barymap/backend/timing.hpp>
 #include <barymap/frontend/fragment.hpp>
+#include <barymap/frontend/loop_tasks.hpp>
 #include <barymap/frontend/report.hpp>
 #include <barymap/io/atomic_file.hpp>
 #include <barymap/io/gnss_io.hpp>
@@ -405,7 +406,24 @@ const char* kMergeHelp =
     "                      roll about z, y, x); repeat for each drive after the first\n"
     "  --utm               with --gnss, also trajectory_utm.csv\n"
     "  --allow-degraded    exit 0 even when the map is degraded or partial\n"
-    "  --quiet             no summary on stdout\n";
+    "  --quiet             no summary on stdout\n"
+    "  --verify-dir DIR    hand the loop candidates' verification out: each round of the search\n"
+    "                      is written to DIR/round-NNNN.jobs (DIR seen by every machine, as the\n"
+    "                      fragments are) and waited for, part by part, from `barymap verify`\n"
+    "                      (barymap-dask runs them as tasks); the same decisions as here\n"
+    "  --verify-parts P    parts per round (default 1)\n"
+    "  --verify-timeout S  seconds a round waits for its parts before the merge fails (3600)\n";
+
+const char* kVerifyHelp =
+    "usage: barymap verify DIR/round-NNNN.jobs --part I\n"
+    "\n"
+    "Verifies part I of a round of a merge's loop candidates (merge --verify-dir: the jobs I,\n"
+    "I + P, ... of its P parts) by registration, reading the keyframe clouds from the fragments,\n"
+    "and writes DIR/round-NNNN.part-I.verdicts, whole or not at all. barymap-dask runs it.\n"
+    "\n"
+    "options:\n"
+    "  --part I            the part (0 to P - 1)\n"
+    "  --threads N         threads at most (default: the cores)\n";
 
 int parseScanIndex(const std::string& text, int n, const std::string& what) {
   if (text == "end") return n;
@@ -497,10 +515,26 @@ int runMapChunk(int argc, char** argv) {
   });
 }
 
+int runVerify(int argc, char** argv) {
+  return runCommand("verify", kVerifyHelp, argc, argv, [&]() -> int {
+    Args args(argc, argv, 2, {"--part", "--threads"}, {"--help", "-h"});
+    if (args.positionals.size() != 1) throw UsageError("expected one round file (DIR/round-NNNN.jobs)");
+    if (!args.has("--part")) throw UsageError("--part is required");
+    const int threads = static_cast<int>(args.getInt("--threads", 0, 0, 1024));
+    if (threads > 0) setMaxThreads(threads);
+    const std::string& path = args.positionals.front();
+    const frontend::VerificationRound round = frontend::readVerificationRound(path);
+    const int part = static_cast<int>(args.getInt("--part", 0, 0, round.parts - 1));
+    frontend::verifyRoundPart(round, path, part, backend::maxThreads());
+    return 0;
+  });
+}
+
 int runMerge(int argc, char** argv) {
   return runCommand("merge", kMergeHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
-    Args args(argc, argv, 2, {"-o", "--output", "--gnss", "--transform"},
+    Args args(argc, argv, 2,
+              {"-o", "--output", "--gnss", "--transform", "--verify-dir", "--verify-parts", "--verify-timeout"},
               {"--quiet", "--allow-degraded", "--utm", "--help", "-h"});
     if (args.positionals.empty()) throw UsageError("expected the fragment folders to merge");
     const std::string out_dir = args.has("-o") ? args.get("-o") : args.get("--output");
@@ -514,6 +548,11 @@ int runMerge(int argc, char** argv) {
       if (!inputs.transforms.insert(parseTransform(t)).second) throw UsageError("--transform given twice: '" + t + "'");
     io::OutputFolder out(out_dir, kMapOutputs);
     frontend::MappingConfig config;
+    if (args.has("--verify-dir")) {
+      const int parts = static_cast<int>(args.getInt("--verify-parts", 1, 1, 100000));
+      const double timeout = args.getDouble("--verify-timeout", 3600, 1, 1e7);
+      inputs.verifier = frontend::filesVerifier(config, args.get("--verify-dir"), parts, timeout);
+    }
     frontend::MappingResult result;
     try {
       result = frontend::mergeFragments(args.positionals, config, inputs);

@@ -1,4 +1,4 @@
-// App: `barymap-mapping`, the mapping commands of `barymap` (map, map-chunk, merge), which
+// App: `barymap-mapping`, the mapping commands of `barymap` (map, map-chunk, merge, verify), which
 // `barymap` hands them to: the one executable that loads the front end (PCL, MRPT, ROS).
 #include "cli.hpp"
 
@@ -10,6 +10,7 @@ int main(int argc, char** argv) {
   if (command == "map") return barymap::app::runMap(argc, argv);
   if (command == "map-chunk") return barymap::app::runMapChunk(argc, argv);
   if (command == "merge") return barymap::app::runMerge(argc, argv);
-  std::cerr << "barymap-mapping: runs barymap's map, map-chunk and merge (`barymap --help`)\n";
+  if (command == "verify") return barymap::app::runVerify(argc, argv);
+  std::cerr << "barymap-mapping: runs barymap's map, map-chunk, merge and verify (`barymap --help`)\n";
   return 2;
 }

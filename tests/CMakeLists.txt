@@ -85,16 +85,16 @@ target_link_libraries(test_multi_drive PRIVATE barymap_frontend barymap_sim yaml
 target_compile_definitions(test_multi_drive PRIVATE BARYMAP_EXE="$<TARGET_FILE:barymap>")
 add_dependencies(test_multi_drive barymap)
 
-# The Dask runner against a real scheduler and two workers (Debian's python3-distributed is for
+# The Dask runner against a real scheduler and three workers (Debian's python3-distributed is for
 # Debian's interpreter; skipped, exit 77, where Dask is missing).
 find_program(BARYMAP_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT BARYMAP_SYSTEM_PYTHON3)
   find_program(BARYMAP_SYSTEM_PYTHON3 python3 REQUIRED)
 endif()
-add_test(NAME DaskRunner.WorkerKilledMidChunkGivesTheLocalChunkedRun
+add_test(NAME DaskRunner.WorkersKilledMidChunkAndMidVerificationGiveTheLocalRun
          COMMAND ${BARYMAP_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/dask/test_dask_runner.py
                  $<TARGET_FILE:barymap> ${PROJECT_SOURCE_DIR}/app/barymap_dask.py)
-set_tests_properties(DaskRunner.WorkerKilledMidChunkGivesTheLocalChunkedRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+set_tests_properties(DaskRunner.WorkersKilledMidChunkAndMidVerificationGiveTheLocalRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
 
 if(BARYMAP_WITH_ROSBAG)
   barymap_test(test_rosbag rosbag/test_rosbag.cpp)

@@ -14,6 +14,7 @@ barymap_library(frontend
     src/keyframe_graph.cpp
     src/loop_candidates.cpp
     src/loop_closure.cpp
+    src/loop_tasks.cpp
     src/gnss_matching.cpp
     src/keyframe_clouds.cpp
     src/spill_file.cpp

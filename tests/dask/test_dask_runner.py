@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""Test: barymap-dask on a real Dask scheduler and two worker processes on loopback. One worker
-is killed while it runs a chunk; the chunk is run again on the other, and the merged map equals
-the chunked `barymap map` run's (poses and map.pcd, byte for byte).
+"""Test: barymap-dask on a real Dask scheduler and three worker processes on loopback. One worker
+is killed while it runs a chunk, the chunk is run again on another; a second is killed while it
+verifies part of a round of the merge's loop candidates, the part is verified again on the last;
+and the merged map equals the chunked `barymap map` run's (poses and map.pcd, byte for byte).
 
 usage: test_dask_runner.py BARYMAP_EXE DRIVER   (exit 77: Dask is not installed, skipped)
 """
@@ -20,13 +21,13 @@ def fail(msg):
     sys.exit(1)
 
 
-def wait_for(path_glob, seconds, what):
+def wait_for(path_glob, seconds, what, poll=0.1):
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         found = glob.glob(path_glob)
         if found:
             return found
-        time.sleep(0.1)
+        time.sleep(poll)
     fail(f"no {what} after {seconds} s")
 
 
@@ -53,13 +54,13 @@ def main():
                                        "0", "--no-dashboard", "--scheduler-file", sched_file], stdout=log, stderr=log))
         wait_for(sched_file, 60, "scheduler file")
         workers = {}
-        for name in ("a", "b"):
+        for name in ("a", "b", "c"):
             p = subprocess.Popen([py, "-m", "distributed.cli.dask_worker", "--scheduler-file", sched_file,
                                   "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", name,
                                   "--host", "127.0.0.1"], stdout=log, stderr=log)
             procs.append(p)
             workers[p.pid] = p
-        time.sleep(3)  # both connected before the chunks are handed out
+        time.sleep(3)  # all connected before the chunks are handed out
 
         fragments = os.path.join(work, "fragments")
         out = os.path.join(work, "dask")
@@ -78,18 +79,30 @@ def main():
             os.kill(victim, signal.SIGKILL)
             killed_chunk = os.path.basename(marker)[: -len(".worker")]
             print(f"killed worker {victim} while it ran {killed_chunk}")
+            # The merge's first round of verification tasks: kill the worker of one part as it starts.
+            marker = wait_for(os.path.join(fragments, "verify", "round-*.part-*.worker"), 300,
+                              "verification task started on a worker", poll=0.005)[0]
+            second = int(open(marker).read().split()[1])
+            if second not in workers or second == victim:
+                fail(f"the verification ran in process {second}, not in a live worker")
+            os.kill(second, signal.SIGKILL)
+            verdicts = marker[: -len(".worker")] + ".verdicts"
+            if os.path.exists(verdicts):
+                fail(f"{verdicts} was written before the worker was killed: not killed mid-task")
+            print(f"killed worker {second} while it verified {os.path.basename(marker)[: -len('.worker')]}")
             code = driver_proc.wait(timeout=600)
         text = open(run_log).read()
         print(text)
         if code != 0:
             fail(f"barymap-dask exited {code}")
-        survivor = [pid for pid in workers if pid != victim][0]
+        if "verified" not in text or "rounds of loop candidates on the cluster" not in text:
+            fail("the merge did not hand its verification out")
         if text.count("done on") != 3:
             fail("expected three chunks done")
         done_lines = [line for line in text.splitlines() if "done on" in line]
         chunk_range = killed_chunk[len("scans_"):].replace("_", ":")
-        if not any(f"chunk {chunk_range} done on" in line and f":{survivor} " in line for line in done_lines):
-            fail(f"chunk {chunk_range} was not finished by the surviving worker {survivor}")
+        if any(f"chunk {chunk_range} done on" in line and f":{victim} " in line for line in done_lines):
+            fail(f"chunk {chunk_range} was reported done by the killed worker {victim}")
         # One complete fragment per chunk, no staging left behind, merged once: the chunked run's result.
         frags = sorted(d for d in glob.glob(os.path.join(fragments, "scans_*")) if os.path.isdir(d))
         if len(frags) != 3:
@@ -103,7 +116,7 @@ def main():
             with open(os.path.join(work, "local", name), "rb") as f1, open(os.path.join(out, name), "rb") as f2:
                 if f1.read() != f2.read():
                     fail(f"{name} of the Dask run differs from the local chunked run's")
-        print("OK: the Dask run with a worker killed mid-chunk equals the local chunked run")
+        print("OK: the Dask run with workers killed mid-chunk and mid-verification equals the local chunked run")
         return 0
     finally:
         for p in procs:

@@ -7,10 +7,13 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace {
@@ -78,6 +81,59 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
     across += attempt["accepted"].as<bool>() && attempt["query_scan"].as<int>() >= 60 &&
               attempt["candidate_scan"].as<int>() < 30;
   EXPECT_GE(across, 1) << "no loop from the last fragment back to the first";
+  // The loop candidates verified elsewhere (merge --verify-dir, each round's 2 parts by
+  // `barymap verify` as barymap-dask runs them): the same attempts, poses and map.
+  {
+    const fs::path verify = d / "verify";
+    int merged = -1;
+    std::thread merging([&] {
+      merged = run("merge " + w.fragment("0").string() + " " + w.fragment("30").string() + " " +
+                       w.fragment("60").string() + " -o " + (d / "handed").string() + " --quiet --verify-dir " +
+                       verify.string() + " --verify-parts 2 --verify-timeout 120",
+                   (d / "handed").string() + ".log");
+    });
+    std::set<std::string> verified;
+    int failures = 0;
+    while (merged < 0) {
+      if (fs::exists(verify))
+        for (const auto& e : fs::directory_iterator(verify)) {
+          const std::string round = e.path().string();
+          if (e.path().extension() != ".jobs" || !verified.insert(round).second) continue;
+          for (int part : {1, 0})
+            failures += run("verify " + round + " --part " + std::to_string(part), round + ".log") != 0;
+        }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    merging.join();
+    ASSERT_EQ(merged, 0) << slurp((d / "handed").string() + ".log");
+    EXPECT_EQ(failures, 0);
+    EXPECT_GE(verified.size(), 2u);
+    EXPECT_EQ(maxPoseDifference(d / "merged" / "poses_kitti.txt", d / "handed" / "poses_kitti.txt"), 0.0);
+    EXPECT_EQ(slurp(d / "merged" / "map.pcd"), slurp(d / "handed" / "map.pcd"));
+    YAML::Node handed = YAML::LoadFile((d / "handed" / "report.json").string())["loops"];
+    YAML::Node own = YAML::Clone(report["loops"]);
+    ASSERT_EQ(handed["attempts"].size(), own["attempts"].size());
+    for (size_t i = 0; i < own["attempts"].size(); ++i)
+      handed["attempts"][i]["seconds"] = own["attempts"][i]["seconds"];
+    EXPECT_EQ(YAML::Dump(handed), YAML::Dump(own));
+    // Nobody verifies: the merge stops with the reason, and writes nothing.
+    EXPECT_EQ(run("merge " + w.fragment("0").string() + " " + w.fragment("30").string() + " " +
+                      w.fragment("60").string() + " -o " + (d / "unanswered").string() + " --quiet --verify-dir " +
+                      (d / "nobody").string() + " --verify-timeout 1",
+                  (d / "unanswered").string() + ".log"),
+              1);
+    EXPECT_NE(slurp((d / "unanswered").string() + ".log").find("no verdicts in"), std::string::npos)
+        << slurp((d / "unanswered").string() + ".log");
+    EXPECT_FALSE(fs::exists(d / "unanswered" / "map.pcd"));
+    // A round file cut short is refused by name.
+    const fs::path round = d / "nobody" / "round-0001.jobs";
+    ASSERT_TRUE(fs::exists(round));
+    fs::resize_file(round, fs::file_size(round) / 2);
+    EXPECT_EQ(run("verify " + round.string() + " --part 0", d.string() + ".cut.log"), 1);
+    EXPECT_NE(slurp(d.string() + ".cut.log").find("round-0001.jobs: ends early"), std::string::npos)
+        << slurp(d.string() + ".cut.log");
+  }
+
   // A fragment says what it is.
   const YAML::Node manifest = YAML::LoadFile((w.fragment("30") / "manifest.yaml").string());
   EXPECT_EQ(manifest["owns"][0].as<int>(), 30);

@@ -126,8 +126,9 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector
 }
 
 MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, const MappingConfig& config,
-                        const std::vector<TimedFix>& fixes, const std::string& input) {
+                        const std::vector<TimedFix>& fixes, const std::string& input, const LoopVerifier& verifier) {
   Mapper mapper(config, out, fixes, frontendThreads(config.scale));
+  if (verifier) mapper.setLoopVerifier(verifier);
   out.chunks = static_cast<int>(tracks.size());
   requireReadable(joinedCount(tracks), static_cast<int>(out.scans.size()), input);
   std::vector<Keyframe> keyframes;

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <barymap/frontend/keyframe_graph.hpp>
+#include <barymap/frontend/loop_closure.hpp>
 #include <barymap/frontend/mapping.hpp>
 
 #include <functional>
@@ -61,8 +62,10 @@ void requireReadable(const ReadCount& count, int scans, const std::string& input
 // The chunks' tracks (in order, consecutive) joined, their loops searched in keyframe order and the
 // graph solved: the rest of a chunked run. `out` carries the scan records and the warnings so far;
 // `input` names the input in errors ("in FOLDER").
+// `verifier`: where the loop candidates are verified, when not on this process's threads.
 MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, const MappingConfig& config,
-                        const std::vector<TimedFix>& fixes, const std::string& input);
+                        const std::vector<TimedFix>& fixes, const std::string& input,
+                        const LoopVerifier& verifier = {});
 
 // Where a drive of a merge is put before its loops to the others are searched: by a given
 // transform (its first scan's frame in the first drive's), else onto its GNSS fixes (ENU).
@@ -75,6 +78,7 @@ struct DrivePlacement {
 // frame and placed, then loops searched over all keyframes (so between drives too) and solved.
 // `out.scans` holds the drives' scans one after the other, `out.drives` where each starts.
 MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std::vector<DrivePlacement>& placements,
-                        MappingResult out, const MappingConfig& config, const std::vector<TimedFix>& fixes);
+                        MappingResult out, const MappingConfig& config, const std::vector<TimedFix>& fixes,
+                        const LoopVerifier& verifier = {});
 
 }  // namespace barymap::frontend::detail

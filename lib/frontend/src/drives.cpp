@@ -38,8 +38,10 @@ Eigen::Isometry3d placeOnFixes(const std::vector<Keyframe>& keyframes, size_t k0
 }  // namespace
 
 MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std::vector<DrivePlacement>& placements,
-                        MappingResult out, const MappingConfig& config, const std::vector<TimedFix>& fixes) {
+                        MappingResult out, const MappingConfig& config, const std::vector<TimedFix>& fixes,
+                        const LoopVerifier& verifier) {
   Mapper mapper(config, out, fixes, frontendThreads(config.scale));
+  if (verifier) mapper.setLoopVerifier(verifier);
   std::vector<Keyframe> keyframes;
   std::vector<KeyframeEdge> edges;
   std::map<int, ScanAttachment> attached;

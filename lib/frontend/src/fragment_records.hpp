@@ -1,4 +1,5 @@
-// Front end (internal): the records a fragment stores, each described once. fields(a, record)
+// Front end (internal): the records a fragment stores (and a merge's loop verifications handed
+// out, loop_tasks.hpp), each described once. fields(a, record)
 // lists a record's fields in their order on disk; the same list writes it (Writer), reads it
 // back (Reader) and names its layout (Layout), so a field cannot be written and not read, and a
 // change of any record changes the layout a fragment is checked against.
@@ -9,6 +10,7 @@
 #pragma once
 
 #include <barymap/frontend/keyframe_graph.hpp>
+#include <barymap/frontend/loop_closure.hpp>
 #include <barymap/frontend/mapping.hpp>
 #include <barymap/io/gnss_io.hpp>
 
@@ -61,6 +63,19 @@ void fields(A& a, KeyframeEdge& e) {
   a(e.kf_a, e.kf_b, e.T_a_b, e.information);
 }
 template <class A>
+void fields(A& a, LoopVerification& j) {
+  a(j.k, j.q, j.estimate, j.distance, j.max_offset);
+}
+template <class A>
+void fields(A& a, LoopAttempt& t) {
+  a(t.query_scan, t.candidate_scan, t.distance, t.fitness, t.inlier_ratio, t.offset, t.accepted, t.reason, t.seconds,
+    t.round);
+}
+template <class A>
+void fields(A& a, LoopVerdict& v) {
+  a(v.attempt, v.edge);
+}
+template <class A>
 void fields(A& a, ScanAttachment& s) {
   a(s.keyframe, s.T_kf_scan);
 }
@@ -87,8 +102,8 @@ constexpr bool kIsEigen = std::is_base_of_v<Eigen::EigenBase<T>, T>;
 
 template <class T>
 struct IsVector : std::false_type {};
-template <class T>
-struct IsVector<std::vector<T>> : std::true_type {};
+template <class T, class Allocator>
+struct IsVector<std::vector<T, Allocator>> : std::true_type {};
 template <class T>
 struct IsMap : std::false_type {};
 template <class K, class V>
@@ -142,9 +157,11 @@ class Writer {
 
 class Reader {
  public:
-  Reader(const std::string& path, const char (&magic)[8]) : path_(path), in_(path, std::ios::binary) {
+  // `kind`: what a file with another magic is not.
+  Reader(const std::string& path, const char (&magic)[8], const std::string& kind = "a fragment file")
+      : path_(path), in_(path, std::ios::binary) {
     char m[8];
-    if (!in_.read(m, 8) || std::memcmp(m, magic, 8) != 0) fail("not a fragment file of this version");
+    if (!in_.read(m, 8) || std::memcmp(m, magic, 8) != 0) fail("not " + kind + " of this version");
     in_.seekg(0, std::ios::end);
     size_ = static_cast<std::uint64_t>(in_.tellg());
     in_.seekg(8);

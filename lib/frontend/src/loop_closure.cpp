@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <stdexcept>
+#include <string>
 
 namespace barymap::frontend {
 
@@ -71,11 +73,11 @@ LoopCloser::Plan LoopCloser::plan(int q, const std::vector<Keyframe>& keyframes,
   return p;
 }
 
-bool LoopCloser::commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, const Keyframe& query,
+bool LoopCloser::commit(const Plan& plan, const std::vector<LoopVerdict>& verdicts, bool online, const Keyframe& query,
                         std::vector<LoopAttempt>& attempts) {
   bool accepted_any = false;
   for (size_t c = 0; c < plan.candidates.size(); ++c) {
-    const Verdict& v = verdicts[c];
+    const LoopVerdict& v = verdicts[c];
     tried_.insert({plan.candidates[c].second, plan.q});
     attempts.push_back(v.attempt);
     if (!v.attempt.accepted) continue;
@@ -112,21 +114,33 @@ size_t LoopCloser::runSearches(const std::vector<int>& queries, const std::vecto
     plans.push_back(plan(q, keyframes, online));
     for (size_t c = 0; c < plans.back().candidates.size(); ++c) jobs.emplace_back(plans.size() - 1, c);
   }
-  std::vector<std::vector<Verdict>> verdicts(plans.size());
-  for (size_t i = 0; i < plans.size(); ++i) verdicts[i].resize(plans[i].candidates.size());
-  // Verified on `workers` threads, each registration on the helper too when alone.
-  const int registration_threads = std::min<size_t>(workers, jobs.size()) <= 1 ? threads_ : 1;
+  // Each job with the bounds of the state it was planned in.
+  std::vector<LoopVerification> handed;
+  for (const auto& [plan_index, c] : jobs) {
+    const Plan& p = plans[plan_index];
+    const int last = online ? p.q : static_cast<int>(keyframes.size()) - 1;
+    handed.push_back({p.candidates[c].second, p.q, p.estimate, p.candidates[c].first, maxOffset(keyframes, last)});
+  }
+  std::vector<LoopVerdict> got(jobs.size());
+  if (verifier_ && !jobs.empty()) {
+    got = verifier_(handed, keyframes);  // elsewhere
+    if (got.size() != jobs.size())
+      throw std::runtime_error("the verifier gave " + std::to_string(got.size()) + " verdicts for " +
+                               std::to_string(jobs.size()) + " loop candidates");
+  } else {
+    // On `workers` threads, each registration on the helper too when alone.
+    const int registration_threads = std::min<size_t>(workers, jobs.size()) <= 1 ? threads_ : 1;
+    detail::parallelFor(jobs.size(), workers, [&](size_t j) {
+      got[j] = verifyLoop(handed[j], keyframes, config_, registration_, variance_, registration_threads);
+    });
+  }
   const int round = rounds_++;
-  detail::parallelFor(jobs.size(), workers, [&](size_t j) {
-    const Plan& p = plans[jobs[j].first];
-    const auto& [distance, k] = p.candidates[jobs[j].second];
-    Stopwatch verifying;
-    Verdict& v = verdicts[jobs[j].first][jobs[j].second];
-    v = verify(k, p.q, p.estimate, distance, keyframes, online ? p.q : static_cast<int>(keyframes.size()) - 1,
-               registration_threads);
-    v.attempt.seconds = verifying.elapsed();
-    v.attempt.round = round;
-  });
+  std::vector<std::vector<LoopVerdict>> verdicts(plans.size());
+  for (size_t i = 0; i < plans.size(); ++i) verdicts[i].resize(plans[i].candidates.size());
+  for (size_t j = 0; j < jobs.size(); ++j) {
+    verdicts[jobs[j].first][jobs[j].second] = std::move(got[j]);
+    verdicts[jobs[j].first][jobs[j].second].attempt.round = round;
+  }
   size_t done = 0;
   for (; done < plans.size(); ++done) {
     const bool accepted = commit(plans[done], verdicts[done], online, keyframes[plans[done].q], attempts);
@@ -155,10 +169,19 @@ double LoopCloser::maxOffset(const std::vector<Keyframe>& keyframes, int last) c
   return std::max(config_.max_offset, 0.6 * spacing);
 }
 
-LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
-                                       const std::vector<Keyframe>& keyframes, int last, int threads) const {
+std::pair<int, int> targetWindow(const LoopVerification& job, int half_window) {
+  return {std::max(0, job.k - half_window), std::min(job.q - 1, job.k + half_window)};
+}
+
+namespace {
+LoopVerdict verified(const LoopVerification& job, const std::vector<Keyframe>& keyframes,
+                     const LoopClosureConfig& loops, const RegistrationConfig& registration,
+                     const VarianceConfig& variance, int threads) {
+  const int k = job.k, q = job.q;
+  const Eigen::Isometry3d& estimate = job.estimate;
+  const double distance = job.distance;
   const Keyframe& query = keyframes[q];
-  Verdict verdict;
+  LoopVerdict verdict;
   LoopAttempt& attempt = verdict.attempt;
   attempt.query_scan = query.scan;
   attempt.candidate_scan = keyframes[k].scan;
@@ -166,35 +189,36 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
   // The target: the candidate and its neighbours on its drive, but none within the travel gap of
   // the query.
   RegistrationCloud target;
-  for (int m = std::max(0, k - config_.submap_half_window); m <= std::min(q - 1, k + config_.submap_half_window); ++m)
+  const auto [first, last] = targetWindow(job, loops.submap_half_window);
+  for (int m = first; m <= last; ++m)
     if (keyframes[m].drive == keyframes[k].drive &&
-        (keyframes[m].drive != query.drive || query.travelled - keyframes[m].travelled >= config_.min_travel_gap))
+        (keyframes[m].drive != query.drive || query.travelled - keyframes[m].travelled >= loops.min_travel_gap))
       appendCloud(target, transformedCloud(keyframes[m].cloud(), keyframes[m].T_world));
-  if (static_cast<int>(target.points->size()) < config_.min_target_points) {
+  if (static_cast<int>(target.points->size()) < loops.min_target_points) {
     attempt.reason = "target submap too small";
     return verdict;
   }
-  Registration registration(registration_, threads);
-  registration.setTarget(target);
+  Registration aligner(registration, threads);
+  aligner.setTarget(target);
   // From the query's estimate. Beyond the fixed radius (drift) the wide stage comes first, and a
   // second start at the candidate's own pose must land on the same pose: along a road with
   // periodic structure (posts, poles) one start alone registered places 10 m apart as one.
-  std::vector<double> stages = {registration_.max_correspondence_coarse, registration_.max_correspondence_fine};
-  const bool far = distance > config_.search_radius;
-  if (far) stages.insert(stages.begin(), registration_.max_correspondence_wide);
-  const RegistrationCloud source = subsampleCloud(query.cloud(), config_.max_source_points);
-  const RegistrationResult r = registration.align(source, estimate, stages);
+  std::vector<double> stages = {registration.max_correspondence_coarse, registration.max_correspondence_fine};
+  const bool far = distance > loops.search_radius;
+  if (far) stages.insert(stages.begin(), registration.max_correspondence_wide);
+  const RegistrationCloud source = subsampleCloud(query.cloud(), loops.max_source_points);
+  const RegistrationResult r = aligner.align(source, estimate, stages);
   const Eigen::Isometry3d T_k_q = keyframes[k].T_world.inverse() * r.T_target_source;
   attempt.fitness = r.fitness;
   attempt.inlier_ratio = r.inlier_ratio;
   attempt.offset = T_k_q.translation().norm();
   if (!r.converged)
     attempt.reason = "registration did not converge";
-  else if (r.fitness > config_.max_fitness)
+  else if (r.fitness > loops.max_fitness)
     attempt.reason = "fitness above loop_closure.max_fitness";
-  else if (r.inlier_ratio < config_.min_inlier_ratio)
-    attempt.reason = fewMatched(config_.min_inlier_ratio);
-  else if (attempt.offset > maxOffset(keyframes, last))
+  else if (r.inlier_ratio < loops.min_inlier_ratio)
+    attempt.reason = fewMatched(loops.min_inlier_ratio);
+  else if (attempt.offset > job.max_offset)
     attempt.reason = "offset above loop_closure.max_offset";
   if (!attempt.reason.empty()) return verdict;
   // Only a loop that passed is registered from the second start.
@@ -202,16 +226,26 @@ LoopCloser::Verdict LoopCloser::verify(int k, int q, const Eigen::Isometry3d& es
   if (far) {
     Eigen::Isometry3d same_place = keyframes[k].T_world;
     same_place.linear() = estimate.linear();
-    const RegistrationResult second = registration.align(source, same_place, stages);
+    const RegistrationResult second = aligner.align(source, same_place, stages);
     agree = (r.T_target_source.inverse() * second.T_target_source).translation().norm() <=
-            registration_.retry_agreement * registration_.step_gate;
+            registration.retry_agreement * registration.step_gate;
   }
   if (!agree)
     attempt.reason = "a second start (the candidate's pose) registered elsewhere";
   else {
     attempt.accepted = true;
-    verdict.edge = {k, q, T_k_q, edgeInformation(variance_, r.fitness, r.matches, variance_.loop_variance_factor)};
+    verdict.edge = {k, q, T_k_q, edgeInformation(variance, r.fitness, r.matches, variance.loop_variance_factor)};
   }
+  return verdict;
+}
+}  // namespace
+
+LoopVerdict verifyLoop(const LoopVerification& job, const std::vector<Keyframe>& keyframes,
+                       const LoopClosureConfig& loops, const RegistrationConfig& registration,
+                       const VarianceConfig& variance, int threads) {
+  Stopwatch verifying;
+  LoopVerdict verdict = verified(job, keyframes, loops, registration, variance, threads);
+  verdict.attempt.seconds = verifying.elapsed();
   return verdict;
 }
 

@@ -53,6 +53,9 @@ class Mapper {
   // the sequential run searches them while tracking, each accepted one followed by a solve.
   void adopt(std::vector<Keyframe> keyframes, std::vector<KeyframeEdge> edges, std::map<int, ScanAttachment> attached);
 
+  // Loop candidates verified by `verifier` (a merge's, on other machines) instead of the threads.
+  void setLoopVerifier(LoopVerifier verifier) { loops_.setVerifier(std::move(verifier)); }
+
   // Adds the odometry's stage times to `out`.
   void addStageSeconds(MappingResult& out) const;
 

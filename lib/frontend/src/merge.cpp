@@ -128,7 +128,7 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
       tracks.push_back(std::move(f.track));
     }
     drives.clear();
-    return timed(mapTracks(tracks, std::move(out), config, fixes, "in the fragments"));
+    return timed(mapTracks(tracks, std::move(out), config, fixes, "in the fragments", inputs.verifier));
   }
   // Several drives: placed by GNSS when the fragments carry it, else by a given transform each
   // (the first drive's frame is the map's unless it is given one too).
@@ -173,7 +173,7 @@ MappingResult mergeFragments(const std::vector<std::string>& dirs, MappingConfig
     }
   }
   drives.clear();
-  return timed(mapDrives(tracks, placements, std::move(out), config, fixes));
+  return timed(mapDrives(tracks, placements, std::move(out), config, fixes, inputs.verifier));
 }
 
 }  // namespace barymap::frontend

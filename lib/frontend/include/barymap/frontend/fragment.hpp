@@ -6,6 +6,7 @@
 // of the fragments of the chunks `barymap map --set scale.chunk_scans=C` cuts gives its poses.
 #pragma once
 
+#include <barymap/frontend/loop_closure.hpp>
 #include <barymap/frontend/mapping.hpp>
 #include <barymap/io/gnss_io.hpp>
 
@@ -36,6 +37,9 @@ struct MergeInputs {
   // Fragment folder -> where its drive's first scan frame is in the map's frame (the first
   // drive's first scan), for drives without GNSS.
   std::map<std::string, Eigen::Isometry3d> transforms;
+  // Where the loop candidates are verified (loop_tasks.hpp: on other machines); unset, on this
+  // process's threads. The decisions are the same.
+  LoopVerifier verifier;
 };
 
 // Maps from fragments given in any order: checks that each is complete (sizes and checksums) and

@@ -10,6 +10,7 @@
 #include <barymap/frontend/keyframe_graph.hpp>
 #include <barymap/frontend/loop_candidates.hpp>
 
+#include <functional>
 #include <map>
 #include <optional>
 #include <set>
@@ -32,6 +33,31 @@ struct LoopAttempt {
   int round = 0;         // attempts of one round were verified together, from one estimate
 };
 
+// One candidate's verification, independent of every other: the candidate keyframe k, the
+// query q registered from `estimate`, and the bounds the search state gave when it was planned.
+// It reads keyframes k +- loop_closure.submap_half_window and q only.
+struct LoopVerification {
+  int k = 0, q = 0;
+  Eigen::Isometry3d estimate = Eigen::Isometry3d::Identity();
+  double distance = 0.0;    // metres between the estimates
+  double max_offset = 0.0;  // the loop's largest offset (loop_closure.max_offset, or more)
+};
+struct LoopVerdict {
+  LoopAttempt attempt;
+  KeyframeEdge edge;  // when accepted
+};
+// The keyframes a verification's target may be built of, first to last: the candidate's
+// neighbours within `half_window` (loop_closure.submap_half_window), before the query.
+std::pair<int, int> targetWindow(const LoopVerification& job, int half_window);
+// The verdict of one verification: the same wherever it runs, given the same keyframes.
+LoopVerdict verifyLoop(const LoopVerification& job, const std::vector<Keyframe>& keyframes,
+                       const LoopClosureConfig& loops, const RegistrationConfig& registration,
+                       const VarianceConfig& variance, int threads = 1);
+// Verifications run elsewhere (other machines): each job's verdict, in order, as verifyLoop gives
+// it. Throws when they cannot be run.
+using LoopVerifier = std::function<std::vector<LoopVerdict>(const std::vector<LoopVerification>& jobs,
+                                                            const std::vector<Keyframe>& keyframes)>;
+
 class LoopCloser {
  public:
   // `threads`: registrations verified at once in searchInOrder; one verified alone shares its
@@ -53,6 +79,10 @@ class LoopCloser {
   size_t searchInOrder(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes, bool online,
                        bool stop_at_loop, std::vector<LoopAttempt>& attempts);
 
+  // The verifications of searchInOrder handed to `verifier` instead of the threads (a merge's on
+  // a cluster); the decisions are the same.
+  void setVerifier(LoopVerifier verifier) { verifier_ = std::move(verifier); }
+
   const std::vector<KeyframeEdge>& loops() const { return loops_; }
   double seconds() const { return seconds_; }
 
@@ -63,20 +93,12 @@ class LoopCloser {
     Eigen::Isometry3d estimate = Eigen::Isometry3d::Identity();
     std::vector<std::pair<double, int>> candidates;  // (distance, keyframe)
   };
-  struct Verdict {
-    LoopAttempt attempt;
-    KeyframeEdge edge;  // when accepted
-  };
   size_t runSearches(const std::vector<int>& queries, const std::vector<Keyframe>& keyframes, bool online,
                      bool stop_at_loop, int workers, std::vector<LoopAttempt>& attempts);
   void refreshIndex(const std::vector<Keyframe>& keyframes);
   Plan plan(int q, const std::vector<Keyframe>& keyframes, bool online) const;
-  // `last`: the newest keyframe the search may know of (q online; later keyframes, as in a
-  // chunked run's search, do not count). Thread safe.
-  Verdict verify(int k, int q, const Eigen::Isometry3d& estimate, double distance,
-                 const std::vector<Keyframe>& keyframes, int last, int threads) const;
   // Records the verdicts of a plan's candidates; true when one was accepted.
-  bool commit(const Plan& plan, const std::vector<Verdict>& verdicts, bool online, const Keyframe& query,
+  bool commit(const Plan& plan, const std::vector<LoopVerdict>& verdicts, bool online, const Keyframe& query,
               std::vector<LoopAttempt>& attempts);
   struct LastLoop {
     int k, q;  // keyframes of the last loop accepted online
@@ -84,7 +106,9 @@ class LoopCloser {
     double travelled;  // of its query
   };
   std::optional<LastLoop> last_loop_;
-  double maxOffset(const std::vector<Keyframe>& keyframes, int last) const;  // loop_closure.max_offset, or more
+  // loop_closure.max_offset, or more; `last`: the newest keyframe the search may know of (q
+  // online; later keyframes, as in a chunked run's search, do not count).
+  double maxOffset(const std::vector<Keyframe>& keyframes, int last) const;
   std::map<int, double> last_loop_travelled_;  // per drive, of the query of its last accepted loop
   std::map<int, int> drive_first_;             // per drive, its first keyframe
 
@@ -98,6 +122,7 @@ class LoopCloser {
   std::vector<KeyframeEdge> loops_;
   double seconds_ = 0.0;
   int rounds_ = 0;
+  LoopVerifier verifier_;
 };
 
 }  // namespace barymap::frontend
