@@ -574,9 +574,18 @@ TEST(MappingEndToEnd, SharedOusterDriveTracksEveryStep) {
   for (const YAML::Node& range : report["lost_scan_ranges"]) {
     const std::string text = range.as<std::string>();
     const size_t dash = text.find('-');
-    EXPECT_LE(std::stoi(dash == std::string::npos ? text : text.substr(dash + 1)), 40) << "lost at " << text;
+    EXPECT_LE(std::stoi(dash == std::string::npos ? text : text.substr(dash + 1)), 20) << "lost at " << text;
   }
-  EXPECT_GT(stepErrors(1, 36)[17], 1.0);  // the lost start's steps are off by metres indeed
+  // From scan 18 to 36 the reference (FAST-LIO's start) reads about 6 m/s; the scans themselves
+  // (off-ground ICP from starts spread along the road, docs/benchmarks.md) put the car at 13-15
+  // m/s, as from scan 40 on, where the two agree.
+  std::vector<double> times;
+  std::ifstream times_file(data + "/times.txt");
+  for (double t; times_file >> t;) times.push_back(t);
+  const double speed =
+      (est.T_world_pose[36].translation() - est.T_world_pose[18].translation()).norm() / (times.at(36) - times.at(18));
+  EXPECT_GT(speed, 13.0);
+  EXPECT_LT(speed, 15.5);
   EXPECT_NE(slurp(out.string() + ".log").find("the track is lost at scans"), std::string::npos);
   fs::remove_all(out);
 }

@@ -99,6 +99,32 @@ TEST(Odometry, ALongGapDoesNotExtrapolateTheVelocity) {
   }
 }
 
+// A recording cut from a drive at speed: no velocity yet, and a first step of 3 wide stages,
+// beyond the old search (starts out to two wide stages, which took a short alias): it is found
+// as far as the scan sees (its median range), and the steps after it follow the truth.
+TEST(Odometry, AFirstStepBeyondTwoWideStagesIsFound) {
+  sim::LidarSimOptions o;
+  o.route = sim::SimRoute::Drive;
+  o.beams = 16;
+  o.azimuth_resolution_deg = 0.8;
+  o.scans = 60;
+  o.start_speed = 15.0;
+  const sim::ProceduralWorld world(o);
+  const std::vector<Eigen::Isometry3d> trajectory = sim::simulatedTrajectory(o);
+  const MappingConfig c;
+  int first = 1;
+  while (translationError(trajectory[0], trajectory[first]) < 3.0 * c.registration.max_correspondence_wide) ++first;
+  Odometry odometry(c.registration, c.motion, c.variance);
+  std::vector<Keyframe> keyframes;
+  for (int i : {0, first, first + 1, first + 2, first + 3}) {
+    const RegistrationCloud scan = simulatedScan(world, o, trajectory[i], 100 + i);
+    const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
+    EXPECT_FALSE(step.degraded) << "scan " << i;
+    EXPECT_LT(translationError(step.T_world_scan, trajectory[0].inverse() * trajectory[i]), 0.05) << "scan " << i;
+    addKeyframe(keyframes, odometry, i, step, scan);
+  }
+}
+
 // A scan no start registers (here: points of nowhere) is degraded and tracking goes on: the
 // next scans are predicted from the last registered one over the whole gap and register to the
 // truth.

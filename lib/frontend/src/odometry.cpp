@@ -18,14 +18,16 @@ constexpr int kErrorHistory = 20;                                // registered s
 constexpr double kTurnStartRadians = 1.0 * M_PI / 180;           // a predicted turn beyond this gets
                                                                  // starts with less of it
 constexpr double kTurnStartsDeg[] = {-20.0, -10.0, 10.0, 20.0};  // yaw changes tried on a retry
-constexpr int kMaxStartsPerSide = 2;        // the starts along the travel reach this many wide stages
-constexpr int kMinInlierHistory = 3;        // registered steps before the inlier ratio is judged by them
-constexpr int kSpeedMemory = 5;             // registered steps whose median speed picks among aliases
-constexpr double kAliasInlierMargin = 0.1;  // an alias matching within this share of the result's
-                                            // inlier ratio is as good as the result
-constexpr int kMinAccelerationHistory = 5;  // speed changes seen before a jump is judged by them
-constexpr double kSpeedJumpFactor = 4.0;    // a jump: a change of speed beyond this many RMS of
-                                            // the recent changes
+constexpr int kMaxStartsPerSide = 2;         // the starts along the travel reach this many wide stages
+constexpr int kMinInlierHistory = 3;         // registered steps before the inlier ratio is judged by them
+constexpr int kSpeedMemory = 5;              // registered steps whose median speed picks among aliases
+constexpr double kAliasInlierMargin = 0.1;   // an alias matching within this share of the result's
+                                             // inlier ratio is as good as the result
+constexpr double kAliasSupportShare = 0.75;  // ...and fixing the line between the two places at
+                                             // least this share as well as the result does
+constexpr int kMinAccelerationHistory = 5;   // speed changes seen before a jump is judged by them
+constexpr double kSpeedJumpFactor = 4.0;     // a jump: a change of speed beyond this many RMS of
+                                             // the recent changes
 
 double translationBetween(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return (a.inverse() * b).translation().norm();
@@ -47,6 +49,18 @@ double rms(const std::deque<double>& values) {
 double median(std::vector<double> values) {
   std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
   return values[values.size() / 2];
+}
+
+// The share of the scan whose matched surfaces fix direction d (RegistrationResult::support).
+double supportAlong(const RegistrationResult& r, const Eigen::Vector3d& d) { return d.dot(r.support * d); }
+
+// The median horizontal distance of the points from the sensor.
+double medianRange(const Cloud& cloud) {
+  if (cloud.empty()) return 0.0;
+  std::vector<double> ranges;
+  ranges.reserve(cloud.size());
+  for (const PointT& p : cloud) ranges.push_back(std::hypot(p.x, p.y));
+  return median(std::move(ranges));
 }
 }  // namespace
 
@@ -89,10 +103,18 @@ void Odometry::ensureSubmap(const std::vector<Keyframe>& keyframes) {
   submap_seconds_ += watch.elapsed();
 }
 
-Odometry::Prior Odometry::predict(double dt) const {
-  if (!has_velocity_) {  // no velocity yet: anywhere the carrier can reach, up to two wide stages
-    const double reach = std::max(config_.max_correspondence_coarse,
-                                  std::min(motion_.max_speed * dt, 2 * config_.max_correspondence_wide));
+Odometry::Prior Odometry::predict(double dt, double scan_range) const {
+  if (!has_velocity_) {
+    // No velocity yet (a recording cut from a drive at speed starts so): anywhere the carrier can
+    // reach, as far as the scan sees (its median range; two wide stages at least).
+    double reach = std::min(motion_.max_speed * dt, std::max(2 * config_.max_correspondence_wide, scan_range));
+    if (!speeds_.empty()) {
+      // The velocity was forgotten (an ambiguous step), the speed not: the carrier is no faster
+      // than it was, plus what it can have gained since.
+      const double since = std::max(0.0, last_time_ + dt - speeds_.back().time);
+      reach = std::min(reach, (rememberedSpeed() + motion_.max_acceleration * since) * dt);
+    }
+    reach = std::max(config_.max_correspondence_coarse, reach);
     return {last_pose_, reach, std::min(reach, config_.max_correspondence_wide)};
   }
   const double tau = std::min(dt, motion_.prior_horizon);
@@ -143,11 +165,11 @@ double Odometry::rememberedSpeed() const {
 }
 
 std::vector<Eigen::Isometry3d> Odometry::alongTravel(const Prior& prior, std::initializer_list<double> shares) const {
-  // Along the direction of travel, spread over the uncertainty; without a direction, along the
-  // sensor's horizontal axes.
+  // Along the direction of travel, spread over the uncertainty; at rest, along the sensor's
+  // horizontal axes.
   std::vector<Eigen::Vector3d> directions;
   const Eigen::Vector3d v = velocity_.head<3>();
-  if (has_velocity_ && v.norm() > 1e-3) {
+  if (v.norm() > 1e-3) {
     directions.push_back(last_pose_.linear() * v.normalized());
   } else {
     directions.push_back(last_pose_.linear().col(0));
@@ -166,11 +188,23 @@ std::vector<Eigen::Isometry3d> Odometry::alongTravel(const Prior& prior, std::in
 
 std::vector<Eigen::Isometry3d> Odometry::otherStarts(const Prior& prior, double dt) const {
   std::vector<Eigen::Isometry3d> starts;
+  if (!has_velocity_) {
+    // No direction of travel: along the sensor's horizontal axes, both ways, a wide stage apart
+    // out to the prior's reach (the first registration's first stage covers the nearest).
+    const double spacing = config_.max_correspondence_wide;
+    for (double at = spacing; at <= prior.radius + 1e-9; at += spacing)
+      for (int axis : {0, 1})
+        for (double sign : {-1.0, 1.0}) {
+          Eigen::Isometry3d start = prior.guess;
+          start.translation() += sign * at * last_pose_.linear().col(axis);
+          starts.push_back(start);
+        }
+    return starts;
+  }
   // Zero motion, where zero motion is within the prior's uncertainty (never at speed).
-  if (has_velocity_ && translationBetween(prior.guess, last_pose_) <= gate(prior)) starts.push_back(last_pose_);
+  if (translationBetween(prior.guess, last_pose_) <= gate(prior)) starts.push_back(last_pose_);
   // Shorter and longer steps along the direction of travel (braking, accelerating).
   for (const Eigen::Isometry3d& start : alongTravel(prior, {-1.0, -0.5, 0.5, 1.0})) starts.push_back(start);
-  if (!has_velocity_) return starts;
   // A turn that began, ended or eased: the predicted step with the yaw (about the sensor's z)
   // changed; half of the change turns the translation too, as on an arc.
   const double tau = std::min(dt, motion_.prior_horizon);
@@ -264,15 +298,22 @@ bool Odometry::resolveAmbiguity(Choice& c, const Prior& prior, double dt) const 
     if (!by_speed) return translationBetween(prior.guess, x.T_target_source);
     return std::abs(translationBetween(last_pose_, x.T_target_source) - expected_step);
   };
+  // An alias also fixes the line between the two places nearly as well.
+  const auto alike = [&](const RegistrationResult& other) {
+    const Eigen::Vector3d between = other.T_target_source.translation() - c.result.T_target_source.translation();
+    if (between.norm() <= config_.step_gate || other.inlier_ratio < c.result.inlier_ratio - kAliasInlierMargin)
+      return false;
+    const Eigen::Vector3d d = between.normalized();
+    return supportAlong(other, d) >= kAliasSupportShare * supportAlong(c.result, d) &&
+           supportAlong(c.result, d) >= kAliasSupportShare * supportAlong(other, d);
+  };
   const RegistrationResult* alias = nullptr;
   for (const RegistrationResult& other : c.tried)
-    if (translationBetween(other.T_target_source, c.result.T_target_source) > config_.step_gate &&
-        other.inlier_ratio >= c.result.inlier_ratio - kAliasInlierMargin && consistent(other, prior, dt) &&
-        (!alias || misfit(other) < misfit(*alias)))
-      alias = &other;
+    if (alike(other) && consistent(other, prior, dt) && (!alias || misfit(other) < misfit(*alias))) alias = &other;
   if (!alias) return false;
   const Eigen::Vector3d between = alias->T_target_source.translation() - c.result.T_target_source.translation();
-  if (misfit(*alias) < misfit(c.result)) c.result = *alias, c.decision = StepDecision::Retry;
+  // With no speed known yet, the motion cannot tell them apart: the better fit is kept.
+  if (by_speed && misfit(*alias) < misfit(c.result)) c.result = *alias, c.decision = StepDecision::Retry;
   c.weak_direction = between.normalized();
   return true;
 }
@@ -282,11 +323,11 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
   step.fitness = variance_.min_translation_variance;
   if (!keyframes.empty()) {
     const double dt = std::max(0.0, time - last_time_);
-    const Prior prior = predict(dt);
-    step.prior_radius = prior.radius;
     ensureSubmap(keyframes);
     Stopwatch watch;
     const RegistrationCloud source = subsampleCloud(scan, config_.max_source_points);
+    const Prior prior = predict(dt, medianRange(*source.points));
+    step.prior_radius = prior.radius;
     Choice c = registerScan(source, prior, dt);
     if (c.decision != StepDecision::Prior) testRememberedSpeed(source, prior, dt, c);
     step.starts = c.starts;
@@ -311,7 +352,13 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
       step.inlier_ratio = r.inlier_ratio;
       step.matches = r.matches;
       step.weakest_constraint = r.weakest_constraint;
-      if (remember(r, prior, dt)) {
+      if (step.ambiguous) {
+        // Two places matched alike: the step's length is a guess, and a velocity or a speed
+        // learnt from it would keep the next guesses as wrong. The next scan is searched as at
+        // the start.
+        keepLast(inlier_ratios_, r.inlier_ratio, kErrorHistory);
+        has_velocity_ = false;
+      } else if (remember(r, prior, dt)) {
         step.speed_jump = step.previous_speed_jump = true;
         if (!step.degenerate) {
           step.degenerate = true;

@@ -299,6 +299,7 @@ RegistrationResult Registration::align(const RegistrationCloud& source_cloud, co
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(H);  // I - C = 0.999 n n^T
     result.weakest_direction = eig.eigenvectors().col(0);
     result.weakest_constraint = eig.eigenvalues()(0) / 0.999 / inliers;
+    result.support = H / 0.999 / static_cast<double>(n);
   }
   result.T_target_source = to_local.inverse() * result.T_target_source;
   return result;

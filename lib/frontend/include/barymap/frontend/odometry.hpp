@@ -7,7 +7,9 @@
 // scans did; otherwise the other plausible starts are tried (zero motion only where zero motion is
 // within the uncertainty), and a scan no start registers consistently is degraded: its guess is
 // used with a weak edge, and the next scan is predicted from the last registered one, its
-// uncertainty grown by the whole gap since.
+// uncertainty grown by the whole gap since. With no velocity (the first step, or after a step
+// two places matched alike, which teaches none) the search reaches as far as the carrier can
+// have gone and the scan sees.
 #pragma once
 
 #include <barymap/frontend/config.hpp>
@@ -43,7 +45,8 @@ struct OdometryStep {
   // translation along weak_direction (world frame) is the motion prior's.
   bool degenerate = false;
   // Degenerate because starts converged to places farther apart than registration.step_gate that
-  // match as well (an alias along a repetitive road): the one nearer the motion guess is used.
+  // match as well and fix the line between them as well (an alias along a repetitive road): the
+  // one nearer the speed last known is used, or with none known the better fit.
   bool ambiguous = false;
   // Degenerate because its speed and the previous registered step's jumped far beyond the recent
   // changes, one up and one down (a walker at 0.5 m/s does not step 3 m in half a second and
@@ -88,7 +91,7 @@ class Odometry {
     double search;  // metres: the first correspondence distance: the model's recent error
                     // added, at most registration.max_correspondence_wide
   };
-  Prior predict(double dt) const;
+  Prior predict(double dt, double scan_range) const;  // scan_range: the scan's median range, metres
   // Consistent = within the guess's uncertainty and plausible: enough overlap
   // (registration.min_inlier_ratio) and within the speed and turn-rate bounds.
   bool consistent(const RegistrationResult& r, const Prior& prior, double dt) const;
@@ -109,7 +112,8 @@ class Odometry {
   // remembered speed, for resolveAmbiguity to weigh.
   void testRememberedSpeed(const RegistrationCloud& source, const Prior& prior, double dt, Choice& choice);
   // Another start's consistent result, farther than the step gate, matching as well: the one
-  // nearer the guess is kept and the step marked ambiguous (returns true).
+  // nearer the remembered speed is kept (with none, the one chosen) and the step marked
+  // ambiguous (returns true).
   bool resolveAmbiguity(Choice& choice, const Prior& prior, double dt) const;
   // A registered step: the model's error, the inlier ratio, the velocity and speed it learns.
   // Returns whether it and the step before jumped in speed, up and down (OdometryStep::speed_jump).

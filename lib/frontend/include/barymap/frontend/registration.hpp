@@ -39,6 +39,11 @@ struct RegistrationResult {
   // Known when the target has covariances (GICP); 1 otherwise.
   double weakest_constraint = 1.0;
   Eigen::Vector3d weakest_direction = Eigen::Vector3d::UnitX();  // in the target frame
+  // The same sum of n n^T over the matches divided by the source's points: d' support d is the
+  // share of the scan that fixes direction d, so two places a scan matches alike overall (its
+  // ground) still differ by the structure that fixes the line between them. Zero without
+  // covariances.
+  Eigen::Matrix3d support = Eigen::Matrix3d::Zero();
 };
 
 // One registration component for odometry and loop closure, parameterised by the method
