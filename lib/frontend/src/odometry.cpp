@@ -103,11 +103,11 @@ void Odometry::ensureSubmap(const std::vector<Keyframe>& keyframes) {
   submap_seconds_ += watch.elapsed();
 }
 
-Odometry::Prior Odometry::predict(double dt, double scan_range) const {
+Odometry::Prior Odometry::predict(double dt, const Cloud& source) const {
   if (!has_velocity_) {
     // No velocity yet (a recording cut from a drive at speed starts so): anywhere the carrier can
     // reach, as far as the scan sees (its median range; two wide stages at least).
-    double reach = std::min(motion_.max_speed * dt, std::max(2 * config_.max_correspondence_wide, scan_range));
+    double reach = std::min(motion_.max_speed * dt, std::max(2 * config_.max_correspondence_wide, medianRange(source)));
     if (!speeds_.empty()) {
       // The velocity was forgotten (an ambiguous step), the speed not: the carrier is no faster
       // than it was, plus what it can have gained since.
@@ -326,7 +326,7 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
     ensureSubmap(keyframes);
     Stopwatch watch;
     const RegistrationCloud source = subsampleCloud(scan, config_.max_source_points);
-    const Prior prior = predict(dt, medianRange(*source.points));
+    const Prior prior = predict(dt, *source.points);
     step.prior_radius = prior.radius;
     Choice c = registerScan(source, prior, dt);
     if (c.decision != StepDecision::Prior) testRememberedSpeed(source, prior, dt, c);

@@ -91,7 +91,7 @@ class Odometry {
     double search;  // metres: the first correspondence distance: the model's recent error
                     // added, at most registration.max_correspondence_wide
   };
-  Prior predict(double dt, double scan_range) const;  // scan_range: the scan's median range, metres
+  Prior predict(double dt, const Cloud& source) const;  // the source's reach matters with no velocity
   // Consistent = within the guess's uncertainty and plausible: enough overlap
   // (registration.min_inlier_ratio) and within the speed and turn-rate bounds.
   bool consistent(const RegistrationResult& r, const Prior& prior, double dt) const;
