@@ -5,6 +5,8 @@ include(GoogleTest)
 function(barymap_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE GTest::gtest_main barymap_warnings)
+  # support/scratch.hpp: the suite's files stay in its build tree
+  target_compile_definitions(${name} PRIVATE BARYMAP_TEST_SCRATCH="${CMAKE_CURRENT_BINARY_DIR}/scratch")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 

@@ -11,6 +11,8 @@
 #include <set>
 #include <sstream>
 
+#include "../support/scratch.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -23,7 +25,7 @@ struct CommandResult {
 std::string testName() { return ::testing::UnitTest::GetInstance()->current_test_info()->name(); }
 
 CommandResult run(const std::string& args) {
-  const fs::path out = fs::temp_directory_path() / ("barymap_cli_out_" + testName() + ".txt");
+  const fs::path out = barymap::test::scratchDir() / ("barymap_cli_out_" + testName() + ".txt");
   const std::string cmd = std::string(BARYMAP_EXE) + " " + args + " > " + out.string() + " 2>&1";
   const int status = std::system(cmd.c_str());
   std::ifstream in(out);
@@ -35,7 +37,7 @@ CommandResult run(const std::string& args) {
 class Cli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("barymap_cli_" + testName());
+    dir_ = barymap::test::scratchDir() / ("barymap_cli_" + testName());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }

@@ -9,6 +9,8 @@
 #include <sstream>
 #include <string>
 
+#include "../support/scratch.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -32,7 +34,7 @@ const char* kChromium = "chromium --headless --no-sandbox --disable-gpu --enable
 TEST(ReportHtml, ADegradedRunShowsItsStatusAndRangesInABrowser) {
   if (sh("command -v chromium > /dev/null 2>&1") != 0)
     GTEST_SKIP() << "no chromium here (apt-get install chromium): report.html is not opened in a browser";
-  const fs::path dir = fs::temp_directory_path() / "barymap_report_html";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_report_html";
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::string exe = BARYMAP_EXE;

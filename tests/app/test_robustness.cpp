@@ -15,6 +15,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "../support/scratch.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -32,7 +34,7 @@ std::string slurp(const fs::path& p) {
 class Robustness : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
+    dir_ = barymap::test::scratchDir() /
            ("barymap_robust_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);

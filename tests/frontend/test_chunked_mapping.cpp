@@ -8,6 +8,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "../support/run_barymap.hpp"
+#include "../support/scratch.hpp"
 #include "../support/sequence.hpp"
 
 #include <gtest/gtest.h>
@@ -42,7 +43,7 @@ int mapScans(const fs::path& seq, const fs::path& out, const std::string& args) 
 // first. As accurate as the one-pass run, and the same poses on one thread as on two, chunked
 // or not.
 TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_chunked_laps";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_chunked_laps";
   fs::remove_all(dir);
   const fs::path seq = dir / "seq";
   ASSERT_EQ(run("simulate " + seq.string() + " --scans 120 --seed 11 --quiet", dir.string() + ".sim.log"), 0)
@@ -127,7 +128,7 @@ TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
 // The scans where the second chunk starts cannot be read: the chunks join at the next readable
 // one, the skipped scans are reported once with their reason, and the run is partial.
 TEST(ChunkedMapping, UnreadableScansWhereAChunkStarts) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_chunked_boundary";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_chunked_boundary";
   fs::remove_all(dir);
   const fs::path seq = dir / "seq";
   ASSERT_EQ(run("simulate " + seq.string() + " --scans 60 --laps 1 --seed 5 --quiet", dir.string() + ".sim.log"), 0)

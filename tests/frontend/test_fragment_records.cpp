@@ -1,6 +1,7 @@
 // Front end: the records a fragment stores (fragment_records.hpp) written and read back. Every
 // field of every record is set to a value none has by default and compared field by field, here,
 // apart from the field lists: a field a list leaves out comes back as its default and fails.
+#include "../support/scratch.hpp"
 #include "checksum.hpp"
 #include "fragment_records.hpp"
 
@@ -42,7 +43,7 @@ Eigen::Isometry3d pose(double k) {
 
 // A file of this test's own: CTest runs the tests of this file at once, in processes of their own.
 fs::path scratchFile(const std::string& what) {
-  return fs::temp_directory_path() /
+  return barymap::test::scratchDir() /
          ("barymap_fragment_" + what + "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
           std::to_string(::getpid()) + ".bin");
 }

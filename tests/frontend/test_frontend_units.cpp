@@ -13,6 +13,7 @@
 #include <barymap/io/ros_messages.hpp>
 #include <barymap/sim/lidar_sim.hpp>
 
+#include "../support/scratch.hpp"
 #include "../support/simulated_scan.hpp"
 #include "flann_kdtree.hpp"
 #include "parallel_gicp.hpp"
@@ -40,7 +41,7 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("barymap_frontend_" + name);
+  const fs::path dir = barymap::test::scratchDir() / ("barymap_frontend_" + name);
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;

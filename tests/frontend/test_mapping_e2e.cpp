@@ -16,6 +16,7 @@
 #include "../io/las_spec_reader.hpp"
 
 #include "../support/run_barymap.hpp"
+#include "../support/scratch.hpp"
 
 #include <gtest/gtest.h>
 
@@ -38,7 +39,7 @@ using barymap::test::run;
 using barymap::test::slurp;
 
 TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_sim";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_e2e_sim";
   fs::remove_all(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 7 --quiet", dir.string() + ".sim.log"), 0)
       << slurp(dir.string() + ".sim.log");
@@ -116,7 +117,7 @@ TEST(MappingEndToEnd, SimulatedTwoLapSequenceWithACorruptScan) {
 }
 
 TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOriginAndKeepsItsShape) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_gnss";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_e2e_gnss";
   fs::remove_all(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 5 --quiet", dir.string() + ".sim.log"), 0);
   ASSERT_EQ(run("map " + (dir / "seq" / "scans").string() + " -o " + (dir / "out").string() + " --quiet --gnss " +
@@ -168,7 +169,7 @@ TEST(MappingEndToEnd, GnssPutsTheMapInEnuAtTheRecordedOriginAndKeepsItsShape) {
 }
 
 TEST(MappingEndToEnd, BadInputIsAClearError) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_bad";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_e2e_bad";
   fs::remove_all(dir);
   fs::create_directories(dir / "empty");
   EXPECT_NE(run("map " + (dir / "missing").string() + " -o " + (dir / "out").string(), dir / "a.log"), 0);
@@ -190,7 +191,7 @@ TEST(MappingEndToEnd, BadInputIsAClearError) {
 // specification, and by laspy when installed) in UTM with its CRS, within 1 mm of the UTM values
 // of map.pcd's points computed here with GeographicLib from georef.yaml's origin.
 TEST(MappingEndToEnd, MapFormatsPlyAndLasInUtmAgreeWithThePcd) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_formats";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_e2e_formats";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 5 --quiet", dir / "sim.log"), 0);
@@ -285,7 +286,7 @@ TEST(MappingEndToEnd, MapFormatsPlyAndLasInUtmAgreeWithThePcd) {
 
 // Without GNSS map.las is in the map's frame (a local CRS): the PCD's points to 1 mm.
 TEST(MappingEndToEnd, LocalLasMatchesThePcd) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_las_local";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_e2e_las_local";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 12 --seed 2 --quiet", dir / "sim.log"), 0);
@@ -316,7 +317,7 @@ TEST(MappingEndToEnd, LocalLasMatchesThePcd) {
 // points with input.bin_fields 5; with the default (4) the run warns that they look like 5 floats
 // per point, although every size divides by 16 too.
 TEST(MappingEndToEnd, FiveFieldBinScansMapLikeTheirPcdAndTheDefaultWarns) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_bin5";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_e2e_bin5";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 12 --seed 3 --quiet", dir / "sim.log"), 0);
@@ -360,7 +361,7 @@ TEST(MappingEndToEnd, FiveFieldBinScansMapLikeTheirPcdAndTheDefaultWarns) {
 // --allow-degraded turns the code into 0. Checked on 20 town scans 7 m apart at 10 Hz (70 m/s
 // with 60 degree turns between scans: beyond the motion bounds, so it must say degraded).
 void expectAccurateOrDegraded(const std::string& name, const std::string& simulate_args) {
-  const fs::path dir = fs::temp_directory_path() / ("barymap_e2e_" + name);
+  const fs::path dir = barymap::test::scratchDir() / ("barymap_e2e_" + name);
   fs::remove_all(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " " + simulate_args + " --quiet", dir.string() + ".sim.log"), 0)
       << slurp(dir.string() + ".sim.log");
@@ -405,7 +406,7 @@ TEST(MappingEndToEnd, SparseTownScansMapWithinOnePercentOrSayDegraded) {
 // scans 10 m apart.
 double expectWithinOnePercent(const std::string& name, const std::string& simulate_args,
                               const std::string& map_args = "") {
-  const fs::path dir = fs::temp_directory_path() / ("barymap_e2e_" + name);
+  const fs::path dir = barymap::test::scratchDir() / ("barymap_e2e_" + name);
   fs::remove_all(dir);
   EXPECT_EQ(run("simulate " + (dir / "seq").string() + " " + simulate_args + " --quiet", dir.string() + ".sim.log"), 0)
       << slurp(dir.string() + ".sim.log");
@@ -467,7 +468,7 @@ TEST(MappingEndToEnd, MotionDistortedSweepsWithPerPointTime) {
 // A 3.2 km drive that revisits its first 400 m: within 1 %, and it closes its loop (accepted loops,
 // none between places more than 10 m apart in truth, none left out as outliers).
 TEST(MappingEndToEnd, ThreeKilometreRouteClosesItsLoop) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_e2e_km";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_e2e_km";
   const std::string seq = (dir / "seq").string();
   fs::remove_all(dir);
   ASSERT_EQ(run("simulate " + seq + " --route drive --length 1000 --width 400 --scans 450 --spacing 7 --quiet",
@@ -512,7 +513,7 @@ TEST(MappingEndToEnd, ThirtyMetresPerSecondScansTenMetresApart) {
 TEST(MappingEndToEnd, SharedLivoxSequenceMatchesItsReference) {
   const std::string data = std::string(BARYMAP_SHARED_DIR) + "/data/lidar/fastlivo_hku1_avia";
   if (!fs::exists(data + "/Scans")) GTEST_SKIP() << "shared Livox sequence not found at " << data;
-  const fs::path out = fs::temp_directory_path() / "barymap_e2e_livox";
+  const fs::path out = barymap::test::scratchDir() / "barymap_e2e_livox";
   fs::remove_all(out);
   ASSERT_EQ(run("map " + data + "/Scans -o " + out.string() + " --quiet", out.string() + ".log"), 0)
       << slurp(out.string() + ".log");
@@ -541,7 +542,7 @@ TEST(MappingEndToEnd, SharedLivoxSequenceMatchesItsReference) {
 TEST(MappingEndToEnd, SharedOusterDriveTracksEveryStep) {
   const std::string data = std::string(BARYMAP_SHARED_DIR) + "/data/lidar/mulran_riverside02_os1";
   if (!fs::exists(data + "/Scans")) GTEST_SKIP() << "shared Ouster drive not found at " << data;
-  const fs::path out = fs::temp_directory_path() / "barymap_e2e_ouster";
+  const fs::path out = barymap::test::scratchDir() / "barymap_e2e_ouster";
   fs::remove_all(out);
   ASSERT_EQ(run("map " + data + "/Scans -o " + out.string() + " --quiet", out.string() + ".log"), 3)
       << slurp(out.string() + ".log");

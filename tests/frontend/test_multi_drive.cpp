@@ -11,6 +11,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "../support/run_barymap.hpp"
+#include "../support/scratch.hpp"
 #include "../support/sequence.hpp"
 
 #include <gtest/gtest.h>
@@ -44,7 +45,7 @@ barymap::sim::LidarSimOptions driveOptions(std::uint32_t drive) {
 // processes, so each test has a folder of its own.
 struct Town {
   fs::path dir;
-  explicit Town(const std::string& name) : dir(fs::temp_directory_path() / name) {
+  explicit Town(const std::string& name) : dir(barymap::test::scratchDir() / name) {
     fs::remove_all(dir);
     for (int d = 0; d < 2; ++d)
       EXPECT_EQ(run("simulate " + seq(d).string() + " --scans " + std::to_string(kScans) +

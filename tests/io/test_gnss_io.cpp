@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../support/scratch.hpp"
+
 namespace barymap::io {
 namespace {
 
@@ -86,7 +88,7 @@ TEST(Geodesy, UtmProjectionIsToUtmInTheOriginsZone) {
 }
 
 TEST(GnssCsv, BadLinesAreSkippedWithTheirLineNumbers) {
-  const auto dir = std::filesystem::temp_directory_path() / "barymap_gnss_csv";
+  const auto dir = barymap::test::scratchDir() / "barymap_gnss_csv";
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "f.csv") << "vertex,lat,lon,alt,sigma_h,sigma_v\n"
                                   "0,22.3,114.2,20,1.5,3\n"

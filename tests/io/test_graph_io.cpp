@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../support/scratch.hpp"
+
 namespace barymap::io {
 
 using namespace barymap::backend;
@@ -20,7 +22,7 @@ namespace fs = std::filesystem;
 class GraphIo : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
+    dir_ = barymap::test::scratchDir() /
            ("barymap_io_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);

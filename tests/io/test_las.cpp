@@ -2,6 +2,7 @@
 // the writer: header fields at their offsets, the WKT VLR, PDRF 6 records.
 #include <barymap/io/las_io.hpp>
 
+#include "../support/scratch.hpp"
 #include "las_spec_reader.hpp"
 
 #include <gtest/gtest.h>
@@ -22,7 +23,7 @@ TEST(Las, KilometreCoordinatesKeepMillimetresAndTheCrsIsThere) {
   for (int k = 0; k < 5000; ++k)
     points.push_back({Eigen::Vector3d(218000.0 + u(rng), 2472000.0 + u(rng), -20.0 + u(rng) / 30.0),
                       static_cast<std::uint16_t>(k * 13 % 65536)});
-  const fs::path path = fs::temp_directory_path() / "barymap_test.las";
+  const fs::path path = barymap::test::scratchDir() / "barymap_test.las";
   LasOptions options;
   options.wkt = utmWkt(50, true);
   writeLas(path.string(), points, options);
@@ -56,7 +57,7 @@ TEST(Las, KilometreCoordinatesKeepMillimetresAndTheCrsIsThere) {
 }
 
 TEST(Las, NonFiniteOrTooWideIsAnErrorAndNothingIsWritten) {
-  const fs::path path = fs::temp_directory_path() / "barymap_test_bad.las";
+  const fs::path path = barymap::test::scratchDir() / "barymap_test_bad.las";
   fs::remove(path);
   std::vector<LasPoint> points = {{Eigen::Vector3d(0, 0, 0), 0}, {Eigen::Vector3d(NAN, 0, 0), 0}};
   EXPECT_THROW(writeLas(path.string(), points, {}), std::invalid_argument);

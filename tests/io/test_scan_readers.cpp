@@ -13,6 +13,8 @@
 #include <iterator>
 #include <string>
 
+#include "../support/scratch.hpp"
+
 namespace barymap::io {
 namespace {
 
@@ -70,7 +72,7 @@ TEST(ScanReaders, PerPointTimeIsReadWhereTheFileHasIt) {
   for (int k = 0; k < 2; ++k) put(ply, 1.0f), put(ply, 2.0f), put(ply, 3.0f), put<double>(ply, 0.25 * k);
   parsePly(ply, "p.ply", &time);
   EXPECT_EQ(time, (std::vector<double>{0.0, 0.25}));
-  const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers_time";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_scan_readers_time";
   fs::create_directories(dir);
   const std::vector<double> written = {0.0, 0.01, 0.02};
   writePcdBinary((dir / "t.pcd").string(), {pts[0], pts[1], pts[2]}, &written);
@@ -87,7 +89,7 @@ TEST(ScanReaders, PerPointTimeIsReadWhereTheFileHasIt) {
 // announced throw and leave the file that was there.
 TEST(ScanReaders, WritersFromBlocksGiveTheWrittenPoints) {
   const auto pts = samplePoints();
-  const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers_blocks";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_scan_readers_blocks";
   fs::create_directories(dir);
   const PointBlocks threes = [&](const PointBlock& block) {
     for (size_t at = 0; at < pts.size(); at += 3) block(pts.data() + at, std::min<size_t>(3, pts.size() - at));
@@ -110,7 +112,7 @@ TEST(ScanReaders, WritersFromBlocksGiveTheWrittenPoints) {
 
 TEST(ScanReaders, PcdBinaryAsciiAndCompressedGiveTheWrittenPoints) {
   const auto pts = samplePoints();
-  const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_scan_readers";
   fs::create_directories(dir);
   // barymap's own writer, binary.
   writePcdBinary((dir / "a.pcd").string(), pts);
@@ -244,7 +246,7 @@ TEST(ScanReaders, KittiBinAndExtensions) {
   for (const auto& p : pts) put(s, p.x), put(s, p.y), put(s, p.z), put(s, p.intensity);
   expectSame(parseKittiBin(s, "k.bin"), pts);
   EXPECT_THROW(parseKittiBin(s + "x", "k.bin"), std::runtime_error);
-  const fs::path dir = fs::temp_directory_path() / "barymap_scan_readers_kitti";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_scan_readers_kitti";
   fs::create_directories(dir);
   std::ofstream(dir / "K.BIN", std::ios::binary) << s;
   expectSame(readScanFile((dir / "K.BIN").string()), pts);

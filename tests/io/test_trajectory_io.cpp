@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../support/scratch.hpp"
+
 namespace barymap::io {
 
 using namespace barymap::backend;
@@ -16,7 +18,7 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(TrajectoryIo, KittiAndTumRoundTripAndMatchByStampAndOrder) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_traj";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_traj";
   fs::remove_all(dir);
   fs::create_directories(dir);
   std::vector<Eigen::Isometry3d> poses;

@@ -27,6 +27,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "../support/run_barymap.hpp"
+#include "../support/scratch.hpp"
 #include "../support/sequence.hpp"
 
 #include <gtest/gtest.h>
@@ -87,7 +88,7 @@ void writeRawlog(const fs::path& seq, const fs::path& path, bool frames, bool de
 }
 
 TEST(Mrpt, RawlogMapsToTheFolderPosesAndTheSimpleMapLoadsInMrpt) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_mrpt_rawlog";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_mrpt_rawlog";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 4 --quiet", dir / "sim.log"), 0);
@@ -138,7 +139,7 @@ TEST(Mrpt, RawlogMapsToTheFolderPosesAndTheSimpleMapLoadsInMrpt) {
 
 // The classic format (action collections and sensory frames) reads the same.
 TEST(Mrpt, SensoryFrameRawlogReadsAsBareObservations) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_mrpt_frames";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_mrpt_frames";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 6 --seed 4 --quiet", dir / "sim.log"), 0);
@@ -172,7 +173,7 @@ TEST(Mrpt, SensoryFrameRawlogReadsAsBareObservations) {
 // depth camera facing a wall 4 m away: read from a rawlog as points in the vehicle frame by MRPT's
 // own unprojection, the Velodyne with per-point time across its packets.
 TEST(Mrpt, VelodynePacketsAndDepthImagesBecomePoints) {
-  const fs::path path = fs::temp_directory_path() / "barymap_mrpt_sensors.rawlog";
+  const fs::path path = barymap::test::scratchDir() / "barymap_mrpt_sensors.rawlog";
   const int packets = 75;  // 0.1 s of a VLP-16 at 10 Hz, about 270 degrees
   {
     mrpt::io::CFileGZOutputStream file(path.string());
@@ -260,8 +261,8 @@ TEST(Mrpt, ALoneSensoryFrameAndAWholeCRawlogAreRead) {
   depth->intensityImage = mrpt::img::CImage(32, 24, mrpt::img::CH_GRAY);
   depth->cameraParams.ncols = 32, depth->cameraParams.nrows = 24;
   depth->cameraParams.fx(25), depth->cameraParams.fy(25), depth->cameraParams.cx(16), depth->cameraParams.cy(12);
-  const fs::path lone = fs::temp_directory_path() / "barymap_mrpt_lone_frame.rawlog";
-  const fs::path whole = fs::temp_directory_path() / "barymap_mrpt_whole.rawlog";
+  const fs::path lone = barymap::test::scratchDir() / "barymap_mrpt_lone_frame.rawlog";
+  const fs::path whole = barymap::test::scratchDir() / "barymap_mrpt_whole.rawlog";
   {
     mrpt::obs::CSensoryFrame frame;
     frame.insert(depth);

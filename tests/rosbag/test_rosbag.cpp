@@ -12,6 +12,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "../support/run_barymap.hpp"
+#include "../support/scratch.hpp"
 #include "../support/sequence.hpp"
 
 #include <gtest/gtest.h>
@@ -134,7 +135,7 @@ void writeBag(const fs::path& seq, const fs::path& bag_path, bool decoy) {
 }
 
 TEST(RosBag, MapsToTheSamePosesAsTheFolderAndNavSatFixStandsInForTheCsv) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag_town";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_rosbag_town";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 9 --quiet", dir / "sim.log"), 0);
@@ -181,7 +182,7 @@ TEST(RosBag, MapsToTheSamePosesAsTheFolderAndNavSatFixStandsInForTheCsv) {
 // Per-point time travels in the PointCloud2 (field t): the bag's scans are deskewed as the
 // folder's are, to the same poses.
 TEST(RosBag, PerPointTimeIsReadAndDeskews) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag_sweep";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_rosbag_sweep";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --route drive --scans 30 --spacing 7 --sweep 0.1 --quiet",
@@ -211,7 +212,7 @@ TEST(RosBag, PerPointTimeIsReadAndDeskews) {
 // Livox CustomMsg (FAST-LIO's input): each point's offset_time (ns) deskews the sweep; mapped
 // against the simulator's truth as well as the folder with float64 times.
 TEST(RosBag, LivoxCustomMsgIsReadAndDeskews) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag_livox";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_rosbag_livox";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --route drive --scans 30 --spacing 7 --sweep 0.1 --quiet",
@@ -270,7 +271,7 @@ TEST(RosBag, LivoxCustomMsgIsReadAndDeskews) {
 // NavSatFix: no fix and impossible coordinates are skipped with where and why; an unknown
 // covariance takes the defaults, with one warning; a wrong topic names the NavSatFix topics.
 TEST(RosBag, NavSatFixStatusCovarianceAndTopicErrors) {
-  const fs::path path = fs::temp_directory_path() / "barymap_rosbag_fixes.bag";
+  const fs::path path = barymap::test::scratchDir() / "barymap_rosbag_fixes.bag";
   {
     rosbag::Bag bag(path.string(), rosbag::bagmode::Write);
     for (int k = 0; k < 5; ++k) {
@@ -306,7 +307,7 @@ TEST(RosBag, NavSatFixStatusCovarianceAndTopicErrors) {
 
 // A message whose layout does not fit its data is a skipped scan with the reason, not a crash.
 TEST(RosBag, MalformedCloudIsSkippedWithTheReason) {
-  const fs::path path = fs::temp_directory_path() / "barymap_rosbag_bad.bag";
+  const fs::path path = barymap::test::scratchDir() / "barymap_rosbag_bad.bag";
   {
     rosbag::Bag bag(path.string(), rosbag::bagmode::Write);
     sensor_msgs::PointCloud2 m;

@@ -8,6 +8,7 @@
 
 #include "../support/mcap_bytes.hpp"
 #include "../support/run_barymap.hpp"
+#include "../support/scratch.hpp"
 #include "../support/sequence.hpp"
 
 #include <gtest/gtest.h>
@@ -51,7 +52,7 @@ double ate(const fs::path& out, const fs::path& seq) {
 }
 
 TEST(Rosbag2, BagsOfOtherWritersMapToTheFolderPoses) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag2_town";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_rosbag2_town";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --scans 150 --seed 9 --quiet", dir / "sim.log"), 0);
@@ -104,7 +105,7 @@ TEST(Rosbag2, BagsOfOtherWritersMapToTheFolderPoses) {
 // Per-point time in PointCloud2 (t, float64 absolute) and in Livox CustomMsg (offset_time, ns):
 // the bags' scans are deskewed as the folder's are.
 TEST(Rosbag2, PerPointTimeIsReadAndDeskews) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag2_sweep";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_rosbag2_sweep";
   fs::remove_all(dir);
   fs::create_directories(dir);
   ASSERT_EQ(run("simulate " + (dir / "seq").string() + " --route drive --scans 30 --spacing 7 --sweep 0.1 --quiet",
@@ -151,7 +152,7 @@ std::string cloud(std::uint32_t n, std::uint32_t data_bytes, std::uint32_t row_s
 }
 
 fs::path writeFile(const std::string& name, const std::string& bytes) {
-  const fs::path p = fs::temp_directory_path() / name;
+  const fs::path p = barymap::test::scratchDir() / name;
   std::ofstream(p, std::ios::binary) << bytes;
   return p;
 }
@@ -255,7 +256,7 @@ TEST(Rosbag2, EveryMcapLayoutReadsTheSameScansAndFixes) {
 }
 
 TEST(Rosbag2, RawPacketTopicsAreNamedWithHowToGetClouds) {
-  const fs::path dir = fs::temp_directory_path() / "barymap_rosbag2_packets";
+  const fs::path dir = barymap::test::scratchDir() / "barymap_rosbag2_packets";
   fs::remove_all(dir);
   fs::create_directories(dir);
   const fs::path p = dir / "drive.mcap";
