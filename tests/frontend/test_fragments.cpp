@@ -3,11 +3,14 @@
 #include <yaml-cpp/yaml.h>
 
 #include "../support/run_barymap.hpp"
+#include "../support/scratch.hpp"
 #include "../support/sequence.hpp"
 
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -28,7 +31,7 @@ using barymap::test::slurp;
 // tests in parallel processes: each test has a folder of its own.
 struct Workspace {
   fs::path dir;
-  explicit Workspace(const std::string& name) : dir(fs::temp_directory_path() / name) {
+  explicit Workspace(const std::string& name) : dir(barymap::test::scratchDir() / name) {
     fs::remove_all(dir);
     EXPECT_EQ(run("simulate " + seq().string() + " --scans 90 --seed 11 --quiet", dir.string() + ".sim.log"), 0)
         << slurp(dir.string() + ".sim.log");
@@ -125,9 +128,31 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
     EXPECT_NE(slurp((d / "unanswered").string() + ".log").find("no verdicts in"), std::string::npos)
         << slurp((d / "unanswered").string() + ".log");
     EXPECT_FALSE(fs::exists(d / "unanswered" / "map.pcd"));
-    // A round file cut short is refused by name.
+    // A round file claiming far more keyframes than it holds verifies as the round itself (memory
+    // follows what the file holds, not the count); one claiming fewer than it names is refused.
     const fs::path round = d / "nobody" / "round-0001.jobs";
     ASSERT_TRUE(fs::exists(round));
+    const auto claiming = [&](std::uint64_t total, const std::string& name) {
+      std::string bytes = slurp(round);
+      std::memcpy(&bytes[12], &total, sizeof total);  // after the magic (8 bytes) and the parts (4)
+      std::ofstream(d / "nobody" / name, std::ios::binary) << bytes;
+      return d / "nobody" / name;
+    };
+    const fs::path many = claiming(std::uint64_t{1} << 30, "many.jobs");
+    EXPECT_EQ(run("verify " + round.string() + " --part 0", d.string() + ".own.log"), 0)
+        << slurp(d.string() + ".own.log");
+    EXPECT_EQ(run("verify " + many.string() + " --part 0", d.string() + ".many.log"), 0)
+        << slurp(d.string() + ".many.log");
+    const auto verdicts = [](fs::path jobs) { return jobs.replace_extension(".part-0.verdicts"); };
+    ASSERT_TRUE(fs::exists(verdicts(many)));
+    EXPECT_EQ(fs::file_size(verdicts(many)), fs::file_size(verdicts(round)));
+    std::uint64_t held = 0;  // after the total: the count of keyframes the round holds
+    std::memcpy(&held, slurp(round).data() + 20, sizeof held);
+    const fs::path few = claiming(held, "few.jobs");  // as many as it holds: below the indices it names
+    EXPECT_EQ(run("verify " + few.string() + " --part 0", d.string() + ".few.log"), 1);
+    EXPECT_NE(slurp(d.string() + ".few.log").find("few.jobs: names keyframe"), std::string::npos)
+        << slurp(d.string() + ".few.log");
+    // A round file cut short is refused by name.
     fs::resize_file(round, fs::file_size(round) / 2);
     EXPECT_EQ(run("verify " + round.string() + " --part 0", d.string() + ".cut.log"), 1);
     EXPECT_NE(slurp(d.string() + ".cut.log").find("round-0001.jobs: ends early"), std::string::npos)

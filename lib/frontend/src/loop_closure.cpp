@@ -128,11 +128,7 @@ size_t LoopCloser::runSearches(const std::vector<int>& queries, const std::vecto
       throw std::runtime_error("the verifier gave " + std::to_string(got.size()) + " verdicts for " +
                                std::to_string(jobs.size()) + " loop candidates");
   } else {
-    // On `workers` threads, each registration on the helper too when alone.
-    const int registration_threads = std::min<size_t>(workers, jobs.size()) <= 1 ? threads_ : 1;
-    detail::parallelFor(jobs.size(), workers, [&](size_t j) {
-      got[j] = verifyLoop(handed[j], keyframes, config_, registration_, variance_, registration_threads);
-    });
+    got = verifyLoops(handed, keyframes, config_, registration_, variance_, workers, threads_);
   }
   const int round = rounds_++;
   std::vector<std::vector<LoopVerdict>> verdicts(plans.size());
@@ -247,6 +243,18 @@ LoopVerdict verifyLoop(const LoopVerification& job, const std::vector<Keyframe>&
   LoopVerdict verdict = verified(job, keyframes, loops, registration, variance, threads);
   verdict.attempt.seconds = verifying.elapsed();
   return verdict;
+}
+
+std::vector<LoopVerdict> verifyLoops(const std::vector<LoopVerification>& jobs, const std::vector<Keyframe>& keyframes,
+                                     const LoopClosureConfig& loops, const RegistrationConfig& registration,
+                                     const VarianceConfig& variance, int workers, int threads) {
+  // Each registration on the helper too when it runs alone.
+  const int each = std::min<size_t>(workers, jobs.size()) <= 1 ? threads : 1;
+  std::vector<LoopVerdict> verdicts(jobs.size());
+  detail::parallelFor(jobs.size(), workers, [&](size_t j) {
+    verdicts[j] = verifyLoop(jobs[j], keyframes, loops, registration, variance, each);
+  });
+  return verdicts;
 }
 
 }  // namespace barymap::frontend

@@ -4,9 +4,9 @@
 #include <barymap/io/atomic_file.hpp>
 
 #include "fragment_records.hpp"
-#include "parallel.hpp"
 #include "spill_file.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -54,12 +54,17 @@ void writeKeyframe(detail::Writer& w, int index, const Keyframe& kf) {
   w(packed, *c.covariances);
 }
 
-void readKeyframe(detail::Reader& r, std::vector<Keyframe>& keyframes,
+// A keyframe the round holds: its index among the merge's keyframes (ascending, below `total`),
+// then the keyframe.
+void readKeyframe(detail::Reader& r, size_t total, VerificationRound& round,
                   std::map<std::string, std::shared_ptr<const SpillFile>>& files) {
   int index = 0;
   r(index);
-  if (index < 0 || static_cast<size_t>(index) >= keyframes.size()) r.fail("names keyframe " + std::to_string(index));
-  Keyframe& kf = keyframes[static_cast<size_t>(index)];
+  if (index < 0 || static_cast<size_t>(index) >= total ||
+      (!round.merge_index.empty() && index <= round.merge_index.back()))
+    r.fail("names keyframe " + std::to_string(index));
+  round.merge_index.push_back(index);
+  Keyframe& kf = round.keyframes.emplace_back();
   bool shared = false;
   r(kf, shared);
   if (shared) {
@@ -80,6 +85,24 @@ void readKeyframe(detail::Reader& r, std::vector<Keyframe>& keyframes,
   for (size_t i = 0; i < packed.size(); i += 4)
     kf.registration_cloud.points->push_back(PointT(packed[i], packed[i + 1], packed[i + 2], packed[i + 3]));
   kf.registration_cloud.covariances = covariances;
+}
+
+// A job's keyframes from the merge's indices to the round's: every keyframe it reads must be held
+// (then its target window is the same run of keyframes in both).
+void toRoundIndices(const detail::Reader& r, const VerificationRound& round, int half_window, LoopVerification& j) {
+  const auto held = [&](int index) {
+    const auto it = std::lower_bound(round.merge_index.begin(), round.merge_index.end(), index);
+    return it != round.merge_index.end() && *it == index ? static_cast<int>(it - round.merge_index.begin()) : -1;
+  };
+  if (j.k < 0 || j.q <= j.k || held(j.q) < 0)
+    r.fail("holds a job of keyframes " + std::to_string(j.k) + ", " + std::to_string(j.q));
+  const auto [first, last] = targetWindow(j, half_window);
+  for (int m = first; m <= last; ++m)
+    if (held(m) < 0)
+      r.fail("holds a job of keyframes " + std::to_string(j.k) + ", " + std::to_string(j.q) + " without keyframe " +
+             std::to_string(m) + ", which it reads");
+  j.k = held(j.k);
+  j.q = held(j.q);
 }
 
 // Fails unless every byte of `path` was read.
@@ -167,14 +190,13 @@ VerificationRound readVerificationRound(const std::string& path) {
   round.config = loadMappingConfig((fs::path(path).parent_path() / "config.yaml").string());
   r(round.parts);
   if (round.parts < 1 || round.parts > 1 << 20) r.fail("holds " + std::to_string(round.parts) + " parts");
-  round.keyframes.resize(r.count(size_t{1} << 26));
+  // The merge's keyframes, of which only those the jobs read are held: memory follows the file,
+  // not a count it claims.
+  const size_t total = r.count(size_t{1} << 31);
   std::map<std::string, std::shared_ptr<const SpillFile>> files;
-  for (size_t i = r.count(round.keyframes.size()); i > 0; --i) readKeyframe(r, round.keyframes, files);
+  for (size_t i = r.count(total); i > 0; --i) readKeyframe(r, total, round, files);
   r(round.jobs);
-  const auto n = static_cast<int>(round.keyframes.size());
-  for (const LoopVerification& j : round.jobs)
-    if (j.k < 0 || j.q <= j.k || j.q >= n)
-      r.fail("holds a job of keyframes " + std::to_string(j.k) + ", " + std::to_string(j.q));
+  for (LoopVerification& j : round.jobs) toRoundIndices(r, round, round.config.loop_closure.submap_half_window, j);
   expectEnd(r, path);
   return round;
 }
@@ -182,15 +204,17 @@ VerificationRound readVerificationRound(const std::string& path) {
 void verifyRoundPart(const VerificationRound& round, const std::string& round_path, int part, int threads) {
   if (part < 0 || part >= round.parts)
     throw std::invalid_argument("part " + std::to_string(part) + " of a round of " + std::to_string(round.parts));
-  std::vector<const LoopVerification*> mine;
+  std::vector<LoopVerification> mine;
   for (size_t j = static_cast<size_t>(part); j < round.jobs.size(); j += static_cast<size_t>(round.parts))
-    mine.push_back(&round.jobs[j]);
-  std::vector<LoopVerdict> verdicts(mine.size());
+    mine.push_back(round.jobs[j]);
   const MappingConfig& c = round.config;
-  const int each = mine.size() <= 1 ? threads : 1;
-  detail::parallelFor(mine.size(), threads, [&](size_t i) {
-    verdicts[i] = verifyLoop(*mine[i], round.keyframes, c.loop_closure, c.registration, c.variance, each);
-  });
+  std::vector<LoopVerdict> verdicts =
+      verifyLoops(mine, round.keyframes, c.loop_closure, c.registration, c.variance, threads, threads);
+  for (LoopVerdict& v : verdicts)
+    if (v.attempt.accepted) {
+      v.edge.kf_a = round.merge_index[static_cast<size_t>(v.edge.kf_a)];
+      v.edge.kf_b = round.merge_index[static_cast<size_t>(v.edge.kf_b)];
+    }
   io::writeFileAtomically(
       verdictPath(round_path, part),
       [&](std::ostream& os) {

@@ -53,6 +53,10 @@ std::pair<int, int> targetWindow(const LoopVerification& job, int half_window);
 LoopVerdict verifyLoop(const LoopVerification& job, const std::vector<Keyframe>& keyframes,
                        const LoopClosureConfig& loops, const RegistrationConfig& registration,
                        const VarianceConfig& variance, int threads = 1);
+// The verdicts of `jobs`, in order, on `workers` threads; a job alone registers on `threads`.
+std::vector<LoopVerdict> verifyLoops(const std::vector<LoopVerification>& jobs, const std::vector<Keyframe>& keyframes,
+                                     const LoopClosureConfig& loops, const RegistrationConfig& registration,
+                                     const VarianceConfig& variance, int workers, int threads);
 // Verifications run elsewhere (other machines): each job's verdict, in order, as verifyLoop gives
 // it. Throws when they cannot be run.
 using LoopVerifier = std::function<std::vector<LoopVerdict>(const std::vector<LoopVerification>& jobs,

@@ -15,9 +15,10 @@
 namespace barymap::frontend {
 
 struct VerificationRound {
-  MappingConfig config;             // the merge's (its loop_closure, registration, variance)
-  std::vector<Keyframe> keyframes;  // as many as the merge's; those the jobs read are filled
-  std::vector<LoopVerification> jobs;
+  MappingConfig config;                // the merge's (its loop_closure, registration, variance)
+  std::vector<Keyframe> keyframes;     // those the jobs read, in the merge's order
+  std::vector<int> merge_index;        // each one's index among the merge's keyframes
+  std::vector<LoopVerification> jobs;  // their k and q index `keyframes`
   int parts = 1;
 };
 
