@@ -43,6 +43,12 @@ std::string tooFar(double metres) {
 }
 }  // namespace
 
+void PoseGraph::reserve(size_t nodes, size_t edges) {
+  nodes_.reserve(nodes);
+  edges_.reserve(edges);
+  index_.reserve(nodes);
+}
+
 int PoseGraph::addNode(std::int64_t id, const Eigen::Isometry3d& T_world_node) {
   if (index_.count(id)) throw std::invalid_argument("duplicate vertex id " + std::to_string(id));
   if (!finite(T_world_node)) throw std::invalid_argument("vertex " + std::to_string(id) + " has a non-finite pose");

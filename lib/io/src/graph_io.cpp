@@ -42,7 +42,7 @@ GraphFormat formatForPath(const std::string& path) {
 namespace {
 
 struct PendingEdge {
-  Location where;
+  int line = 0;  // of the file being read (a Location per edge would copy its path)
   std::int64_t from = 0, to = 0;
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   Matrix6d info = Matrix6d::Identity();
@@ -58,11 +58,20 @@ Matrix6d readInformation(const std::vector<std::string>& tok, size_t first, cons
   return info;
 }
 
-// The records of a graph file as read, before they are checked against each other.
+// The records of a graph file as read, before they are checked against each other. Edges are
+// kept in fixed chunks: a growing vector would copy them and touch twice their memory.
 struct GraphRecords {
-  std::vector<PendingEdge> edges;
+  static constexpr size_t kChunk = 4096;
+  std::vector<std::vector<PendingEdge>> edges;
+  size_t num_edges = 0;
   std::vector<std::pair<std::int64_t, Eigen::Isometry3d>> vertices;
-  std::vector<Location> vertex_lines;
+  std::vector<int> vertex_lines;
+
+  void add(const PendingEdge& e) {
+    if (edges.empty() || edges.back().size() == kChunk) edges.emplace_back().reserve(kChunk);
+    edges.back().push_back(e);
+    ++num_edges;
+  }
   bool saw_g2o = false, saw_toro = false;
   Location fix_where;
 };
@@ -76,7 +85,7 @@ void g2oVertex(const std::vector<std::string>& tok, const Location& where, Graph
   const Eigen::Matrix3d R =
       detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions);
   r.vertices.emplace_back(id, makeIsometry(R, Eigen::Vector3d(v[0], v[1], v[2])));
-  r.vertex_lines.push_back(where);
+  r.vertex_lines.push_back(where.line);
 }
 
 void toroVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r) {
@@ -87,12 +96,12 @@ void toroVertex(const std::vector<std::string>& tok, const Location& where, Grap
   for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
   r.vertices.emplace_back(id,
                           makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2])));
-  r.vertex_lines.push_back(where);
+  r.vertex_lines.push_back(where.line);
 }
 
 PendingEdge edgeEnds(const std::vector<std::string>& tok, const Location& where) {
   PendingEdge e;
-  e.where = where;
+  e.line = where.line;
   e.from = detail::toInt(tok[1], where, "the first vertex id");
   e.to = detail::toInt(tok[2], where, "the second vertex id");
   return e;
@@ -108,7 +117,7 @@ void g2oEdge(const std::vector<std::string>& tok, const Location& where, GraphRe
       detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions),
       Eigen::Vector3d(v[0], v[1], v[2]));
   e.info = readInformation(tok, 10, where);
-  r.edges.push_back(e);
+  r.add(e);
 }
 
 void toroEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r) {
@@ -122,7 +131,7 @@ void toroEdge(const std::vector<std::string>& tok, const Location& where, GraphR
   for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
   e.T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
   if (tok.size() - 1 == 29) e.info = readInformation(tok, 9, where);
-  r.edges.push_back(e);
+  r.add(e);
 }
 
 GraphRecords readRecords(std::istream& in, const std::string& path, LoadedGraph& out) {
@@ -157,25 +166,26 @@ GraphRecords readRecords(std::istream& in, const std::string& path, LoadedGraph&
 }
 
 // An edge checked (known vertices, no self-loop, a usable information matrix) into the graph.
-void addEdge(PendingEdge& e, LoadedGraph& out) {
+void addEdge(PendingEdge& e, const std::string& path, LoadedGraph& out) {
+  const Location where{path, e.line};
   for (std::int64_t id : {e.from, e.to})
     if (!out.graph.hasId(id))
-      throw ParseError(e.where.prefix() + "edge refers to unknown vertex id " + std::to_string(id));
-  if (e.from == e.to) throw ParseError(e.where.prefix() + "self-loop on vertex " + std::to_string(e.from));
+      throw ParseError(where.prefix() + "edge refers to unknown vertex id " + std::to_string(id));
+  if (e.from == e.to) throw ParseError(where.prefix() + "self-loop on vertex " + std::to_string(e.from));
   try {
     if (repairInformation(e.info)) {
       ++out.repaired_information;
-      out.warnings.push_back(e.where.prefix() +
+      out.warnings.push_back(where.prefix() +
                              "information matrix not symmetric positive definite; replaced by "
                              "the nearest positive-definite matrix");
     }
   } catch (const std::invalid_argument& err) {
-    throw ParseError(e.where.prefix() + "unusable information matrix: " + err.what());
+    throw ParseError(where.prefix() + "unusable information matrix: " + err.what());
   }
   try {
     out.graph.addEdge(e.from, e.to, e.T, e.info, EdgeKind::Other);
   } catch (const std::invalid_argument& err) {
-    throw ParseError(e.where.prefix() + err.what());
+    throw ParseError(where.prefix() + err.what());
   }
 }
 
@@ -188,18 +198,23 @@ LoadedGraph readGraph(const std::string& path) {
   GraphRecords r = readRecords(in, path, out);
   if (r.vertices.empty()) throw ParseError(path + ": no vertices found (an empty graph cannot be optimised)");
   out.format = r.saw_toro && !r.saw_g2o ? GraphFormat::Toro : GraphFormat::G2o;
+  out.graph.reserve(r.vertices.size(), r.num_edges);
   for (size_t k = 0; k < r.vertices.size(); ++k) {
     if (out.graph.hasId(r.vertices[k].first))
-      throw ParseError(r.vertex_lines[k].prefix() + "duplicate vertex id " + std::to_string(r.vertices[k].first));
+      throw ParseError(Location{path, r.vertex_lines[k]}.prefix() + "duplicate vertex id " +
+                       std::to_string(r.vertices[k].first));
     try {
       out.graph.addNode(r.vertices[k].first, r.vertices[k].second);
     } catch (const std::invalid_argument& err) {
-      throw ParseError(r.vertex_lines[k].prefix() + err.what());
+      throw ParseError(Location{path, r.vertex_lines[k]}.prefix() + err.what());
     }
   }
   if (out.fixed_id && !out.graph.hasId(*out.fixed_id))
     throw ParseError(r.fix_where.prefix() + "FIX names unknown vertex id " + std::to_string(*out.fixed_id));
-  for (PendingEdge& e : r.edges) addEdge(e, out);
+  for (std::vector<PendingEdge>& chunk : r.edges) {
+    for (PendingEdge& e : chunk) addEdge(e, path, out);
+    std::vector<PendingEdge>().swap(chunk);  // freed as the graph fills: the peak holds one copy
+  }
   return out;
 }
 

@@ -67,6 +67,9 @@ class PoseGraph {
   int addEdge(std::int64_t from_id, std::int64_t to_id, const Eigen::Isometry3d& T_from_to, const Matrix6d& information,
               EdgeKind kind = EdgeKind::Odometry);
 
+  // Room for this many nodes and edges, so that adding them copies nothing.
+  void reserve(size_t nodes, size_t edges);
+
   const std::vector<Node>& nodes() const { return nodes_; }
   const std::vector<Edge>& edges() const { return edges_; }
   std::vector<Node>& mutableNodes() { return nodes_; }
