@@ -2,9 +2,12 @@
 """Benchmark: `barymap optimize` side by side with GTSAM's Levenberg-Marquardt on one graph.
 
 GTSAM is not a barymap dependency: install it for the measurement only (`pip install gtsam`).
-Rounds alternate: GTSAM LM to convergence from the file's vertices (5 timed runs in one process,
-the first pose held by a tight prior), then 5 runs of `barymap optimize` (its report's
-solve_seconds). Interleaving keeps both sides under the same machine load; medians are compared.
+Rounds alternate: GTSAM LM to convergence from the file's vertices (5 timed runs in a fresh
+Python process, the first pose held by a tight prior), then 5 runs of `barymap optimize` (its
+report's solve_seconds, each a fresh process). Interleaving keeps both sides under the same machine
+load; medians are compared. A process's first solve pays one-time costs on either side (first
+touches of buffers, thread pools, lazy binding): GTSAM's first run in each process is its cold
+time, its later runs its warm time, and barymap's fresh processes are compared with both.
 
   tests/benchmarks/gtsam_side_by_side.py GRAPH.g2o [--rounds 5] [--barymap build/app/barymap]
                                          [--in-process build/tests/benchmarks/backend_benchmark]
@@ -27,6 +30,13 @@ from chunked_mapping import cpu_name  # noqa: E402
 
 
 def gtsam_runs(path, runs):
+    """The runs' times and objective, in a fresh Python process (its first run is cold)."""
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--gtsam-worker", path, str(runs)],
+                         check=True, capture_output=True, text=True).stdout.split()
+    return [float(t) for t in out[:-1]], float(out[-1])
+
+
+def gtsam_worker(path, runs):
     import gtsam
     import numpy as np
     graph, initial = gtsam.readG2o(path, True)
@@ -38,7 +48,7 @@ def gtsam_runs(path, runs):
         optimizer = gtsam.LevenbergMarquardtOptimizer(graph, initial, gtsam.LevenbergMarquardtParams())
         result = optimizer.optimize()
         times.append(time.perf_counter() - t0)
-    return times, graph.error(result)
+    print(*times, graph.error(result))
 
 
 def barymap_runs(exe, path, extra, runs):
@@ -66,6 +76,8 @@ def in_process_runs(exe, path, extra, runs):
 
 def main():
     argv = sys.argv[1:]
+    if argv[:1] == ["--gtsam-worker"]:
+        return gtsam_worker(argv[1], int(argv[2]))
     extra = argv[argv.index("--") + 1:] if "--" in argv else []
     argv = argv[:argv.index("--")] if "--" in argv else argv
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -80,25 +92,29 @@ def main():
         print("gtsam is not installed (pip install gtsam): nothing to compare against")
         return 2
     print(f"CPU: {cpu_name()}")
-    g_times, b_times, p_times = [], [], []
+    g_cold, g_times, b_times, p_times = [], [], [], []
     for _ in range(args.rounds):
         t, g_obj = gtsam_runs(args.graph, 5)
-        g_times += t
+        g_cold.append(t[0])
+        g_times += t[1:]
         t, b_obj, kernels = barymap_runs(args.barymap, args.graph, extra, 5)
         b_times += t
         if args.in_process:
-            p_times += in_process_runs(args.in_process, args.graph, extra, 5)
-    g, b = statistics.median(g_times), statistics.median(b_times)
-    print(f"GTSAM LM   median {g:.4f} s  (min {min(g_times):.4f}, max {max(g_times):.4f}, "
-          f"{len(g_times)} runs)  0.5 chi2 {g_obj:.7g}")
-    print(f"barymap    median {b:.4f} s  (min {min(b_times):.4f}, max {max(b_times):.4f}, "
-          f"{len(b_times)} runs)  0.5 chi2 {b_obj:.7g}  options: {' '.join(extra) or '(default)'}  "
-          f"kernels: {kernels}")
-    print(f"speed-up (ratio of medians) {g / b:.1f}x")
+            p_times += in_process_runs(args.in_process, args.graph, extra, 5)[1:]
+    g, gc, b = statistics.median(g_times), statistics.median(g_cold), statistics.median(b_times)
+
+    def spread(times):
+        return f"(min {min(times):.4f}, max {max(times):.4f}, {len(times)} runs)"
+
+    print(f"GTSAM LM   warm median {g:.4f} s {spread(g_times)}, cold (first in its process) {gc:.4f} s "
+          f"{spread(g_cold)}  0.5 chi2 {g_obj:.7g}")
+    print(f"barymap    fresh processes median {b:.4f} s {spread(b_times)}  0.5 chi2 {b_obj:.7g}  "
+          f"options: {' '.join(extra) or '(default)'}  kernels: {kernels}")
+    print(f"speed-up, barymap fresh against GTSAM warm {g / b:.1f}x, against GTSAM cold {gc / b:.1f}x")
     if p_times:
         p = statistics.median(p_times)
-        print(f"barymap in one process: median {p:.4f} s  (min {min(p_times):.4f}, max {max(p_times):.4f}, "
-              f"{len(p_times)} runs), {g / p:.1f}x")
+        print(f"barymap in one process, after its first solve: median {p:.4f} s {spread(p_times)}, "
+              f"against GTSAM warm {g / p:.1f}x")
     return 0
 
 
