@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <iostream>
 #include <optional>
+#include <utility>
 
 namespace barymap::app {
 
@@ -224,7 +225,7 @@ int runOptimize(int argc, char** argv) {
   return runCommand("optimize", kHelp, argc, argv, [&]() -> int {
     Options o = parseOptions(argc, argv);
     Stopwatch watch;
-    const io::LoadedGraph loaded = io::readGraph(o.input);
+    io::LoadedGraph loaded = io::readGraph(o.input);
     const double parse_seconds = watch.lap();
     const PoseGraph& graph = loaded.graph;
     if (!o.anchor_id && loaded.fixed_id) o.anchor_id = loaded.fixed_id;  // g2o's FIX names the held vertex
@@ -247,7 +248,10 @@ int runOptimize(int argc, char** argv) {
     watch.lap();
     const Fixes fixes = o.gnss_file.empty() ? Fixes{} : readFixes(o, graph);
     for (const std::string& w : fixes.skipped) std::fprintf(stderr, "warning: skipped GNSS fix: %s\n", w.c_str());
-    OptimizeResult result = optimize(graph, fixes.enu, o.optimize);
+    // Only outlier rejection reads the input after the solve (its rejected edges); else it is
+    // moved into the result, not copied.
+    OptimizeResult result = o.optimize.reject_outliers ? optimize(graph, fixes.enu, o.optimize)
+                                                       : optimize(std::move(loaded.graph), fixes.enu, o.optimize);
     const double solve_seconds = watch.lap();
     for (const std::string& w : result.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
     if (result.solve.status == SolveStatus::Failed) {

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <set>
+#include <utility>
 
 namespace barymap::backend {
 namespace {
@@ -93,6 +94,26 @@ TEST(Optimize, RejectsFalseLoopsThenSolvesWhatIsLeft) {
   // With the false loops left in, the map is bent; with rejection it is as good as clean.
   const double clean = absoluteTrajectoryError(solve(s.graph).T_world_node, s.truth).rmse;
   EXPECT_LT(absoluteTrajectoryError(r.solve.T_world_node, s.truth).rmse, 1.1 * clean);
+}
+
+// A graph moved in (barymap optimize does, without rejection) solves as a copied one, rejection
+// or not.
+TEST(Optimize, AGraphMovedInSolvesAsACopiedOne) {
+  const auto s = noisyGraph(7);
+  std::vector<int> false_edges;
+  const PoseGraph g = sim::injectFalseLoops(s.graph, 0.1, 5, false_edges);
+  for (const bool reject : {false, true}) {
+    OptimizeOptions options;
+    options.reject_outliers = reject;
+    const OptimizeResult copied = optimize(g, {}, options);
+    PoseGraph given = g;
+    const OptimizeResult moved = optimize(std::move(given), {}, options);
+    ASSERT_EQ(moved.solve.status, SolveStatus::Ok) << moved.solve.message;
+    EXPECT_EQ(moved.outliers.rejected, copied.outliers.rejected);
+    EXPECT_EQ(moved.graph.numEdges(), g.numEdges() - (reject ? copied.outliers.rejected : 0));
+    EXPECT_EQ(moved.graph.numNodes(), g.numNodes());
+    EXPECT_EQ(maxPositionGap(moved.solve.T_world_node, copied.solve.T_world_node), 0.0);
+  }
 }
 
 TEST(Optimize, TooFewFixesSolveWithoutGnssAndSaySo) {

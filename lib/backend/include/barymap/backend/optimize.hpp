@@ -32,6 +32,8 @@ struct OptimizeResult {
 // Solves `graph` with the fixes (node indices into `graph`; none for a plain solve). With fewer
 // than options.gnss.min_fixes fixes the solve runs without them, with a warning.
 OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options = {});
+// The same, the graph moved into the result rather than copied (a caller done with it).
+OptimizeResult optimize(PoseGraph&& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options = {});
 
 }  // namespace barymap::backend
 
