@@ -9,6 +9,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -58,14 +59,12 @@ Matrix6d readInformation(const std::vector<std::string>& tok, size_t first, cons
   return info;
 }
 
-// The records of a graph file as read, before they are checked against each other. Edges are
-// kept in fixed chunks: a growing vector would copy them and touch twice their memory.
+// The records of a graph file as read that wait for the rest: edges that name a vertex not read
+// yet (most files give their vertices first), in fixed chunks: a growing vector would copy them.
 struct GraphRecords {
   static constexpr size_t kChunk = 4096;
   std::vector<std::vector<PendingEdge>> edges;
   size_t num_edges = 0;
-  std::vector<std::pair<std::int64_t, Eigen::Isometry3d>> vertices;
-  std::vector<int> vertex_lines;
 
   void add(const PendingEdge& e) {
     if (edges.empty() || edges.back().size() == kChunk) edges.emplace_back().reserve(kChunk);
@@ -76,93 +75,14 @@ struct GraphRecords {
   Location fix_where;
 };
 
-void g2oVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
-  detail::expectFields(tok, 8, where);
-  r.saw_g2o = true;
-  const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
-  double v[7];
-  for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
-  const Eigen::Matrix3d R =
-      detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions);
-  r.vertices.emplace_back(id, makeIsometry(R, Eigen::Vector3d(v[0], v[1], v[2])));
-  r.vertex_lines.push_back(where.line);
-}
-
-void toroVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r) {
-  detail::expectFields(tok, 7, where);
-  r.saw_toro = true;
-  const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
-  double v[6];
-  for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
-  r.vertices.emplace_back(id,
-                          makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2])));
-  r.vertex_lines.push_back(where.line);
-}
-
-PendingEdge edgeEnds(const std::vector<std::string>& tok, const Location& where) {
-  PendingEdge e;
-  e.line = where.line;
-  e.from = detail::toInt(tok[1], where, "the first vertex id");
-  e.to = detail::toInt(tok[2], where, "the second vertex id");
-  return e;
-}
-
-void g2oEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
-  detail::expectFields(tok, 2 + 7 + 21, where);
-  r.saw_g2o = true;
-  PendingEdge e = edgeEnds(tok, where);
-  double v[7];
-  for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
-  e.T = makeIsometry(
-      detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions),
-      Eigen::Vector3d(v[0], v[1], v[2]));
-  e.info = readInformation(tok, 10, where);
-  r.add(e);
-}
-
-void toroEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r) {
-  if (tok.size() - 1 != 8 && tok.size() - 1 != 8 + 21) {
-    throw ParseError(where.prefix() + "EDGE3 needs 8 fields (or 29 with information), found " +
-                     std::to_string(tok.size() - 1));
+// A vertex into the graph, checked (a new id, a finite pose).
+void addVertex(std::int64_t id, const Eigen::Isometry3d& T, const Location& where, LoadedGraph& out) {
+  if (out.graph.hasId(id)) throw ParseError(where.prefix() + "duplicate vertex id " + std::to_string(id));
+  try {
+    out.graph.addNode(id, T);
+  } catch (const std::invalid_argument& err) {
+    throw ParseError(where.prefix() + err.what());
   }
-  r.saw_toro = true;
-  PendingEdge e = edgeEnds(tok, where);
-  double v[6];
-  for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
-  e.T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
-  if (tok.size() - 1 == 29) e.info = readInformation(tok, 9, where);
-  r.add(e);
-}
-
-GraphRecords readRecords(std::istream& in, const std::string& path, LoadedGraph& out) {
-  GraphRecords r;
-  std::string line;
-  Location where{path, 0};
-  while (std::getline(in, line)) {
-    ++where.line;
-    const auto tok = detail::tokenize(line);
-    if (tok.empty() || tok[0][0] == '#') continue;
-    const std::string& tag = tok[0];
-    if (tag == "VERTEX_SE3:QUAT") {
-      g2oVertex(tok, where, r, out);
-    } else if (tag == "VERTEX3") {
-      toroVertex(tok, where, r);
-    } else if (tag == "EDGE_SE3:QUAT") {
-      g2oEdge(tok, where, r, out);
-    } else if (tag == "EDGE3") {
-      toroEdge(tok, where, r);
-    } else if (tag == "FIX") {
-      detail::expectFields(tok, 1, where, false);
-      out.fixed_id = detail::toInt(tok[1], where, "the fixed vertex id");
-      r.fix_where = where;
-    } else {
-      throw ParseError(where.prefix() + "unsupported record '" + tag +
-                       "' (barymap reads 3D graphs: VERTEX_SE3:QUAT, EDGE_SE3:QUAT, VERTEX3, "
-                       "EDGE3, FIX)");
-    }
-  }
-  if (in.bad()) throw std::runtime_error("error reading '" + path + "'");
-  return r;
 }
 
 // An edge checked (known vertices, no self-loop, a usable information matrix) into the graph.
@@ -189,31 +109,154 @@ void addEdge(PendingEdge& e, const std::string& path, LoadedGraph& out) {
   }
 }
 
+void g2oVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+  detail::expectFields(tok, 8, where);
+  r.saw_g2o = true;
+  const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
+  double v[7];
+  for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
+  const Eigen::Matrix3d R =
+      detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions);
+  addVertex(id, makeIsometry(R, Eigen::Vector3d(v[0], v[1], v[2])), where, out);
+}
+
+void toroVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+  detail::expectFields(tok, 7, where);
+  r.saw_toro = true;
+  const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
+  double v[6];
+  for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
+  addVertex(id, makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2])), where,
+            out);
+}
+
+// An edge into the graph when its vertices are there, else kept for the end of the file.
+void keepEdge(PendingEdge& e, const std::string& path, GraphRecords& r, LoadedGraph& out) {
+  if (out.graph.hasId(e.from) && out.graph.hasId(e.to))
+    addEdge(e, path, out);
+  else
+    r.add(e);
+}
+
+PendingEdge edgeEnds(const std::vector<std::string>& tok, const Location& where) {
+  PendingEdge e;
+  e.line = where.line;
+  e.from = detail::toInt(tok[1], where, "the first vertex id");
+  e.to = detail::toInt(tok[2], where, "the second vertex id");
+  return e;
+}
+
+void g2oEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+  detail::expectFields(tok, 2 + 7 + 21, where);
+  r.saw_g2o = true;
+  PendingEdge e = edgeEnds(tok, where);
+  double v[7];
+  for (int k = 0; k < 7; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
+  e.T = makeIsometry(
+      detail::rotationFromQuaternion(v[3], v[4], v[5], v[6], where, out.warnings, &out.normalised_quaternions),
+      Eigen::Vector3d(v[0], v[1], v[2]));
+  e.info = readInformation(tok, 10, where);
+  keepEdge(e, where.file, r, out);
+}
+
+void toroEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+  if (tok.size() - 1 != 8 && tok.size() - 1 != 8 + 21) {
+    throw ParseError(where.prefix() + "EDGE3 needs 8 fields (or 29 with information), found " +
+                     std::to_string(tok.size() - 1));
+  }
+  r.saw_toro = true;
+  PendingEdge e = edgeEnds(tok, where);
+  double v[6];
+  for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[3 + k], where, "a transform value");
+  e.T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
+  if (tok.size() - 1 == 29) e.info = readInformation(tok, 9, where);
+  keepEdge(e, where.file, r, out);
+}
+
+// Lines that start with VERTEX and EDGE, counted in a first pass over the file (from the page
+// cache), so that the graph is reserved once: growing, it would copy its edges and touch twice
+// their memory. Leaves `in` at the start (a file, not a pipe).
+struct RecordCount {
+  size_t vertices = 0, edges = 0;
+};
+RecordCount countRecords(std::istream& in) {
+  RecordCount count;
+  std::vector<char> block(1 << 16);
+  std::string start;  // the line's first characters, across blocks
+  bool at_line_start = true;
+  while (in) {
+    in.read(block.data(), static_cast<std::streamsize>(block.size()));
+    for (std::streamsize i = 0, n = in.gcount(); i < n; ++i) {
+      const char c = block[static_cast<size_t>(i)];
+      if (c == '\n') {
+        at_line_start = true;
+        start.clear();
+        continue;
+      }
+      if (!at_line_start) continue;
+      start.push_back(c);
+      if (start.size() == 4) {
+        if (start == "EDGE") ++count.edges;
+        if (start == "VERT") ++count.vertices;
+        at_line_start = false;
+      }
+    }
+  }
+  in.clear();
+  in.seekg(0);
+  return count;
+}
+
+GraphRecords readRecords(std::istream& in, const std::string& path, LoadedGraph& out) {
+  GraphRecords r;
+  std::string line;
+  Location where{path, 0};
+  while (std::getline(in, line)) {
+    ++where.line;
+    const auto tok = detail::tokenize(line);
+    if (tok.empty() || tok[0][0] == '#') continue;
+    const std::string& tag = tok[0];
+    if (tag == "VERTEX_SE3:QUAT") {
+      g2oVertex(tok, where, r, out);
+    } else if (tag == "VERTEX3") {
+      toroVertex(tok, where, r, out);
+    } else if (tag == "EDGE_SE3:QUAT") {
+      g2oEdge(tok, where, r, out);
+    } else if (tag == "EDGE3") {
+      toroEdge(tok, where, r, out);
+    } else if (tag == "FIX") {
+      detail::expectFields(tok, 1, where, false);
+      out.fixed_id = detail::toInt(tok[1], where, "the fixed vertex id");
+      r.fix_where = where;
+    } else {
+      throw ParseError(where.prefix() + "unsupported record '" + tag +
+                       "' (barymap reads 3D graphs: VERTEX_SE3:QUAT, EDGE_SE3:QUAT, VERTEX3, "
+                       "EDGE3, FIX)");
+    }
+  }
+  if (in.bad()) throw std::runtime_error("error reading '" + path + "'");
+  return r;
+}
+
 }  // namespace
 
 LoadedGraph readGraph(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw detail::cannotOpen("graph", path);
   LoadedGraph out;
-  GraphRecords r = readRecords(in, path, out);
-  if (r.vertices.empty()) throw ParseError(path + ": no vertices found (an empty graph cannot be optimised)");
-  out.format = r.saw_toro && !r.saw_g2o ? GraphFormat::Toro : GraphFormat::G2o;
-  out.graph.reserve(r.vertices.size(), r.num_edges);
-  for (size_t k = 0; k < r.vertices.size(); ++k) {
-    if (out.graph.hasId(r.vertices[k].first))
-      throw ParseError(Location{path, r.vertex_lines[k]}.prefix() + "duplicate vertex id " +
-                       std::to_string(r.vertices[k].first));
-    try {
-      out.graph.addNode(r.vertices[k].first, r.vertices[k].second);
-    } catch (const std::invalid_argument& err) {
-      throw ParseError(Location{path, r.vertex_lines[k]}.prefix() + err.what());
-    }
+  std::error_code error;
+  if (std::filesystem::is_regular_file(path, error)) {  // a pipe is read once
+    const RecordCount count = countRecords(in);
+    out.graph.reserve(count.vertices, count.edges);
   }
+  GraphRecords r = readRecords(in, path, out);
+  if (out.graph.numNodes() == 0) throw ParseError(path + ": no vertices found (an empty graph cannot be optimised)");
+  out.format = r.saw_toro && !r.saw_g2o ? GraphFormat::Toro : GraphFormat::G2o;
   if (out.fixed_id && !out.graph.hasId(*out.fixed_id))
     throw ParseError(r.fix_where.prefix() + "FIX names unknown vertex id " + std::to_string(*out.fixed_id));
   for (std::vector<PendingEdge>& chunk : r.edges) {
     for (PendingEdge& e : chunk) addEdge(e, path, out);
-    std::vector<PendingEdge>().swap(chunk);  // freed as the graph fills: the peak holds one copy
+    std::vector<PendingEdge>().swap(chunk);
   }
   return out;
 }
