@@ -64,12 +64,10 @@ Matrix6d readInformation(const std::vector<std::string>& tok, size_t first, cons
 struct GraphRecords {
   static constexpr size_t kChunk = 4096;
   std::vector<std::vector<PendingEdge>> edges;
-  size_t num_edges = 0;
 
   void add(const PendingEdge& e) {
     if (edges.empty() || edges.back().size() == kChunk) edges.emplace_back().reserve(kChunk);
     edges.back().push_back(e);
-    ++num_edges;
   }
   bool saw_g2o = false, saw_toro = false;
   Location fix_where;
