@@ -60,22 +60,15 @@ Matrix6d readInformation(const std::vector<std::string>& tok, size_t first, cons
 }
 
 // The records of a graph file as read that wait for the rest: edges that name a vertex not read
-// yet (most files give their vertices first), in fixed chunks: a growing vector would copy them.
+// yet (rare: most files give their vertices first).
 struct GraphRecords {
-  static constexpr size_t kChunk = 4096;
-  std::vector<std::vector<PendingEdge>> edges;
-
-  void add(const PendingEdge& e) {
-    if (edges.empty() || edges.back().size() == kChunk) edges.emplace_back().reserve(kChunk);
-    edges.back().push_back(e);
-  }
+  std::vector<PendingEdge> edges;
   bool saw_g2o = false, saw_toro = false;
   Location fix_where;
 };
 
-// A vertex into the graph, checked (a new id, a finite pose).
+// A vertex into the graph, checked by it (a new id, a finite pose).
 void addVertex(std::int64_t id, const Eigen::Isometry3d& T, const Location& where, LoadedGraph& out) {
-  if (out.graph.hasId(id)) throw ParseError(where.prefix() + "duplicate vertex id " + std::to_string(id));
   try {
     out.graph.addNode(id, T);
   } catch (const std::invalid_argument& err) {
@@ -133,7 +126,7 @@ void keepEdge(PendingEdge& e, const std::string& path, GraphRecords& r, LoadedGr
   if (out.graph.hasId(e.from) && out.graph.hasId(e.to))
     addEdge(e, path, out);
   else
-    r.add(e);
+    r.edges.push_back(e);
 }
 
 PendingEdge edgeEnds(const std::vector<std::string>& tok, const Location& where) {
@@ -252,10 +245,7 @@ LoadedGraph readGraph(const std::string& path) {
   out.format = r.saw_toro && !r.saw_g2o ? GraphFormat::Toro : GraphFormat::G2o;
   if (out.fixed_id && !out.graph.hasId(*out.fixed_id))
     throw ParseError(r.fix_where.prefix() + "FIX names unknown vertex id " + std::to_string(*out.fixed_id));
-  for (std::vector<PendingEdge>& chunk : r.edges) {
-    for (PendingEdge& e : chunk) addEdge(e, path, out);
-    std::vector<PendingEdge>().swap(chunk);
-  }
+  for (PendingEdge& e : r.edges) addEdge(e, path, out);
   return out;
 }
 
