@@ -24,6 +24,8 @@ registration:
   max_iterations: 50    # per stage
   transformation_epsilon: 1e-06   # convergence; must be tiny, or GICP stops after a few iterations
   max_source_points: 700          # the source scan is subsampled to at most this many points
+  refine_source_points: 0         # a clean step is refined at the fine distance with this many
+                                  # points of the scan (0: off)
   submap_keyframes: 10  # odometry registers against the last N keyframes
   max_correspondence_wide: 5      # metres, the widest first stage, used when the motion prior
                                   # is uncertain by more than max_correspondence_coarse

@@ -18,6 +18,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 namespace barymap::frontend {
@@ -63,6 +64,32 @@ TEST(Odometry, TracksASimulatedDriveToTheTruth) {
     addKeyframe(keyframes, odometry, i, step, scan);
   }
   EXPECT_NEAR(odometry.travelled(), true_length, 0.02 * true_length);
+}
+
+// A denser sample at the fine distance (registration.refine_source_points) brings the steps
+// nearer the simulator's than the 700 points that chose the start.
+TEST(Odometry, ADenserFineStageRefinesTheSteps) {
+  const Scene& s = scene();
+  const auto stepError = [&](int refine_points) {
+    MappingConfig c;
+    c.registration.refine_source_points = refine_points;
+    Odometry odometry(c.registration, c.motion, c.variance);
+    std::vector<Keyframe> keyframes;
+    double sum = 0.0;
+    Eigen::Isometry3d previous = Eigen::Isometry3d::Identity();
+    for (int i = 0; i < 12; ++i) {
+      const RegistrationCloud scan = s.scan(i);
+      const OdometryStep step = odometry.track(scan, 0.1 * i, keyframes);
+      EXPECT_FALSE(step.degraded) << "scan " << i;
+      if (i > 0) sum += translationError(s.truth[i - 1].inverse() * s.truth[i], previous.inverse() * step.T_world_scan);
+      previous = step.T_world_scan;
+      addKeyframe(keyframes, odometry, i, step, scan);
+    }
+    return sum / 11;
+  };
+  const double sparse = stepError(0), dense = stepError(5000);
+  std::printf("mean step error: %.4f m sparse, %.4f m refined\n", sparse, dense);
+  EXPECT_LT(dense, 0.8 * sparse);
 }
 
 // The motion model is a twist per second: a skipped scan (twice the gap) is predicted and

@@ -94,6 +94,8 @@ const std::vector<std::pair<std::string, Field>> kFields = {
      field(&MappingConfig::registration, &RegistrationConfig::transformation_epsilon, 0, 1)},
     {"registration.max_source_points",
      field(&MappingConfig::registration, &RegistrationConfig::max_source_points, 10, 1e7)},
+    {"registration.refine_source_points",
+     field(&MappingConfig::registration, &RegistrationConfig::refine_source_points, 0, 1e7)},
     {"registration.submap_keyframes",
      field(&MappingConfig::registration, &RegistrationConfig::submap_keyframes, 1, 1000)},
     {"registration.max_correspondence_wide",

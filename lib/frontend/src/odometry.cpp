@@ -346,6 +346,15 @@ OdometryStep Odometry::track(const RegistrationCloud& scan, double time, const s
       step.degenerate = true;
       step.weak_direction = d;
     }
+    if (step.decision != StepDecision::Prior && !step.degenerate && config_.refine_source_points > 0) {
+      // The start was chosen on a sparse sample; the pose is fixed by a denser one at the fine
+      // distance, unless that moves it beyond the fine distance (another basin).
+      const RegistrationResult fine = registration_.align(subsampleCloud(scan, config_.refine_source_points),
+                                                          r.T_target_source, {config_.max_correspondence_fine});
+      if (fine.converged &&
+          translationBetween(r.T_target_source, fine.T_target_source) <= config_.max_correspondence_fine)
+        r.T_target_source = fine.T_target_source;
+    }
     if (step.decision != StepDecision::Prior) {
       step.T_world_scan = r.T_target_source;
       step.fitness = r.fitness;

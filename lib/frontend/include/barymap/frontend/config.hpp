@@ -41,6 +41,8 @@ struct RegistrationConfig {
   int max_iterations = 50;                 // per stage
   double transformation_epsilon = 1e-6;
   int max_source_points = 700;           // the source is subsampled to at most this many points
+  int refine_source_points = 0;          // a clean step is refined at the fine distance with this
+                                         // many points of the scan (0: off)
   int submap_keyframes = 10;             // odometry registers against the last N keyframes
   double max_correspondence_wide = 5.0;  // metres: the widest first stage, when the motion prior
                                          // is uncertain by more than max_correspondence_coarse
