@@ -6,9 +6,12 @@
 #include <gtest/gtest.h>
 #include <Eigen/Cholesky>
 
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <random>
 
 #include "../support/scratch.hpp"
 
@@ -120,6 +123,46 @@ TEST_F(GraphIo, MalformedInputNamesFileAndLine) {
   EXPECT_NE(errorOf(std::string(kVertex0) + "VERTEX_SE3:QUAT 1 1 0 x 0 0 0 1\n").find("'x'"), std::string::npos);
   EXPECT_NE(errorOf(std::string(kVertex0) + kVertex1 + "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 1 0 0\n").find(":3:"),
             std::string::npos);
+}
+
+// Every decimal form strtod reads gives strtod's double (the same rounding); what it refuses,
+// or reads as infinite, is refused with the line.
+TEST_F(GraphIo, NumbersReadAsStrtodReadsThem) {
+  std::vector<std::string> tokens = {"2.5",
+                                     "+2.5",
+                                     "-0.125",
+                                     "1e-3",
+                                     "1E+3",
+                                     ".5",
+                                     "5.",
+                                     "-0",
+                                     "0.1",
+                                     "7",
+                                     "+7",
+                                     "9.99e8",
+                                     "123456789.123456789",
+                                     "2.2250738585072014e-308",
+                                     "0.30000000000000004"};
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> mantissa(-1.0, 1.0);
+  std::uniform_int_distribution<int> exponent(-40, 25);
+  char buf[40];
+  for (int k = 0; k < 200; ++k) {
+    std::snprintf(buf, sizeof buf, k % 2 ? "%.17g" : "%.9e", std::ldexp(mantissa(rng), exponent(rng)));
+    tokens.push_back(buf);
+  }
+  for (const std::string& t : tokens) {
+    SCOPED_TRACE(t);
+    const LoadedGraph g = readGraph(write("n.g2o", "VERTEX_SE3:QUAT +3 " + t + " 0 0 0 0 0 1\n"));
+    EXPECT_EQ(g.graph.nodes()[0].id, 3);
+    EXPECT_EQ(g.graph.nodes()[0].T_world_node.translation().x(), std::strtod(t.c_str(), nullptr)) << t;
+  }
+  for (const char* bad : {"+-1", "--1", "1.0x", "+", "1e", "0x1p3"})
+    EXPECT_NE(errorOf(std::string("VERTEX_SE3:QUAT 0 ") + bad + " 0 0 0 0 0 1\n").find(":1: expected a number"),
+              std::string::npos)
+        << bad;
+  EXPECT_NE(errorOf("VERTEX_SE3:QUAT 0 1e400 0 0 0 0 0 1\n").find(":1: non-finite value '1e400'"), std::string::npos);
+  EXPECT_NE(errorOf("VERTEX_SE3:QUAT 1.5 0 0 0 0 0 0 1\n").find(":1: expected an integer"), std::string::npos);
 }
 
 TEST_F(GraphIo, StructuralErrorsAreRejectedWithTheLine) {

@@ -49,7 +49,7 @@ struct PendingEdge {
   Matrix6d info = Matrix6d::Identity();
 };
 
-Matrix6d readInformation(const std::vector<std::string>& tok, size_t first, const Location& where) {
+Matrix6d readInformation(const std::vector<std::string_view>& tok, size_t first, const Location& where) {
   Matrix6d info;
   size_t k = first;
   for (int r = 0; r < 6; ++r)
@@ -100,7 +100,7 @@ void addEdge(PendingEdge& e, const std::string& path, LoadedGraph& out) {
   }
 }
 
-void g2oVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+void g2oVertex(const std::vector<std::string_view>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
   detail::expectFields(tok, 8, where);
   r.saw_g2o = true;
   const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
@@ -111,7 +111,7 @@ void g2oVertex(const std::vector<std::string>& tok, const Location& where, Graph
   addVertex(id, makeIsometry(R, Eigen::Vector3d(v[0], v[1], v[2])), where, out);
 }
 
-void toroVertex(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+void toroVertex(const std::vector<std::string_view>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
   detail::expectFields(tok, 7, where);
   r.saw_toro = true;
   const std::int64_t id = detail::toInt(tok[1], where, "the vertex id");
@@ -129,7 +129,7 @@ void keepEdge(PendingEdge& e, const std::string& path, GraphRecords& r, LoadedGr
     r.edges.push_back(e);
 }
 
-PendingEdge edgeEnds(const std::vector<std::string>& tok, const Location& where) {
+PendingEdge edgeEnds(const std::vector<std::string_view>& tok, const Location& where) {
   PendingEdge e;
   e.line = where.line;
   e.from = detail::toInt(tok[1], where, "the first vertex id");
@@ -137,7 +137,7 @@ PendingEdge edgeEnds(const std::vector<std::string>& tok, const Location& where)
   return e;
 }
 
-void g2oEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+void g2oEdge(const std::vector<std::string_view>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
   detail::expectFields(tok, 2 + 7 + 21, where);
   r.saw_g2o = true;
   PendingEdge e = edgeEnds(tok, where);
@@ -150,7 +150,7 @@ void g2oEdge(const std::vector<std::string>& tok, const Location& where, GraphRe
   keepEdge(e, where.file, r, out);
 }
 
-void toroEdge(const std::vector<std::string>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
+void toroEdge(const std::vector<std::string_view>& tok, const Location& where, GraphRecords& r, LoadedGraph& out) {
   if (tok.size() - 1 != 8 && tok.size() - 1 != 8 + 21) {
     throw ParseError(where.prefix() + "EDGE3 needs 8 fields (or 29 with information), found " +
                      std::to_string(tok.size() - 1));
@@ -206,7 +206,7 @@ GraphRecords readRecords(std::istream& in, const std::string& path, LoadedGraph&
     ++where.line;
     const auto tok = detail::tokenize(line);
     if (tok.empty() || tok[0][0] == '#') continue;
-    const std::string& tag = tok[0];
+    const std::string_view tag = tok[0];
     if (tag == "VERTEX_SE3:QUAT") {
       g2oVertex(tok, where, r, out);
     } else if (tag == "VERTEX3") {
@@ -220,7 +220,7 @@ GraphRecords readRecords(std::istream& in, const std::string& path, LoadedGraph&
       out.fixed_id = detail::toInt(tok[1], where, "the fixed vertex id");
       r.fix_where = where;
     } else {
-      throw ParseError(where.prefix() + "unsupported record '" + tag +
+      throw ParseError(where.prefix() + "unsupported record '" + std::string(tag) +
                        "' (barymap reads 3D graphs: VERTEX_SE3:QUAT, EDGE_SE3:QUAT, VERTEX3, "
                        "EDGE3, FIX)");
     }

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace barymap::io::detail {
@@ -16,11 +17,14 @@ struct Location {
   std::string prefix() const { return file + ":" + std::to_string(line) + ": "; }
 };
 
-std::vector<std::string> tokenize(const std::string& line);
+// The white-space separated words of a line, as views into it (valid while the line is).
+std::vector<std::string_view> tokenize(std::string_view line);
 
 // Strict conversions: the whole token must be a finite number; ParseError otherwise.
-double toDouble(const std::string& token, const Location& where, const char* what);
-std::int64_t toInt(const std::string& token, const Location& where, const char* what);
+// Numbers as strtod and strtoll read them in the C locale (a leading '+' too), hexadecimal
+// floats apart.
+double toDouble(std::string_view token, const Location& where, const char* what);
+std::int64_t toInt(std::string_view token, const Location& where, const char* what);
 
 // The error for an input file that cannot be opened, naming it and why (the system's reason,
 // e.g. "No such file or directory"). Call right after the failed open.
@@ -28,7 +32,7 @@ std::runtime_error cannotOpen(const std::string& what, const std::string& path);
 
 // Throws ParseError when `tokens` has fewer than `count` fields after the tag (or, with
 // `exact`, not exactly that many).
-void expectFields(const std::vector<std::string>& tokens, size_t count, const Location& where, bool exact = true);
+void expectFields(const std::vector<std::string_view>& tokens, size_t count, const Location& where, bool exact = true);
 
 }  // namespace barymap::io::detail
 

@@ -60,7 +60,7 @@ Trajectory readTrajectory(const std::string& path) {
         for (int k = 0; k < 6; ++k) v[k] = detail::toDouble(tok[2 + k], where, "a pose value");
         T = makeIsometry(rotationFromRollPitchYaw(v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
       } else {
-        throw ParseError(where.prefix() + "unexpected record '" + tok[0] + "' in a vertex file");
+        throw ParseError(where.prefix() + "unexpected record '" + std::string(tok[0]) + "' in a vertex file");
       }
       traj.ids.push_back(detail::toInt(tok[1], where, "the vertex id"));
     } else if (traj.format == TrajectoryFormat::Tum) {
