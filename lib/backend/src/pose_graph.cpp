@@ -150,6 +150,15 @@ bool repairInformation(Matrix6d& information, double min_relative_eigenvalue) {
   if (!information.allFinite()) throw std::invalid_argument("information matrix is not finite");
   const Matrix6d sym = 0.5 * (information + information.transpose());
   bool changed = (sym - information).cwiseAbs().maxCoeff() > 0.0;
+  // The common case without the eigen decomposition (a sixth of a large graph's parse): if
+  // sym - floor' I is positive definite for floor' = min_relative_eigenvalue tr(sym) >= the floor
+  // below (lambda_max <= tr then), no eigenvalue is clamped and the result is sym.
+  if (sym.trace() > 0.0 &&
+      Eigen::LLT<Matrix6d>(sym - min_relative_eigenvalue * sym.trace() * Matrix6d::Identity()).info() ==
+          Eigen::Success) {
+    information = sym;
+    return changed;
+  }
   Eigen::SelfAdjointEigenSolver<Matrix6d> eig(sym);
   Vector6d lambda = eig.eigenvalues();
   const double max_eigen = lambda.maxCoeff();
