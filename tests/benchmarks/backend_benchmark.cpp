@@ -3,7 +3,8 @@
 // nodes. Prints time, objective (0.5 chi2, GTSAM convention), ATE when a truth is known, the time
 // ratios, and for generated graphs the peak memory of a solve (in a child process).
 //
-//   backend_benchmark [--sizes 1000,10000,100000] [--with-1m] [--ceres-max-nodes 20000]
+//   backend_benchmark [--sizes 1000,10000,100000] [--with-1m] [--ceres-max-nodes 20000] [--save DIR]
+//     --save writes each generated graph to DIR/generated_N.g2o, for --repeat and `barymap optimize`.
 //   backend_benchmark --repeat GRAPH.g2o N [--refine R]
 //     N default solves of one graph in this process (as a library user repeats them), each's wall
 //     time on a line, then the median: what tests/benchmarks/gtsam_side_by_side.py --in-process
@@ -199,6 +200,7 @@ int main(int argc, char** argv) {
   }
   std::vector<int> sizes = {1000, 10000, 100000};
   int ceres_max_nodes = 20000;
+  std::string save_dir;
   for (int k = 1; k < argc; ++k) {
     if (!std::strcmp(argv[k], "--with-1m"))
       sizes.push_back(1000000);
@@ -208,9 +210,11 @@ int main(int argc, char** argv) {
       for (std::string s; std::getline(ss, s, ',');) sizes.push_back(std::stoi(s));
     } else if (!std::strcmp(argv[k], "--ceres-max-nodes") && k + 1 < argc)
       ceres_max_nodes = std::stoi(argv[++k]);
+    else if (!std::strcmp(argv[k], "--save") && k + 1 < argc)
+      save_dir = argv[++k];
     else {
       std::fprintf(stderr,
-                   "usage: backend_benchmark [--sizes N,N,...] [--with-1m] [--ceres-max-nodes N]\n"
+                   "usage: backend_benchmark [--sizes N,N,...] [--with-1m] [--ceres-max-nodes N] [--save DIR]\n"
                    "       backend_benchmark --repeat GRAPH.g2o N [--refine R]\n");
       return 2;
     }
@@ -240,6 +244,8 @@ int main(int argc, char** argv) {
     const Stopwatch watch;
     const sim::SimulatedPoseGraph s = sim::simulatePoseGraph(o);
     std::printf("generated %d poses, %d loop edges (%.2f s)\n", n, s.loop_edges, watch.elapsed());
+    if (!save_dir.empty())
+      io::writeGraph(save_dir + "/generated_" + std::to_string(n) + ".g2o", s.graph, io::GraphFormat::G2o);
     benchmarkGraph("generated " + std::to_string(n), s.graph, &s.truth, true, ceres_max_nodes);
   }
   return 0;
