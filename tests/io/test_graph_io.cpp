@@ -162,6 +162,8 @@ TEST_F(GraphIo, NumbersReadAsStrtodReadsThem) {
               std::string::npos)
         << bad;
   EXPECT_NE(errorOf("VERTEX_SE3:QUAT 0 1e400 0 0 0 0 0 1\n").find(":1: non-finite value '1e400'"), std::string::npos);
+  // Finite but far beyond any map: refused with its size (not an overflowed norm).
+  EXPECT_NE(errorOf("VERTEX_SE3:QUAT 0 1e300 0 0 0 0 0 1\n").find("a translation of 1e+300 m"), std::string::npos);
   EXPECT_NE(errorOf("VERTEX_SE3:QUAT 1.5 0 0 0 0 0 0 1\n").find(":1: expected an integer"), std::string::npos);
 }
 

@@ -53,7 +53,8 @@ int PoseGraph::addNode(std::int64_t id, const Eigen::Isometry3d& T_world_node) {
   if (index_.count(id)) throw std::invalid_argument("duplicate vertex id " + std::to_string(id));
   if (!finite(T_world_node)) throw std::invalid_argument("vertex " + std::to_string(id) + " has a non-finite pose");
   if (T_world_node.translation().norm() > kMaxTranslation)
-    throw std::invalid_argument("vertex " + std::to_string(id) + " has " + tooFar(T_world_node.translation().norm()));
+    throw std::invalid_argument("vertex " + std::to_string(id) + " has " +
+                                tooFar(T_world_node.translation().stableNorm()));
   const int index = static_cast<int>(nodes_.size());
   index_.emplace(id, index);
   nodes_.push_back({id, T_world_node});
@@ -77,7 +78,7 @@ int PoseGraph::addEdge(std::int64_t from_id, std::int64_t to_id, const Eigen::Is
                                 " has non-finite values");
   if (T_from_to.translation().norm() > kMaxTranslation)
     throw std::invalid_argument("edge " + std::to_string(from_id) + "-" + std::to_string(to_id) + " has " +
-                                tooFar(T_from_to.translation().norm()));
+                                tooFar(T_from_to.translation().stableNorm()));
   if ((information - information.transpose()).cwiseAbs().maxCoeff() > 1e-9 * information.cwiseAbs().maxCoeff() ||
       information.llt().info() != Eigen::Success)
     throw std::invalid_argument("edge " + std::to_string(from_id) + "-" + std::to_string(to_id) +
