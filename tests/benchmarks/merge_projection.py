@@ -8,7 +8,8 @@ Runs, one process at a time with one worker each (as one node would run it):
   1. the sequential `barymap map --set scale.workers=1`;
   2. each chunk of `map-chunk --plan` as `map-chunk --range` (wall time of each);
   3. `merge` of the fragments, whose report gives the loop verifications' seconds and rounds
-     (the attempts of a round are verified together from one estimate: independent tasks).
+     (the attempts of a round are verified together from one estimate: independent tasks;
+     round -1 holds the attempts the chunks made, already in their wall).
 Projected cluster wall for N nodes = the chunks spread over N nodes (longest first onto the
 least loaded) + the merge's serial part (its wall minus its verifications) + each round's
 verifications spread over the N nodes the same way. Map assembly, reading the fragments and
@@ -81,7 +82,8 @@ def main():
         with open(os.path.join(merged_dir, "report.json")) as f:
             report = json.load(f)
         rounds = {}
-        for at in report["loops"]["attempts"]:
+        merged_attempts = [at for at in report["loops"]["attempts"] if at["round"] >= 0]  # -1: in a chunk
+        for at in merged_attempts:
             rounds.setdefault(at["round"], []).append(at["seconds"])
         verify_total = sum(sum(v) for v in rounds.values())
         serial = merge_wall - verify_total
@@ -93,7 +95,8 @@ def main():
         print(f"chunks: {len(ranges)} of {a.chunk_scans} scans, " +
               ", ".join(f"{w:.2f}" for w in chunk_walls) + " s")
         print(f"merge: {merge_wall:.2f} s wall (1 worker), of which loop verifications {verify_total:.2f} s in "
-              f"{len(rounds)} rounds, {len(report['loops']['attempts'])} attempts; serial {serial:.2f} s; "
+              f"{len(rounds)} rounds, {len(merged_attempts)} attempts (and "
+              f"{len(report['loops']['attempts']) - len(merged_attempts)} in the chunks); serial {serial:.2f} s; "
               f"ATE {merged_ate:.4f} m, status {report['status']}")
         print(f"merge stages: {own}")
         print()

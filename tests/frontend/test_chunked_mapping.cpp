@@ -41,7 +41,7 @@ int mapScans(const fs::path& seq, const fs::path& out, const std::string& args) 
 
 // Two laps of 60 scans in three chunks of 40: the second lap's loops join the third chunk to the
 // first. As accurate as the one-pass run, and the same poses on one thread as on two, chunked
-// or not.
+// or not; in two chunks, the first finds the loops within it.
 TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
   const fs::path dir = barymap::test::scratchDir() / "barymap_chunked_laps";
   fs::remove_all(dir);
@@ -122,6 +122,33 @@ TEST(ChunkedMapping, TwoLapsInThreeChunksMatchTheTruthAndTheOnePassRun) {
   EXPECT_EQ(graph.graph.numNodes(), report["keyframes"].as<int>());
   EXPECT_EQ(graph.graph.numEdges(), report["keyframes"].as<int>() - 1 + report["loops"]["accepted"].as<int>() -
                                         report["loops_rejected_as_outliers"].as<int>());
+
+  // In chunks of 80 and 40 the first chunk holds the start of the second lap: it finds those
+  // loops itself (attempts of round -1), and the search after the join tries only the pairs
+  // across the chunks. Every loop true, as accurate as the one pass.
+  ASSERT_EQ(mapScans(seq, dir / "chunked", "--set scale.chunk_scans=80 --set scale.chunk_overlap=10"), 0)
+      << slurp((dir / "chunked").string() + ".log");
+  const YAML::Node own_report = YAML::LoadFile((dir / "chunked" / "report.json").string());
+  ASSERT_EQ(own_report["chunks"].as<int>(), 2);
+  int own = 0, across_own = 0;
+  for (const auto& attempt : own_report["loops"]["attempts"]) {
+    const auto q = attempt["query_scan"].as<size_t>(), c = attempt["candidate_scan"].as<size_t>();
+    const bool accepted = attempt["accepted"].as<bool>();
+    if (accepted) EXPECT_LE((gt[q].translation() - gt[c].translation()).norm(), 2.0) << "false loop " << q << "-" << c;
+    if (attempt["round"].as<int>() < 0) {  // the first chunk's (scans 0-80): the second has no revisit of its own
+      EXPECT_LE(q, 80u) << q << "-" << c;
+      own += accepted;
+    } else {
+      EXPECT_TRUE(q > 80 && c <= 80) << "a pair within one chunk tried again: " << q << "-" << c;
+      across_own += accepted;
+    }
+  }
+  EXPECT_GE(own, 3);
+  EXPECT_GE(across_own, 3);
+  const double in_two = ateAgainstTruth(dir / "chunked", seq);
+  EXPECT_LT(in_two, 0.05);
+  EXPECT_LE(in_two, std::max(1.1 * one_pass, one_pass + 0.005))
+      << "in two chunks " << in_two << " m, one pass " << one_pass;
   fs::remove_all(dir);
 }
 

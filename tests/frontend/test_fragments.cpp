@@ -208,8 +208,8 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
     text.replace(at, from.size(), to);
     std::ofstream(f / "manifest.yaml") << text;
   };
-  log = broken("version_3", [&](const fs::path& f) { edit_manifest(f, "barymap-fragment 4", "barymap-fragment 3"); });
-  EXPECT_NE(log.find("is in fragment format 3, made by another version of barymap"), std::string::npos) << log;
+  log = broken("version_4", [&](const fs::path& f) { edit_manifest(f, "barymap-fragment 5", "barymap-fragment 4"); });
+  EXPECT_NE(log.find("is in fragment format 4, made by another version of barymap"), std::string::npos) << log;
   log = broken("relaid", [&](const fs::path& f) { edit_manifest(f, "layout: ", "layout: 0"); });
   EXPECT_NE(log.find("records are laid out as another build"), std::string::npos) << log;
 

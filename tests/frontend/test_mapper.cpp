@@ -119,10 +119,11 @@ TEST(Mapper, ChunksJoinAtTheKeyframeTheyShare) {
   EXPECT_EQ(tracks[0].count.last, 8);
   const OdometryStep second_owned = tracks[1].part.scans[9].step;
   MappingResult out = d.result(n);
-  std::vector<Keyframe> keyframes;
-  std::vector<KeyframeEdge> edges;
-  std::map<int, ScanAttachment> attached;
-  joinChunks(tracks, out, keyframes, edges, attached);
+  JoinedTracks joined;
+  joinChunks(tracks, out, joined);
+  const std::vector<Keyframe>& keyframes = joined.keyframes;
+  const std::vector<KeyframeEdge>& edges = joined.edges;
+  const std::map<int, ScanAttachment>& attached = joined.attached;
   ASSERT_GE(keyframes.size(), 3u);
   for (size_t k = 1; k < keyframes.size(); ++k) EXPECT_LT(keyframes[k - 1].scan, keyframes[k].scan);
   EXPECT_EQ(keyframes.front().scan, 0);
@@ -139,11 +140,9 @@ TEST(Mapper, AChunkWithoutTheSharedKeyframeIsAnError) {
   const int n = 16;
   std::vector<ChunkTrack> tracks = {trackRange(c, n, 0, 0, 8), trackRange(c, n, 10, 10, n)};
   MappingResult out = drive().result(n);
-  std::vector<Keyframe> keyframes;
-  std::vector<KeyframeEdge> edges;
-  std::map<int, ScanAttachment> attached;
+  JoinedTracks joined;
   try {
-    joinChunks(tracks, out, keyframes, edges, attached);
+    joinChunks(tracks, out, joined);
     ADD_FAILURE() << "joined";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("do not start and end at the same scan"), std::string::npos) << e.what();

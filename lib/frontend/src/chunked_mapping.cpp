@@ -44,10 +44,8 @@ ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, con
   ChunkTrack t;
   t.part.scans = scanRecords(source.scans().files);
   const int n = static_cast<int>(t.part.scans.size());
-  MappingConfig odometry_only = config;
-  odometry_only.loop_closure.enabled = false;
   const std::vector<TimedFix> no_fixes;
-  Mapper mapper(odometry_only, t.part, no_fixes, 1);  // the chunks share the cores, one each
+  Mapper mapper(config, t.part, no_fixes, 1);  // the chunks share the cores, one each
   std::vector<int> force = {chunk.own};
   if (chunk.end < n) force.push_back(chunk.end);
   mapper.forceKeyframes(force);
@@ -55,15 +53,17 @@ ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, con
       source, config, mapper, t.part, chunk.begin, chunk.end < n,
       [&](int i) { return i >= chunk.own && i < chunk.end; }, scan_done);
   t.ended = chunk.end < n && mapper.forcedAll();
+  mapper.recheckLoops();
   mapper.addStageSeconds(t.part);
   t.keyframes = mapper.keyframes();
   t.edges = mapper.odometryEdges();
   t.attached = mapper.attached();
+  t.loops = mapper.loops();
   return t;
 }
 
-void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector<Keyframe>& keyframes,
-                std::vector<KeyframeEdge>& edges, std::map<int, ScanAttachment>& attached, int scan_offset, int drive) {
+void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, JoinedTracks& joined, int scan_offset, int drive) {
+  std::vector<Keyframe>& keyframes = joined.keyframes;
   int shared = -1;   // global index of the previous chunk's end keyframe
   int own_from = 0;  // the first scan the next chunk owns (of the drive)
   for (size_t j = 0; j < tracks.size(); ++j) {
@@ -113,10 +113,28 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector
       out.keyframe_map_clouds.append(t.part.keyframe_map_clouds, k);
     }
     for (const KeyframeEdge& e : t.edges)
-      if (e.kf_a >= first) edges.push_back({global[e.kf_a], global[e.kf_b], e.T_a_b, e.information});
+      if (e.kf_a >= first) joined.edges.push_back({global[e.kf_a], global[e.kf_b], e.T_a_b, e.information});
     for (const auto& [scan, a] : t.attached)
       if (scan > t.keyframes[first].scan && scan <= t.count.last)
-        attached[scan_offset + scan] = {global[a.keyframe], a.T_kf_scan};
+        joined.attached[scan_offset + scan] = {global[a.keyframe], a.T_kf_scan};
+    // The chunk's own loops and attempts between the keyframes kept (not its warm-up's).
+    for (const KeyframeEdge& e : t.loops)
+      if (std::min(e.kf_a, e.kf_b) >= first)
+        joined.loops.push_back({global[e.kf_a], global[e.kf_b], e.T_a_b, e.information});
+    std::map<int, int> kept;  // scan -> global keyframe
+    for (size_t k = first; k < t.keyframes.size(); ++k) kept[t.keyframes[k].scan] = global[k];
+    for (LoopAttempt a : t.part.loops) {
+      const auto query = kept.find(a.query_scan), candidate = kept.find(a.candidate_scan);
+      if (query == kept.end() || candidate == kept.end()) continue;
+      joined.tried.insert({candidate->second, query->second});
+      a.query_scan += scan_offset;
+      a.candidate_scan += scan_offset;
+      a.round = -1;
+      out.loops.push_back(std::move(a));
+    }
+    const int chunk_id = static_cast<int>(out.chunk_spans.size());
+    for (size_t k = first; k < t.keyframes.size(); ++k)
+      if (keyframes[global[k]].chunk < 0) keyframes[global[k]].chunk = chunk_id;
     out.chunk_spans.push_back({t.source.empty() ? "chunk " + std::to_string(j + 1) : t.source, scan_offset + own_from,
                                scan_offset + t.count.last, shared >= 0 ? keyframes[shared].scan : -1});
     shared = t.ended ? global.back() : -1;
@@ -131,13 +149,11 @@ MappingResult mapTracks(std::vector<ChunkTrack>& tracks, MappingResult out, cons
   if (verifier) mapper.setLoopVerifier(verifier);
   out.chunks = static_cast<int>(tracks.size());
   requireReadable(joinedCount(tracks), static_cast<int>(out.scans.size()), input);
-  std::vector<Keyframe> keyframes;
-  std::vector<KeyframeEdge> edges;
-  std::map<int, ScanAttachment> attached;
+  JoinedTracks joined;
   backend::Stopwatch joining;
-  joinChunks(tracks, out, keyframes, edges, attached);
+  joinChunks(tracks, out, joined);
   out.stage_seconds["join chunks"] += joining.elapsed();
-  mapper.adopt(std::move(keyframes), std::move(edges), std::move(attached));
+  mapper.adopt(std::move(joined));
   mapper.finish();
   return out;
 }

@@ -9,7 +9,9 @@
 
 #include <functional>
 #include <map>
+#include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace barymap::frontend::detail {
@@ -29,9 +31,10 @@ struct Chunk {
 };
 
 struct ChunkTrack {
-  MappingResult part;  // the per-scan records of the scans it tracked, its keyframes' clouds
+  MappingResult part;  // the per-scan records of the scans it tracked, its keyframes' clouds, its loop attempts
   std::vector<Keyframe> keyframes;
   std::vector<KeyframeEdge> edges;
+  std::vector<KeyframeEdge> loops;  // the loops its own search accepted, between its keyframes
   std::map<int, ScanAttachment> attached;
   ReadCount count;
   bool ended = false;  // it made its end keyframe (else it ran to the last scan)
@@ -41,17 +44,28 @@ struct ChunkTrack {
 // The chunks `n` scans are cut into with scale.chunk_scans (see chunkRanges), with their warm-up.
 std::vector<Chunk> cutChunks(int n, const ScaleConfig& scale);
 
-// The odometry of one chunk, from its own identity, loops off.
+// The odometry of one chunk, from its own identity, and the loops between its own keyframes
+// (searched as the single pass searches them, when loop_closure.enabled).
 ChunkTrack trackChunk(const ScanSource& source, const MappingConfig& config, const Chunk& chunk,
                       const std::function<void()>& scan_done);
 
+// Chunks joined: their keyframes (each labelled with its chunk), odometry edges, attached scans,
+// the loops the chunks found and the keyframe pairs they tried, as (candidate, query).
+struct JoinedTracks {
+  std::vector<Keyframe> keyframes;
+  std::vector<KeyframeEdge> edges;
+  std::map<int, ScanAttachment> attached;
+  std::vector<KeyframeEdge> loops;
+  std::set<std::pair<int, int>> tried;
+};
+
 // Joins the chunks' tracks into one trajectory in the first chunk's frame: each chunk is moved
 // onto the keyframe it shares with the one before (that chunk's end keyframe, registered by its
-// odometry), and the records of the scans each one owns are copied into `out`. The tracks are
-// of one drive whose scans start at `scan_offset` in `out` (a merge of several drives). Throws
-// std::runtime_error when a chunk lost the scan that joins it to the one before.
-void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, std::vector<Keyframe>& keyframes,
-                std::vector<KeyframeEdge>& edges, std::map<int, ScanAttachment>& attached, int scan_offset = 0,
+// odometry), and the records of the scans each one owns are copied into `out`, with the loop
+// attempts of its own search (round -1). The tracks are of one drive whose scans start at
+// `scan_offset` in `out` (a merge of several drives). Throws std::runtime_error when a chunk lost
+// the scan that joins it to the one before.
+void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, JoinedTracks& joined, int scan_offset = 0,
                 int drive = 0);
 
 // The counts of the tracks together, and an error naming the first unreadable scan when none of

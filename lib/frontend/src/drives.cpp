@@ -42,9 +42,8 @@ MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std:
                         const LoopVerifier& verifier) {
   Mapper mapper(config, out, fixes, frontendThreads(config.scale));
   if (verifier) mapper.setLoopVerifier(verifier);
-  std::vector<Keyframe> keyframes;
-  std::vector<KeyframeEdge> edges;
-  std::map<int, ScanAttachment> attached;
+  JoinedTracks joined;
+  std::vector<Keyframe>& keyframes = joined.keyframes;
   out.chunks = 0;
   for (size_t d = 0; d < drives.size(); ++d) {
     DriveSpan& span = out.drives[d];
@@ -52,7 +51,7 @@ MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std:
     out.chunks += static_cast<int>(drives[d].size());
     const size_t k0 = keyframes.size();
     backend::Stopwatch joining;
-    joinChunks(drives[d], out, keyframes, edges, attached, span.first_scan, static_cast<int>(d));
+    joinChunks(drives[d], out, joined, span.first_scan, static_cast<int>(d));
     out.stage_seconds["join chunks"] += joining.elapsed();
     span.keyframes = static_cast<int>(keyframes.size() - k0);
     span.placed_by = placements[d].given ? "transform" : "gnss";
@@ -66,10 +65,10 @@ MappingResult mapDrives(std::vector<std::vector<ChunkTrack>>& drives, const std:
       Matrix6d weak = Matrix6d::Identity();
       weak.topLeftCorner<3, 3>() *= kPlacementTranslationInformation;
       weak.bottomRightCorner<3, 3>() *= kPlacementRotationInformation;
-      edges.push_back({0, static_cast<int>(k0), keyframes[0].T_world.inverse() * keyframes[k0].T_world, weak});
+      joined.edges.push_back({0, static_cast<int>(k0), keyframes[0].T_world.inverse() * keyframes[k0].T_world, weak});
     }
   }
-  mapper.adopt(std::move(keyframes), std::move(edges), std::move(attached));
+  mapper.adopt(std::move(joined));
   mapper.finish();
   const auto drive_of = [&](int scan) {
     int d = 0;

@@ -3,7 +3,8 @@
 //   manifest.yaml     written last: what it is, the scan list's and configuration's checksums,
 //                     the scans it owns, and the size and XXH64 checksum of every other file
 //   track.bin         the scan list, the per-scan records, keyframes (scan, local pose, path
-//                     length), odometry edges with information, attached scans (binary, exact)
+//                     length), odometry edges with information, attached scans, the loops
+//                     between its keyframes and the attempts of their search (binary, exact)
 //   clouds.bin        per keyframe its map-resolution cloud and its registration cloud with
 //                     covariances, in the keyframe's frame
 //   graph.g2o         the local keyframe graph, for inspection (not read back)
@@ -46,7 +47,7 @@ namespace fs = std::filesystem;
 
 // The format's number: the files and their order. The records' layout (fragment_records.hpp) is
 // checked on its own, so a changed record cannot be misread as this one.
-constexpr int kFormatVersion = 4;
+constexpr int kFormatVersion = 5;
 constexpr const char* kFormatPrefix = "barymap-fragment ";
 constexpr char kTrackMagic[8] = {'B', 'M', 'T', 'R', 'A', 'C', 'K', '3'};
 constexpr char kCloudMagic[8] = {'B', 'M', 'C', 'L', 'O', 'U', 'D', '1'};
@@ -167,16 +168,23 @@ void checkTrack(const Reader& r, const TrackHeader& h, const ChunkTrack& t) {
   for (const auto& [scan, a] : t.attached)
     if (scan < 0 || scan >= n || a.keyframe < 0 || a.keyframe >= kfs)
       r.fail("holds a scan attached to an unknown keyframe");
+  for (const KeyframeEdge& e : t.loops)
+    if (e.kf_a < 0 || e.kf_b < 0 || e.kf_a >= kfs || e.kf_b >= kfs) r.fail("holds a loop between unknown keyframes");
+  for (const LoopAttempt& a : t.part.loops)
+    if (a.query_scan < 0 || a.query_scan >= n || a.candidate_scan < 0 || a.candidate_scan >= n)
+      r.fail("holds a loop attempt of unknown scans");
 }
 
 // track.bin: the header, the records of the scans it owns and tracked, keyframes, edges,
-// attached scans.
+// attached scans, the loops its own search accepted and every attempt of that search.
 void readTrack(const std::string& path, Fragment& f) {
   Reader r(path, kTrackMagic);
   TrackHeader h;
   std::vector<ScanRecord> owned;
   ChunkTrack& t = f.track;
-  r(h, owned, t.keyframes, t.edges, t.attached);
+  std::vector<LoopAttempt> attempts;
+  r(h, owned, t.keyframes, t.edges, t.attached, t.loops, attempts);
+  t.part.loops = std::move(attempts);
   checkTrack(r, h, t);
   const int tracked_owned = std::max(0, h.count.last - h.chunk.own + 1);
   if (static_cast<int>(owned.size()) != tracked_owned) r.fail("holds another number of scan records than it tracked");
@@ -325,7 +333,7 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
     const TrackHeader h{list, chunk, t.count, t.ended, t.part.deskewed_scans, t.part.stage_seconds};
     const auto first = t.part.scans.begin() + own;
     const std::vector<ScanRecord> owned(first, first + std::max(0, t.count.last - own + 1));
-    w(h, owned, t.keyframes, t.edges, t.attached);
+    w(h, owned, t.keyframes, t.edges, t.attached, t.loops, t.part.loops);
   });
   writeBinary(out, "clouds.bin", kCloudMagic, [&](Writer& w) {
     w.put<std::uint64_t>(t.keyframes.size());
@@ -336,7 +344,7 @@ void writeFragment(const ScanSource& source, const MappingConfig& config, int ow
       for (const Eigen::Matrix3d& C : *cloud.covariances) w(C);
     }
   });
-  io::writeGraph(out.staged("graph.g2o"), keyframePoseGraph(t.keyframes, t.edges, {}), io::GraphFormat::G2o);
+  io::writeGraph(out.staged("graph.g2o"), keyframePoseGraph(t.keyframes, t.edges, t.loops), io::GraphFormat::G2o);
   std::vector<std::string> files = kFiles;
   if (!fixes.empty()) {
     // The fixes in the time this fragment owns (the first and last fragments own all before and

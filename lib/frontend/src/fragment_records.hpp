@@ -314,7 +314,8 @@ inline std::string fragmentLayout() {
   KeyframeEdge edge;
   ScanAttachment attachment;
   io::GeodeticFix fix;
-  layout(header, record, keyframe, edge, attachment, fix);
+  LoopAttempt attempt;
+  layout(header, record, keyframe, edge, attachment, fix, attempt);
   return layout.text();
 }
 

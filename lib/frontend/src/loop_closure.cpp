@@ -42,6 +42,11 @@ void LoopCloser::refreshIndex(const std::vector<Keyframe>& keyframes) {
   index_stale_ = false;
 }
 
+void LoopCloser::adoptLoops(const std::vector<KeyframeEdge>& loops, const std::set<std::pair<int, int>>& tried) {
+  loops_.insert(loops_.end(), loops.begin(), loops.end());
+  tried_.insert(tried.begin(), tried.end());
+}
+
 LoopCloser::Plan LoopCloser::plan(int q, const std::vector<Keyframe>& keyframes, bool online) const {
   Plan p;
   p.q = q;
@@ -67,7 +72,7 @@ LoopCloser::Plan LoopCloser::plan(int q, const std::vector<Keyframe>& keyframes,
   p.candidates = index_.query(
       p.estimate.translation(), query.travelled, radius, gap, config_.max_candidates,
       [&](int k) {
-        return k >= q || tried_.count({k, q}) > 0;
+        return k >= q || tried_.count({k, q}) > 0 || (query.chunk >= 0 && keyframes[k].chunk == query.chunk);
       },
       query.drive);
   return p;

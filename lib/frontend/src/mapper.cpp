@@ -55,14 +55,14 @@ const std::vector<Keyframe>& Mapper::keyframes() {
   return keyframes_;
 }
 
-void Mapper::adopt(std::vector<Keyframe> keyframes, std::vector<KeyframeEdge> edges,
-                   std::map<int, ScanAttachment> attached) {
-  keyframes_ = std::move(keyframes);
-  odometry_edges_ = std::move(edges);
-  attached_ = std::move(attached);
+void Mapper::adopt(JoinedTracks joined) {
+  keyframes_ = std::move(joined.keyframes);
+  odometry_edges_ = std::move(joined.edges);
+  attached_ = std::move(joined.attached);
   spillBehindSubmap();
   for (size_t k = 0; k < keyframes_.size(); ++k) loops_.addKeyframe(static_cast<int>(k), keyframes_[k]);
   if (!c_.loop_closure.enabled) return;
+  loops_.adoptLoops(joined.loops, joined.tried);
   // loop_closure.batch_queries queries are verified at once from the same estimate and their
   // loops solved together. Query by query (1), a batch as wide as the threads stops after a query
   // with a loop and the queries after it wait for the solve, as in the single pass.
@@ -80,21 +80,26 @@ void Mapper::adopt(std::vector<Keyframe> keyframes, std::vector<KeyframeEdge> ed
 void Mapper::addStageSeconds(MappingResult& out) const {
   out.stage_seconds["odometry registration"] += odometry_.registrationSeconds();
   out.stage_seconds["submap"] += odometry_.submapSeconds();
+  out.stage_seconds["loop closure"] += loops_.seconds();
+}
+
+void Mapper::recheckLoops() {
+  settleLoopSearch();
+  if (!c_.loop_closure.enabled || !c_.loop_closure.recheck_after_optimise) return;
+  // With the drift closed, earlier keyframes may now lie within the search radius.
+  const std::vector<int> queries = loopQueries();
+  for (int pass = 0; pass < c_.loop_closure.recheck_passes; ++pass) {
+    const size_t before = loops_.loops().size();
+    loops_.searchInOrder(queries, keyframes_, false, false, out_.loops);
+    if (loops_.loops().size() == before) break;
+    optimise(false);
+  }
 }
 
 void Mapper::finish() {
   settleLoopSearch();
   if (keyframes_.empty()) throw std::runtime_error("no scan could be read and registered");
-  if (c_.loop_closure.enabled && c_.loop_closure.recheck_after_optimise) {
-    // With the drift closed, earlier keyframes may now lie within the search radius.
-    const std::vector<int> queries = loopQueries();
-    for (int pass = 0; pass < c_.loop_closure.recheck_passes; ++pass) {
-      const size_t before = loops_.loops().size();
-      loops_.searchInOrder(queries, keyframes_, false, false, out_.loops);
-      if (loops_.loops().size() == before) break;
-      optimise(false);
-    }
-  }
+  recheckLoops();
   optimise(true);
   std::vector<double> times;
   for (const ScanRecord& s : out_.scans) times.push_back(s.file.time);
@@ -124,7 +129,6 @@ void Mapper::finish() {
     out_.scans[keyframes_[k].scan].keyframe = static_cast<int>(k);
   }
   addStageSeconds(out_);
-  out_.stage_seconds["loop closure"] += loops_.seconds();
 }
 
 // The keyframes loops are searched from (every loop_closure.every_keyframes-th), in order.

@@ -48,17 +48,26 @@ class Mapper {
   const std::vector<Keyframe>& keyframes();
   const std::vector<KeyframeEdge>& odometryEdges() const { return odometry_edges_; }
   const std::map<int, ScanAttachment>& attached() const { return attached_; }
+  // The loops accepted so far (keyframe indices), the search under way settled.
+  const std::vector<KeyframeEdge>& loops() {
+    settleLoopSearch();
+    return loops_.loops();
+  }
 
-  // Keyframes tracked elsewhere (chunks, joined): their loops are searched in keyframe order, as
-  // the sequential run searches them while tracking, each accepted one followed by a solve.
-  void adopt(std::vector<Keyframe> keyframes, std::vector<KeyframeEdge> edges, std::map<int, ScanAttachment> attached);
+  // Keyframes tracked elsewhere (chunks, joined) with the loops their chunks found: the loops
+  // between chunks are searched in keyframe order, as the sequential run searches them while
+  // tracking, each accepted one followed by a solve.
+  void adopt(JoinedTracks joined);
 
   // Loop candidates verified by `verifier` (a merge's, on other machines) instead of the threads.
   void setLoopVerifier(LoopVerifier verifier) { loops_.setVerifier(std::move(verifier)); }
 
-  // Adds the odometry's stage times to `out`.
+  // Adds the odometry's and the loop search's stage times to `out`.
   void addStageSeconds(MappingResult& out) const;
 
+  // The loops searched again from the solved poses (loop_closure.recheck_after_optimise), each
+  // pass that accepts one followed by a solve.
+  void recheckLoops();
   // The rechecks of the loops with the drift closed, the final solve (GNSS fusion with fixes),
   // every scan's pose and the solved graph into the result.
   void finish();

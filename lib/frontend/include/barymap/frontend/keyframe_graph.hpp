@@ -25,6 +25,7 @@ struct Keyframe {
                                          // null once spilled: read it with cloud()
   double travelled = 0.0;                // path length at this keyframe, metres
   int drive = 0;                         // the recording it is from (a merge of several drives); travelled is within it
+  int chunk = -1;                        // the chunk that tracked it, in a chunked run or a merge (else -1)
 
   // Where the registration cloud waits once spilled (scale.spill_registration_clouds).
   std::shared_ptr<const SpillFile> spill_file = nullptr;

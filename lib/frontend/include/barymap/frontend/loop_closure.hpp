@@ -30,7 +30,8 @@ struct LoopAttempt {
   bool accepted = false;
   std::string reason;    // why rejected
   double seconds = 0.0;  // the verification's registrations, on one thread
-  int round = 0;         // attempts of one round were verified together, from one estimate
+  int round = 0;         // attempts of one round were verified together, from one estimate;
+                         // -1: by a chunk's own search, in a chunked run or a merge
 };
 
 // One candidate's verification, independent of every other: the candidate keyframe k, the
@@ -73,6 +74,10 @@ class LoopCloser {
   void addKeyframe(int k, const Keyframe& keyframe);
   // The keyframes moved (a back-end solve): the index is rebuilt before the next search.
   void keyframesMoved() { index_stale_ = true; }
+  // Loops found elsewhere (by the chunks of a chunked run, between their own keyframes) and the
+  // (candidate, query) pairs tried there. The search then tries only the pairs of keyframes of
+  // different chunks (Keyframe::chunk): the pairs within a chunk were its own search's.
+  void adoptLoops(const std::vector<KeyframeEdge>& loops, const std::set<std::pair<int, int>>& tried);
   // Tries the candidates of keyframe q (every loop_closure.every_keyframes-th only), each pair
   // once, appending every attempt. `online`: q's estimate may have drifted, so the full radius;
   // otherwise (optimised poses) only as far as a loop may be long. True when one was accepted.
