@@ -25,10 +25,15 @@ import sys
 import time
 
 
-def _die_with_parent():
-    # PR_SET_PDEATHSIG: map-chunk is killed with the worker that started it, so a lost worker
-    # leaves no writer behind holding the fragment folder (the retry takes its lock).
-    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+def _die_with(parent):
+    """A preexec_fn: PR_SET_PDEATHSIG, so that map-chunk or verify is killed with the worker that
+    started it and a lost worker leaves no writer behind (the retry takes the fragment's lock, a
+    round's part is not written twice). A worker killed before the call is caught by its pid."""
+    def arm():
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+        if os.getppid() != parent:
+            os.kill(os.getpid(), signal.SIGKILL)
+    return arm
 
 
 def run_chunk(barymap, scans, scan_range, fragment, options):
@@ -37,7 +42,7 @@ def run_chunk(barymap, scans, scan_range, fragment, options):
     with open(fragment + ".worker", "w") as f:
         f.write(f"{socket.gethostname()} {os.getpid()}\n")
     cmd = [barymap, "map-chunk", scans, "--range", scan_range, "-o", fragment, "--quiet", *options]
-    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
+    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with(os.getpid()))
     if proc.returncode != 0:
         raise RuntimeError(f"barymap map-chunk --range {scan_range} exited {proc.returncode}: {proc.stderr.strip()}")
     return f"{socket.gethostname()}:{os.getpid()}"
@@ -48,7 +53,11 @@ def run_verify(barymap, round_file, part):
     with open(f"{round_file[:-len('.jobs')]}.part-{part}.worker", "w") as f:
         f.write(f"{socket.gethostname()} {os.getpid()}\n")
     proc = subprocess.run([barymap, "verify", round_file, "--part", str(part)], capture_output=True, text=True,
-                          preexec_fn=_die_with_parent)
+                          preexec_fn=_die_with(os.getpid()))
+    if proc.returncode != 0 and not os.path.exists(round_file):
+        # The merge took every part's verdicts and removed the round: this is the rerun of a part
+        # whose worker was lost after writing them.
+        return f"{socket.gethostname()}:{os.getpid()} (round already merged)"
     if proc.returncode != 0:
         raise RuntimeError(f"barymap verify {round_file} --part {part} exited {proc.returncode}: {proc.stderr.strip()}")
     return f"{socket.gethostname()}:{os.getpid()}"
