@@ -5,10 +5,14 @@
 
 namespace barymap::backend {
 
-namespace {
+OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options) {
+  return optimize(PoseGraph(graph), fixes, options);  // the result holds a copy either way
+}
 
-// The rest of optimize() once out.graph holds the graph to solve.
-void solveInto(OptimizeResult& out, const std::vector<GnssFix>& fixes, const OptimizeOptions& options) {
+OptimizeResult optimize(PoseGraph&& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options) {
+  OptimizeResult out;
+  if (options.reject_outliers) out.outliers = findOutlierEdges(graph, options.outliers);
+  out.graph = out.outliers.rejected > 0 ? withoutRejectedEdges(graph, out.outliers) : std::move(graph);
   const bool enough_fixes = static_cast<int>(fixes.size()) >= options.gnss.min_fixes;
   if (!fixes.empty() && !enough_fixes)
     out.warnings.push_back("only " + std::to_string(fixes.size()) + " usable GNSS fixes (at least " +
@@ -20,23 +24,6 @@ void solveInto(OptimizeResult& out, const std::vector<GnssFix>& fixes, const Opt
   } else {
     out.solve = solve(out.graph, options.solve);
   }
-}
-
-}  // namespace
-
-OptimizeResult optimize(const PoseGraph& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options) {
-  OptimizeResult out;
-  if (options.reject_outliers) out.outliers = findOutlierEdges(graph, options.outliers);
-  out.graph = out.outliers.rejected > 0 ? withoutRejectedEdges(graph, out.outliers) : graph;
-  solveInto(out, fixes, options);
-  return out;
-}
-
-OptimizeResult optimize(PoseGraph&& graph, const std::vector<GnssFix>& fixes, const OptimizeOptions& options) {
-  OptimizeResult out;
-  if (options.reject_outliers) out.outliers = findOutlierEdges(graph, options.outliers);
-  out.graph = out.outliers.rejected > 0 ? withoutRejectedEdges(graph, out.outliers) : std::move(graph);
-  solveInto(out, fixes, options);
   return out;
 }
 
