@@ -108,6 +108,7 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, JoinedTrack
       kf.travelled += travel_offset;
       kf.scan += scan_offset;
       kf.drive = drive;
+      kf.chunk = static_cast<int>(out.chunk_spans.size());  // the one it shares keeps the earlier chunk's
       global[k] = static_cast<int>(keyframes.size());
       keyframes.push_back(std::move(kf));
       out.keyframe_map_clouds.append(t.part.keyframe_map_clouds, k);
@@ -132,9 +133,6 @@ void joinChunks(std::vector<ChunkTrack>& tracks, MappingResult& out, JoinedTrack
       a.round = -1;
       out.loops.push_back(std::move(a));
     }
-    const int chunk_id = static_cast<int>(out.chunk_spans.size());
-    for (size_t k = first; k < t.keyframes.size(); ++k)
-      if (keyframes[global[k]].chunk < 0) keyframes[global[k]].chunk = chunk_id;
     out.chunk_spans.push_back({t.source.empty() ? "chunk " + std::to_string(j + 1) : t.source, scan_offset + own_from,
                                scan_offset + t.count.last, shared >= 0 ? keyframes[shared].scan : -1});
     shared = t.ended ? global.back() : -1;
