@@ -7,8 +7,9 @@ The sequence is cut as `barymap map --set scale.chunk_scans=N` cuts it (`barymap
 result is the chunked `barymap map` run's. A chunk whose task fails is retried (--retries) and one
 whose worker is lost is run again by the scheduler; a fragment appears only once complete, and
 each chunk's fragment is merged exactly once. The merge runs here and hands its loop
-candidates' verification out as tasks too (`barymap merge --verify-dir`, `barymap verify`), one
-per worker and round, with the same decisions as a merge that verifies them itself.
+candidates' verification and its map tiles out as tasks too (`barymap merge --verify-dir`,
+`barymap verify`, `barymap assemble`), one per worker and round or tiles, with the same decisions
+and the same map as a merge that does them itself.
 
     barymap-dask SCANS -o OUT --chunk-scans 200                       # a local cluster
     barymap-dask SCANS -o OUT --chunk-scans 200 --scheduler tcp://HOST:8786
@@ -26,7 +27,7 @@ import time
 
 
 def _die_with(parent):
-    """A preexec_fn: PR_SET_PDEATHSIG, so that map-chunk or verify is killed with the worker that
+    """A preexec_fn: PR_SET_PDEATHSIG, so that map-chunk, verify or assemble is killed with the worker that
     started it and a lost worker leaves no writer behind (the retry takes the fragment's lock, a
     round's part is not written twice). A worker killed before the call is caught by its pid."""
     def arm():
@@ -48,47 +49,54 @@ def run_chunk(barymap, scans, scan_range, fragment, options):
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def run_verify(barymap, round_file, part):
-    """One part of a round of the merge's loop verification on a worker: `barymap verify`."""
-    with open(f"{round_file[:-len('.jobs')]}.part-{part}.worker", "w") as f:
+def run_part(barymap, command, jobs_file, part):
+    """One part of the merge's work handed out on a worker: `barymap verify` of a round of its
+    loop verification, or `barymap assemble` of its map tiles."""
+    with open(f"{jobs_file[:-len('.jobs')]}.part-{part}.worker", "w") as f:
         f.write(f"{socket.gethostname()} {os.getpid()}\n")
-    proc = subprocess.run([barymap, "verify", round_file, "--part", str(part)], capture_output=True, text=True,
+    proc = subprocess.run([barymap, command, jobs_file, "--part", str(part)], capture_output=True, text=True,
                           preexec_fn=_die_with(os.getpid()))
-    if proc.returncode != 0 and not os.path.exists(round_file):
-        # The merge took every part's verdicts and removed the round: this is the rerun of a part
+    if proc.returncode != 0 and not os.path.exists(jobs_file):
+        # The merge took every part's results and removed the jobs: this is the rerun of a part
         # whose worker was lost after writing them.
-        return f"{socket.gethostname()}:{os.getpid()} (round already merged)"
+        return f"{socket.gethostname()}:{os.getpid()} (already merged)"
     if proc.returncode != 0:
-        raise RuntimeError(f"barymap verify {round_file} --part {part} exited {proc.returncode}: {proc.stderr.strip()}")
+        raise RuntimeError(f"barymap {command} {jobs_file} --part {part} exited {proc.returncode}: "
+                           f"{proc.stderr.strip()}")
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def merge_verifying(client, barymap, merge, verify_dir, parts, retries):
-    """`merge` (a command) run here, each round of its loop verification handed out as `parts`
-    tasks; returns its exit code. A task that fails after its retries stops the merge."""
+    """`merge` (a command) run here, each round of its loop verification and its map tiles handed
+    out as `parts` tasks each; returns its exit code. A task that fails after its retries stops
+    the merge."""
     shutil.rmtree(verify_dir, ignore_errors=True)  # rounds left by an earlier run are not this one's
     os.makedirs(verify_dir)
     proc = subprocess.Popen([*merge, "--verify-dir", verify_dir, "--verify-parts", str(parts)])
     submitted, futures = set(), []
     try:
         while proc.poll() is None:
-            for round_file in sorted(glob.glob(os.path.join(verify_dir, "round-*.jobs"))):
-                if round_file in submitted:
+            jobs = sorted(glob.glob(os.path.join(verify_dir, "round-*.jobs"))) + \
+                glob.glob(os.path.join(verify_dir, "tiles.jobs"))
+            for jobs_file in jobs:
+                if jobs_file in submitted:
                     continue
-                submitted.add(round_file)
-                name = os.path.basename(round_file)[: -len(".jobs")]
-                futures += [client.submit(run_verify, barymap, round_file, i, key=f"barymap-verify-{name}-{i}",
+                submitted.add(jobs_file)
+                name = os.path.basename(jobs_file)[: -len(".jobs")]
+                command = "assemble" if name == "tiles" else "verify"
+                futures += [client.submit(run_part, barymap, command, jobs_file, i, key=f"barymap-{command}-{name}-{i}",
                                           pure=False, retries=retries) for i in range(parts)]
             for f in futures:
                 if f.status == "error":
-                    print(f"barymap-dask: a verification failed: {f.exception()}", file=sys.stderr)
+                    print(f"barymap-dask: a task of the merge failed: {f.exception()}", file=sys.stderr)
                     proc.kill()
                     proc.wait()
                     return 1
             futures = [f for f in futures if f.status != "finished"]
             time.sleep(0.05)
-        print(f"barymap-dask: the merge verified {len(submitted)} rounds of loop candidates on the cluster",
-              file=sys.stderr)
+        rounds = sum(1 for j in submitted if not j.endswith("tiles.jobs"))
+        print(f"barymap-dask: the merge verified {rounds} rounds of loop candidates"
+              f"{' and assembled its map tiles' if len(submitted) > rounds else ''} on the cluster", file=sys.stderr)
         return proc.returncode
     finally:
         if proc.poll() is None:

@@ -165,6 +165,7 @@ int runMap(int argc, char** argv);
 int runMapChunk(int argc, char** argv);
 int runMerge(int argc, char** argv);
 int runVerify(int argc, char** argv);
+int runAssemble(int argc, char** argv);
 int runSimulate(int argc, char** argv);
 
 }  // namespace barymap::app

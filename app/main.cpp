@@ -1,5 +1,5 @@
 // App: `barymap`, the command-line entry point. Dispatches to the subcommands; the mapping ones
-// (map, map-chunk, merge, verify) are barymap-mapping's, beside this executable, so that the others start
+// (map, map-chunk, merge, verify, assemble) are barymap-mapping's, beside this executable, so that the others start
 // without loading PCL, MRPT and ROS.
 #include "cli.hpp"
 
@@ -22,6 +22,7 @@ const char* kUsage =
     "                               track one chunk of a sequence into a fragment\n"
     "  merge FRAG_DIR... -o OUT_DIR map from the fragments of a sequence\n"
     "  verify ROUND.jobs --part I   verify part of a merge's loop candidates (barymap-dask)\n"
+    "  assemble TILES.jobs --part I assemble part of a merge's map tiles (barymap-dask)\n"
     "  simulate OUT_DIR             simulate a LiDAR sequence with ground truth and GNSS\n"
     "  optimize IN.g2o -o OUT.g2o   optimise a 3D pose graph (g2o or TORO)\n"
     "  eval EST GT                  ATE and RPE between two pose files (g2o, TUM, KITTI)\n"
@@ -53,7 +54,7 @@ int main(int argc, char** argv) {
     std::cout << "barymap " << BARYMAP_VERSION << "\n";
     return 0;
   }
-  if (command == "map" || command == "map-chunk" || command == "merge" || command == "verify")
+  if (command == "map" || command == "map-chunk" || command == "merge" || command == "verify" || command == "assemble")
     return runMappingCommand(argv);
   if (command == "simulate") return barymap::app::runSimulate(argc, argv);
   if (command == "optimize") return barymap::app::runOptimize(argc, argv);
@@ -61,8 +62,8 @@ int main(int argc, char** argv) {
   if (command == "simulate-graph") return barymap::app::runSimulateGraph(argc, argv);
   std::cerr
       << "barymap: unknown command '" << command << "'"
-      << barymap::app::suggestion(command, {"map", "map-chunk", "merge", "verify", "simulate", "optimize", "eval",
-                                            "simulate-graph", "--version", "--help"})
+      << barymap::app::suggestion(command, {"map", "map-chunk", "merge", "verify", "assemble", "simulate", "optimize",
+                                            "eval", "simulate-graph", "--version", "--help"})
       << "\ncommands: map, map-chunk, merge, simulate, optimize, eval, simulate-graph; `barymap --help` for more\n";
   return 2;
 }

@@ -29,6 +29,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 namespace barymap::app {
 
@@ -257,11 +258,12 @@ const std::vector<std::string> kMapOutputs = {
 // `georef`: the ENU origin when fixes were given (null without GNSS).
 int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const frontend::MappingConfig& config,
               const io::Georeference* georef, const std::vector<std::string>& gnss_skipped, const std::string& input,
-              const std::string& out_dir, const Args& args, const Stopwatch& run_clock) {
+              const std::string& out_dir, const Args& args, const Stopwatch& run_clock,
+              const frontend::MapTaskFiles* tile_tasks = nullptr) {
   const bool quiet = args.has("--quiet");
   Stopwatch stage;
   std::vector<std::pair<std::string, double>> peak_after{{"mapping", peakMemoryMb()}};
-  const frontend::AssembledMap map = frontend::assembleMap(result, config.map, config.scale.workers);
+  const frontend::AssembledMap map = frontend::assembleMap(result, config.map, config.scale.workers, tile_tasks);
   result.stage_seconds["map assembly"] += stage.lap();
   peak_after.emplace_back("map assembly", peakMemoryMb());
   frontend::MapOutputs written = frontend::writeMappingOutputs(out.staging(), result, map, config,
@@ -287,6 +289,7 @@ int finishRun(io::OutputFolder& out, frontend::MappingResult& result, const fron
   facts.gnss_skipped = gnss_skipped;
   facts.map_points = map.size();
   facts.map_tiles = map.tiles();
+  facts.map_tile_seconds = map.tileSeconds();
   facts.outputs = written;
   facts.total_seconds = total_seconds;
   facts.peak_memory_mb = peakMemoryMb();
@@ -407,12 +410,15 @@ const char* kMergeHelp =
     "  --utm               with --gnss, also trajectory_utm.csv\n"
     "  --allow-degraded    exit 0 even when the map is degraded or partial\n"
     "  --quiet             no summary on stdout\n"
-    "  --verify-dir DIR    hand the loop candidates' verification out: each round of the search\n"
-    "                      is written to DIR/round-NNNN.jobs (DIR seen by every machine, as the\n"
-    "                      fragments are) and waited for, part by part, from `barymap verify`\n"
-    "                      (barymap-dask runs them as tasks); the same decisions as here\n"
-    "  --verify-parts P    parts per round (default 1)\n"
-    "  --verify-timeout S  seconds a round waits for its parts before the merge fails (3600)\n";
+    "  --verify-dir DIR    hand the loop candidates' verification and the map's tiles out: each\n"
+    "                      round of the search is written to DIR/round-NNNN.jobs (DIR seen by\n"
+    "                      every machine, as the fragments are) and waited for, part by part,\n"
+    "                      from `barymap verify`, then the tiles to DIR/tiles.jobs, from\n"
+    "                      `barymap assemble` (barymap-dask runs them as tasks); the same\n"
+    "                      decisions and the same map as here\n"
+    "  --verify-parts P    parts per round and of the tiles (default 1)\n"
+    "  --verify-timeout S  seconds a round or the tiles wait for their parts before the merge\n"
+    "                      fails (3600)\n";
 
 const char* kVerifyHelp =
     "usage: barymap verify DIR/round-NNNN.jobs --part I\n"
@@ -420,6 +426,17 @@ const char* kVerifyHelp =
     "Verifies part I of a round of a merge's loop candidates (merge --verify-dir: the jobs I,\n"
     "I + P, ... of its P parts) by registration, reading the keyframe clouds from the fragments,\n"
     "and writes DIR/round-NNNN.part-I.verdicts, whole or not at all. barymap-dask runs it.\n"
+    "\n"
+    "options:\n"
+    "  --part I            the part (0 to P - 1)\n"
+    "  --threads N         threads at most (default: the cores)\n";
+
+const char* kAssembleHelp =
+    "usage: barymap assemble DIR/tiles.jobs --part I\n"
+    "\n"
+    "Assembles part I of a merge's map tiles (merge --verify-dir: the tiles I, I + P, ... of its\n"
+    "P parts), reading the keyframe clouds from the fragments, into DIR/tiles.part-I.voxels and\n"
+    "DIR/tiles.part-I.index, each whole or not at all. barymap-dask runs it.\n"
     "\n"
     "options:\n"
     "  --part I            the part (0 to P - 1)\n"
@@ -530,6 +547,23 @@ int runVerify(int argc, char** argv) {
   });
 }
 
+int runAssemble(int argc, char** argv) {
+  return runCommand("assemble", kAssembleHelp, argc, argv, [&]() -> int {
+    Args args(argc, argv, 2, {"--part", "--threads"}, {"--help", "-h"});
+    if (args.positionals.size() != 1) throw UsageError("expected one tiles file (DIR/tiles.jobs)");
+    if (!args.has("--part")) throw UsageError("--part is required");
+    const int threads = static_cast<int>(args.getInt("--threads", 0, 0, 1024));
+    if (threads > 0) setMaxThreads(threads);
+    const int part = static_cast<int>(args.getInt("--part", 0, 0, 1 << 20));
+    try {
+      frontend::assembleTilesPart(args.positionals.front(), part, backend::maxThreads());
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+    return 0;
+  });
+}
+
 int runMerge(int argc, char** argv) {
   return runCommand("merge", kMergeHelp, argc, argv, [&]() -> int {
     const Stopwatch run_clock;
@@ -548,10 +582,12 @@ int runMerge(int argc, char** argv) {
       if (!inputs.transforms.insert(parseTransform(t)).second) throw UsageError("--transform given twice: '" + t + "'");
     io::OutputFolder out(out_dir, kMapOutputs);
     frontend::MappingConfig config;
+    std::optional<frontend::MapTaskFiles> tile_tasks;
     if (args.has("--verify-dir")) {
       const int parts = static_cast<int>(args.getInt("--verify-parts", 1, 1, 100000));
       const double timeout = args.getDouble("--verify-timeout", 3600, 1, 1e7);
       inputs.verifier = frontend::filesVerifier(config, args.get("--verify-dir"), parts, timeout);
+      tile_tasks = frontend::MapTaskFiles{args.get("--verify-dir"), parts, timeout};
     }
     frontend::MappingResult result;
     try {
@@ -562,7 +598,7 @@ int runMerge(int argc, char** argv) {
     std::string input;
     for (const std::string& p : args.positionals) input += (input.empty() ? "" : " ") + p;
     return finishRun(out, result, config, inputs.georeferenced ? &inputs.georef : nullptr, gnss_skipped, input, out_dir,
-                     args, run_clock);
+                     args, run_clock, tile_tasks ? &*tile_tasks : nullptr);
   });
 }
 

@@ -1,4 +1,4 @@
-// App: `barymap-mapping`, the mapping commands of `barymap` (map, map-chunk, merge, verify), which
+// App: `barymap-mapping`, the mapping commands of `barymap` (map, map-chunk, merge, verify, assemble), which
 // `barymap` hands them to: the one executable that loads the front end (PCL, MRPT, ROS).
 #include "cli.hpp"
 
@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   if (command == "map-chunk") return barymap::app::runMapChunk(argc, argv);
   if (command == "merge") return barymap::app::runMerge(argc, argv);
   if (command == "verify") return barymap::app::runVerify(argc, argv);
-  std::cerr << "barymap-mapping: runs barymap's map, map-chunk, merge and verify (`barymap --help`)\n";
+  if (command == "assemble") return barymap::app::runAssemble(argc, argv);
+  std::cerr << "barymap-mapping: runs barymap's map, map-chunk, merge, verify and assemble (`barymap --help`)\n";
   return 2;
 }

@@ -93,10 +93,10 @@ find_program(BARYMAP_SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT BARYMAP_SYSTEM_PYTHON3)
   find_program(BARYMAP_SYSTEM_PYTHON3 python3 REQUIRED)
 endif()
-add_test(NAME DaskRunner.WorkersKilledMidChunkAndMidVerificationGiveTheLocalRun
+add_test(NAME DaskRunner.WorkersKilledMidChunkVerifyAndAssembleGiveTheLocalRun
          COMMAND ${BARYMAP_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/dask/test_dask_runner.py
                  $<TARGET_FILE:barymap> ${PROJECT_SOURCE_DIR}/app/barymap_dask.py)
-set_tests_properties(DaskRunner.WorkersKilledMidChunkAndMidVerificationGiveTheLocalRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+set_tests_properties(DaskRunner.WorkersKilledMidChunkVerifyAndAssembleGiveTheLocalRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
 
 if(BARYMAP_WITH_ROSBAG)
   barymap_test(test_rosbag rosbag/test_rosbag.cpp)

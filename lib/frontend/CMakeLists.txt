@@ -26,6 +26,7 @@ barymap_library(frontend
     src/fragment.cpp
     src/merge.cpp
     src/map_assembly.cpp
+    src/map_tasks.cpp
     src/map_export.cpp
     src/report.cpp
     src/report_html.cpp

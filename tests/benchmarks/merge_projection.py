@@ -11,10 +11,14 @@ Runs, one process at a time with one worker each (as one node would run it):
      (the attempts of a round are verified together from one estimate: independent tasks;
      round -1 holds the attempts the chunks made, already in their wall).
 Projected cluster wall for N nodes = the chunks spread over N nodes (longest first onto the
-least loaded) + the merge's serial part (its wall minus its verifications) + each round's
-verifications spread over the N nodes the same way. Map assembly, reading the fragments and
-the solves count as serial. Prints the CPU, the sequential and merged ATE against the reference
-(`barymap eval`, SE(3)-aligned) and a table for each N with its ratio to the sequential run.
+least loaded) + the merge's serial part (its wall minus its verifications and its map tiles) +
+each round's verifications spread over the N nodes the same way + the map's tiles spread the
+same way (report.json's map_tile_seconds; barymap-dask hands both out, `barymap verify` and
+`barymap assemble`), with, for N > 1, one task start (a `barymap verify` process that exits at
+once, timed here) for each round and for the tiles. Reading the fragments, the footprint pass
+of the map, the solves and writing the files count as serial. Prints the CPU, the sequential and
+merged ATE against the reference (`barymap eval`, SE(3)-aligned) and a table for each N with its
+ratio to the sequential run.
 """
 import argparse
 import json
@@ -29,11 +33,11 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from chunked_mapping import ate, cpu_name  # noqa: E402
 
 
-def timed(args):
+def timed(args, codes=(0, 3)):
     start = time.monotonic()
     proc = subprocess.run(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.monotonic() - start
-    if proc.returncode not in (0, 3):
+    if proc.returncode not in codes:
         sys.exit(f"failed ({' '.join(args)}):\n{proc.stderr}")
     return wall
 
@@ -86,7 +90,11 @@ def main():
         for at in merged_attempts:
             rounds.setdefault(at["round"], []).append(at["seconds"])
         verify_total = sum(sum(v) for v in rounds.values())
-        serial = merge_wall - verify_total
+        tiles = report.get("map_tile_seconds", [])
+        tiles_total = sum(tiles)
+        serial = merge_wall - verify_total - tiles_total
+        start = min(timed([a.barymap, "verify", os.path.join(work, "none.jobs"), "--part", "0"], codes=(1,))
+                    for _ in range(3))
         stages = report["stage_seconds"]
         own = {k: round(v, 2) for k, v in stages.items() if not k.startswith("fragments: ") and v > 0}
         seq_ate = ate(a.barymap, seq_dir, a.reference)
@@ -96,17 +104,20 @@ def main():
               ", ".join(f"{w:.2f}" for w in chunk_walls) + " s")
         print(f"merge: {merge_wall:.2f} s wall (1 worker), of which loop verifications {verify_total:.2f} s in "
               f"{len(rounds)} rounds, {len(merged_attempts)} attempts (and "
-              f"{len(report['loops']['attempts']) - len(merged_attempts)} in the chunks); serial {serial:.2f} s; "
+              f"{len(report['loops']['attempts']) - len(merged_attempts)} in the chunks), map tiles "
+              f"{tiles_total:.2f} s in {len(tiles)}; serial {serial:.2f} s; task start {start:.2f} s; "
               f"ATE {merged_ate:.4f} m, status {report['status']}")
         print(f"merge stages: {own}")
         print()
-        print("| nodes | chunks | merge serial | verifications | projected wall | / sequential |")
-        print("|---|---|---|---|---|---|")
+        print("| nodes | chunks | merge serial | verifications | map tiles | projected wall | / sequential |")
+        print("|---|---|---|---|---|---|---|")
         for n in nodes:
+            starts = start if n > 1 else 0.0
             chunks = makespan(chunk_walls, n)
-            verify = sum(makespan(v, n) for v in rounds.values())
-            total = chunks + serial + verify
-            print(f"| {n} | {chunks:.2f} s | {serial:.2f} s | {verify:.2f} s | {total:.2f} s | "
+            verify = sum(makespan(v, n) + starts for v in rounds.values())
+            assembly = makespan(tiles, n) + (starts if tiles else 0.0)
+            total = chunks + serial + verify + assembly
+            print(f"| {n} | {chunks:.2f} s | {serial:.2f} s | {verify:.2f} s | {assembly:.2f} s | {total:.2f} s | "
                   f"{total / seq_wall:.2f}x |")
     finally:
         if not a.keep:

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
-"""Test: barymap-dask on a real Dask scheduler and three worker processes on loopback. One worker
+"""Test: barymap-dask on a real Dask scheduler and four worker processes on loopback. One worker
 is killed while it runs a chunk, the chunk is run again on another; a second is killed while it
-verifies part of a round of the merge's loop candidates, the part is verified again on the last;
-and the merged map equals the chunked `barymap map` run's (poses and map.pcd, byte for byte).
+verifies part of a round of the merge's loop candidates, the part is verified again; a third
+while it assembles part of the map's tiles, assembled again on the last; and the merged map
+equals the chunked `barymap map` run's (poses and map.pcd, byte for byte).
 
 usage: test_dask_runner.py BARYMAP_EXE DRIVER   (exit 77: Dask is not installed, skipped)
 """
@@ -44,7 +45,8 @@ def main():
         seq = os.path.join(work, "seq")
         subprocess.run([barymap, "simulate", seq, "--scans", "90", "--seed", "11", "--quiet"], check=True)
         scans = os.path.join(seq, "scans")
-        chunk = ["--set", "scale.chunk_scans=30"]
+        # Small tiles: the map's assembly takes long enough on a worker to be killed mid-task.
+        chunk = ["--set", "scale.chunk_scans=30", "--set", "map.tile_size=15"]
         subprocess.run([barymap, "map", scans, "-o", os.path.join(work, "local"), "--quiet", *chunk], check=True)
 
         sched_file = os.path.join(work, "scheduler.json")
@@ -54,7 +56,7 @@ def main():
                                        "0", "--no-dashboard", "--scheduler-file", sched_file], stdout=log, stderr=log))
         wait_for(sched_file, 60, "scheduler file")
         workers = {}
-        for name in ("a", "b", "c"):
+        for name in ("a", "b", "c", "d"):
             p = subprocess.Popen([py, "-m", "distributed.cli.dask_worker", "--scheduler-file", sched_file,
                                   "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", name,
                                   "--host", "127.0.0.1"], stdout=log, stderr=log)
@@ -67,7 +69,8 @@ def main():
         run_log = os.path.join(work, "driver.log")
         with open(run_log, "w") as dl:
             driver_proc = subprocess.Popen([py, driver, scans, "-o", out, "--chunk-scans", "30", "--fragments",
-                                            fragments, "--scheduler-file", sched_file, "--barymap", barymap],
+                                            fragments, "--scheduler-file", sched_file, "--barymap", barymap,
+                                            "--set", "map.tile_size=15"],
                                            stdout=dl, stderr=dl)
             procs.append(driver_proc)
             marker = wait_for(os.path.join(fragments, "*.worker"), 120, "chunk started on a worker")[0]
@@ -79,24 +82,30 @@ def main():
             os.kill(victim, signal.SIGKILL)
             killed_chunk = os.path.basename(marker)[: -len(".worker")]
             print(f"killed worker {victim} while it ran {killed_chunk}")
-            # The merge's first round of verification tasks: kill the worker of one part as it starts.
-            marker = wait_for(os.path.join(fragments, "verify", "round-*.part-*.worker"), 300,
-                              "verification task started on a worker", poll=0.005)[0]
-            second = int(open(marker).read().split()[1])
-            if second not in workers or second == victim:
-                fail(f"the verification ran in process {second}, not in a live worker")
-            os.kill(second, signal.SIGKILL)
-            verdicts = marker[: -len(".worker")] + ".verdicts"
-            if os.path.exists(verdicts):
-                fail(f"{verdicts} was written before the worker was killed: not killed mid-task")
-            print(f"killed worker {second} while it verified {os.path.basename(marker)[: -len('.worker')]}")
+            killed = {victim}
+
+            def kill_part(pattern, result, doing):
+                """Kills the worker of the first task of the merge matching `pattern` as it starts."""
+                marker = wait_for(os.path.join(fragments, "verify", pattern), 300, f"{doing} started on a worker",
+                                  poll=0.005)[0]
+                pid = int(open(marker).read().split()[1])
+                if pid not in workers or pid in killed:
+                    fail(f"{doing} ran in process {pid}, not in a live worker")
+                os.kill(pid, signal.SIGKILL)
+                killed.add(pid)
+                if os.path.exists(marker[: -len(".worker")] + result):
+                    fail(f"{doing} wrote its {result} before the worker was killed: not killed mid-task")
+                print(f"killed worker {pid} in {doing}, {os.path.basename(marker)[: -len('.worker')]}")
+
+            kill_part("round-*.part-*.worker", ".verdicts", "a verification task")
+            kill_part("tiles.part-*.worker", ".index", "a map tiles task")
             code = driver_proc.wait(timeout=600)
         text = open(run_log).read()
         print(text)
         if code != 0:
             fail(f"barymap-dask exited {code}")
-        if "verified" not in text or "rounds of loop candidates on the cluster" not in text:
-            fail("the merge did not hand its verification out")
+        if "verified" not in text or "and assembled its map tiles on the cluster" not in text:
+            fail("the merge did not hand its verification and its map tiles out")
         if text.count("done on") != 3:
             fail("expected three chunks done")
         done_lines = [line for line in text.splitlines() if "done on" in line]
@@ -116,7 +125,8 @@ def main():
             with open(os.path.join(work, "local", name), "rb") as f1, open(os.path.join(out, name), "rb") as f2:
                 if f1.read() != f2.read():
                     fail(f"{name} of the Dask run differs from the local chunked run's")
-        print("OK: the Dask run with workers killed mid-chunk and mid-verification equals the local chunked run")
+        print("OK: the Dask run with workers killed mid-chunk, mid-verification and mid-assembly equals the local "
+              "chunked run")
         return 0
     finally:
         for p in procs:

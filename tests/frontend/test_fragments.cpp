@@ -84,8 +84,9 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
     across += attempt["accepted"].as<bool>() && attempt["query_scan"].as<int>() >= 60 &&
               attempt["candidate_scan"].as<int>() < 30;
   EXPECT_GE(across, 1) << "no loop from the last fragment back to the first";
-  // The loop candidates verified elsewhere (merge --verify-dir, each round's 2 parts by
-  // `barymap verify` as barymap-dask runs them): the same attempts, poses and map.
+  // The loop candidates verified and the map's tiles assembled elsewhere (merge --verify-dir,
+  // each round's 2 parts by `barymap verify`, the tiles' 2 by `barymap assemble`, as barymap-dask
+  // runs them): the same attempts, poses and map.
   {
     const fs::path verify = d / "verify";
     int merged = -1;
@@ -102,15 +103,17 @@ TEST(Fragments, MergeGivesTheChunkedRunsPosesAndMapAndNamesEveryBadFragment) {
         for (const auto& e : fs::directory_iterator(verify)) {
           const std::string round = e.path().string();
           if (e.path().extension() != ".jobs" || !verified.insert(round).second) continue;
+          const std::string command = e.path().filename() == "tiles.jobs" ? "assemble " : "verify ";
           for (int part : {1, 0})
-            failures += run("verify " + round + " --part " + std::to_string(part), round + ".log") != 0;
+            failures += run(command + round + " --part " + std::to_string(part), round + ".log") != 0;
         }
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
     merging.join();
     ASSERT_EQ(merged, 0) << slurp((d / "handed").string() + ".log");
     EXPECT_EQ(failures, 0);
-    EXPECT_GE(verified.size(), 2u);
+    EXPECT_GE(verified.size(), 3u);
+    EXPECT_EQ(verified.count((verify / "tiles.jobs").string()), 1u);
     EXPECT_EQ(maxPoseDifference(d / "merged" / "poses_kitti.txt", d / "handed" / "poses_kitti.txt"), 0.0);
     EXPECT_EQ(slurp(d / "merged" / "map.pcd"), slurp(d / "handed" / "map.pcd"));
     YAML::Node handed = YAML::LoadFile((d / "handed" / "report.json").string())["loops"];

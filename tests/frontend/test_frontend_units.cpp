@@ -17,6 +17,7 @@
 #include "../support/simulated_scan.hpp"
 #include "flann_kdtree.hpp"
 #include "parallel_gicp.hpp"
+#include "spill_file.hpp"
 
 #include <pcl/io/ply_io.h>
 #include <pcl/kdtree/kdtree_flann.h>
@@ -24,6 +25,7 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -31,6 +33,7 @@
 #include <map>
 #include <random>
 #include <set>
+#include <thread>
 #include <tuple>
 
 namespace barymap::frontend {
@@ -434,6 +437,109 @@ TEST(MapAssembly, TilesGiveTheOneGridsPointsInItsOrder) {
       EXPECT_EQ(tiled.hi(), hi);
       EXPECT_EQ(tiled.maxIntensity(), top);
     }
+}
+
+// The tiles handed to other processes (merge --verify-dir, barymap assemble) give the map of
+// this one, bit for bit: clouds in memory and clouds read in place from a file, tiles split again
+// for their memory, parts in any order; the parts' files are gone afterwards, one left by an
+// earlier run is not taken, a part that never comes is an error naming the command, and a jobs
+// file cut short is refused by name.
+TEST(MapAssembly, TilesAssembledElsewhereGiveTheSameMap) {
+  const fs::path dir = scratch("tiles_elsewhere");
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> coord(-12.0f, 12.0f), value(0.0f, 50.0f);
+  // Keyframes 8-15 lie in a file, as a fragment's clouds do.
+  const std::string clouds_path = (dir / "clouds.bin").string();
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> where;  // offset, points
+  MappingResult r;
+  {
+    std::ofstream f(clouds_path, std::ios::binary);
+    for (int k = 0; k < 16; ++k) {
+      Cloud::Ptr cloud(new Cloud);
+      for (int i = 0; i < 2500; ++i) cloud->push_back(PointT(coord(rng), coord(rng), 0.1f * coord(rng), value(rng)));
+      ScanRecord scan;
+      scan.T_world.translate(Eigen::Vector3d(-30.0 + 4.0 * k, 6.0 * std::cos(0.5 * k), 0.1 * k));
+      scan.T_world.rotate(Eigen::AngleAxisd(0.3 * k, Eigen::Vector3d::UnitZ()));
+      r.scans.push_back(scan);
+      r.keyframe_scans.push_back(k);
+      if (k < 8) {
+        r.keyframe_map_clouds.push_back(cloud);
+        continue;
+      }
+      where.emplace_back(static_cast<std::uint64_t>(f.tellp()), cloud->size());
+      for (const PointT& p : *cloud) {
+        const float packed[4] = {p.x, p.y, p.z, p.intensity};
+        f.write(reinterpret_cast<const char*>(packed), sizeof packed);
+      }
+    }
+  }
+  const std::shared_ptr<SpillFile> in_place = SpillFile::existing(clouds_path);
+  for (const auto& [offset, points] : where) r.keyframe_map_clouds.push_back(in_place, offset, points);
+
+  MapConfig config;
+  config.voxel_size = 0.25;
+  const std::string tasks_dir = (dir / "tasks").string();
+  for (const auto& [tile, memory_mb] : std::vector<std::pair<double, double>>{{6.0, 256}, {40.0, 1}}) {
+    config.tile_size = tile;
+    config.tile_memory_mb = memory_mb;
+    const AssembledMap here = assembleMap(r, config, 2);
+    const Cloud::Ptr expected = here.cloud();
+    ASSERT_GT(expected->size(), 20000u);
+    ASSERT_GT(here.tiles(), 3);
+    if (memory_mb == 1) {
+      ASSERT_GT(here.tileSeconds().size(), static_cast<size_t>(here.tiles())) << "no tile was split";
+    }
+    fs::create_directories(tasks_dir);
+    std::ofstream((fs::path(tasks_dir) / "tiles.part-0.index").string()) << "left by an earlier run";
+    // The "workers": the parts in reverse order, as soon as the jobs are there.
+    std::thread workers([&] {
+      const std::string jobs = (fs::path(tasks_dir) / "tiles.jobs").string();
+      while (!fs::exists(jobs)) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      for (int part = 2; part >= 0; --part) assembleTilesPart(jobs, part, 1);
+    });
+    const MapTaskFiles tasks{tasks_dir, 3, 60};
+    const AssembledMap elsewhere = assembleMap(r, config, 1, &tasks);
+    workers.join();
+    EXPECT_EQ(elsewhere.tiles(), here.tiles()) << tile;
+    EXPECT_EQ(elsewhere.tileSeconds().size(), here.tileSeconds().size()) << tile;
+    EXPECT_EQ(elsewhere.lo(), here.lo());
+    EXPECT_EQ(elsewhere.hi(), here.hi());
+    EXPECT_EQ(elsewhere.maxIntensity(), here.maxIntensity());
+    const Cloud::Ptr got = elsewhere.cloud();
+    ASSERT_EQ(elsewhere.size(), expected->size()) << tile;
+    ASSERT_EQ(got->size(), expected->size()) << tile;
+    for (size_t i = 0; i < got->size(); ++i) {
+      const PointT &a = (*got)[i], &b = (*expected)[i];
+      ASSERT_TRUE(a.x == b.x && a.y == b.y && a.z == b.z && a.intensity == b.intensity) << tile << ", point " << i;
+    }
+    EXPECT_TRUE(fs::is_empty(tasks_dir)) << "the parts' files are left behind";
+  }
+
+  // Only part 0 of 2 ever comes: the merge stops and says what is missing.
+  std::thread half([&] {
+    const std::string jobs = (fs::path(tasks_dir) / "tiles.jobs").string();
+    while (!fs::exists(jobs)) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    assembleTilesPart(jobs, 0, 1);
+    // A jobs file cut short is refused by name.
+    const std::string cut = (fs::path(tasks_dir) / "cut.jobs").string();
+    fs::copy_file(jobs, cut);
+    fs::resize_file(cut, fs::file_size(cut) / 2);
+    try {
+      assembleTilesPart(cut, 0, 1);
+      ADD_FAILURE() << "a jobs file cut in half was read";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("cut.jobs"), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(assembleTilesPart(jobs, 2, 1), std::invalid_argument);
+  });
+  const MapTaskFiles slow{tasks_dir, 2, 1.0};
+  try {
+    assembleMap(r, config, 1, &slow);
+    ADD_FAILURE() << "the map was written with a part missing";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("barymap assemble"), std::string::npos) << e.what();
+  }
+  half.join();
 }
 
 // A voxel column whose points need more than map.tile_memory_mb cannot be split further: a

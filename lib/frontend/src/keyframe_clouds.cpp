@@ -32,6 +32,11 @@ Cloud::Ptr KeyframeClouds::operator[](size_t k) const {
   return cloud;
 }
 
+KeyframeClouds::Location KeyframeClouds::location(size_t k) const {
+  const Entry& e = entries_.at(k);
+  return {e.file, e.offset, e.points};
+}
+
 const Cloud& KeyframeClouds::read(size_t k, Cloud& scratch) const {
   const Entry& e = entries_.at(k);
   if (e.cloud) return *e.cloud;

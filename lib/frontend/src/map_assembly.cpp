@@ -3,7 +3,9 @@
 #include <barymap/frontend/preprocess.hpp>
 
 #include <barymap/backend/cores.hpp>
+#include <barymap/backend/timing.hpp>
 
+#include "map_tiles.hpp"
 #include "parallel.hpp"
 #include "spill_file.hpp"
 
@@ -19,27 +21,12 @@
 
 namespace barymap::frontend {
 
+namespace detail {
+
 namespace {
-
-// A voxel as a tile's run stores it: its key (which orders it), then its centroid.
-struct StoredVoxel {
-  std::uint64_t key;
-  io::PointXYZI point;
-};
-static_assert(sizeof(StoredVoxel) == 24, "StoredVoxel must be packed");
-
-constexpr size_t kBlockPoints = 4096;  // points handed to the writers at a time, read from a run at a time
-
 std::int64_t floorDiv(std::int64_t a, std::int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
-
-// The voxel columns a keyframe's points fall in, inclusive; `any` is false for an empty cloud.
-struct Footprint {
-  bool any = false;
-  std::int64_t lo_x = 0, lo_y = 0, hi_x = 0, hi_y = 0;
-  bool meets(const VoxelAccumulator::Columns& c) const {
-    return any && hi_x >= c.lo_x && lo_x < c.hi_x && hi_y >= c.lo_y && lo_y < c.hi_y;
-  }
-};
+io::PointXYZI packed(const PointT& p) { return {p.x, p.y, p.z, p.intensity}; }
+}  // namespace
 
 Footprint footprint(const Cloud& cloud, const Eigen::Isometry3d& T, double leaf) {
   const double inv = 1.0 / leaf;
@@ -58,14 +45,21 @@ Footprint footprint(const Cloud& cloud, const Eigen::Isometry3d& T, double leaf)
   return f;
 }
 
-// A tile: its voxel columns and the keyframes whose footprint meets them, in order.
-struct Tile {
-  VoxelAccumulator::Columns columns;
-  std::vector<size_t> keyframes;
-};
+std::vector<Tile> planTiles(const std::vector<Footprint>& footprints, std::int64_t side) {
+  std::map<std::pair<std::int64_t, std::int64_t>, std::vector<size_t>> tiles;
+  for (size_t k = 0; k < footprints.size(); ++k) {
+    const Footprint& f = footprints[k];
+    if (!f.any) continue;
+    for (std::int64_t tx = floorDiv(f.lo_x, side); tx <= floorDiv(f.hi_x, side); ++tx)
+      for (std::int64_t ty = floorDiv(f.lo_y, side); ty <= floorDiv(f.hi_y, side); ++ty) tiles[{tx, ty}].push_back(k);
+  }
+  std::vector<Tile> out;
+  for (auto& [t, keyframes] : tiles)
+    out.push_back(
+        {{t.first * side, t.second * side, (t.first + 1) * side, (t.second + 1) * side}, std::move(keyframes)});
+  return out;
+}
 
-// The four quarters of a tile (two halves for a tile one column wide), each with the keyframes
-// that reach it; none for a tile of one column.
 std::vector<Tile> quarters(const Tile& tile, const std::vector<Footprint>& footprints) {
   const VoxelAccumulator::Columns& c = tile.columns;
   const std::int64_t mid_x = c.lo_x + (c.hi_x - c.lo_x) / 2, mid_y = c.lo_y + (c.hi_y - c.lo_y) / 2;
@@ -85,56 +79,59 @@ std::vector<Tile> quarters(const Tile& tile, const std::vector<Footprint>& footp
   return out;
 }
 
-// What the writers need to know of the points before they read them.
-struct Extent {
-  std::uint64_t points = 0;
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
-  Eigen::Vector3d hi = -lo;
-  float max_intensity = 0.0f;
-  void add(const io::PointXYZI& p) {
-    ++points;
-    const Eigen::Vector3d q(p.x, p.y, p.z);
-    lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
-    if (std::isfinite(p.intensity)) max_intensity = std::max(max_intensity, p.intensity);
-  }
-  void add(const Extent& e) {
-    points += e.points;
-    lo = lo.cwiseMin(e.lo), hi = hi.cwiseMax(e.hi);
-    max_intensity = std::max(max_intensity, e.max_intensity);
-  }
-};
+void Extent::add(const io::PointXYZI& p) {
+  ++points;
+  const Eigen::Vector3d q(p.x, p.y, p.z);
+  lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+  if (std::isfinite(p.intensity)) max_intensity = std::max(max_intensity, p.intensity);
+}
 
-io::PointXYZI packed(const PointT& p) { return {p.x, p.y, p.z, p.intensity}; }
+void Extent::add(const Extent& e) {
+  points += e.points;
+  lo = lo.cwiseMin(e.lo), hi = hi.cwiseMax(e.hi);
+  max_intensity = std::max(max_intensity, e.max_intensity);
+}
+
+bool tileVoxels(const Tile& tile, const TileCloud& cloud, const TilePose& pose, double leaf, size_t max_bytes,
+                std::vector<StoredVoxel>& voxels, Extent& extent) {
+  voxels.clear();
+  VoxelAccumulator grid(leaf, max_bytes);
+  Cloud scratch;
+  for (size_t k : tile.keyframes) {
+    grid.add(cloud(k, scratch), pose(k), &tile.columns);
+    if (grid.full()) return false;
+  }
+  voxels.reserve(grid.voxels());
+  grid.forEachVoxel([&](std::uint64_t key, const PointT& p) {
+    voxels.push_back({key, packed(p)});
+    extent.add(voxels.back().point);
+  });
+  return true;
+}
+
+}  // namespace detail
+
+namespace {
+
+using detail::Extent;
+using detail::StoredVoxel;
+using detail::Tile;
+
+constexpr size_t kBlockPoints = 4096;  // points handed to the writers at a time, read from a run at a time
 
 }  // namespace
 
-AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, int threads) {
+AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, int threads, const MapTaskFiles* tasks) {
   if (threads <= 0) threads = backend::maxThreads();
   const size_t n = result.keyframe_scans.size();
-  const auto pose = [&](size_t k) -> const Eigen::Isometry3d& {
+  const detail::TilePose pose = [&](size_t k) -> const Eigen::Isometry3d& {
     return result.scans[static_cast<size_t>(result.keyframe_scans[k])].T_world;
+  };
+  const detail::TileCloud cloud = [&](size_t k, Cloud& scratch) -> const Cloud& {
+    return result.keyframe_map_clouds.read(k, scratch);
   };
   const double leaf = config.voxel_size;
   const std::int64_t side = config.tile_size > 0 ? std::max<std::int64_t>(1, std::llround(config.tile_size / leaf)) : 0;
-
-  // Which tiles each keyframe reaches, by one pass over its points: tile -> keyframes, in order.
-  std::vector<Footprint> footprints;
-  std::map<std::pair<std::int64_t, std::int64_t>, std::vector<size_t>> tiles;
-  if (side > 0) {
-    footprints.resize(n);
-    const size_t parts = static_cast<size_t>(std::max(1, threads));  // one cloud buffer each
-    detail::parallelFor(parts, threads, [&](size_t part) {
-      Cloud scratch;
-      for (size_t k = part * n / parts; k < (part + 1) * n / parts; ++k)
-        footprints[k] = footprint(result.keyframe_map_clouds.read(k, scratch), pose(k), leaf);
-    });
-    for (size_t k = 0; k < n; ++k) {
-      const Footprint& f = footprints[k];
-      if (!f.any) continue;
-      for (std::int64_t tx = floorDiv(f.lo_x, side); tx <= floorDiv(f.hi_x, side); ++tx)
-        for (std::int64_t ty = floorDiv(f.lo_y, side); ty <= floorDiv(f.hi_y, side); ++ty) tiles[{tx, ty}].push_back(k);
-    }
-  }
 
   AssembledMap map;
   Extent extent;
@@ -142,53 +139,63 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
     // One grid over the whole map, held in memory.
     VoxelAccumulator grid(leaf);
     Cloud scratch;
-    for (size_t k = 0; k < n; ++k) grid.add(result.keyframe_map_clouds.read(k, scratch), pose(k));
+    for (size_t k = 0; k < n; ++k) grid.add(cloud(k, scratch), pose(k));
     map.points_.reserve(grid.voxels());
     grid.forEachVoxel([&](std::uint64_t, const PointT& p) {
-      map.points_.push_back(packed(p));
+      map.points_.push_back({p.x, p.y, p.z, p.intensity});
       extent.add(map.points_.back());
     });
     map.tiles_ = 1;
+    map.size_ = extent.points;
+    if (extent.points) map.lo_ = extent.lo, map.hi_ = extent.hi;
+    map.max_intensity_ = extent.max_intensity;
+    return map;
+  }
+
+  // Which tiles each keyframe reaches, by one pass over its points.
+  std::vector<detail::Footprint> footprints(n);
+  const size_t parts = static_cast<size_t>(std::max(1, threads));  // one cloud buffer each
+  detail::parallelFor(parts, threads, [&](size_t part) {
+    Cloud scratch;
+    for (size_t k = part * n / parts; k < (part + 1) * n / parts; ++k)
+      footprints[k] = detail::footprint(cloud(k, scratch), pose(k), leaf);
+  });
+  std::vector<Tile> pending = detail::planTiles(footprints, side);
+  const size_t max_bytes = static_cast<size_t>(config.tile_memory_mb * 1024.0 * 1024.0);
+
+  if (tasks) {
+    // Other machines assemble the tiles into files that the writers read in place.
+    for (detail::TileRun& run : detail::assembleTilesByFiles(pending, footprints, result, config, *tasks)) {
+      map.tile_seconds_.push_back(run.seconds);
+      if (!run.assembled) continue;
+      extent.add(run.extent);
+      if (run.voxels) map.runs_.push_back({run.file, run.offset, run.voxels});
+      ++map.tiles_;
+    }
   } else {
     // Tile by tile, each grid's sorted voxels a run in a temporary file; the runs merge by key.
     // A tile whose grid outgrows map.tile_memory_mb is split in four and assembled again, so a
     // worker's memory is bounded however often the map revisits a place. A map of one tile
     // stays in memory.
-    std::vector<Tile> pending;
-    for (auto& [t, keyframes] : tiles)
-      pending.push_back(
-          {{t.first * side, t.second * side, (t.first + 1) * side, (t.second + 1) * side}, std::move(keyframes)});
-    tiles.clear();
-    const size_t max_bytes = static_cast<size_t>(config.tile_memory_mb * 1024.0 * 1024.0);
     std::mutex appending;
-    std::vector<Extent> extents;
+    std::shared_ptr<SpillFile> file;
     for (bool first = true; !pending.empty(); first = false) {
       const bool in_memory = first && pending.size() == 1;
       std::vector<std::vector<Tile>> splits(pending.size());
       std::vector<AssembledMap::Run> runs(pending.size());
-      std::vector<Extent> parts(pending.size());
+      std::vector<Extent> parts_extent(pending.size());
+      std::vector<double> seconds(pending.size());
       detail::parallelFor(pending.size(), threads, [&](size_t t) {
-        const Tile& tile = pending[t];
+        backend::Stopwatch watch;
         std::vector<StoredVoxel> voxels;
-        {
-          VoxelAccumulator grid(leaf, max_bytes);
-          Cloud scratch;
-          for (size_t k : tile.keyframes) {
-            grid.add(result.keyframe_map_clouds.read(k, scratch), pose(k), &tile.columns);
-            if (grid.full()) break;
-          }
-          if (grid.full()) {
-            splits[t] = quarters(tile, footprints);
-            if (splits[t].empty())
-              throw std::runtime_error("one voxel column of the map needs more than map.tile_memory_mb (" +
-                                       std::to_string(config.tile_memory_mb) + " MB): raise it");
-            return;
-          }
-          voxels.reserve(grid.voxels());
-          grid.forEachVoxel([&](std::uint64_t key, const PointT& p) {
-            voxels.push_back({key, packed(p)});
-            parts[t].add(voxels.back().point);
-          });
+        const bool whole = detail::tileVoxels(pending[t], cloud, pose, leaf, max_bytes, voxels, parts_extent[t]);
+        seconds[t] = watch.elapsed();
+        if (!whole) {
+          splits[t] = detail::quarters(pending[t], footprints);
+          if (splits[t].empty())
+            throw std::runtime_error("one voxel column of the map needs more than map.tile_memory_mb (" +
+                                     std::to_string(config.tile_memory_mb) + " MB): raise it");
+          return;
         }
         if (in_memory) {
           map.points_.reserve(voxels.size());
@@ -196,22 +203,22 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
           return;
         }
         const std::lock_guard<std::mutex> lock(appending);
-        if (!map.file_) map.file_ = std::make_shared<SpillFile>("map tiles", "map.tile_size=0");
-        runs[t] = {map.file_->append(voxels.data(), voxels.size() * sizeof(StoredVoxel)), voxels.size()};
+        if (!file) file = std::make_shared<SpillFile>("map tiles", "map.tile_size=0");
+        runs[t] = {file, file->append(voxels.data(), voxels.size() * sizeof(StoredVoxel)), voxels.size()};
       });
       std::vector<Tile> next;
       for (size_t t = 0; t < pending.size(); ++t) {
+        map.tile_seconds_.push_back(seconds[t]);
         if (!splits[t].empty()) {
           for (Tile& p : splits[t]) next.push_back(std::move(p));
           continue;
         }
-        extents.push_back(parts[t]);
+        extent.add(parts_extent[t]);
+        ++map.tiles_;
         if (!in_memory) map.runs_.push_back(runs[t]);
       }
       pending.swap(next);
     }
-    for (const Extent& e : extents) extent.add(e);
-    map.tiles_ = static_cast<int>(extents.size());
   }
   map.size_ = extent.points;
   if (extent.points) map.lo_ = extent.lo, map.hi_ = extent.hi;
@@ -220,7 +227,7 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
 }
 
 void AssembledMap::forEachBlock(const io::PointBlock& block) const {
-  if (!file_) {
+  if (runs_.empty()) {
     for (size_t at = 0; at < points_.size(); at += kBlockPoints)
       block(points_.data() + at, std::min(kBlockPoints, points_.size() - at));
     return;
@@ -236,7 +243,7 @@ void AssembledMap::forEachBlock(const io::PointBlock& block) const {
     Cursor& c = cursors[r];
     const std::uint64_t count = std::min<std::uint64_t>(kBlockPoints, runs_[r].voxels - c.read);
     c.buffer.resize(count);
-    file_->read(c.buffer.data(), count * sizeof(StoredVoxel), runs_[r].offset + c.read * sizeof(StoredVoxel));
+    runs_[r].file->read(c.buffer.data(), count * sizeof(StoredVoxel), runs_[r].offset + c.read * sizeof(StoredVoxel));
     c.read += count;
     c.next = 0;
     return count > 0;

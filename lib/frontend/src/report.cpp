@@ -167,6 +167,9 @@ void addFacts(io::Json& j, const MappingResult& r, const MappingConfig& config, 
   j["input"] = facts.input;
   j["map_points"] = static_cast<std::int64_t>(facts.map_points);
   j["map_tiles"] = facts.map_tiles;
+  io::Json tile_seconds = io::Json::array();
+  for (double seconds : facts.map_tile_seconds) tile_seconds.push(seconds);
+  j["map_tile_seconds"] = tile_seconds;
   j["map_files"] = stringArray(facts.outputs.files);
   if (config.map.format.las) {
     j["las"]["crs"] = facts.outputs.las_crs;

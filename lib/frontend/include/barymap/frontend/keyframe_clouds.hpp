@@ -29,6 +29,12 @@ class KeyframeClouds {
   // The same without a new cloud each time: the one in memory, or `scratch` read back into
   // (reusing its buffer, for passes that read every cloud several times).
   const Cloud& read(size_t k, Cloud& scratch) const;
+  // Where cloud k lies when it was spilled or is read in place (null file when in memory).
+  struct Location {
+    std::shared_ptr<const SpillFile> file;
+    std::uint64_t offset = 0, points = 0;
+  };
+  Location location(size_t k) const;
   size_t size() const { return entries_.size(); }
   bool empty() const { return entries_.empty(); }
 

@@ -16,6 +16,10 @@
 namespace barymap::frontend {
 
 class SpillFile;
+namespace detail {
+struct TileRun;
+}
+struct MapTaskFiles;
 
 // The merged map: keyframe clouds in the world frame by their optimised poses, voxel filtered
 // (map.voxel_size), as the writers read it: centroids in voxel order (z, then y, then x). Built
@@ -35,23 +39,42 @@ class AssembledMap {
   void forEachBlock(const io::PointBlock& block) const;
   // All of them in memory (for small maps and tests).
   Cloud::Ptr cloud() const;
+  // The seconds each tile's grid took, one entry per attempt (a tile assembled again in
+  // quarters counts its first attempt too): the independent tasks of the assembly.
+  const std::vector<double>& tileSeconds() const { return tile_seconds_; }
 
  private:
-  friend AssembledMap assembleMap(const MappingResult&, const MapConfig&, int);
+  friend AssembledMap assembleMap(const MappingResult&, const MapConfig&, int, const MapTaskFiles*);
   struct Run {
+    std::shared_ptr<const SpillFile> file;  // where the run lies
     std::uint64_t offset = 0, voxels = 0;
   };
   std::vector<io::PointXYZI> points_;  // one tile: the points themselves
-  std::shared_ptr<SpillFile> file_;    // more: each tile's sorted voxels, a run of them
-  std::vector<Run> runs_;
+  std::vector<Run> runs_;              // more: each tile's sorted voxels, a run of them
+  std::vector<double> tile_seconds_;
   std::uint64_t size_ = 0;
   int tiles_ = 0;
   Eigen::Vector3d lo_ = Eigen::Vector3d::Zero(), hi_ = Eigen::Vector3d::Zero();
   float max_intensity_ = 0.0f;
 };
 
-// Tiles are assembled on up to `threads` threads at once (0: the cores).
-AssembledMap assembleMap(const MappingResult& result, const MapConfig& map, int threads = 1);
+// Where the tiles are handed to other machines (barymap-dask): DIR/tiles.jobs, in `parts` parts
+// (tiles i, i + P, ...) that `barymap assemble` writes into DIR, waited for up to
+// `timeout_seconds`. The same points as assembled here.
+struct MapTaskFiles {
+  std::string dir;
+  int parts = 1;
+  double timeout_seconds = 3600;
+};
+
+// Tiles are assembled on up to `threads` threads at once (0: the cores), or with `tasks` by
+// others (a map in one piece, map.tile_size 0, is always assembled here).
+AssembledMap assembleMap(const MappingResult& result, const MapConfig& map, int threads = 1,
+                         const MapTaskFiles* tasks = nullptr);
+
+// Assembles part `part` of the tiles of DIR/tiles.jobs (`jobs_path`) on up to `threads` threads
+// into that part's files in DIR, each written whole or not at all (barymap assemble).
+void assembleTilesPart(const std::string& jobs_path, int part, int threads);
 
 // What writeMappingOutputs wrote, for the report.
 struct MapOutputs {

@@ -51,8 +51,9 @@ struct RunFacts {
   const io::Georeference* georef = nullptr;  // their ENU origin, when the map is georeferenced
   std::vector<std::string> gnss_skipped;     // unusable lines of the GNSS input
   size_t map_points = 0;
-  int map_tiles = 1;   // tiles the map was assembled in
-  MapOutputs outputs;  // the files written (report.json aside)
+  int map_tiles = 1;                     // tiles the map was assembled in
+  std::vector<double> map_tile_seconds;  // each tile's assembly (AssembledMap::tileSeconds)
+  MapOutputs outputs;                    // the files written (report.json aside)
   double total_seconds = 0.0;
   double peak_memory_mb = 0.0;
   // The process's peak memory as it stood when each phase ended ("mapping", "map assembly",
