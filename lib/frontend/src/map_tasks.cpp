@@ -40,7 +40,7 @@ struct TileKeyframe {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   std::shared_ptr<const SpillFile> file;  // its cloud in place, or
   std::uint64_t offset = 0, points = 0;
-  Cloud cloud;                            // the cloud itself
+  Cloud cloud;  // the cloud itself
 };
 
 struct TileJobs {
@@ -99,7 +99,8 @@ TileJobs readJobs(const std::string& path) {
     std::vector<float> packed(items(sizeof(float)));
     for (float& v : packed) r(v);
     if (packed.size() % 4) r.fail("holds a cloud cut short");
-    for (size_t i = 0; i < packed.size(); i += 4) kf.cloud.push_back(PointT(packed[i], packed[i + 1], packed[i + 2], packed[i + 3]));
+    for (size_t i = 0; i < packed.size(); i += 4)
+      kf.cloud.push_back(PointT(packed[i], packed[i + 1], packed[i + 2], packed[i + 3]));
   }
   for (size_t n = r.count(size_t{1} << 31); n > 0; --n) {
     detail::Tile& t = jobs.tiles.emplace_back();
@@ -154,7 +155,8 @@ std::vector<TileRun> assembleTilesByFiles(const std::vector<Tile>& tiles, const 
             continue;
           }
           std::vector<float> packed;
-          for (const PointT& p : *result.keyframe_map_clouds[k]) packed.insert(packed.end(), {p.x, p.y, p.z, p.intensity});
+          for (const PointT& p : *result.keyframe_map_clouds[k])
+            packed.insert(packed.end(), {p.x, p.y, p.z, p.intensity});
           w(packed);
         }
         w(static_cast<std::uint64_t>(tiles.size()));
@@ -186,7 +188,8 @@ std::vector<TileRun> assembleTilesByFiles(const std::vector<Tile>& tiles, const 
     }
   }
   // The parts' files stay open, and readable, until the map is written; nothing is left behind.
-  for (int p = 0; p < tasks.parts; ++p) fs::remove(partPath(path, p, ".index")), fs::remove(partPath(path, p, ".voxels"));
+  for (int p = 0; p < tasks.parts; ++p)
+    fs::remove(partPath(path, p, ".index")), fs::remove(partPath(path, p, ".voxels"));
   fs::remove(path);
   return out;
 }
@@ -196,7 +199,8 @@ std::vector<TileRun> assembleTilesByFiles(const std::vector<Tile>& tiles, const 
 void assembleTilesPart(const std::string& jobs_path, int part, int threads) {
   const TileJobs jobs = readJobs(jobs_path);
   if (part < 0 || part >= jobs.parts)
-    throw std::invalid_argument("part " + std::to_string(part) + " of tiles in " + std::to_string(jobs.parts) + " parts");
+    throw std::invalid_argument("part " + std::to_string(part) + " of tiles in " + std::to_string(jobs.parts) +
+                                " parts");
   const detail::TileCloud cloud = [&](size_t k, Cloud& scratch) -> const Cloud& {
     const TileKeyframe& kf = jobs.keyframes[k];
     if (!kf.file) return kf.cloud;
