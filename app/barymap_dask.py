@@ -37,11 +37,17 @@ def _die_with(parent):
     return arm
 
 
+def _mark_worker(path):
+    """Writes which worker process runs a task into `path`, whole (renamed into place): for
+    operators, and the tests, which kill one mid-task."""
+    with open(path + ".tmp", "w") as f:
+        f.write(f"{socket.gethostname()} {os.getpid()}\n")
+    os.replace(path + ".tmp", path)
+
+
 def run_chunk(barymap, scans, scan_range, fragment, options):
     """One chunk on a worker: `barymap map-chunk`; returns where it ran."""
-    # Which worker process runs it, for operators (and the tests, which kill one mid-run).
-    with open(fragment + ".worker", "w") as f:
-        f.write(f"{socket.gethostname()} {os.getpid()}\n")
+    _mark_worker(fragment + ".worker")
     cmd = [barymap, "map-chunk", scans, "--range", scan_range, "-o", fragment, "--quiet", *options]
     proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with(os.getpid()))
     if proc.returncode != 0:
@@ -52,8 +58,7 @@ def run_chunk(barymap, scans, scan_range, fragment, options):
 def run_part(barymap, command, jobs_file, part):
     """One part of the merge's work handed out on a worker: `barymap verify` of a round of its
     loop verification, or `barymap assemble` of its map tiles."""
-    with open(f"{jobs_file[:-len('.jobs')]}.part-{part}.worker", "w") as f:
-        f.write(f"{socket.gethostname()} {os.getpid()}\n")
+    _mark_worker(f"{jobs_file[:-len('.jobs')]}.part-{part}.worker")
     proc = subprocess.run([barymap, command, jobs_file, "--part", str(part)], capture_output=True, text=True,
                           preexec_fn=_die_with(os.getpid()))
     if proc.returncode != 0 and not os.path.exists(jobs_file):
