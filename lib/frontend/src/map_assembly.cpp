@@ -60,6 +60,10 @@ std::vector<Tile> planTiles(const std::vector<Footprint>& footprints, std::int64
   return out;
 }
 
+namespace {
+
+// The four quarters of a tile (two halves for a tile one column wide), each with the keyframes
+// that reach it; none for a tile of one column.
 std::vector<Tile> quarters(const Tile& tile, const std::vector<Footprint>& footprints) {
   const VoxelAccumulator::Columns& c = tile.columns;
   const std::int64_t mid_x = c.lo_x + (c.hi_x - c.lo_x) / 2, mid_y = c.lo_y + (c.hi_y - c.lo_y) / 2;
@@ -79,6 +83,8 @@ std::vector<Tile> quarters(const Tile& tile, const std::vector<Footprint>& footp
   return out;
 }
 
+}  // namespace
+
 void Extent::add(const io::PointXYZI& p) {
   ++points;
   const Eigen::Vector3d q(p.x, p.y, p.z);
@@ -92,6 +98,10 @@ void Extent::add(const Extent& e) {
   max_intensity = std::max(max_intensity, e.max_intensity);
 }
 
+namespace {
+
+// The tile's voxels, sorted by key, and their extent; false, with nothing in `voxels`, when its
+// grid would hold more than `max_bytes` (then it is assembled again in quarters).
 bool tileVoxels(const Tile& tile, const TileCloud& cloud, const TilePose& pose, double leaf, size_t max_bytes,
                 std::vector<StoredVoxel>& voxels, Extent& extent) {
   voxels.clear();
@@ -107,6 +117,45 @@ bool tileVoxels(const Tile& tile, const TileCloud& cloud, const TilePose& pose, 
     extent.add(voxels.back().point);
   });
   return true;
+}
+
+}  // namespace
+
+std::vector<TileRun> assembleTiles(std::vector<Tile> pending, const std::vector<Footprint>& footprints,
+                                   const TileCloud& cloud, const TilePose& pose, double leaf, size_t max_bytes,
+                                   int threads, const TileSink& sink) {
+  // A tile split in four is assembled again, so a worker's memory is bounded however often the
+  // map revisits a place.
+  std::vector<TileRun> out;
+  std::mutex sinking;
+  for (bool first = true; !pending.empty(); first = false) {
+    const bool alone = first && pending.size() == 1;
+    std::vector<std::vector<Tile>> splits(pending.size());
+    std::vector<TileRun> runs(pending.size());
+    parallelFor(pending.size(), threads, [&](size_t t) {
+      backend::Stopwatch watch;
+      std::vector<StoredVoxel> voxels;
+      TileRun& run = runs[t];
+      run.assembled = tileVoxels(pending[t], cloud, pose, leaf, max_bytes, voxels, run.extent);
+      run.seconds = watch.elapsed();
+      if (!run.assembled) {
+        splits[t] = quarters(pending[t], footprints);
+        if (splits[t].empty())
+          throw std::runtime_error("one voxel column of the map needs more than map.tile_memory_mb (" +
+                                   std::to_string(max_bytes / (1024.0 * 1024.0)) + " MB): raise it");
+        return;
+      }
+      const std::lock_guard<std::mutex> lock(sinking);
+      sink(voxels, run, alone);
+    });
+    std::vector<Tile> next;
+    for (size_t t = 0; t < pending.size(); ++t) {
+      out.push_back(std::move(runs[t]));
+      for (Tile& q : splits[t]) next.push_back(std::move(q));
+    }
+    pending.swap(next);
+  }
+  return out;
 }
 
 }  // namespace detail
@@ -163,62 +212,33 @@ AssembledMap assembleMap(const MappingResult& result, const MapConfig& config, i
   std::vector<Tile> pending = detail::planTiles(footprints, side);
   const size_t max_bytes = static_cast<size_t>(config.tile_memory_mb * 1024.0 * 1024.0);
 
+  std::vector<detail::TileRun> runs;
   if (tasks) {
     // Other machines assemble the tiles into files that the writers read in place.
-    for (detail::TileRun& run : detail::assembleTilesByFiles(pending, footprints, result, config, *tasks)) {
-      map.tile_seconds_.push_back(run.seconds);
-      if (!run.assembled) continue;
-      extent.add(run.extent);
-      if (run.voxels) map.runs_.push_back({run.file, run.offset, run.voxels});
-      ++map.tiles_;
-    }
+    runs = detail::assembleTilesByFiles(pending, footprints, result, config, *tasks);
   } else {
     // Tile by tile, each grid's sorted voxels a run in a temporary file; the runs merge by key.
-    // A tile whose grid outgrows map.tile_memory_mb is split in four and assembled again, so a
-    // worker's memory is bounded however often the map revisits a place. A map of one tile
-    // stays in memory.
-    std::mutex appending;
+    // A map of one tile stays in memory.
     std::shared_ptr<SpillFile> file;
-    for (bool first = true; !pending.empty(); first = false) {
-      const bool in_memory = first && pending.size() == 1;
-      std::vector<std::vector<Tile>> splits(pending.size());
-      std::vector<AssembledMap::Run> runs(pending.size());
-      std::vector<Extent> parts_extent(pending.size());
-      std::vector<double> seconds(pending.size());
-      detail::parallelFor(pending.size(), threads, [&](size_t t) {
-        backend::Stopwatch watch;
-        std::vector<StoredVoxel> voxels;
-        const bool whole = detail::tileVoxels(pending[t], cloud, pose, leaf, max_bytes, voxels, parts_extent[t]);
-        seconds[t] = watch.elapsed();
-        if (!whole) {
-          splits[t] = detail::quarters(pending[t], footprints);
-          if (splits[t].empty())
-            throw std::runtime_error("one voxel column of the map needs more than map.tile_memory_mb (" +
-                                     std::to_string(config.tile_memory_mb) + " MB): raise it");
-          return;
-        }
-        if (in_memory) {
-          map.points_.reserve(voxels.size());
-          for (const StoredVoxel& v : voxels) map.points_.push_back(v.point);
-          return;
-        }
-        const std::lock_guard<std::mutex> lock(appending);
-        if (!file) file = std::make_shared<SpillFile>("map tiles", "map.tile_size=0");
-        runs[t] = {file, file->append(voxels.data(), voxels.size() * sizeof(StoredVoxel)), voxels.size()};
-      });
-      std::vector<Tile> next;
-      for (size_t t = 0; t < pending.size(); ++t) {
-        map.tile_seconds_.push_back(seconds[t]);
-        if (!splits[t].empty()) {
-          for (Tile& p : splits[t]) next.push_back(std::move(p));
-          continue;
-        }
-        extent.add(parts_extent[t]);
-        ++map.tiles_;
-        if (!in_memory) map.runs_.push_back(runs[t]);
-      }
-      pending.swap(next);
-    }
+    runs = detail::assembleTiles(std::move(pending), footprints, cloud, pose, leaf, max_bytes, threads,
+                                 [&](std::vector<StoredVoxel>& voxels, detail::TileRun& run, bool alone) {
+                                   if (alone) {
+                                     map.points_.reserve(voxels.size());
+                                     for (const StoredVoxel& v : voxels) map.points_.push_back(v.point);
+                                     return;
+                                   }
+                                   if (!file) file = std::make_shared<SpillFile>("map tiles", "map.tile_size=0");
+                                   run.file = file;
+                                   run.offset = file->append(voxels.data(), voxels.size() * sizeof(StoredVoxel));
+                                   run.voxels = voxels.size();
+                                 });
+  }
+  for (const detail::TileRun& run : runs) {
+    map.tile_seconds_.push_back(run.seconds);
+    if (!run.assembled) continue;
+    extent.add(run.extent);
+    if (run.voxels) map.runs_.push_back({run.file, run.offset, run.voxels});
+    ++map.tiles_;
   }
   map.size_ = extent.points;
   if (extent.points) map.lo_ = extent.lo, map.hi_ = extent.hi;

@@ -6,18 +6,15 @@
 // P indexes and reads the runs in place, as it reads its own.
 #include <barymap/frontend/map_export.hpp>
 
-#include <barymap/backend/timing.hpp>
 #include <barymap/io/atomic_file.hpp>
 
 #include "fragment_records.hpp"
 #include "map_tiles.hpp"
-#include "parallel.hpp"
 #include "spill_file.hpp"
 
 #include <chrono>
 #include <filesystem>
 #include <map>
-#include <mutex>
 #include <stdexcept>
 #include <thread>
 
@@ -212,42 +209,21 @@ void assembleTilesPart(const std::string& jobs_path, int part, int threads) {
   for (size_t t = static_cast<size_t>(part); t < jobs.tiles.size(); t += static_cast<size_t>(jobs.parts))
     pending.push_back(jobs.tiles[t]);
 
-  // As assembleMap does it here: a tile whose grid outgrows the bound is assembled again in quarters.
+  // As assembleMap does it here, each tile's voxels appended to the part's voxels file.
   std::vector<detail::TileRun> index;
   io::writeFileAtomically(
       partPath(jobs_path, part, ".voxels"),
       [&](std::ostream& os) {
-        std::mutex writing;
         std::uint64_t end = 0;
-        while (!pending.empty()) {
-          std::vector<std::vector<detail::Tile>> splits(pending.size());
-          std::vector<detail::TileRun> runs(pending.size());
-          detail::parallelFor(pending.size(), threads, [&](size_t t) {
-            backend::Stopwatch watch;
-            std::vector<detail::StoredVoxel> voxels;
-            detail::TileRun& run = runs[t];
-            run.assembled = detail::tileVoxels(pending[t], cloud, pose, jobs.leaf, jobs.max_bytes, voxels, run.extent);
-            run.seconds = watch.elapsed();
-            if (!run.assembled) {
-              splits[t] = detail::quarters(pending[t], jobs.footprints);
-              if (splits[t].empty())
-                throw std::runtime_error("one voxel column of the map needs more than map.tile_memory_mb: raise it");
-              return;
-            }
-            const std::lock_guard<std::mutex> lock(writing);
-            run.offset = end;
-            run.voxels = voxels.size();
-            os.write(reinterpret_cast<const char*>(voxels.data()),
-                     static_cast<std::streamsize>(voxels.size() * sizeof(detail::StoredVoxel)));
-            end += voxels.size() * sizeof(detail::StoredVoxel);
-          });
-          std::vector<detail::Tile> next;
-          for (size_t t = 0; t < pending.size(); ++t) {
-            index.push_back(runs[t]);
-            for (detail::Tile& q : splits[t]) next.push_back(std::move(q));
-          }
-          pending.swap(next);
-        }
+        index = detail::assembleTiles(
+            std::move(pending), jobs.footprints, cloud, pose, jobs.leaf, jobs.max_bytes, threads,
+            [&](std::vector<detail::StoredVoxel>& voxels, detail::TileRun& run, bool) {
+              run.offset = end;
+              run.voxels = voxels.size();
+              const std::uint64_t bytes = voxels.size() * sizeof(detail::StoredVoxel);
+              os.write(reinterpret_cast<const char*>(voxels.data()), static_cast<std::streamsize>(bytes));
+              end += bytes;
+            });
       },
       true);
   io::writeFileAtomically(

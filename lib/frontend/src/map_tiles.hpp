@@ -45,10 +45,6 @@ struct Tile {
 };
 // The square tiles of `side` columns the footprints reach, in key order.
 std::vector<Tile> planTiles(const std::vector<Footprint>& footprints, std::int64_t side);
-// The four quarters of a tile (two halves for a tile one column wide), each with the keyframes
-// that reach it; none for a tile of one column.
-std::vector<Tile> quarters(const Tile& tile, const std::vector<Footprint>& footprints);
-
 // What the writers need to know of the points before they read them.
 struct Extent {
   std::uint64_t points = 0;
@@ -63,12 +59,17 @@ struct Extent {
 using TileCloud = std::function<const Cloud&(size_t k, Cloud& scratch)>;
 using TilePose = std::function<const Eigen::Isometry3d&(size_t k)>;
 
-// The tile's voxels, sorted by key, and their extent; false, with nothing in `voxels`, when its
-// grid would hold more than `max_bytes` (then it is assembled again in quarters).
-bool tileVoxels(const Tile& tile, const TileCloud& cloud, const TilePose& pose, double leaf, size_t max_bytes,
-                std::vector<StoredVoxel>& voxels, Extent& extent);
+struct TileRun;
+// Where an assembled tile's sorted voxels go (called under a lock, one tile at a time): fills
+// `run`'s file, offset and voxels. `alone`: the map is this one tile (it may stay in memory).
+using TileSink = std::function<void(std::vector<StoredVoxel>& voxels, TileRun& run, bool alone)>;
+// Assembles `tiles` on up to `threads` threads; a tile whose grid outgrows `max_bytes` is
+// assembled again in quarters, in a later pass. Every attempt, in order, as a run.
+std::vector<TileRun> assembleTiles(std::vector<Tile> tiles, const std::vector<Footprint>& footprints,
+                                   const TileCloud& cloud, const TilePose& pose, double leaf, size_t max_bytes,
+                                   int threads, const TileSink& sink);
 
-// One attempt at a tile, made by another machine: its run of voxels in the file that machine
+// One attempt at a tile, made here or by another machine: its run of voxels in the file that machine
 // wrote (none when `assembled` is false: the tile was assembled again in quarters), the run's
 // extent and the attempt's seconds.
 struct TileRun {
